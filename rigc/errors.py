@@ -1,0 +1,53 @@
+"""Errors that rigc reports to users: located, never a traceback.
+
+Every error a user can cause carries a `Mark` (file, 1-based line and
+column) so the CLI can print `file:line:col: error: message`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Mark:
+    """A position in a user's file; line and column are 1-based."""
+
+    file: str
+    line: int = 0
+    col: int = 0
+
+    def __str__(self) -> str:
+        if self.line <= 0:
+            return self.file
+        return f"{self.file}:{self.line}:{self.col}"
+
+
+class RigcError(Exception):
+    """Base of every error rigc raises on purpose. `exit_code` is the CLI's."""
+
+    exit_code = 1
+
+    def __init__(self, message: str, mark: Mark | None = None):
+        super().__init__(message)
+        self.message = message
+        self.mark = mark
+
+    def format(self) -> str:
+        where = f"{self.mark}: " if self.mark else ""
+        return f"{where}error: {self.message}"
+
+    def __str__(self) -> str:
+        return self.format()
+
+
+class SpecError(RigcError):
+    """The spec (or a file it references) is invalid: exit code 2."""
+
+    exit_code = 2
+
+
+class EvalError(RigcError):
+    """Evaluation produced something unusable (e.g. a non-finite value)."""
+
+    exit_code = 1
