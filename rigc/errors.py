@@ -28,14 +28,19 @@ class RigcError(Exception):
 
     exit_code = 1
 
-    def __init__(self, message: str, mark: Mark | None = None):
+    def __init__(self, message: str, mark: Mark | None = None,
+                 more: tuple[tuple[str, Mark | None], ...] = ()):
         super().__init__(message)
         self.message = message
         self.mark = mark
+        self.more = tuple(more)  # further (message, mark) pairs found in the same pass
 
     def format(self) -> str:
-        where = f"{self.mark}: " if self.mark else ""
-        return f"{where}error: {self.message}"
+        lines = []
+        for message, mark in ((self.message, self.mark), *self.more):
+            where = f"{mark}: " if mark else ""
+            lines.append(f"{where}error: {message}")
+        return "\n".join(lines)
 
     def __str__(self) -> str:
         return self.format()

@@ -1,0 +1,131 @@
+"""Spec file -> Program: load, validate, declare, drive, lower, schedule."""
+
+from __future__ import annotations
+
+import hashlib
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from rigc import __version__
+from rigc.compile.builder import Builder
+from rigc.compile.hierarchy import emit_transform_ops, resolve_hierarchy
+from rigc.compile.schedule import schedule
+from rigc.compile.sources import AttributeSourcesOp
+from rigc.errors import SpecError
+from rigc.evaluate.program import AttributeInfo, MeshOutput, Program
+from rigc.kernels.curve import curve_to_arrays
+from rigc.spec.loader import load_yaml_file
+from rigc.spec.schema import parse_frame_range, validate
+
+
+def compile_file(path: str | Path) -> Program:
+    path = Path(path)
+    doc = load_yaml_file(path)
+    spec = validate(doc)
+    from rigc.spec.schema import spec_model
+
+    _, kinds, sections = spec_model()
+    b = Builder(spec, doc, path.parent)
+    b.files.append(path.resolve())
+
+    by_section: dict[str, dict] = {}
+    for k in kinds:
+        by_section.setdefault(k.section, {})[k.type] = k
+
+    def run(phase: str) -> None:
+        """One phase over every section's items, in registry then spec order."""
+        for section, table in by_section.items():
+            for item in getattr(spec, section):
+                kind = table[getattr(item, "type", None)] if len(table) > 1 else \
+                    next(iter(table.values()))
+                if getattr(kind, phase) is not None:
+                    getattr(kind, phase)(item, b)
+        for s in sections:
+            if getattr(s, phase) is not None:
+                getattr(s, phase)(getattr(spec, s.name), b)
+
+    run("declare")
+    order = resolve_hierarchy(b)
+    run("drive")
+    _check_replaced_animation(b)
+    b.emit(_sources_op(b))
+    emit_transform_ops(b, order)
+    run("lower")
+    ops = schedule(b.ops)
+    return _program(spec, b, ops, path)
+
+
+def _check_replaced_animation(b: Builder) -> None:
+    for slot, (curve, mark) in b.animated.items():
+        d = b.drivers.get(slot)
+        if d is not None and not d.blends:
+            raise SpecError(f"'{slot}' is animated (line {mark.line}) and also driven by "
+                            f"{d.label}; an expression or driven key replaces the attribute's "
+                            "value, so remove one of them", d.mark)
+
+
+def _sources_op(b: Builder) -> AttributeSourcesOp:
+    const_slots, const_values, curve_slots, curves = [], [], [], []
+    for node in b.nodes.values():
+        for attr, adef in node.attrs.items():
+            slot = f"{node.name}.{attr}"
+            d = b.drivers.get(slot)
+            if d is not None and not d.blends:
+                continue
+            out = b.base(slot)
+            if slot in b.animated:
+                curve_slots.append(out)
+                curves.append(curve_to_arrays(b.animated[slot][0]))
+            else:
+                const_slots.append(out)
+                const_values.append(adef.default)
+    return AttributeSourcesOp(label="attribute values", inputs=(),
+                              outputs=tuple(const_slots + curve_slots),
+                              origin=(b.doc.file, 1, 1),
+                              const_values=np.array(const_values, dtype=np.float64),
+                              curves=curves)
+
+
+def _program(spec, b: Builder, ops, path: Path) -> Program:
+    h = hashlib.sha256(__version__.encode())
+    for f in b.files:
+        try:
+            h.update(f.read_bytes())
+        except OSError:
+            pass
+    meshes = []
+    for name, rec in b.meshes.items():
+        meshes.append(MeshOutput(name=name, slot=b.points_slot(name),
+                                 faces=np.asarray(rec.faces, dtype=np.int64), uvs=rec.uvs,
+                                 vertex_count=len(rec.rest)))
+    attributes = {}
+    aliases = {}
+    for node in b.nodes.values():
+        aliases.update(node.aliases)
+        for attr in node.attrs:
+            slot = f"{node.name}.{attr}"
+            d = b.drivers.get(slot)
+            attributes[slot] = AttributeInfo(
+                base_slot=None if d is not None and not d.blends else b.base(slot),
+                driver=d.label if d is not None else None)
+    kinds = Counter(n.kind for n in b.nodes.values())
+    summary = {
+        "nodes": len(b.nodes),
+        "kinds": dict(sorted(kinds.items())),
+        "joints": kinds.get("joint", 0),
+        "meshes": len(meshes),
+        "vertices": sum(m.vertex_count for m in meshes),
+        "deformers": sum(r.deformers for r in b.meshes.values()),
+        "ops": len(ops),
+    }
+    golden = spec.tests.golden
+    tests = {"golden": {"frames": golden.frames, "atol": golden.atol}} if golden else {}
+    return Program(
+        name=spec.name, units=spec.units, fps=spec.fps,
+        frame_range=parse_frame_range(spec.frames), spec_file=str(path),
+        spec_hash=h.hexdigest(), ops=ops, meshes=meshes,
+        transforms={n.name: b.world(n.name) for n in b.nodes.values() if n.is_transform},
+        attributes=attributes, aliases=aliases, tests=tests, summary=summary,
+    )

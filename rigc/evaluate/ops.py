@@ -1,0 +1,90 @@
+"""The compiled program's instructions: small records with explicit slots.
+
+An op reads named slots from the environment and writes named slots. Every
+value is an array whose leading axis is the frame axis, of length F or 1 (a
+value that does not change over frames; numpy broadcasting does the rest).
+Ops are plain dataclasses whose fields are arrays, numbers, strings or lists
+and dicts of those, so a program saves to an npz + JSON without pickle.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+OP_TYPES: dict[str, type["Op"]] = {}
+
+
+@dataclass
+class EvalContext:
+    """Per-evaluation inputs: the frame batch and user overrides."""
+
+    frames: np.ndarray  # (F,) float64
+    fps: float
+    overrides: dict[str, float] = field(default_factory=dict)  # base slot -> value
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.frames / self.fps
+
+
+@dataclass
+class Op:
+    """One instruction. Subclasses set KIND and implement run()."""
+
+    KIND: ClassVar[str] = ""
+    label: str  # what the user wrote, for messages ("skinCluster arm_skin_skinCluster")
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    origin: tuple[str, int, int]  # spec file, line, col the op came from
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        if cls.KIND:
+            OP_TYPES[cls.KIND] = cls
+
+    def run(self, env: dict[str, np.ndarray], ctx: EvalContext) -> None:
+        raise NotImplementedError
+
+    # -- serialisation: arrays go to the npz, everything else to JSON --------
+    def to_record(self, prefix: str, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+        rec: dict[str, Any] = {"kind": self.KIND}
+        for f in dataclasses.fields(self):
+            rec[f.name] = _encode(getattr(self, f.name), f"{prefix}.{f.name}", arrays)
+        return rec
+
+    @staticmethod
+    def from_record(rec: dict[str, Any], arrays) -> "Op":
+        cls = OP_TYPES[rec["kind"]]
+        kwargs = {f.name: _decode(rec[f.name], arrays) for f in dataclasses.fields(cls)}
+        for name in ("inputs", "outputs", "origin"):
+            kwargs[name] = tuple(kwargs[name])
+        return cls(**kwargs)
+
+
+def _encode(value, key: str, arrays: dict[str, np.ndarray]):
+    if isinstance(value, np.ndarray):
+        arrays[key] = value
+        return {"$array": key}
+    if isinstance(value, (list, tuple)):
+        return [_encode(v, f"{key}.{i}", arrays) for i, v in enumerate(value)]
+    if isinstance(value, dict):
+        return {"$dict": [[k, _encode(v, f"{key}.{i}", arrays)] for i, (k, v) in enumerate(value.items())]}
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    return value
+
+
+def _decode(value, arrays):
+    if isinstance(value, dict):
+        if "$array" in value:
+            return arrays[value["$array"]]
+        if "$dict" in value:
+            return {k: _decode(v, arrays) for k, v in value["$dict"]}
+        return value
+    if isinstance(value, list):
+        return [_decode(v, arrays) for v in value]
+    return value

@@ -1,0 +1,182 @@
+"""The compiled program: an ordered list of ops plus what it outputs.
+
+It is the artefact `rigc build` writes and `pose`/`bake` load, so its
+on-disk form is versioned: an uncompressed npz holding the arrays and one
+JSON record (`program.json`) describing ops and outputs. No pickle.
+"""
+
+from __future__ import annotations
+
+
+import json
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from rigc import __version__
+from rigc.errors import EvalError, Mark, RigcError, SpecError
+from rigc.evaluate.ops import EvalContext, Op
+
+FORMAT_VERSION = 1
+MAGIC = "rigc-program"
+
+
+@dataclass
+class MeshOutput:
+    name: str
+    slot: str
+    faces: np.ndarray  # (M, 3) int64
+    uvs: np.ndarray | None  # (V, 2) or None
+    vertex_count: int
+
+
+@dataclass
+class AttributeInfo:
+    """What `--set node.attr=V` may touch: the attribute's base-value slot."""
+
+    base_slot: str | None  # None: a replacing driver owns the attribute
+    driver: str | None  # label of the driver, for messages
+
+
+@dataclass
+class Result:
+    """Evaluated outputs, each with a leading frame axis of length F."""
+
+    frames: np.ndarray
+    meshes: dict[str, np.ndarray]  # name -> (F, V, 3)
+    matrices: dict[str, np.ndarray]  # transform node -> (F, 4, 4) world matrix
+
+
+@dataclass
+class Program:
+    name: str
+    units: str
+    fps: float
+    frame_range: tuple[float, float]
+    spec_file: str
+    spec_hash: str
+    ops: list[Op]
+    meshes: list[MeshOutput]
+    transforms: dict[str, str]  # node name -> world-matrix slot
+    attributes: dict[str, AttributeInfo]  # "node.longName" -> info
+    aliases: dict[str, str]  # short attribute name -> long name
+    tests: dict = field(default_factory=dict)
+    summary: dict = field(default_factory=dict)
+
+    # -- evaluation ------------------------------------------------------
+    def resolve_override(self, address: str) -> str:
+        """Turn a user's `node.attr` into the base slot that --set replaces."""
+        if address.count(".") != 1:
+            raise SpecError(f"--set expects node.attribute=value, got '{address}'", Mark("--set"))
+        node, attr = address.split(".")
+        attr = self.aliases.get(attr, attr)
+        info = self.attributes.get(f"{node}.{attr}")
+        if info is None:
+            import difflib
+
+            close = difflib.get_close_matches(f"{node}.{attr}", self.attributes, n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise SpecError(f"unknown attribute '{address}'{hint}", Mark("--set"))
+        if info.base_slot is None:
+            raise SpecError(f"'{address}' is driven by {info.driver}; --set changes base values "
+                            "only (set the driver's inputs instead)", Mark("--set"))
+        return info.base_slot
+
+    def evaluate(self, frames, overrides: dict[str, float] | None = None,
+                 meshes: bool = True) -> Result:
+        """Evaluate a batch of frames in one pass over the ops."""
+        frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
+        slots = {self.resolve_override(k): float(v) for k, v in (overrides or {}).items()}
+        ctx = EvalContext(frames=frames, fps=self.fps, overrides=slots)
+        env: dict[str, np.ndarray] = {}
+        with np.errstate(all="ignore"):
+            for op in self.ops:
+                op.run(env, ctx)
+        count = len(frames)
+        out_meshes = {}
+        if meshes:
+            for m in self.meshes:
+                pts = np.broadcast_to(env[m.slot], (count, m.vertex_count, 3))
+                _check_finite(pts, f"mesh '{m.name}'", frames)
+                out_meshes[m.name] = pts
+        matrices = {n: np.broadcast_to(env[s], (count, 4, 4)) for n, s in self.transforms.items()}
+        for name, mat in matrices.items():
+            _check_finite(mat, f"world matrix of '{name}'", frames)
+        return Result(frames=frames, meshes=out_meshes, matrices=matrices)
+
+    # -- artefact ----------------------------------------------------------
+    def save(self, path: str | Path) -> None:
+        from rigc.io.atomic import atomic_write
+
+        arrays: dict[str, np.ndarray] = {}
+        record = {
+            "magic": MAGIC,
+            "format": FORMAT_VERSION,
+            "rigc": __version__,
+            "name": self.name,
+            "units": self.units,
+            "fps": self.fps,
+            "frame_range": list(self.frame_range),
+            "spec_file": self.spec_file,
+            "spec_hash": self.spec_hash,
+            "ops": [op.to_record(f"op{i}", arrays) for i, op in enumerate(self.ops)],
+            "meshes": [],
+            "transforms": self.transforms,
+            "attributes": {k: [v.base_slot, v.driver] for k, v in self.attributes.items()},
+            "aliases": self.aliases,
+            "tests": self.tests,
+            "summary": self.summary,
+        }
+        for i, m in enumerate(self.meshes):
+            arrays[f"mesh{i}.faces"] = m.faces
+            if m.uvs is not None:
+                arrays[f"mesh{i}.uvs"] = m.uvs
+            record["meshes"].append({"name": m.name, "slot": m.slot, "vertex_count": m.vertex_count,
+                                     "uvs": m.uvs is not None})
+        arrays["program.json"] = np.frombuffer(json.dumps(record).encode(), dtype=np.uint8)
+        with atomic_write(path) as fh:
+            np.savez(fh, **arrays)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Program":
+        where = Mark(str(path))
+        try:
+            with np.load(path, allow_pickle=False) as npz:
+                arrays = {k: npz[k] for k in npz.files}
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+            raise RigcError(f"'{path}' is not a compiled rigc program ({exc})", where) from None
+        try:
+            record = json.loads(bytes(arrays.pop("program.json")).decode())
+        except (KeyError, ValueError):
+            raise RigcError(f"'{path}' is not a compiled rigc program", where) from None
+        if record.get("magic") != MAGIC:
+            raise RigcError(f"'{path}' is not a compiled rigc program", where)
+        if record.get("format") != FORMAT_VERSION:
+            raise RigcError(f"'{path}' is a compiled program of format {record.get('format')} "
+                            f"(written by rigc {record.get('rigc')}); this rigc reads format "
+                            f"{FORMAT_VERSION}: rebuild it with 'rigc build'", where)
+        meshes = [MeshOutput(name=m["name"], slot=m["slot"], faces=arrays[f"mesh{i}.faces"],
+                             uvs=arrays.get(f"mesh{i}.uvs") if m["uvs"] else None,
+                             vertex_count=m["vertex_count"])
+                  for i, m in enumerate(record["meshes"])]
+        return cls(
+            name=record["name"], units=record["units"], fps=record["fps"],
+            frame_range=tuple(record["frame_range"]), spec_file=record["spec_file"],
+            spec_hash=record["spec_hash"],
+            ops=[Op.from_record(r, arrays) for r in record["ops"]],
+            meshes=meshes, transforms=record["transforms"],
+            attributes={k: AttributeInfo(*v) for k, v in record["attributes"].items()},
+            aliases=record["aliases"], tests=record["tests"], summary=record["summary"],
+        )
+
+
+def _check_finite(values: np.ndarray, what: str, frames: np.ndarray) -> None:
+    """The last guard: no NaN or inf ever leaves rigc."""
+    bad = ~np.isfinite(values.reshape(len(frames), -1)).all(axis=1)
+    if bad.any():
+        frame = frames[np.argmax(bad)]
+        raise EvalError(f"{what} is not finite at frame {frame:g}")
+
+

@@ -1,0 +1,1 @@
+"""Numeric kernels: pure array functions over a leading frame axis."""

@@ -1,0 +1,54 @@
+"""The one list of node kinds. A new node type is one module plus one entry here.
+
+A *kind* is a typed item of a list section (`deformers: [{type: skinCluster,
+...}]`); a *section* is a top-level key with a value of its own shape
+(`animation:`, `expressions:`). Each may implement three phases, called by
+the compiler in registry order, items in spec order:
+
+* declare(item, builder) — add nodes and attributes, meshes;
+* drive(item, builder)   — claim the attributes it writes;
+* lower(item, builder)   — emit ops.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from typing import Any, Callable
+
+MODULES = (
+    "rigc.nodes.transforms",
+    "rigc.nodes.meshes",
+    "rigc.nodes.animation",
+    "rigc.nodes.skin_cluster",
+)
+
+
+@dataclass(frozen=True)
+class Kind:
+    section: str
+    model: type
+    type: str | None = None  # the `type:` value; None for a single-kind section
+    declare: Callable | None = None
+    drive: Callable | None = None
+    lower: Callable | None = None
+
+
+@dataclass(frozen=True)
+class Section:
+    name: str
+    annotation: Any
+    default: Callable[[], Any]
+    declare: Callable | None = None
+    drive: Callable | None = None
+    lower: Callable | None = None
+
+
+def load() -> tuple[list[Kind], list[Section]]:
+    kinds: list[Kind] = []
+    sections: list[Section] = []
+    for name in MODULES:
+        module = importlib.import_module(name)
+        kinds += getattr(module, "KINDS", [])
+        sections += getattr(module, "SECTIONS", [])
+    return kinds, sections

@@ -1,0 +1,206 @@
+"""Skin clusters: linear blend skinning of a mesh by joints (and later other influences)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import BeforeValidator, Field
+
+from rigc.compile.builder import AttrDef, Builder, NodeInfo
+from rigc.errors import SpecError
+from rigc.evaluate.ops import Op
+from rigc.kernels import weights as wk
+from rigc.nodes.registry import Kind
+from rigc.spec.base import Identifier, StrictModel, _list_to_tuple
+
+Pair = Annotated[tuple[int, float], BeforeValidator(_list_to_tuple)]
+Row4 = Annotated[tuple[float, float, float, float], BeforeValidator(_list_to_tuple)]
+Matrix4 = Annotated[tuple[Row4, Row4, Row4, Row4], BeforeValidator(_list_to_tuple)]
+
+
+class WeightsFile(StrictModel):
+    """An npz with `weights`: dense (V, influences) in the order of `influences`."""
+
+    file: str
+
+
+class ChainWeights(StrictModel):
+    """Linear falloff between consecutive joints of a chain (two influences per vertex)."""
+
+    along: list[Identifier] = Field(min_length=2)
+
+
+class AutoWeights(StrictModel):
+    """Inverse-distance falloff from each influence's bone segment (1/d^power)."""
+
+    auto: Literal[True] = True
+    power: float = Field(4.0, gt=0, le=32)
+
+
+InlineWeights = dict[Identifier, float | list[Pair]]
+
+
+class SkinClusterSpec(StrictModel):
+    type: Literal["skinCluster"]
+    name: Identifier | None = None  # default: <mesh>_skinCluster
+    mesh: Identifier
+    influences: list[Identifier] = Field(min_length=1)
+    method: Literal["linear"] = "linear"
+    weights: Literal["auto"] | AutoWeights | ChainWeights | WeightsFile | InlineWeights = "auto"
+    maxInfluences: int = Field(4, ge=1, le=16)
+    envelope: float = 1.0
+    bindPose: dict[Identifier, Matrix4] | None = None  # world matrices at bind (default: rest)
+
+
+def _name(item: SkinClusterSpec) -> str:
+    return item.name or f"{item.mesh}_skinCluster"
+
+
+def declare(item: SkinClusterSpec, b: Builder) -> None:
+    b.add_node(NodeInfo(name=_name(item), kind="skinCluster", mark=b.mark(item, "type"),
+                        attrs={"envelope": AttrDef(default=item.envelope)}))
+
+
+@dataclass
+class SkinClusterOp(Op):
+    """inputs: points, envelope, then one world matrix per influence."""
+
+    KIND = "skinCluster"
+    bind_inverse: np.ndarray = None  # (J,4,4)
+    index: np.ndarray = None  # (V,K)
+    weight: np.ndarray = None  # (V,K)
+
+    def run(self, env, ctx) -> None:
+        from rigc.kernels import skin
+
+        points, envelope = env[self.inputs[0]], env[self.inputs[1]]
+        worlds = np.stack(np.broadcast_arrays(*[env[s] for s in self.inputs[2:]]), axis=1)
+        mats = worlds @ self.bind_inverse  # (F,J,4,4)
+        joints = len(self.bind_inverse)
+        if points.shape[0] == 1:
+            cached = getattr(self, "_operator", None)
+            if cached is None or not np.array_equal(cached[0], points[0]):
+                self._operator = (points[0].copy(),
+                                  skin.lbs_operator(self.index, self.weight, joints, points[0]))
+            out = skin.skin_static(self._operator[1], mats)
+        else:
+            if not hasattr(self, "_csr"):
+                self._csr = skin.sparse_weights(self.index, self.weight, joints)
+            out = skin.skin_dynamic(self._csr, mats, points)
+        if np.all(envelope == 1.0):
+            env[self.outputs[0]] = out
+        else:
+            env[self.outputs[0]] = points + envelope[:, None, None] * (out - points)
+
+
+def lower(item: SkinClusterSpec, b: Builder) -> None:
+    mesh = b.mesh(item.mesh, b.mark(item, "mesh"))
+    infl = []
+    for i, name in enumerate(item.influences):
+        b.node(name, b.mark(item, "influences", i), transform=True, what="influence")
+        if name in infl:
+            raise SpecError(f"influence '{name}' is listed twice", b.mark(item, "influences", i))
+        infl.append(name)
+    dense = _dense_weights(item, b, mesh, infl)
+    missing = int((dense.sum(axis=1) <= 0).sum())
+    if missing:
+        raise SpecError(f"{missing} of {len(dense)} vertices of mesh '{item.mesh}' have no skin "
+                        "weight", b.mark(item, "weights"))
+    index, weight = wk.top_k(dense, item.maxInfluences)
+    bind = []
+    for name in infl:
+        if item.bindPose is not None and name in item.bindPose:
+            bind.append(np.array(item.bindPose[name], dtype=np.float64))
+        else:
+            bind.append(b.rest_world[name])
+    bind = np.array(bind)
+    if item.bindPose is not None:
+        for name in item.bindPose:
+            if name not in infl:
+                raise SpecError(f"bindPose names '{name}', which is not an influence",
+                                b.mark(item, "bindPose", name, key=True))
+    if np.any(np.abs(np.linalg.det(bind[:, :3, :3])) < 1e-12):
+        raise SpecError("a bind matrix is singular", b.mark(item, "influences"))
+    src, dst = b.push_deformer(item.mesh)
+    name = _name(item)
+    b.emit(SkinClusterOp(label=f"skinCluster {name}", inputs=(src, f"{name}.envelope",
+                                                                *[b.world(n) for n in infl]),
+                         outputs=(dst,), origin=b.origin(b.mark(item, "type")),
+                         bind_inverse=np.linalg.inv(bind), index=index, weight=weight))
+
+
+def _dense_weights(item: SkinClusterSpec, b: Builder, mesh, infl: list[str]) -> np.ndarray:
+    """(V, influences) weights from the spec's rule, normalised later."""
+    points = mesh.rest
+    w = item.weights
+    mark = b.mark(item, "weights")
+    if w == "auto" or isinstance(w, AutoWeights):
+        power = w.power if isinstance(w, AutoWeights) else 4.0
+        return wk.auto_weights(points, [_segment(b, n) for n in infl], power)
+    if isinstance(w, ChainWeights):
+        for i, n in enumerate(w.along):
+            if n not in infl:
+                raise SpecError(f"chain joint '{n}' is not an influence of this skin cluster",
+                                b.mark(item, "weights", "along", i))
+        chain = np.array([b.rest_world[n][:3, 3] for n in w.along])
+        if np.any(np.linalg.norm(np.diff(chain, axis=0), axis=1) == 0):
+            raise SpecError("two consecutive chain joints are at the same place", mark)
+        part = wk.chain_weights(points, chain)
+        dense = np.zeros((len(points), len(infl)))
+        for col, n in enumerate(w.along):
+            dense[:, infl.index(n)] = part[:, col]
+        return dense
+    if isinstance(w, WeightsFile):
+        path = b.resolve_file(w.file, b.mark(item, "weights", "file"))
+        try:
+            with np.load(path, allow_pickle=False) as npz:
+                dense = np.asarray(npz["weights"], dtype=np.float64)
+        except FileNotFoundError:
+            raise SpecError(f"weights file '{w.file}' not found", mark) from None
+        except (OSError, ValueError, KeyError) as exc:
+            raise SpecError(f"weights file '{w.file}' is not an npz with a 'weights' array "
+                            f"({exc})", mark) from None
+        if dense.ndim != 2 or dense.shape != (len(points), len(infl)):
+            raise SpecError(f"weights file '{w.file}' has shape {dense.shape}; mesh "
+                            f"'{item.mesh}' needs ({len(points)}, {len(infl)}) (vertices, "
+                            "influences)", mark)
+        _check_values(dense, mark)
+        return dense
+    dense = np.zeros((len(points), len(infl)))
+    for name, value in w.items():
+        m = b.mark(item, "weights", name, key=True)
+        if name not in infl:
+            raise SpecError(f"weights name '{name}', which is not an influence", m)
+        col = infl.index(name)
+        if isinstance(value, float | int):
+            dense[:, col] = value
+            continue
+        for k, (vertex, weight) in enumerate(value):
+            if not 0 <= vertex < len(points):
+                raise SpecError(f"vertex {vertex} is out of range: mesh '{item.mesh}' has "
+                                f"{len(points)} vertices", b.mark(item, "weights", name, k))
+            dense[vertex, col] = weight
+    _check_values(dense, mark)
+    return dense
+
+
+def _check_values(dense: np.ndarray, mark) -> None:
+    if not np.isfinite(dense).all():
+        raise SpecError("skin weights contain NaN or infinity", mark)
+    if (dense < 0).any():
+        raise SpecError("skin weights must not be negative", mark)
+
+
+def _segment(b: Builder, joint: str) -> tuple[np.ndarray, np.ndarray]:
+    """An influence's bone: from it to its first child (a point for a leaf)."""
+    start = b.rest_world[joint][:3, 3]
+    for n in b.nodes.values():
+        if n.parent == joint and n.is_transform:
+            return start, b.rest_world[n.name][:3, 3]
+    return start, start
+
+
+KINDS = [Kind(section="deformers", model=SkinClusterSpec, type="skinCluster", declare=declare,
+              lower=lower)]

@@ -1,0 +1,45 @@
+"""Building blocks shared by every spec model (pydantic only; no numpy)."""
+
+from __future__ import annotations
+
+import re
+from typing import Annotated
+
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr
+
+_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+class StrictModel(BaseModel):
+    """Frozen, strict, and a misspelt key is an error (never silently dropped)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+    _path: tuple = PrivateAttr(default=())  # where in the document this came from
+
+
+def _identifier(value: str) -> str:
+    if not _IDENT.match(value):
+        raise ValueError(f"'{value}' is not a valid name (letters, digits and '_', "
+                         "not starting with a digit)")
+    return value
+
+
+def _address(value: str) -> str:
+    parts = value.split(".")
+    if len(parts) != 2 or not all(_IDENT.match(p) for p in parts):
+        raise ValueError(f"'{value}' is not an attribute address 'node.attribute'")
+    return value
+
+
+Identifier = Annotated[str, AfterValidator(_identifier)]
+AttrAddress = Annotated[str, AfterValidator(_address)]
+def _list_to_tuple(value):
+    """YAML gives lists; strict pydantic wants tuples for fixed-size vectors."""
+    return tuple(value) if isinstance(value, list) else value
+
+
+Vec3 = Annotated[tuple[float, float, float], BeforeValidator(_list_to_tuple)]
+Vec2 = Annotated[tuple[float, float], BeforeValidator(_list_to_tuple)]
+PositiveInt = Annotated[int, Field(ge=1)]
+
+ROTATE_ORDERS = ("xyz", "yzx", "zxy", "xzy", "yxz", "zyx")

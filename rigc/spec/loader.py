@@ -1,0 +1,193 @@
+"""Safe YAML loading that keeps line/column marks.
+
+PyYAML's libyaml composer (fast, C) builds the node graph; we convert it to
+plain Python ourselves so that we can reject duplicate keys, anchors/aliases
+(no alias bombs), non-finite numbers and absurd nesting, and remember where
+every value came from. Nothing is ever constructed from YAML tags.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from rigc.errors import Mark, SpecError
+
+MAX_FILE_BYTES = 16 * 1024 * 1024  # a spec larger than this is certainly a mistake
+MAX_DEPTH = 64
+_Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+_scalars = yaml.constructor.SafeConstructor()
+
+Path_ = tuple  # a path into the document: keys and list indices
+
+
+@dataclass
+class Document:
+    """A loaded YAML document: plain data plus where each piece came from."""
+
+    file: str
+    text: str
+    data: Any
+    value_marks: dict[tuple, Mark] = field(default_factory=dict)
+    key_marks: dict[tuple, Mark] = field(default_factory=dict)
+    block_starts: dict[tuple, tuple[str, Mark]] = field(default_factory=dict)
+
+    def mark(self, path: tuple, key: bool = False) -> Mark:
+        """The mark of `path` (or of its nearest recorded ancestor)."""
+        path = tuple(path)
+        while True:
+            if key and path in self.key_marks:
+                return self.key_marks[path]
+            if path in self.value_marks:
+                return self.value_marks[path]
+            if not path:
+                return Mark(self.file, 1, 1)
+            path = path[:-1]
+
+    def source_map(self, path: tuple):
+        """Map (line, col) inside a string value at `path` to a file mark.
+
+        Literal/folded block scalars (`|`, `>`) start on the line after the
+        indicator, indented; quoted scalars start one column after the quote.
+        """
+        style, start = self.block_starts.get(tuple(path), ("", self.mark(path)))
+        lines = self.text.splitlines()
+        if style in ("|", ">"):
+            first = start.line  # 1-based line of the indicator; content starts below
+            indent = 0
+            for ln in lines[first:]:
+                if ln.strip():
+                    indent = len(ln) - len(ln.lstrip(" "))
+                    break
+
+            def block_map(line: int, col: int) -> Mark:
+                return Mark(self.file, first + line, indent + col)
+
+            return block_map
+        shift = 1 if style in ("'", '"') else 0
+
+        def inline_map(line: int, col: int) -> Mark:
+            if line == 1:
+                return Mark(self.file, start.line, start.col + shift + col - 1)
+            return Mark(self.file, start.line + line - 1, col)
+
+        return inline_map
+
+
+def _mark(file: str, node: yaml.Node) -> Mark:
+    return Mark(file, node.start_mark.line + 1, node.start_mark.column + 1)
+
+
+def load_yaml_file(path: str | Path, display: str | None = None) -> Document:
+    """Read and parse a spec file; every failure is a located SpecError."""
+    path = Path(path)
+    name = display or str(path)
+    try:
+        size = path.stat().st_size
+    except FileNotFoundError:
+        raise SpecError(f"spec file '{name}' not found", Mark(name)) from None
+    except OSError as exc:
+        raise SpecError(f"cannot read '{name}': {exc.strerror}", Mark(name)) from None
+    if size > MAX_FILE_BYTES:
+        raise SpecError(f"'{name}' is {size} bytes; specs are limited to {MAX_FILE_BYTES} bytes",
+                        Mark(name))
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise SpecError(f"cannot read '{name}': {exc.strerror}", Mark(name)) from None
+    return load_yaml_text(raw, name)
+
+
+def load_yaml_text(raw: bytes | str, name: str) -> Document:
+    if isinstance(raw, bytes):
+        if b"\x00" in raw:
+            raise SpecError("file is binary, not YAML text (contains NUL bytes)", Mark(name, 1, 1))
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise SpecError(f"file is not UTF-8 text (byte {exc.start})", Mark(name, 1, 1)) from None
+    else:
+        text = raw
+    if not text.strip():
+        raise SpecError("spec file is empty", Mark(name, 1, 1))
+    try:
+        nodes = list(yaml.compose_all(text, Loader=_Loader))
+    except yaml.MarkedYAMLError as exc:
+        m = exc.problem_mark or exc.context_mark
+        where = Mark(name, m.line + 1, m.column + 1) if m else Mark(name, 1, 1)
+        problem = exc.problem or exc.context or "invalid YAML"
+        raise SpecError(f"YAML syntax error: {problem}", where) from None
+    except yaml.YAMLError as exc:
+        raise SpecError(f"YAML syntax error: {exc}", Mark(name, 1, 1)) from None
+    except RecursionError:
+        raise SpecError("YAML nesting is too deep", Mark(name, 1, 1)) from None
+    nodes = [n for n in nodes if n is not None]
+    if not nodes:
+        raise SpecError("spec file is empty", Mark(name, 1, 1))
+    if len(nodes) > 1:
+        raise SpecError("a spec file holds one YAML document, found several", _mark(name, nodes[1]))
+    doc = Document(file=name, text=text, data=None)
+    doc.data = _Converter(doc).convert(nodes[0], (), 0, set())
+    return doc
+
+
+class _Converter:
+    def __init__(self, doc: Document):
+        self.doc = doc
+
+    def convert(self, node: yaml.Node, path: tuple, depth: int, seen: set[int]) -> Any:
+        file = self.doc.file
+        if depth > MAX_DEPTH:
+            raise SpecError(f"nesting deeper than {MAX_DEPTH} levels", _mark(file, node))
+        if id(node) in seen:
+            raise SpecError("YAML anchors and aliases are not allowed in specs "
+                            "(write the value out, or use a component)", _mark(file, node))
+        seen.add(id(node))
+        self.doc.value_marks[path] = _mark(file, node)
+        if isinstance(node, yaml.ScalarNode):
+            return self.scalar(node, path)
+        if isinstance(node, yaml.SequenceNode):
+            return [self.convert(item, path + (i,), depth + 1, seen)
+                    for i, item in enumerate(node.value)]
+        if isinstance(node, yaml.MappingNode):
+            out: dict[str, Any] = {}
+            for knode, vnode in node.value:
+                if knode.tag == "tag:yaml.org,2002:merge":
+                    raise SpecError("YAML merge keys ('<<') are not allowed in specs",
+                                    _mark(file, knode))
+                if not isinstance(knode, yaml.ScalarNode):
+                    raise SpecError("mapping keys must be plain names", _mark(file, knode))
+                key = knode.value
+                if key in out:
+                    first = self.doc.key_marks[path + (key,)]
+                    raise SpecError(f"duplicate key '{key}' (first given at line {first.line})",
+                                    _mark(file, knode))
+                self.doc.key_marks[path + (key,)] = _mark(file, knode)
+                out[key] = self.convert(vnode, path + (key,), depth + 1, seen)
+            return out
+        raise SpecError("unsupported YAML node", _mark(file, node))
+
+    def scalar(self, node: yaml.ScalarNode, path: tuple) -> Any:
+        if node.tag not in _PLAIN_TAGS:
+            raise SpecError(f"YAML tag '{node.tag}' is not allowed in specs",
+                            _mark(self.doc.file, node))
+        if node.style:
+            self.doc.block_starts[path] = (node.style, _mark(self.doc.file, node))
+        value = _scalars.construct_object(node) if node.tag != _STR else node.value
+        if isinstance(value, float) and not math.isfinite(value):
+            raise SpecError(f"non-finite number '{node.value}'", _mark(self.doc.file, node))
+        return value
+
+
+_STR = "tag:yaml.org,2002:str"
+_PLAIN_TAGS = {
+    _STR,
+    "tag:yaml.org,2002:int",
+    "tag:yaml.org,2002:float",
+    "tag:yaml.org,2002:bool",
+    "tag:yaml.org,2002:null",
+}

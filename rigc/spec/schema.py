@@ -1,0 +1,165 @@
+"""The top-level spec model, assembled from the node registry, and its validation.
+
+Pydantic's errors are turned into located SpecErrors: `file:line:col`, the
+item's name and the dotted path of the attribute.
+"""
+
+from __future__ import annotations
+
+import re
+from functools import lru_cache
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import Field, ValidationError, create_model, field_validator
+
+from rigc.errors import SpecError
+from rigc.spec.base import Identifier, StrictModel
+from rigc.spec.loader import Document
+
+_RANGE = re.compile(r"^\s*(-?\d+(?:\.\d*)?)\s*:\s*(-?\d+(?:\.\d*)?)\s*$")
+
+
+def parse_frame_range(text: str) -> tuple[float, float]:
+    """'A:B' (both ends included) -> (A, B); raises ValueError with a clear message."""
+    m = _RANGE.match(str(text))
+    if not m:
+        raise ValueError(f"'{text}' is not a frame range 'A:B'")
+    a, b = float(m.group(1)), float(m.group(2))
+    if b < a:
+        raise ValueError(f"frame range '{text}' ends before it starts")
+    return a, b
+
+
+class GoldenTests(StrictModel):
+    frames: list[float] = Field(min_length=1)
+    atol: float = Field(1e-4, gt=0)
+
+
+class TestsSpec(StrictModel):
+    golden: GoldenTests | None = None
+
+
+class Header(StrictModel):
+    rigc: Literal[1]
+    name: Identifier
+    description: str | None = None
+    units: Literal["cm", "m"] = "cm"
+    fps: float = Field(24.0, gt=0, le=10000)
+    frames: str = "1:24"
+    tests: TestsSpec = Field(default_factory=TestsSpec)
+
+    @field_validator("frames")
+    @classmethod
+    def _range(cls, value: str) -> str:
+        parse_frame_range(value)
+        return value
+
+
+@lru_cache(maxsize=1)
+def spec_model():
+    """The Spec model: the header plus one field per registry section."""
+    from rigc.nodes import registry
+
+    kinds, sections = registry.load()
+    fields: dict[str, Any] = {}
+    by_section: dict[str, list] = {}
+    for k in kinds:
+        by_section.setdefault(k.section, []).append(k)
+    for name, ks in by_section.items():
+        if len(ks) == 1:
+            item = ks[0].model
+        else:
+            item = Annotated[Union[tuple(k.model for k in ks)], Field(discriminator="type")]
+        fields[name] = (list[item], Field(default_factory=list))
+    for s in sections:
+        fields[s.name] = (s.annotation, Field(default_factory=s.default))
+    return create_model("Spec", __base__=Header, **fields), kinds, sections
+
+
+def validate(doc: Document):
+    """Plain data -> frozen Spec, with every error located in the file."""
+    if not isinstance(doc.data, dict):
+        got = type(doc.data).__name__
+        raise SpecError(f"a spec must be a mapping of sections (got a {got})", doc.mark(()))
+    model, kinds, _ = spec_model()
+    try:
+        spec = model.model_validate(doc.data)
+    except ValidationError as exc:
+        raise _located(exc, doc) from None
+    for k in kinds:
+        for i, item in enumerate(getattr(spec, k.section)):
+            item._path = (k.section, i)
+    return spec
+
+
+def _located(exc: ValidationError, doc: Document) -> SpecError:
+    found: list[tuple[str, Any]] = []
+    seen = set()
+    for err in exc.errors(include_url=False):
+        path, tail = _walk(doc.data, err["loc"])
+        kind = err["type"]
+        if kind == "extra_forbidden":
+            message = f"unknown key '{tail}'" + _suggest(doc.data, path, tail)
+            mark = doc.mark(path + (tail,), key=True)
+        elif kind == "missing":
+            message = f"missing required field '{tail}'"
+            mark = doc.mark(path)
+        else:
+            if tail is not None:
+                path = path + (tail,)
+            message = err["msg"].replace("Value error, ", "")
+            mark = doc.mark(path)
+        where = _describe(doc.data, path if kind not in ("extra_forbidden",) else path)
+        text = f"{where}: {message}" if where else message
+        if (text, mark) not in seen:
+            seen.add((text, mark))
+            found.append((text, mark))
+    first, *more = found[:20]
+    return SpecError(first[0], first[1], more=tuple(more))
+
+
+def _walk(data, loc) -> tuple[tuple, Any]:
+    """Follow pydantic's loc through the data, skipping union-branch labels."""
+    path: list = []
+    cur = data
+    loc = list(loc)
+    for i, comp in enumerate(loc):
+        last = i == len(loc) - 1
+        if isinstance(cur, dict) and isinstance(comp, str) and comp in cur:
+            path.append(comp)
+            cur = cur[comp]
+        elif isinstance(cur, list) and isinstance(comp, int) and 0 <= comp < len(cur):
+            path.append(comp)
+            cur = cur[comp]
+        elif last and isinstance(comp, (str, int)) and isinstance(cur, dict):
+            return tuple(path), comp
+        # else: a union branch label or tag: skip it
+    return tuple(path), None
+
+
+def _describe(data, path: tuple) -> str:
+    """'joints[1] (elbow).translate' — names the node and the attribute."""
+    out = ""
+    cur = data
+    for comp in path:
+        if isinstance(comp, int):
+            out += f"[{comp}]"
+            cur = cur[comp] if isinstance(cur, list) and comp < len(cur) else None
+            if isinstance(cur, dict) and isinstance(cur.get("name"), str):
+                out += f" ({cur['name']})"
+        else:
+            out += ("." if out else "") + str(comp)
+            cur = cur.get(comp) if isinstance(cur, dict) else None
+    return out
+
+
+def _suggest(data, path: tuple, key) -> str:
+    import difflib
+
+    model, _, _ = spec_model()
+    if not path:
+        names = list(model.model_fields)
+    else:
+        return ""
+    close = difflib.get_close_matches(str(key), names, n=1)
+    return f" (did you mean '{close[0]}'?)" if close else ""
