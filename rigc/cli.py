@@ -1,0 +1,226 @@
+"""The `rigc` command: a thin click layer over rigc.api.
+
+Exit codes: 0 success; 1 a check failed (golden mismatch) or evaluation
+produced unusable values; 2 invalid input (spec, option or file), reported
+as `file:line:col: error: message`; 3 an internal error (a bug in rigc).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import sys
+from pathlib import Path
+
+import click
+
+from rigc.errors import RigcError, SpecError, Mark
+
+
+def _guard(fn):
+    """Turn rigc's errors into located messages and exit codes, never tracebacks."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except RigcError as exc:
+            click.echo(exc.format(), err=True)
+            sys.exit(exc.exit_code)
+        except KeyboardInterrupt:
+            click.echo("interrupted", err=True)
+            sys.exit(130)
+        except (click.exceptions.Exit, click.ClickException, SystemExit):
+            raise
+        except Exception as exc:  # a bug: say so plainly
+            if os.environ.get("RIGC_DEBUG"):
+                raise
+            click.echo(f"internal error: {type(exc).__name__}: {exc} "
+                       "(set RIGC_DEBUG=1 for a traceback)", err=True)
+            sys.exit(3)
+
+    return wrapper
+
+
+def _overrides(values: tuple[str, ...]) -> dict[str, float]:
+    out = {}
+    for item in values:
+        address, sep, value = item.partition("=")
+        if not sep:
+            raise SpecError(f"--set expects node.attribute=value, got '{item}'", Mark("--set"))
+        try:
+            number = float(value)
+        except ValueError:
+            raise SpecError(f"--set {address}: '{value}' is not a number", Mark("--set")) from None
+        if number != number or number in (float("inf"), float("-inf")):
+            raise SpecError(f"--set {address}: value must be finite", Mark("--set"))
+        out[address.strip()] = number
+    return out
+
+
+def _frames(text: str | None, program) -> "np.ndarray":
+    import numpy as np
+
+    from rigc.spec.schema import parse_frame_range
+
+    if text is None:
+        a, b = program.frame_range
+    else:
+        try:
+            a, b = parse_frame_range(text)
+        except ValueError as exc:
+            raise SpecError(str(exc), Mark("--frames")) from None
+    return np.arange(a, b + 1e-9, 1.0)
+
+
+def _load(spec: str):
+    from rigc.api import load
+
+    return load(spec)
+
+
+@click.group()
+@click.version_option(package_name="rigc")
+def main() -> None:
+    """rigc: compile YAML character rigs into evaluated, tested meshes."""
+
+
+@main.command()
+@click.argument("spec", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", "out_dir", default="out", show_default=True,
+              help="Folder for the compiled program <stem>.rigc.")
+@_guard
+def build(spec: str, out_dir: str) -> None:
+    """Validate and compile SPEC; print a summary and write the compiled program."""
+    program = _load(spec)
+    s = program.summary
+    a, b = program.frame_range
+    kinds = ", ".join(f"{n} {k}" for k, n in s["kinds"].items())
+    click.echo(f"{program.name}: {s['nodes']} nodes ({kinds}), {s['joints']} joints, "
+               f"{s['meshes']} meshes, {s['vertices']} vertices, {s['deformers']} deformers, "
+               f"{s['ops']} ops; frames {a:g}:{b:g} at {program.fps:g} fps")
+    target = Path(out_dir) / (Path(spec).stem + ".rigc")
+    if Path(spec).suffix != ".rigc":
+        program.save(target)
+        click.echo(f"wrote {target}")
+
+
+@main.command()
+@click.argument("spec", type=click.Path(dir_okay=False))
+@click.option("--frame", type=float, required=True, help="Frame to evaluate (fractional ok).")
+@click.option("--set", "sets", multiple=True, metavar="NODE.ATTR=VALUE",
+              help="Override an attribute's base value (repeatable).")
+@click.option("-o", "--output", default=None,
+              help="Mesh file: .obj, .ply or .npz (default out/<stem>.obj).")
+@click.option("--joints", "joints_out", default=None, type=click.Path(dir_okay=False),
+              help="Write every transform's world matrix (4x4, column vectors) as JSON.")
+@_guard
+def pose(spec: str, frame: float, sets, output, joints_out) -> None:
+    """Evaluate one frame of SPEC and write its meshes."""
+    import numpy as np
+
+    from rigc.io.atomic import atomic_save_npz, atomic_write_text
+
+    program = _load(spec)
+    overrides = _overrides(sets)
+    result = program.evaluate([frame], overrides)
+    output = output or str(Path("out") / (Path(spec).stem + ".obj"))
+    out = Path(output)
+    if out.suffix == ".npz":
+        arrays = {n: np.asarray(p, dtype=np.float32) for n, p in result.meshes.items()}
+        arrays["frames"] = result.frames
+        atomic_save_npz(out, arrays)
+        written = [out]
+    elif out.suffix in (".obj", ".ply"):
+        from rigc.io.meshio import write_mesh
+
+        written = []
+        for m in program.meshes:
+            target = out if len(program.meshes) == 1 else out.with_name(
+                f"{out.stem}.{m.name}{out.suffix}")
+            write_mesh(target, result.meshes[m.name][0], m.faces, m.uvs)
+            written.append(target)
+    else:
+        raise SpecError(f"output '{output}' must end in .obj, .ply or .npz", Mark("-o"))
+    if joints_out:
+        data = {n: m[0].tolist() for n, m in result.matrices.items()}
+        atomic_write_text(joints_out, json.dumps(data, indent=1) + "\n")
+        written.append(Path(joints_out))
+    click.echo("wrote " + ", ".join(str(w) for w in written))
+
+
+@main.command()
+@click.argument("spec", type=click.Path(dir_okay=False))
+@click.option("--frames", "frame_range", default=None, metavar="A:B",
+              help="Frames to bake, both ends included (default: the spec's range).")
+@click.option("--set", "sets", multiple=True, metavar="NODE.ATTR=VALUE")
+@click.option("-o", "--output", default=None, help="npz file (default out/<stem>.npz).")
+@_guard
+def bake(spec: str, frame_range, sets, output) -> None:
+    """Evaluate a frame range of SPEC in chunks and write an npz of meshes."""
+    from rigc.io.bake import bake as run_bake
+
+    program = _load(spec)
+    frames = _frames(frame_range, program)
+    out = Path(output or Path("out") / (Path(spec).stem + ".npz"))
+    if out.suffix != ".npz":
+        raise SpecError(f"bake output '{out}' must end in .npz", Mark("-o"))
+    run_bake(program, frames, out, _overrides(sets))
+    click.echo(f"wrote {out} ({len(frames)} frames)")
+
+
+@main.group()
+def golden() -> None:
+    """Golden-mesh regression files: update and check."""
+
+
+def _specs(specs: tuple[str, ...]) -> list[str]:
+    if specs:
+        return list(specs)
+    found = sorted(str(p) for p in Path("specs").glob("*.yaml"))
+    if not found:
+        raise SpecError("no specs given and none found under specs/", Mark("specs"))
+    return found
+
+
+@golden.command("update")
+@click.argument("specs", nargs=-1, required=True)
+@click.option("--golden-dir", default="golden", show_default=True)
+@_guard
+def golden_update(specs, golden_dir) -> None:
+    """Write golden meshes for each SPEC's test frames (only when a change is intended)."""
+    from rigc.io import golden as store
+
+    for spec in specs:
+        folder = store.update(_load(spec), spec, Path(golden_dir))
+        click.echo(f"updated {folder}")
+
+
+@golden.command("check")
+@click.argument("specs", nargs=-1)
+@click.option("--golden-dir", default="golden", show_default=True)
+@click.option("--report", default="out/golden_report.json", show_default=True,
+              help="Machine-readable report (JSON).")
+@_guard
+def golden_check(specs, golden_dir, report) -> None:
+    """Compare each SPEC (default: all of specs/) with its golden meshes."""
+    from rigc.io import golden as store
+
+    checks = []
+    for spec in _specs(specs):
+        result = store.check(_load(spec), spec, Path(golden_dir))
+        checks.append(result)
+        status = "ok" if result.ok else "FAIL"
+        click.echo(f"{status:4} {spec}" + (f": {result.message}" if result.message else ""))
+        for m in result.meshes:
+            click.echo(f"     {m.mesh}: {m.message}")
+    store.write_report(Path(report), checks)
+    failed = [c for c in checks if not c.ok]
+    click.echo(f"{len(checks) - len(failed)} passed, {len(failed)} failed; report: {report}")
+    if failed:
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,101 @@
+"""Golden meshes: the product's memory of what every shipped rig produces.
+
+golden/<spec stem>/meshes.npz holds float32 (frames, vertices, 3) per mesh
+and `frames`; meta.json records the rigc and schema versions, the spec hash,
+the frames, vertex counts and tolerance. Checks compare with a tolerance on
+each vertex's distance, never bytes.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from rigc import SCHEMA_VERSION, __version__
+from rigc.errors import Mark, SpecError
+from rigc.evaluate.program import Program
+from rigc.io.atomic import atomic_save_npz, atomic_write_text
+
+
+@dataclass
+class MeshCheck:
+    mesh: str
+    ok: bool
+    message: str
+    worst_frame: float | None = None
+    worst_vertex: int | None = None
+    worst_error: float | None = None
+
+
+@dataclass
+class SpecCheck:
+    spec: str
+    ok: bool
+    meshes: list[MeshCheck] = field(default_factory=list)
+    message: str = ""
+
+
+def golden_frames(program: Program, spec: str) -> tuple[list[float], float]:
+    g = program.tests.get("golden")
+    if not g:
+        raise SpecError("spec has no 'tests: {golden: {frames: [...]}}' section",
+                        Mark(spec))
+    return [float(f) for f in g["frames"]], float(g["atol"])
+
+
+def update(program: Program, spec: str, root: Path) -> Path:
+    frames, atol = golden_frames(program, spec)
+    result = program.evaluate(frames)
+    folder = root / Path(spec).stem
+    arrays = {name: pts.astype(np.float32) for name, pts in result.meshes.items()}
+    arrays["frames"] = np.asarray(frames, dtype=np.float64)
+    atomic_save_npz(folder / "meshes.npz", arrays)
+    meta = {"rigc": __version__, "schema": SCHEMA_VERSION, "spec_hash": program.spec_hash,
+            "frames": frames, "atol": atol,
+            "vertex_counts": {m.name: m.vertex_count for m in program.meshes}}
+    atomic_write_text(folder / "meta.json", json.dumps(meta, indent=2) + "\n")
+    return folder
+
+
+def check(program: Program, spec: str, root: Path) -> SpecCheck:
+    frames, atol = golden_frames(program, spec)
+    folder = root / Path(spec).stem
+    if not (folder / "meshes.npz").exists():
+        return SpecCheck(spec, False, message=f"no golden in {folder} (run 'rigc golden update "
+                                              f"{spec}')")
+    with np.load(folder / "meshes.npz", allow_pickle=False) as npz:
+        stored = {k: npz[k] for k in npz.files}
+    gold_frames = stored.pop("frames")
+    if len(gold_frames) != len(frames) or not np.allclose(gold_frames, frames):
+        return SpecCheck(spec, False, message=f"golden frames {gold_frames.tolist()} differ from "
+                                              f"the spec's test frames {frames}")
+    result = program.evaluate(frames)
+    out = SpecCheck(spec, True)
+    for name, pts in result.meshes.items():
+        if name not in stored:
+            out.meshes.append(MeshCheck(name, False, "mesh has no golden"))
+            continue
+        gold = stored.pop(name)
+        if gold.shape != pts.shape:
+            out.meshes.append(MeshCheck(name, False, f"vertex count changed: golden has "
+                                                     f"{gold.shape[1]}, now {pts.shape[1]}"))
+            continue
+        err = np.linalg.norm(pts - gold.astype(np.float64), axis=-1)  # (F, V)
+        f, v = np.unravel_index(int(np.argmax(err)), err.shape)
+        worst = float(err[f, v])
+        ok = worst <= atol
+        msg = (f"max error {worst:.3g} at frame {frames[f]:g}, vertex {v}"
+               + ("" if ok else f" (tolerance {atol:g})"))
+        out.meshes.append(MeshCheck(name, ok, msg, frames[f], int(v), worst))
+    for name in stored:
+        out.meshes.append(MeshCheck(name, False, "golden mesh no longer produced by the spec"))
+    out.ok = all(m.ok for m in out.meshes)
+    return out
+
+
+def write_report(path: Path, checks: list[SpecCheck]) -> None:
+    data = {"ok": all(c.ok for c in checks), "specs": [asdict(c) for c in checks]}
+    atomic_write_text(path, json.dumps(data, indent=2) + "\n")
