@@ -12,7 +12,7 @@ from rigc.compile.builder import Builder, MeshRecord
 from rigc.errors import SpecError
 from rigc.evaluate.ops import Op
 from rigc.nodes.registry import Kind
-from rigc.spec.base import Identifier, StrictModel, Vec2, Vec3
+from rigc.spec.base import Identifier, Int2, StrictModel, Vec2, Vec3
 
 
 class TubeSource(StrictModel):
@@ -36,7 +36,7 @@ class CapsuleSource(StrictModel):
 
 class GridSource(StrictModel):
     size: Vec2 = (1.0, 1.0)
-    divisions: tuple[int, int] = (10, 10)
+    divisions: Int2 = (10, 10)
     plane: Literal["xy", "xz", "yz"] = "xz"
     center: Vec3 = (0.0, 0.0, 0.0)
 
@@ -80,7 +80,11 @@ def lower(item: MeshSpec, b: Builder) -> None:
         from rigc.io.meshio import read_mesh
 
         mark = b.mark(item, "file")
-        data = read_mesh(b.resolve_file(item.file, mark), mark)
+        path = b.resolve_file(item.file, mark)
+        try:
+            data = read_mesh(path, mark)
+        except SpecError as exc:  # name the file as the spec wrote it
+            raise SpecError(exc.message.replace(str(path), item.file), mark) from None
         rec.rest, rec.faces, rec.uvs = data.vertices, data.faces, data.uvs
     else:
         mesh = _procedural(item, b)

@@ -40,6 +40,7 @@ def _list_to_tuple(value):
 
 Vec3 = Annotated[tuple[float, float, float], BeforeValidator(_list_to_tuple)]
 Vec2 = Annotated[tuple[float, float], BeforeValidator(_list_to_tuple)]
+Int2 = Annotated[tuple[int, int], BeforeValidator(_list_to_tuple)]
 PositiveInt = Annotated[int, Field(ge=1)]
 
 ROTATE_ORDERS = ("xyz", "yzx", "zxy", "xzy", "yxz", "zyx")

@@ -150,6 +150,8 @@ class _Converter:
         self.doc.value_marks[path] = _mark(file, node)
         if isinstance(node, yaml.ScalarNode):
             return self.scalar(node, path)
+        if node.tag not in _PLAIN_TAGS:
+            raise SpecError(f"YAML tag '{node.tag}' is not allowed in specs", _mark(file, node))
         if isinstance(node, yaml.SequenceNode):
             return [self.convert(item, path + (i,), depth + 1, seen)
                     for i, item in enumerate(node.value)]
@@ -172,9 +174,6 @@ class _Converter:
         raise SpecError("unsupported YAML node", _mark(file, node))
 
     def scalar(self, node: yaml.ScalarNode, path: tuple) -> Any:
-        if node.tag not in _PLAIN_TAGS:
-            raise SpecError(f"YAML tag '{node.tag}' is not allowed in specs",
-                            _mark(self.doc.file, node))
         if node.style:
             self.doc.block_starts[path] = (node.style, _mark(self.doc.file, node))
         value = _scalars.construct_object(node) if node.tag != _STR else node.value
@@ -190,4 +189,6 @@ _PLAIN_TAGS = {
     "tag:yaml.org,2002:float",
     "tag:yaml.org,2002:bool",
     "tag:yaml.org,2002:null",
+    "tag:yaml.org,2002:seq",
+    "tag:yaml.org,2002:map",
 }

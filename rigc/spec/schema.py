@@ -96,8 +96,12 @@ def _located(exc: ValidationError, doc: Document) -> SpecError:
     found: list[tuple[str, Any]] = []
     seen = set()
     for err in exc.errors(include_url=False):
-        path, tail = _walk(doc.data, err["loc"])
         kind = err["type"]
+        if kind in ("extra_forbidden", "missing") and err["loc"]:
+            path, _ = _walk(doc.data, err["loc"][:-1])
+            tail = err["loc"][-1]
+        else:
+            path, tail = _walk(doc.data, err["loc"])
         if kind == "extra_forbidden":
             message = f"unknown key '{tail}'" + _suggest(doc.data, path, tail)
             mark = doc.mark(path + (tail,), key=True)
@@ -109,7 +113,7 @@ def _located(exc: ValidationError, doc: Document) -> SpecError:
                 path = path + (tail,)
             message = err["msg"].replace("Value error, ", "")
             mark = doc.mark(path)
-        where = _describe(doc.data, path if kind not in ("extra_forbidden",) else path)
+        where = _describe(doc.data, path)
         text = f"{where}: {message}" if where else message
         if (text, mark) not in seen:
             seen.add((text, mark))

@@ -1,0 +1,488 @@
+"""Constraints: orient, point, parent, aim and scale, in the `constraints:` section.
+
+    constraints:
+      - {type: orient, driven: wrist_half, targets: [wrist, wrist_rest], axes: [x]}
+      - type: point
+        driven: ik_ctrl
+        targets: [{node: hand_loc, weight: 1}, {node: hip_loc, weight: 0}]
+        maintainOffset: true
+
+Each constraint is a node (`name:`, default `<driven>_<type>Constraint`)
+with one weight attribute per target, `w0, w1, ...` (aliased `<target>W<i>`
+as in Maya), and `blend` (0..1); all animatable. It is a *blending* driver:
+it claims only the driven's channels on `axes` (default all) and reads their
+base values (`slot@base`), so the driven keeps its own value where
+the weights sum to zero or blend is 0:
+
+* translate/scale: final = base + blend · (constrained - base);
+* rotate: the base orientation (claimed channels' base values with the
+  other channels' final values) is slerped towards the constrained one by
+  blend, then decomposed on the Euler branch nearest the base channel values
+  (no flips); only the claimed channels are written.
+
+maintainOffset captures, per target, the offset at the rest pose
+(b.rest_world), so the rest pose is unchanged; it is in the target's frame
+for orient/parent, in the driven's parent space for point, and a ratio for
+scale. Aim degenerate cases: rigc.kernels.constraint.aim_rotation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, field_validator, model_validator
+
+from rigc.compile.builder import AttrDef, Builder, NodeInfo
+from rigc.compile.hierarchy import CHANNELS
+from rigc.errors import SpecError
+from rigc.evaluate.ops import Op
+from rigc.kernels import constraint as ck
+from rigc.kernels.channels import world_rotation_to_rotate_matrix, world_translation_to_channels
+from rigc.kernels.rotation import euler_to_matrix, matrix_to_euler, orthonormalize
+from rigc.kernels.xform import invert_affine
+from rigc.nodes.registry import Kind
+from rigc.spec.base import Identifier, StrictModel, Vec3
+
+Axis = Literal["x", "y", "z"]
+
+
+class Target(StrictModel):
+    node: Identifier
+    weight: float = Field(1.0, ge=0)
+
+
+class ConstraintSpec(StrictModel):
+    name: Identifier | None = None
+    driven: Identifier
+    targets: list[Identifier | Target] = Field(min_length=1)
+    axes: list[Axis] = Field(default_factory=lambda: ["x", "y", "z"], min_length=1)
+    maintainOffset: bool = False
+    blend: float = Field(1.0, ge=0, le=1)
+
+    @field_validator("axes")
+    @classmethod
+    def _unique(cls, value: list[str]) -> list[str]:
+        if len(set(value)) != len(value):
+            raise ValueError(f"axes {value} name an axis twice")
+        return value
+
+
+class OrientSpec(ConstraintSpec):
+    type: Literal["orient"]
+    interpType: Literal[ck.INTERP_TYPES] = "average"  # type: ignore[valid-type]
+
+
+class PointSpec(ConstraintSpec):
+    type: Literal["point"]
+
+
+class ScaleSpec(ConstraintSpec):
+    type: Literal["scale"]
+
+
+class ParentSpec(ConstraintSpec):
+    """Translate and rotate; `axes` applies to both."""
+
+    type: Literal["parent"]
+    interpType: Literal[ck.INTERP_TYPES] = "average"  # type: ignore[valid-type]
+
+
+class AimSpec(ConstraintSpec):
+    """Turn aimVector (node frame) towards the weighted target position.
+
+    worldUpType: scene (+Y), vector (worldUpVector, world space), object
+    (towards worldUpObject's position), objectRotation (worldUpVector in
+    worldUpObject's frame).
+    """
+
+    type: Literal["aim"]
+    aimVector: Vec3 = (1.0, 0.0, 0.0)
+    upVector: Vec3 = (0.0, 1.0, 0.0)
+    worldUpType: Literal["scene", "vector", "object", "objectRotation"] = "scene"
+    worldUpVector: Vec3 = (0.0, 1.0, 0.0)
+    worldUpObject: Identifier | None = None
+
+    @model_validator(mode="after")
+    def _vectors(self):
+        aim, up = np.array(self.aimVector), np.array(self.upVector)
+        if np.linalg.norm(aim) == 0 or np.linalg.norm(up) == 0:
+            raise ValueError("aimVector and upVector must not be zero")
+        if np.linalg.norm(np.cross(aim, up)) <= 1e-9 * np.linalg.norm(aim) * np.linalg.norm(up):
+            raise ValueError("aimVector and upVector must not be parallel")
+        needs_object = self.worldUpType in ("object", "objectRotation")
+        if needs_object != (self.worldUpObject is not None):
+            raise ValueError(f"worldUpType {self.worldUpType} "
+                             + ("needs worldUpObject" if needs_object else
+                                "does not use worldUpObject"))
+        return self
+
+
+# which channel vectors each type writes
+_WRITES = {"orient": ("rotate",), "point": ("translate",), "scale": ("scale",),
+           "parent": ("translate", "rotate"), "aim": ("rotate",)}
+
+
+def _name(item: ConstraintSpec) -> str:
+    return item.name or f"{item.driven}_{item.type}Constraint"
+
+
+def _targets(item: ConstraintSpec) -> list[tuple[str, float]]:
+    return [(t, 1.0) if isinstance(t, str) else (t.node, t.weight) for t in item.targets]
+
+
+def _mask(item: ConstraintSpec) -> list[int]:
+    return sorted("xyz".index(a) for a in item.axes)
+
+
+def declare(item: ConstraintSpec, b: Builder) -> None:
+    attrs = {f"w{i}": AttrDef(default=w, minimum=0.0) for i, (_, w) in enumerate(_targets(item))}
+    attrs["blend"] = AttrDef(default=item.blend, minimum=0.0, maximum=1.0)
+    aliases = {f"{t}W{i}": f"w{i}" for i, (t, _) in enumerate(_targets(item))}
+    b.add_node(NodeInfo(name=_name(item), kind=f"{item.type}Constraint",
+                        mark=b.mark(item, "type"), attrs=attrs, aliases=aliases))
+
+
+def drive(item: ConstraintSpec, b: Builder) -> None:
+    label = f"{item.type}Constraint {_name(item)}"
+    b.node(item.driven, b.mark(item, "driven"), transform=True, what="driven node")
+    seen: set[str] = set()
+    for i, (t, _) in enumerate(_targets(item)):
+        mark = b.mark(item, "targets", i)
+        b.node(t, mark, transform=True, what="target")
+        if t == item.driven:
+            raise SpecError(f"'{t}' cannot constrain itself", mark)
+        if t in seen:
+            raise SpecError(f"target '{t}' is listed twice", mark)
+        seen.add(t)
+    if isinstance(item, AimSpec) and item.worldUpObject is not None:
+        b.node(item.worldUpObject, b.mark(item, "worldUpObject"), transform=True,
+               what="worldUpObject")
+    for vec in _WRITES[item.type]:
+        for i in _mask(item):
+            b.drive(f"{item.driven}.{CHANNELS[vec][i]}", label, b.mark(item, "driven"),
+                    blends=True)
+
+
+# -- ops -----------------------------------------------------------------------
+
+def _stack(env, slots) -> np.ndarray:
+    """(F|1, 3) from three channel slots."""
+    return np.stack(np.broadcast_arrays(*[env[s] for s in slots]), axis=-1)
+
+
+class _Inputs:
+    """Reads an op's inputs in order."""
+
+    def __init__(self, env, slots):
+        self.env, self.slots, self.i = env, slots, 0
+
+    def take(self, n: int = 1) -> list[np.ndarray]:
+        out = [self.env[s] for s in self.slots[self.i:self.i + n]]
+        self.i += n
+        return out
+
+    def vec(self) -> np.ndarray:
+        return np.stack(np.broadcast_arrays(*self.take(3)), axis=-1)
+
+
+@dataclass
+class _ConstraintOp(Op):
+    """inputs: N target worlds, N weights, blend, [parent world], then per type.
+
+    outputs: the claimed channels, translate before rotate, x before z.
+    """
+
+    n_targets: int = 1
+    has_parent: bool = False
+    axes: list = field(default_factory=list)  # claimed channel indices
+    offsets: np.ndarray = None  # per target, type-specific
+
+    def _common(self, env):
+        src = _Inputs(env, self.inputs)
+        targets = np.stack(np.broadcast_arrays(*src.take(self.n_targets)), axis=-3)  # (F,N,4,4)
+        weights = np.stack(np.broadcast_arrays(*src.take(self.n_targets)), axis=-1)  # (F,N)
+        weights, has_weight = ck.normalized_weights(weights)
+        blend = np.clip(src.take()[0], 0.0, 1.0)
+        effective = np.where(has_weight, blend, 0.0)
+        parent = src.take()[0] if self.has_parent else None
+        return src, targets, weights, effective, parent
+
+    def _write(self, env, values: np.ndarray, first: int = 0) -> int:
+        for k, i in enumerate(self.axes):
+            env[self.outputs[first + k]] = np.ascontiguousarray(values[..., i])
+        return first + len(self.axes)
+
+
+def _blend_linear(base: np.ndarray, target: np.ndarray, effective: np.ndarray) -> np.ndarray:
+    return base + effective[..., None] * (target - base)
+
+
+@dataclass
+class _RotationOp(_ConstraintOp):
+    rotate_order: str = "xyz"
+    has_joint_orient: bool = False
+
+    def _rotation_channels(self, src: _Inputs):
+        rotate = src.vec()
+        jo = src.vec() if self.has_joint_orient else None
+        ra = src.vec()
+        return rotate, jo, ra
+
+    def _to_channels(self, world_rot, effective, parent, base, jo, ra) -> np.ndarray:
+        """Slerp base -> constrained by `effective`, decompose nearest the base values."""
+        target = world_rotation_to_rotate_matrix(world_rot, parent, jo, ra)
+        if not np.all(effective == 1.0):
+            own = euler_to_matrix(np.radians(base), self.rotate_order)
+            target = ck.slerp_rotations(own, target, effective)
+        hint = np.radians(base)
+        out = np.degrees(matrix_to_euler(target, self.rotate_order, hint=hint))
+        return np.where(effective[..., None] == 0.0, base, out)
+
+    def _world_base(self, parent, base, jo, ra) -> np.ndarray:
+        """The node's world rotation from its base channel values (for fallbacks)."""
+        r = euler_to_matrix(np.radians(base), self.rotate_order)
+        if jo is not None:
+            r = euler_to_matrix(np.radians(jo), "xyz") @ r
+        r = r @ euler_to_matrix(np.radians(ra), "xyz")
+        return r if parent is None else orthonormalize(parent[..., :3, :3]) @ r
+
+
+@dataclass
+class OrientConstraintOp(_RotationOp):
+    """offsets (N,3,3): per target, the rotation applied in the target's frame."""
+
+    KIND = "orientConstraint"
+    interp: str = "average"
+
+    def run(self, env, ctx) -> None:
+        src, targets, weights, effective, parent = self._common(env)
+        base, jo, ra = self._rotation_channels(src)
+        rot = orthonormalize(targets[..., :3, :3]) @ self.offsets
+        world = ck.blend_rotations(rot, weights, self.interp)
+        self._write(env, self._to_channels(world, effective, parent, base, jo, ra))
+
+
+@dataclass
+class PointConstraintOp(_ConstraintOp):
+    """offsets (N,3): per target, added in the driven's parent space."""
+
+    KIND = "pointConstraint"
+
+    def run(self, env, ctx) -> None:
+        src, targets, weights, effective, parent = self._common(env)
+        base = src.vec()
+        pos = ck.weighted_points(targets[..., :3, 3], weights)
+        local = world_translation_to_channels(pos, parent) + weights @ self.offsets
+        self._write(env, _blend_linear(base, local, effective))
+
+
+@dataclass
+class ScaleConstraintOp(_ConstraintOp):
+    """offsets (N,3): per target, multiplies the target's scale.
+
+    Channel scale = weighted target world scales (column norms) / the scale
+    of the driven's parent frame (parent world column norms, divided by the
+    parent's scale channels under segment scale compensation). Exact when the
+    parent frame's scale is uniform or aligned with the node's axes.
+    """
+
+    KIND = "scaleConstraint"
+    compensate: bool = False  # inputs end with the parent's scale channels
+
+    def run(self, env, ctx) -> None:
+        src, targets, weights, effective, parent = self._common(env)
+        base = src.vec()
+        scale = np.linalg.norm(targets[..., :3, :3], axis=-2) * self.offsets  # (F,N,3)
+        wanted = np.einsum("...n,...ni->...i", weights, scale)
+        if parent is not None:
+            frame = np.linalg.norm(parent[..., :3, :3], axis=-2)
+            if self.compensate:
+                frame = frame / _nonzero(src.vec())
+            wanted = wanted / _nonzero(frame)
+        self._write(env, _blend_linear(base, wanted, effective))
+
+
+def _nonzero(x: np.ndarray) -> np.ndarray:
+    """x with exact zeros replaced by 1 (a zero scale cannot be divided out)."""
+    return np.where(x == 0.0, 1.0, x)
+
+
+@dataclass
+class ParentConstraintOp(_RotationOp):
+    """offsets (N,4,4): per target, the driven's rest matrix in the target's frame."""
+
+    KIND = "parentConstraint"
+    interp: str = "average"
+
+    def run(self, env, ctx) -> None:
+        src, targets, weights, effective, parent = self._common(env)
+        base_t = src.vec()
+        base_r, jo, ra = self._rotation_channels(src)
+        placed = targets @ self.offsets
+        pos = ck.weighted_points(placed[..., :3, 3], weights)
+        world = ck.blend_rotations(orthonormalize(placed[..., :3, :3]), weights, self.interp)
+        translate = _blend_linear(base_t, world_translation_to_channels(pos, parent), effective)
+        first = self._write(env, translate)
+        self._write(env, self._to_channels(world, effective, parent, base_r, jo, ra), first)
+
+
+@dataclass
+class AimConstraintOp(_RotationOp):
+    """offsets (3,3): rotation applied in the node's frame (maintainOffset), or identity.
+
+    inputs after the common ones: translate (final), rotate, [jointOrient],
+    rotateAxis, [worldUpObject world].
+    """
+
+    KIND = "aimConstraint"
+    aim_vector: np.ndarray = None
+    up_vector: np.ndarray = None
+    world_up_type: str = "scene"
+    world_up_vector: np.ndarray = None
+
+    def run(self, env, ctx) -> None:
+        src, targets, weights, effective, parent = self._common(env)
+        translate = src.vec()
+        base, jo, ra = self._rotation_channels(src)
+        up_object = src.take()[0] if self.world_up_type in ("object", "objectRotation") else None
+        origin = translate if parent is None else \
+            np.einsum("...ij,...j->...i", parent[..., :3, :3], translate) + parent[..., :3, 3]
+        aim_at = ck.weighted_points(targets[..., :3, 3], weights)
+        if self.world_up_type == "object":
+            up = up_object[..., :3, 3] - origin
+        elif self.world_up_type == "objectRotation":
+            up = up_object[..., :3, :3] @ self.world_up_vector
+        else:
+            up = np.broadcast_to(self.world_up_vector, origin.shape)
+        own = self._world_base(parent, base, jo, ra)
+        rot, defined = ck.aim_rotation(aim_at - origin, up, self.aim_vector, self.up_vector,
+                                       own @ self.up_vector)
+        effective = np.where(defined, effective, 0.0)
+        self._write(env, self._to_channels(rot @ self.offsets, effective, parent, base, jo, ra))
+
+
+# -- lowering ------------------------------------------------------------------
+
+def _slots(driven: str, vec: str) -> list[str]:
+    return [f"{driven}.{c}" for c in CHANNELS[vec]]
+
+
+def _read(b: Builder, driven: str, vec: str) -> list[str]:
+    """The channel slots a constraint reads: base values of claimed ones, else final."""
+    return [b.base(s) for s in _slots(driven, vec)]
+
+
+def _rotation_inputs(b: Builder, info: NodeInfo) -> list[str]:
+    slots = _read(b, info.name, "rotate")
+    if "jointOrientX" in info.attrs:
+        slots += _slots(info.name, "jointOrient")
+    return slots + _slots(info.name, "rotateAxis")
+
+
+def _rigid(m: np.ndarray) -> np.ndarray:
+    out = m.copy()
+    out[:3, :3] = orthonormalize(m[:3, :3])
+    return out
+
+
+def lower(item: ConstraintSpec, b: Builder) -> None:
+    name = _name(item)
+    info = b.nodes[item.driven]
+    targets = [t for t, _ in _targets(item)]
+    rest = b.rest_world[item.driven]
+    parent_rest = b.rest_world[info.parent] if info.parent is not None else None
+    target_rest = np.array([b.rest_world[t] for t in targets])
+    inputs = [b.world(t) for t in targets] + [f"{name}.w{i}" for i in range(len(targets))]
+    inputs.append(f"{name}.blend")
+    if info.parent is not None:
+        inputs.append(b.world(info.parent))
+    outputs = [s for vec in _WRITES[item.type] for i, s in enumerate(_slots(item.driven, vec))
+               if i in _mask(item)]
+    common = dict(label=f"{item.type}Constraint {name}", outputs=tuple(outputs),
+                  origin=b.origin(b.mark(item, "type")), n_targets=len(targets),
+                  has_parent=info.parent is not None, axes=_mask(item))
+    rotation = dict(rotate_order=info.rotate_order, has_joint_orient="jointOrientX" in info.attrs)
+    offset = item.maintainOffset
+    if isinstance(item, OrientSpec):
+        rot = orthonormalize(target_rest[:, :3, :3])
+        offsets = np.swapaxes(rot, -1, -2) @ orthonormalize(rest[:3, :3]) if offset else \
+            np.broadcast_to(np.eye(3), rot.shape).copy()
+        op = OrientConstraintOp(inputs=tuple(inputs + _rotation_inputs(b, info)), **common,
+                                **rotation, offsets=offsets, interp=item.interpType)
+    elif isinstance(item, PointSpec):
+        offsets = np.zeros((len(targets), 3))
+        if offset:
+            offsets = rest[:3, 3] - world_translation_to_channels(target_rest[:, :3, 3],
+                                                                  parent_rest)
+        op = PointConstraintOp(inputs=tuple(inputs + _read(b, item.driven, "translate")),
+                               **common, offsets=offsets)
+    elif isinstance(item, ScaleSpec):
+        op = _scale_op(item, b, info, inputs, common, target_rest)
+    elif isinstance(item, ParentSpec):
+        offsets = np.broadcast_to(np.eye(4), target_rest.shape).copy()
+        if offset:
+            offsets = invert_affine(target_rest) @ _rigid(rest)
+        op = ParentConstraintOp(
+            inputs=tuple(inputs + _read(b, item.driven, "translate") + _rotation_inputs(b, info)),
+            **common, **rotation, offsets=offsets, interp=item.interpType)
+    else:
+        op = _aim_op(item, b, info, inputs, common, rotation, target_rest)
+    b.emit(op)
+
+
+def _scale_op(item: ScaleSpec, b: Builder, info: NodeInfo, inputs, common, target_rest):
+    compensate = info.segment_scale_compensate and info.parent is not None
+    offsets = np.ones((len(target_rest), 3))
+    if item.maintainOffset:
+        own = np.array([info.attrs[c].default for c in CHANNELS["scale"]])
+        offsets = own / _nonzero(np.linalg.norm(target_rest[:, :3, :3], axis=-2))
+        if info.parent is not None:
+            frame = np.linalg.norm(b.rest_world[info.parent][:3, :3], axis=-2)
+            if compensate:
+                frame = frame / _nonzero(np.array(
+                    [b.nodes[info.parent].attrs[c].default for c in CHANNELS["scale"]]))
+            offsets = offsets * frame
+    inputs = inputs + _read(b, item.driven, "scale")
+    if compensate:
+        inputs += _slots(info.parent, "scale")
+    return ScaleConstraintOp(inputs=tuple(inputs), **common, offsets=offsets,
+                             compensate=compensate)
+
+
+def _aim_op(item: AimSpec, b: Builder, info: NodeInfo, inputs, common, rotation, target_rest):
+    translate = [f"{item.driven}.{c}" for c in CHANNELS["translate"]]
+    inputs = inputs + translate + _rotation_inputs(b, info)
+    if item.worldUpObject is not None:
+        inputs.append(b.world(item.worldUpObject))
+    aim, up = np.array(item.aimVector, float), np.array(item.upVector, float)
+    world_up = np.array([0.0, 1.0, 0.0]) if item.worldUpType == "scene" else \
+        np.array(item.worldUpVector, float)
+    offsets = np.eye(3)
+    if item.maintainOffset:
+        rest = b.rest_world[item.driven]
+        origin = rest[:3, 3]
+        weights, _ = ck.normalized_weights(np.array([w for _, w in _targets(item)]))
+        if item.worldUpType == "object":
+            up_rest = b.rest_world[item.worldUpObject][:3, 3] - origin
+        elif item.worldUpType == "objectRotation":
+            up_rest = b.rest_world[item.worldUpObject][:3, :3] @ world_up
+        else:
+            up_rest = world_up
+        own = orthonormalize(rest[:3, :3])
+        rot, defined = ck.aim_rotation(weights @ target_rest[:, :3, 3] - origin, up_rest, aim, up,
+                                       own @ up)
+        if not defined:
+            raise SpecError("maintainOffset: at the rest pose the aim target sits on the driven "
+                            f"node '{item.driven}', so there is no aim direction to keep",
+                            b.mark(item, "maintainOffset"))
+        offsets = rot.T @ own
+    return AimConstraintOp(inputs=tuple(inputs), **common, **rotation, offsets=offsets,
+                           aim_vector=aim, up_vector=up, world_up_type=item.worldUpType,
+                           world_up_vector=world_up)
+
+
+KINDS = [Kind(section="constraints", model=model, type=model.model_fields["type"].annotation
+              .__args__[0], declare=declare, drive=drive, lower=lower)
+         for model in (OrientSpec, PointSpec, ParentSpec, AimSpec, ScaleSpec)]

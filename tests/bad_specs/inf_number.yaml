@@ -1,0 +1,4 @@
+# expect: error: non-finite number '-.inf'
+rigc: 1
+name: bad
+fps: -.inf

@@ -1,0 +1,5 @@
+# expect: error: mesh file 'nothere.obj' not found
+rigc: 1
+name: bad
+meshes:
+  - {name: m, file: nothere.obj}

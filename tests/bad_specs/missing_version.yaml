@@ -1,0 +1,2 @@
+# expect: error: missing required field 'rigc'
+name: bad

@@ -1,0 +1,5 @@
+# expect: 5:27: error: non-finite number '.nan'
+rigc: 1
+name: bad
+joints:
+  - {name: a, translate: [.nan, 0, 0]}

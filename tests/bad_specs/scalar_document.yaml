@@ -1,0 +1,2 @@
+# expect: error: a spec must be a mapping of sections (got a str)
+just a string
