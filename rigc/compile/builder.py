@@ -79,6 +79,7 @@ class Builder:
         self.mesh_outputs: list[str] = []
         self.files: list[Path] = []  # every file the spec references (for hashes and caches)
         self.rest_world: dict[str, object] = {}  # node -> (4,4) rest world matrix (filled by transforms)
+        self.state: dict[str, object] = {}  # per-kind scratch carried from drive to lower
 
     # -- locations -------------------------------------------------------
     def mark(self, item, *sub, key: bool = False) -> Mark:
@@ -134,8 +135,8 @@ class Builder:
             raise SpecError(f"'{slot}' cannot be driven", mark)
         if slot in self.drivers:
             first = self.drivers[slot]
-            raise SpecError(f"'{slot}' has two drivers: {first.label} (line {first.mark.line}) "
-                            f"and {label}", mark)
+            where = "" if "line" in first.label else f" (line {first.mark.line})"
+            raise SpecError(f"'{slot}' has two drivers: {first.label}{where} and {label}", mark)
         self.drivers[slot] = Driver(label, mark, blends)
 
     def base(self, slot: str) -> str:

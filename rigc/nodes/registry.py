@@ -21,6 +21,10 @@ MODULES = (
     "rigc.nodes.meshes",
     "rigc.nodes.animation",
     "rigc.nodes.skin_cluster",
+    "rigc.nodes.expressions",
+    "rigc.nodes.driven_keys",
+    "rigc.nodes.constraints",
+    "rigc.nodes.twist",
 )
 
 

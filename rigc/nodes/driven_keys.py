@@ -1,0 +1,74 @@
+"""Set-driven keys: driver attribute -> keyed curve -> driven attribute.
+
+One item per driven attribute; its `curves` (each with its own driver) are
+summed, as Maya's blendWeighted node does — the sum is explicit in the
+spec, and a second item on the same attribute is a two-driver error.
+
+    drivenKeys:
+      - driven: bicep_corrective.weight
+        curves:
+          - {driver: elbow.rotateY, keys: [[0, 0], [-90, 1]], tangents: linear}
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydantic import Field
+
+from rigc.compile.builder import Builder
+from rigc.evaluate.ops import Op
+from rigc.kernels.curve import curve_from_arrays, curve_to_arrays, evaluate_curve
+from rigc.nodes.animation import CurveSpec, curve_from_spec
+from rigc.nodes.registry import Kind
+from rigc.spec.base import AttrAddress, StrictModel
+
+
+class DrivenCurve(CurveSpec):
+    """A curve keyed on the driver's value: keys are [driverValue, drivenValue], any order."""
+
+    driver: AttrAddress
+
+
+class DrivenKeysSpec(StrictModel):
+    driven: AttrAddress
+    curves: list[DrivenCurve] = Field(min_length=1)
+
+
+@dataclass
+class DrivenKeysOp(Op):
+    """inputs: one driver per curve; output: the sum of the curves at the drivers' values."""
+
+    KIND = "drivenKeys"
+    curves: list = field(default_factory=list)
+
+    def run(self, env, ctx) -> None:
+        if not hasattr(self, "_curves"):
+            self._curves = [curve_from_arrays(c) for c in self.curves]
+        total = None
+        for slot, curve in zip(self.inputs, self._curves):
+            value = evaluate_curve(curve, np.atleast_1d(env[slot]))
+            total = value if total is None else total + value
+        env[self.outputs[0]] = total
+
+
+def drive(item: DrivenKeysSpec, b: Builder) -> None:
+    slot = b.attr_address(item.driven, b.mark(item, "driven"))
+    b.drive(slot, f"the driven keys at line {b.mark(item).line}", b.mark(item, "driven"),
+            blends=False)
+
+
+def lower(item: DrivenKeysSpec, b: Builder) -> None:
+    slot = b.attr_address(item.driven, b.mark(item, "driven"))
+    drivers, curves = [], []
+    for i, c in enumerate(item.curves):
+        drivers.append(b.attr_address(c.driver, b.mark(item, "curves", i, "driver")))
+        # keys are sorted by driver value (riggers key the rest pose first, then the pose)
+        ordered = c.model_copy(update={"keys": sorted(c.keys, key=lambda k: k[0])})
+        curves.append(curve_to_arrays(curve_from_spec(ordered, b.mark(item, "curves", i, "keys"))))
+    b.emit(DrivenKeysOp(label=f"driven keys on {item.driven}", inputs=tuple(drivers),
+                        outputs=(slot,), origin=b.origin(b.mark(item)), curves=curves))
+
+
+KINDS = [Kind(section="drivenKeys", model=DrivenKeysSpec, drive=drive, lower=lower)]

@@ -1,0 +1,70 @@
+"""Expressions: `node.attr = expr;` statements in rigc's own language (rigc/expr).
+
+Each statement becomes one op whose inputs are the attributes it reads, so
+the DAG edges are exact. An expression *replaces* its target's value: the
+target may not also be animated or driven by anything else.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rigc.compile.builder import Builder
+from rigc.errors import Mark, SpecError
+from rigc.evaluate.ops import Op
+from rigc.nodes.registry import Section
+
+
+@dataclass
+class ExpressionOp(Op):
+    KIND = "expression"
+    statement: dict = None  # rigc.expr.statement_to_record(...)
+
+    def run(self, env, ctx) -> None:
+        from rigc.expr import evaluate_statement
+        from rigc.expr.statement import statement_from_record
+
+        if not hasattr(self, "_stmt"):
+            self._stmt = statement_from_record(self.statement)
+        env[self.outputs[0]] = evaluate_statement(self._stmt, env, ctx.frames, ctx.time)
+
+
+def _blocks(value) -> list[tuple[str, tuple]]:
+    if value is None:
+        return []
+    if isinstance(value, str):
+        return [(value, ("expressions",))]
+    return [(text, ("expressions", i)) for i, text in enumerate(value)]
+
+
+def drive(value, b: Builder) -> None:
+    from rigc.expr import compile_block
+
+    def read(node: str, attr: str, mark: Mark) -> str:
+        return b.attr(node, attr, mark)
+
+    def write(node: str, attr: str, mark: Mark) -> str:
+        slot = b.attr(node, attr, mark)
+        if not b.attr_def(slot).animatable:
+            raise SpecError(f"'{node}.{attr}' cannot be written by an expression", mark)
+        return slot
+
+    statements = []
+    for text, path in _blocks(value):
+        for st in compile_block(text, b.doc.source_map(path), read, write):
+            b.drive(st.target, f"the expression at line {st.mark.line}", st.mark, blends=False)
+            statements.append(st)
+    b.state["expressions"] = statements
+
+
+def lower(value, b: Builder) -> None:
+    from rigc.expr.statement import statement_to_record
+
+    for st in b.state.get("expressions", []):
+        b.emit(ExpressionOp(label=f"expression '{st.text.strip()}'", inputs=tuple(st.reads),
+                            outputs=(st.target,), origin=b.origin(st.mark),
+                            statement=statement_to_record(st)))
+
+
+SECTIONS = [Section(name="expressions", annotation=str | list[str] | None, default=lambda: None,
+                    drive=drive, lower=lower)]
