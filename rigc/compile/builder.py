@@ -43,6 +43,10 @@ class NodeInfo:
     aliases: dict[str, str] = field(default_factory=dict)  # short -> long
     parent: str | None = None
     is_transform: bool = False  # has a world matrix slot
+    # True: the node's kind emits the op writing its world matrix (e.g. a muscle's influence
+    # transform) and sets b.rest_world[name] itself in its drive phase; it has no channels'
+    # TransformOp and may not have children
+    world_op: bool = False
     extra_marks: dict[str, Mark] = field(default_factory=dict)  # e.g. where `parent:` was written
     rotate_order: str = "xyz"
     segment_scale_compensate: bool = False  # joints: IS = inverse parent scale

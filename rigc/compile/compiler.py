@@ -34,17 +34,17 @@ def compile_file(path: str | Path) -> Program:
     for k in kinds:
         by_section.setdefault(k.section, {})[k.type] = k
 
-    def run(phase: str) -> None:
+    def run(phase: str, *extra) -> None:
         """One phase over every section's items, in registry then spec order."""
         for section, table in by_section.items():
             for item in getattr(spec, section):
                 kind = table[getattr(item, "type", None)] if len(table) > 1 else \
                     next(iter(table.values()))
                 if getattr(kind, phase) is not None:
-                    getattr(kind, phase)(item, b)
+                    getattr(kind, phase)(item, b, *extra)
         for s in sections:
             if getattr(s, phase) is not None:
-                getattr(s, phase)(getattr(spec, s.name), b)
+                getattr(s, phase)(getattr(spec, s.name), b, *extra)
 
     run("declare")
     order = resolve_hierarchy(b)
@@ -53,8 +53,9 @@ def compile_file(path: str | Path) -> Program:
     b.emit(_sources_op(b))
     emit_transform_ops(b, order)
     run("lower")
-    ops = schedule(b.ops)
-    return _program(spec, b, ops, path)
+    program = _program(spec, b, schedule(b.ops), path)
+    run("finalize", program)
+    return program
 
 
 def _check_replaced_animation(b: Builder) -> None:

@@ -78,10 +78,13 @@ def transform_nodes(b: Builder) -> list[NodeInfo]:
 
 def resolve_hierarchy(b: Builder) -> list[str]:
     """Check parents, reject cycles (naming the path), return parent-first order."""
-    nodes = {n.name: n for n in transform_nodes(b)}
+    nodes = {n.name: n for n in transform_nodes(b) if not n.world_op}
     for n in nodes.values():
         if n.parent is not None:
-            b.node(n.parent, n.extra_marks["parent"], transform=True, what="parent")
+            parent = b.node(n.parent, n.extra_marks["parent"], transform=True, what="parent")
+            if parent.world_op:
+                raise SpecError(f"'{n.parent}' ({parent.kind}) cannot have children",
+                                n.extra_marks["parent"])
     order: list[str] = []
     state: dict[str, int] = {}  # 1 visiting, 2 done
     for start in nodes:

@@ -7,7 +7,11 @@ the compiler in registry order, items in spec order:
 
 * declare(item, builder) — add nodes and attributes, meshes;
 * drive(item, builder)   — claim the attributes it writes;
-* lower(item, builder)   — emit ops.
+* lower(item, builder)   — emit ops;
+* finalize(item, builder, program) — optional, after scheduling: for data that
+  needs the compiled rig itself (e.g. a corrective sculpted in pose space is
+  inverted by evaluating the program at its sculpt pose); may update its own
+  ops' arrays in place.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ class Kind:
     declare: Callable | None = None
     drive: Callable | None = None
     lower: Callable | None = None
+    finalize: Callable | None = None
 
 
 @dataclass(frozen=True)
@@ -46,6 +51,7 @@ class Section:
     declare: Callable | None = None
     drive: Callable | None = None
     lower: Callable | None = None
+    finalize: Callable | None = None
 
 
 def load() -> tuple[list[Kind], list[Section]]:
