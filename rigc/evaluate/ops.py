@@ -25,6 +25,7 @@ class EvalContext:
     frames: np.ndarray  # (F,) float64
     fps: float
     overrides: dict[str, float] = field(default_factory=dict)  # base slot -> value
+    program: Any = None  # the Program being evaluated (simulation ops evaluate upstream)
 
     @property
     def time(self) -> np.ndarray:

@@ -89,11 +89,7 @@ class Program:
         """Evaluate a batch of frames in one pass over the ops."""
         frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
         slots = {self.resolve_override(k): float(v) for k, v in (overrides or {}).items()}
-        ctx = EvalContext(frames=frames, fps=self.fps, overrides=slots)
-        env: dict[str, np.ndarray] = {}
-        with np.errstate(all="ignore"):
-            for op in self.ops:
-                op.run(env, ctx)
+        env = self._run(self.ops, frames, slots)
         count = len(frames)
         out_meshes = {}
         if meshes:
@@ -105,6 +101,34 @@ class Program:
         for name, mat in matrices.items():
             _check_finite(mat, f"world matrix of '{name}'", frames)
         return Result(frames=frames, meshes=out_meshes, matrices=matrices)
+
+    def evaluate_slots(self, frames: np.ndarray, slots, overrides: dict[str, float]) -> dict:
+        """Evaluate only what `slots` depend on (overrides already resolved to base slots).
+
+        Simulation ops use this to get their inputs on their own frame grid.
+        """
+        producer = {}
+        for i, op in enumerate(self.ops):
+            for out in op.outputs:
+                producer[out] = i
+        needed: set[int] = set()
+        stack = [producer[s] for s in slots]
+        while stack:
+            i = stack.pop()
+            if i in needed:
+                continue
+            needed.add(i)
+            stack += [producer[s] for s in self.ops[i].inputs]
+        return self._run([op for i, op in enumerate(self.ops) if i in needed],
+                         np.asarray(frames, dtype=np.float64), overrides)
+
+    def _run(self, ops, frames: np.ndarray, overrides: dict[str, float]) -> dict:
+        ctx = EvalContext(frames=frames, fps=self.fps, overrides=overrides, program=self)
+        env: dict[str, np.ndarray] = {}
+        with np.errstate(all="ignore"):
+            for op in ops:
+                op.run(env, ctx)
+        return env
 
     # -- artefact ----------------------------------------------------------
     def save(self, path: str | Path) -> None:

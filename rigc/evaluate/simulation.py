@@ -1,0 +1,184 @@
+"""Stateful simulation ops: the one kind of op that steps through time.
+
+The rest of the program is evaluated in frame batches; a simulation op
+instead needs its inputs at every simulation frame from its start frame on.
+When it runs for a batch of requested frames it asks its `SimulationCache`
+for its stored per-frame state at those frames; the cache extends the
+simulation as far as needed by evaluating only the op's upstream slots on
+the integer frame grid, chunk by chunk, and stepping the op's kernel (which
+is vectorised over vertices and loops over time inside). So `pose --frame N`
+and a bake agree exactly, and repeated poses do not resimulate.
+
+Frame grid: start, start+1, ... (one step per frame, `substeps` inside the
+kernel). Frames before the start have the op's rest state; fractional frames
+interpolate the stored state linearly between the two neighbouring steps.
+
+Caches live in memory (per program, per override set) and on disk under
+$RIGC_CACHE_DIR (default ~/.cache/rigc/sim/<key>/), as float32 state per
+frame in chunk files plus a full float64 checkpoint at each chunk's end. The
+key hashes the program's spec hash (spec, every referenced file, rigc
+version), the op and the overrides; anything else changing invalidates it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rigc import __version__
+from rigc.evaluate.ops import EvalContext, Op
+
+CHUNK_FRAMES = 100
+
+
+@dataclass
+class SimulationOp(Op):
+    """Subclasses implement rest_state, initial, step and apply.
+
+    stored state: a dict of float arrays per frame (what the cache keeps,
+    float32); full state: whatever the kernel needs to continue (float64).
+    """
+
+    start_frame: float = 1.0
+    substeps: int = 1
+
+    def rest_state(self, inputs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Stored state for frames before the start (inputs at those frames, leading F)."""
+        raise NotImplementedError
+
+    def initial(self, inputs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Full state at the start frame from the inputs at that frame (leading axis 1)."""
+        raise NotImplementedError
+
+    def step(self, state: dict, inputs: dict[str, np.ndarray], dt: float):
+        """Advance over a chunk: inputs have a leading axis C (frames start+k...); returns
+        (stored per frame: dict of (C, ...) arrays, new full state). The first frame of the
+        first chunk is the start frame itself (its stored state is the initial one)."""
+        raise NotImplementedError
+
+    def apply(self, inputs: dict[str, np.ndarray], stored: dict[str, np.ndarray]) -> dict:
+        """The op's outputs at the requested frames from its inputs and stored state."""
+        raise NotImplementedError
+
+    def run(self, env, ctx: EvalContext) -> None:
+        inputs = {s: env[s] for s in self.inputs}
+        cache = SimulationCache.get(ctx, self)
+        stored = cache.stored_at(ctx.frames, inputs)
+        env.update(self.apply(inputs, stored))
+
+
+class SimulationCache:
+    """Per (program, op, overrides): simulated frames so far, in memory and on disk."""
+
+    _memory: dict[str, "SimulationCache"] = {}
+
+    def __init__(self, key: str, op: SimulationOp, ctx: EvalContext):
+        self.key, self.op = key, op
+        self.program, self.overrides, self.fps = ctx.program, dict(ctx.overrides), ctx.fps
+        self.chunks: list[dict[str, np.ndarray]] = []  # stored state, CHUNK_FRAMES per chunk
+        self.done = 0  # frames simulated (from the start frame)
+        self.state: dict | None = None
+        self.folder = _cache_root() / key if _cache_root() else None
+        self._load_disk()
+
+    @classmethod
+    def get(cls, ctx: EvalContext, op: SimulationOp) -> "SimulationCache":
+        spec_hash = ctx.program.spec_hash if ctx.program is not None else ""
+        raw = json.dumps([__version__, spec_hash, op.label, op.outputs,
+                          sorted(ctx.overrides.items())])
+        key = hashlib.sha256(raw.encode()).hexdigest()[:32]
+        if key not in cls._memory:
+            cls._memory[key] = cls(key, op, ctx)
+        return cls._memory[key]
+
+    # -- reading -----------------------------------------------------------
+    def stored_at(self, frames: np.ndarray, inputs: dict[str, np.ndarray]) -> dict:
+        start = self.op.start_frame
+        rel = frames - start
+        need = int(np.ceil(rel.max())) + 1 if rel.max() >= 0 else 0
+        if need > self.done:
+            self._extend(need)
+        before = rel < 0
+        lo = np.clip(np.floor(rel).astype(np.int64), 0, max(self.done - 1, 0))
+        hi = np.clip(lo + 1, 0, max(self.done - 1, 0))
+        t = np.clip(rel - np.floor(rel), 0.0, 1.0)
+        out = {}
+        rest = self.op.rest_state(inputs) if before.any() else None
+        for name in (self.chunks[0] if self.chunks else {}):
+            a, b = self._gather(name, lo), self._gather(name, hi)
+            tt = t.reshape((-1,) + (1,) * (a.ndim - 1))
+            value = a.astype(np.float64) * (1 - tt) + b.astype(np.float64) * tt
+            if rest is not None:
+                r = np.broadcast_to(rest[name], value.shape)
+                value = np.where(before.reshape(tt.shape), r, value)
+            out[name] = value
+        if not out and rest is not None:  # nothing simulated yet: every frame is before start
+            out = {k: np.broadcast_to(v, (len(frames),) + v.shape[1:]) for k, v in rest.items()}
+        return out
+
+    def _gather(self, name: str, idx: np.ndarray) -> np.ndarray:
+        c, r = np.divmod(idx, CHUNK_FRAMES)
+        return np.stack([self.chunks[ci][name][ri] for ci, ri in zip(c, r)])
+
+    # -- simulating --------------------------------------------------------
+    def _extend(self, need: int) -> None:
+        """Simulate whole chunks until at least `need` frames are stored."""
+        op = self.op
+        dt = 1.0 / self.fps
+        while self.done < need:
+            first = self.done
+            frames = op.start_frame + np.arange(first, first + CHUNK_FRAMES, dtype=np.float64)
+            env = self.program.evaluate_slots(frames, op.inputs, self.overrides)
+            inputs = {s: np.broadcast_to(env[s], (len(frames),) + env[s].shape[1:])
+                      for s in op.inputs}
+            if self.state is None:
+                self.state = op.initial({s: v[:1] for s, v in inputs.items()})
+            stored, self.state = op.step(self.state, inputs, dt)
+            stored = {k: np.asarray(v, dtype=np.float32) for k, v in stored.items()}
+            self.chunks.append(stored)
+            self.done += CHUNK_FRAMES
+            self._save_chunk(len(self.chunks) - 1)
+
+    # -- disk --------------------------------------------------------------
+    def _save_chunk(self, index: int) -> None:
+        if self.folder is None:
+            return
+        from rigc.io.atomic import atomic_save_npz
+
+        try:
+            atomic_save_npz(self.folder / f"chunk{index:06d}.npz", self.chunks[index])
+            atomic_save_npz(self.folder / f"state{index:06d}.npz", self.state)
+        except OSError:
+            pass  # a read-only or full cache folder only costs speed
+
+    def _load_disk(self) -> None:
+        if self.folder is None or not self.folder.is_dir():
+            return
+        index = 0
+        while (self.folder / f"chunk{index:06d}.npz").exists() and \
+                (self.folder / f"state{index:06d}.npz").exists():
+            try:
+                with np.load(self.folder / f"chunk{index:06d}.npz") as npz:
+                    chunk = {k: npz[k] for k in npz.files}
+                with np.load(self.folder / f"state{index:06d}.npz") as npz:
+                    state = {k: npz[k] for k in npz.files}
+            except (OSError, ValueError):
+                break
+            self.chunks.append(chunk)
+            self.state = state
+            index += 1
+        self.done = index * CHUNK_FRAMES
+
+
+def _cache_root() -> Path | None:
+    """The on-disk cache folder; RIGC_CACHE_DIR='' disables it."""
+    value = os.environ.get("RIGC_CACHE_DIR")
+    if value == "":
+        return None
+    root = Path(value) if value else Path.home() / ".cache" / "rigc"
+    return root / "sim"

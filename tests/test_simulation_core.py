@@ -1,0 +1,95 @@
+"""The stateful-op machinery: pose at N == bake at N, chunks, disk cache, rest before start."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from helpers import spec
+from rigc.evaluate import simulation
+from rigc.evaluate.simulation import SimulationCache, SimulationOp
+
+
+@dataclass
+class Integrator(SimulationOp):
+    """acc_k = acc_{k-1} + x_k · dt: a closed form to test the machinery against."""
+
+    KIND = "testIntegrator"
+
+    def rest_state(self, inputs):
+        return {"acc": np.zeros((len(next(iter(inputs.values()))),))}
+
+    def initial(self, inputs):
+        return {"acc": np.zeros(1)}
+
+    def step(self, state, inputs, dt):
+        x = inputs[self.inputs[0]]
+        acc = state["acc"][0] + np.cumsum(x) * dt
+        if "started" not in state:  # the start frame itself stores 0
+            acc = acc - x[0] * dt
+        return {"acc": acc}, {"acc": acc[-1:], "started": np.ones(1)}
+
+    def apply(self, inputs, stored):
+        return {self.outputs[0]: stored["acc"]}
+
+
+def program_with_integrator(tmp_path):
+    p = spec(tmp_path, """
+        fps: 10
+        joints:
+          - {name: a}
+        animation:
+          a.translateX: {keys: [[0, 0], [1000, 1000]], tangents: linear, infinity: linear}
+        """)
+    p.ops.append(Integrator(label="integrator", inputs=("a.translateX",), outputs=("acc",),
+                            origin=("t", 1, 1), start_frame=5.0))
+    return p
+
+
+def closed_form(frame):
+    """Σ_{k=6}^{frame} k · 0.1 (x = frame, dt = 1/10, nothing stored at the start frame 5)."""
+    n = np.arange(6, int(frame) + 1)
+    return float(n.sum() * 0.1)
+
+
+@pytest.fixture(autouse=True)
+def fresh_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("RIGC_CACHE_DIR", str(tmp_path / "cache"))
+    SimulationCache._memory.clear()
+
+
+def test_pose_equals_bake_equals_closed_form(tmp_path):
+    p = program_with_integrator(tmp_path)
+    single = p._run(p.ops, np.array([250.0]), {})["acc"]
+    SimulationCache._memory.clear()
+    batch = p._run(p.ops, np.arange(1.0, 260.0), {})["acc"]
+    assert single[0] == pytest.approx(closed_form(250), rel=1e-6)
+    assert batch[249] == pytest.approx(single[0], rel=1e-7)
+    assert np.all(batch[:5] == 0)  # frames 1-5: before or at start
+
+
+def test_fractional_frame_interpolates(tmp_path):
+    p = program_with_integrator(tmp_path)
+    out = p._run(p.ops, np.array([20.0, 20.5, 21.0]), {})["acc"]
+    assert out[1] == pytest.approx((out[0] + out[2]) / 2, rel=1e-6)
+
+
+def test_disk_cache_is_reused_and_keyed_by_overrides(tmp_path, monkeypatch):
+    p = program_with_integrator(tmp_path)
+    first = p._run(p.ops, np.array([150.0]), {})["acc"]
+    SimulationCache._memory.clear()
+    calls = []
+    orig = Integrator.step
+    monkeypatch.setattr(Integrator, "step", lambda *a: calls.append(1) or orig(*a))
+    again = p._run(p.ops, np.array([150.0]), {})["acc"]
+    assert calls == [] and again[0] == first[0]  # read from disk, not resimulated
+    other = p._run(p.ops, np.array([150.0]), {"a.translateX": 2.0})["acc"]
+    assert calls and other[0] == pytest.approx(2.0 * 0.1 * (150 - 5), rel=1e-6)
+    assert len(list((tmp_path / "cache" / "sim").iterdir())) == 2
+
+
+def test_cache_can_be_disabled(tmp_path, monkeypatch):
+    monkeypatch.setenv("RIGC_CACHE_DIR", "")
+    assert simulation._cache_root() is None
+    p = program_with_integrator(tmp_path)
+    assert p._run(p.ops, np.array([30.0]), {})["acc"][0] == pytest.approx(closed_form(30), rel=1e-6)
