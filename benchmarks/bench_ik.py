@@ -1,5 +1,7 @@
-"""IK kernel throughput: 100 two-bone rotate-plane chains and a 15-joint
-spline IK, each over 10,000 frames (target: each under 1 s).
+"""IK kernel throughput: 100 two-bone rotate-plane chains (static and
+animated FK chains) and a 15-joint spline IK (curve fit + 120 samples + solve),
+each over 10,000 frames (target: each under 1 s). frames_per_s counts frames
+of the whole batch (all 100 chains).
 
 Run: python -m benchmarks.bench_ik [--quick]
 """
@@ -10,6 +12,7 @@ import sys
 import time
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from rigc.kernels.bspline import BSpline, averaged_knots, chord_params, interpolation_matrix
 from rigc.kernels.ik import solve_rotate_plane, solve_spline_ik
@@ -28,14 +31,22 @@ def _frames_along_bones(P: np.ndarray) -> np.ndarray:
     return Rw
 
 
-def bench_two_bone(frames: int, chains: int = 100) -> float:
+def bench_two_bone(frames: int, chains: int = 100, animated_fk: bool = False) -> float:
+    """Seconds for `chains` rotate-plane solves over `frames` frames. With
+    animated_fk the FK chain itself moves every frame (a swaying root), as in
+    a rig whose IK chain hangs under animated joints."""
     rng = np.random.default_rng(0)
     t = np.linspace(0, 2 * np.pi, frames)
+    sway = Rotation.from_rotvec(np.stack([0.3 * np.sin(t), 0.2 * np.cos(t), 0 * t], -1)).as_matrix()
     setups = []
     for _ in range(chains):
         P = np.array([[[0.0, 0, 0], [30, 0, -1], [56, 0, 0]]]) + rng.normal(size=3)
+        Rw = _frames_along_bones(P)
+        if animated_fk:
+            P = np.einsum("fij,fnj->fni", sway, P) + np.stack([0 * t, 5 * np.sin(2 * t), 0 * t], -1)[:, None]
+            Rw = sway[:, None] @ Rw
         wave = np.stack([40 * np.cos(t), 20 * np.sin(2 * t), 10 * np.sin(t)], -1)
-        setups.append((P, _frames_along_bones(P), P[:, 0] + wave, P[:, 0] + [0.0, 0.0, -50.0]))
+        setups.append((P, Rw, P[:, 0] + wave, P[:, 0] + [0.0, 0.0, -50.0]))
     start = time.perf_counter()
     for P, Rw, target, pole in setups:
         solve_rotate_plane(P, Rw, target, pole, twist=0.1)
@@ -64,13 +75,15 @@ def bench_spline(frames: int, joints: int = 15, samples_per_bone: int = 8) -> tu
 
 def run(quick: bool = False) -> dict:
     frames = 1_000 if quick else 10_000
-    two_bone_s = bench_two_bone(frames)
+    static_s = bench_two_bone(frames)
+    animated_s = bench_two_bone(frames, animated_fk=True)
     fit_s, spline_s = bench_spline(frames)
     return {
         "frames": frames,
-        "two_bone_100_chains_s": two_bone_s,
-        "two_bone_frames_per_s": frames / two_bone_s,
-        "two_bone_chain_frames_per_s": 100 * frames / two_bone_s,
+        "two_bone_100_chains_s": static_s,
+        "two_bone_frames_per_s": frames / static_s,
+        "two_bone_100_chains_animated_fk_s": animated_s,
+        "two_bone_animated_fk_frames_per_s": frames / animated_s,
         "spline_curve_fit_s": fit_s,
         "spline_ik_15_joints_s": spline_s,
         "spline_ik_frames_per_s": frames / (fit_s + spline_s),
@@ -79,7 +92,7 @@ def run(quick: bool = False) -> dict:
 
 def main() -> None:
     for key, value in run(quick="--quick" in sys.argv).items():
-        print(f"{key:30s} {value:,.4g}" if isinstance(value, float) else f"{key:30s} {value}")
+        print(f"{key:36s} {value:,.4g}" if isinstance(value, float) else f"{key:36s} {value}")
 
 
 if __name__ == "__main__":

@@ -156,18 +156,48 @@ def pose(spec: str, frame: float, sets, output, joints_out) -> None:
               help="Frames to bake, both ends included (default: the spec's range).")
 @click.option("--set", "sets", multiple=True, metavar="NODE.ATTR=VALUE")
 @click.option("-o", "--output", default=None, help="npz file (default out/<stem>.npz).")
+@click.option("--chunk", type=click.IntRange(min=1), default=None,
+              help="Frames per part (default: sized to ~64 MB of evaluation).")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Bake parts in a local pool of N processes.")
+@click.option("--dask-local", type=click.IntRange(min=1), default=None,
+              help="Bake parts on an in-process Dask LocalCluster of N workers.")
+@click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
+              help="Bake parts on a Dask distributed scheduler.")
+@click.option("--part-of", "part_of", default=None, type=click.Path(dir_okay=False),
+              help="Farm job: write only the part for --frames into PART_OF.parts/.")
 @_guard
-def bake(spec: str, frame_range, sets, output) -> None:
-    """Evaluate a frame range of SPEC in chunks and write an npz of meshes."""
+def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, scheduler,
+         part_of) -> None:
+    """Evaluate a frame range of SPEC in parts and write an npz of meshes."""
     from rigc.io.bake import bake as run_bake
+    from rigc.io import farm
 
     program = _load(spec)
     frames = _frames(frame_range, program)
-    out = Path(output or Path("out") / (Path(spec).stem + ".npz"))
+    out = Path(part_of or output or Path("out") / (Path(spec).stem + ".npz"))
     if out.suffix != ".npz":
         raise SpecError(f"bake output '{out}' must end in .npz", Mark("-o"))
-    run_bake(program, frames, out, _overrides(sets))
-    click.echo(f"wrote {out} ({len(frames)} frames)")
+    if sum(x is not None for x in (workers, dask_local, scheduler)) > 1:
+        raise SpecError("choose one of --workers, --dask-local, --scheduler", Mark("bake"))
+    executor = None
+    if workers:
+        executor = farm.ProcessPoolExecutor(spec, workers)
+    elif dask_local or scheduler:
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise SpecError("Dask is not installed: pip install 'rigc[dask]'",
+                            Mark("bake")) from None
+        executor = farm.DaskExecutor(spec, scheduler=scheduler, local_workers=dask_local)
+    done = run_bake(program, frames, out, _overrides(sets), chunk=chunk, executor=executor,
+                    part_of=part_of is not None)
+    if part_of:
+        click.echo(f"wrote part {frames[0]:g}:{frames[-1]:g} of {out}")
+    else:
+        reused = sum(b - a for a, b, _ in done.done)
+        note = f", {reused} resumed from finished parts" if reused else ""
+        click.echo(f"wrote {out} ({len(frames)} frames{note})")
 
 
 @main.group()

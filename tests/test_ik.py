@@ -360,6 +360,46 @@ def test_place_chain_chords_and_on_polyline():
     assert np.all(np.diff(order, axis=1) >= 0)
 
 
+def walk_reference(curve, lengths):
+    """Per-frame Python walk along the polyline (np.roots for each crossing)."""
+    tangent = unit(curve[-1] - curve[-2])
+    pts = list(curve) + [curve[-1] + tangent * 1e6]
+    p, seg, joints = curve[0], 0, [curve[0]]
+    for L in lengths:
+        A = p
+        while np.linalg.norm(pts[seg + 1] - p) < L:
+            seg += 1
+            A = pts[seg]
+        v, r = pts[seg + 1] - A, A - p
+        roots = np.roots([v @ v, 2 * r @ v, r @ r - L * L]).real
+        p = A + roots.max() * v
+        joints.append(p)
+    return np.array(joints)
+
+
+def test_place_chain_matches_walk_on_tight_helix():
+    """A coil much narrower than the bones: many samples inside each sphere,
+    so the exit lies far along the curve."""
+    th = np.linspace(0, 12 * np.pi, 900)
+    radius = np.array([0.05, 0.2, 0.4])[:, None]
+    helix = np.stack([radius * np.cos(th), radius * np.sin(th), 0.02 * th + 0 * radius], -1)
+    lengths = np.array([0.5, 0.3, 0.7, 0.25, 0.6])
+    joints = place_chain_on_curve(helix, lengths)
+    for f in range(3):
+        np.testing.assert_allclose(joints[f], walk_reference(helix[f], lengths), atol=1e-9)
+
+
+def test_place_chain_matches_walk_on_doubling_back_curve():
+    """Out and back three times, then away: the first exit is almost half the
+    curve on (beyond the solver's first search window)."""
+    legs = [0, 1, 0, 1, 0, 1, 0, 10]
+    x = np.concatenate([np.linspace(a, b, 41)[:-1] for a, b in zip(legs, legs[1:])] + [[10.0]])
+    curve = np.stack([x, 0.01 * np.arange(x.size), 0 * x], -1)
+    lengths = np.array([1.5, 2.0, 1.0])
+    joints = place_chain_on_curve(curve[None], lengths)
+    np.testing.assert_allclose(joints[0], walk_reference(curve, lengths), atol=1e-9)
+
+
 def test_place_chain_runs_off_along_end_tangent():
     line = np.stack([np.linspace(0, 5, 11), np.zeros(11), np.zeros(11)], -1)[None]
     joints = place_chain_on_curve(line, [2.0, 2.0, 2.0, 2.0])

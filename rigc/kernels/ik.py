@@ -15,9 +15,10 @@ ValueError("zero-length bone i ...") (`check_bone_lengths` at build time).
 Results are finite for every finite input; degenerate cases are documented on
 each solver.
 
-Internally vectors are component-major, (3, ...), and matrices (3, 3, ...)
-(row, column first): every arithmetic op then runs over long contiguous frame
-arrays instead of length-3 inner loops, several times faster in numpy.
+Internally the frame axis is last and components first: vectors (3, [N,] F),
+matrices (3, 3, [N,] F) (row, column first), scalars ([N,] F). Every
+arithmetic op then runs over long contiguous frame arrays instead of length-3
+inner loops, several times faster in numpy.
 """
 
 from __future__ import annotations
@@ -34,15 +35,18 @@ _COLLINEAR = 1e-10
 # --------------------------------------------------------------------------- layout
 
 
+def _order(nd: int, ndim: int) -> tuple[int, ...]:
+    return tuple(range(nd - ndim, nd)) + tuple(range(nd - ndim - 1, -1, -1))
+
+
 def _cm(x: np.ndarray, ndim: int = 1) -> np.ndarray:
-    """(..., 3) -> (3, ...) for ndim=1; (..., 3, 3) -> (3, 3, ...) for ndim=2."""
-    axes = tuple(range(-ndim, 0))
-    return np.ascontiguousarray(np.moveaxis(x, axes, tuple(range(ndim))))
+    """Public (F, [N,] 3) -> internal (3, [N,] F); ndim=2: (F, N, 3, 3) -> (3, 3, N, F)."""
+    return np.ascontiguousarray(np.transpose(x, _order(x.ndim, ndim)))
 
 
 def _api(x: np.ndarray, ndim: int, F: int) -> np.ndarray:
-    """Back to the public layout with F frames: (3, F?, ...) -> (F, ..., 3)."""
-    x = np.moveaxis(x, tuple(range(ndim)), tuple(range(-ndim, 0)))
+    """Internal -> public layout, broadcast to F frames."""
+    x = np.transpose(x, np.argsort(_order(x.ndim, ndim)))
     if x.shape[0] != F:
         x = np.broadcast_to(x, (F,) + x.shape[1:])
     return np.ascontiguousarray(x)
@@ -63,10 +67,15 @@ def _norm(a: np.ndarray) -> np.ndarray:
     return np.sqrt(_dot(a, a))
 
 
-def _unit(v: np.ndarray, fallback: np.ndarray, tol) -> np.ndarray:
-    """v / |v|, or `fallback` (already unit) where |v| <= tol."""
+def _unit(v: np.ndarray, fallback, tol) -> np.ndarray:
+    """v / |v|, or `fallback` (already unit) where |v| <= tol. A callable
+    fallback is only evaluated when some |v| is that small (rare)."""
     n = _norm(v)
     ok = n > tol
+    if ok.all():
+        return v / n
+    if callable(fallback):
+        fallback = fallback()
     return np.where(ok, v / np.where(ok, n, 1.0), fallback)
 
 
@@ -103,27 +112,42 @@ def _swing_vec(a: np.ndarray, b: np.ndarray, v: np.ndarray, axis180: np.ndarray)
     return np.where(anti, 2.0 * axis180 * _dot(axis180, v) - v, general)
 
 
+def _matmul(A, B) -> np.ndarray:
+    """3x3 product out[i, k] = sum_j A[i][j] * B[j][k] of nested entries
+    (arrays that broadcast), written into one preallocated array: stacked
+    small matmuls are allocation-bound in numpy, this is several times faster."""
+    shape = np.broadcast_shapes(*(np.shape(A[i][j]) for i in range(3) for j in range(3)),
+                                *(np.shape(B[j][k]) for j in range(3) for k in range(3)))
+    out = np.empty((3, 3) + shape)
+    tmp = np.empty(shape)
+    for i in range(3):
+        for k in range(3):
+            o = out[i, k]
+            np.multiply(A[i][0], B[0][k], out=o)
+            o += np.multiply(A[i][1], B[1][k], out=tmp)
+            o += np.multiply(A[i][2], B[2][k], out=tmp)
+    return out
+
+
 def _in_frame(a: np.ndarray, n: np.ndarray, R: np.ndarray) -> np.ndarray:
     """F^T @ R for the frame F with columns (a, n, a x n) and R (3, 3, ...)."""
-    rows = (a, n, _cross(a, n))
-    return np.stack([np.stack([_dot(f, R[:, k]) for k in range(3)]) for f in rows])
+    return _matmul((a, n, _cross(a, n)), R)
 
 
 def _compose(x: np.ndarray, y: np.ndarray, z: np.ndarray, G: np.ndarray) -> np.ndarray:
     """[x y z] @ G for column vectors x, y, z (3, ...) and G (3, 3, ...)."""
-    return np.stack([np.stack([x[i] * G[0, k] + y[i] * G[1, k] + z[i] * G[2, k] for k in range(3)])
-                     for i in range(3)])
+    return _matmul([[c[i] for c in (x, y, z)] for i in range(3)], G)
 
 
 # --------------------------------------------------------------------------- inputs
 
 
 def _check_lengths(L: np.ndarray) -> None:
-    """L (..., N-1) bone lengths; zero = <= 1e-10 of the longest bone."""
-    L = L.reshape(-1, L.shape[-1])
-    bad = ~(L > 1e-10 * L.max(axis=1, keepdims=True))
+    """L (N-1, ...) bone lengths; zero = <= 1e-10 of the longest bone."""
+    L = L.reshape(L.shape[0], -1)
+    bad = ~(L > 1e-10 * L.max(axis=0))
     if bad.any():
-        i = int(np.argmax(bad.any(axis=0)))
+        i = int(np.argmax(bad.any(axis=1)))
         raise ValueError(f"zero-length bone {i} (joint {i} -> joint {i + 1}): IK needs distinct joints")
 
 
@@ -134,14 +158,14 @@ def check_bone_lengths(P_rest) -> None:
     P = np.asarray(P_rest, dtype=float)
     if P.ndim < 2 or P.shape[-1] != 3 or P.shape[-2] < 2:
         raise ValueError(f"a chain needs joint positions (..., N>=2, 3), got shape {P.shape}")
-    _check_lengths(np.linalg.norm(np.diff(P, axis=-2), axis=-1))
+    _check_lengths(np.moveaxis(np.linalg.norm(np.diff(P, axis=-2), axis=-1), -1, 0))
 
 
 def _inputs(P, Rw, points, *per_frame):
     """Validated float64 arrays and the frame count F they broadcast to.
-    P, Rw, points come back component-major and not broadcast (a constant FK
-    chain is processed once): P (3, F?, N), Rw (3, 3, F?, N), points
-    (3, F?, ...). per_frame: scalars or (F,) arrays (as (F?,)), or None."""
+    P, Rw, points come back in the internal layout and not broadcast (a
+    constant FK chain is processed once): P (3, N, F?), Rw (3, 3, N, F?),
+    points (3, ..., F?). per_frame: scalars or (F,) arrays (as (F?,)), or None."""
     P = np.asarray(P, dtype=float)
     Rw = np.asarray(Rw, dtype=float)
     points = np.asarray(points, dtype=float)
@@ -169,11 +193,12 @@ def _reach(D, Lsum, soft, stretch: bool):
     smoothly instead of snapping straight. soft = 0 is hard IK (min(D, Lsum)).
     stretch=True instead scales every bone by D / reach where the reach falls
     short, so the end effector lands on the target (never shrinks bones)."""
-    ds = np.minimum(soft, Lsum)
-    da = Lsum - ds
-    safe_ds = np.where(ds > 0, ds, 1.0)
-    softened = da - ds * np.expm1(-(D - da) / safe_ds)
-    Dr = np.where((ds > 0) & (D > da), softened, np.minimum(D, Lsum))
+    Dr = np.minimum(D, Lsum)
+    if np.any(soft > 0):
+        ds = np.minimum(soft, Lsum)
+        da = Lsum - ds
+        decay = np.minimum(-(D - da) / np.where(ds > 0, ds, 1.0), 0.0)
+        Dr = np.where((ds > 0) & (D > da), da - ds * np.expm1(decay), Dr)
     if not stretch:
         return Dr, np.ones_like(Dr)
     scale = np.where(D > Dr, D / np.maximum(Dr, _TINY * Lsum), 1.0)
@@ -240,18 +265,17 @@ def solve_rotate_plane(P, Rw, target, pole=None, twist=0.0, stretch: bool = Fals
         pole = _cm(pole)
     if np.any(soft < 0):
         raise ValueError("soft must be >= 0")
-    target = target.reshape(3, -1)
-    s = P[:, :, 0]
-    b = np.diff(P, axis=-1)
+    s = P[:, 0]
+    b = np.diff(P, axis=1)
     L = _norm(b)
     _check_lengths(L)
     a = b / L
-    Lsum = L.sum(axis=-1)
-    e_hat = _unit(P[:, :, -1] - s, a[:, :, 0], _TINY * Lsum)
+    Lsum = L.sum(axis=0)
+    e_hat = _unit(P[:, -1] - s, a[:, 0], _TINY * Lsum)
     d = target - s
     dhat = _unit(d, e_hat, _TINY * Lsum)
     Dr, scale = _reach(_norm(d), Lsum, soft, stretch)
-    if P.shape[-1] == 2:
+    if P.shape[1] == 2:
         Rw_new, P_new = _solve_one_bone(P, Rw, a, L, Lsum, dhat, pole, twist, scale)
     else:
         Rw_new, P_new = _solve_planar(P, Rw, a, L, Lsum, e_hat, dhat, Dr, scale, pole, twist, iterations)
@@ -267,58 +291,61 @@ def solve_single_chain(P, Rw, target, twist=0.0, stretch: bool = False, soft=0.0
 
 
 def _solve_one_bone(P, Rw, a, L, Lsum, dhat, pole, twist, scale):
-    s = P[:, :, 0]
-    a0 = a[:, :, 0]
-    r_fk = _perp_axis(Rw[:, 1, :, 0], Rw[:, 2, :, 0], a0)
+    s = P[:, 0]
+    a0 = a[:, 0]
+    r_fk = _perp_axis(Rw[:, 1, 0], Rw[:, 2, 0], a0)
     swung = _perp(_swing_vec(a0, dhat, r_fk, _cross(a0, r_fk)), dhat)
     r = _rotate_vec(_pole_dir(pole, s, dhat, swung / _norm(swung), Lsum), dhat, twist)
-    G = _in_frame(a0[..., None], r_fk[..., None], Rw)
-    Rw_new = _compose(dhat[..., None], r[..., None], _cross(dhat, r)[..., None], G)
-    end = s + (L[:, 0] * scale) * dhat
-    P_new = np.stack([np.broadcast_to(s, end.shape), end], axis=-1)
+    G = _in_frame(a0[:, None], r_fk[:, None], Rw)
+    Rw_new = _compose(dhat[:, None], r[:, None], _cross(dhat, r)[:, None], G)
+    end = s + (L[0] * scale) * dhat
+    P_new = np.stack([np.broadcast_to(s, end.shape), end], axis=1)
     return Rw_new, P_new
 
 
 def _solve_planar(P, Rw, a, L, Lsum, e_hat, dhat, Dr, scale, pole, twist, iterations):
-    s = P[:, :, 0]
-    N = P.shape[-1]
+    s = P[:, 0]
+    N = P.shape[1]
     # FK plane: normal n_fk, bend side u_fk = e_hat x n_fk.
-    rel = P - s[..., None]
-    w = _perp(rel[..., 1:-1], e_hat[..., None]).sum(axis=-1)
-    n_straight = _perp_axis(Rw[:, 2, :, 0], Rw[:, 1, :, 0], e_hat)
-    n_fk = _unit(_cross(w, e_hat), n_straight, _COLLINEAR * Lsum)
+    rel = P - s[:, None]
+    w = _perp(rel[:, 1:-1], e_hat[:, None]).sum(axis=1)
+    n_fk = _unit(_cross(w, e_hat), lambda: _perp_axis(Rw[:, 2, 0], Rw[:, 1, 0], e_hat),
+                 _COLLINEAR * Lsum)
     # Solved plane: normal n, bend side u.
     n_sw = _perp(_swing_vec(e_hat, dhat, n_fk, n_fk), dhat)
     u_sw = _cross(dhat, n_sw / _norm(n_sw))
     u = _rotate_vec(_pole_dir(pole, s, dhat, u_sw, Lsum), dhat, twist)
     n = _cross(u, dhat)
-    # 2D solve: x along start->target, y toward u; qx, qy (F, N).
-    Ls = L * scale[:, None]
+    # 2D solve: x along start->target, y toward u; qx, qy (N, F).
+    Ls = L * scale
     if N == 3:
         qx, qy = _two_bone_2d(Ls, Dr)
     else:
         u_fk = _cross(e_hat, n_fk)
-        qx, qy = _fabrik_2d(_dot(rel, e_hat[..., None]), _dot(rel, u_fk[..., None]), Ls, Dr, iterations)
-    P_new = s[..., None] + qx * dhat[..., None] + qy * u[..., None]
-    dx, dy = np.diff(qx, axis=-1), np.diff(qy, axis=-1)
+        qx, qy = _fabrik_2d(_dot(rel, e_hat[:, None]), _dot(rel, u_fk[:, None]), Ls, Dr, iterations)
+    P_new = s[:, None] + qx * dhat[:, None] + qy * u[:, None]
+    dx, dy = np.diff(qx, axis=0), np.diff(qy, axis=0)
     h = np.hypot(dx, dy)
     # Bone i's delta maps (a_i, n_fk) to (a_new_i, n); the end joint uses bone N-2's.
     ext = np.r_[np.arange(N - 1), N - 2]
-    a_ext = a[..., ext]
-    n_bone = _unit(_perp(n_fk[..., None], a_ext),
-                   _perp_axis(Rw[:, 2][..., ext], Rw[:, 1][..., ext], a_ext), _COLLINEAR)
+    a_ext = a[:, ext]
+    if N == 3:  # n_fk is perpendicular to both bones by construction
+        n_bone = n_fk[:, None]
+    else:
+        n_bone = _unit(_perp(n_fk[:, None], a_ext),
+                       lambda: _perp_axis(Rw[:, 2][:, ext], Rw[:, 1][:, ext], a_ext), _COLLINEAR)
     G = _in_frame(a_ext, n_bone, Rw)
-    a_new = (dx / h)[:, ext] * dhat[..., None] + (dy / h)[:, ext] * u[..., None]
-    n_new = n[..., None]
+    a_new = (dx / h)[ext] * dhat[:, None] + (dy / h)[ext] * u[:, None]
+    n_new = n[:, None]
     return _compose(a_new, n_new, _cross(a_new, n_new), G), P_new
 
 
 def _two_bone_2d(Ls, Dr):
-    """Planar two-bone pose, coordinates (F, 3) each: start at the origin, end
+    """Planar two-bone pose, coordinates (3, F) each: start at the origin, end
     at (dist, 0), middle on the +y side; dist clamped to the reachable annulus.
     The middle's height comes from Heron's product of the triangle, exactly 0
     at the annulus' edges (cos/sqrt(1 - cos^2) loses half the digits there)."""
-    L0, L1 = Ls[:, 0], Ls[:, 1]
+    L0, L1 = Ls[0], Ls[1]
     total, diff = L0 + L1, np.abs(L0 - L1)
     dist = np.maximum(np.clip(Dr, diff, total), _TINY * total)
     x = ((L0 - L1) * total + dist * dist) / (2.0 * dist)
@@ -326,7 +353,7 @@ def _two_bone_2d(Ls, Dr):
     y = np.sqrt(np.maximum(prod, 0.0)) / (2.0 * dist)
     fix = L0 / np.hypot(x, y)  # bone 0 exactly L0 long
     z = np.zeros_like(x)
-    return np.stack([z, x * fix, dist], axis=-1), np.stack([z, y * fix, z], axis=-1)
+    return np.stack([z, x * fix, dist]), np.stack([z, y * fix, z])
 
 
 def _unit2(x, y, fx, fy):
@@ -338,15 +365,14 @@ def _unit2(x, y, fx, fy):
 
 def _fabrik_2d(x0, y0, Ls, Dr, iterations: int):
     """FABRIK in the plane: start fixed at the origin, target at (Dr, 0).
-    x0, y0 (F?, N) initial joints. A fixed number of backward/forward passes
-    (bone lengths exact after each); out of reach, the chain is laid straight
-    along +x. Returns qx, qy (F, N)."""
-    N = x0.shape[-1]
+    x0, y0 (N, F?) initial joints, Ls (N-1, F). A fixed number of
+    backward/forward passes (bone lengths exact after each); out of reach, the
+    chain is laid straight along +x. Returns qx, qy (N, F)."""
+    N = x0.shape[0]
     F = Dr.shape[0]
-    # Joint-major copies so every per-joint update is a contiguous (F,) op.
-    X = np.array(np.broadcast_to(x0.T, (N, F)))
-    Y = np.array(np.broadcast_to(y0.T, (N, F)))
-    Lt = np.ascontiguousarray(np.broadcast_to(Ls, (F, N - 1)).T)
+    X = np.array(np.broadcast_to(x0, (N, F)))
+    Y = np.array(np.broadcast_to(y0, (N, F)))
+    Lt = np.ascontiguousarray(np.broadcast_to(Ls, (N - 1, F)))
     fx, fy = _unit2(np.diff(X, axis=0), np.diff(Y, axis=0), 1.0, 0.0)
     for _ in range(iterations):
         X[-1], Y[-1] = Dr, 0.0
@@ -359,7 +385,7 @@ def _fabrik_2d(x0, y0, Ls, Dr, iterations: int):
             X[i], Y[i] = X[i - 1] + Lt[i - 1] * ux, Y[i - 1] + Lt[i - 1] * uy
     cum = np.concatenate([np.zeros((1, F)), np.cumsum(Lt, axis=0)])
     out = Dr >= cum[-1] * (1.0 - 1e-12)
-    return np.where(out, cum, X).T, np.where(out, 0.0, Y).T
+    return np.where(out, cum, X), np.where(out, 0.0, Y)
 
 
 # --------------------------------------------------------------------------- spline IK
@@ -386,56 +412,74 @@ def place_chain_on_curve(curve_points, bone_lengths, start=None, stretch: bool =
         raise ValueError(f"curve_points must be (F, S>=2, 3), got {C.shape}")
     L = np.asarray(bone_lengths, dtype=float)
     F = np.broadcast_shapes(C.shape[:1], L.shape[:-1] or (1,))[0]
-    joints = _place_cm(_cm(C), np.broadcast_to(L, (F, L.shape[-1])), start, stretch)
+    joints = _place_cm(_cm(C), np.broadcast_to(L, (F, L.shape[-1])).T, start, stretch)
     return _api(joints, 1, F)
 
 
 def _place_cm(C, L, start, stretch: bool):
-    """place_chain_on_curve on C (3, F?, S), L (F, N-1): joints (3, F, N)."""
+    """place_chain_on_curve in the internal layout: C (3, S, F?), L (N-1, F);
+    returns joints (3, N, F)."""
     bad = ~(L > 0)
     if bad.any():
-        i = int(np.argmax(bad.any(axis=0)))
+        i = int(np.argmax(bad.any(axis=1)))
         raise ValueError(f"zero-length bone {i} (joint {i} -> joint {i + 1}): spline IK needs bone lengths > 0")
-    F = L.shape[0]
-    C = np.ascontiguousarray(np.broadcast_to(C, (3, F) + C.shape[2:]))
-    S = C.shape[-1]
-    rows = np.arange(F)
-    seg = np.diff(C, axis=-1)
+    F = L.shape[1]
+    C = np.ascontiguousarray(np.broadcast_to(C, C.shape[:2] + (F,)))
+    S = C.shape[1]
+    cols = np.arange(F)
+    seg = np.diff(C, axis=1)
     seg_len = _norm(seg)
-    cum = np.concatenate([np.zeros((F, 1)), np.cumsum(seg_len, axis=-1)], axis=-1)
-    total = cum[:, -1]
+    cum = np.concatenate([np.zeros((1, F)), np.cumsum(seg_len, axis=0)])
+    total = cum[-1]
     if stretch:
-        L = L * (total / L.sum(axis=-1))[:, None]
+        L = L * (total / L.sum(axis=0))
     # End tangent: the last segment longer than a tiny fraction of the curve.
-    long_seg = seg_len > _TINY * np.maximum(total, 1e-300)[:, None]
-    last = S - 2 - np.argmax(long_seg[:, ::-1], axis=-1)
+    long_seg = seg_len > _TINY * np.maximum(total, 1e-300)
+    last = S - 2 - np.argmax(long_seg[::-1], axis=0)
     x_axis = np.array([1.0, 0.0, 0.0])[:, None]
-    tangent = np.where(long_seg.any(axis=-1), _unit(seg[:, rows, last], x_axis, 0.0), x_axis)
+    tangent = np.where(long_seg.any(axis=0), _unit(seg[:, last, cols], x_axis, 0.0), x_axis)
     # One more sample far along the tangent: the walk always finds an exit.
-    far = C[:, :, -1] + tangent * (2.0 * L.sum(axis=-1) + total)
-    Cx = np.concatenate([C, far[..., None]], axis=-1)
+    far = C[:, -1] + tangent * (2.0 * L.sum(axis=0) + total)
+    Cx = np.concatenate([C, far[:, None]], axis=1)
     # Start point p on segment j.
     if start is None:
-        p, j = C[:, :, 0], np.zeros(F, dtype=int)
+        p, j = C[:, 0], np.zeros(F, dtype=int)
     else:
         s0 = np.clip(np.broadcast_to(np.asarray(start, dtype=float), (F,)), 0.0, 1.0) * total
-        j = np.clip((cum[:, 1:-1] <= s0[:, None]).sum(axis=-1), 0, S - 2)
-        sl = seg_len[rows, j]
-        t = np.clip((s0 - cum[rows, j]) / np.where(sl > 0, sl, 1.0), 0.0, 1.0)
-        p = C[:, rows, j] + t * seg[:, rows, j]
-    idx = np.arange(S + 1)
+        j = np.clip((cum[1:-1] <= s0).sum(axis=0), 0, S - 2)
+        sl = seg_len[j, cols]
+        t = np.clip((s0 - cum[j, cols]) / np.where(sl > 0, sl, 1.0), 0.0, 1.0)
+        p = C[:, j, cols] + t * seg[:, j, cols]
+    # Search a window of samples ahead first (the exit is usually a few
+    # samples on); frames that leave it without an exit search the rest.
+    window = np.arange(1, min(S, int(np.ceil(2.0 * S * (L / np.maximum(total, 1e-300)).max())) + 4) + 1)
     joints = [p]
-    for i in range(L.shape[1]):
-        Li = L[:, i]
-        beyond = (_norm(Cx - p[..., None]) >= Li[:, None]) & (idx > j[:, None])
-        k = np.argmax(beyond, axis=-1)
+    for Li in L:
+        k = _first_exit(Cx, p, j, Li, window, cols)
         m = k - 1
-        A = np.where(m == j, p, Cx[:, rows, m])
-        v = Cx[:, rows, k] - A
+        A = np.where(m == j, p, Cx[:, m, cols])
+        v = Cx[:, k, cols] - A
         p = A + _exit_param(A - p, v, Li) * v
         j = m
         joints.append(p)
-    return np.stack(joints, axis=-1)
+    return np.stack(joints, axis=1)
+
+
+def _first_exit(Cx, p, j, radius, window, cols):
+    """Index (F,) of the first sample of Cx (3, S+1, F) after sample j whose
+    distance from p is >= radius (the last sample always qualifies)."""
+    last = Cx.shape[1] - 1
+    ahead = np.minimum(j + window[:, None], last)
+    r = Cx[:, ahead, cols] - p[:, None]
+    beyond = _dot(r, r) >= radius * radius
+    k = ahead[np.argmax(beyond, axis=0), cols]
+    missed = ~beyond.any(axis=0)
+    if missed.any():
+        f = np.flatnonzero(missed)
+        r = Cx[:, :, f] - p[:, None, f]
+        rest = (_dot(r, r) >= radius[f] ** 2) & (np.arange(last + 1)[:, None] > j[f])
+        k[f] = np.argmax(rest, axis=0)
+    return k
 
 
 def _exit_param(r, v, radius):
@@ -465,20 +509,20 @@ def solve_spline_ik(P, Rw, curve_points, roll=0.0, twist=0.0, stretch: bool = Fa
     Returns (Rw_new (F,N,3,3), P_new (F,N,3)).
     """
     P, Rw, C, roll, twist, F = _inputs(P, Rw, curve_points, roll, twist)
-    if C.ndim != 3 or C.shape[-1] < 2:
+    if C.ndim != 3 or C.shape[1] < 2:
         raise ValueError("curve_points must be (F, S>=2, 3)")
-    N = P.shape[-1]
-    b = np.diff(P, axis=-1)
+    N = P.shape[1]
+    b = np.diff(P, axis=1)
     L = _norm(b)
     _check_lengths(L)
-    P_new = _place_cm(C, np.broadcast_to(L, (F, N - 1)), start, stretch)
-    b_new = np.diff(P_new, axis=-1)
+    P_new = _place_cm(C, np.broadcast_to(L, (N - 1, F)), start, stretch)
+    b_new = np.diff(P_new, axis=1)
     ext = np.r_[np.arange(N - 1), N - 2]
-    a = (b / L)[..., ext]
-    a_new = (b_new / _norm(b_new))[..., ext]
-    half_axis = _perp_axis(Rw[:, 2][..., ext], Rw[:, 1][..., ext], a)
+    a = (b / L)[:, ext]
+    a_new = (b_new / _norm(b_new))[:, ext]
+    half_axis = _perp_axis(Rw[:, 2][:, ext], Rw[:, 1][:, ext], a)
     frac = np.arange(N - 1) / (N - 2) if N > 2 else np.ones(1)
-    angle = (roll[:, None] + twist[:, None] * frac)[:, ext]
+    angle = (roll + twist * frac[:, None])[ext]
     # Turn Rw's columns Rw[:, k] (vectors along axis 0, k along axis 1).
     a, a_new, half_axis = a[:, None], a_new[:, None], half_axis[:, None]
     Rw_new = _rotate_vec(_swing_vec(a, a_new, Rw, half_axis), a_new, angle)

@@ -146,7 +146,10 @@ def declare(item: ConstraintSpec, b: Builder) -> None:
 
 def drive(item: ConstraintSpec, b: Builder) -> None:
     label = f"{item.type}Constraint {_name(item)}"
-    b.node(item.driven, b.mark(item, "driven"), transform=True, what="driven node")
+    driven = b.node(item.driven, b.mark(item, "driven"), transform=True, what="driven node")
+    if driven.world_op:
+        raise SpecError(f"'{item.driven}' is a {driven.kind}, placed by its own kind; it has no "
+                        "channels to constrain", b.mark(item, "driven"))
     seen: set[str] = set()
     for i, (t, _) in enumerate(_targets(item)):
         mark = b.mark(item, "targets", i)
@@ -483,6 +486,7 @@ def _aim_op(item: AimSpec, b: Builder, info: NodeInfo, inputs, common, rotation,
                            world_up_vector=world_up)
 
 
-KINDS = [Kind(section="constraints", model=model, type=model.model_fields["type"].annotation
-              .__args__[0], declare=declare, drive=drive, lower=lower)
-         for model in (OrientSpec, PointSpec, ParentSpec, AimSpec, ScaleSpec)]
+KINDS = [Kind(section="constraints", model=model, type=kind, declare=declare, drive=drive,
+              lower=lower)
+         for kind, model in (("orient", OrientSpec), ("point", PointSpec), ("parent", ParentSpec),
+                             ("aim", AimSpec), ("scale", ScaleSpec))]

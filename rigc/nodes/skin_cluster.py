@@ -1,4 +1,12 @@
-"""Skin clusters: linear blend skinning of a mesh by joints (and later other influences)."""
+"""Skin clusters: skinning of a mesh by joints (and later other influences).
+
+`method`: linear (LBS, the hot path), dualQuaternion (rigc.kernels.skin_dq:
+no candy-wrapper collapse under twist, but a jump where the relative roll
+between two influences of a vertex passes 180°), or weightBlended: per
+vertex (1 - b)·linear + b·dualQuaternion, with b from `blendWeights` (a
+number for every vertex, [[vertex, value], ...] with 0 elsewhere, or
+{file: x.npz} holding a (V,) array `blend`), values in [0, 1].
+"""
 
 from __future__ import annotations
 
@@ -11,6 +19,7 @@ from pydantic import BeforeValidator, Field
 from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.errors import SpecError
 from rigc.evaluate.ops import Op
+from rigc.kernels import skin, skin_dq
 from rigc.kernels import weights as wk
 from rigc.nodes.registry import Kind
 from rigc.spec.base import Identifier, StrictModel, _list_to_tuple
@@ -42,12 +51,22 @@ class AutoWeights(StrictModel):
 InlineWeights = dict[Identifier, float | list[Pair]]
 
 
+class BlendWeightsFile(StrictModel):
+    """An npz with `blend`: (V,) per-vertex DQ blend weights in [0, 1]."""
+
+    file: str
+
+
+BlendWeights = float | list[Pair] | BlendWeightsFile
+
+
 class SkinClusterSpec(StrictModel):
     type: Literal["skinCluster"]
     name: Identifier | None = None  # default: <mesh>_skinCluster
     mesh: Identifier
     influences: list[Identifier] = Field(min_length=1)
-    method: Literal["linear"] = "linear"
+    method: Literal["linear", "dualQuaternion", "weightBlended"] = "linear"
+    blendWeights: BlendWeights | None = None  # weightBlended only
     weights: Literal["auto"] | AutoWeights | ChainWeights | WeightsFile | InlineWeights = "auto"
     maxInfluences: int = Field(4, ge=1, le=16)
     envelope: float = 1.0
@@ -71,13 +90,36 @@ class SkinClusterOp(Op):
     bind_inverse: np.ndarray = None  # (J,4,4)
     index: np.ndarray = None  # (V,K)
     weight: np.ndarray = None  # (V,K)
+    method: str = "linear"
+    blend: np.ndarray = None  # (V,) weightBlended: 0 linear .. 1 dual quaternion
 
     def run(self, env, ctx) -> None:
-        from rigc.kernels import skin
-
         points, envelope = env[self.inputs[0]], env[self.inputs[1]]
         worlds = np.stack(np.broadcast_arrays(*[env[s] for s in self.inputs[2:]]), axis=1)
         mats = worlds @ self.bind_inverse  # (F,J,4,4)
+        if self.method == "dualQuaternion":
+            out = skin_dq.skin_dual_quaternion(mats, points, self.index, self.weight)
+        else:
+            out = self._linear(points, mats)
+        if self.method == "weightBlended":
+            out = self._blend_dq(out, points, mats)
+        if np.all(envelope == 1.0):
+            env[self.outputs[0]] = out
+        else:
+            env[self.outputs[0]] = points + envelope[:, None, None] * (out - points)
+
+    def _blend_dq(self, linear: np.ndarray, points: np.ndarray, mats: np.ndarray) -> np.ndarray:
+        """Mix in DQ results, computed only for vertices with a non-zero blend."""
+        some = np.flatnonzero(self.blend > 0.0)
+        if len(some) == 0:
+            return linear
+        dq = skin_dq.skin_dual_quaternion(mats, points[:, some], self.index[some],
+                                          self.weight[some])
+        out = np.array(linear)
+        out[:, some] = skin_dq.skin_weight_blended(linear[:, some], dq, self.blend[some])
+        return out
+
+    def _linear(self, points: np.ndarray, mats: np.ndarray) -> np.ndarray:
         joints = len(self.bind_inverse)
         if points.shape[0] == 1:
             cached = getattr(self, "_operator", None)
@@ -89,10 +131,7 @@ class SkinClusterOp(Op):
             if not hasattr(self, "_csr"):
                 self._csr = skin.sparse_weights(self.index, self.weight, joints)
             out = skin.skin_dynamic(self._csr, mats, points)
-        if np.all(envelope == 1.0):
-            env[self.outputs[0]] = out
-        else:
-            env[self.outputs[0]] = points + envelope[:, None, None] * (out - points)
+        return out
 
 
 def lower(item: SkinClusterSpec, b: Builder) -> None:
@@ -128,7 +167,53 @@ def lower(item: SkinClusterSpec, b: Builder) -> None:
     b.emit(SkinClusterOp(label=f"skinCluster {name}", inputs=(src, f"{name}.envelope",
                                                                 *[b.world(n) for n in infl]),
                          outputs=(dst,), origin=b.origin(b.mark(item, "type")),
-                         bind_inverse=np.linalg.inv(bind), index=index, weight=weight))
+                         bind_inverse=np.linalg.inv(bind), index=index, weight=weight,
+                         method=item.method, blend=_blend_weights(item, b, mesh)))
+
+
+def _blend_weights(item: SkinClusterSpec, b: Builder, mesh) -> np.ndarray | None:
+    """(V,) weightBlended blend values, or None for the other methods."""
+    given = item.blendWeights
+    if item.method != "weightBlended":
+        if given is not None:
+            raise SpecError(f"blendWeights is only used by method weightBlended (this skin "
+                            f"cluster's method is {item.method})", b.mark(item, "blendWeights"))
+        return None
+    mark = b.mark(item, "blendWeights") if given is not None else b.mark(item, "method")
+    if given is None:
+        raise SpecError("method weightBlended needs blendWeights (0 = linear, 1 = dual "
+                        "quaternion, per vertex)", mark)
+    count = len(mesh.rest)
+    if isinstance(given, BlendWeightsFile):
+        blend = _blend_file(given.file, b, mark, count)
+    elif isinstance(given, float | int):
+        blend = np.full(count, float(given))
+    else:
+        blend = np.zeros(count)
+        for k, (vertex, value) in enumerate(given):
+            if not 0 <= vertex < count:
+                raise SpecError(f"vertex {vertex} is out of range: mesh '{item.mesh}' has "
+                                f"{count} vertices", b.mark(item, "blendWeights", k))
+            blend[vertex] = value
+    if not np.isfinite(blend).all() or (blend < 0).any() or (blend > 1).any():
+        raise SpecError("blendWeights must be between 0 and 1", mark)
+    return blend
+
+
+def _blend_file(name: str, b: Builder, mark, count: int) -> np.ndarray:
+    path = b.resolve_file(name, mark)
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            blend = np.asarray(npz["blend"], dtype=np.float64)
+    except FileNotFoundError:
+        raise SpecError(f"blendWeights file '{name}' not found", mark) from None
+    except (OSError, ValueError, KeyError) as exc:
+        raise SpecError(f"blendWeights file '{name}' is not an npz with a 'blend' array "
+                        f"({exc})", mark) from None
+    if blend.shape != (count,):
+        raise SpecError(f"blendWeights file '{name}' has shape {blend.shape}; the mesh needs "
+                        f"({count},) (one value per vertex)", mark)
+    return blend
 
 
 def _dense_weights(item: SkinClusterSpec, b: Builder, mesh, infl: list[str]) -> np.ndarray:

@@ -1,0 +1,111 @@
+"""Bakes that survive: parts, resume after SIGKILL, farm jobs, process pools and Dask."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers import ROOT, rigc
+
+SPEC = "specs/walk_cycle.yaml"
+
+
+def reference(tmp_path, frames="1:48"):
+    ref = tmp_path / "reference.npz"
+    rigc("bake", SPEC, "--frames", frames, "-o", ref, check=True)
+    return ref.read_bytes()
+
+
+def test_bake_is_deterministic_and_chunking_invisible(tmp_path):
+    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+    rigc("bake", SPEC, "--frames", "1:48", "-o", a, check=True)
+    rigc("bake", SPEC, "--frames", "1:48", "--chunk", "5", "-o", b, check=True)
+    assert a.read_bytes() == b.read_bytes()
+    assert not (tmp_path / "a.npz.parts").exists()
+
+
+def test_farm_parts_then_assemble(tmp_path):
+    out = tmp_path / "shot.npz"
+    rigc("bake", SPEC, "--frames", "1:20", "--part-of", out, check=True)
+    rigc("bake", SPEC, "--frames", "21:48", "--part-of", out, check=True)
+    assert not out.exists() and len(list((tmp_path / "shot.npz.parts").glob("part_*"))) == 2
+    proc = rigc("bake", SPEC, "--frames", "1:48", "-o", out, check=True)
+    assert "48 resumed from finished parts" in proc.stdout
+    assert out.read_bytes() == reference(tmp_path)
+
+
+def test_parts_of_another_spec_version_are_recomputed(tmp_path):
+    out = tmp_path / "shot.npz"
+    rigc("bake", SPEC, "--frames", "1:20", "--part-of", out, check=True)
+    part = next((tmp_path / "shot.npz.parts").glob("part_*"))
+    part.write_bytes(b"garbage from a crashed writer")
+    proc = rigc("bake", SPEC, "--frames", "1:48", "-o", out, check=True)
+    assert "resumed" not in proc.stdout
+    assert out.read_bytes() == reference(tmp_path)
+
+
+def test_sigkill_mid_bake_keeps_previous_output_and_resumes(tmp_path):
+    out = tmp_path / "shot.npz"
+    rigc("bake", SPEC, "--frames", "1:5", "-o", out, check=True)
+    previous = out.read_bytes()
+    parts = tmp_path / "shot.npz.parts"
+    proc = subprocess.Popen([sys.executable, "-m", "rigc.cli", "bake", SPEC, "--frames",
+                             "1:6000", "--chunk", "10", "-o", str(out)], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 60
+    while time.time() < deadline and len(list(parts.glob("part_*.npz"))) < 3:
+        time.sleep(0.01)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    finished = len(list(parts.glob("part_*.npz")))
+    assert 3 <= finished < 600, "the bake must be killed part-way"
+    assert out.read_bytes() == previous  # the previous good output is intact
+    leftovers = [p.name for p in tmp_path.iterdir() if p.name not in ("shot.npz", parts.name)]
+    assert leftovers == []  # no truncated output next to it
+    resumed = rigc("bake", SPEC, "--frames", "1:6000", "--chunk", "10", "-o", out, check=True)
+    assert "resumed from finished parts" in resumed.stdout
+    assert out.read_bytes() == reference(tmp_path, "1:6000")
+
+
+def test_process_pool_is_identical(tmp_path):
+    out = tmp_path / "pool.npz"
+    rigc("bake", SPEC, "--frames", "1:48", "--chunk", "6", "--workers", "2", "-o", out,
+         check=True)
+    assert out.read_bytes() == reference(tmp_path)
+
+
+def test_dask_local_cluster_survives_a_killed_worker(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    from rigc.api import load
+    from rigc.io import farm
+    from rigc.io.bake import bake
+
+    out = tmp_path / "dask.npz"
+    program = load(ROOT / SPEC)
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
+    client = distributed.Client(cluster)
+    try:
+        executor = farm.DaskExecutor(str(ROOT / SPEC))
+        executor.client = client
+        killed = []
+
+        def killing(program, chunks, folder, overrides):
+            for item in executor(program, chunks, folder, overrides):
+                if not killed:  # kill one worker process as soon as work is flowing
+                    pid = next(iter(client.run(os.getpid).values()))
+                    os.kill(pid, signal.SIGKILL)
+                    killed.append(pid)
+                yield item
+
+        bake(program, np.arange(1, 241, dtype=float), out, chunk=4, executor=killing)
+    finally:
+        client.close()
+        cluster.close()
+    assert killed
+    assert out.read_bytes() == reference(tmp_path, "1:240")
