@@ -1,0 +1,62 @@
+"""`python -m benchmarks [--quick] [-o results.json]`: every benchmark, one table.
+
+Benchmarks are measurements, not tests: nothing here asserts a time. CI runs
+`--quick` once to prove the suite works.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import platform
+import sys
+from pathlib import Path
+
+SUITES = ["bench_core", "bench_expr", "bench_ik", "bench_shapes", "bench_flesh"]
+
+
+def machine() -> dict:
+    import numpy as np
+
+    return {"python": platform.python_version(), "numpy": np.__version__,
+            "cpu": platform.processor() or platform.machine(), "cores": os.cpu_count()}
+
+
+def main(argv: list[str]) -> int:
+    quick = "--quick" in argv
+    out = Path(argv[argv.index("-o") + 1]) if "-o" in argv else Path("out/benchmarks.json")
+    results = {"machine": machine(), "quick": quick, "suites": {}}
+    for name in SUITES:
+        try:
+            module = importlib.import_module(f"benchmarks.{name}")
+        except ModuleNotFoundError:
+            continue
+        print(f"== {name}", flush=True)
+        results["suites"][name] = module.run(quick=quick)
+    _table(results)
+    from rigc.io.atomic import atomic_write_text
+
+    atomic_write_text(out, json.dumps(results, indent=1, default=float) + "\n")
+    print(f"wrote {out}")
+    return 0
+
+
+def _table(results: dict) -> None:
+    core = results["suites"].get("bench_core", {})
+    if core:
+        print(f"{'case':44} {'frames/s':>10} {'ms/frame':>9} {'Mverts/s':>9} {'peak MB':>8} "
+              f"{'vs naive':>8}")
+        for c in core["cases"]:
+            print(f"{c['case']:44} {c['frames_per_s']:10.1f} {c['ms_per_frame']:9.3f} "
+                  f"{c['mverts_per_s']:9.1f} {c['peak_mb']:8.1f} {c['speedup']:7.1f}x")
+        for c in core["other"]:
+            print("  " + ", ".join(f"{k}: {v:.3f}" if isinstance(v, float) else f"{k}: {v}"
+                                   for k, v in c.items()))
+    for name, res in results["suites"].items():
+        if name != "bench_core":
+            print(f"{name}: {json.dumps(res, default=float)}")
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,19 @@
+"""The benchmark suite runs (quick mode): it proves the runner works, never asserts times."""
+
+import json
+import subprocess
+import sys
+
+from helpers import ROOT
+
+
+def test_quick_benchmarks_run(tmp_path):
+    out = tmp_path / "bench.json"
+    proc = subprocess.run([sys.executable, "-m", "benchmarks", "--quick", "-o", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    cases = data["suites"]["bench_core"]["cases"]
+    assert any(c["case"].startswith("skin linear") for c in cases)
+    assert all(c["frames_per_s"] > 0 and c["speedup"] > 0 for c in cases)
+    assert data["machine"]["cores"] >= 1
