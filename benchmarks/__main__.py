@@ -28,10 +28,9 @@ def main(argv: list[str]) -> int:
     out = Path(argv[argv.index("-o") + 1]) if "-o" in argv else Path("out/benchmarks.json")
     results = {"machine": machine(), "quick": quick, "suites": {}}
     for name in SUITES:
-        try:
-            module = importlib.import_module(f"benchmarks.{name}")
-        except ModuleNotFoundError:
+        if not (Path(__file__).parent / f"{name}.py").exists():
             continue
+        module = importlib.import_module(f"benchmarks.{name}")
         print(f"== {name}", flush=True)
         results["suites"][name] = module.run(quick=quick)
     _table(results)

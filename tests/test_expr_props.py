@@ -8,6 +8,7 @@ compiled numpy result must agree. Random and mutated text may only raise SpecErr
 from __future__ import annotations
 
 import math
+import random
 from decimal import ROUND_HALF_UP, Decimal
 
 import numpy as np
@@ -150,23 +151,27 @@ leaves = st.one_of(
 local_leaves = st.tuples(st.just("local"), st.sampled_from(["k", "m"]))
 
 
+ARITHMETIC = ["+", "-", "*", "/", "%", "**", "^"]
+BINARY_OPS = st.sampled_from(ARITHMETIC * 4 + sorted(set(BINARY) - set(ARITHMETIC)))
+
+
 def extend(children):
-    return st.one_of(
-        st.tuples(st.just("unary"), st.sampled_from(["-", "+", "!", "not"]), children),
-        st.tuples(st.just("bin"), st.sampled_from(sorted(BINARY)), children, children),
-        st.tuples(st.just("cond"), children, children, children),
-        st.sampled_from(sorted(FUNCS)).flatmap(
-            lambda f: st.tuples(st.just("call"), st.just(f), st.lists(children, min_size=FUNCS[f][0],
-                                                                       max_size=FUNCS[f][0]))),
-    )
+    unary = st.tuples(st.just("unary"), st.sampled_from(["-", "+", "!", "not"]), children)
+    binary = st.tuples(st.just("bin"), BINARY_OPS, children, children)
+    cond = st.tuples(st.just("cond"), children, children, children)
+    call = st.tuples(st.sampled_from(sorted(FUNCS)), st.lists(children, min_size=1, max_size=3)).map(
+        lambda t: ("call", t[0], (t[1] * 3)[:FUNCS[t[0]][0]]))
+    # weights: binary operators most, then the rest
+    return st.sampled_from([unary, unary, binary, binary, binary, binary, binary, cond, call, call]).flatmap(
+        lambda s: s)
 
 
-def trees(with_locals: bool):
-    base = st.one_of(leaves, local_leaves) if with_locals else leaves
-    return st.recursive(base, extend, max_leaves=12)
+TREES = st.recursive(leaves, extend, max_leaves=24)
+TREES_WITH_LOCALS = st.recursive(st.one_of(leaves, local_leaves), extend, max_leaves=12)
+RANDOMS = st.integers(0, 2**32).map(random.Random)  # rendering choices: spaces, extra parens
 
 
-def render(node, need: int, draw) -> str:
+def render(node, need: int, rnd: random.Random) -> str:
     """Text of `node` inside a context that needs precedence >= `need`; parens added as required
     (and sometimes when not)."""
     kind = node[0]
@@ -177,26 +182,26 @@ def render(node, need: int, draw) -> str:
     elif kind == "var":
         text, level = node[1], ATOM
     elif kind == "local":
-        text, level = ("$" if draw(st.booleans()) else "") + node[1], ATOM
+        text, level = ("$" if rnd.random() < 0.5 else "") + node[1], ATOM
     elif kind == "unary":
         op = node[1]
         level = LEVEL["not"] if op == "not" else LEVEL["-u"]
-        inner = render(node[2], level if op == "not" else LEVEL["-u"], draw)
+        inner = render(node[2], level if op == "not" else LEVEL["-u"], rnd)
         text = f"not {inner}" if op == "not" else f"{op} {inner}" if inner[0] in "-+!" else op + inner
     elif kind == "bin":
         op, level = node[1], LEVEL[node[1]]
         lneed, rneed = operand_levels(op)
-        space = draw(st.sampled_from(["", " ", "  "])) if op not in ("and", "or") else " "
-        text = f"{render(node[2], lneed, draw)}{space}{op}{space}{render(node[3], rneed, draw)}"
+        space = rnd.choice(["", " ", "  "]) if op not in ("and", "or") else " "
+        text = f"{render(node[2], lneed, rnd)}{space}{op}{space}{render(node[3], rneed, rnd)}"
     elif kind == "cond":
         level = LEVEL["?"]
-        text = (f"{render(node[1], LEVEL['or'], draw)} ? {render(node[2], 1, draw)} : "
-                f"{render(node[3], 1, draw)}")
+        text = (f"{render(node[1], LEVEL['or'], rnd)} ? {render(node[2], 1, rnd)} : "
+                f"{render(node[3], 1, rnd)}")
     else:
         level = ATOM
-        text = f"{node[1]}({', '.join(render(a, 1, draw) for a in node[2])})"
+        text = f"{node[1]}({', '.join(render(a, 1, rnd) for a in node[2])})"
     # `not` may not follow a tighter operator; everything else obeys the table
-    if level < need or draw(st.integers(0, 9)) == 0:
+    if level < need or rnd.random() < 0.1:
         return f"({text})"
     return text
 
@@ -222,19 +227,19 @@ def check_against_reference(text: str, tree, local_trees: dict) -> None:
 @SETTINGS
 @given(st.data())
 def test_random_trees_match_reference(data):
-    tree = data.draw(trees(with_locals=False))
-    text = "o.x = " + render(tree, 1, data.draw)
+    tree, rnd = data.draw(TREES), data.draw(RANDOMS)
+    text = "o.x = " + render(tree, 1, rnd)
     check_against_reference(text, tree, {})
 
 
 @SETTINGS
 @given(st.data())
 def test_random_trees_with_locals_match_reference(data):
-    k, m = data.draw(trees(with_locals=False)), data.draw(trees(with_locals=False))
+    k, m = data.draw(TREES), data.draw(TREES)
     m = ("bin", "+", m, ("local", "k"))  # m uses k: inlining is transitive
-    tree = data.draw(trees(with_locals=True))
-    text = (f"let k = {render(k, 1, data.draw)}\nfloat $m = {render(m, 1, data.draw)};\n"
-            f"// the statement\no.x = {render(tree, 1, data.draw)} ;\n")
+    tree, rnd = data.draw(TREES_WITH_LOCALS), data.draw(RANDOMS)
+    text = (f"let k = {render(k, 1, rnd)}\nfloat $m = {render(m, 1, rnd)};\n"
+            f"// the statement\no.x = {render(tree, 1, rnd)} ;\n")
     check_against_reference(text, tree, {"k": k, "m": m})
 
 

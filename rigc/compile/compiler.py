@@ -20,8 +20,21 @@ from rigc.spec.loader import load_yaml_file
 from rigc.spec.schema import parse_frame_range, validate
 
 
-def compile_file(path: str | Path) -> Program:
-    path = Path(path)
+def compile_file(path: str | Path, extra_animation=None) -> Program:
+    """Compile a spec; every problem with it is a SpecError.
+
+    `extra_animation`: an AnimationLayer (`--anim`) whose curves replace the
+    spec's own on the attributes they name (applied after the drive phase).
+
+    numpy's floating-point warnings are silenced (they would reach the user's
+    terminal before the error): what matters is checked explicitly instead,
+    e.g. every rest-pose matrix must be finite.
+    """
+    with np.errstate(all="ignore"):
+        return _compile(Path(path), extra_animation)
+
+
+def _compile(path: Path, extra_animation=None) -> Program:
     doc = load_yaml_file(path)
     spec = validate(doc)
     from rigc.spec.schema import spec_model
@@ -49,6 +62,11 @@ def compile_file(path: str | Path) -> Program:
     run("declare")
     order = resolve_hierarchy(b)
     run("drive")
+    if extra_animation is not None:
+        from rigc.nodes.animation import apply_layer
+
+        apply_layer(extra_animation, b)
+    _check_rest_pose(b)
     _check_replaced_animation(b)
     b.emit(_sources_op(b))
     emit_transform_ops(b, order)
@@ -56,6 +74,13 @@ def compile_file(path: str | Path) -> Program:
     program = _program(spec, b, schedule(b.ops), path)
     run("finalize", program)
     return program
+
+
+def _check_rest_pose(b: Builder) -> None:
+    for name, matrix in b.rest_world.items():
+        if not np.isfinite(matrix).all():
+            raise SpecError(f"the rest pose of '{name}' is not finite (a zero scale above it under "
+                            "segmentScaleCompensate, or values too large)", b.nodes[name].mark)
 
 
 def _check_replaced_animation(b: Builder) -> None:

@@ -29,6 +29,8 @@ MODULES = (
     "rigc.nodes.driven_keys",
     "rigc.nodes.constraints",
     "rigc.nodes.twist",
+    "rigc.nodes.ik",
+    "rigc.nodes.ik_spline",
 )
 
 

@@ -1,9 +1,12 @@
 """Safe YAML loading that keeps line/column marks.
 
-PyYAML's libyaml composer (fast, C) builds the node graph; we convert it to
-plain Python ourselves so that we can reject duplicate keys, anchors/aliases
-(no alias bombs), non-finite numbers and absurd nesting, and remember where
-every value came from. Nothing is ever constructed from YAML tags.
+libyaml (fast, C) parses the text into events; we compose the node tree from
+them ourselves, without recursion (PyYAML's composers recurse, the C one on
+the C stack: a deeply nested document kills the process), rejecting
+anchors/aliases (no alias bombs) and absurd nesting as soon as the parser
+reports them. The nodes are then converted to plain Python, rejecting
+duplicate keys, tags and non-finite numbers, remembering where every value
+came from. Nothing is ever constructed from YAML tags.
 """
 
 from __future__ import annotations
@@ -96,9 +99,13 @@ def load_yaml_file(path: str | Path, display: str | None = None) -> Document:
         raise SpecError(f"'{name}' is {size} bytes; specs are limited to {MAX_FILE_BYTES} bytes",
                         Mark(name))
     try:
-        raw = path.read_bytes()
+        with path.open("rb") as fh:  # read at most the cap: a device or pipe has no honest size
+            raw = fh.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise SpecError(f"cannot read '{name}': {exc.strerror}", Mark(name)) from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise SpecError(f"'{name}' holds more than {MAX_FILE_BYTES} bytes; specs are limited to "
+                        f"{MAX_FILE_BYTES} bytes", Mark(name))
     return load_yaml_text(raw, name)
 
 
@@ -115,7 +122,7 @@ def load_yaml_text(raw: bytes | str, name: str) -> Document:
     if not text.strip():
         raise SpecError("spec file is empty", Mark(name, 1, 1))
     try:
-        nodes = list(yaml.compose_all(text, Loader=_Loader))
+        root = _compose(text, name)
     except yaml.MarkedYAMLError as exc:
         m = exc.problem_mark or exc.context_mark
         where = Mark(name, m.line + 1, m.column + 1) if m else Mark(name, 1, 1)
@@ -123,37 +130,91 @@ def load_yaml_text(raw: bytes | str, name: str) -> Document:
         raise SpecError(f"YAML syntax error: {problem}", where) from None
     except yaml.YAMLError as exc:
         raise SpecError(f"YAML syntax error: {exc}", Mark(name, 1, 1)) from None
-    except RecursionError:
-        raise SpecError("YAML nesting is too deep", Mark(name, 1, 1)) from None
-    nodes = [n for n in nodes if n is not None]
-    if not nodes:
+    if root is None:
         raise SpecError("spec file is empty", Mark(name, 1, 1))
-    if len(nodes) > 1:
-        raise SpecError("a spec file holds one YAML document, found several", _mark(name, nodes[1]))
     doc = Document(file=name, text=text, data=None)
-    doc.data = _Converter(doc).convert(nodes[0], (), 0, set())
+    doc.data = _Converter(doc).convert(root, ())
     return doc
+
+
+_ALIASES = ("YAML anchors and aliases are not allowed in specs "
+            "(write the value out, or use a component)")
+
+
+def _compose(text: str, name: str) -> yaml.Node | None:
+    """The one document's node tree, built from libyaml's events with an explicit stack.
+
+    Fails at the first anchor or alias, at the first node more than MAX_DEPTH
+    collections deep and at the start of a second document, so hostile input
+    costs no more than the text it is written in.
+    """
+    loader = _Loader(text)
+    try:
+        root: yaml.Node | None = None
+        stack: list[yaml.Node] = []  # open collections; a mapping collects keys and values flat
+        documents = 0
+        while True:
+            event = loader.get_event()
+            if isinstance(event, yaml.StreamEndEvent):
+                return root
+            if isinstance(event, yaml.DocumentStartEvent):
+                documents += 1
+                if documents > 1:
+                    raise SpecError("a spec file holds one YAML document, found several",
+                                    _mark(name, loader.peek_event()))
+                continue
+            if isinstance(event, (yaml.StreamStartEvent, yaml.DocumentEndEvent)):
+                continue
+            if isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+                node = stack.pop()
+                if isinstance(node, yaml.MappingNode):
+                    flat = node.value
+                    node.value = list(zip(flat[0::2], flat[1::2]))
+                node.end_mark = event.end_mark
+                continue
+            if isinstance(event, yaml.AliasEvent) or event.anchor is not None:
+                raise SpecError(_ALIASES, _mark(name, event))
+            if len(stack) > MAX_DEPTH:
+                raise SpecError(f"nesting deeper than {MAX_DEPTH} levels", _mark(name, event))
+            node = _node(loader, event)
+            if stack:
+                stack[-1].value.append(node)
+            else:
+                root = node
+            if not isinstance(node, yaml.ScalarNode):
+                stack.append(node)
+    finally:
+        loader.dispose()
+
+
+def _node(loader, event) -> yaml.Node:
+    """A node for a scalar or collection-start event; tags resolved as PyYAML's composer does."""
+    kind = {yaml.ScalarEvent: yaml.ScalarNode, yaml.SequenceStartEvent: yaml.SequenceNode,
+            yaml.MappingStartEvent: yaml.MappingNode}[type(event)]
+    tag = event.tag
+    if kind is yaml.ScalarNode:
+        if tag is None or tag == "!":
+            tag = loader.resolve(kind, event.value, event.implicit)
+        return kind(tag, event.value, event.start_mark, event.end_mark, style=event.style)
+    if tag is None or tag == "!":
+        tag = loader.resolve(kind, None, event.implicit)
+    return kind(tag, [], event.start_mark, None, flow_style=event.flow_style)
 
 
 class _Converter:
     def __init__(self, doc: Document):
         self.doc = doc
 
-    def convert(self, node: yaml.Node, path: tuple, depth: int, seen: set[int]) -> Any:
+    def convert(self, node: yaml.Node, path: tuple) -> Any:
+        """Recursive, but _compose has bounded the depth by MAX_DEPTH."""
         file = self.doc.file
-        if depth > MAX_DEPTH:
-            raise SpecError(f"nesting deeper than {MAX_DEPTH} levels", _mark(file, node))
-        if id(node) in seen:
-            raise SpecError("YAML anchors and aliases are not allowed in specs "
-                            "(write the value out, or use a component)", _mark(file, node))
-        seen.add(id(node))
         self.doc.value_marks[path] = _mark(file, node)
         if isinstance(node, yaml.ScalarNode):
             return self.scalar(node, path)
         if node.tag not in _PLAIN_TAGS:
             raise SpecError(f"YAML tag '{node.tag}' is not allowed in specs", _mark(file, node))
         if isinstance(node, yaml.SequenceNode):
-            return [self.convert(item, path + (i,), depth + 1, seen)
+            return [self.convert(item, path + (i,))
                     for i, item in enumerate(node.value)]
         if isinstance(node, yaml.MappingNode):
             out: dict[str, Any] = {}
@@ -169,20 +230,35 @@ class _Converter:
                     raise SpecError(f"duplicate key '{key}' (first given at line {first.line})",
                                     _mark(file, knode))
                 self.doc.key_marks[path + (key,)] = _mark(file, knode)
-                out[key] = self.convert(vnode, path + (key,), depth + 1, seen)
+                out[key] = self.convert(vnode, path + (key,))
             return out
         raise SpecError("unsupported YAML node", _mark(file, node))
 
     def scalar(self, node: yaml.ScalarNode, path: tuple) -> Any:
+        mark = _mark(self.doc.file, node)
         if node.style:
-            self.doc.block_starts[path] = (node.style, _mark(self.doc.file, node))
-        value = _scalars.construct_object(node) if node.tag != _STR else node.value
+            self.doc.block_starts[path] = (node.style, mark)
+        if node.tag in (_STR, _TIMESTAMP):  # a date is text to rigc (YAML 1.2 has no dates)
+            return node.value
+        if node.tag not in _PLAIN_TAGS:
+            raise SpecError(f"YAML tag '{node.tag}' is not allowed in specs", mark)
+        try:
+            value = _scalars.construct_object(node)
+        except (ValueError, KeyError, yaml.YAMLError):  # e.g. `!!int x`, an int of 5000 digits
+            raise SpecError(f"{_shown(node.value)} is not a valid {node.tag.rsplit(':', 1)[-1]}",
+                            mark) from None
         if isinstance(value, float) and not math.isfinite(value):
-            raise SpecError(f"non-finite number '{node.value}'", _mark(self.doc.file, node))
+            raise SpecError(f"non-finite number {_shown(node.value)}", mark)
         return value
 
 
+def _shown(text: str) -> str:
+    """A scalar quoted for a message, shortened when long."""
+    return f"'{text}'" if len(text) <= 40 else f"'{text[:20]}...' ({len(text)} characters)"
+
+
 _STR = "tag:yaml.org,2002:str"
+_TIMESTAMP = "tag:yaml.org,2002:timestamp"
 _PLAIN_TAGS = {
     _STR,
     "tag:yaml.org,2002:int",

@@ -17,6 +17,7 @@ from rigc.spec.base import Identifier, StrictModel
 from rigc.spec.loader import Document
 
 _RANGE = re.compile(r"^\s*(-?\d+(?:\.\d*)?)\s*:\s*(-?\d+(?:\.\d*)?)\s*$")
+MAX_FRAMES = 1_000_000  # frames in one range: a bake must not start by exhausting memory
 
 
 def parse_frame_range(text: str) -> tuple[float, float]:
@@ -27,6 +28,8 @@ def parse_frame_range(text: str) -> tuple[float, float]:
     a, b = float(m.group(1)), float(m.group(2))
     if b < a:
         raise ValueError(f"frame range '{text}' ends before it starts")
+    if not b - a < MAX_FRAMES:  # also catches ends too large to be finite
+        raise ValueError(f"frame range '{text}' spans more than {MAX_FRAMES} frames")
     return a, b
 
 
