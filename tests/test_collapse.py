@@ -7,9 +7,12 @@ divided by its rest area, minimum over the rings, at wrist rolls of 90°,
 
 * linear   — LBS, elbow + wrist, chain weights;
 * dq       — the same, method dualQuaternion;
-* three    — the course's rig: twist joints at 1/4, 1/2, 3/4 of the forearm
-             with multipliers 0.2, 0.5, 0.9 (twist node; the expression
-             version of the course comes with the expression language);
+* three    — three twist joints at 1/4, 1/2, 3/4 of the forearm with
+             multipliers 0.2, 0.5, 0.9, driven by the twist node;
+* course   — the course's rig exactly as written: the same three joints,
+             driven by a half-weighted X-only orient constraint (wrist and a
+             rest copy) and the three expression lines; identical to `three`
+             inside (-180°, 180°), it flips where the roll passes 180°;
 * six      — six twist joints at k/6 of the forearm, falloff linear (1/6 steps).
 
 Closed form for LBS: a ring weighted (1 - t, t) between two influences whose
@@ -66,6 +69,15 @@ def rigs() -> dict[str, tuple[str, list[float]]]:
 twist:
   - {name: forearm_twist, driver: wrist, joints: [twist_1, twist_2, twist_3],
      multipliers: [0.9, 0.5, 0.2]}
+"""), [0, 0.2, 0.5, 0.9, 1]),
+        "course": (_rig(wrist + three + [("wrist_rest", LENGTH), ("wrist_half", LENGTH)],
+                        ["elbow", "twist_3", "twist_2", "twist_1", "wrist"], 4, """
+constraints:
+  - {type: orient, driven: wrist_half, targets: [wrist, wrist_rest], axes: [x]}
+expressions: |
+  twist_1.rotateX = wrist_half.rotateX * 2 * .9;
+  twist_2.rotateX = wrist_half.rotateX * 2 * .5;
+  twist_3.rotateX = wrist_half.rotateX * 2 * .2;
 """), [0, 0.2, 0.5, 0.9, 1]),
         "six": (_rig(wrist + six, ["elbow"] + [n for n, _ in six], 2, f"""
 twist:
@@ -125,6 +137,15 @@ def test_expected_levels(measured):
     assert measured["three"][0][170.0] > 0.6
     assert measured["six"][0][170.0] > 0.85
     assert all(v == pytest.approx(1.0, abs=1e-9) for v in measured["dq"][0].values())
+
+
+def test_course_rig_equals_twist_node_inside_the_range_and_flips_past_it(measured):
+    course, three = measured["course"], measured["three"]
+    for roll in (90.0, 170.0):
+        assert course[0][roll] == pytest.approx(three[0][roll], abs=1e-9)
+    # past 180° the half-weighted constraint takes the short way: twist_1 jumps by ~324°
+    assert course[1] > RADIUS
+    assert three[1] <= RADIUS * np.radians(1.0) * (1 + 1e-9)
 
 
 def test_smoothness(measured):
