@@ -1,0 +1,1 @@
+"""Groups of CLI commands kept out of rigc/cli.py (registered there)."""

@@ -1,0 +1,181 @@
+"""`rigc export | import | graph | render`: interchange formats and pictures.
+
+Thin click commands over rigc.io; every heavy dependency (pygltflib,
+usd-core, bvhio, matplotlib) is imported only by the command that needs it.
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+import click
+
+from rigc.errors import Mark, SpecError
+
+EXPORT_FORMATS = {".glb": "gltf", ".gltf": "gltf", ".usda": "usd", ".usdc": "usd", ".usd": "usd",
+                  ".mdd": "mdd", ".obj": "obj", ".ply": "ply"}
+
+
+def _guarded(fn):
+    """rigc.cli's error guard, looked up when the command runs (no import cycle)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        from rigc.cli import _guard
+
+        return _guard(fn)(*args, **kwargs)
+
+    return wrapper
+
+
+def _frames(text: str | None, program):
+    """'A:B' (both ends, step 1), 'f1,f2,...', or the spec's range."""
+    import numpy as np
+
+    from rigc.spec.schema import parse_frame_range
+
+    if text is None:
+        a, b = program.frame_range
+        return np.arange(a, b + 1e-9, 1.0)
+    try:
+        if ":" in text:
+            a, b = parse_frame_range(text)
+            return np.arange(a, b + 1e-9, 1.0)
+        values = np.array([float(x) for x in text.split(",") if x.strip()])
+    except ValueError as exc:
+        raise SpecError(f"--frames: {exc}", Mark("--frames")) from None
+    if values.size == 0 or not np.isfinite(values).all():
+        raise SpecError(f"--frames '{text}' names no finite frame", Mark("--frames"))
+    return values
+
+
+def _load(spec: str):
+    from rigc.api import load
+
+    return load(spec)
+
+
+@click.command("export")
+@click.argument("spec", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True,
+              help="File: .glb/.gltf, .usda/.usdc/.usd, .mdd (+ rest .obj), .obj/.ply sequence.")
+@click.option("--format", "fmt", type=click.Choice(sorted(set(EXPORT_FORMATS.values()))),
+              default=None, help="Format (default: from the output's extension).")
+@click.option("--frames", "frame_range", default=None, metavar="A:B",
+              help="Frames to export (default: the spec's range).")
+@click.option("--bake-deformers", is_flag=True,
+              help="glTF/USD: bake what a linear skin cannot carry into per-frame morph targets.")
+@_guarded
+def export(spec: str, output: str, fmt: str | None, frame_range: str | None,
+           bake_deformers: bool) -> None:
+    """Export SPEC's evaluated animation to glTF, USD, MDD or a mesh sequence."""
+    out = Path(output)
+    fmt = fmt or EXPORT_FORMATS.get(out.suffix.lower())
+    if fmt is None:
+        raise SpecError(f"cannot tell the format of '{out}': use an extension of "
+                        f"{', '.join(EXPORT_FORMATS)} or --format", Mark("-o"))
+    program = _load(spec)
+    frames = _frames(frame_range, program)
+    written: list[Path]
+    lossy: list[str] = []
+    if fmt in ("gltf", "usd"):
+        from rigc.io.rigview import rig_export
+
+        rig = rig_export(program, frames, bake_deformers=bake_deformers)
+        if fmt == "gltf":
+            from rigc.io.gltf_export import export_gltf
+
+            if out.suffix.lower() not in (".glb", ".gltf"):
+                out = out.with_suffix(".glb")
+            export_gltf(rig, out)
+        else:
+            from rigc.io.usd_export import export_usd
+
+            if out.suffix.lower() not in (".usda", ".usdc", ".usd"):
+                out = out.with_suffix(".usdc")
+            export_usd(rig, out)
+        written, lossy = [out], rig.lossy
+    elif fmt == "mdd":
+        from rigc.io.mdd import export_mdd
+
+        written = export_mdd(program, frames, out.with_suffix(".mdd"))
+    else:
+        from rigc.io.sequence import export_sequence
+
+        written = export_sequence(program, frames, out.with_suffix("." + fmt))
+    if lossy:
+        click.echo("lossy export:", err=True)
+        for line in lossy:
+            click.echo(f"  - {line}", err=True)
+    shown = ", ".join(str(w) for w in written[:4]) + (
+        f" ... ({len(written)} files)" if len(written) > 4 else "")
+    click.echo(f"wrote {shown} ({len(frames)} frames)")
+
+
+@click.command("import")
+@click.argument("source", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, help="Spec to write (.yaml); mesh and weights "
+              "files go beside it.")
+@click.option("--clip", default=None, help="Animation to import by name (default: the first).")
+@click.option("--fps", type=float, default=24.0, show_default=True,
+              help="Frames per second: a key at t seconds lands on frame t * fps.")
+@click.option("--resample", is_flag=True,
+              help="Also key every whole frame (sampled as glTF does, slerp for rotations).")
+@_guarded
+def import_(source: str, output: str, clip: str | None, fps: float, resample: bool) -> None:
+    """Turn a skinned, animated glTF (.gltf/.glb) into a rigc spec."""
+    from rigc.io.gltf_import import import_gltf
+
+    if Path(source).suffix.lower() not in (".gltf", ".glb"):
+        raise SpecError(f"'{source}': rigc imports glTF (.gltf, .glb); for BVH motion use "
+                        "'--anim FILE.bvh' on pose/bake", Mark(source))
+    report = import_gltf(source, output, clip=clip, fps=fps, resample=resample)
+    for note in report.notes:
+        click.echo(f"note: {note}", err=True)
+    click.echo("wrote " + ", ".join(str(f) for f in report.files))
+
+
+@click.command("graph")
+@click.argument("spec", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", default=None, help=".dot, .svg or .png (default out/<stem>.dot).")
+@_guarded
+def graph(spec: str, output: str | None) -> None:
+    """Draw SPEC's evaluation DAG (ops coloured by kind)."""
+    from rigc.io.graph import write_graph
+
+    program = _load(spec)
+    out = Path(output or Path("out") / (Path(spec).stem + ".dot"))
+    written = write_graph(program, out)
+    click.echo(f"wrote {', '.join(str(w) for w in written)} ({len(program.ops)} ops)")
+
+
+@click.command("render")
+@click.argument("spec", type=click.Path(dir_okay=False))
+@click.option("--frames", "frame_list", default=None, metavar="F1,F2,...|A:B",
+              help="Frames to show (default: first, middle and last of the spec's range).")
+@click.option("--camera", default="three-quarter", show_default=True,
+              help="front, side, top, three-quarter, or AZIMUTH,ELEVATION in degrees.")
+@click.option("-o", "--output", default=None, help="PNG (default out/<stem>.sheet.png).")
+@_guarded
+def render(spec: str, frame_list: str | None, camera: str, output: str | None) -> None:
+    """A contact sheet (PNG) of SPEC's meshes posed at several frames."""
+    import numpy as np
+
+    from rigc.io.render import contact_sheet
+
+    program = _load(spec)
+    if frame_list is None:
+        a, b = program.frame_range
+        frames = np.unique([a, float(np.floor((a + b) / 2)), b])
+    else:
+        frames = _frames(frame_list, program)
+    if len(frames) > 64:
+        raise SpecError(f"{len(frames)} frames is too many panels for one sheet (at most 64)",
+                        Mark("--frames"))
+    out = Path(output or Path("out") / (Path(spec).stem + ".sheet.png"))
+    contact_sheet(program, frames, out, camera=camera)
+    click.echo(f"wrote {out} ({len(frames)} frames)")
+
+
+COMMANDS = (export, import_, graph, render)

@@ -1,0 +1,192 @@
+"""BVH motion capture (read with bvhio) mapped onto a rig's joints by name.
+
+Retargeting by world-space rotation deltas, so the rig's joint orients and
+rotate orders need not match the capture's: BVH's rest pose has every
+rotation zero, so a BVH joint's world rotation W_b(t) is its delta from rest.
+A rig joint j matched to BVH joint b takes D_j = W_b(t); an unmatched joint
+inherits its parent's delta (it stays at its rest local rotation). The rig
+joint's world rotation is D_j · Wr_j (Wr: the rig's rest world rotation), so
+its local rotation is Wr_p⁻¹ · D_p⁻¹ · D_j · Wr_j and its rotate channels
+are R = JO⁻¹ · local · RA⁻¹, as Euler angles in its rotate order, unwrapped
+frame to frame. The matched root also gets the capture's translation,
+relative to the BVH rest offset, scaled by `scale` (BVH units -> rig units)
+and expressed in its parent's rest frame. Rig scale and unmatched joints that
+are animated in the spec are not accounted for.
+
+BVH frame k (0-based) is at time k · frameTime, so at rig frame
+k · frameTime · fps (rigc's time convention: frame f at f / fps); keys are
+linear. Matching is by exact name, then case-insensitively.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rigc.errors import Mark, SpecError
+from rigc.kernels.rotation import euler_to_matrix, orthonormalize, quat_to_matrix
+from rigc.io.gltf_import import euler_keys
+
+
+@dataclass
+class Motion:
+    names: list[str]
+    parents: list[int]  # -1 for the root
+    offsets: np.ndarray  # (J, 3) rest offsets from the parent
+    frame_time: float
+    rotations: np.ndarray  # (F, J, 3, 3) local rotations
+    positions: np.ndarray  # (F, J, 3) local positions (offset unless position channels)
+    has_position: list[bool]
+
+
+def read_bvh(path: str | Path) -> Motion:
+    """Parse a BVH file with bvhio; any parse problem is a SpecError."""
+    import warnings
+
+    with warnings.catch_warnings():  # bvhio imports PyGLM the old way
+        warnings.simplefilter("ignore", PendingDeprecationWarning)
+        import bvhio
+
+    where = Mark(str(path))
+    if not Path(path).exists():
+        raise SpecError(f"BVH file '{path}' not found", where)
+    try:
+        data = bvhio.readAsBvh(str(path))
+    except (SyntaxError, ValueError, IndexError, TypeError, OSError) as exc:
+        raise SpecError(f"'{path}' is not a readable BVH file ({exc})", where) from None
+    layout = data.Root.layout()
+    names = [j.Name for j, _, _ in layout]
+    index = {id(j): i for i, (j, _, _) in enumerate(layout)}
+    parents = [-1] * len(layout)
+    for j, i, _ in layout:
+        for c in j.Children:
+            parents[index[id(c)]] = i
+    frames = data.FrameCount
+    if frames < 1 or data.FrameTime <= 0:
+        raise SpecError(f"'{path}' has no motion (frames {frames}, frame time {data.FrameTime})",
+                        where)
+    quats = np.array([[[k.Rotation.x, k.Rotation.y, k.Rotation.z, k.Rotation.w]
+                       for k in j.Keyframes] for j, _, _ in layout], dtype=np.float64)
+    pos = np.array([[[k.Position.x, k.Position.y, k.Position.z] for k in j.Keyframes]
+                    for j, _, _ in layout], dtype=np.float64)
+    if quats.shape[:2] != (len(layout), frames):
+        raise SpecError(f"'{path}': the motion data does not match the hierarchy", where)
+    return Motion(names=names, parents=parents,
+                  offsets=np.array([[j.Offset.x, j.Offset.y, j.Offset.z] for j, _, _ in layout]),
+                  frame_time=float(data.FrameTime),
+                  rotations=quat_to_matrix(quats.transpose(1, 0, 2)),
+                  positions=pos.transpose(1, 0, 2),
+                  has_position=[any(c.endswith("position") for c in j.Channels)
+                                for j, _, _ in layout])
+
+
+def world_rotations(m: Motion) -> np.ndarray:
+    """(F, J, 3, 3) world rotations, parents first (BVH lists them so)."""
+    out = np.empty_like(m.rotations)
+    for j, p in enumerate(m.parents):
+        out[:, j] = m.rotations[:, j] if p < 0 else out[:, p] @ m.rotations[:, j]
+    return out
+
+
+def match_joints(bvh_names: list[str], rig_names: list[str]) -> dict[str, str]:
+    """rig joint -> BVH joint, by exact name, then case-insensitively."""
+    out = {n: n for n in rig_names if n in bvh_names}
+    lower = {b.lower(): b for b in bvh_names if b not in out.values()}
+    for n in rig_names:
+        if n not in out and n.lower() in lower:
+            out[n] = lower.pop(n.lower())
+    return out
+
+
+def bvh_layer(path: str | Path, scale: float = 1.0):
+    """An AnimationLayer mapping the BVH onto the rig being compiled (see module doc)."""
+    from rigc.nodes.animation import AnimationLayer, CurveSpec
+
+    motion = read_bvh(path)
+    layer = AnimationLayer(source=Path(path), curves=lambda b: [])
+
+    def curves(b):
+        found = _curves(motion, b, scale, layer.notes)
+        mark = Mark(str(path))
+        return [(address, CurveSpec.model_validate(c), mark) for address, c in found.items()]
+
+    layer.curves = curves
+    return layer
+
+
+def _rot(node, vec: str) -> np.ndarray:
+    names = {"jointOrient": ("jointOrientX", "jointOrientY", "jointOrientZ"),
+             "rotateAxis": ("rotateAxisX", "rotateAxisY", "rotateAxisZ")}[vec]
+    if names[0] not in node.attrs:
+        return np.eye(3)
+    return euler_to_matrix(np.radians([node.attrs[a].default for a in names]), "xyz")
+
+
+def _curves(m: Motion, b, scale: float, notes: list[str]) -> dict[str, dict]:
+    rig = [n for n in b.nodes.values() if n.is_transform and not n.world_op]
+    match = match_joints(m.names, [n.name for n in rig])
+    unmatched_bvh = [n for n in m.names if n not in match.values()]
+    unmatched_rig = [n.name for n in rig if n.kind == "joint" and n.name not in match]
+    notes.append(f"BVH: {len(match)} of {len(m.names)} joints matched the rig by name")
+    if unmatched_bvh:
+        notes.append(f"BVH joints not in the rig (ignored): {', '.join(unmatched_bvh)}")
+    if unmatched_rig:
+        notes.append(f"rig joints not in the BVH (kept at rest): {', '.join(unmatched_rig)}")
+    if not match:
+        raise SpecError("no BVH joint matches a joint of the rig by name", Mark(b.doc.file))
+    bvh_world = world_rotations(m)
+    index = {n: i for i, n in enumerate(m.names)}
+    frames = np.arange(m.rotations.shape[0]) * m.frame_time * b.spec.fps
+    delta: dict[str, np.ndarray] = {}
+    rest = {n.name: orthonormalize(b.rest_world[n.name][:3, :3]) for n in rig}
+    out: dict[str, dict] = {}
+    eye = np.broadcast_to(np.eye(3), bvh_world.shape[:1] + (3, 3))
+    for name in _parents_first(rig):
+        node = b.nodes[name]
+        parent = node.parent
+        if name in match:
+            delta[name] = bvh_world[:, index[match[name]]]
+        else:
+            delta[name] = delta[parent] if parent in delta else eye
+        if name not in match:
+            continue
+        d_p = delta[parent] if parent in delta else eye
+        r_p = rest[parent] if parent is not None else np.eye(3)
+        local = r_p.T @ np.swapaxes(d_p, -1, -2) @ delta[name] @ rest[name]
+        rot = _rot(node, "jointOrient").T @ local @ _rot(node, "rotateAxis").T
+        euler = euler_keys(rot, node.rotate_order)
+        for axis, attr in enumerate(("rotateX", "rotateY", "rotateZ")):
+            out[f"{name}.{attr}"] = _keys(frames, euler[:, axis])
+        j = index[match[name]]
+        if m.has_position[j]:
+            shift = (m.positions[:, j] - m.offsets[j]) * scale
+            if m.parents[j] >= 0:
+                shift = np.einsum("fij,fj->fi", bvh_world[:, m.parents[j]], shift)
+            frame = d_p @ r_p  # the rig parent's world rotation per frame
+            local_shift = np.einsum("fji,fj->fi", frame, shift)
+            for axis, attr in enumerate(("translateX", "translateY", "translateZ")):
+                base = node.attrs[attr].default
+                out[f"{name}.{attr}"] = _keys(frames, base + local_shift[:, axis])
+    return out
+
+
+def _parents_first(rig) -> list[str]:
+    by = {n.name: n for n in rig}
+    order, seen = [], set()
+
+    def visit(n):
+        if n in seen or n not in by:
+            return
+        seen.add(n)
+        visit(by[n].parent)
+        order.append(n)
+
+    for n in by:
+        visit(n)
+    return order
+
+
+def _keys(frames: np.ndarray, values: np.ndarray) -> dict:
+    return {"keys": [[float(f), float(v)] for f, v in zip(frames, values)], "tangents": "linear"}

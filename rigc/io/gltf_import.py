@@ -1,0 +1,579 @@
+"""glTF 2.0 import: a skinned, animated asset becomes a rigc spec.
+
+Mapping (exact at every key time):
+- Every skin joint becomes a rigc joint, every non-joint ancestor of one a
+  plain transform, with `segmentScaleCompensate: false`, so rigc's local
+  matrix T · JO · R · S is glTF's T · R · S. A joint's rest rotation goes
+  into `jointOrient` (xyz Euler) and its animation into `rotate`
+  (R = JO⁻¹ · Q(t), xyz order); a transform keeps its rotation in `rotate`.
+- The skinned mesh (one rigc mesh per primitive) is written to an OBJ next
+  to the spec in the glTF's vertex order (UV v flipped to OBJ's convention),
+  its weights to an npz (`weights`: dense (V, joints) in skin order), and
+  each joint's bind matrix (the inverse of its inverse-bind matrix) to
+  `bindPose`, so rigc skins exactly as glTF does. The skinned node's own
+  transform is ignored, as the glTF spec says.
+- One clip (the first, or `clip`) becomes keys: key time t → frame t · fps
+  (fractional where it falls between frames), linear tangents (`step` for
+  STEP). Rotation keys are normalised first (hand-rounded files such as
+  SimpleSkin's are not unit length) and their Euler angles unwrapped key to
+  key (each solution nearest the previous key's). Between keys glTF slerps
+  while rigc interpolates Euler angles linearly: they agree at key times;
+  the largest difference at segment midpoints is reported, and
+  `resample=True` adds a key at every whole frame (CUBICSPLINE channels are
+  always resampled so, exact at every sample).
+- Units: glTF is in metres; the spec says `units: m` and keeps the numbers.
+
+Tolerated with a note: byteStride on buffer views of non-vertex data (Fox's
+inverse-bind matrices and animation samplers; invalid glTF, but readable).
+Not imported (noted): morph targets, normals, materials and textures,
+cameras, nodes outside the skeletons.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from rigc.errors import Mark, SpecError
+from rigc.io.atomic import atomic_save_npz, atomic_write_text
+from rigc.kernels.rotation import (decompose_matrix, euler_to_matrix, matrix_to_euler,
+                                   quat_normalize, quat_slerp, quat_to_matrix)
+
+_DTYPES = {5120: "i1", 5121: "u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
+_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+_NORM = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
+_NAME = re.compile(r"[^A-Za-z0-9_]")
+_CHANNELS = {"translation": ("translateX", "translateY", "translateZ"),
+             "rotation": ("rotateX", "rotateY", "rotateZ"),
+             "scale": ("scaleX", "scaleY", "scaleZ")}
+
+
+@dataclass
+class ImportReport:
+    spec: Path
+    files: list[Path]
+    notes: list[str] = field(default_factory=list)
+
+
+class GltfFile:
+    """A parsed glTF/GLB: JSON, decoded buffers, and a tolerant accessor reader."""
+
+    def __init__(self, path: str | Path):
+        import pygltflib
+
+        self.path = Path(path)
+        self.notes: list[str] = []
+        where = Mark(str(path))
+        if not self.path.exists():
+            raise SpecError(f"glTF file '{path}' not found", where)
+        try:
+            self.doc = pygltflib.GLTF2().load(str(path))
+        except Exception as exc:  # pygltflib raises many kinds on bad input
+            raise SpecError(f"'{path}' is not a readable glTF file ({exc})", where) from None
+        if self.doc is None:
+            raise SpecError(f"'{path}' is not a readable glTF file", where)
+        for ext in self.doc.extensionsRequired or []:
+            raise SpecError(f"'{path}' requires the glTF extension {ext}, which rigc cannot "
+                            "read", where)
+        self.buffers = [self._buffer(b) for b in self.doc.buffers]
+        self.parent: dict[int, int] = {}
+        for i, n in enumerate(self.doc.nodes):
+            for c in n.children or []:
+                self.parent[c] = i
+        self.names = _unique_names(self.doc.nodes)
+        self._strided: set[int] = set()
+
+    def _buffer(self, b) -> bytes:
+        where = Mark(str(self.path))
+        if b.uri is None:
+            return self.doc.binary_blob() or b""
+        if b.uri.startswith("data:"):
+            try:
+                return base64.b64decode(b.uri.split(",", 1)[1])
+            except (ValueError, IndexError):
+                raise SpecError(f"'{self.path}': a buffer's data URI is not base64", where) from None
+        target = (self.path.parent / b.uri).resolve()
+        try:
+            return target.read_bytes()
+        except OSError:
+            raise SpecError(f"'{self.path}': buffer file '{b.uri}' not found", where) from None
+
+    def accessor(self, i: int, what: str, vertex: bool = False) -> np.ndarray:
+        """(count, width) float64 (normalised integers scaled to [0, 1] / [-1, 1])."""
+        where = Mark(str(self.path))
+        try:
+            a = self.doc.accessors[i]
+            width = _WIDTH[a.type]
+            dtype = np.dtype(_DTYPES[a.componentType])
+        except (IndexError, KeyError, TypeError):
+            raise SpecError(f"'{self.path}': {what}: accessor {i} is missing or has an unknown "
+                            "type", where) from None
+        out = np.zeros((a.count, width))
+        if a.bufferView is not None:
+            bv = self.doc.bufferViews[a.bufferView]
+            data = self.buffers[bv.buffer]
+            start = (bv.byteOffset or 0) + (a.byteOffset or 0)
+            elem = dtype.itemsize * width
+            stride = bv.byteStride or elem
+            if bv.byteStride and not vertex and a.bufferView not in self._strided:
+                self._strided.add(a.bufferView)
+                self.notes.append(f"tolerated byteStride {bv.byteStride} on bufferView "
+                                  f"{a.bufferView} (first read for {what}): invalid glTF (only "
+                                  "vertex data may have a stride), read with the stride")
+            end = start + stride * (a.count - 1) + elem if a.count else start
+            if end > len(data) or stride < elem:
+                raise SpecError(f"'{self.path}': {what}: accessor {i} reads past its buffer",
+                                where)
+            raw = np.lib.stride_tricks.as_strided(
+                np.frombuffer(data, np.uint8, end - start, start), (a.count, elem), (stride, 1))
+            out = np.ascontiguousarray(raw).view(dtype.newbyteorder("<")).reshape(a.count, width)
+            out = out.astype(np.float64)
+        if a.sparse is not None:
+            out = self._sparse(a, out, dtype, width)
+        if a.normalized:
+            out = np.maximum(out / _NORM[a.componentType], -1.0)
+        if not np.isfinite(out).all():
+            raise SpecError(f"'{self.path}': {what}: accessor {i} holds NaN or infinity", where)
+        return out
+
+    def _sparse(self, a, out, dtype, width) -> np.ndarray:
+        s = a.sparse
+        idx_view = self.doc.bufferViews[s.indices.bufferView]
+        val_view = self.doc.bufferViews[s.values.bufferView]
+        idx = np.frombuffer(self.buffers[idx_view.buffer], _DTYPES[s.indices.componentType],
+                            s.count, (idx_view.byteOffset or 0) + (s.indices.byteOffset or 0))
+        val = np.frombuffer(self.buffers[val_view.buffer], dtype, s.count * width,
+                            (val_view.byteOffset or 0) + (s.values.byteOffset or 0))
+        out = out.copy()
+        out[idx.astype(np.int64)] = val.reshape(s.count, width)
+        return out
+
+    # -- nodes ---------------------------------------------------------------
+    def rest(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(translate (3,), rotation (3,3), scale (3,)) of node i's own transform."""
+        n = self.doc.nodes[i]
+        if n.matrix is not None:
+            m = np.array(n.matrix, dtype=np.float64).reshape(4, 4).T
+            t, rot, s = decompose_matrix(m)
+            if np.max(np.abs(rot * s[None, :] - m[:3, :3])) > 1e-6 * max(1.0, np.abs(s).max()):
+                raise SpecError(f"node '{self.names[i]}' has a matrix with shear, which rigc "
+                                "joints cannot hold", Mark(str(self.path)))
+            return t, rot, s
+        t = np.array(n.translation or (0, 0, 0), dtype=np.float64)
+        q = quat_normalize(np.array(n.rotation or (0, 0, 0, 1), dtype=np.float64))
+        s = np.array(n.scale or (1, 1, 1), dtype=np.float64)
+        return t, quat_to_matrix(q), s
+
+    def ancestors(self, i: int) -> list[int]:
+        out = []
+        while i in self.parent:
+            i = self.parent[i]
+            out.append(i)
+        return out
+
+    def clip(self, name: str | None) -> int | None:
+        anims = self.doc.animations or []
+        if not anims:
+            return None
+        if name is None:
+            return 0
+        for k, a in enumerate(anims):
+            if a.name == name:
+                return k
+        have = ", ".join(repr(a.name) for a in anims)
+        raise SpecError(f"'{self.path}' has no animation '{name}' (it has {have})", Mark("--clip"))
+
+    def channels(self, clip: int) -> dict[int, dict[str, tuple[np.ndarray, np.ndarray, str]]]:
+        """node -> path -> (times (K,), values (K, w) or (3K, w) for CUBICSPLINE, interpolation)."""
+        anim = self.doc.animations[clip]
+        out: dict[int, dict] = {}
+        for ch in anim.channels:
+            if ch.target.node is None or ch.target.path not in _CHANNELS:
+                if ch.target.path == "weights":
+                    self.notes.append("morph-target weight animation not imported")
+                continue
+            smp = anim.samplers[ch.sampler]
+            what = f"animation channel {ch.target.path} of '{self.names[ch.target.node]}'"
+            times = self.accessor(smp.input, what)[:, 0]
+            values = self.accessor(smp.output, what)
+            if len(times) == 0 or np.any(np.diff(times) <= 0):
+                raise SpecError(f"'{self.path}': {what}: key times must increase",
+                                Mark(str(self.path)))
+            out.setdefault(ch.target.node, {})[ch.target.path] = (
+                times, values, smp.interpolation or "LINEAR")
+        return out
+
+
+def _unique_names(nodes) -> list[str]:
+    out, taken = [], set()
+    for i, n in enumerate(nodes):
+        base = _NAME.sub("_", n.name) if n.name else f"node{i}"
+        if not base or base[0].isdigit():
+            base = f"n_{base}"
+        name, k = base, 1
+        while name in taken:
+            k += 1
+            name = f"{base}_{k}"
+        taken.add(name)
+        out.append(name)
+    return out
+
+
+# -- sampling (the glTF rules) ---------------------------------------------------
+
+def sample(times: np.ndarray, values: np.ndarray, interp: str, path: str,
+           at: np.ndarray) -> np.ndarray:
+    """A glTF sampler at times `at` (clamped to the keyed range), vectorised."""
+    cubic = interp == "CUBICSPLINE"
+    v = values[1::3] if cubic else values
+    if path == "rotation":
+        v = quat_normalize(v)
+    at = np.clip(at, times[0], times[-1])
+    k = np.clip(np.searchsorted(times, at, side="right") - 1, 0, max(len(times) - 2, 0))
+    if len(times) == 1:
+        return np.repeat(v[:1], len(at), axis=0)
+    d = times[k + 1] - times[k]
+    s = ((at - times[k]) / d)[:, None]
+    if interp == "STEP":
+        return np.where(s >= 1.0, v[k + 1], v[k])
+    if cubic:
+        a, b = values[0::3], values[2::3]
+        h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+        h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+        out = h00 * v[k] + h10 * d[:, None] * b[k] + h01 * v[k + 1] + h11 * d[:, None] * a[k + 1]
+        return quat_normalize(out) if path == "rotation" else out
+    if path == "rotation":
+        return quat_slerp(v[k], v[k + 1], s[:, 0])
+    return (1 - s) * v[k] + s * v[k + 1]
+
+
+def euler_keys(mats: np.ndarray, order: str) -> np.ndarray:
+    """(K,3,3) rotations -> (K,3) degrees, each key's solution nearest the previous key's.
+
+    Sequential by nature (a key's choice depends on the one before), over
+    keys only: this is file conversion, not evaluation.
+    """
+    out = np.zeros((len(mats), 3))
+    hint = np.zeros(3)
+    for k, m in enumerate(mats):
+        hint = matrix_to_euler(m, order, hint=hint)
+        out[k] = hint
+    return np.degrees(out)
+
+
+def channel_curves(times, values, interp: str, path: str, fps: float, resample: bool,
+                   orient: np.ndarray, after: np.ndarray, order: str, unit: float,
+                   notes: list[str], label: str) -> dict[str, dict]:
+    """One glTF channel -> rigc curves {attribute: {keys, tangents}}.
+
+    Rotation: rotate = Euler(orient⁻¹ · Q · after⁻¹) (orient = joint orient,
+    after = rotate axis); translation scaled by `unit` (metres -> rig units).
+    """
+    cubic = interp == "CUBICSPLINE"
+    if resample or cubic:
+        whole = np.arange(math.ceil(times[0] * fps - 1e-9), math.floor(times[-1] * fps + 1e-9) + 1)
+        at = np.union1d(times, whole / fps)
+        at = at[np.concatenate([[True], np.diff(at) > 1e-9])]
+        vals, key_times, tangent = sample(times, values, interp, path, at), at, "linear"
+        if interp == "STEP":
+            tangent = "step"
+    else:
+        vals, key_times = values, times
+        tangent = "step" if interp == "STEP" else "linear"
+    if path == "rotation":
+        raw = vals
+        if not (resample or cubic):
+            norms = np.linalg.norm(raw, axis=1)
+            off = float(np.max(np.abs(norms - 1.0)))
+            if off > 1e-6:
+                notes.append(f"{label}: rotation keys normalised (up to {off:.2g} from unit "
+                             "length)")
+        q = quat_normalize(raw)
+        mats = orient.T @ quat_to_matrix(q) @ after.T
+        channels = euler_keys(mats, order)
+        if tangent == "linear" and len(q) > 1:
+            _report_midpoints(q, channels, orient, after, order, notes, label)
+    elif path == "translation":
+        channels = vals * unit
+    else:
+        channels = vals
+    frames = key_times * fps
+    out = {}
+    for axis, attr in enumerate(_CHANNELS[path]):
+        out[attr] = {"keys": [[float(f), float(v)] for f, v in zip(frames, channels[:, axis])],
+                     "tangents": tangent}
+    return out
+
+
+def _report_midpoints(q, euler_deg, orient, after, order, notes, label) -> None:
+    """Largest angle between glTF's slerp and rigc's Euler lerp at segment midpoints."""
+    mid_q = quat_slerp(q[:-1], q[1:], np.full(len(q) - 1, 0.5))
+    mid_e = np.radians((euler_deg[:-1] + euler_deg[1:]) / 2)
+    rigc = orient @ euler_to_matrix(mid_e, order) @ after
+    gltf = quat_to_matrix(mid_q)
+    cos = np.clip((np.trace(np.swapaxes(rigc, -1, -2) @ gltf, axis1=-2, axis2=-1) - 1) / 2, -1, 1)
+    worst = float(np.degrees(np.max(np.arccos(cos))))
+    if worst > 1e-3:
+        notes.append(f"{label}: between keys rigc's Euler interpolation differs from glTF's slerp "
+                     f"by up to {worst:.3g}° (exact at key times; --resample keys every frame)")
+
+
+# -- the spec ------------------------------------------------------------------------
+
+def _num(x: float) -> str:
+    r = repr(float(x))
+    if "e" in r and "." not in r:
+        mant, exp = r.split("e")
+        r = f"{mant}.0e{exp}"
+    return r
+
+
+def _flow(value) -> str:
+    """YAML flow text rigc's loader reads back exactly (floats keep a '.')."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return _num(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, str):
+        return value if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_.]*", value) and value not in (
+            "true", "false", "null", "yes", "no", "on", "off") else json.dumps(value)
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k}: {_flow(v)}" for k, v in value.items()) + "}"
+    return "[" + ", ".join(_flow(v) for v in value) + "]"
+
+
+def _spec_text(header: dict, sections: dict[str, object]) -> str:
+    lines = [f"# imported by rigc from {header.pop('source')}"]
+    lines += [f"{k}: {_flow(v)}" for k, v in header.items()]
+    for name, items in sections.items():
+        if not items:
+            continue
+        lines.append(f"{name}:")
+        if isinstance(items, dict):
+            lines += [f"  {k}: {_flow(v)}" for k, v in items.items()]
+        else:
+            lines += [f"  - {_flow(v)}" for v in items]
+    return "\n".join(lines) + "\n"
+
+
+def _clean(v: np.ndarray) -> list[float]:
+    return [float(x) + 0.0 for x in v]
+
+
+def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps: float = 24.0,
+                resample: bool = False) -> ImportReport:
+    """Write a rigc spec (plus OBJ and weights npz per mesh) for a skinned glTF."""
+    g = GltfFile(path)
+    out = Path(out)
+    if out.suffix not in (".yaml", ".yml"):
+        raise SpecError(f"import output '{out}' must end in .yaml", Mark("-o"))
+    if not fps > 0:
+        raise SpecError("--fps must be positive", Mark("--fps"))
+    skinned = [i for i, n in enumerate(g.doc.nodes) if n.mesh is not None and n.skin is not None]
+    if not skinned:
+        raise SpecError(f"'{path}' has no skinned mesh (a node with both 'mesh' and 'skin')",
+                        Mark(str(path)))
+    joint_set = {j for i in skinned for j in g.doc.skins[g.doc.nodes[i].skin].joints}
+    keep = set(joint_set)
+    for j in joint_set:
+        keep.update(g.ancestors(j))
+    order = sorted(keep, key=lambda i: (len(g.ancestors(i)), i))
+    report = ImportReport(spec=out, files=[])
+    notes = report.notes
+    joints, transforms, orients = [], [], {}
+    for i in order:
+        t, rot, s = g.rest(i)
+        entry = {"name": g.names[i]}
+        if i in g.parent:
+            entry["parent"] = g.names[g.parent[i]]
+        entry["translate"] = _clean(t)
+        euler = np.degrees(matrix_to_euler(rot, "xyz"))
+        if i in joint_set:
+            entry["jointOrient"] = _clean(euler)
+            orients[i] = euler_to_matrix(np.radians(euler), "xyz")
+        else:
+            entry["type"] = "transform"
+            entry["rotate"] = _clean(euler)
+            orients[i] = np.eye(3)
+        entry["scale"] = _clean(s)
+        if i in joint_set:
+            entry["segmentScaleCompensate"] = False
+            joints.append(entry)
+        else:
+            transforms.append(entry)
+    stem = out.stem
+    meshes, deformers = [], []
+    for i in skinned:
+        m, d, files = _mesh(g, i, out.parent, stem, notes)
+        meshes += m
+        deformers += d
+        report.files += files
+    animation, frames = {}, None
+    k = g.clip(clip)
+    if k is not None:
+        channels = g.channels(k)
+        ignored = sorted(g.names[n] for n in channels if n not in keep)
+        if ignored:
+            notes.append(f"animation of nodes outside the skeleton not imported: "
+                         f"{', '.join(ignored)}")
+        lo, hi = math.inf, -math.inf
+        for n in order:
+            for p, (times, values, interp) in channels.get(n, {}).items():
+                lo, hi = min(lo, times[0]), max(hi, times[-1])
+                label = f"'{g.names[n]}' {p}"
+                curves = channel_curves(times, values, interp, p, fps, resample,
+                                        orients[n], np.eye(3), "xyz", 1.0, notes, label)
+                for attr, c in curves.items():
+                    animation[f"{g.names[n]}.{attr}"] = c
+        if animation:
+            frames = f"{math.floor(lo * fps + 1e-4)}:{math.ceil(hi * fps - 1e-4)}"
+        name = g.doc.animations[k].name
+        notes.append(f"clip {k}" + (f" '{name}'" if name else "") + f" imported at {fps:g} fps"
+                     + (f" ({len(g.doc.animations)} clips in the file)"
+                        if len(g.doc.animations) > 1 else ""))
+    skipped = [w for w, hit in (("materials/textures", g.doc.materials or g.doc.images),
+                                ("cameras", g.doc.cameras)) if hit]
+    if skipped:
+        notes.append(f"not imported: {', '.join(skipped)}")
+    header = {"source": g.path.name, "rigc": 1, "name": _spec_name(stem),
+              "units": "m", "fps": float(fps)}
+    if frames:
+        header["frames"] = frames
+    text = _spec_text(header, {"joints": joints, "transforms": transforms, "meshes": meshes,
+                               "deformers": deformers, "animation": animation})
+    atomic_write_text(out, text)
+    notes[:0] = g.notes
+    report.files.insert(0, out)
+    return report
+
+
+def _spec_name(stem: str) -> str:
+    name = _NAME.sub("_", stem) or "imported"
+    return name if not name[0].isdigit() else f"n_{name}"
+
+
+def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
+    """(mesh entries, skinCluster entries, files written) for one skinned node."""
+    from rigc.io.meshio import write_mesh
+
+    n = g.doc.nodes[node]
+    skin = g.doc.skins[n.skin]
+    names = [g.names[j] for j in skin.joints]
+    if skin.inverseBindMatrices is not None:
+        ibm = g.accessor(skin.inverseBindMatrices, "inverse bind matrices")
+        ibm = ibm.reshape(-1, 4, 4).transpose(0, 2, 1)
+    else:
+        ibm = np.repeat(np.eye(4)[None], len(names), axis=0)
+    bind = np.linalg.inv(ibm)
+    prims = g.doc.meshes[n.mesh].primitives
+    meshes, deformers, files = [], [], []
+    for p, prim in enumerate(prims):
+        name = g.names[node] if len(prims) == 1 else f"{g.names[node]}_{p}"
+        what = f"mesh '{name}'"
+        if (prim.mode if prim.mode is not None else 4) != 4:
+            raise SpecError(f"'{g.path}': {what} is not a triangle list (mode {prim.mode}); "
+                            "rigc imports triangles only", Mark(str(g.path)))
+        pos = g.accessor(prim.attributes.POSITION, f"{what} POSITION", vertex=True)
+        count = len(pos)
+        if prim.indices is not None:
+            faces = g.accessor(prim.indices, f"{what} indices").astype(np.int64).reshape(-1, 3)
+        else:
+            faces = np.arange(count, dtype=np.int64).reshape(-1, 3)
+        uvs = None
+        if prim.attributes.TEXCOORD_0 is not None:
+            uv = g.accessor(prim.attributes.TEXCOORD_0, f"{what} TEXCOORD_0", vertex=True)
+            uvs = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])
+        dense = np.zeros((count, len(names)))
+        s = 0
+        while getattr(prim.attributes, f"JOINTS_{s}", None) is not None:
+            j = g.accessor(getattr(prim.attributes, f"JOINTS_{s}"), f"{what} JOINTS_{s}",
+                           vertex=True)
+            w = g.accessor(getattr(prim.attributes, f"WEIGHTS_{s}"), f"{what} WEIGHTS_{s}",
+                           vertex=True)
+            j = j.astype(np.int64)
+            if j.size and (j.min() < 0 or j.max() >= len(names)):
+                raise SpecError(f"'{g.path}': {what}: a joint index is out of range",
+                                Mark(str(g.path)))
+            np.add.at(dense, (np.repeat(np.arange(count), j.shape[1]), j.reshape(-1)),
+                      w.reshape(-1))
+            s += 1
+        if s == 0:
+            raise SpecError(f"'{g.path}': {what} has no JOINTS_0/WEIGHTS_0", Mark(str(g.path)))
+        sums = dense.sum(axis=1)
+        empty = int((sums <= 0).sum())
+        if empty:
+            raise SpecError(f"'{g.path}': {empty} of {count} vertices of {what} have no skin "
+                            "weight", Mark(str(g.path)))
+        off = float(np.max(np.abs(sums - 1.0)))
+        if off > 1e-6:
+            notes.append(f"{what}: weights renormalised (sums were up to {off:.2g} from 1)")
+        if prim.targets:
+            notes.append(f"{what}: {len(prim.targets)} morph targets not imported")
+        obj = folder / f"{stem}.{name}.obj"
+        npz = folder / f"{stem}.{name}.weights.npz"
+        write_mesh(obj, pos, faces, uvs)
+        atomic_save_npz(npz, {"weights": dense})
+        files += [obj, npz]
+        used = int(max(1, (dense > 0).sum(axis=1).max()))
+        meshes.append({"name": name, "file": obj.name})
+        deformers.append({"type": "skinCluster", "mesh": name, "influences": names,
+                          "weights": {"file": npz.name}, "maxInfluences": min(16, used),
+                          "bindPose": {nm: [_clean(r) for r in m] for nm, m in zip(names, bind)}})
+        if used > 16:
+            notes.append(f"{what}: vertices with {used} influences kept to rigc's 16 strongest")
+    return meshes, deformers, files
+
+
+UNITS_PER_METRE = {"m": 1.0, "cm": 100.0}
+
+
+def clip_layer(path: str | Path, clip: str | None = None):
+    """An AnimationLayer: a glTF clip's channels onto the rig's nodes of the same names.
+
+    A node's glTF local rotation Q(t) maps to rotate = JO⁻¹ · Q · RA⁻¹ in the
+    node's rotate order (exact at key times, as for import), translations
+    are converted from metres to the rig's units, scales kept. Names are
+    matched after the import's clean-up (e.g. 'Bone.001' -> 'Bone_001').
+    """
+    from rigc.io.bvh import _rot
+    from rigc.nodes.animation import AnimationLayer, CurveSpec
+
+    g = GltfFile(path)
+    k = g.clip(clip)
+    if k is None:
+        raise SpecError(f"'{path}' has no animation", Mark(str(path)))
+    channels = g.channels(k)
+    layer = AnimationLayer(source=Path(path), curves=lambda b: [])
+
+    def curves(b):
+        mark = Mark(str(path))
+        unit = UNITS_PER_METRE[b.spec.units]
+        found, missing = [], []
+        notes: list[str] = []
+        for n, paths in channels.items():
+            name = g.names[n]
+            node = b.nodes.get(name)
+            if node is None or not node.is_transform:
+                missing.append(name)
+                continue
+            for p, (times, values, interp) in paths.items():
+                c = channel_curves(times, values, interp, p, b.spec.fps, False,
+                                   _rot(node, "jointOrient"), _rot(node, "rotateAxis"),
+                                   node.rotate_order, unit, notes, f"'{name}' {p}")
+                found += [(f"{name}.{a}", CurveSpec.model_validate(v), mark) for a, v in c.items()]
+        layer.notes[:] = g.notes + notes + (
+            [f"glTF nodes not in the rig (ignored): {', '.join(missing)}"] if missing else [])
+        if not found:
+            raise SpecError(f"no animated node of '{path}' is a node of the rig", mark)
+        return found
+
+    layer.curves = curves
+    return layer

@@ -1,0 +1,80 @@
+"""Drawings of the evaluation DAG: one box per op, an edge per slot read.
+
+DOT text is always written (no dependency); SVG and PNG are rendered by
+Graphviz's `dot` (Debian package graphviz) when it is on PATH. Boxes are
+coloured by op kind, with a legend.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+from rigc.errors import Mark, SpecError
+from rigc.evaluate.program import Program
+from rigc.io.atomic import atomic_write_bytes, atomic_write_text
+
+PALETTE = ("#8dd3c7", "#ffffb3", "#bebada", "#fb8072", "#80b1d3", "#fdb462", "#b3de69",
+           "#fccde5", "#d9d9d9", "#bc80bd", "#ccebc5", "#ffed6f")
+FORMATS = (".dot", ".gv", ".svg", ".png")
+
+
+def kind_colours(program: Program) -> dict[str, str]:
+    """Op kind -> fill colour, in order of first appearance (stable for a program)."""
+    kinds: list[str] = []
+    for op in program.ops:
+        if op.KIND not in kinds:
+            kinds.append(op.KIND)
+    return {k: PALETTE[i % len(PALETTE)] for i, k in enumerate(kinds)}
+
+
+def program_dot(program: Program) -> str:
+    """The op DAG as Graphviz DOT text."""
+    colours = kind_colours(program)
+    producer = {s: i for i, op in enumerate(program.ops) for s in op.outputs}
+    lines = [f"digraph {json.dumps(program.name)} {{", "  rankdir=LR;",
+             '  node [shape=box, style="rounded,filled", fontname="Helvetica", fontsize=10];',
+             '  edge [color="#777777", arrowsize=0.6];']
+    for i, op in enumerate(program.ops):
+        label = json.dumps(f"{op.label}\n[{op.KIND}]")
+        lines.append(f'  op{i} [label={label}, fillcolor="{colours[op.KIND]}"];')
+    edges = sorted({(producer[s], i) for i, op in enumerate(program.ops) for s in op.inputs
+                    if s in producer})
+    lines += [f"  op{a} -> op{b};" for a, b in edges]
+    lines.append('  subgraph cluster_legend { label="op kinds"; fontname="Helvetica";')
+    for k, c in colours.items():
+        lines.append(f'    legend_{k} [label={json.dumps(k)}, fillcolor="{c}"];')
+    lines += ["  }", "}"]
+    return "\n".join(lines) + "\n"
+
+
+def write_graph(program: Program, path: str | Path) -> list[Path]:
+    """Write the DAG to path (.dot/.gv, or .svg/.png through Graphviz). Returns files written.
+
+    For .svg/.png without Graphviz the DOT text is written beside the target
+    (same name, .dot) and a SpecError says how to get the picture.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in FORMATS:
+        raise SpecError(f"graph output '{path}' must end in .dot, .svg or .png", Mark("-o"))
+    text = program_dot(program)
+    if suffix in (".dot", ".gv"):
+        atomic_write_text(path, text)
+        return [path]
+    dot = shutil.which("dot")
+    if dot is None:
+        fallback = path.with_suffix(".dot")
+        atomic_write_text(fallback, text)
+        raise SpecError(f"Graphviz 'dot' is not installed, so no {suffix[1:].upper()} was drawn; "
+                        f"wrote {fallback} instead (install Graphviz, e.g. 'apt-get install "
+                        "graphviz', or ask for a .dot file)", Mark("-o"))
+    proc = subprocess.run([dot, f"-T{suffix[1:]}"], input=text.encode(), capture_output=True,
+                          timeout=300)
+    if proc.returncode != 0 or not proc.stdout:
+        raise SpecError(f"Graphviz 'dot' failed: {proc.stderr.decode(errors='replace').strip()}",
+                        Mark("-o"))
+    atomic_write_bytes(path, proc.stdout)
+    return [path]

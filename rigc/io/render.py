@@ -1,0 +1,142 @@
+"""Pictures of meshes, headless: contact sheets of posed frames and error heat-maps.
+
+Drawn with matplotlib's Agg canvas (no display, no GPU, no pyplot state):
+an orthographic camera (azimuth about +Y, elevation above the horizon; Y up),
+triangles sorted back to front and shaded by how squarely they face the
+camera. The framing is shared by every panel of a sheet, so motion reads
+across panels.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from rigc.errors import Mark, SpecError
+from rigc.evaluate.program import Program
+from rigc.io.atomic import atomic_write_bytes
+
+CAMERAS = {"front": (0.0, 0.0), "side": (90.0, 0.0), "top": (0.0, 89.9),
+           "three-quarter": (35.0, 20.0)}
+MESH_COLOURS = ("#9ab8d8", "#e3a87c", "#a7cf9a", "#d39ad3", "#d8d08a")
+
+
+def camera_axes(azimuth: float, elevation: float) -> np.ndarray:
+    """(3, 3) rows: screen right, screen up, towards the viewer (world coordinates)."""
+    az, el = np.radians(azimuth), np.radians(elevation)
+    back = np.array([np.sin(az) * np.cos(el), np.sin(el), np.cos(az) * np.cos(el)])
+    right = np.cross([0.0, 1.0, 0.0], back)
+    right /= np.linalg.norm(right)
+    return np.stack([right, np.cross(back, right), back])
+
+
+def _camera(camera: str) -> np.ndarray:
+    if camera in CAMERAS:
+        return camera_axes(*CAMERAS[camera])
+    try:
+        az, el = (float(x) for x in camera.split(","))
+    except ValueError:
+        raise SpecError(f"camera '{camera}' is not one of {', '.join(CAMERAS)} or "
+                        "'AZIMUTH,ELEVATION' in degrees", Mark("--camera")) from None
+    return camera_axes(az, max(-89.9, min(89.9, el)))
+
+
+def _draw(ax, points: np.ndarray, faces: np.ndarray, axes: np.ndarray, colours,
+          ambient: float = 0.35) -> None:
+    """Project, depth-sort and fill the triangles of one mesh on an Axes."""
+    from matplotlib.collections import PolyCollection
+
+    view = points @ axes.T
+    tri = view[faces]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    length = np.linalg.norm(normal, axis=1)
+    facing = np.abs(normal[:, 2]) / np.where(length > 0, length, 1.0)
+    order = np.argsort(tri[:, :, 2].mean(axis=1))
+    base = np.broadcast_to(np.asarray(colours, dtype=np.float64), (len(faces), 4)).copy()
+    base[:, :3] *= (ambient + (1.0 - ambient) * facing)[:, None]
+    ax.add_collection(PolyCollection(tri[order, :, :2], facecolors=base[order],
+                                     edgecolors="none", antialiased=False))
+
+
+def _figure(panels: int, width: float):
+    from matplotlib.figure import Figure
+
+    cols = min(panels, 4)
+    rows = -(-panels // cols)
+    fig = Figure(figsize=(width, width / cols * rows * 1.05 + 0.4), dpi=100)
+    return fig, [fig.add_subplot(rows, cols, i + 1) for i in range(panels)]
+
+
+def _frame_axes(ax, lo: np.ndarray, hi: np.ndarray) -> None:
+    pad = 0.05 * max(float(np.max(hi - lo)), 1e-9)
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def _save(fig, path: Path) -> None:
+    import io
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", facecolor="white")
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def contact_sheet(program: Program, frames, path: str | Path, camera: str = "three-quarter",
+                  width: float = 12.0) -> Path:
+    """A PNG with one panel per frame showing every mesh of the rig posed."""
+    from matplotlib.colors import to_rgba
+
+    path = Path(path)
+    if path.suffix.lower() != ".png":
+        raise SpecError(f"render output '{path}' must end in .png", Mark("-o"))
+    frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
+    if not program.meshes:
+        raise SpecError("the rig has no mesh to render", Mark(program.spec_file))
+    axes = _camera(camera)
+    result = program.evaluate(frames)
+    every = np.concatenate([result.meshes[m.name].reshape(-1, 3) for m in program.meshes])
+    flat = every @ axes.T
+    lo, hi = flat.min(axis=0), flat.max(axis=0)
+    fig, panels = _figure(len(frames), width)
+    for k, ax in enumerate(panels):
+        for i, m in enumerate(program.meshes):
+            _draw(ax, result.meshes[m.name][k], m.faces, axes,
+                  to_rgba(MESH_COLOURS[i % len(MESH_COLOURS)]))
+        _frame_axes(ax, lo, hi)
+        ax.set_title(f"frame {frames[k]:g}", fontsize=10)
+    fig.suptitle(f"{program.name} ({camera})", fontsize=12)
+    _save(fig, path)
+    return path
+
+
+def heatmap(points: np.ndarray, faces: np.ndarray, error: np.ndarray, path: str | Path,
+            title: str, units: str = "") -> Path:
+    """A PNG of per-vertex error on a mesh, front and side views, with a colour bar."""
+    from matplotlib import colormaps
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+
+    path = Path(path)
+    top = float(np.max(error)) if np.max(error) > 0 else 1.0
+    norm = Normalize(0.0, top)
+    cmap = colormaps["inferno"]
+    fig, panels = _figure(2, 10.0)
+    face_err = error[faces].mean(axis=1)
+    for ax, cam in zip(panels, ("front", "side")):
+        axes = _camera(cam)
+        flat = points @ axes.T
+        _draw(ax, points, faces, axes, cmap(norm(face_err)), ambient=0.75)
+        _frame_axes(ax, flat.min(axis=0), flat.max(axis=0))
+        ax.set_title(cam, fontsize=10)
+    bar = fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=panels, shrink=0.8)
+    bar.set_label(f"vertex error ({units})" if units else "vertex error")
+    fig.suptitle(title, fontsize=11)
+    _save(fig, path)
+    return path
