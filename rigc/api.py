@@ -17,9 +17,41 @@ from rigc.evaluate.program import Program, Result  # noqa: F401  (re-exported)
 PROGRAM_SUFFIX = ".rigc"
 
 
-def load(path: str | Path) -> Program:
-    """A spec (.yaml/.yml: validated and compiled) or a compiled program (.rigc)."""
+def animation_layer(path: str | Path):
+    """A separate animation file for `load(..., anim=)`: rigc's animation YAML
+    (.yaml/.yml), a BVH (.bvh) or a glTF clip (.gltf/.glb, the first clip)."""
     path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix in (".yaml", ".yml"):
+        from rigc.nodes.animation import yaml_layer
+
+        return yaml_layer(path)
+    if suffix == ".bvh":
+        from rigc.io.bvh import bvh_layer
+
+        return bvh_layer(path)
+    if suffix in (".gltf", ".glb"):
+        from rigc.io.gltf_import import clip_layer
+
+        return clip_layer(path)
+    raise SpecError(f"animation file '{path}' must be .yaml, .bvh, .gltf or .glb", Mark("--anim"))
+
+
+def load(path: str | Path, anim=None) -> Program:
+    """A spec (.yaml/.yml: validated and compiled) or a compiled program (.rigc).
+
+    `anim`: a path to an animation file, or a layer from animation_layer();
+    its curves replace the spec's own keys on the attributes they name.
+    """
+    path = Path(path)
+    if anim is not None:
+        if path.suffix not in (".yaml", ".yml"):
+            raise SpecError(f"--anim needs a spec (.yaml): '{path}' is compiled; layer the "
+                            "animation onto its spec instead", Mark("--anim"))
+        from rigc.compile.compiler import compile_file
+
+        layer = animation_layer(anim) if isinstance(anim, (str, Path)) else anim
+        return compile_file(path, extra_animation=layer)
     if path.suffix == PROGRAM_SUFFIX:
         import rigc.nodes.all  # noqa: F401  (registers every op type for loading)
 

@@ -74,10 +74,16 @@ def _frames(text: str | None, program) -> "np.ndarray":
     return np.arange(a, b + 1e-9, 1.0)
 
 
-def _load(spec: str):
-    from rigc.api import load
+def _load(spec: str, anim: str | None = None):
+    from rigc.api import animation_layer, load
 
-    return load(spec)
+    if anim is None:
+        return load(spec)
+    layer = animation_layer(anim)
+    program = load(spec, anim=layer)
+    for note in layer.notes:
+        click.echo(f"note: {note}", err=True)
+    return program
 
 
 @click.group()
@@ -90,9 +96,19 @@ def main() -> None:
 @click.argument("spec", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", "out_dir", default="out", show_default=True,
               help="Folder for the compiled program <stem>.rigc.")
+@click.option("--expand", is_flag=True,
+              help="Print the spec with includes, components and loops expanded (YAML); "
+                   "compile and write nothing.")
 @_guard
-def build(spec: str, out_dir: str) -> None:
+def build(spec: str, out_dir: str, expand: bool) -> None:
     """Validate and compile SPEC; print a summary and write the compiled program."""
+    if expand:
+        from rigc.spec.components import expanded_yaml
+
+        if Path(spec).suffix not in (".yaml", ".yml"):
+            raise SpecError(f"--expand needs a spec (.yaml), not '{spec}'", Mark("--expand"))
+        click.echo(expanded_yaml(spec), nl=False)
+        return
     program = _load(spec)
     s = program.summary
     a, b = program.frame_range
@@ -115,14 +131,16 @@ def build(spec: str, out_dir: str) -> None:
               help="Mesh file: .obj, .ply or .npz (default out/<stem>.obj).")
 @click.option("--joints", "joints_out", default=None, type=click.Path(dir_okay=False),
               help="Write every transform's world matrix (4x4, column vectors) as JSON.")
+@click.option("--anim", default=None, type=click.Path(dir_okay=False),
+              help="Layer an animation file (.yaml curves, .bvh, .gltf/.glb clip) over the spec's.")
 @_guard
-def pose(spec: str, frame: float, sets, output, joints_out) -> None:
+def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
     """Evaluate one frame of SPEC and write its meshes."""
     import numpy as np
 
     from rigc.io.atomic import atomic_save_npz, atomic_write_text
 
-    program = _load(spec)
+    program = _load(spec, anim)
     overrides = _overrides(sets)
     result = program.evaluate([frame], overrides)
     output = output or str(Path("out") / (Path(spec).stem + ".obj"))
@@ -166,14 +184,19 @@ def pose(spec: str, frame: float, sets, output, joints_out) -> None:
               help="Bake parts on a Dask distributed scheduler.")
 @click.option("--part-of", "part_of", default=None, type=click.Path(dir_okay=False),
               help="Farm job: write only the part for --frames into PART_OF.parts/.")
+@click.option("--anim", default=None, type=click.Path(dir_okay=False),
+              help="Layer an animation file (.yaml curves, .bvh, .gltf/.glb clip) over the spec's.")
 @_guard
 def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, scheduler,
-         part_of) -> None:
+         part_of, anim) -> None:
     """Evaluate a frame range of SPEC in parts and write an npz of meshes."""
     from rigc.io.bake import bake as run_bake
     from rigc.io import farm
 
-    program = _load(spec)
+    if anim is not None and (workers or dask_local or scheduler or part_of):
+        raise SpecError("--anim works in-process only (workers reload the spec by path)",
+                        Mark("--anim"))
+    program = _load(spec, anim)
     frames = _frames(frame_range, program)
     out = Path(part_of or output or Path("out") / (Path(spec).stem + ".npz"))
     if out.suffix != ".npz":
@@ -239,18 +262,25 @@ def golden_check(specs, golden_dir, report) -> None:
 
     checks = []
     for spec in _specs(specs):
-        result = store.check(_load(spec), spec, Path(golden_dir))
+        result = store.check(_load(spec), spec, Path(golden_dir),
+                             heatmap_dir=Path(report).parent)
         checks.append(result)
         status = "ok" if result.ok else "FAIL"
         click.echo(f"{status:4} {spec}" + (f": {result.message}" if result.message else ""))
         for m in result.meshes:
-            click.echo(f"     {m.mesh}: {m.message}")
+            click.echo(f"     {m.mesh}: {m.message}"
+                       + (f"; heat-map: {m.heatmap}" if m.heatmap else ""))
     store.write_report(Path(report), checks)
     failed = [c for c in checks if not c.ok]
     click.echo(f"{len(checks) - len(failed)} passed, {len(failed)} failed; report: {report}")
     if failed:
         sys.exit(1)
 
+
+from rigc.commands.interchange import COMMANDS  # noqa: E402  (export, import, graph, render)
+
+for _command in COMMANDS:
+    main.add_command(_command)
 
 if __name__ == "__main__":
     main()

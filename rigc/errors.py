@@ -16,6 +16,9 @@ class Mark:
     file: str
     line: int = 0
     col: int = 0
+    # inside an expanded component: the mark of the instantiation (itself possibly
+    # inside another instance); printed as notes after the error, never in str()
+    via: Mark | None = None
 
     def __str__(self) -> str:
         if self.line <= 0:
@@ -40,6 +43,10 @@ class RigcError(Exception):
         for message, mark in ((self.message, self.mark), *self.more):
             where = f"{mark}: " if mark else ""
             lines.append(f"{where}error: {message}")
+            via = mark.via if mark else None
+            while via is not None:
+                lines.append(f"{via}: note: instantiated here")
+                via = via.via
         return "\n".join(lines)
 
     def __str__(self) -> str:

@@ -55,19 +55,26 @@ def _ramp(e0, e1, x):
     return min(max((x - e0) / (e1 - e0), 0.0), 1.0)
 
 
+def _smoothstep(e0, e1, x):
+    t = _ramp(e0, e1, x)
+    return t * t * (3 - 2 * t)
+
+
 def _round(x):
     return float(Decimal(x).quantize(Decimal(1), rounding=ROUND_HALF_UP))
 
 
-FUNCS = {
-    "sin": (1, math.sin), "cos": (1, math.cos), "atan": (1, math.atan),
+FUNCS = {  # name -> (arity used in generated trees, reference implementation)
+    "sin": (1, math.sin), "cos": (1, math.cos), "tan": (1, math.tan), "atan": (1, math.atan),
     "asin": (1, math.asin), "acos": (1, math.acos), "atan2": (2, math.atan2),
     "sind": (1, lambda x: math.sin(math.radians(x))), "cosd": (1, lambda x: math.cos(math.radians(x))),
-    "asind": (1, lambda x: math.degrees(math.asin(x))), "atan2d": (2, lambda y, x: math.degrees(math.atan2(y, x))),
+    "tand": (1, lambda x: math.tan(math.radians(x))), "asind": (1, lambda x: math.degrees(math.asin(x))),
+    "acosd": (1, lambda x: math.degrees(math.acos(x))), "atand": (1, lambda x: math.degrees(math.atan(x))),
+    "atan2d": (2, lambda y, x: math.degrees(math.atan2(y, x))),
     "deg": (1, math.degrees), "rad": (1, math.radians), "abs": (1, abs),
     "sign": (1, lambda x: float((x > 0) - (x < 0))), "min": (3, min), "max": (2, max),
     "clamp": (3, lambda x, lo, hi: min(max(x, lo), hi)), "lerp": (3, lambda a, b, t: (1 - t) * a + t * b),
-    "linstep": (3, _ramp), "smoothstep": (3, lambda e0, e1, x: _ramp(e0, e1, x) ** 2 * (3 - 2 * _ramp(e0, e1, x))),
+    "linstep": (3, _ramp), "smoothstep": (3, _smoothstep),
     "sqrt": (1, math.sqrt), "exp": (1, math.exp), "log": (1, math.log), "pow": (2, math.pow),
     "floor": (1, lambda x: float(math.floor(x))), "ceil": (1, lambda x: float(math.ceil(x))),
     "round": (1, _round), "fmod": (2, math.fmod),
@@ -167,6 +174,13 @@ def extend(children):
 
 
 TREES = st.recursive(leaves, extend, max_leaves=24)
+OPERATOR_TREES = st.recursive(  # no functions, small numbers: precedence mistakes show up in values
+    st.tuples(st.just("num"), st.sampled_from([0.0, 0.5, 1.0, 2.0, 3.0]), st.integers(0, 3)),
+    lambda c: st.sampled_from([
+        st.tuples(st.just("unary"), st.sampled_from(["-", "-", "+", "!", "not"]), c),
+        st.tuples(st.just("bin"), BINARY_OPS, c, c), st.tuples(st.just("bin"), BINARY_OPS, c, c),
+        st.tuples(st.just("cond"), c, c, c)]).flatmap(lambda s: s),
+    max_leaves=16)
 TREES_WITH_LOCALS = st.recursive(st.one_of(leaves, local_leaves), extend, max_leaves=12)
 RANDOMS = st.integers(0, 2**32).map(random.Random)  # rendering choices: spaces, extra parens
 
@@ -230,6 +244,12 @@ def test_random_trees_match_reference(data):
     tree, rnd = data.draw(TREES), data.draw(RANDOMS)
     text = "o.x = " + render(tree, 1, rnd)
     check_against_reference(text, tree, {})
+
+
+@SETTINGS
+@given(OPERATOR_TREES, RANDOMS)
+def test_operator_trees_match_reference(tree, rnd):
+    check_against_reference("o.x = " + render(tree, 1, rnd), tree, {})
 
 
 @SETTINGS

@@ -16,6 +16,7 @@ from rigc.compile.sources import AttributeSourcesOp
 from rigc.errors import SpecError
 from rigc.evaluate.program import AttributeInfo, MeshOutput, Program
 from rigc.kernels.curve import curve_to_arrays
+from rigc.spec.components import expand_document
 from rigc.spec.loader import load_yaml_file
 from rigc.spec.schema import parse_frame_range, validate
 
@@ -35,13 +36,14 @@ def compile_file(path: str | Path, extra_animation=None) -> Program:
 
 
 def _compile(path: Path, extra_animation=None) -> Program:
-    doc = load_yaml_file(path)
+    doc = expand_document(load_yaml_file(path), path)
     spec = validate(doc)
     from rigc.spec.schema import spec_model
 
     _, kinds, sections = spec_model()
     b = Builder(spec, doc, path.parent)
     b.files.append(path.resolve())
+    b.files += getattr(doc, "includes", [])  # included spec files count for the spec hash
 
     by_section: dict[str, dict] = {}
     for k in kinds:

@@ -17,11 +17,14 @@ Caches live in memory (per program, per override set) and on disk under
 $RIGC_CACHE_DIR (default ~/.cache/rigc/sim/<key>/), as float32 state per
 frame in chunk files plus a full float64 checkpoint at each chunk's end. The
 key hashes the program's spec hash (spec, every referenced file, rigc
-version), the op and the overrides; anything else changing invalidates it.
+version), rigc's own source, the op and the --set overrides of slots its stepping depends on
+(an override of, e.g., the envelope reuses the simulation); anything else
+changing invalidates it.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -47,6 +50,11 @@ class SimulationOp(Op):
     start_frame: float = 1.0
     substeps: int = 1
 
+    def stepped_inputs(self) -> tuple[str, ...]:
+        """The inputs the stepping reads (initial, step); the others (e.g. an envelope)
+        only `apply` reads, so --set on them reuses the simulation."""
+        return tuple(self.inputs)
+
     def rest_state(self, inputs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Stored state for frames before the start (inputs at those frames, leading F)."""
         raise NotImplementedError
@@ -56,9 +64,9 @@ class SimulationOp(Op):
         raise NotImplementedError
 
     def step(self, state: dict, inputs: dict[str, np.ndarray], dt: float):
-        """Advance over a chunk: inputs have a leading axis C (frames start+k...); returns
-        (stored per frame: dict of (C, ...) arrays, new full state). The first frame of the
-        first chunk is the start frame itself (its stored state is the initial one)."""
+        """Advance over a chunk: the stepped inputs have a leading axis C (frames start+k...);
+        returns (stored per frame: dict of (C, ...) arrays, new full state). The first frame
+        of the first chunk is the start frame itself (its stored state is the initial one)."""
         raise NotImplementedError
 
     def apply(self, inputs: dict[str, np.ndarray], stored: dict[str, np.ndarray]) -> dict:
@@ -77,9 +85,9 @@ class SimulationCache:
 
     _memory: dict[str, "SimulationCache"] = {}
 
-    def __init__(self, key: str, op: SimulationOp, ctx: EvalContext):
+    def __init__(self, key: str, op: SimulationOp, ctx: EvalContext, overrides: dict):
         self.key, self.op = key, op
-        self.program, self.overrides, self.fps = ctx.program, dict(ctx.overrides), ctx.fps
+        self.program, self.overrides, self.fps = ctx.program, dict(overrides), ctx.fps
         self.chunks: list[dict[str, np.ndarray]] = []  # stored state, CHUNK_FRAMES per chunk
         self.done = 0  # frames simulated (from the start frame)
         self.state: dict | None = None
@@ -89,11 +97,13 @@ class SimulationCache:
     @classmethod
     def get(cls, ctx: EvalContext, op: SimulationOp) -> "SimulationCache":
         spec_hash = ctx.program.spec_hash if ctx.program is not None else ""
-        raw = json.dumps([__version__, spec_hash, op.label, op.outputs,
-                          sorted(ctx.overrides.items())])
+        read = _upstream_reads(ctx.program, op) if ctx.program is not None else None
+        overrides = {k: v for k, v in ctx.overrides.items() if read is None or k in read}
+        raw = json.dumps([__version__, _code_hash(), spec_hash, op.label, op.outputs,
+                          sorted(overrides.items())])
         key = hashlib.sha256(raw.encode()).hexdigest()[:32]
         if key not in cls._memory:
-            cls._memory[key] = cls(key, op, ctx)
+            cls._memory[key] = cls(key, op, ctx, overrides)
         return cls._memory[key]
 
     # -- reading -----------------------------------------------------------
@@ -133,9 +143,10 @@ class SimulationCache:
         while self.done < need:
             first = self.done
             frames = op.start_frame + np.arange(first, first + CHUNK_FRAMES, dtype=np.float64)
-            env = self.program.evaluate_slots(frames, op.inputs, self.overrides)
+            stepped = op.stepped_inputs()
+            env = self.program.evaluate_slots(frames, stepped, self.overrides)
             inputs = {s: np.broadcast_to(env[s], (len(frames),) + env[s].shape[1:])
-                      for s in op.inputs}
+                      for s in stepped}
             if self.state is None:
                 self.state = op.initial({s: v[:1] for s, v in inputs.items()})
             stored, self.state = op.step(self.state, inputs, dt)
@@ -173,6 +184,33 @@ class SimulationCache:
             self.state = state
             index += 1
         self.done = index * CHUNK_FRAMES
+
+
+@functools.lru_cache(maxsize=1)
+def _code_hash() -> str:
+    """A hash of rigc's own source: an edited (e.g. editable-installed) rigc keeps its
+    version number, and must not read simulations cached by the code before the edit."""
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent.parent
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def _upstream_reads(program, op: SimulationOp) -> set[str]:
+    """Every slot the op's stepped inputs depend on: the overrides that change the
+    simulation are the ones among these (others, e.g. the envelope, do not)."""
+    producer = {out: other for other in program.ops for out in other.outputs}
+    read, stack = set(), list(op.stepped_inputs())
+    while stack:
+        slot = stack.pop()
+        if slot in read:
+            continue
+        read.add(slot)
+        if slot in producer:
+            stack += producer[slot].inputs
+    return read
 
 
 def _cache_root() -> Path | None:

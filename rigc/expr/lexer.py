@@ -93,9 +93,9 @@ def tokenize(text: str, mark_at: MarkAt) -> list[Token]:
                 add("nl", "\n", pos, end)
             line, line_start = line + 1, end
         elif kind == "num":
-            if end < n and _WORD_RE.match(text, end).end() > end:
-                word = text[pos:_WORD_RE.match(text, end).end()]
-                raise fail(f"malformed number '{word}'", pos)
+            stop = _WORD_RE.match(text, end).end()
+            if stop > end:
+                raise fail(f"malformed number '{text[pos:stop]}'", pos)
             value = float(m.group())
             if not math.isfinite(value):
                 raise fail(f"number '{m.group()}' is too large", pos)

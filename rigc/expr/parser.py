@@ -23,7 +23,7 @@ _TERNARY, _OR, _AND, _NOT_OPERAND, _CMP, _ADD, _MUL, _UNARY, _POW = 1, 2, 3, 3, 
 _INFIX = {
     "?": _TERNARY, "or": _OR, "||": _OR, "and": _AND, "&&": _AND,
     "<": _CMP, "<=": _CMP, ">": _CMP, ">=": _CMP, "==": _CMP, "!=": _CMP,
-    "+": _MUL, "-": _ADD, "*": _MUL, "/": _MUL, "%": _MUL, "**": _POW, "^": _POW,
+    "+": _ADD, "-": _ADD, "*": _MUL, "/": _MUL, "%": _MUL, "**": _POW, "^": _POW,
 }
 _CHAIN_OPCODE = {"+": "add", "-": "add", "*": "mul", "/": "div", "%": "fmod",
                  "and": "and", "&&": "and", "or": "or", "||": "or"}
@@ -108,7 +108,7 @@ class Parser:
 
     def statement(self) -> tuple[str, Expr] | None:
         t = self.tok
-        nxt = self.toks[self.i + 1] if t.kind != "eof" else t
+        nxt = self.toks[self.i + 1]  # `block` never calls this at eof
         if t.kind == "attr":
             self.advance()
             self.expect_assign(f"{t.value[0]}.{t.value[1]}")

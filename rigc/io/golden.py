@@ -28,6 +28,7 @@ class MeshCheck:
     worst_frame: float | None = None
     worst_vertex: int | None = None
     worst_error: float | None = None
+    heatmap: str | None = None  # picture of the error at the worst frame (failures only)
 
 
 @dataclass
@@ -60,7 +61,8 @@ def update(program: Program, spec: str, root: Path) -> Path:
     return folder
 
 
-def check(program: Program, spec: str, root: Path) -> SpecCheck:
+def check(program: Program, spec: str, root: Path, heatmap_dir: Path | None = None) -> SpecCheck:
+    """Compare with the goldens; a failing mesh gets a heat-map PNG in heatmap_dir (if given)."""
     frames, atol = golden_frames(program, spec)
     folder = root / Path(spec).stem
     if not (folder / "meshes.npz").exists():
@@ -90,6 +92,14 @@ def check(program: Program, spec: str, root: Path) -> SpecCheck:
         msg = (f"max error {worst:.3g} at frame {frames[f]:g}, vertex {v}"
                + ("" if ok else f" (tolerance {atol:g})"))
         out.meshes.append(MeshCheck(name, ok, msg, frames[f], int(v), worst))
+        if not ok and heatmap_dir is not None:
+            from rigc.io.render import heatmap
+
+            faces = next(m.faces for m in program.meshes if m.name == name)
+            picture = Path(heatmap_dir) / f"{Path(spec).stem}.{name}.heatmap.png"
+            heatmap(np.asarray(pts[f]), faces, err[f], picture, f"{Path(spec).stem} / {name}: "
+                    f"{msg}", program.units)
+            out.meshes[-1].heatmap = str(picture)
     for name in stored:
         out.meshes.append(MeshCheck(name, False, "golden mesh no longer produced by the spec"))
     out.ok = all(m.ok for m in out.meshes)

@@ -31,6 +31,13 @@ MODULES = (
     "rigc.nodes.twist",
     "rigc.nodes.ik",
     "rigc.nodes.ik_spline",
+    "rigc.nodes.jiggle",
+    "rigc.nodes.blend_shape",
+    "rigc.nodes.corrective",
+    "rigc.nodes.beast",
+    "rigc.nodes.muscle",
+    "rigc.nodes.pose_readers",
+    "rigc.nodes.sliding",
 )
 
 

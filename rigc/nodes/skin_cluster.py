@@ -84,10 +84,12 @@ def declare(item: SkinClusterSpec, b: Builder) -> None:
 
 @dataclass
 class SkinClusterOp(Op):
-    """inputs: points, envelope, then one world matrix per influence."""
+    """inputs: points, envelope, one world matrix per influence, then the per-frame bind
+    matrices of the influences listed in `dynamic_bind` (published by human-to-beast)."""
 
     KIND = "skinCluster"
     bind_inverse: np.ndarray = None  # (J,4,4)
+    dynamic_bind: np.ndarray = None  # (D,) influences whose bind comes from an input slot
     index: np.ndarray = None  # (V,K)
     weight: np.ndarray = None  # (V,K)
     method: str = "linear"
@@ -95,8 +97,9 @@ class SkinClusterOp(Op):
 
     def run(self, env, ctx) -> None:
         points, envelope = env[self.inputs[0]], env[self.inputs[1]]
-        worlds = np.stack(np.broadcast_arrays(*[env[s] for s in self.inputs[2:]]), axis=1)
-        mats = worlds @ self.bind_inverse  # (F,J,4,4)
+        joints = len(self.bind_inverse)
+        worlds = np.stack(np.broadcast_arrays(*[env[s] for s in self.inputs[2:2 + joints]]), axis=1)
+        mats = worlds @ self._bind_inverse(env)  # (F,J,4,4)
         if self.method == "dualQuaternion":
             out = skin_dq.skin_dual_quaternion(mats, points, self.index, self.weight)
         else:
@@ -107,6 +110,16 @@ class SkinClusterOp(Op):
             env[self.outputs[0]] = out
         else:
             env[self.outputs[0]] = points + envelope[:, None, None] * (out - points)
+
+    def _bind_inverse(self, env) -> np.ndarray:
+        """(J,4,4) static inverse binds, or (F,J,4,4) with the dynamic ones from their slots."""
+        if self.dynamic_bind is None:
+            return self.bind_inverse
+        slots = self.inputs[2 + len(self.bind_inverse):]
+        binds = np.stack(np.broadcast_arrays(*[env[s] for s in slots]), axis=1)
+        out = np.array(np.broadcast_to(self.bind_inverse, (len(binds),) + self.bind_inverse.shape))
+        out[:, self.dynamic_bind] = np.linalg.inv(binds)
+        return out
 
     def _blend_dq(self, linear: np.ndarray, points: np.ndarray, mats: np.ndarray) -> np.ndarray:
         """Mix in DQ results, computed only for vertices with a non-zero blend."""
@@ -164,10 +177,17 @@ def lower(item: SkinClusterSpec, b: Builder) -> None:
         raise SpecError("a bind matrix is singular", b.mark(item, "influences"))
     src, dst = b.push_deformer(item.mesh)
     name = _name(item)
+    published = b.state.get("bind_slots", {})  # node -> slot of its per-frame bind matrix
+    dynamic = [i for i, n in enumerate(infl)
+               if n in published and not (item.bindPose and n in item.bindPose)]
+    binds = [published[infl[i]] for i in dynamic]
     b.emit(SkinClusterOp(label=f"skinCluster {name}", inputs=(src, f"{name}.envelope",
-                                                                *[b.world(n) for n in infl]),
+                                                                *[b.world(n) for n in infl],
+                                                                *binds),
                          outputs=(dst,), origin=b.origin(b.mark(item, "type")),
-                         bind_inverse=np.linalg.inv(bind), index=index, weight=weight,
+                         bind_inverse=np.linalg.inv(bind),
+                         dynamic_bind=np.array(dynamic, dtype=np.int64) if dynamic else None,
+                         index=index, weight=weight,
                          method=item.method, blend=_blend_weights(item, b, mesh)))
 
 

@@ -12,6 +12,7 @@ came from. Nothing is ever constructed from YAML tags.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -116,7 +117,10 @@ def load_yaml_text(raw: bytes | str, name: str) -> Document:
         try:
             text = raw.decode("utf-8")
         except UnicodeDecodeError as exc:
-            raise SpecError(f"file is not UTF-8 text (byte {exc.start})", Mark(name, 1, 1)) from None
+            line_start = raw.rfind(b"\n", 0, exc.start) + 1
+            col = len(raw[line_start:exc.start].decode("utf-8", errors="replace")) + 1
+            raise SpecError(f"file is not UTF-8 text (byte {exc.start})",
+                            Mark(name, raw.count(b"\n", 0, exc.start) + 1, col)) from None
     else:
         text = raw
     if not text.strip():
@@ -224,7 +228,7 @@ class _Converter:
                                     _mark(file, knode))
                 if not isinstance(knode, yaml.ScalarNode):
                     raise SpecError("mapping keys must be plain names", _mark(file, knode))
-                key = knode.value
+                key = _text(knode, file)
                 if key in out:
                     first = self.doc.key_marks[path + (key,)]
                     raise SpecError(f"duplicate key '{key}' (first given at line {first.line})",
@@ -239,7 +243,7 @@ class _Converter:
         if node.style:
             self.doc.block_starts[path] = (node.style, mark)
         if node.tag in (_STR, _TIMESTAMP):  # a date is text to rigc (YAML 1.2 has no dates)
-            return node.value
+            return _text(node, self.doc.file)
         if node.tag not in _PLAIN_TAGS:
             raise SpecError(f"YAML tag '{node.tag}' is not allowed in specs", mark)
         try:
@@ -252,11 +256,25 @@ class _Converter:
         return value
 
 
+def _text(node: yaml.ScalarNode, file: str) -> str:
+    """A string scalar, refused if an escape put a control character in it.
+
+    A NUL would truncate a file name at the OS; terminal escapes would be echoed
+    into error messages. Raw control characters are already YAML syntax errors.
+    """
+    bad = _CONTROL.search(node.value)
+    if bad:
+        raise SpecError(f"strings in specs may not contain control characters (found "
+                        f"{bad.group()!r})", _mark(file, node))
+    return node.value
+
+
 def _shown(text: str) -> str:
     """A scalar quoted for a message, shortened when long."""
     return f"'{text}'" if len(text) <= 40 else f"'{text[:20]}...' ({len(text)} characters)"
 
 
+_CONTROL = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x84\x86-\x9f]")  # not tab, LF, CR, NEL
 _STR = "tag:yaml.org,2002:str"
 _TIMESTAMP = "tag:yaml.org,2002:timestamp"
 _PLAIN_TAGS = {

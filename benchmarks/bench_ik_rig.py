@@ -1,0 +1,125 @@
+"""Rig-level IK throughput: compiled rigs evaluated over 10,000 frames.
+
+* 100 two-bone legs, each a rotate-plane handle (animated) with its pole
+  vector constrained to an animated locator;
+* one 15-joint spline-IK chain whose curve (through the chain) is skinned to
+  two animated joints, with an animated twist;
+* the shipped specs/leg_ikfk.yaml and specs/shoulder.yaml (skinning included).
+
+For each: seconds for the whole program (matrices only, no meshes unless
+stated), frames per second, and the share spent in the IK ops themselves.
+The rigs are generated here (deterministic, seeded).
+
+Run: python -m benchmarks.bench_ik_rig [--quick]
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+IK_KINDS = ("ikRotatePlane", "ikSpline", "poleVectorConstraint")
+
+
+def _legs_spec(count: int) -> str:
+    rng = np.random.default_rng(3)
+    lines = ["rigc: 1", "name: bench_legs", "frames: \"1:100\"", "joints:"]
+    ik, anim, locs = ["ik:"], ["animation:"], ["transforms:"]
+    for i in range(count):
+        x, z = rng.uniform(-200, 200, size=2)
+        lines += [f"  - {{name: hip{i}, translate: [{x:.2f}, 95, {z:.2f}], jointOrient: [0, 0, -90]}}",
+                  f"  - {{name: knee{i}, parent: hip{i}, translate: [45, 0, 0], jointOrient: [0, 0, 8]}}",
+                  f"  - {{name: ankle{i}, parent: knee{i}, translate: [42, 0, 0]}}"]
+        locs.append(f"  - {{name: pole{i}, type: locator, translate: [{x:.2f}, 50, {z + 40:.2f}]}}")
+        ik.append(f"  - {{type: rotatePlane, name: ik{i}, startJoint: hip{i}, endJoint: ankle{i}, "
+                  f"poleVector: pole{i}}}")
+        anim += [f"  ik{i}.translateY: {{keys: [[1, 10], [50, {rng.uniform(20, 60):.1f}], [100, 10]]}}",
+                 f"  ik{i}.translateZ: {{keys: [[1, {z:.2f}], [50, {z + rng.uniform(-30, 30):.2f}], "
+                 f"[100, {z:.2f}]]}}",
+                 f"  pole{i}.translateX: {{keys: [[1, {x:.2f}], [100, {x + 20:.2f}]]}}"]
+    return "\n".join(lines + locs + ik + anim) + "\n"
+
+
+def _spline_spec(joints: int) -> str:
+    lines = ["rigc: 1", "name: bench_spline", "frames: \"1:100\"", "joints:",
+             "  - {name: root}", "  - {name: driver, parent: root, translate: [30, 0, 0]}"]
+    lines.append("  - {name: s0, parent: root, jointOrient: [0, 0, 2]}")
+    for j in range(1, joints):
+        lines.append(f"  - {{name: s{j}, parent: s{j - 1}, translate: [2.2, 0, 0], "
+                     f"jointOrient: [0, {(-1) ** j * 1.5}, 1]}}")
+    lines += ["ik:", "  - type: spline", "    name: spine_ik", "    startJoint: s0",
+              f"    endJoint: s{joints - 1}",
+              "    curve: {through: chain, skin: {influences: [root, driver], weights: auto}}",
+              "animation:",
+              "  driver.rotateZ: {keys: [[1, 0], [50, 60], [100, -30]]}",
+              "  driver.rotateY: {keys: [[1, 0], [50, -40], [100, 20]]}",
+              "  driver.translateY: {keys: [[1, 0], [50, 5], [100, 0]]}",
+              "  spine_ik.twist: {keys: [[1, 0], [50, 90], [100, -45]]}"]
+    return "\n".join(lines) + "\n"
+
+
+def _profile(program, frames: np.ndarray) -> tuple[float, float]:
+    """(seconds for the whole program, seconds in the IK ops), matrices only."""
+    from rigc.evaluate.ops import EvalContext
+
+    ctx = EvalContext(frames=frames, fps=program.fps, program=program)
+    env: dict = {}
+    spent: dict[str, float] = defaultdict(float)
+    mesh_slots = {m.slot for m in program.meshes}
+    start = time.perf_counter()
+    with np.errstate(all="ignore"):
+        for op in program.ops:
+            if any(s in mesh_slots or ".points@" in s for s in op.outputs):
+                continue
+            t = time.perf_counter()
+            op.run(env, ctx)
+            spent[op.KIND] += time.perf_counter() - t
+    total = time.perf_counter() - start
+    return total, sum(v for k, v in spent.items() if k in IK_KINDS)
+
+
+def _case(name: str, program, frames: np.ndarray) -> dict:
+    program.evaluate(frames[:10], meshes=False)  # warm caches
+    total, ik = _profile(program, frames)
+    return {"case": name, "frames": len(frames), "seconds": total, "frames_per_s": len(frames) / total,
+            "ik_seconds": ik}
+
+
+def run(quick: bool = False) -> dict:
+    from rigc.api import load
+
+    count = 1_000 if quick else 10_000
+    frames = np.linspace(1.0, 100.0, count)
+    cases = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, text in (("100 two-bone rotate-plane legs", _legs_spec(100)),
+                           ("15-joint spline IK, skinned curve", _spline_spec(15))):
+            path = Path(tmp) / f"{name.split()[0]}.yaml"
+            path.write_text(text)
+            cases.append(_case(name, load(path), frames))
+    for stem in ("leg_ikfk", "shoulder"):
+        program = load(ROOT / "specs" / f"{stem}.yaml")
+        cases.append(_case(f"specs/{stem}.yaml (matrices)", program, frames))
+        start = time.perf_counter()
+        program.evaluate(frames)
+        seconds = time.perf_counter() - start
+        cases.append({"case": f"specs/{stem}.yaml (with meshes)", "frames": count,
+                      "seconds": seconds, "frames_per_s": count / seconds})
+    return {"cases": cases}
+
+
+def main() -> None:
+    for c in run(quick="--quick" in sys.argv)["cases"]:
+        ik = f"  IK ops {c['ik_seconds']:.3f} s" if "ik_seconds" in c else ""
+        print(f"{c['case']:44s} {c['frames']:6d} frames  {c['seconds']:7.3f} s  "
+              f"{c['frames_per_s']:10,.0f} frames/s{ik}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,183 @@
+"""Lofted muscle surfaces: a B-spline loft through closed cross-sections.
+
+A muscle has N sections, each S points around a closed curve, given per
+frame as a pivot c_n (the section's origin) and offsets r_nj = q_nj - c_n.
+The loft interpolates the sections in u (along the muscle) with the
+interpolating B-spline of rigc.kernels.bspline, knots and chord-length
+parameters fixed from the rest pivots, so one (U, N) matrix `Mu` maps
+sections to rings every frame: ring centres Mu @ c, ring offsets Mu @ r.
+Sections are resampled in v (around) once, at build time, to the same S
+points (a circle is sampled exactly; a point list by periodic cubic
+interpolation). The tessellated mesh is ring-major (vertex i*S + j is point
+j of ring i), then two cap centres (the first and last pivots), closed with
+triangle fans: a watertight mesh.
+
+Volume preservation scales every offset by one factor k (sections scaled
+about their pivots). Vertices are c + k r, so the mesh's signed volume
+(1/6) sum det[p0, p1, p2] is a polynomial in k whose k^0 and k^1 terms
+vanish exactly (every side triangle has two vertices on one ring; the k^1
+terms telescope to zero around each ring; cap fans share their centre):
+    V(k) = a2 k^2 + a3 k^3,
+where a3 is non-zero only when the sections do not lie in parallel planes.
+V(k) = target is solved in closed form (`preservation_factor`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.interpolate
+
+from rigc.kernels.bspline import BSpline, averaged_knots, chord_params, interpolation_matrix
+
+# Plane axes (e1, e2) of a circle with a given normal; e1 x e2 = normal.
+_PLANE = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}
+
+
+def circle_points(radius: float, count: int, normal: str = "x") -> np.ndarray:
+    """(count, 3) points of a circle about the origin, point j at angle 2πj/count
+    from e1 towards e2 (normal x: e1 = +Y, e2 = +Z, as rigc's tubes)."""
+    phi = 2.0 * np.pi * np.arange(count) / count
+    out = np.zeros((count, 3))
+    a, b = _PLANE[normal]
+    out[:, a] = radius * np.cos(phi)
+    out[:, b] = radius * np.sin(phi)
+    return out
+
+
+def resample_closed(points: np.ndarray, count: int) -> np.ndarray:
+    """(M, 3) points of a closed curve -> (count, 3) on its periodic cubic
+    interpolant (uniform parameter by index). Point 0 is kept first; M == count
+    returns the points unchanged. Needs M >= 3."""
+    pts = np.asarray(points, dtype=np.float64)
+    m = len(pts)
+    if m == count:
+        return pts.copy()
+    t = np.arange(m + 1) / m
+    closed = np.vstack([pts, pts[:1]])
+    spline = scipy.interpolate.make_interp_spline(t, closed, k=3, bc_type="periodic")
+    return spline(np.arange(count) / count)
+
+
+def loft_matrix(rest_pivots: np.ndarray, rings: int, degree: int = 3) -> np.ndarray:
+    """(rings, N) matrix taking N section values to `rings` evenly spaced
+    rings (u = 0 .. 1, the first and last rings are the end sections).
+    Raises ValueError when two consecutive pivots coincide."""
+    params = chord_params(rest_pivots)
+    spline = BSpline(averaged_knots(params, degree), min(degree, len(params) - 1))
+    return spline.basis(np.linspace(0.0, 1.0, rings)) @ interpolation_matrix(params, degree)
+
+
+def loft_row(rest_pivots: np.ndarray, u: float, degree: int = 3) -> np.ndarray:
+    """(N,) weights of the sections at one parameter u (e.g. the centre, 0.5)."""
+    params = chord_params(rest_pivots)
+    spline = BSpline(averaged_knots(params, degree), min(degree, len(params) - 1))
+    return (spline.basis(np.array([u])) @ interpolation_matrix(params, degree))[0]
+
+
+def loft_faces(rings: int, sides: int) -> np.ndarray:
+    """Triangles of a ring-major tube with two cap fans (centres after the rings)."""
+    j = np.arange(sides)
+    r = np.arange(rings - 1)[:, None]
+    a, b = r * sides + j, r * sides + (j + 1) % sides
+    side = np.stack([np.stack([a, b, b + sides], -1), np.stack([a, b + sides, a + sides], -1)],
+                    axis=2).reshape(-1, 3)
+    start, end, last = rings * sides, rings * sides + 1, (rings - 1) * sides
+    caps = [np.stack([np.full(sides, start), (j + 1) % sides, j], -1),
+            np.stack([np.full(sides, end), last + j, last + (j + 1) % sides], -1)]
+    return np.concatenate([side, *caps]).astype(np.int64)
+
+
+def split_vertices(mu: np.ndarray, pivots: np.ndarray, offsets: np.ndarray):
+    """Sections -> mesh vertices as centre + radial parts, each (F, U*S + 2, 3).
+
+    pivots (F, N, 3), offsets (F, N, S, 3); cap centres have radial part 0."""
+    f = max(len(pivots), len(offsets))
+    pivots = np.broadcast_to(pivots, (f,) + pivots.shape[1:])
+    centres = np.einsum("un,fnc->fuc", mu, pivots)  # (F,U,3)
+    radial = np.broadcast_to(np.einsum("un,fnsc->fusc", mu, offsets),
+                             (f, len(mu)) + offsets.shape[2:])  # (F,U,S,3)
+    u, s = radial.shape[1:3]
+    c = np.concatenate([np.broadcast_to(centres[:, :, None], radial.shape).reshape(f, u * s, 3),
+                        pivots[:, [0, -1]]], axis=1)
+    r = np.concatenate([radial.reshape(f, u * s, 3), np.zeros((f, 2, 3))], axis=1)
+    return c, r, centres
+
+
+def volume_coefficients(c: np.ndarray, r: np.ndarray, faces: np.ndarray):
+    """(a2, a3), each (F,), with the volume of the mesh c + k r equal to
+    a2 k^2 + a3 k^3 (see the module docstring)."""
+    c0, c1, c2 = (c[:, faces[:, i]] for i in range(3))
+    r0, r1, r2 = (r[:, faces[:, i]] for i in range(3))
+    r12 = np.cross(r1, r2)
+    a3 = np.einsum("fti,fti->f", r0, r12) / 6.0
+    a2 = (np.einsum("fti,fti->f", c0, r12) + np.einsum("fti,fti->f", r0, np.cross(c1, r2))
+          + np.einsum("fti,fti->f", r0, np.cross(r1, c2))) / 6.0
+    return a2, a3
+
+
+_EPS_MAX = 2.0 / (3.0 * np.sqrt(3.0))  # y^3 - y - eps has three real roots for |eps| <= this
+
+
+def preservation_factor(a2: np.ndarray, a3: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """k > 0 with a2 k^2 + a3 k^3 = target, in closed form (no iteration).
+
+    With k0 = sqrt(target / a2), k = k0 / y where y is the root near 1 of
+    y^3 - y - eps = 0, eps = a3 k0 / a2 (trigonometric form for
+    |eps| <= 2/(3√3), hyperbolic beyond). a3 = 0 (parallel sections) gives
+    k = k0 exactly. Degenerate cases, documented rather than NaN: a2 <= 0 or
+    target <= 0 (a collapsed or inside-out loft) gives k = 1; eps below
+    -2/(3√3) (the target exceeds the largest volume the k^3 term allows)
+    gives the k of that largest volume.
+    """
+    a2, a3, target = np.broadcast_arrays(*(np.asarray(x, dtype=np.float64)
+                                           for x in (a2, a3, target)))
+    ok = (a2 > 0) & (target > 0)
+    k0 = np.sqrt(np.where(ok, target, 1.0) / np.where(ok, a2, 1.0))
+    eps = np.where(ok, a3 * k0 / np.where(ok, a2, 1.0), 0.0)
+    small = eps <= _EPS_MAX
+    e = np.clip(eps, -_EPS_MAX, _EPS_MAX)
+    y_trig = 2.0 / np.sqrt(3.0) * np.cos(np.arccos(np.clip(1.5 * np.sqrt(3.0) * e, -1, 1)) / 3.0)
+    big = np.maximum(1.5 * np.sqrt(3.0) * eps, 1.0)
+    y_hyp = 2.0 / np.sqrt(3.0) * np.cosh(np.arccosh(big) / 3.0)
+    y = np.where(eps == 0.0, 1.0, np.where(small, y_trig, y_hyp))
+    return np.where(ok, k0 / y, 1.0)
+
+
+def polyline_length(points: np.ndarray) -> np.ndarray:
+    """(F, U, 3) -> (F,) summed segment lengths."""
+    return np.linalg.norm(np.diff(points, axis=1), axis=-1).sum(axis=1)
+
+
+def influence_frame(centre: np.ndarray, first: np.ndarray, last: np.ndarray,
+                    up: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """(F,4,4) world matrix: origin `centre`, X along last - first, Y the part
+    of `up` perpendicular to X, Z = X × Y, columns scaled by `scale` (F, 3).
+
+    Degenerate cases (never NaN): coincident end pivots keep X = the part of
+    world X perpendicular to `up` (or world Z); `up` parallel to X uses the
+    world axis least aligned with X instead.
+    """
+    centre, first, last, up, scale = np.broadcast_arrays(centre, first, last, up, scale)
+    x = last - first
+    xn = np.linalg.norm(x, axis=-1, keepdims=True)
+    fallback = _perpendicular(up, np.eye(3)[0])
+    x = np.where(xn > 1e-12, x / np.where(xn > 1e-12, xn, 1.0), fallback)
+    y = _perpendicular(x, up)
+    z = np.cross(x, y)
+    out = np.zeros(centre.shape[:-1] + (4, 4))
+    out[..., :3, 0], out[..., :3, 1], out[..., :3, 2] = x, y, z
+    out[..., :3, :3] *= scale[..., None, :]
+    out[..., :3, 3] = centre
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def _perpendicular(axis: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Unit part of v perpendicular to unit `axis`; the least-aligned world axis if v ∥ axis."""
+    axis, v = np.broadcast_arrays(axis, v)
+    p = v - np.sum(v * axis, -1, keepdims=True) * axis
+    n = np.linalg.norm(p, axis=-1, keepdims=True)
+    world = np.eye(3)[np.argmin(np.abs(axis), axis=-1)]
+    q = world - np.sum(world * axis, -1, keepdims=True) * axis
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(n > 1e-9, p / np.where(n > 1e-9, n, 1.0), q)

@@ -1,0 +1,246 @@
+"""Fast linear blend skinning: a compiled (numba) kernel; rigc.kernels.skin is the reference.
+
+Why: the reference is one scipy sparse product, but scipy's CSR kernel is
+single-threaded and float64, and its (V, F·3) result is a transposed view:
+making it the contiguous (F, V, 3) layout a bake writes costs more than the
+product. This kernel writes (F, V, 3) directly, over both cores.
+
+Layout (frames innermost, so the inner loop is a contiguous FMA stream the
+compiler vectorises): frames are cut into blocks of `per` frames whose
+skinning matrices, table[b, j, a, 3f + c] = M[b·per + f, j, c, a]
+(J·48·per bytes in float32), stay in the L2 cache; per vertex and influence
+k the block's per·3 outputs accumulate Σ_a q_ka · table[j_k, a, :], with
+q_k = w_k·[p, 1] precomputed (the reference's sparse operator, as tables),
+and are stored as out[f, v, :] (a thread owns a block of vertices).
+
+Precision: float32 inside (matrices, w·[p, 1], accumulation); results are
+written as `dtype` (float64 by default, as the reference). The difference to
+the float64 reference is a few float32 rounding steps of the largest term,
+about 2e-7 × (|M|·|p| + |t|): measured ≤ 5e-5 for points within ±100 and
+translations within ±50 (tests/test_skin_fast.py asserts 1e-4 there).
+
+When: numba is optional and slow to start (import plus loading the cached
+kernel ≈ 1 s of CPU, once per process; compiling it the first time ever,
+cache=True, a few seconds more). The fast path is used only for calls of at
+least MIN_FRAMES frames and MIN_WORK vertex-frames (a bake chunk, never a
+single-frame `rigc pose`), and only when numba is installed (`rigc[fast]`).
+Calls below that, or `fast=False`, run the reference.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import threading
+from functools import cache
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+MIN_FRAMES = 8
+MIN_WORK = 1 << 21  # vertex-frames per call (≈ 50-100 ms of reference LBS)
+VERTEX_BLOCK = 256  # vertices per parallel task
+L2_BUDGET = 256 * 1024  # bytes of matrix table per frame block
+_LOCK = threading.Lock()  # one compiled parallel region at a time (the workqueue layer needs it)
+
+
+@cache
+def numba_available() -> bool:
+    """Whether numba can be imported (without importing it)."""
+    return importlib.util.find_spec("numba") is not None
+
+
+def frames_per_block(frames: int, joints: int, itemsize: int = 4) -> int:
+    """Frames per block: a multiple of 8 whose table (J·4·3 values per frame) fits L2_BUDGET."""
+    fit = max(8, L2_BUDGET // (joints * 12 * itemsize) // 8 * 8)
+    return int(min(fit, -(-frames // 8) * 8))
+
+
+def frame_table(skin_matrices: np.ndarray, per: int, dtype=np.float32) -> np.ndarray:
+    """(F, J, 4, 4) -> (blocks, J, 4, per·3): table[b, j, a, 3f + c] = M[b·per + f, j, c, a].
+
+    Frames past F (the last block's padding) are zero.
+    """
+    f, j = skin_matrices.shape[:2]
+    n = -(-f // per)
+    padded = np.zeros((n * per, j, 3, 4), dtype)
+    padded[:f] = skin_matrices[:, :, :3, :]
+    return np.ascontiguousarray(padded.reshape(n, per, j, 3, 4).transpose(0, 2, 4, 1, 3)
+                                ).reshape(n, j, 4, per * 3)
+
+
+def use_fast(vertices: int, frames: int, fast: bool | None = None,
+             min_work: int = MIN_WORK) -> bool:
+    """The rule: explicit `fast` wins; else numba installed and a large enough call."""
+    if fast is not None:
+        return fast
+    return frames >= MIN_FRAMES and vertices * frames >= min_work and numba_available()
+
+
+class LinearSkinner:
+    """LBS of a fixed weight table: index, weight (V, K), joints J; bind points (V, 3).
+
+    `skin(skin_matrices (F|1, J, 4, 4))` -> (F, V, 3) in `dtype`, contiguous, with
+    the semantics of skin.skin_static (weights used as given, not normalised).
+    `skin(m, points)` takes other bind-space points: (V, 3) or (1, V, 3), whose
+    tables are cached until different points arrive, or per-frame (F, V, 3),
+    as skin.skin_dynamic. `points` may be None at construction if every call
+    passes them. `fast`: None chooses (see use_fast), True needs numba, False
+    is the reference.
+    """
+
+    def __init__(self, index: ArrayLike, weight: ArrayLike, points: ArrayLike | None,
+                 joints: int, dtype=np.float64, fast: bool | None = None):
+        self.index = np.ascontiguousarray(index, dtype=np.int32)
+        self.weight = np.ascontiguousarray(weight, dtype=np.float64)
+        if self.index.ndim != 2 or self.index.shape != self.weight.shape:
+            raise ValueError(f"index {self.index.shape} and weight {self.weight.shape} must be "
+                             "the same (V, K)")
+        if self.index.size and (self.index.min() < 0 or self.index.max() >= joints):
+            raise ValueError(f"influence index out of range [0, {joints})")
+        self.joints, self.dtype, self.fast = int(joints), np.dtype(dtype), fast
+        self._weight32 = self.weight.astype(np.float32)
+        self.points = None
+        self._bound = self._operator = self._csr = None
+        if points is not None:
+            self._set_points(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+
+    @property
+    def vertices(self) -> int:
+        return len(self.index)
+
+    def _set_points(self, points: np.ndarray) -> None:
+        if points.shape != (self.vertices, 3):
+            raise ValueError(f"points {points.shape} do not match {self.vertices} vertices")
+        self.points = points.copy()
+        self._bound = self._operator = None
+
+    def skin(self, skin_matrices: ArrayLike, points: ArrayLike | None = None,
+             out: np.ndarray | None = None) -> np.ndarray:
+        """Skinned points (F, V, 3); `out` (F, V, 3) C-contiguous of `dtype` to reuse a buffer."""
+        mats = np.asarray(skin_matrices, dtype=np.float64)
+        if mats.ndim != 4 or mats.shape[1:] != (self.joints, 4, 4):
+            raise ValueError(f"skin matrices {mats.shape}, expected (F, {self.joints}, 4, 4)")
+        if points is not None:
+            points = np.asarray(points, dtype=np.float64)
+            if points.ndim == 3 and points.shape[0] > 1:
+                return self._dynamic(mats, points, out)
+            flat = points.reshape(-1, 3)
+            if self.points is None or not np.array_equal(self.points, flat):
+                self._set_points(flat)
+        if self.points is None:
+            raise ValueError("no bind-space points: pass them to the constructor or to skin()")
+        frames = mats.shape[0]
+        if not use_fast(self.vertices, frames, self.fast):
+            from rigc.kernels import skin
+
+            if self._operator is None:
+                self._operator = skin.lbs_operator(self.index, self.weight, self.joints,
+                                                   self.points)
+            return self._deliver(skin.skin_static(self._operator, mats), out)
+        out = self._output(frames, out)
+        if self._bound is None:
+            hom = np.concatenate([self.points, np.ones((self.vertices, 1))], axis=1)
+            self._bound = np.ascontiguousarray(self.weight[:, :, None] * hom[:, None, :],
+                                               dtype=np.float32)
+        table = frame_table(mats, frames_per_block(frames, self.joints))
+        with _LOCK:
+            _kernels().lbs_static(self.index, self._bound, table, out, VERTEX_BLOCK)
+        return out
+
+    def _dynamic(self, mats: np.ndarray, points: np.ndarray, out) -> np.ndarray:
+        frames = max(mats.shape[0], points.shape[0])
+        if points.shape[1:] != (self.vertices, 3) or points.shape[0] != frames \
+                or mats.shape[0] not in (1, frames):
+            raise ValueError(f"points {points.shape} and skin matrices {mats.shape} do not "
+                             f"broadcast over frames for {self.vertices} vertices")
+        if not use_fast(self.vertices, frames, self.fast):
+            from rigc.kernels import skin
+
+            if self._csr is None:
+                self._csr = skin.sparse_weights(self.index, self.weight, self.joints)
+            return self._deliver(skin.skin_dynamic(self._csr, mats, points), out)
+        out = self._output(frames, out)
+        mats = np.broadcast_to(mats, (frames,) + mats.shape[1:])
+        table = frame_table(mats, frames_per_block(frames, self.joints))
+        with _LOCK:
+            _kernels().lbs_dynamic(self.index, self._weight32, np.ascontiguousarray(points),
+                                   table, out, VERTEX_BLOCK)
+        return out
+
+    def _deliver(self, result: np.ndarray, out: np.ndarray | None) -> np.ndarray:
+        """A reference result as the fast path's: contiguous `dtype`, in `out` if given."""
+        if out is None:
+            return np.ascontiguousarray(result, dtype=self.dtype)
+        self._output(len(result), out)[...] = result
+        return out
+
+    def _output(self, frames: int, out: np.ndarray | None) -> np.ndarray:
+        shape = (frames, self.vertices, 3)
+        if out is None:
+            return np.empty(shape, self.dtype)
+        if out.shape != shape or out.dtype != self.dtype or not out.flags.c_contiguous:
+            raise ValueError(f"out must be C-contiguous {shape} {self.dtype}")
+        return out
+
+
+@cache
+def _kernels():
+    """Compile (or load from numba's cache) the kernels: imports numba on first use only."""
+    from types import SimpleNamespace
+
+    import numba as nb
+
+    @nb.njit(parallel=True, cache=True, fastmath={"contract"})
+    def lbs_static(index, bound, table, out, block):
+        """out[f, v] = Σ_k Σ_a bound[v, k, a] · M[f, j_k, :3, a], by (vertex block, frame block)."""
+        n_vertices, n_influences = index.shape
+        n_frames = out.shape[0]
+        n_blocks, _, _, width = table.shape
+        per = width // 3
+        for b in nb.prange((n_vertices + block - 1) // block):
+            acc = np.empty(width, table.dtype)
+            for fb in range(n_blocks):
+                m = table[fb]
+                f0 = fb * per
+                for v in range(b * block, min(n_vertices, (b + 1) * block)):
+                    acc[:] = 0.0
+                    for k in range(n_influences):
+                        j = index[v, k]
+                        x, y, z, h = bound[v, k, 0], bound[v, k, 1], bound[v, k, 2], bound[v, k, 3]
+                        for i in range(width):
+                            acc[i] += x * m[j, 0, i] + y * m[j, 1, i] + z * m[j, 2, i] + h * m[j, 3, i]
+                    for f in range(min(per, n_frames - f0)):
+                        o = out[f0 + f, v]
+                        o[0], o[1], o[2] = acc[3 * f], acc[3 * f + 1], acc[3 * f + 2]
+
+    @nb.njit(parallel=True, cache=True, fastmath={"contract"})
+    def lbs_dynamic(index, weight, points, table, out, block):
+        """As lbs_static with per-frame points (F, V, 3): Σ_k w_k · M[f, j_k] · [p_fv, 1]."""
+        n_vertices, n_influences = index.shape
+        n_frames = out.shape[0]
+        n_blocks, _, _, width = table.shape
+        per = width // 3
+        for b in nb.prange((n_vertices + block - 1) // block):
+            acc = np.empty(width, table.dtype)
+            p = np.zeros((3, width), table.dtype)  # p[a, 3f + c] = points[f, v, a]
+            for fb in range(n_blocks):
+                m = table[fb]
+                f0 = fb * per
+                nf = min(per, n_frames - f0)
+                for v in range(b * block, min(n_vertices, (b + 1) * block)):
+                    for f in range(nf):
+                        for a in range(3):
+                            x = points[f0 + f, v, a]
+                            p[a, 3 * f], p[a, 3 * f + 1], p[a, 3 * f + 2] = x, x, x
+                    acc[:] = 0.0
+                    for k in range(n_influences):
+                        j = index[v, k]
+                        w = weight[v, k]
+                        for i in range(width):
+                            acc[i] += w * (p[0, i] * m[j, 0, i] + p[1, i] * m[j, 1, i]
+                                           + p[2, i] * m[j, 2, i] + m[j, 3, i])
+                    for f in range(nf):
+                        o = out[f0 + f, v]
+                        o[0], o[1], o[2] = acc[3 * f], acc[3 * f + 1], acc[3 * f + 2]
+
+    return SimpleNamespace(lbs_static=lbs_static, lbs_dynamic=lbs_dynamic)

@@ -1,0 +1,270 @@
+"""Corrective shapes sculpted in pose space, inverted to bind space at build time.
+
+    deformers:
+      - type: corrective
+        name: arm_correctives          # default <mesh>_corrective
+        mesh: arm_skin
+        targets:
+          - name: bicep_bulge
+            pose: {elbow.rotateY: -90}    # everything else at rest (static values)
+            sculpt: bicep_sculpt.obj      # the skinned mesh as sculpted at that pose
+            # or offsets: [[vertex, dx, dy, dz], ...] or {file: o.npz} (as blend-shape deltas):
+            #   world-space offsets from the skinned mesh at the pose
+      - {type: skinCluster, mesh: arm_skin, ...}
+    drivenKeys:
+      - driven: arm_correctives.bicep_bulge
+        curves: [{driver: elbow.rotateY, keys: [[0, 0], [-90, 1]], tangents: linear}]
+
+A corrective node is a blend shape (one weight attribute per target) placed
+before the skin cluster it is inverted through: the first skin cluster after
+it on its mesh (only blend shapes may sit between them). In the finalize
+phase the compiled rig is evaluated at every target's pose with the
+corrective's deltas at zero; the skin cluster's output is affine in each
+vertex (out = A p + t, A = Σ w M for linear skinning, including envelope,
+dual-quaternion and per-frame bind matrices), and A is read off exactly by
+evaluating the skin cluster at p and p + each unit axis. Then
+    r_i = A_i^-1 (sculpt_i - skinned_i)       (per vertex, pose i)
+and the bind-space deltas D solve W D = R, W_ij being target j's effective
+weight (weight × envelope) at pose i: at every sculpt pose the output equals
+its sculpt, even when several targets are on at once. W must be invertible
+(a target's driver must turn it on at its own pose), else a build error.
+
+Fallback near singular matrices: where A_i has a singular value below 1e-3
+of its largest (the skin has collapsed that direction, e.g. a 180° roll
+between two influences), the truncated pseudo-inverse is used: the part of
+the sculpt along the collapsed direction is dropped (minimum-norm
+least-squares) rather than amplified without bound. The number of such
+vertices is reported in `program.summary["correctives"]`, with each
+target's stored vertex count. Sculpt offsets below 1e-9 of the mesh's
+extent count as none (no delta stored).
+Poses are evaluated at the first frame of the spec's range (it matters only
+to expressions reading `frame` or `time`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from rigc.compile.builder import Builder
+from rigc.errors import SpecError
+from rigc.evaluate.ops import EvalContext
+from rigc.nodes.blend_shape import (BlendShapeOp, DeltasFile, SparseDelta, check_bind_space,
+                                    declare_weights, inline_deltas, npz_deltas, pack,
+                                    read_shape_file)
+from rigc.nodes.registry import Kind
+from rigc.spec.base import AttrAddress, Identifier, StrictModel
+
+RCOND = 1e-3  # singular values below RCOND × the largest are dropped (see module docstring)
+UNCHANGED = 1e-9  # sculpt offsets below UNCHANGED × mesh extent store no delta
+
+
+class CorrectiveTarget(StrictModel):
+    name: Identifier
+    pose: dict[AttrAddress, float] = Field(default_factory=dict)
+    sculpt: str | None = None
+    offsets: list[SparseDelta] | DeltasFile | None = None
+    weight: float = 0.0
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.sculpt is None) == (self.offsets is None):
+            raise ValueError("a corrective target needs exactly one of 'sculpt' or 'offsets'")
+        return self
+
+
+class CorrectiveSpec(StrictModel):
+    type: Literal["corrective"]
+    name: Identifier | None = None
+    mesh: Identifier
+    targets: list[CorrectiveTarget] = Field(min_length=1)
+    envelope: float = 1.0
+
+
+@dataclass
+class _Pending:
+    """What finalize needs: the op to fill and each target's pose and sculpt."""
+
+    op: BlendShapeOp
+    stage: int  # the op writes <mesh>.points@stage
+    poses: list[dict[str, float]]  # base slot -> value
+    sculpts: list[tuple]  # ("file", (V,3) points, None) | ("offsets", vertex numbers, (K,3))
+
+
+def _name(item: CorrectiveSpec) -> str:
+    return item.name or f"{item.mesh}_corrective"
+
+
+def declare(item: CorrectiveSpec, b: Builder) -> None:
+    declare_weights(_name(item), "corrective", item.targets, item.envelope, b,
+                    b.mark(item, "type"),
+                    [b.mark(item, "targets", i, "name") for i in range(len(item.targets))])
+
+
+def _pose(target: CorrectiveTarget, b: Builder, path: tuple) -> dict[str, float]:
+    out = {}
+    for address, value in target.pose.items():
+        mark = b.doc.mark(path + ("pose", address), key=True)
+        slot = b.attr_address(address, mark)
+        d = b.drivers.get(slot)
+        if d is not None and not d.blends:
+            raise SpecError(f"pose sets '{address}', which is driven by {d.label}; pose the "
+                            "driver's inputs instead", mark)
+        out[b.base(slot)] = float(value)
+    return out
+
+
+def lower(item: CorrectiveSpec, b: Builder) -> None:
+    name = _name(item)
+    mesh = b.mesh(item.mesh, b.mark(item, "mesh"))
+    check_bind_space(b, item.mesh, f"corrective '{name}'", b.mark(item, "type"))
+    poses, sculpts = [], []
+    for i, t in enumerate(item.targets):
+        path = tuple(item._path) + ("targets", i)
+        what = f"corrective '{name}' target '{t.name}'"
+        poses.append(_pose(t, b, path))
+        if t.sculpt is not None:
+            sculpts.append(("file", read_shape_file(b, t.sculpt, mesh, what,
+                                                    b.doc.mark(path + ("sculpt",))), None))
+        elif isinstance(t.offsets, DeltasFile):
+            sculpts.append(("offsets", *npz_deltas(t.offsets, len(mesh.rest), what, b,
+                                                   b.doc.mark(path + ("offsets", "file")))))
+        else:
+            sculpts.append(("offsets", *inline_deltas(t.offsets, len(mesh.rest), what, b,
+                                                      path + ("offsets",))))
+    count = len(item.targets)
+    index, delta, ptr = pack([(np.zeros(0, np.int64), np.zeros((0, 3)))] * count)
+    src, dst = b.push_deformer(item.mesh)
+    weights = [f"{name}.{t.name}" for t in item.targets]
+    op = b.emit(BlendShapeOp(label=f"corrective {name}", inputs=(src, f"{name}.envelope", *weights),
+                             outputs=(dst,), origin=b.origin(b.mark(item, "type")), index=index,
+                             delta=delta, ptr=ptr, knots=np.ones(count),
+                             target_ptr=np.arange(count + 1, dtype=np.int64),
+                             vertex_count=len(mesh.rest)))
+    b.state.setdefault("correctives", {})[name] = _Pending(op, mesh.deformers, poses, sculpts)
+
+
+def _skin_after(program, mesh: str, stage: int, label: str, mark):
+    """The first skin cluster reading this mesh after `stage`; only blend shapes between."""
+    writers = {}
+    for op in program.ops:
+        for slot in op.outputs:
+            if slot.startswith(f"{mesh}.points@"):
+                writers[int(slot.rsplit("@", 1)[1])] = op
+    k = stage + 1
+    while k in writers:
+        op = writers[k]
+        if op.KIND == "skinCluster":
+            return op
+        if op.KIND != "blendShape":
+            raise SpecError(f"{label} is inverted through the skin cluster after it, but "
+                            f"{op.label} sits between them", mark)
+        k += 1
+    raise SpecError(f"{label} needs a skin cluster after it on mesh '{mesh}' (its sculpts are "
+                    "inverted through the skinning)", mark)
+
+
+def evaluate_poses(program, b: Builder, poses: list[dict[str, float]],
+                   until) -> tuple[dict, EvalContext]:
+    """Run the program once for all poses (one per frame row): every animated
+    base value at its static value, then each pose's values; stops after `until`."""
+    count = len(poses)
+    fixed: dict[str, np.ndarray] = {}
+    for slot in b.animated:
+        base = b.base(slot)
+        fixed[base] = np.full(count, b.attr_def(slot).default)
+    for i, pose in enumerate(poses):
+        for slot, value in pose.items():
+            if slot not in fixed:
+                fixed[slot] = np.full(count, b.attr_def(slot.split("@")[0]).default)
+            fixed[slot][i] = value
+    ctx = EvalContext(frames=np.full(count, program.frame_range[0]), fps=program.fps)
+    env: dict[str, np.ndarray] = {}
+    with np.errstate(all="ignore"):
+        for op in program.ops:
+            op.run(env, ctx)
+            for slot in op.outputs:
+                if slot in fixed:
+                    env[slot] = fixed[slot]
+            if op is until:
+                break
+    return env, ctx
+
+
+def skin_affine(skin, env: dict, ctx: EvalContext, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """(skinned (T,V,3), A (T,V,3,3)): the skin op's output and its exact
+    per-vertex linear part, from its output at p and p + each unit axis."""
+    points = np.broadcast_to(env[skin.inputs[0]], (count,) + env[skin.inputs[0]].shape[1:])
+    trial = {s: np.concatenate([np.broadcast_to(env[s], (count,) + env[s].shape[1:])] * 4)
+             if len(env[s]) > 1 else env[s] for s in skin.inputs[1:]}
+    trial[skin.inputs[0]] = np.concatenate([points] + [points + np.eye(3)[a] for a in range(3)])
+    with np.errstate(all="ignore"):
+        skin.run(trial, EvalContext(frames=np.concatenate([ctx.frames] * 4), fps=ctx.fps))
+    out = trial[skin.outputs[0]].reshape(4, count, -1, 3)
+    return out[0], np.stack([out[a + 1] - out[0] for a in range(3)], axis=-1)
+
+
+def solve_truncated(a: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x = A^+ rhs per vertex (A (...,3,3), rhs (...,3)), singular values below
+    RCOND × the largest dropped; returns (x, mask of vertices that needed it)."""
+    u, s, vt = np.linalg.svd(a)
+    keep = s > RCOND * s[..., :1]
+    inv = np.where(keep, 1.0 / np.where(keep, s, 1.0), 0.0)
+    x = np.einsum("...ji,...j,...kj,...k->...i", vt, inv, u, rhs)
+    return x, ~keep.all(axis=-1)
+
+
+def finalize(item: CorrectiveSpec, b: Builder, program) -> None:
+    name = _name(item)
+    pending: _Pending = b.state["correctives"][name]
+    mark = b.mark(item, "type")
+    skin = _skin_after(program, item.mesh, pending.stage, f"corrective '{name}'", mark)
+    count = len(item.targets)
+    env, ctx = evaluate_poses(program, b, pending.poses, skin)
+    weights = np.empty((count, count))
+    envelope = np.broadcast_to(env[f"{name}.envelope"], (count,))
+    for j, t in enumerate(item.targets):
+        weights[:, j] = np.broadcast_to(env[f"{name}.{t.name}"], (count,)) * envelope
+    _check_weights(weights, item, b)
+    skinned, a = skin_affine(skin, env, ctx, count)
+    residual = np.zeros_like(skinned)
+    for i, (kind, *data) in enumerate(pending.sculpts):
+        if kind == "file":
+            residual[i] = data[0] - skinned[i]
+        else:
+            residual[i][data[0]] = data[1]
+    extent = 1.0 + float(np.abs(skinned).max())
+    changed = np.flatnonzero(np.abs(residual).max(axis=(0, 2)) > UNCHANGED * extent)
+    local, singular = solve_truncated(a[:, changed], residual[:, changed])
+    still = np.abs(residual[:, changed]).max(axis=-1) <= UNCHANGED * extent  # (T, changed)
+    local[still] = 0.0
+    deltas = np.linalg.solve(weights, local.reshape(count, -1)).reshape(local.shape)
+    shapes = []
+    for j in range(count):
+        keep = np.any(deltas[j] != 0.0, axis=1)
+        shapes.append((changed[keep].astype(np.int64), deltas[j][keep]))
+    pending.op.set_shapes(*pack(shapes))
+    program.summary.setdefault("correctives", {})[name] = {
+        "targets": {t.name: len(s[0]) for t, s in zip(item.targets, shapes)},
+        "singular_vertices": int((singular & ~still).any(axis=0).sum()),
+    }
+
+
+def _check_weights(weights: np.ndarray, item: CorrectiveSpec, b: Builder) -> None:
+    """W must be well conditioned; name a target that is off at its own pose."""
+    for j, t in enumerate(item.targets):
+        if abs(weights[j, j]) < 1e-6:
+            raise SpecError(f"corrective target '{t.name}' has weight {weights[j, j]:g} at its own "
+                            "sculpt pose; its driver must turn it on there",
+                            b.mark(item, "targets", j, "name"))
+    if np.linalg.cond(weights) > 1e8:
+        raise SpecError("the corrective targets' weights at their sculpt poses are (nearly) "
+                        "linearly dependent: two targets are on together at the same poses",
+                        b.mark(item, "targets"))
+
+
+KINDS = [Kind(section="deformers", model=CorrectiveSpec, type="corrective", declare=declare,
+              lower=lower, finalize=finalize)]

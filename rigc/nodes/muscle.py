@@ -1,0 +1,237 @@
+"""Lofted muscles: sections on rig nodes, re-lofted every frame, volume kept.
+
+    muscles:
+      - name: bicep                   # the influence transform and its attributes
+        mesh: bicep_mesh              # default <name>_mesh (an output mesh, deformable)
+        sections:                     # ordered along the muscle; >= 2
+          - {name: bicep_a, parent: shoulder, translate: [6, 0, 2.5], circle: {radius: 1.5}}
+          - {parent: shoulder, translate: [16, 0, 3], circle: {radius: 2.4}}
+          - {parent: elbow, translate: [4, 0, 2], points: [[0, 1, 0], [0, 0, 1], [0, -1, 0]]}
+        tessellation: {u: 16, v: 16}  # spans along (u + 1 rings), points around
+        degree: 3
+        preserveVolume: true
+
+Each section is a transform node (default name `<muscle>_section<i>`) under
+its `parent`, its channels being the offset (animatable like any node's). A
+circle lies in the plane perpendicular to its `normal` axis of the section's
+frame; `points` is a closed curve in that frame. The loft and its volume
+are rigc.kernels.loft: the u parametrisation is fixed at rest (chord length
+of the section origins), every frame re-interpolates the moved sections.
+
+Volume preservation scales every section about its origin by the one
+factor (`bulge`) that gives the target volume: the rest volume, changed
+only by the sections' own scale channels (intended shape changes: the loft
+of the sections at their rest placement with their current scale); the
+parents' motion and the sections' translate/rotate (stretch, bend) are
+compensated. Readable attributes, written every frame:
+`length` (the centre curve through the rings), `stretch` (length / rest
+length), `bulge`, `volume` (of the output mesh, caps included).
+
+The muscle node is an influence transform (Maya's influence object): origin
+the centre curve at u = 0.5, X from the first to the last section origin, Y
+the first section's axis most perpendicular to X at rest (made
+perpendicular to X), columns scaled by (stretch, bulge, bulge). Skin
+clusters take it like a joint; it cannot have children.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from rigc.compile.builder import AttrDef, Builder, MeshRecord, NodeInfo
+from rigc.compile.hierarchy import CHANNELS, transform_attrs
+from rigc.errors import SpecError
+from rigc.evaluate.ops import Op
+from rigc.kernels import loft
+from rigc.nodes.registry import Kind
+from rigc.nodes.transforms import RotateOrder
+from rigc.spec.base import Identifier, StrictModel, Vec3
+
+OUTPUTS = ("length", "volume", "bulge", "stretch")
+
+
+class Circle(StrictModel):
+    radius: float = Field(1.0, gt=0)
+    normal: Literal["x", "y", "z"] = "x"
+
+
+class SectionSpec(StrictModel):
+    name: Identifier | None = None
+    parent: Identifier | None = None
+    translate: Vec3 = (0.0, 0.0, 0.0)
+    rotate: Vec3 = (0.0, 0.0, 0.0)
+    scale: Vec3 = (1.0, 1.0, 1.0)
+    rotateOrder: RotateOrder = "xyz"
+    circle: Circle | None = None
+    points: list[Vec3] | None = Field(None, min_length=3)
+
+    @model_validator(mode="after")
+    def _shape(self):
+        if self.circle is not None and self.points is not None:
+            raise ValueError("a section is a 'circle' or 'points', not both")
+        return self
+
+
+class Tessellation(StrictModel):
+    u: int = Field(16, ge=1, le=1024)
+    v: int = Field(16, ge=3, le=1024)
+
+
+class MuscleSpec(StrictModel):
+    name: Identifier
+    mesh: Identifier | None = None
+    sections: list[SectionSpec] = Field(min_length=2)
+    tessellation: Tessellation = Field(default_factory=Tessellation)
+    degree: int = Field(3, ge=1, le=5)
+    preserveVolume: bool = True
+
+
+def _section_names(item: MuscleSpec) -> list[str]:
+    return [s.name or f"{item.name}_section{i}" for i, s in enumerate(item.sections)]
+
+
+def _mesh_name(item: MuscleSpec) -> str:
+    return item.mesh or f"{item.name}_mesh"
+
+
+def declare(item: MuscleSpec, b: Builder) -> None:
+    for i, (s, name) in enumerate(zip(item.sections, _section_names(item))):
+        attrs, aliases = transform_attrs({"translate": s.translate, "rotate": s.rotate,
+                                          "scale": s.scale, "rotateAxis": (0.0, 0.0, 0.0)})
+        mark = b.mark(item, "sections", i)
+        info = NodeInfo(name=name, kind="muscleSection", mark=mark, attrs=attrs, aliases=aliases,
+                        parent=s.parent, is_transform=True, rotate_order=s.rotateOrder)
+        if s.parent is not None:
+            info.extra_marks["parent"] = b.mark(item, "sections", i, "parent")
+        b.add_node(info)
+    b.add_node(NodeInfo(name=item.name, kind="muscle", mark=b.mark(item, "name"),
+                        attrs={a: AttrDef(default=0.0) for a in OUTPUTS}, is_transform=True,
+                        world_op=True))
+    b.add_mesh(MeshRecord(name=_mesh_name(item), mark=b.mark(item, "mesh" if item.mesh else "name"),
+                          rest=None, faces=None, uvs=None))
+
+
+@dataclass
+class MuscleOp(Op):
+    """inputs: N section world matrices, then their 3N scale channels;
+    outputs: mesh points, worldMatrix, length, volume, bulge, stretch."""
+
+    KIND = "muscle"
+    local: np.ndarray = None  # (N,S,3) section points in their section's frame
+    mu: np.ndarray = None  # (U,N) sections -> rings
+    half: np.ndarray = None  # (N,) sections -> the centre curve at u = 0.5
+    faces: np.ndarray = None  # (M,3)
+    rest_linear: np.ndarray = None  # (N,3,3) rest world 3x3 of each section
+    rest_pivots: np.ndarray = None  # (N,3)
+    rest_scale: np.ndarray = None  # (N,3) static scale channels
+    up_axis: int = 1  # axis of the first section giving the influence's Y
+    rest_length: float = 1.0
+    preserve: bool = True
+
+    def run(self, env, ctx) -> None:
+        n = len(self.local)
+        worlds = np.stack(np.broadcast_arrays(*[env[s] for s in self.inputs[:n]]), axis=1)
+        scale = np.stack(np.broadcast_arrays(*[env[s] for s in self.inputs[n:]]), axis=-1)
+        out = evaluate_muscle(self, worlds, scale.reshape(len(scale), n, 3))
+        for slot, value in zip(self.outputs, out):
+            env[slot] = value
+
+
+def evaluate_muscle(op: MuscleOp, worlds: np.ndarray, scale: np.ndarray) -> tuple:
+    """worlds (F,N,4,4), scale (F|1,N,3) -> (points, world, length, volume, bulge, stretch)."""
+    pivots = worlds[..., :3, 3]
+    offsets = np.einsum("fnij,nsj->fnsi", worlds[..., :3, :3], op.local)
+    c, r, centres = loft.split_vertices(op.mu, pivots, offsets)
+    a2, a3 = loft.volume_coefficients(c, r, op.faces)
+    if op.preserve:
+        placed = op.rest_linear * (scale / op.rest_scale)[..., None, :]
+        target_off = np.einsum("fnij,nsj->fnsi", placed, op.local)
+        tc, tr, _ = loft.split_vertices(op.mu, op.rest_pivots[None], target_off)
+        b2, b3 = loft.volume_coefficients(tc, tr, op.faces)
+        bulge = loft.preservation_factor(a2, a3, b2 + b3)
+    else:
+        bulge = np.ones(len(a2))
+    points = c + bulge[:, None, None] * r
+    volume = a2 * bulge ** 2 + a3 * bulge ** 3
+    length = loft.polyline_length(centres)
+    stretch = length / op.rest_length
+    centre = np.einsum("n,fnc->fc", op.half, pivots)
+    size = np.stack(np.broadcast_arrays(stretch, bulge, bulge), axis=-1)
+    world = loft.influence_frame(centre, pivots[:, 0], pivots[:, -1],
+                                 worlds[:, 0, :3, op.up_axis], size)
+    return points, world, length, volume, bulge, stretch
+
+
+def drive(item: MuscleSpec, b: Builder) -> None:
+    label = f"muscle {item.name}"
+    for a in OUTPUTS:
+        b.drive(f"{item.name}.{a}", label, b.mark(item, "name"), blends=False)
+    b.state.setdefault("muscles", {})[item.name] = _build(item, b)
+
+
+def _section_points(s: SectionSpec, count: int) -> np.ndarray:
+    if s.points is not None:
+        return loft.resample_closed(np.array(s.points, dtype=np.float64), count)
+    c = s.circle or Circle()
+    return loft.circle_points(c.radius, count, c.normal)
+
+
+def _build(item: MuscleSpec, b: Builder) -> MuscleOp:
+    """Static loft data and the rest evaluation: rest mesh, length, bind matrix."""
+    names = _section_names(item)
+    t = item.tessellation
+    rest_world = np.array([b.rest_world[n] for n in names])
+    rest_scale = np.array([s.scale for s in item.sections], dtype=np.float64)
+    for i, s in enumerate(rest_scale):
+        if np.any(s == 0):
+            raise SpecError(f"section '{names[i]}' has a zero scale at rest",
+                            b.mark(item, "sections", i, "scale"))
+    pivots = rest_world[:, :3, 3]
+    try:
+        mu = loft.loft_matrix(pivots, t.u + 1, item.degree)
+        half = loft.loft_row(pivots, 0.5, item.degree)
+    except ValueError as exc:
+        raise SpecError(f"muscle '{item.name}': {exc} (two consecutive sections are at the same "
+                        "place at rest)", b.mark(item, "sections")) from None
+    chord = pivots[-1] - pivots[0]
+    cols = rest_world[0, :3, :3] / np.linalg.norm(rest_world[0, :3, :3], axis=0)
+    op = MuscleOp(label=f"muscle {item.name}", inputs=(), outputs=(),
+                  origin=b.origin(b.mark(item, "name")),
+                  local=np.array([_section_points(s, t.v) for s in item.sections]),
+                  mu=mu, half=half, faces=loft.loft_faces(t.u + 1, t.v),
+                  rest_linear=rest_world[:, :3, :3], rest_pivots=pivots, rest_scale=rest_scale,
+                  up_axis=int(np.argmin(np.abs(cols.T @ chord))), rest_length=1.0,
+                  preserve=item.preserveVolume)
+    points, world, length, volume, _, _ = evaluate_muscle(op, rest_world[None], rest_scale[None])
+    if volume[0] < 0:
+        op.faces = op.faces[:, ::-1].copy()
+        volume = -volume
+    if not volume[0] > 1e-12 * max(1.0, float(length[0])) ** 3:
+        raise SpecError(f"muscle '{item.name}' has no volume at rest (its sections are "
+                        "degenerate or all in one plane)", b.mark(item, "sections"))
+    op.rest_length = float(length[0])
+    world[..., :3, :3] /= np.linalg.norm(world[..., :3, :3], axis=-2, keepdims=True)
+    b.rest_world[item.name] = world[0]
+    rec = b.meshes[_mesh_name(item)]
+    rings = t.u + 1
+    uv = np.stack([np.tile(np.arange(t.v) / t.v, rings), np.repeat(np.arange(rings) / t.u, t.v)], 1)
+    rec.rest, rec.faces = points[0], op.faces
+    rec.uvs = np.vstack([uv, [[0.5, 0.0], [0.5, 1.0]]])
+    return op
+
+
+def lower(item: MuscleSpec, b: Builder) -> None:
+    op: MuscleOp = b.state["muscles"][item.name]
+    names = _section_names(item)
+    op.inputs = tuple([b.world(n) for n in names]
+                      + [f"{n}.{c}" for n in names for c in CHANNELS["scale"]])
+    op.outputs = (f"{_mesh_name(item)}.points@0", b.world(item.name),
+                  *[f"{item.name}.{a}" for a in OUTPUTS])
+    b.emit(op)
+
+
+KINDS = [Kind(section="muscles", model=MuscleSpec, declare=declare, drive=drive, lower=lower)]

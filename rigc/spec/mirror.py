@@ -1,0 +1,609 @@
+"""Mirroring an expanded instance across a plane through the origin (Maya's "behaviour").
+
+With M the reflection (YZ plane: diag(-1, 1, 1)) every mirrored transform
+gets the world matrix W' = M̂ · W · N̂, N̂ = diag(-1, -1, -1, 1): position
+M·p, rotation -M·R (all three axes reflected and reversed, so a rotation
+by θ about a mirrored axis is the mirror image of the same rotation about
+the original: the *same* rotate values give the mirrored pose). Locally,
+L' = G · L · N̂ with G = N̂ when the parent is mirrored too, else
+G = W_p'^-1 · M̂ · W_p (p the original parent, p' the renamed one, at the
+rest pose; M̂ for a parent on the mirror plane, symmetric about it):
+
+* joint under a mirrored parent: rotate, jointOrient, rotateAxis, scale
+  unchanged, translate negated (all three);
+* root joint: translate G·t (for a symmetric parent on the plane:
+  (-tx, ty, tz)), jointOrient' = P·JO as matrices (P = -G's linear part,
+  Rx(180°) for YZ), rotate unchanged;
+* root transform (locator, control): translate as a root joint's, rotate
+  channels mirrored (YZ: (rx, -ry, -rz)) and rotateAxis' = M·R^T·M·P·R·RA
+  (Rx(180°)·RA for a symmetric parent);
+* IK handles: positions (translate, poleVector [x, y, z], spline curve
+  points) mirrored; `twist` negated (it turns about start -> handle, right
+  hand), except a one-bone rotatePlane with a pole, whose roll aims the
+  joint's Y at the pole: 180 - twist (the mirrored joint's Y points away);
+  spline roll/twist unchanged (they turn in the sense of each joint's X);
+  an IK handle's children cannot be mirrored;
+* aim/up vectors (the driven's frame) negate; worldUpVector is a world
+  direction (M·v) or, for objectRotation, in the object's frame; scene up
+  becomes a world vector when the plane flips +Y;
+* skin bind poses: W' = M̂·W·N̂; gravity and mesh centres: M·v;
+* muscles: sections are transforms (under mirrored parents only), their
+  `points` (in the section's frame) negate and a circle becomes its sampled
+  points, negated: the lofted mesh is the mirror image vertex for vertex;
+* animation, driven keys: same values, except translate channels (negated
+  under a mirrored parent, G's diagonal for roots), the channels above for
+  root transforms and IK twist; per-vertex data (weight lists and files,
+  jiggle maps) and mesh files cannot be mirrored yet (a located error);
+* names: every identifier and `node.attr` address (not file names or
+  descriptions) and all expression text get the replace pairs (substring
+  replacement, longest first, like Maya's search/replace). Expressions are
+  otherwise unchanged: right for rotations; an expression driving a
+  translate channel needs its sign flipped by hand.
+
+Exact for rest poses and for poses with the same (mirrored) values, to
+rounding, when every unmirrored parent stays where it was at rest or moves
+symmetrically. Procedural meshes in a mirrored instance are rebuilt from the
+mirrored joints: the same surface reflected, in their own vertex order.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from rigc.errors import Mark, SpecError
+from rigc.spec.marked import Node, rewrite
+
+PLANES = {"yz": 0, "xz": 1, "xy": 2}
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)?")
+_KEEP_TEXT = ("file", "description")  # strings under these keys are not names
+_N = np.diag([-1.0, -1.0, -1.0, 1.0])
+_SNAP = 1e-12
+
+
+@dataclass(frozen=True)
+class MirrorSpec:
+    plane: str = "yz"
+    replace: tuple[tuple[str, str], ...] = (("_L", "_R"),)
+    keep: bool = True  # also keep the original instance
+    mark: Mark | None = None
+
+
+@dataclass
+class _Info:
+    """A mirrored transform-like node and its local mirror G (4x4)."""
+
+    kind: str  # joints | transforms | ik
+    item: Node  # the renamed copy (edited in place)
+    orig: Node
+    G: np.ndarray = None
+    P: np.ndarray = None  # -G's linear part: a rotation
+    child: bool = False  # G == N̂: under a mirrored parent
+    twist: tuple[float, float] = (1.0, 0.0)
+
+
+def mirror_fragments(frags: list[Node], spec: MirrorSpec,
+                     index: Callable[[], dict[str, tuple[str, Node]]]) -> list[Node]:
+    """Mirrored copies of an instance's expanded fragments (the originals are untouched)."""
+    return _Mirror(spec, index).run(frags)
+
+
+class _Mirror:
+    def __init__(self, spec: MirrorSpec, index):
+        self.spec = spec
+        self.n = PLANES[spec.plane]
+        self.M = np.eye(3)
+        self.M[self.n, self.n] = -1.0
+        self.Mh = np.eye(4)
+        self.Mh[self.n, self.n] = -1.0
+        pairs = sorted(spec.replace, key=lambda p: -len(p[0]))
+        self.table = dict(pairs)
+        self.pattern = re.compile("|".join(re.escape(a) for a, _ in pairs))
+        self._index_fn = index
+        self._index: dict | None = None
+        self._worlds: dict[str, np.ndarray] = {}
+        self._visiting: set[str] = set()
+        self.nodes: dict[str, _Info] = {}
+
+    # -- names -------------------------------------------------------------------
+    def rename(self, text: str) -> str:
+        return self.pattern.sub(lambda m: self.table[m.group()], text)
+
+    def copy(self, node: Node, key: str | None = None, expr: bool = False) -> Node:
+        v = node.value
+        if isinstance(v, dict):
+            out, keys = {}, {}
+            for k, child in v.items():
+                k2 = self.rename(k) if _NAME.fullmatch(k) else k
+                out[k2] = self.copy(child, k, expr)
+                keys[k2] = node.key_mark(k)
+            return Node(out, node.mark, keys=keys)
+        if isinstance(v, list):
+            return Node([self.copy(c, key, expr) for c in v], node.mark)
+        if isinstance(v, str):
+            if expr:
+                new, edit = rewrite(v, self.pattern, lambda m: self.table[m.group()])
+                return Node(new, node.mark, text=node.text.edited(edit) if node.text else None)
+            if key not in _KEEP_TEXT and _NAME.fullmatch(v):
+                return Node(self.rename(v), node.mark, text=node.text)
+        return Node(v, node.mark, text=node.text)
+
+    # -- the pass ----------------------------------------------------------------
+    def run(self, frags: list[Node]) -> list[Node]:
+        copies = []
+        for f in frags:
+            copies.append(Node({self.rename(k) if _NAME.fullmatch(k) else k:
+                                self.copy(v, k, expr=(k == "expressions"))
+                                for k, v in f.value.items()}, f.mark,
+                               keys={k: f.key_mark(k) for k in f.value}))
+        for orig, new in zip(frags, copies):
+            for section in ("joints", "transforms", "ik"):
+                for o, c in zip(_items(orig.get(section)), _items(new.get(section))):
+                    name = _text(c.get("name"))
+                    if name is not None:
+                        self.nodes[name] = _Info(section, c, o)
+            for o, c in zip(_items(orig.get("muscles")), _items(new.get("muscles"))):
+                for i, (so, sc) in enumerate(zip(_items(o.get("sections")),
+                                                 _items(c.get("sections")))):
+                    name = _text(sc.get("name")) or f"{_text(c.get('name'))}_section{i}"
+                    self.nodes[name] = _Info("transforms", sc, so)
+        self.check_names(frags, copies)
+        for info in list(self.nodes.values()):
+            self.place(info)
+        for f in copies:
+            for section, node in f.value.items():
+                rule = _SECTIONS.get(section)
+                if rule is None:
+                    raise SpecError(f"mirroring is not defined for '{section}' yet (mirror the "
+                                    "instance without it, or instantiate each side)",
+                                    f.key_mark(section))
+                rule(self, node)
+        return copies
+
+    def check_names(self, frags: list[Node], copies: list[Node]) -> None:
+        if not self.spec.keep:
+            return
+        pairs = ", ".join(f"{a} -> {b}" for a, b in self.spec.replace)
+        for orig, new in zip(frags, copies):
+            for section, items in orig.value.items():
+                for o, c in zip(_items(items), _items(new.get(section))):
+                    name = _text(o.get("name"))
+                    if name is not None and name == _text(c.get("name")):
+                        raise SpecError(f"the mirrored copy of '{name}' would have the same name: "
+                                        f"no replace pair ({pairs}) occurs in it",
+                                        o.value["name"].mark)
+
+    # -- rest worlds -------------------------------------------------------------
+    def index(self) -> dict[str, tuple[str, Node]]:
+        if self._index is None:
+            self._index = self._index_fn()
+        return self._index
+
+    def world(self, name: str | None) -> np.ndarray:
+        """Rest world matrix of an expanded node from its static channels (identity if unknown)."""
+        if name is None:
+            return np.eye(4)
+        if name in self._worlds:
+            return self._worlds[name]
+        entry = self.index().get(name)
+        if entry is None or name in self._visiting:
+            return np.eye(4)  # an unknown parent or a cycle: the compiler reports it
+        self._visiting.add(name)
+        section, item = entry
+        parent = _text(item.get("parent"))
+        pw = self.world(parent)
+        self._visiting.discard(name)
+        w = pw @ self.local(section, item, parent, pw)
+        self._worlds[name] = w
+        return w
+
+    def local(self, section: str, item: Node, parent: str | None, pw: np.ndarray) -> np.ndarray:
+        from rigc.kernels.xform import local_matrix
+
+        if section == "ik":
+            t = item.get("translate")
+            if t is None or t.value is None:
+                end = self.world(_text(item.get("endJoint")))
+                local = np.eye(4)
+                local[:3, 3] = (np.linalg.inv(pw) @ end[:, 3])[:3]
+                return local
+            return local_matrix(_vec(item, "translate", 0.0), np.zeros(3), np.ones(3))
+        ips = None
+        ssc = item.get("segmentScaleCompensate")
+        if section == "joints" and parent is not None and (ssc is None or ssc.value is True):
+            entry = self.index().get(parent)
+            if entry is not None:
+                ips = _vec(entry[1], "scale", 1.0)
+        order = _text(item.get("rotateOrder")) or "xyz"
+        jo = _vec(item, "jointOrient", 0.0) if section == "joints" else None
+        return local_matrix(_vec(item, "translate", 0.0), _vec(item, "rotate", 0.0),
+                            _vec(item, "scale", 1.0), order, jo, _vec(item, "rotateAxis", 0.0),
+                            ips)
+
+    def place(self, info: _Info) -> None:
+        """G for a mirrored node: N̂ under a mirrored parent, else from the rest worlds."""
+        p, p2 = _text(info.orig.get("parent")), _text(info.item.get("parent"))
+        if p2 is not None and p2 in self.nodes:
+            if self.nodes[p2].kind == "ik":
+                raise SpecError(f"cannot mirror '{_text(info.item.get('name'))}': its parent "
+                                f"'{p2}' is an IK handle", info.item.value["parent"].mark)
+            info.G, info.P, info.child = _N, np.eye(3), True
+            return
+        else:
+            G = np.linalg.inv(self.world(p2)) @ self.Mh @ self.world(p)
+            lin = G[:3, :3]
+            if np.abs(lin.T @ lin - np.eye(3)).max() > 1e-9:
+                raise SpecError(f"cannot mirror '{_text(info.item.get('name'))}': its parent "
+                                f"'{p2}' is scaled non-uniformly at rest", info.item.mark)
+            lin[np.abs(lin) < _SNAP] = 0.0
+            lin[np.abs(np.abs(lin) - 1.0) < _SNAP] = np.sign(lin[np.abs(np.abs(lin) - 1.0) < _SNAP])
+            scale = 1.0 + np.abs(G[:3, 3]).max()
+            G[:3, 3][np.abs(G[:3, 3]) < _SNAP * scale] = 0.0
+            info.G, info.P = G, -G[:3, :3] + 0.0
+        info.child = bool(np.array_equal(info.P, np.eye(3)) and not info.G[:3, 3].any())
+
+    # -- attribute values ----------------------------------------------------------
+    def attr_rule(self, address: str, mark: Mark) -> tuple[float, float]:
+        """(s, o): a mirrored value of this attribute is s * value + o."""
+        from rigc.compile.hierarchy import CHANNELS, SHORT
+
+        node, _, attr = address.partition(".")
+        info = self.nodes.get(node)
+        if info is None:
+            return 1.0, 0.0
+        for vec, names in CHANNELS.items():
+            for axis, long in enumerate(names):
+                if attr in (long, SHORT[vec] + "xyz"[axis]):
+                    return self.channel_rule(info, vec, axis, address, mark)
+        if info.kind == "ik":
+            if attr in ("twist", "twi"):
+                return info.twist
+            for axis, c in enumerate("XYZ"):
+                if attr in ("poleVector" + c, "pv" + c.lower()):
+                    return (-1.0, 0.0) if axis == self.n else (1.0, 0.0)
+        return 1.0, 0.0
+
+    def channel_rule(self, info: _Info, vec: str, axis: int, address: str,
+                     mark: Mark) -> tuple[float, float]:
+        if vec == "translate":
+            if info.child:
+                return -1.0, 0.0
+            lin = info.G[:3, :3]
+            if np.count_nonzero(lin[axis]) == 1 and lin[axis, axis] != 0:
+                return float(lin[axis, axis]), float(info.G[axis, 3])
+            raise SpecError(f"cannot mirror the animation of '{address}': its node's parent is "
+                            "not symmetric about the mirror plane, so translate channels mix",
+                            mark)
+        if info.child or info.kind == "ik" or vec == "scale":
+            return 1.0, 0.0
+        if vec == "rotate" and info.kind == "joints":
+            return 1.0, 0.0
+        if vec == "rotate" and np.array_equal(info.P, -self.M):
+            return (1.0, 0.0) if axis == self.n else (-1.0, 0.0)
+        if vec == "rotateAxis" and info.kind == "joints":
+            return 1.0, 0.0
+        raise SpecError(f"cannot mirror the animation of '{address}' on a mirrored root "
+                        f"{info.kind[:-1]} (its mirrored value is not a function of this channel "
+                        "alone); animate a child of it instead", mark)
+
+    def map_value(self, node: Node, rule: tuple[float, float]) -> None:
+        if rule != (1.0, 0.0) and _is_num(node.value):
+            v = _clean(rule[0] * node.value + rule[1])
+            node.value = int(v) if isinstance(node.value, int) and v.is_integer() else v
+
+    def point(self, node: Node | None) -> None:
+        """A world position or direction [x, y, z]: M·v in place."""
+        if node is not None and node.is_list and len(node.value) == 3 and _is_num(
+                node.value[self.n].value):
+            node.value[self.n].value = _clean(-node.value[self.n].value)
+
+
+# -- per-section rules (edit the renamed copy in place) ----------------------------
+
+def _joints(m: _Mirror, section: Node) -> None:
+    from rigc.kernels.rotation import euler_to_matrix, matrix_to_euler
+
+    for item in _items(section):
+        info = m.nodes.get(_text(item.get("name")))
+        if info is None:
+            continue
+        _translate(m, info)
+        if info.child:
+            continue
+        P = info.P
+        jo = euler_to_matrix(np.radians(_vec(item, "jointOrient", 0.0)), "xyz")
+        _set_vec(item, "jointOrient", np.degrees(matrix_to_euler(P @ jo, "xyz")), angles=True)
+        if not np.array_equal(np.abs(P), np.diag(np.abs(np.diag(P)))):
+            parent = _text(item.get("parent"))
+            entry = m.index().get(parent) if parent else None
+            ssc = item.get("segmentScaleCompensate")
+            if entry is not None and (ssc is None or ssc.value is True):
+                s = _vec(entry[1], "scale", 1.0)
+                if np.abs(s - s[0]).max() > 1e-12 * abs(s[0]):
+                    raise SpecError(f"cannot mirror root joint '{info.item.value['name'].value}' "
+                                    f"under the non-uniformly scaled '{parent}'", item.mark)
+
+
+def _transforms(m: _Mirror, section: Node) -> None:
+    from rigc.kernels.rotation import euler_to_matrix, matrix_to_euler
+
+    for item in _items(section):
+        info = m.nodes.get(_text(item.get("name")))
+        if info is None:
+            continue
+        _translate(m, info)
+        if info.child:
+            continue
+        order = _text(item.get("rotateOrder")) or "xyz"
+        r = _vec(item, "rotate", 0.0)
+        R = euler_to_matrix(np.radians(r), order)
+        RA = euler_to_matrix(np.radians(_vec(item, "rotateAxis", 0.0)), "xyz")
+        mirrored = r.copy()
+        mirrored[[a for a in range(3) if a != m.n]] *= -1
+        _set_vec(item, "rotate", mirrored)
+        ra = m.M @ R.T @ m.M @ info.P @ R @ RA
+        _set_vec(item, "rotateAxis", np.degrees(matrix_to_euler(ra, "xyz")), angles=True)
+
+
+def _ik(m: _Mirror, section: Node) -> None:
+    for item in _items(section):
+        info = m.nodes.get(_text(item.get("name")))
+        if info is None:
+            continue
+        t = item.get("translate")
+        if t is not None and t.value is not None:
+            _translate(m, info)
+        kind = _text(item.get("type"))
+        if kind == "spline":
+            info.twist = (1.0, 0.0)
+            curve = item.get("curve")
+            for p in _lists(curve.get("points") if curve is not None and curve.is_dict else None):
+                m.point(p)
+            continue
+        pole = item.get("poleVector")
+        if pole is not None and pole.is_list:
+            m.point(pole)
+        end = _text(item.get("endJoint"))
+        end_item = m.nodes[end].item if end in m.nodes else (m.index().get(end) or (None, None))[1]
+        one_bone = end_item is not None and _text(end_item.get("parent")) == _text(
+            item.get("startJoint"))
+        has_pole = pole is not None and pole.value is not None
+        info.twist = (-1.0, 180.0) if kind == "rotatePlane" and one_bone and has_pole else (-1.0, 0.0)
+        twist = item.get("twist")
+        value = twist.value if twist is not None and _is_num(twist.value) else 0.0
+        _set_scalar(item, "twist", _clean(info.twist[0] * value + info.twist[1]))
+
+
+def _constraints(m: _Mirror, section: Node) -> None:
+    for item in _items(section):
+        if _text(item.get("type")) != "aim" or _text(item.get("driven")) not in m.nodes:
+            continue
+        for key, default in (("aimVector", (1.0, 0.0, 0.0)), ("upVector", (0.0, 1.0, 0.0))):
+            _set_vec(item, key, -np.array(_vec(item, key, default)) + 0.0)
+        up_type = _text(item.get("worldUpType")) or "scene"
+        up = np.array(_vec(item, "worldUpVector", (0.0, 1.0, 0.0)))
+        if up_type == "scene":
+            if m.n == 1:
+                _set_scalar(item, "worldUpType", "vector")
+                _set_vec(item, "worldUpVector", m.M @ np.array([0.0, 1.0, 0.0]))
+        elif up_type == "vector":
+            _set_vec(item, "worldUpVector", m.M @ up)
+        elif up_type == "objectRotation":
+            obj = _text(item.get("worldUpObject"))
+            if obj in m.nodes:
+                _set_vec(item, "worldUpVector", -up + 0.0)
+            else:
+                R = m.world(obj)[:3, :3]
+                R = R / np.linalg.norm(R, axis=0)
+                _set_vec(item, "worldUpVector", R.T @ m.M @ R @ up)
+
+
+def _muscles(m: _Mirror, section: Node) -> None:
+    """Sections are transforms under mirrored joints; their curves lie in their frames.
+
+    A mirrored frame reverses all three axes, so a section's points negate. A circle
+    becomes the explicit negated points of its sampling (`tessellation.v` of them),
+    so ring vertex j of the mirrored loft is the mirror image of ring vertex j.
+    """
+    from rigc.kernels.loft import circle_points
+
+    for item in _items(section):
+        tess = item.get("tessellation")
+        count = tess.get("v") if tess is not None and tess.is_dict else None
+        count = count.value if count is not None and isinstance(count.value, int) else 16
+        for i, sec in enumerate(_items(item.get("sections"))):
+            info = m.nodes[_text(sec.get("name")) or f"{_text(item.get('name'))}_section{i}"]
+            if not info.child:
+                raise SpecError("a muscle section can be mirrored only under a mirrored parent",
+                                sec.mark)
+            _translate(m, info)
+            points = sec.get("points")
+            if points is None or points.value is None:
+                circle = sec.value.pop("circle", None)
+                spec = circle.value if circle is not None and circle.is_dict else {}
+                radius = spec["radius"].value if "radius" in spec else 1.0
+                normal = spec["normal"].value if "normal" in spec else "x"
+                if not _is_num(radius) or normal not in ("x", "y", "z") or count < 3:
+                    raise SpecError("cannot mirror this muscle section's circle", sec.mark)
+                ring = -circle_points(float(radius), count, normal) + 0.0
+                mark = circle.mark if circle is not None else sec.mark
+                sec.value["points"] = Node([Node([Node(float(v), mark) for v in row], mark)
+                                            for row in ring], mark)
+                sec.keys["points"] = sec.key_mark("circle")
+                continue
+            for p in _lists(points):
+                for c in p.value:
+                    if _is_num(c.value):
+                        c.value = _clean(-c.value)
+
+
+def _per_vertex(node: Node | None, what: str) -> None:
+    if node is None:
+        return
+    if node.is_list or (node.is_dict and "file" in node.value):
+        raise SpecError(f"{what}: per-vertex data cannot be mirrored yet (use auto or along "
+                        "weights in a mirrored component, or instantiate each side)", node.mark)
+
+
+def _deformers(m: _Mirror, section: Node) -> None:
+    for item in _items(section):
+        kind = _text(item.get("type"))
+        if kind == "skinCluster":
+            weights = item.get("weights")
+            if weights is not None and weights.is_dict and "file" in weights.value:
+                _per_vertex(weights, "skin weights")
+            elif weights is not None and weights.is_dict and not (
+                    {"auto", "power", "along"} & set(weights.value)):
+                for v in weights.value.values():
+                    _per_vertex(v, "skin weights")
+            _per_vertex(item.get("blendWeights"), "blendWeights")
+            bind = item.get("bindPose")
+            for joint, matrix in (bind.value.items() if bind is not None and bind.is_dict else ()):
+                if joint in m.nodes:
+                    _set_matrix(matrix, m.Mh @ _matrix(matrix) @ _N)
+        elif kind == "jiggle":
+            _per_vertex(item.get("weights"), "jiggle weights")
+            _per_vertex(item.get("maxDisplacement"), "jiggle maxDisplacement")
+            m.point(item.get("gravity"))
+        else:
+            raise SpecError(f"mirroring is not defined for '{kind}' deformers yet",
+                            item.mark)
+
+
+def _meshes(m: _Mirror, section: Node) -> None:
+    for item in _items(section):
+        f = item.get("file")
+        if f is not None and f.value is not None:
+            raise SpecError("a mesh file cannot be mirrored yet (give each side its own mesh, or "
+                            "use a procedural mesh in the component)", f.mark)
+        for key in ("capsule", "grid"):
+            src = item.get(key)
+            if src is not None and src.is_dict:
+                m.point(src.get("center"))
+
+
+def _animation(m: _Mirror, section: Node) -> None:
+    if not section.is_dict:
+        return
+    for address, curve in section.value.items():
+        rule = m.attr_rule(address, section.key_mark(address))
+        keys = curve.get("keys") if curve.is_dict else None
+        for key in _lists(keys):
+            if len(key.value) >= 2:
+                m.map_value(key.value[1], rule)
+
+
+def _driven_keys(m: _Mirror, section: Node) -> None:
+    for item in _items(section):
+        driven = item.get("driven")
+        ry = m.attr_rule(driven.value, driven.mark) if driven is not None and isinstance(
+            driven.value, str) else (1.0, 0.0)
+        for curve in _items(item.get("curves")):
+            driver = curve.get("driver") if curve.is_dict else None
+            rx = m.attr_rule(driver.value, driver.mark) if driver is not None and isinstance(
+                driver.value, str) else (1.0, 0.0)
+            for key in _lists(curve.get("keys")):
+                if len(key.value) >= 2:
+                    m.map_value(key.value[0], rx)
+                    m.map_value(key.value[1], ry)
+
+
+def _names_only(m: _Mirror, section: Node) -> None:
+    """Sections whose values are names and local quantities: renaming is all."""
+
+
+_SECTIONS: dict[str, Callable[[_Mirror, Node], None]] = {
+    "joints": _joints, "transforms": _transforms, "ik": _ik, "constraints": _constraints,
+    "deformers": _deformers, "meshes": _meshes, "animation": _animation,
+    "drivenKeys": _driven_keys, "twist": _names_only, "expressions": _names_only,
+    "muscles": _muscles,
+}
+
+
+# -- small helpers -----------------------------------------------------------------
+
+def _translate(m: _Mirror, info: _Info) -> None:
+    t = np.array(_vec(info.item, "translate", 0.0))
+    new = -t if info.child else info.G[:3, :3] @ t + info.G[:3, 3]
+    _set_vec(info.item, "translate", new + 0.0)
+
+
+def _items(node: Node | None) -> list[Node]:
+    if node is None or not node.is_list:
+        return []
+    return [c for c in node.value if c.is_dict]
+
+
+def _lists(node: Node | None) -> list[Node]:
+    if node is None or not node.is_list:
+        return []
+    return [c for c in node.value if c.is_list]
+
+
+def _text(node: Node | None) -> str | None:
+    return node.value if node is not None and isinstance(node.value, str) else None
+
+
+def _is_num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _clean(x: float) -> float:
+    """No negative zeros in the expanded spec."""
+    return x + 0 if isinstance(x, int) else float(x) + 0.0
+
+
+def _vec(item: Node, key: str, default) -> np.ndarray:
+    node = item.get(key)
+    if node is None or node.value is None:
+        return np.broadcast_to(np.asarray(default, dtype=np.float64), (3,)).copy()
+    if not (node.is_list and len(node.value) == 3 and all(_is_num(c.value) for c in node.value)):
+        raise SpecError(f"'{key}' must be three numbers [x, y, z] to be mirrored", node.mark)
+    return np.array([c.value for c in node.value], dtype=np.float64)
+
+
+def _set_vec(item: Node, key: str, values, angles: bool = False) -> None:
+    """Write [x, y, z] into the item, keeping marks; angles within 1e-11° of an integer snap."""
+    vals = [float(v) for v in values]
+    if angles:
+        vals = [float(round(v)) if abs(v - round(v)) < 1e-11 else v for v in vals]
+    vals = [_clean(v) for v in vals]
+    node = item.get(key)
+    if node is not None and node.is_list and len(node.value) == 3:
+        for c, v in zip(node.value, vals):
+            c.value = int(v) if isinstance(c.value, int) and v.is_integer() else v
+        return
+    if node is None and not any(vals) and key not in ("aimVector", "upVector"):
+        return  # the default already
+    mark = node.mark if node is not None else item.mark
+    item.value[key] = Node([Node(v, mark) for v in vals], mark)
+    item.keys[key] = item.key_mark(key)
+
+
+def _set_scalar(item: Node, key: str, value) -> None:
+    node = item.get(key)
+    if node is not None:
+        node.value = value
+    elif value not in (0, 0.0):
+        item.value[key] = Node(value, item.mark)
+        item.keys[key] = item.mark
+
+
+def _matrix(node: Node) -> np.ndarray:
+    try:
+        out = np.array([[c.value for c in row.value] for row in node.value], dtype=np.float64)
+    except (TypeError, ValueError, AttributeError):
+        out = None
+    if out is None or out.shape != (4, 4):
+        raise SpecError("a bind pose is a 4x4 matrix of numbers", node.mark)
+    return out
+
+
+def _set_matrix(node: Node, values: np.ndarray) -> None:
+    for row, vals in zip(node.value, values):
+        for c, v in zip(row.value, vals):
+            v = _clean(float(v))
+            c.value = int(v) if isinstance(c.value, int) and v.is_integer() else v

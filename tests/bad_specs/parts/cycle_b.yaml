@@ -1,0 +1,1 @@
+include: [parts/cycle_a.yaml]
