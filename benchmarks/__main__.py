@@ -13,7 +13,7 @@ import platform
 import sys
 from pathlib import Path
 
-SUITES = ["bench_core", "bench_expr", "bench_ik", "bench_shapes", "bench_flesh"]
+SUITES = ["bench_core", "bench_skin", "bench_expr", "bench_ik", "bench_ik_rig", "bench_shapes", "bench_flesh"]
 
 
 def machine() -> dict:
