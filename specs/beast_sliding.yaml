@@ -27,8 +27,7 @@ muscles:
     tessellation: {u: 12, v: 16}
 
 expressions: |
-  // the beast's bicep: thicker and a little further out, as the beast's arm is (written
-  // `k * blend + c`, which reads the same under any precedence of + and *)
+  // the beast's bicep: thicker and a little further out, as the beast's arm is
   bicep_origin.scaleY = 1.9 * beast.blend + 1;
   bicep_origin.scaleZ = 1.9 * beast.blend + 1;
   bicep_belly.scaleY = 1.9 * beast.blend + 1;

@@ -148,7 +148,8 @@ LIMB = """\
 
 
 def test_parameters_defaults_types_and_loops(tmp_path):
-    top = write(tmp_path, "top.yaml", "rigc: 1\nname: top\n" + textwrap.dedent(LIMB) + textwrap.dedent("""\
+    top = write(tmp_path, "top.yaml", "rigc: 1\nname: top\n" + textwrap.dedent(LIMB)
+                + textwrap.dedent("""\
         instances:
           - {component: limb, prefix: a_}
           - {component: limb, name: leg, suffix: _L, parent: hip,
@@ -360,8 +361,8 @@ ARM = """\
             wrist${suffix}.rx: {keys: [[1, 0], [12, 150]]}
           meshes:
             - name: "arm${suffix}"
-              tube: {along: ["shoulder${suffix}", "elbow${suffix}", "wrist${suffix}", "hand${suffix}"],
-                     radius: [5, 4, 3, 2.5], ringsPerSegment: 4, sides: 10}
+              tube: {along: ["shoulder${suffix}", "elbow${suffix}", "wrist${suffix}",
+                             "hand${suffix}"], radius: [5, 4, 3, 2.5], ringsPerSegment: 4, sides: 10}
           deformers:
             - type: skinCluster
               mesh: "arm${suffix}"
@@ -430,7 +431,7 @@ def test_behaviour_mirror_channels_closed_form(tmp_path):
     assert ik["arm_ik_R"]["twist"] == -5   # two bones: the roll turns the other way
     assert ik["clav_ik_R"]["twist"] == 180  # one bone with a pole: Y aims away from it
     aim = expanded(top).data["constraints"][3]
-    assert aim["upVector"] == [-0.0 + 0, 0, -1] and aim["aimVector"] == [-1, 0, 0]
+    assert aim["upVector"] == [0, 0, -1] and aim["aimVector"] == [-1, 0, 0]  # driven frame
     assert aim["worldUpVector"] == [-1, 1, 0]
     anim = expanded(top).data["animation"]
     assert anim["ctrl_R.rz"]["keys"] == [[1, -30], [12, -70]]

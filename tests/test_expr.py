@@ -406,6 +406,12 @@ def test_no_eval_exec_compile_or_ast_in_the_package():
         assert not pattern.search(path.read_text()), path
 
 
+def test_non_text_is_a_spec_error():
+    for bad in (None, 5, b"o.x = 1", ["o.x = 1"]):
+        with pytest.raises(SpecError, match="expressions must be text"):
+            compile_block(bad, source_map, slot, slot)
+
+
 def test_text_length_limit():
     ok = "o.x = 1" + " " * (MAX_TEXT_CHARS - 7)
     assert len(compile_(ok)) == 1

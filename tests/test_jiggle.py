@@ -333,3 +333,17 @@ def test_pose_equals_bake_through_the_cli(tmp_path, monkeypatch):
         assert np.abs(off["torso"][0] - baked["torso"][12]).max() > 0.1
     assert len(list((tmp_path / "other" / "sim").iterdir())) == 1  # the envelope is not
     # simulated: --set on it reuses the simulation
+
+
+@pytest.mark.parametrize("name", ["belly_jiggle", "beast_sliding"])
+def test_compiled_program_round_trip(tmp_path, monkeypatch, name):
+    """The .rigc artefact keeps every simulation field (and the cache key: the spec hash);
+    simulated afresh from it, the numbers are the spec's."""
+    p = load(ROOT / f"specs/{name}.yaml")
+    p.save(tmp_path / f"{name}.rigc")
+    frames = np.array([1.0, 13.0, 20.5])
+    a = p.evaluate(frames).meshes
+    SimulationCache._memory.clear()
+    monkeypatch.setenv("RIGC_CACHE_DIR", str(tmp_path / "fresh"))
+    b = load(tmp_path / f"{name}.rigc").evaluate(frames).meshes
+    assert all(np.array_equal(a[k], b[k]) for k in a)

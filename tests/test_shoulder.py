@@ -18,11 +18,11 @@ from helpers import ROOT, rigc
 from rigc.api import load
 
 SPEC = ROOT / "specs" / "shoulder.yaml"
-FRAMES = [1, 20, 37.5, 50]  # through the CLI; every golden frame through the API below
+FRAMES = [1, 20, 37.5]  # through the CLI; every golden frame through the API below
 CHAIN = [f"sh_{i}" for i in range(1, 13)]
 
 
-GOLDEN = [8, 16, 24, 30, 36, 44, 56, 60]
+GOLDEN = [8, 16, 24, 30, 36, 44, 50, 56, 60]
 
 
 @pytest.fixture(scope="module")

@@ -24,6 +24,8 @@ def compile_block(text: str, source_map: SourceMap,
     raise SpecError themselves for unknown nodes or attributes. Every error is a SpecError
     located with `source_map(line, col)` (1-based, inside `text`).
     """
+    if not isinstance(text, str):
+        raise SpecError(f"expressions must be text, not {type(text).__name__}", source_map(1, 1))
     if len(text) > MAX_TEXT_CHARS:
         line = text.count("\n", 0, MAX_TEXT_CHARS) + 1
         col = MAX_TEXT_CHARS - (text.rfind("\n", 0, MAX_TEXT_CHARS) + 1) + 1

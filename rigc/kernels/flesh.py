@@ -32,12 +32,16 @@ the jiggle must not change it. After each substep the displacement is
 projected onto the linearised constraint grad V . (u - u_ref) = 0, with
 grad V from the last exact evaluation; at the end of every frame the exact
 change dV = V(goal + w u) - V(goal) (over the faces touching the region) is
-removed by one Newton step along a_i = w_i grad_i V: the minimum-norm normal
-offset of the weighted vertices. The relative velocity is projected the
-same way (no volume rate). Vertices at their displacement limit take part
-only tangentially (they slide along their limit sphere); a vertex a
-correction pushes past its limit is clamped back, so the limit is a hard
-bound at every frame and the volume is kept up to what those clamps change.
+removed by a Newton step along a_i = w_i grad_i V: the minimum-norm normal
+offset of the weighted vertices (a second and third step only while |dV|
+exceeds 1e-4 of the mesh's volume). The relative velocity loses its
+component along that direction (no volume rate, and never more energy).
+Vertices at their displacement limit take part only tangentially (they
+slide along their limit sphere); a vertex a correction pushes past its
+limit is clamped back, so the limit is a hard bound at every frame. Every
+correction is at most as large (L2) as the motion it corrects, so a surface
+folded by a jiggle far beyond the flesh's thickness keeps finite values
+(its volume is then only partly restored).
 
 Sliding: a vertex keeps its (signed) distance h to a surface mesh while its
 motion tangent to the surface relaxes toward the goal: each substep it is

@@ -11,7 +11,10 @@ skinning matrices, table[b, j, a, 3f + c] = M[b·per + f, j, c, a]
 (J·48·per bytes in float32), stay in the L2 cache; per vertex and influence
 k the block's per·3 outputs accumulate Σ_a q_ka · table[j_k, a, :], with
 q_k = w_k·[p, 1] precomputed (the reference's sparse operator, as tables),
-and are stored as out[f, v, :] (a thread owns a block of vertices).
+and are stored as out[f, v, :]. Threads (the kernels release the GIL)
+take ranges of vertices. Neighbouring vertices sharing joints, as in real
+meshes, keep those joints' rows in L1; a shuffled vertex order is slower
+(benchmarks/bench_skin.py measures both).
 
 Precision: float32 inside (matrices, w·[p, 1], accumulation); results are
 written as `dtype` (float64 by default, as the reference). The difference to
@@ -30,17 +33,20 @@ Calls below that, or `fast=False`, run the reference.
 from __future__ import annotations
 
 import importlib.util
-import threading
+import os
 from functools import cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+if TYPE_CHECKING:
+    from concurrent.futures import ThreadPoolExecutor
+
 MIN_FRAMES = 8
 MIN_WORK = 1 << 21  # vertex-frames per call (≈ 50-100 ms of reference LBS)
-VERTEX_BLOCK = 256  # vertices per parallel task
+VERTEX_BLOCK = 256  # vertices per pass over a frame block
 L2_BUDGET = 256 * 1024  # bytes of matrix table per frame block
-_LOCK = threading.Lock()  # one compiled parallel region at a time (the workqueue layer needs it)
 
 
 @cache
@@ -49,9 +55,9 @@ def numba_available() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
-def frames_per_block(frames: int, joints: int, itemsize: int = 4) -> int:
-    """Frames per block: a multiple of 8 whose table (J·4·3 values per frame) fits L2_BUDGET."""
-    fit = max(8, L2_BUDGET // (joints * 12 * itemsize) // 8 * 8)
+def frames_per_block(frames: int, values: int, itemsize: int = 4) -> int:
+    """Frames per block: a multiple of 8 whose table (`values` per frame) fits L2_BUDGET."""
+    fit = max(8, L2_BUDGET // (values * itemsize) // 8 * 8)
     return int(min(fit, -(-frames // 8) * 8))
 
 
@@ -142,9 +148,8 @@ class LinearSkinner:
             hom = np.concatenate([self.points, np.ones((self.vertices, 1))], axis=1)
             self._bound = np.ascontiguousarray(self.weight[:, :, None] * hom[:, None, :],
                                                dtype=np.float32)
-        table = frame_table(mats, frames_per_block(frames, self.joints))
-        with _LOCK:
-            _kernels().lbs_static(self.index, self._bound, table, out, VERTEX_BLOCK)
+        table = frame_table(mats, frames_per_block(frames, self.joints * 12))
+        run_split(_kernels().lbs_static, self.vertices, self.index, self._bound, table, out)
         return out
 
     def _dynamic(self, mats: np.ndarray, points: np.ndarray, out) -> np.ndarray:
@@ -161,10 +166,9 @@ class LinearSkinner:
             return self._deliver(skin.skin_dynamic(self._csr, mats, points), out)
         out = self._output(frames, out)
         mats = np.broadcast_to(mats, (frames,) + mats.shape[1:])
-        table = frame_table(mats, frames_per_block(frames, self.joints))
-        with _LOCK:
-            _kernels().lbs_dynamic(self.index, self._weight32, np.ascontiguousarray(points),
-                                   table, out, VERTEX_BLOCK)
+        table = frame_table(mats, frames_per_block(frames, self.joints * 12))
+        run_split(_kernels().lbs_dynamic, self.vertices, self.index, self._weight32,
+                  np.ascontiguousarray(points), table, out)
         return out
 
     def _deliver(self, result: np.ndarray, out: np.ndarray | None) -> np.ndarray:
@@ -183,6 +187,35 @@ class LinearSkinner:
         return out
 
 
+def threads() -> int:
+    """Worker threads: the CPUs this process may use."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+@cache
+def _pool(pid: int) -> ThreadPoolExecutor:
+    """A thread pool per process id: a forked child must not submit to its parent's threads."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    return ThreadPoolExecutor(threads(), thread_name_prefix="rigc-skin")
+
+
+def run_split(kernel, count: int, *args) -> None:
+    """kernel(*args, start, stop) over ranges of [0, count), on all cores (kernels release the GIL).
+
+    A few ranges per thread, so a thread that loses its core to another
+    process does not hold up the rest.
+    """
+    parts = 1 if count < 2 * VERTEX_BLOCK else min(4 * threads(), count // VERTEX_BLOCK)
+    if parts == 1:
+        kernel(*args, 0, count)
+        return
+    edges = np.linspace(0, count, parts + 1).astype(int)
+    for done in [_pool(os.getpid()).submit(kernel, *args, a, b)
+                 for a, b in zip(edges[:-1], edges[1:])]:
+        done.result()
+
+
 @cache
 def _kernels():
     """Compile (or load from numba's cache) the kernels: imports numba on first use only."""
@@ -190,19 +223,19 @@ def _kernels():
 
     import numba as nb
 
-    @nb.njit(parallel=True, cache=True, fastmath={"contract"})
-    def lbs_static(index, bound, table, out, block):
-        """out[f, v] = Σ_k Σ_a bound[v, k, a] · M[f, j_k, :3, a], by (vertex block, frame block)."""
-        n_vertices, n_influences = index.shape
+    @nb.njit(nogil=True, cache=True, fastmath={"contract"})
+    def lbs_static(index, bound, table, out, start, stop):
+        """out[f, v] = Σ_k Σ_a bound[v, k, a] · M[f, j_k, :3, a] for v in [start, stop)."""
+        n_influences = index.shape[1]
         n_frames = out.shape[0]
         n_blocks, _, _, width = table.shape
         per = width // 3
-        for b in nb.prange((n_vertices + block - 1) // block):
-            acc = np.empty(width, table.dtype)
+        acc = np.empty(width, table.dtype)
+        for b in range(start, stop, VERTEX_BLOCK):
             for fb in range(n_blocks):
                 m = table[fb]
                 f0 = fb * per
-                for v in range(b * block, min(n_vertices, (b + 1) * block)):
+                for v in range(b, min(stop, b + VERTEX_BLOCK)):
                     acc[:] = 0.0
                     for k in range(n_influences):
                         j = index[v, k]
@@ -213,21 +246,21 @@ def _kernels():
                         o = out[f0 + f, v]
                         o[0], o[1], o[2] = acc[3 * f], acc[3 * f + 1], acc[3 * f + 2]
 
-    @nb.njit(parallel=True, cache=True, fastmath={"contract"})
-    def lbs_dynamic(index, weight, points, table, out, block):
+    @nb.njit(nogil=True, cache=True, fastmath={"contract"})
+    def lbs_dynamic(index, weight, points, table, out, start, stop):
         """As lbs_static with per-frame points (F, V, 3): Σ_k w_k · M[f, j_k] · [p_fv, 1]."""
-        n_vertices, n_influences = index.shape
+        n_influences = index.shape[1]
         n_frames = out.shape[0]
         n_blocks, _, _, width = table.shape
         per = width // 3
-        for b in nb.prange((n_vertices + block - 1) // block):
-            acc = np.empty(width, table.dtype)
-            p = np.zeros((3, width), table.dtype)  # p[a, 3f + c] = points[f, v, a]
+        acc = np.empty(width, table.dtype)
+        p = np.zeros((3, width), table.dtype)  # p[a, 3f + c] = points[f, v, a]
+        for b in range(start, stop, VERTEX_BLOCK):
             for fb in range(n_blocks):
                 m = table[fb]
                 f0 = fb * per
                 nf = min(per, n_frames - f0)
-                for v in range(b * block, min(n_vertices, (b + 1) * block)):
+                for v in range(b, min(stop, b + VERTEX_BLOCK)):
                     for f in range(nf):
                         for a in range(3):
                             x = points[f0 + f, v, a]

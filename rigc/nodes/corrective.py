@@ -170,7 +170,7 @@ def _skin_after(program, mesh: str, stage: int, label: str, mark):
 def evaluate_poses(program, b: Builder, poses: list[dict[str, float]],
                    until) -> tuple[dict, EvalContext]:
     """Run the program once for all poses (one per frame row): every animated
-    base value at its static value, then each pose's values; stops after `until`."""
+    base value at its static value, then each pose's values; stops before `until`."""
     count = len(poses)
     fixed: dict[str, np.ndarray] = {}
     for slot in b.animated:
@@ -185,12 +185,12 @@ def evaluate_poses(program, b: Builder, poses: list[dict[str, float]],
     env: dict[str, np.ndarray] = {}
     with np.errstate(all="ignore"):
         for op in program.ops:
+            if op is until:
+                break
             op.run(env, ctx)
             for slot in op.outputs:
                 if slot in fixed:
                     env[slot] = fixed[slot]
-            if op is until:
-                break
     return env, ctx
 
 
@@ -213,8 +213,8 @@ def solve_truncated(a: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndar
     u, s, vt = np.linalg.svd(a)
     keep = s > RCOND * s[..., :1]
     inv = np.where(keep, 1.0 / np.where(keep, s, 1.0), 0.0)
-    x = np.einsum("...ji,...j,...kj,...k->...i", vt, inv, u, rhs)
-    return x, ~keep.all(axis=-1)
+    y = inv * (np.swapaxes(u, -1, -2) @ rhs[..., None])[..., 0]
+    return (np.swapaxes(vt, -1, -2) @ y[..., None])[..., 0], ~keep.all(axis=-1)
 
 
 def finalize(item: CorrectiveSpec, b: Builder, program) -> None:
@@ -237,11 +237,13 @@ def finalize(item: CorrectiveSpec, b: Builder, program) -> None:
         else:
             residual[i][data[0]] = data[1]
     extent = 1.0 + float(np.abs(skinned).max())
-    changed = np.flatnonzero(np.abs(residual).max(axis=(0, 2)) > UNCHANGED * extent)
-    local, singular = solve_truncated(a[:, changed], residual[:, changed])
-    still = np.abs(residual[:, changed]).max(axis=-1) <= UNCHANGED * extent  # (T, changed)
-    local[still] = 0.0
-    deltas = np.linalg.solve(weights, local.reshape(count, -1)).reshape(local.shape)
+    moved = np.abs(residual).max(axis=-1) > UNCHANGED * extent  # (T, V): what each sculpt moves
+    pose, vertex = np.nonzero(moved)
+    local = np.zeros_like(residual)
+    local[pose, vertex], singular = solve_truncated(a[pose, vertex], residual[pose, vertex])
+    changed = np.flatnonzero(moved.any(axis=0))
+    deltas = np.linalg.solve(weights, local[:, changed].reshape(count, -1))
+    deltas = deltas.reshape(count, len(changed), 3)
     shapes = []
     for j in range(count):
         keep = np.any(deltas[j] != 0.0, axis=1)
@@ -249,7 +251,7 @@ def finalize(item: CorrectiveSpec, b: Builder, program) -> None:
     pending.op.set_shapes(*pack(shapes))
     program.summary.setdefault("correctives", {})[name] = {
         "targets": {t.name: len(s[0]) for t, s in zip(item.targets, shapes)},
-        "singular_vertices": int((singular & ~still).any(axis=0).sum()),
+        "singular_vertices": len(np.unique(vertex[singular])),
     }
 
 

@@ -196,8 +196,11 @@ class ChainOp(Op):
             ips = (ips0 if i == 0 else vecs[i - 1][2]) if self.ssc[i] else None
             local = local_matrix(t, r, s, self.rotate_orders[i], jo, ra, ips)
             world = local if world is None else world @ local
-            pure = euler_to_matrix(np.radians(jo), "xyz") @ euler_to_matrix(
-                np.radians(r), self.rotate_orders[i]) @ euler_to_matrix(np.radians(ra), "xyz")
+            if ips is None and np.all(s == 1.0):
+                pure = local[..., :3, :3]  # JO R RA exactly
+            else:
+                pure = euler_to_matrix(np.radians(jo), "xyz") @ euler_to_matrix(
+                    np.radians(r), self.rotate_orders[i]) @ euler_to_matrix(np.radians(ra), "xyz")
             rot = pure if rot is None else rot @ pure
             worlds.append(world)
             rots.append(rot)

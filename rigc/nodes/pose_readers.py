@@ -111,7 +111,8 @@ class ConeReaderOp(Op):
         world = env[self.inputs[0]]
         v = world[:, :3, self.axis]
         if len(self.inputs) > 1:
-            v = (np.linalg.inv(env[self.inputs[1]][:, :3, :3]) @ v[..., None])[..., 0]
+            # pinv: the inverse, and finite even for a zero-scaled space
+            v = (np.linalg.pinv(env[self.inputs[1]][:, :3, :3]) @ v[..., None])[..., 0]
         angle = np.degrees(np.arctan2(np.linalg.norm(np.cross(v, self.target), axis=-1),
                                       v @ self.target))
         x = np.clip(1.0 - angle / self.cone, 0.0, 1.0)

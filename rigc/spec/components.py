@@ -41,12 +41,15 @@ Rules
   default, min, max); an instance gives `component:` and optionally
   `params:`, `name:`, `prefix:`, `suffix:` (strings, available as
   `${name}` (default: the component's name), `${prefix}`, `${suffix}`),
-  `parent:` (set as the parent of every body joint without one, and
-  available as `${parent}`), `mirror:`. Unknown, missing, mistyped or out of
-  range parameters are located errors. Components may instantiate other
-  components (not themselves, 16 levels at most).
-* `${...}` substitution: rigc.spec.template. Names are not rewritten
-  implicitly: the body writes `${prefix}`/`${suffix}` where it wants them.
+  `parent:` (set as the parent of every body *joint* without one — controls,
+  locators and IK handles stay where the body puts them — and available as
+  `${parent}`), `mirror:`. Unknown, missing, mistyped or out of range
+  parameters are located errors (at the instance). Components may
+  instantiate other components (not themselves, 16 levels at most); bodies
+  use the top-level spec's units.
+* `${...}` substitution (everywhere, also outside components; `$${` is a
+  literal `${`): rigc.spec.template. Names are not rewritten implicitly:
+  the body writes `${prefix}`/`${suffix}` where it wants them.
 * Repetition: a list item `{forEach: var, range: [first, last], item: X}`
   (integers, both ends included, empty when last < first) or `{forEach:
   var, in: LIST, items: [X, Y]}` is replaced by its item(s) once per value,
@@ -164,7 +167,7 @@ class _Expander:
         self.top_path = spec_path.resolve()
         self.header_keys = _header_keys()
         self.docs: list[tuple[Document, Node]] = []
-        self.loaded: dict[Path, Mark] = {}
+        self.loaded: set[Path] = set()
         self.includes: list[Path] = []
         self.components: dict[str, _Component] = {}
         self.values = 0
@@ -173,7 +176,7 @@ class _Expander:
 
     def run(self) -> ExpandedDocument:
         top = lift(self.top)
-        self.loaded[self.top_path] = top.mark
+        self.loaded.add(self.top_path)
         self.collect(self.top, top, [(self.top_path, self.top.file, top.mark)])
         header: dict[str, Node] = {}
         for doc, node in self.docs:
@@ -210,7 +213,7 @@ class _Expander:
                 if len(chain) > MAX_INCLUDE_DEPTH:
                     raise SpecError(f"includes nested deeper than {MAX_INCLUDE_DEPTH} files",
                                     item.mark)
-                self.loaded[path] = item.mark
+                self.loaded.add(path)
                 sub = load_yaml_file(path, display)
                 self.includes.append(path)
                 sub_node = lift(sub)
@@ -626,13 +629,13 @@ def _check_value(p: _Param, value: Any, mark: Mark, comp: str) -> Any:
 
 def _mirror_spec(node: Node) -> MirrorSpec:
     if node.value is True:
-        return MirrorSpec(mark=node.mark)
+        return MirrorSpec()
     if not node.is_dict:
         raise SpecError("mirror is true or {plane: yz|xz|xy, replace: [from, to], "
                         "keepOriginal: true}", node.mark)
     _unknown_keys(node, MIRROR_KEYS, "mirror")
     plane = node.get("plane")
-    if plane is not None and plane.value not in PLANES:
+    if plane is not None and (not isinstance(plane.value, str) or plane.value not in PLANES):
         raise SpecError(f"mirror plane must be one of {', '.join(PLANES)}", plane.mark)
     rep = node.get("replace")
     pairs: list[tuple[str, str]] = [("_L", "_R")]
@@ -650,7 +653,7 @@ def _mirror_spec(node: Node) -> MirrorSpec:
     if keep is not None and not isinstance(keep.value, bool):
         raise SpecError("keepOriginal is true or false", keep.mark)
     return MirrorSpec(plane=plane.value if plane is not None else "yz", replace=tuple(pairs),
-                      keep=True if keep is None else keep.value, mark=node.mark)
+                      keep=True if keep is None else keep.value)
 
 
 # -- YAML output for --expand -------------------------------------------------------

@@ -132,6 +132,11 @@ def load_yaml_text(raw: bytes | str, name: str) -> Document:
         where = Mark(name, m.line + 1, m.column + 1) if m else Mark(name, 1, 1)
         problem = exc.problem or exc.context or "invalid YAML"
         raise SpecError(f"YAML syntax error: {problem}", where) from None
+    except yaml.reader.ReaderError as exc:  # a character YAML forbids; libyaml counts bytes
+        before = text.encode("utf-8")[:exc.position].decode("utf-8", errors="replace")
+        where = Mark(name, before.count("\n") + 1, len(before) - before.rfind("\n"))
+        raise SpecError(f"YAML syntax error: unacceptable character #x{exc.character:04x} "
+                        f"({exc.reason})", where) from None
     except yaml.YAMLError as exc:
         raise SpecError(f"YAML syntax error: {exc}", Mark(name, 1, 1)) from None
     if root is None:

@@ -49,7 +49,8 @@ def with_via(mark: Mark, via: Mark | None) -> Mark:
     """`mark` seen through an instantiation at `via` (appended to any chain it has)."""
     if via is None:
         return mark
-    return Mark(mark.file, mark.line, mark.col, via if mark.via is None else with_via(mark.via, via))
+    chain = via if mark.via is None else with_via(mark.via, via)
+    return Mark(mark.file, mark.line, mark.col, chain)
 
 
 def lift(doc: Document, data: Any = None, path: tuple = ()) -> Node:
@@ -114,7 +115,8 @@ class Edit:
         return ln, j - old_starts[ln - 1] + 1
 
 
-def rewrite(text: str, pattern: re.Pattern, repl: Callable[[re.Match], str]) -> tuple[str, Edit | None]:
+def rewrite(text: str, pattern: re.Pattern,
+            repl: Callable[[re.Match], str]) -> tuple[str, Edit | None]:
     """Replace every match of `pattern`; the Edit maps new positions to old ones."""
     out: list[str] = []
     pieces = []

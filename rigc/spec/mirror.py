@@ -49,7 +49,7 @@ mirrored joints: the same surface reflected, in their own vertex order.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -69,7 +69,6 @@ class MirrorSpec:
     plane: str = "yz"
     replace: tuple[tuple[str, str], ...] = (("_L", "_R"),)
     keep: bool = True  # also keep the original instance
-    mark: Mark | None = None
 
 
 @dataclass
@@ -233,9 +232,12 @@ class _Mirror:
             info.G, info.P, info.child = _N, np.eye(3), True
             return
         else:
-            G = np.linalg.inv(self.world(p2)) @ self.Mh @ self.world(p)
+            try:
+                G = np.linalg.inv(self.world(p2)) @ self.Mh @ self.world(p)
+            except np.linalg.LinAlgError:
+                G = np.full((4, 4), np.nan)
             lin = G[:3, :3]
-            if np.abs(lin.T @ lin - np.eye(3)).max() > 1e-9:
+            if not np.abs(lin.T @ lin - np.eye(3)).max() <= 1e-9:
                 raise SpecError(f"cannot mirror '{_text(info.item.get('name'))}': its parent "
                                 f"'{p2}' is scaled non-uniformly at rest", info.item.mark)
             lin[np.abs(lin) < _SNAP] = 0.0
@@ -371,7 +373,8 @@ def _ik(m: _Mirror, section: Node) -> None:
         one_bone = end_item is not None and _text(end_item.get("parent")) == _text(
             item.get("startJoint"))
         has_pole = pole is not None and pole.value is not None
-        info.twist = (-1.0, 180.0) if kind == "rotatePlane" and one_bone and has_pole else (-1.0, 0.0)
+        one_bone_pole = kind == "rotatePlane" and one_bone and has_pole
+        info.twist = (-1.0, 180.0) if one_bone_pole else (-1.0, 0.0)
         twist = item.get("twist")
         value = twist.value if twist is not None and _is_num(twist.value) else 0.0
         _set_scalar(item, "twist", _clean(info.twist[0] * value + info.twist[1]))

@@ -128,7 +128,7 @@ class _Parser:
     def unary(self) -> Any:
         if self.peek() in ("-", "+"):
             op = self.take()[1]
-            return self.arith("-", 0, self.unary()) if op == "-" else self.arith("+", 0, self.unary())
+            return self.arith(op, 0, self.unary())
         return self.power()
 
     def power(self) -> Any:
@@ -186,7 +186,8 @@ class _Parser:
         fn = _FUNCTIONS.get(name)
         if fn is None:
             close = difflib.get_close_matches(name, list(_FUNCTIONS), n=1)
-            self.fail(f"unknown function '{name}'" + (f" (did you mean '{close[0]}'?)" if close else ""))
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            self.fail(f"unknown function '{name}'{hint}")
         try:
             return self.check(fn(*args))
         except (TypeError, ValueError, OverflowError) as exc:

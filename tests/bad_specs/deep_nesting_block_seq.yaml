@@ -1,0 +1,5 @@
+# expect: nesting deeper than 64 levels
+rigc: 1
+name: bad
+description:
+  - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - - leaf

@@ -1,0 +1,5 @@
+# expect: error: YAML merge keys ('<<') are not allowed
+rigc: 1
+name: bad
+joints:
+  - {<<: {name: a}, translate: [1, 0, 0]}

@@ -1,0 +1,4 @@
+# expect: 4:14: error: file is not UTF-8 text
+rigc: 1
+name: bad
+description: â‚

@@ -1,0 +1,3 @@
+# expect: 2:7: error: rigc: Input should be 1
+rigc: '1'
+name: bad

@@ -1,0 +1,10 @@
+# expect: error: vertex -1 is out of range: mesh 'm' has 6 vertices
+rigc: 1
+name: bad
+joints:
+  - {name: a}
+  - {name: b, parent: a, translate: [10, 0, 0]}
+meshes:
+  - {name: m, tube: {along: [a, b], ringsPerSegment: 1, sides: 3}}
+deformers:
+  - {type: skinCluster, mesh: m, influences: [a, b], weights: {a: 1.0, b: [[-1, 1.0]]}}

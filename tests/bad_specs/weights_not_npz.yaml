@@ -1,0 +1,10 @@
+# expect: error: weights file 'weights_not_npz.npz' is not an npz with a 'weights' array
+rigc: 1
+name: bad
+joints:
+  - {name: a}
+  - {name: b, parent: a, translate: [10, 0, 0]}
+meshes:
+  - {name: m, tube: {along: [a, b], ringsPerSegment: 1, sides: 3}}
+deformers:
+  - {type: skinCluster, mesh: m, influences: [a, b], weights: {file: weights_not_npz.npz}}

@@ -1,0 +1,10 @@
+# expect: error: weights file 'weights_pickle.npz' is not an npz with a 'weights' array (Object arrays cannot be loaded when allow_pickle=False)
+rigc: 1
+name: bad
+joints:
+  - {name: a}
+  - {name: b, parent: a, translate: [10, 0, 0]}
+meshes:
+  - {name: m, tube: {along: [a, b], ringsPerSegment: 1, sides: 3}}
+deformers:
+  - {type: skinCluster, mesh: m, influences: [a, b], weights: {file: weights_pickle.npz}}

@@ -1,0 +1,152 @@
+"""Hostile inputs that are generated rather than kept in tests/bad_specs/.
+
+Oversized files, nesting deep enough to overflow a recursive parser's C stack,
+symlinks and directories (git cannot hold them) and the alias bomb's cost.
+Each fails with exit code 2 and a located message, quickly and in bounded memory.
+"""
+
+from __future__ import annotations
+
+import time
+import tracemalloc
+from pathlib import Path
+
+import pytest
+
+from helpers import rigc
+from rigc.compile.compiler import compile_file
+from rigc.errors import SpecError
+from rigc.spec.loader import MAX_FILE_BYTES, load_yaml_file, load_yaml_text
+
+HEADER = "rigc: 1\nname: bad\n"
+TRIANGLE = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"
+
+
+def fails(spec: Path, fragment: str, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    proc = rigc("build", spec, "-o", out)
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.startswith(f"{spec}"), proc.stderr
+    assert fragment in proc.stderr, proc.stderr
+    assert not out.exists()
+
+
+def refused(spec: Path, fragment: str) -> None:
+    """In-process (the CLI's formatting of a SpecError is the corpus' business)."""
+    with pytest.raises(SpecError) as err:
+        compile_file(spec)
+    assert fragment in err.value.format()
+
+
+def billion_laughs(levels: int) -> str:
+    """`levels` lists of 9 aliases of the one before: 9**levels strings once expanded."""
+    lines = ["l0: &l0 [lol, lol, lol, lol, lol, lol, lol, lol, lol]"]
+    lines += [f"l{i}: &l{i} [" + ", ".join([f"*l{i - 1}"] * 9) + "]" for i in range(1, levels)]
+    return HEADER + "\n".join(lines) + "\n"
+
+
+def test_alias_bomb_fails_fast_in_bounded_memory():
+    text = billion_laughs(12)  # 9**12 ≈ 2.8e11 strings if anything expanded it
+    tracemalloc.start()
+    start = time.perf_counter()
+    with pytest.raises(SpecError, match="anchors and aliases are not allowed") as err:
+        load_yaml_text(text, "bomb.yaml")
+    elapsed = time.perf_counter() - start
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert elapsed < 0.25, elapsed
+    assert peak < 2 * 1024 * 1024, peak
+    assert (err.value.mark.line, err.value.mark.col) == (3, 5)  # the first anchor
+
+
+@pytest.mark.parametrize("style,text", [
+    ("flow_sequence", "description: " + "[" * 100_000 + "]" * 100_000 + "\n"),
+    ("flow_mapping", "description: " + "{a: " * 100_000 + "1" + "}" * 100_000 + "\n"),
+    ("block_sequence", "description:\n  " + "- " * 100_000 + "x\n"),
+    ("block_mapping", "description:\n" + "".join(" " * (i + 1) + f"k{i}:\n" for i in range(2000))
+     + " " * 2001 + "x\n"),
+], ids=["flow_sequence", "flow_mapping", "block_sequence", "block_mapping"])
+def test_very_deep_nesting_fails_without_crashing(style, text, tmp_path):
+    """libyaml's own composer recurses on the C stack: 100 000 levels killed the process."""
+    spec = tmp_path / f"deep_{style}.yaml"
+    spec.write_text(HEADER + text)
+    fails(spec, "error: nesting deeper than 64 levels", tmp_path)
+
+
+def test_oversized_file_is_refused_before_parsing(tmp_path):
+    spec = tmp_path / "huge.yaml"
+    with spec.open("w") as fh:
+        fh.write(HEADER + "description: |\n")
+        line = "  " + "x" * 1021 + "\n"
+        for _ in range(MAX_FILE_BYTES // len(line) + 1):
+            fh.write(line)
+    assert spec.stat().st_size > MAX_FILE_BYTES
+    start = time.perf_counter()
+    with pytest.raises(SpecError, match=f"specs are limited to {MAX_FILE_BYTES} bytes"):
+        load_yaml_file(spec)
+    assert time.perf_counter() - start < 1.0
+    fails(spec, f"specs are limited to {MAX_FILE_BYTES} bytes", tmp_path)
+
+
+@pytest.mark.skipif(not Path("/dev/zero").exists(), reason="needs /dev/zero")
+def test_spec_that_is_an_endless_device_is_read_only_up_to_the_cap(tmp_path):
+    """A device reports size 0 to stat: the read itself must stop at the cap."""
+    spec = tmp_path / "zero.yaml"
+    spec.symlink_to("/dev/zero")
+    with pytest.raises(SpecError, match=f"specs are limited to {MAX_FILE_BYTES} bytes"):
+        load_yaml_file(spec)
+
+
+def test_spec_that_is_a_directory(tmp_path):
+    spec = tmp_path / "folder.yaml"
+    spec.mkdir()
+    with pytest.raises(SpecError, match="cannot read"):
+        load_yaml_file(spec)
+    proc = rigc("build", spec, "-o", tmp_path / "out")  # the CLI's own option check
+    assert proc.returncode == 2 and "is a directory" in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def rig_folder(tmp_path: Path, mesh_file: str) -> Path:
+    folder = tmp_path / "rig"
+    folder.mkdir()
+    spec = folder / "rig.yaml"
+    spec.write_text(HEADER + f"meshes:\n  - {{name: m, file: {mesh_file}}}\n")
+    return spec
+
+
+def test_symlinked_file_pointing_outside_the_folder(tmp_path):
+    (tmp_path / "outside.obj").write_text(TRIANGLE)
+    spec = rig_folder(tmp_path, "link.obj")
+    (spec.parent / "link.obj").symlink_to(tmp_path / "outside.obj")
+    refused(spec, "error: file reference 'link.obj' escapes the spec's folder")
+
+
+def test_symlinked_folder_pointing_outside_the_folder(tmp_path):
+    (tmp_path / "elsewhere").mkdir()
+    (tmp_path / "elsewhere" / "m.obj").write_text(TRIANGLE)
+    spec = rig_folder(tmp_path, "sub/m.obj")
+    (spec.parent / "sub").symlink_to(tmp_path / "elsewhere", target_is_directory=True)
+    refused(spec, "error: file reference 'sub/m.obj' escapes the spec's folder")
+
+
+def test_symlink_inside_the_folder_is_fine(tmp_path):
+    """The control case: the escape check follows links, it does not forbid them."""
+    spec = rig_folder(tmp_path, "link.obj")
+    (spec.parent / "real.obj").write_text(TRIANGLE)
+    (spec.parent / "link.obj").symlink_to(spec.parent / "real.obj")
+    assert compile_file(spec).summary["vertices"] == 3
+
+
+def test_mesh_file_that_is_a_directory(tmp_path):
+    spec = rig_folder(tmp_path, "m.obj")
+    (spec.parent / "m.obj").mkdir()
+    refused(spec, "error: 'm.obj' is not a readable mesh")
+
+
+@pytest.mark.skipif(not Path("/dev/zero").exists(), reason="needs /dev/zero")
+def test_mesh_reference_to_a_device_outside_is_refused(tmp_path):
+    spec = rig_folder(tmp_path, "zero.obj")
+    (spec.parent / "zero.obj").symlink_to("/dev/zero")
+    refused(spec, "error: file reference 'zero.obj' escapes the spec's folder")

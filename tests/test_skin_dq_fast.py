@@ -1,0 +1,139 @@
+"""rigc.kernels.skin_dq_fast against closed forms, scipy's polar decomposition and the reference.
+
+Tolerance: float32 blend within TOL = 1e-4 for points within ±100 and
+translations within ±50 (measured ≈ 1e-4 at worst, ≈ 1e-5 typically);
+precision=np.float64 within 1e-9.
+"""
+
+import numpy as np
+import pytest
+from scipy.linalg import polar
+from scipy.spatial.transform import Rotation
+
+from rigc.kernels import skin_dq
+from rigc.kernels.skin_dq_fast import DualQuaternionSkinner, dq_rows, polar_rotation
+
+numba = pytest.importorskip("numba")
+
+TOL = 1e-4
+J = 10
+
+
+def affine(linear, translation):
+    m = np.zeros(np.shape(linear)[:-2] + (4, 4))
+    m[..., :3, :3], m[..., :3, 3], m[..., 3, 3] = linear, translation, 1.0
+    return m
+
+
+def random_rig(v, k, f, seed=0, stretch=0.0):
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-100, 100, (v, 3))
+    index = np.argsort(rng.random((v, J)), axis=1)[:, :k]
+    weight = rng.uniform(0.05, 1.0, (v, k))
+    linear = Rotation.random(f * J, random_state=seed).as_matrix().reshape(f, J, 3, 3)
+    linear = linear @ (np.eye(3) + stretch * rng.normal(size=(f, J, 3, 3)))
+    return index, weight, points, affine(linear, rng.uniform(-50, 50, (f, J, 3)))
+
+
+def test_polar_rotation_matches_scipy_polar():
+    rng = np.random.default_rng(1)
+    rotations = Rotation.random(50, random_state=1).as_matrix()
+    sheared = rotations @ (np.eye(3) + 0.3 * rng.normal(size=(50, 3, 3)))
+    scaled = rotations * rng.uniform(0.01, 100.0, (50, 1, 1))
+    for mats in (rotations, sheared[np.linalg.det(sheared) > 0], scaled):
+        expected = np.array([polar(m)[0] for m in mats])
+        np.testing.assert_allclose(polar_rotation(mats), expected, atol=1e-12)
+
+
+def test_polar_rotation_of_mirrors_and_singular_matrices_is_a_rotation():
+    """No rotation is the polar factor there: the nearest rotation (max trace Rᵀ·A), or any."""
+    mirror = np.diag([-2.0, 1.0, 3.0])
+    singular = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 0]])
+    out = polar_rotation(np.stack([mirror, singular]))
+    np.testing.assert_allclose(out[0], np.diag([-1.0, -1.0, 1.0]), atol=1e-12)  # trace 4 of −2, 1, 3
+    for r in out:
+        np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-12)
+        assert np.linalg.det(r) == pytest.approx(1.0)
+
+
+def test_compiled_conversion_matches_the_reference_one():
+    """Rotations, scale, shear (Newton in the kernel), a mirror and a singular matrix (fallback)."""
+    rng = np.random.default_rng(3)
+    linear = Rotation.random(40, random_state=3).as_matrix()
+    linear[10:20] *= rng.uniform(0.1, 10.0, (10, 1, 1))
+    linear[20:30] = linear[20:30] @ (np.eye(3) + 0.3 * rng.normal(size=(10, 3, 3)))
+    linear[30], linear[31] = np.diag([-1.0, 2.0, 1.0]), np.diag([1.0, 1.0, 0.0])
+    mats = affine(linear, rng.uniform(-50, 50, (40, 3))).reshape(4, 10, 4, 4)
+    real, dual, stretch = skin_dq.dual_quaternion_from_matrix(mats)
+    rows = dq_rows(mats)
+    same_sign = np.where(np.sum(rows[..., :4] * real, axis=-1) < 0, -1.0, 1.0)[..., None]
+    np.testing.assert_allclose(rows[..., :4] * same_sign, real, atol=1e-12)  # w = 0: either sign
+    np.testing.assert_allclose(rows[..., 4:8] * same_sign, dual, atol=1e-10)
+    np.testing.assert_allclose(rows[..., 8:].reshape(stretch.shape), stretch, atol=1e-12)
+
+
+def test_single_influence_reproduces_the_matrix_with_scale_and_shear():
+    index, weight, points, mats = random_rig(300, 1, 12, seed=2, stretch=0.2)
+    mats[..., :3, :3] *= np.sign(np.linalg.det(mats[..., :3, :3]))[..., None, None]  # no mirrors
+    out = DualQuaternionSkinner(index, weight, points, J, fast=True).skin(mats)
+    hom = np.concatenate([points, np.ones((300, 1))], axis=1)
+    expected = np.einsum("fvab,vb->fva", mats[:, index[:, 0], :3], hom)
+    np.testing.assert_allclose(out, expected, atol=TOL)
+
+
+@pytest.mark.parametrize("theta", [20.0, 60.0, 85.0, 95.0, 170.0])
+def test_opposite_rolls_blend_to_identity_or_half_turn(theta):
+    """Half R(+θ), half R(−θ) about X: the identity (no candy wrapper) while the relative roll
+    2θ is under 180°; past it the signs align the other way and the blend is R(180°) about X."""
+    points = np.array([[3.0, 1.5, 0.0], [-8.0, 0.0, 20.0]])
+    rot = Rotation.from_rotvec([[np.radians(theta), 0, 0], [-np.radians(theta), 0, 0]]).as_matrix()
+    mats = affine(rot, np.zeros((2, 3)))[None]
+    out = DualQuaternionSkinner([[0, 1], [1, 0]], np.full((2, 2), 0.5), points, 2,
+                                fast=True).skin(mats)
+    expected = points if theta < 90 else points * [1.0, -1.0, -1.0]
+    np.testing.assert_allclose(out[0], expected, atol=TOL)
+
+
+@pytest.mark.parametrize("v, k, f, stretch", [(2000, 4, 40, 0.0), (600, 8, 9, 0.1),
+                                              (513, 1, 1, 0.0), (300, 3, 70, 0.2)])
+def test_random_rigs_match_the_reference(v, k, f, stretch):
+    index, weight, points, mats = random_rig(v, k, f, seed=v + k, stretch=stretch)
+    expected = skin_dq.skin_dual_quaternion(mats, points, index, weight)
+    fast = DualQuaternionSkinner(index, weight, points, J, fast=True)
+    np.testing.assert_allclose(fast.skin(mats), expected, atol=TOL)
+    exact = DualQuaternionSkinner(index, weight, points, J, fast=True, precision=np.float64)
+    np.testing.assert_allclose(exact.skin(mats), expected, atol=1e-9)
+
+
+def test_zero_weights_keep_the_rest_point_and_float32_output():
+    index, weight, points, mats = random_rig(400, 4, 10, seed=4)
+    weight[:5] = 0.0
+    weight[5] = [0.5, -0.5, 0.0, 0.0]  # sums to zero: kept too, as the reference
+    out = DualQuaternionSkinner(index, weight, points, J, dtype=np.float32, fast=True).skin(mats)
+    assert out.dtype == np.float32 and out.flags.c_contiguous
+    np.testing.assert_allclose(out[:, :6], np.broadcast_to(points[:6], (10, 6, 3)), atol=TOL)
+    np.testing.assert_allclose(out, skin_dq.skin_dual_quaternion(mats, points, index, weight),
+                               atol=TOL)
+
+
+def test_reference_path_for_small_calls_and_out_buffer():
+    index, weight, points, mats = random_rig(100, 4, 2, seed=6)
+    buf = np.empty((2, 100, 3))
+    out = DualQuaternionSkinner(index, weight, points, J).skin(mats, out=buf)
+    assert out is buf
+    np.testing.assert_allclose(out, skin_dq.skin_dual_quaternion(mats, points, index, weight),
+                               atol=1e-12)
+
+
+def test_points_per_call_cached_or_per_frame():
+    index, weight, points, mats = random_rig(700, 4, 12, seed=8)
+    skinner = DualQuaternionSkinner(index, weight, None, J, fast=True)
+    np.testing.assert_allclose(skinner.skin(mats, points[None]),
+                               skin_dq.skin_dual_quaternion(mats, points, index, weight), atol=TOL)
+    other = points[::-1].copy()
+    np.testing.assert_allclose(skinner.skin(mats, other),
+                               skin_dq.skin_dual_quaternion(mats, other, index, weight), atol=TOL)
+    moving = points + np.random.default_rng(8).normal(0.0, 3.0, (12, 700, 3))
+    np.testing.assert_allclose(skinner.skin(mats[:1], moving),
+                               skin_dq.skin_dual_quaternion(mats[:1], moving, index, weight),
+                               atol=1e-12)  # per-frame points: the reference itself
