@@ -142,8 +142,8 @@ def startup() -> dict:
             "from rigc.kernels import skin_fast, skin_dq_fast; t = time.perf_counter();"
             "skin_fast._kernels(); skin_dq_fast._kernels();"
             "import numpy as np; s = skin_fast.LinearSkinner(np.zeros((600, 1), int),"
-            " np.ones((600, 1)), np.ones((600, 3)), 1, fast=True); s.skin(np.tile(np.eye(4), (8, 1, 1, 1)));"
-            "print(a, time.perf_counter() - t)")
+            " np.ones((600, 1)), np.ones((600, 3)), 1, fast=True);"
+            "s.skin(np.tile(np.eye(4), (8, 1, 1, 1))); print(a, time.perf_counter() - t)")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     numba_import, first_call = map(float, res.stdout.split())
     return {"numba_import_s": numba_import, "first_fast_call_s": first_call}

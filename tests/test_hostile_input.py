@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import time
 import tracemalloc
+import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from helpers import rigc
 from rigc.compile.compiler import compile_file
-from rigc.errors import SpecError
+from rigc.errors import RigcError, SpecError
 from rigc.spec.loader import MAX_FILE_BYTES, load_yaml_file, load_yaml_text
 
 HEADER = "rigc: 1\nname: bad\n"
@@ -150,3 +152,95 @@ def test_mesh_reference_to_a_device_outside_is_refused(tmp_path):
     spec = rig_folder(tmp_path, "zero.obj")
     (spec.parent / "zero.obj").symlink_to("/dev/zero")
     refused(spec, "error: file reference 'zero.obj' escapes the spec's folder")
+
+
+# -- crashes found by fuzzing in modules this file does not own ----------------------------
+# Each is an internal error today (exit code 3, or a warning and a silent success); the
+# marker is strict, so a fix makes the test fail until the marker is removed.
+
+ARM = ("joints:\n  - {name: a}\n  - {name: b, parent: a, translate: [10, 0, 0]}\n"
+       "meshes:\n  - {name: m, tube: {along: [a, b], ringsPerSegment: 1, sides: 3}}\n")
+
+
+def weights_spec(folder: Path, name: str) -> Path:
+    spec = folder / "rig.yaml"
+    spec.write_text(HEADER + ARM + "deformers:\n  - {type: skinCluster, mesh: m, "
+                    f"influences: [a, b], weights: {{file: {name}}}}}\n")
+    return spec
+
+
+def refused_or_failed(spec: Path) -> None:
+    """Only a RigcError, at compile time or evaluating one frame."""
+    with pytest.raises(RigcError):
+        compile_file(spec).evaluate([1])
+
+
+def _garbage_zip(folder: Path) -> Path:
+    (folder / "w.npz").write_bytes(b"PK\x03\x04 not really a zip")
+    return weights_spec(folder, "w.npz")
+
+
+def _structured(folder: Path) -> Path:
+    np.savez(folder / "w.npz", weights=np.zeros(6, dtype=[("x", "f8"), ("y", "f8")]))
+    return weights_spec(folder, "w.npz")
+
+
+def _npy(folder: Path) -> Path:
+    np.save(folder / "w.npy", np.ones((6, 2)))
+    return weights_spec(folder, "w.npy")
+
+
+def _complex(folder: Path) -> Path:
+    np.savez(folder / "w.npz", weights=np.ones((6, 2)) * (1 + 1j))
+    return weights_spec(folder, "w.npz")
+
+
+def _shape_garbage_zip(folder: Path) -> Path:
+    (folder / "d.npz").write_bytes(b"PK\x03\x04 not really a zip")
+    spec = folder / "rig.yaml"
+    spec.write_text(HEADER + ARM + "deformers:\n  - type: blendShape\n    mesh: m\n"
+                    "    targets: [{name: t, deltas: {file: d.npz}}]\n")
+    return spec
+
+
+def _ply_list_coordinate(folder: Path) -> Path:
+    (folder / "m.ply").write_text("ply\nformat ascii 1.0\nelement vertex 1\n"
+                                  "property list uchar float x\nproperty float y\n"
+                                  "property float z\nend_header\n2 0 0 0 0\n")
+    spec = folder / "rig.yaml"
+    spec.write_text(HEADER + "meshes:\n  - {name: m, file: m.ply}\n")
+    return spec
+
+
+def _long_file_name(folder: Path) -> Path:
+    spec = folder / "rig.yaml"
+    spec.write_text(HEADER + f"meshes:\n  - {{name: m, file: {'a' * 300}.obj}}\n")
+    return spec
+
+
+def _jiggle_tiny_fps(folder: Path) -> Path:
+    spec = folder / "rig.yaml"
+    spec.write_text(HEADER.replace("name: bad\n", "name: bad\nfps: 1.0e-300\n") + ARM
+                    + "deformers:\n  - {type: skinCluster, mesh: m, influences: [a, b]}\n"
+                    "  - {type: jiggle, mesh: m, weights: 1.0, preserveVolume: false}\n")
+    return spec
+
+
+KNOWN = [
+    ("weights_not_a_zip", _garbage_zip, "rigc/nodes/skin_cluster.py: BadZipFile"),
+    ("weights_structured_dtype", _structured, "rigc/nodes/skin_cluster.py: TypeError"),
+    ("weights_npy_file", _npy, "rigc/nodes/skin_cluster.py: np.load of a .npy is no context"),
+    ("weights_complex", _complex, "rigc/nodes/skin_cluster.py: complex cast with a warning"),
+    ("shape_deltas_not_a_zip", _shape_garbage_zip, "rigc/nodes/blend_shape.py: BadZipFile"),
+    ("ply_list_coordinate", _ply_list_coordinate, "rigc/io/meshio.py: ValueError"),
+    ("file_name_too_long", _long_file_name, "rigc/io/meshio.py: OSError ENAMETOOLONG"),
+    ("jiggle_tiny_fps", _jiggle_tiny_fps, "rigc/kernels/flesh.py: LinAlgError"),
+]
+
+
+@pytest.mark.parametrize("make", [pytest.param(m, id=name, marks=pytest.mark.xfail(
+    strict=True, reason=reason)) for name, m, reason in KNOWN])
+def test_known_crash(make, tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a warning on the terminal is a failure too
+        refused_or_failed(make(tmp_path))

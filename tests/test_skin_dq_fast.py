@@ -1,8 +1,7 @@
 """rigc.kernels.skin_dq_fast against closed forms, scipy's polar decomposition and the reference.
 
 Tolerance: float32 blend within TOL = 1e-4 for points within ±100 and
-translations within ±50 (measured ≈ 1e-4 at worst, ≈ 1e-5 typically);
-precision=np.float64 within 1e-9.
+translations within ±50 (measured ≤ 5e-5); precision=np.float64 within 1e-9.
 """
 
 import numpy as np
@@ -10,8 +9,8 @@ import pytest
 from scipy.linalg import polar
 from scipy.spatial.transform import Rotation
 
-from rigc.kernels import skin_dq
-from rigc.kernels.skin_dq_fast import DualQuaternionSkinner, dq_rows, polar_rotation
+from rigc.kernels import skin_dq, skin_fast
+from rigc.kernels.skin_dq_fast import DualQuaternionSkinner, dq_rows
 
 numba = pytest.importorskip("numba")
 
@@ -35,25 +34,27 @@ def random_rig(v, k, f, seed=0, stretch=0.0):
     return index, weight, points, affine(linear, rng.uniform(-50, 50, (f, J, 3)))
 
 
-def test_polar_rotation_matches_scipy_polar():
+def test_conversion_rotation_is_scipys_polar_factor():
     rng = np.random.default_rng(1)
     rotations = Rotation.random(50, random_state=1).as_matrix()
     sheared = rotations @ (np.eye(3) + 0.3 * rng.normal(size=(50, 3, 3)))
     scaled = rotations * rng.uniform(0.01, 100.0, (50, 1, 1))
-    for mats in (rotations, sheared[np.linalg.det(sheared) > 0], scaled):
-        expected = np.array([polar(m)[0] for m in mats])
-        np.testing.assert_allclose(polar_rotation(mats), expected, atol=1e-12)
+    for linear in (rotations, sheared[np.linalg.det(sheared) > 0], scaled):
+        rows = dq_rows(affine(linear, np.zeros((len(linear), 3)))[None])[0]
+        polar_factor = np.array([polar(m)[0] for m in linear])
+        np.testing.assert_allclose(Rotation.from_quat(rows[:, :4]).as_matrix(), polar_factor,
+                                   atol=1e-12)
+        np.testing.assert_allclose(polar_factor @ rows[:, 8:].reshape(-1, 3, 3), linear,
+                                   atol=1e-10)  # R · stretch = A
 
 
-def test_polar_rotation_of_mirrors_and_singular_matrices_is_a_rotation():
+def test_mirrors_and_singular_matrices_get_a_rotation():
     """No rotation is the polar factor there: the nearest rotation (max trace Rᵀ·A), or any."""
-    mirror = np.diag([-2.0, 1.0, 3.0])
-    singular = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 0]])
-    out = polar_rotation(np.stack([mirror, singular]))
-    np.testing.assert_allclose(out[0], np.diag([-1.0, -1.0, 1.0]), atol=1e-12)  # trace 4 of −2, 1, 3
-    for r in out:
-        np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-12)
-        assert np.linalg.det(r) == pytest.approx(1.0)
+    rows = dq_rows(affine(np.stack([np.diag([-2.0, 1.0, 3.0]), np.diag([1.0, 1.0, 0.0])]),
+                          np.zeros((2, 3)))[None])[0]
+    rotation = Rotation.from_quat(rows[:, :4]).as_matrix()
+    np.testing.assert_allclose(rotation[0], np.diag([-1.0, -1.0, 1.0]), atol=1e-12)  # trace 4
+    np.testing.assert_allclose(np.linalg.det(rotation), 1.0)
 
 
 def test_compiled_conversion_matches_the_reference_one():
@@ -116,7 +117,8 @@ def test_zero_weights_keep_the_rest_point_and_float32_output():
                                atol=TOL)
 
 
-def test_reference_path_for_small_calls_and_out_buffer():
+def test_reference_path_for_small_calls_and_out_buffer(monkeypatch):
+    monkeypatch.setattr(skin_fast, "DEFAULT", None)
     index, weight, points, mats = random_rig(100, 4, 2, seed=6)
     buf = np.empty((2, 100, 3))
     out = DualQuaternionSkinner(index, weight, points, J).skin(mats, out=buf)
@@ -134,6 +136,7 @@ def test_points_per_call_cached_or_per_frame():
     np.testing.assert_allclose(skinner.skin(mats, other),
                                skin_dq.skin_dual_quaternion(mats, other, index, weight), atol=TOL)
     moving = points + np.random.default_rng(8).normal(0.0, 3.0, (12, 700, 3))
-    np.testing.assert_allclose(skinner.skin(mats[:1], moving),
-                               skin_dq.skin_dual_quaternion(mats[:1], moving, index, weight),
-                               atol=1e-12)  # per-frame points: the reference itself
+    per_frame = skinner.skin(mats, moving)  # per-frame points: the reference's path
+    for f in (0, 5, 11):  # against the fast path, one frame's points at a time
+        one = DualQuaternionSkinner(index, weight, moving[f], J, fast=True).skin(mats[f:f + 1])
+        np.testing.assert_allclose(per_frame[f], one[0], atol=TOL)

@@ -5,6 +5,7 @@ translations within ±50 it stays within TOL = 1e-4 of float64 (measured
 ≈ 3e-5 at most), which is what these tests assert.
 """
 
+import os
 import subprocess
 import sys
 
@@ -44,7 +45,8 @@ def written_out(index, weight, points, mats):
     hom = np.concatenate([points, np.ones((len(points), 1))], axis=1)
     out = 0.0
     for k in range(index.shape[1]):
-        out = out + weight[None, :, k, None] * np.einsum("fvab,vb->fva", mats[:, index[:, k], :3], hom)
+        moved = np.einsum("fvab,vb->fva", mats[:, index[:, k], :3], hom)
+        out = out + weight[None, :, k, None] * moved
     return out
 
 
@@ -111,7 +113,8 @@ def test_per_frame_points_match_the_written_out_sum():
     index, weight, points, mats = random_rig(900, 4, 20, seed=9)
     moving = points + np.random.default_rng(9).normal(0.0, 5.0, (20, 900, 3))
     skinner = LinearSkinner(index, weight, None, J, fast=True)
-    expected = np.stack([written_out(index, weight, moving[f], mats[f:f + 1])[0] for f in range(20)])
+    expected = np.stack([written_out(index, weight, moving[f], mats[f:f + 1])[0]
+                         for f in range(20)])
     np.testing.assert_allclose(skinner.skin(mats, moving), expected, atol=TOL)
     constant = np.stack([written_out(index, weight, moving[f], mats[:1])[0] for f in range(20)])
     np.testing.assert_allclose(skinner.skin(mats[:1], moving), constant, atol=TOL)
@@ -126,20 +129,35 @@ def test_points_passed_per_call_replace_the_cached_tables():
                                written_out(index, weight, other, mats), atol=TOL)
 
 
-def test_reference_path_is_used_for_small_calls_and_agrees():
+def test_reference_path_is_used_for_small_calls_and_agrees(monkeypatch):
+    monkeypatch.setattr(skin_fast, "DEFAULT", None)
     index, weight, points, mats = random_rig(200, 4, 3, seed=13)
     assert not skin_fast.use_fast(200, 3)
-    assert not skin_fast.use_fast(1_000_000, 1)  # a single-frame pose never compiles
+    assert not skin_fast.use_fast(50_000, 55)  # one bake chunk does not pay for numba's start
+    assert not skin_fast.use_fast(10_000_000, 1)  # nor does a single-frame pose
+    assert skin_fast.use_fast(50_000, 1000)
     out = LinearSkinner(index, weight, points, J).skin(mats)
     assert out.flags.c_contiguous
     np.testing.assert_allclose(out, written_out(index, weight, points, mats), atol=1e-9)
+
+
+def test_process_default_and_environment_choose(monkeypatch):
+    monkeypatch.setattr(skin_fast, "DEFAULT", True)
+    assert skin_fast.use_fast(10, 1) and not skin_fast.use_fast(10, 1, fast=False)
+    monkeypatch.setattr(skin_fast, "DEFAULT", False)
+    assert not skin_fast.use_fast(50_000, 1000)
+    for value, expected in (("1", True), ("0", False), ("off", False), ("", None)):
+        monkeypatch.setenv("RIGC_FAST", value)
+        assert skin_fast._env_default() is expected
 
 
 def test_small_calls_do_not_import_numba():
     code = ("import sys, numpy as np; from rigc.kernels.skin_fast import LinearSkinner;"
             "s = LinearSkinner(np.zeros((5, 1), int), np.ones((5, 1)), np.ones((5, 3)), 1);"
             "s.skin(np.eye(4)[None, None]); print('numba' in sys.modules)")
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    env = {k: v for k, v in os.environ.items() if k != "RIGC_FAST"}
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env=env)
     assert res.stdout.strip() == "False"
 
 

@@ -2,25 +2,27 @@
 
 Two costs dominate the reference: the SVD polar decomposition of every
 (frame, joint) matrix (≈ 1 ms per frame for 100 joints) and the per-vertex
-blend in numpy temporaries (≈ 75 ms per frame for 50k × 4). Here:
+blend in numpy temporaries (≈ 60-100 ms per frame for 50k × 4). Here:
 
-- polar_rotation: Newton's iteration X ← (γX + X^-T/γ)/2 with Higham's
-  scaling γ, vectorised over all matrices (a rotation converges in one
-  step, a scaled or sheared one in a few). Matrices with det ≤ 0, nearly
-  singular ones or any that do not converge take the reference's SVD
-  (rotation.orthonormalize), so the result is the reference's everywhere.
-- the blend: a numba kernel (rigc.kernels.skin_fast's machinery: frames
-  innermost, blocks of frames in L2, vertex ranges on all cores) that
-  aligns signs to the pivot influence, blends real, dual and the stretched
-  point Σ w·S·p, normalises and moves, writing (F, V, 3) directly.
+- the conversion (dq_rows): a compiled loop per matrix runs Newton's
+  iteration X ← (γX + X^-T/γ)/2 with Higham's scaling γ (a rotation
+  converges in one step, a scaled or sheared matrix in a few), then
+  quat_from_matrix's formulas, the dual part and the stretch Rᵀ·A.
+  Matrices with det ≤ 0, nearly singular ones or any that do not converge
+  (where the polar factor is no rotation) take the reference's SVD.
+- the blend (dq_static): frames innermost, blocks of frames in L2, vertex
+  ranges on all cores (rigc.kernels.skin_fast's machinery); it aligns signs
+  to the pivot influence, blends real, dual and the stretched point
+  Σ w·S·p (skipped when every stretch is the identity: Σ w·p = p),
+  normalises and moves, writing (F, V, 3) directly.
 
-Precision: the per-joint conversion is float64; the blend runs in float32
-by default (`precision`), differing from the reference by about 2e-7 × the
-coordinates' magnitude (tests assert 1e-4 for points within ±100 and
-translations within ±50), or float64 (≈ 1e-12, about 1.5× the time). Where
-an influence's real part is nearly orthogonal to the pivot's (a relative
-roll near 180°, where DQS itself jumps) float32 may pick the other sign
-than float64; precision=np.float64 avoids that if it matters.
+Precision: conversion and the final normalise-rotate-translate in float64;
+the blend sums in float32 by default (`precision`): measured ≤ 5e-5 from
+the reference for points within ±100 and translations within ±50, sheared
+joints included (tests assert 1e-4), or in float64 (≤ 1e-12, ≈ 1.4× the
+time). Where an influence's real part is nearly orthogonal to the
+pivot's (a relative roll near 180°, where DQS itself jumps) float32 may
+pick the other sign than float64; precision=np.float64 avoids that.
 """
 
 from __future__ import annotations
@@ -31,69 +33,26 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rigc.kernels import skin_fast
-from rigc.kernels.rotation import orthonormalize, quat_from_matrix, quat_multiply
+from rigc.kernels import skin_dq
 
-MIN_WORK = 1 << 18  # vertex-frames per call: the reference costs ≈ 1.5 µs each
+MIN_WORK = 1 << 19  # vertex-frames per call (the reference costs ≈ 1-1.5 µs each)
 _TINY = 1e-12  # as skin_dq: a blended real part shorter than this keeps the rest point
-_ITERATIONS = 30
+_ITERATIONS = 30  # Newton steps before a matrix is left to the SVD
 _RIGID = 1e-12  # stretch this close to the identity is skipped (moves points by ≤ 3e-12·|p|)
-
-
-def _cofactor(x: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) cofactor matrix: det(x) · x^-T, rows as cross products."""
-    r0, r1, r2 = x[..., 0, :], x[..., 1, :], x[..., 2, :]
-    return np.stack([np.cross(r1, r2), np.cross(r2, r0), np.cross(r0, r1)], axis=-2)
-
-
-def polar_rotation(linear: ArrayLike) -> np.ndarray:
-    """Nearest rotation to each (..., 3, 3): as rotation.orthonormalize, without an SVD per matrix."""
-    a = np.asarray(linear, dtype=np.float64)
-    flat = a.reshape(-1, 3, 3)
-    out = np.empty_like(flat)
-    cof = _cofactor(flat)
-    det = np.einsum("nk,nk->n", flat[:, 0], cof[:, 0])
-    fallback = ~(det > 1e-9 * (np.sum(flat * flat, axis=(1, 2)) / 3.0) ** 1.5)
-    todo = np.flatnonzero(~fallback)
-    x, cof, det = flat[todo], cof[todo], det[todo]
-    for _ in range(_ITERATIONS):
-        inv_t = cof / det[:, None, None]
-        gamma = np.sqrt(np.sqrt(np.sum(inv_t * inv_t, axis=(1, 2)) / np.sum(x * x, axis=(1, 2))))
-        nxt = 0.5 * (gamma[:, None, None] * x + inv_t / gamma[:, None, None])
-        done = np.max(np.abs(nxt - x), axis=(1, 2)) <= 1e-13
-        out[todo[done]] = nxt[done]
-        todo, x = todo[~done], nxt[~done]
-        if len(todo) == 0:
-            break
-        cof = _cofactor(x)
-        det = np.einsum("nk,nk->n", x[:, 0], cof[:, 0])
-    fallback[todo] = True
-    if fallback.any():
-        out[fallback] = orthonormalize(flat[fallback])
-    return out.reshape(a.shape)
-
-
-def dual_quaternion_from_matrix(m: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """As skin_dq.dual_quaternion_from_matrix (real, dual, stretch), with polar_rotation."""
-    m = np.asarray(m, dtype=np.float64)
-    linear, t = m[..., :3, :3], m[..., :3, 3]
-    rotation = polar_rotation(linear)
-    real = quat_from_matrix(rotation)
-    t_quat = np.concatenate([t, np.zeros(t.shape[:-1] + (1,))], axis=-1)
-    return real, 0.5 * quat_multiply(t_quat, real), np.swapaxes(rotation, -1, -2) @ linear
 
 
 def dq_rows(skin_matrices: np.ndarray) -> np.ndarray:
     """(F, J, 4, 4) -> (F, J, 17): real xyzw, dual xyzw, stretch row-major (float64).
 
     The compiled kernel converts the matrices it can (det > 0, converged);
-    the rest take dual_quaternion_from_matrix (and so, where needed, the SVD).
+    the rest take the reference, skin_dq.dual_quaternion_from_matrix (SVD).
     """
     flat = np.ascontiguousarray(skin_matrices, dtype=np.float64).reshape(-1, 4, 4)
     rows = np.empty((len(flat), 17))
     ok = np.empty(len(flat), np.bool_)
     skin_fast.run_split(_kernels().dq_rows, len(flat), flat, rows, ok)
     if not ok.all():
-        real, dual, stretch = dual_quaternion_from_matrix(flat[~ok])
+        real, dual, stretch = skin_dq.dual_quaternion_from_matrix(flat[~ok])
         rows[~ok] = np.concatenate([real, dual, stretch.reshape(-1, 9)], axis=1)
     return rows.reshape(skin_matrices.shape[:2] + (17,))
 
@@ -117,8 +76,8 @@ class DualQuaternionSkinner:
     (1, V, 3), cached until different points arrive, or per-frame (F, V, 3),
     which the reference skins. `points` may be None at construction if
     every call passes them. `fast`: None chooses (skin_fast.use_fast with
-    MIN_WORK), True needs numba, False is the reference. `precision`: the
-    blend's float type on the fast path.
+    this module's MIN_WORK), True needs numba, False is the reference.
+    `precision`: the blend's float type on the fast path.
     """
 
     def __init__(self, index: ArrayLike, weight: ArrayLike, points: ArrayLike | None,
@@ -170,8 +129,6 @@ class DualQuaternionSkinner:
                                 or not out.flags.c_contiguous):
             raise ValueError(f"out must be C-contiguous {shape} {self.dtype}")
         if per_frame or not skin_fast.use_fast(vertices, frames, self.fast, MIN_WORK):
-            from rigc.kernels import skin_dq
-
             result = skin_dq.skin_dual_quaternion(mats, rest, self.index, self.weight)
             if out is None:
                 return np.ascontiguousarray(result, dtype=self.dtype)
@@ -181,9 +138,9 @@ class DualQuaternionSkinner:
         per = skin_fast.frames_per_block(frames, self.joints * 17, self.precision.itemsize)
         rows = dq_rows(mats)
         rigid = bool(np.abs(rows[..., 8:] - np.eye(3).ravel()).max(initial=0.0) <= _RIGID)
+        table = dq_table(rows, per, self.precision)
         skin_fast.run_split(_kernels().dq_static, vertices, self.index, self._weight,
-                            self._pivot, self._moved, self.points, dq_table(rows, per, self.precision),
-                            rigid, out)
+                            self._pivot, self._moved, self.points, table, rigid, out)
         return out
 
 
@@ -241,16 +198,23 @@ def _kernels():
                         keep = norm < _TINY
                         inv = 1.0 / (1.0 if keep else norm)
                         rx, ry, rz, rw = rx * inv, ry * inv, rz * inv, rw * inv
-                        dx, dy, dz, dw = acc[4, f] * inv, acc[5, f] * inv, acc[6, f] * inv, acc[7, f] * inv
+                        dx, dy = acc[4, f] * inv, acc[5, f] * inv
+                        dz, dw = acc[6, f] * inv, acc[7, f] * inv
                         if rigid:
                             sx, sy, sz = px, py, pz
                         else:
-                            sx, sy, sz = np.float64(acc[8, f]), np.float64(acc[9, f]), np.float64(acc[10, f])
-                        # rotate s by r: u = 2 r×s, s + w·u + r×u; plus 2·vec(d ⊗ r*) = 2(w_r·d − w_d·r + r×d)
-                        ux, uy, uz = 2.0 * (ry * sz - rz * sy), 2.0 * (rz * sx - rx * sz), 2.0 * (rx * sy - ry * sx)
-                        mx = sx + rw * ux + (ry * uz - rz * uy) + 2.0 * (rw * dx - dw * rx + (ry * dz - rz * dy))
-                        my = sy + rw * uy + (rz * ux - rx * uz) + 2.0 * (rw * dy - dw * ry + (rz * dx - rx * dz))
-                        mz = sz + rw * uz + (rx * uy - ry * ux) + 2.0 * (rw * dz - dw * rz + (rx * dy - ry * dx))
+                            sx, sy = np.float64(acc[8, f]), np.float64(acc[9, f])
+                            sz = np.float64(acc[10, f])
+                        # rotate s by r: u = 2 r×s, s + w·u + r×u;
+                        # translate by 2·vec(d ⊗ r*) = 2(w_r·d − w_d·r + r×d)
+                        ux, uy = 2.0 * (ry * sz - rz * sy), 2.0 * (rz * sx - rx * sz)
+                        uz = 2.0 * (rx * sy - ry * sx)
+                        mx = sx + rw * ux + (ry * uz - rz * uy) \
+                            + 2.0 * (rw * dx - dw * rx + (ry * dz - rz * dy))
+                        my = sy + rw * uy + (rz * ux - rx * uz) \
+                            + 2.0 * (rw * dy - dw * ry + (rz * dx - rx * dz))
+                        mz = sz + rw * uz + (rx * uy - ry * ux) \
+                            + 2.0 * (rw * dz - dw * rz + (rx * dy - ry * dx))
                         res[0, f] = px if keep else mx
                         res[1, f] = py if keep else my
                         res[2, f] = pz if keep else mz
@@ -260,7 +224,7 @@ def _kernels():
 
     @nb.njit(nogil=True, cache=True)
     def dq_rows(mats, rows, ok, start, stop):
-        """polar_rotation's Newton iteration, quat_from_matrix, dual and stretch, per matrix."""
+        """Per matrix: polar rotation (scaled Newton), quat_from_matrix, dual, stretch; ok[n]."""
         x = np.empty((3, 3))
         nxt = np.empty((3, 3))
         for n in range(start, stop):
@@ -317,7 +281,8 @@ def _kernels():
                 q = (pxz, pyz, 1.0 - m00 - m11 + m22, sz)
             norm = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
             sign = -1.0 if q[3] < 0.0 else 1.0
-            qx, qy, qz, qw = sign * q[0] / norm, sign * q[1] / norm, sign * q[2] / norm, sign * q[3] / norm
+            qx, qy = sign * q[0] / norm, sign * q[1] / norm
+            qz, qw = sign * q[2] / norm, sign * q[3] / norm
             row = rows[n]
             row[0], row[1], row[2], row[3] = qx, qy, qz, qw
             tx, ty, tz = a[0, 3], a[1, 3], a[2, 3]

@@ -19,15 +19,20 @@ meshes, keep those joints' rows in L1; a shuffled vertex order is slower
 Precision: float32 inside (matrices, w·[p, 1], accumulation); results are
 written as `dtype` (float64 by default, as the reference). The difference to
 the float64 reference is a few float32 rounding steps of the largest term,
-about 2e-7 × (|M|·|p| + |t|): measured ≤ 5e-5 for points within ±100 and
-translations within ±50 (tests/test_skin_fast.py asserts 1e-4 there).
+about 2e-7 × (|M|·|p| + |t|): measured ≤ 6e-5 for points within ±100 and
+translations within ±50, 4 or 8 influences (tests/test_skin_fast.py asserts
+1e-4 there).
 
-When: numba is optional and slow to start (import plus loading the cached
-kernel ≈ 1 s of CPU, once per process; compiling it the first time ever,
-cache=True, a few seconds more). The fast path is used only for calls of at
-least MIN_FRAMES frames and MIN_WORK vertex-frames (a bake chunk, never a
-single-frame `rigc pose`), and only when numba is installed (`rigc[fast]`).
-Calls below that, or `fast=False`, run the reference.
+When: numba is optional (`rigc[fast]`) and slow to start: importing it and
+loading the cached kernels costs ≈ 1 s once per process (compiling them the
+first time ever, cache=True, a few seconds more). It pays for itself after
+≈ 25-50 M vertex-frames of LBS (≈ 1 M of DQ), which a single call rarely
+is: a bake's chunk is ≈ 3 M. So the per-call rule (use_fast) takes the
+fast path for calls of ≥ MIN_FRAMES frames and ≥ MIN_WORK vertex-frames,
+and a caller that knows the whole job is large (a long bake, a farm
+worker, a viewer) sets DEFAULT = True, or the user RIGC_FAST=1; DEFAULT =
+False or RIGC_FAST=0 turns it off. Single-frame calls (`rigc pose`) and
+small meshes never import numba unless asked to.
 """
 
 from __future__ import annotations
@@ -44,7 +49,7 @@ if TYPE_CHECKING:
     from concurrent.futures import ThreadPoolExecutor
 
 MIN_FRAMES = 8
-MIN_WORK = 1 << 21  # vertex-frames per call (≈ 50-100 ms of reference LBS)
+MIN_WORK = 1 << 24  # vertex-frames per call (≈ 0.3 s of reference LBS: pays for the start-up)
 VERTEX_BLOCK = 256  # vertices per pass over a frame block
 L2_BUDGET = 256 * 1024  # bytes of matrix table per frame block
 
@@ -74,11 +79,21 @@ def frame_table(skin_matrices: np.ndarray, per: int, dtype=np.float32) -> np.nda
                                 ).reshape(n, j, 4, per * 3)
 
 
+def _env_default() -> bool | None:
+    value = os.environ.get("RIGC_FAST", "").strip().lower()
+    return None if value == "" else value not in ("0", "false", "no", "off")
+
+
+DEFAULT: bool | None = _env_default()  # process-wide choice; RIGC_FAST=0/1 sets it
+
+
 def use_fast(vertices: int, frames: int, fast: bool | None = None,
              min_work: int = MIN_WORK) -> bool:
-    """The rule: explicit `fast` wins; else numba installed and a large enough call."""
+    """The rule: an explicit `fast` wins, then DEFAULT (if numba is installed), else call size."""
     if fast is not None:
         return fast
+    if DEFAULT is not None:
+        return DEFAULT and numba_available()
     return frames >= MIN_FRAMES and vertices * frames >= min_work and numba_available()
 
 
@@ -90,8 +105,8 @@ class LinearSkinner:
     `skin(m, points)` takes other bind-space points: (V, 3) or (1, V, 3), whose
     tables are cached until different points arrive, or per-frame (F, V, 3),
     as skin.skin_dynamic. `points` may be None at construction if every call
-    passes them. `fast`: None chooses (see use_fast), True needs numba, False
-    is the reference.
+    passes them. `fast`: None chooses (use_fast: DEFAULT, else the call's
+    size), True needs numba, False is the reference.
     """
 
     def __init__(self, index: ArrayLike, weight: ArrayLike, points: ArrayLike | None,
@@ -241,7 +256,8 @@ def _kernels():
                         j = index[v, k]
                         x, y, z, h = bound[v, k, 0], bound[v, k, 1], bound[v, k, 2], bound[v, k, 3]
                         for i in range(width):
-                            acc[i] += x * m[j, 0, i] + y * m[j, 1, i] + z * m[j, 2, i] + h * m[j, 3, i]
+                            acc[i] += (x * m[j, 0, i] + y * m[j, 1, i] + z * m[j, 2, i]
+                                       + h * m[j, 3, i])
                     for f in range(min(per, n_frames - f0)):
                         o = out[f0 + f, v]
                         o[0], o[1], o[2] = acc[3 * f], acc[3 * f + 1], acc[3 * f + 2]
