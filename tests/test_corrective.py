@@ -263,3 +263,38 @@ def test_rbf_driver_interpolates_its_poses_like_scipy(tmp_path):
 def test_bad_correctives_are_located_errors(tmp_path, body, message):
     with pytest.raises(SpecError, match=message):
         rig(tmp_path, TWO_JOINTS, body)
+
+
+def test_corrective_builds_beside_a_simulation(tmp_path, monkeypatch):
+    """Inverting a corrective runs only the ops its skin depends on — never another
+    mesh's jiggle (which would need the finished program): regression for a build crash."""
+    from helpers import spec as build
+
+    monkeypatch.setenv("RIGC_CACHE_DIR", "")
+    p = build(tmp_path, """
+        frames: "1:10"
+        joints:
+          - {name: shoulder, translate: [0, 140, 0]}
+          - {name: elbow, parent: shoulder, translate: [30, 0, 0]}
+          - {name: wrist, parent: elbow, translate: [26, 0, 0]}
+        meshes:
+          - {name: arm, tube: {along: [shoulder, elbow, wrist], radius: 4, ringsPerSegment: 3, sides: 8}}
+          - {name: blob, capsule: {radius: 5, length: 4, axis: y, center: [0, 150, 0], rings: 3, sides: 8}}
+        deformers:
+          - type: corrective
+            name: fix
+            mesh: arm
+            targets: [{name: t, pose: {elbow.rotateY: -90}, offsets: [[0, 0, 0.5, 0]]}]
+          - {type: skinCluster, mesh: arm, influences: [shoulder, elbow, wrist]}
+          - {type: skinCluster, mesh: blob, influences: [shoulder]}
+          - {type: jiggle, name: j, mesh: blob, weights: 1.0, stiffness: 900, damping: 15}
+        drivenKeys:
+          - {driven: fix.t, curves: [{driver: elbow.rotateY, keys: [[0, 0], [-90, 1]], tangents: linear}]}
+        """)
+    rest = p.evaluate([1]).meshes["arm"][0]
+    posed = p.evaluate([1], {"elbow.rotateY": -90}).meshes["arm"][0]
+    plain = p.evaluate([1], {"elbow.rotateY": -90, "fix.envelope": 0}).meshes["arm"][0]
+    # at the sculpt pose vertex 0 sits 0.5 above where the skin alone puts it
+    np.testing.assert_allclose(posed[0] - plain[0], [0, 0.5, 0], atol=1e-6)
+    np.testing.assert_allclose(rest, p.evaluate([1], {"fix.envelope": 0}).meshes["arm"][0],
+                               atol=1e-12)

@@ -29,8 +29,9 @@ SPECS = sorted((Path(__file__).resolve().parent.parent / "specs").glob("*.yaml")
 SETTINGS = settings(max_examples=300, deadline=2000, derandomize=True,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
-EXTREMES = [0, -1, 1, 0.0, -0.0, 1e308, -1e308, 5e-324, 1e-300, 10**30, -(10**30), 2**63,
-            -(2**63), 10**400, 360.0, -720.5, 256, 257]
+# beyond the loader's limit (1e12 in magnitude), at it, and small or awkward inside it
+EXTREMES = [0, -1, 1, 0.0, -0.0, 1e308, -1e308, 10**30, 2**63, -(2**63), 10**400, 1e12, -1e12,
+            999_999_999_999, 5e-324, 1e-300, 1e-12, 360.0, -720.5, 256, 257]
 ODD_STRINGS = ["", "a", "a.b", "a.b.c", "x.rotateX", "_", "1abc", "../escape.obj",
                "/etc/passwd", "missing.obj", "w.npz", "1:0", "0:1000000", "1:1", "auto",
                "linear", "xyz", "skinCluster", "orient", "cycle", "é", "a" * 300]

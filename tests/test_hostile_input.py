@@ -226,21 +226,20 @@ def _jiggle_tiny_fps(folder: Path) -> Path:
     return spec
 
 
-KNOWN = [
-    ("weights_not_a_zip", _garbage_zip, "rigc/nodes/skin_cluster.py: BadZipFile"),
-    ("weights_structured_dtype", _structured, "rigc/nodes/skin_cluster.py: TypeError"),
-    ("weights_npy_file", _npy, "rigc/nodes/skin_cluster.py: np.load of a .npy is no context"),
-    ("weights_complex", _complex, "rigc/nodes/skin_cluster.py: complex cast with a warning"),
-    ("shape_deltas_not_a_zip", _shape_garbage_zip, "rigc/nodes/blend_shape.py: BadZipFile"),
-    ("ply_list_coordinate", _ply_list_coordinate, "rigc/io/meshio.py: ValueError"),
-    ("file_name_too_long", _long_file_name, "rigc/io/meshio.py: OSError ENAMETOOLONG"),
-    ("jiggle_tiny_fps", _jiggle_tiny_fps, "rigc/kernels/flesh.py: LinAlgError"),
+FIXED = [  # crashes this corpus found, each now a located SpecError
+    ("weights_not_a_zip", _garbage_zip),
+    ("weights_structured_dtype", _structured),
+    ("weights_npy_file", _npy),
+    ("weights_complex", _complex),
+    ("shape_deltas_not_a_zip", _shape_garbage_zip),
+    ("ply_list_coordinate", _ply_list_coordinate),
+    ("file_name_too_long", _long_file_name),
+    ("jiggle_tiny_fps", _jiggle_tiny_fps),
 ]
 
 
-@pytest.mark.parametrize("make", [pytest.param(m, id=name, marks=pytest.mark.xfail(
-    strict=True, reason=reason)) for name, m, reason in KNOWN])
-def test_known_crash(make, tmp_path):
+@pytest.mark.parametrize("make", [pytest.param(m, id=name) for name, m in FIXED])
+def test_found_crashes_are_clean_errors(make, tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # a warning on the terminal is a failure too
         refused_or_failed(make(tmp_path))

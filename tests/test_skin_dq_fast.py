@@ -24,14 +24,14 @@ def affine(linear, translation):
     return m
 
 
-def random_rig(v, k, f, seed=0, stretch=0.0):
+def random_rig(v, k, f, seed=0, stretch=0.0, joints=J):
     rng = np.random.default_rng(seed)
     points = rng.uniform(-100, 100, (v, 3))
-    index = np.argsort(rng.random((v, J)), axis=1)[:, :k]
+    index = np.argsort(rng.random((v, joints)), axis=1)[:, :k]
     weight = rng.uniform(0.05, 1.0, (v, k))
-    linear = Rotation.random(f * J, random_state=seed).as_matrix().reshape(f, J, 3, 3)
-    linear = linear @ (np.eye(3) + stretch * rng.normal(size=(f, J, 3, 3)))
-    return index, weight, points, affine(linear, rng.uniform(-50, 50, (f, J, 3)))
+    linear = Rotation.random(f * joints, random_state=seed).as_matrix().reshape(f, joints, 3, 3)
+    linear = linear @ (np.eye(3) + stretch * rng.normal(size=(f, joints, 3, 3)))
+    return index, weight, points, affine(linear, rng.uniform(-50, 50, (f, joints, 3)))
 
 
 def test_conversion_rotation_is_scipys_polar_factor():
@@ -95,14 +95,16 @@ def test_opposite_rolls_blend_to_identity_or_half_turn(theta):
     np.testing.assert_allclose(out[0], expected, atol=TOL)
 
 
-@pytest.mark.parametrize("v, k, f, stretch", [(2000, 4, 40, 0.0), (600, 8, 9, 0.1),
-                                              (513, 1, 1, 0.0), (300, 3, 70, 0.2)])
-def test_random_rigs_match_the_reference(v, k, f, stretch):
-    index, weight, points, mats = random_rig(v, k, f, seed=v + k, stretch=stretch)
+@pytest.mark.parametrize("v, k, f, stretch, joints", [
+    (2000, 4, 40, 0.0, J), (600, 8, 9, 0.1, J), (513, 1, 1, 0.0, J), (300, 3, 70, 0.2, J),
+    (400, 4, 45, 0.1, 200),  # 200 joints: 3 frame blocks, the last one short
+])
+def test_random_rigs_match_the_reference(v, k, f, stretch, joints):
+    index, weight, points, mats = random_rig(v, k, f, seed=v + k, stretch=stretch, joints=joints)
     expected = skin_dq.skin_dual_quaternion(mats, points, index, weight)
-    fast = DualQuaternionSkinner(index, weight, points, J, fast=True)
+    fast = DualQuaternionSkinner(index, weight, points, joints, fast=True)
     np.testing.assert_allclose(fast.skin(mats), expected, atol=TOL)
-    exact = DualQuaternionSkinner(index, weight, points, J, fast=True, precision=np.float64)
+    exact = DualQuaternionSkinner(index, weight, points, joints, fast=True, precision=np.float64)
     np.testing.assert_allclose(exact.skin(mats), expected, atol=1e-9)
 
 

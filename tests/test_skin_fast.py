@@ -72,15 +72,18 @@ def test_half_half_between_opposite_rolls_shrinks_by_cos(theta):
     np.testing.assert_allclose(out[:, 2], 0.0, atol=TOL)
 
 
-@pytest.mark.parametrize("v, k, f", [(3000, 4, 100), (700, 1, 13), (513, 8, 9), (40, 3, 1)])
-def test_random_rigs_match_the_written_out_sum(v, k, f):
-    """Vertex ranges split across threads, several frame blocks, ragged last blocks, F = 1."""
-    index, weight, points, mats = random_rig(v, k, f, seed=v + k)
+@pytest.mark.parametrize("v, k, f, joints", [(3000, 4, 100, J), (700, 1, 13, J), (513, 8, 9, J),
+                                              (40, 3, 1, J), (600, 4, 70, 300)])
+def test_random_rigs_match_the_written_out_sum(v, k, f, joints):
+    """Vertex ranges split across threads, ragged blocks, F = 1; 300 joints: 5 frame blocks."""
+    index, weight, points, mats = random_rig(v, k, f, joints, seed=v + k)
+    assert skin_fast.frames_per_block(f, joints * 12) < f or joints == J
     expected = written_out(index, weight, points, mats)
-    out = LinearSkinner(index, weight, points, J, fast=True).skin(mats)
+    out = LinearSkinner(index, weight, points, joints, fast=True).skin(mats)
     np.testing.assert_allclose(out, expected, atol=TOL)
-    np.testing.assert_allclose(skin.skin_static(skin.lbs_operator(index, weight, J, points), mats),
-                               expected, atol=1e-9)  # the reference agrees with the same sum
+    operator = skin.lbs_operator(index, weight, joints, points)
+    np.testing.assert_allclose(skin.skin_static(operator, mats), expected,
+                               atol=1e-9)  # the reference agrees with the same sum
 
 
 def test_scaled_matrices_and_unnormalised_weights_are_used_as_given():

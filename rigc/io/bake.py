@@ -155,6 +155,7 @@ def bake(program: Program, frames: np.ndarray, out: str | Path,
         return BakePlan(frames=frames)
     chunk = chunk or chunk_size(program)
     the_plan = plan(program, frames, folder, chunk)
+    _prefer_fast_kernels(program, len(frames))
     done = [p for _, _, p in the_plan.done]
     show = sys.stderr.isatty() if progress is None else progress
     with _progress(show, len(frames), program.name) as advance:
@@ -170,6 +171,16 @@ def bake(program: Program, frames: np.ndarray, out: str | Path,
              [(m.name, m.vertex_count) for m in program.meshes], frames)
     shutil.rmtree(folder, ignore_errors=True)
     return the_plan
+
+
+def _prefer_fast_kernels(program: Program, frames: int) -> None:
+    """Long bakes amortise numba's start-up (~1 s): use the compiled skinning kernels
+    (rigc.kernels.skin_fast) unless the user chose with RIGC_FAST."""
+    from rigc.kernels import skin_fast
+
+    work = frames * sum(m.vertex_count for m in program.meshes)
+    if skin_fast.DEFAULT is None and work >= 25_000_000:
+        skin_fast.DEFAULT = True
 
 
 def run_sequential(program: Program, chunks, folder: Path, overrides):

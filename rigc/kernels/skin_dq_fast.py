@@ -169,29 +169,30 @@ def _kernels():
             for fb in range(n_blocks):
                 t = table[fb]
                 f0 = fb * per
+                nf = min(per, n_frames - f0)  # the last block may be short: no padding computed
                 for v in range(b, min(stop, b + skin_fast.VERTEX_BLOCK)):
                     acc[:] = 0.0
                     tp = t[pivot[v]]
                     for k in range(n_influences):
                         tj = t[index[v, k]]
                         w = weight[v, k]
-                        for f in range(per):
+                        for f in range(nf):
                             d = tj[0, f] * tp[0, f] + tj[1, f] * tp[1, f] + tj[2, f] * tp[2, f] \
                                 + tj[3, f] * tp[3, f]
                             signed[f] = -w if d < 0.0 else w
                         for r in range(8):
                             a, q = acc[r], tj[r]
-                            for f in range(per):
+                            for f in range(nf):
                                 a[f] += signed[f] * q[f]
                         if rigid:
                             continue
                         x, y, z = moved[v, k, 0], moved[v, k, 1], moved[v, k, 2]
                         for c in range(3):
                             a, q0, q1, q2 = acc[8 + c], tj[8 + 3 * c], tj[9 + 3 * c], tj[10 + 3 * c]
-                            for f in range(per):
+                            for f in range(nf):
                                 a[f] += q0[f] * x + q1[f] * y + q2[f] * z
                     px, py, pz = rest[v, 0], rest[v, 1], rest[v, 2]
-                    for f in range(per):  # in float64: the large coordinates round least
+                    for f in range(nf):  # in float64: the large coordinates round least
                         rx, ry = np.float64(acc[0, f]), np.float64(acc[1, f])
                         rz, rw = np.float64(acc[2, f]), np.float64(acc[3, f])
                         norm = np.sqrt(rx * rx + ry * ry + rz * rz + rw * rw)
@@ -218,7 +219,7 @@ def _kernels():
                         res[0, f] = px if keep else mx
                         res[1, f] = py if keep else my
                         res[2, f] = pz if keep else mz
-                    for f in range(min(per, n_frames - f0)):
+                    for f in range(nf):
                         o = out[f0 + f, v]
                         o[0], o[1], o[2] = res[0, f], res[1, f], res[2, f]
 

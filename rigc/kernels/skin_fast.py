@@ -61,9 +61,12 @@ def numba_available() -> bool:
 
 
 def frames_per_block(frames: int, values: int, itemsize: int = 4) -> int:
-    """Frames per block: a multiple of 8 whose table (`values` per frame) fits L2_BUDGET."""
+    """Frames per block: blocks of about equal length (a multiple of 8) whose table
+    (`values` per frame) fits L2_BUDGET, so no block is much shorter than the rest."""
     fit = max(8, L2_BUDGET // (values * itemsize) // 8 * 8)
-    return int(min(fit, -(-frames // 8) * 8))
+    blocks = -(-frames // fit)  # ceiling divisions throughout
+    per = -(-frames // blocks)
+    return int(-(-per // 8) * 8)
 
 
 def frame_table(skin_matrices: np.ndarray, per: int, dtype=np.float32) -> np.ndarray:
@@ -250,15 +253,16 @@ def _kernels():
             for fb in range(n_blocks):
                 m = table[fb]
                 f0 = fb * per
+                nf = min(per, n_frames - f0)  # the last block may be short: no padding computed
                 for v in range(b, min(stop, b + VERTEX_BLOCK)):
                     acc[:] = 0.0
                     for k in range(n_influences):
                         j = index[v, k]
                         x, y, z, h = bound[v, k, 0], bound[v, k, 1], bound[v, k, 2], bound[v, k, 3]
-                        for i in range(width):
+                        for i in range(3 * nf):
                             acc[i] += (x * m[j, 0, i] + y * m[j, 1, i] + z * m[j, 2, i]
                                        + h * m[j, 3, i])
-                    for f in range(min(per, n_frames - f0)):
+                    for f in range(nf):
                         o = out[f0 + f, v]
                         o[0], o[1], o[2] = acc[3 * f], acc[3 * f + 1], acc[3 * f + 2]
 
@@ -285,7 +289,7 @@ def _kernels():
                     for k in range(n_influences):
                         j = index[v, k]
                         w = weight[v, k]
-                        for i in range(width):
+                        for i in range(3 * nf):
                             acc[i] += w * (p[0, i] * m[j, 0, i] + p[1, i] * m[j, 1, i]
                                            + p[2, i] * m[j, 2, i] + m[j, 3, i])
                     for f in range(nf):

@@ -171,16 +171,12 @@ def inline_deltas(item_deltas, count: int, what: str, b: Builder, path: tuple) -
 
 def npz_deltas(given: DeltasFile, count: int, what: str, b: Builder, mark: Mark) -> tuple:
     """Deltas from an npz (dense or index + delta) -> (vertex numbers, (K, 3) deltas)."""
-    path = b.resolve_file(given.file, mark)
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            delta = np.asarray(npz["delta"], dtype=np.float64)
-            index = np.asarray(npz["index"], dtype=np.int64) if "index" in npz.files else None
-    except FileNotFoundError:
-        raise SpecError(f"{what}: deltas file '{given.file}' not found", mark) from None
-    except (OSError, ValueError, KeyError) as exc:
-        raise SpecError(f"{what}: '{given.file}' is not an npz with a 'delta' array ({exc})",
-                        mark) from None
+    from rigc.io.npzdata import read_npz
+
+    arrays = read_npz(b.resolve_file(given.file, mark), given.file, ("delta",), mark,
+                      optional=("index",))
+    delta = arrays["delta"].astype(np.float64)
+    index = arrays["index"].astype(np.int64) if "index" in arrays else None
     if index is None:
         if delta.shape != (count, 3):
             raise SpecError(f"{what}: '{given.file}' has delta of shape {delta.shape}; the mesh "

@@ -181,17 +181,35 @@ def evaluate_poses(program, b: Builder, poses: list[dict[str, float]],
             if slot not in fixed:
                 fixed[slot] = np.full(count, b.attr_def(slot.split("@")[0]).default)
             fixed[slot][i] = value
-    ctx = EvalContext(frames=np.full(count, program.frame_range[0]), fps=program.fps)
+    ctx = EvalContext(frames=np.full(count, program.frame_range[0]), fps=program.fps,
+                      program=program)
+    upstream = _upstream(program.ops, until)  # e.g. never another mesh's simulation
     env: dict[str, np.ndarray] = {}
     with np.errstate(all="ignore"):
         for op in program.ops:
             if op is until:
                 break
+            if id(op) not in upstream:
+                continue
             op.run(env, ctx)
             for slot in op.outputs:
                 if slot in fixed:
                     env[slot] = fixed[slot]
     return env, ctx
+
+
+def _upstream(ops, target) -> set[int]:
+    """ids of the ops `target` depends on, directly or not."""
+    producer = {slot: op for op in ops for slot in op.outputs}
+    seen: set[int] = set()
+    stack = [producer[s] for s in target.inputs if s in producer]
+    while stack:
+        op = stack.pop()
+        if id(op) in seen:
+            continue
+        seen.add(id(op))
+        stack += [producer[s] for s in op.inputs if s in producer]
+    return seen
 
 
 def skin_affine(skin, env: dict, ctx: EvalContext, count: int) -> tuple[np.ndarray, np.ndarray]:

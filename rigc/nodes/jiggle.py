@@ -128,15 +128,9 @@ def vertex_map(item, field: str, b: Builder, rest: np.ndarray, default: float) -
 
 
 def _map_file(name: str, field: str, b: Builder, mark, count: int) -> np.ndarray:
-    path = b.resolve_file(name, mark)
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            values = np.asarray(npz[field], dtype=np.float64)
-    except FileNotFoundError:
-        raise SpecError(f"{field} file '{name}' not found", mark) from None
-    except (OSError, ValueError, KeyError) as exc:
-        raise SpecError(f"{field} file '{name}' is not an npz with a '{field}' array ({exc})",
-                        mark) from None
+    from rigc.io.npzdata import read_npz
+
+    values = read_npz(b.resolve_file(name, mark), name, (field,), mark)[field] * 1.0
     if values.shape != (count,):
         raise SpecError(f"{field} file '{name}' has shape {values.shape}; the mesh needs "
                         f"({count},) (one value per vertex)", mark)

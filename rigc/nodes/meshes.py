@@ -85,6 +85,8 @@ def lower(item: MeshSpec, b: Builder) -> None:
             data = read_mesh(path, mark)
         except SpecError as exc:  # name the file as the spec wrote it
             raise SpecError(exc.message.replace(str(path), item.file), mark) from None
+        except (OSError, ValueError) as exc:  # e.g. a name too long, a malformed PLY list
+            raise SpecError(f"'{item.file}' is not a readable mesh: {exc}", mark) from None
         rec.rest, rec.faces, rec.uvs = data.vertices, data.faces, data.uvs
     else:
         mesh = _procedural(item, b)

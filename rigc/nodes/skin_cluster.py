@@ -133,18 +133,13 @@ class SkinClusterOp(Op):
         return out
 
     def _linear(self, points: np.ndarray, mats: np.ndarray) -> np.ndarray:
-        joints = len(self.bind_inverse)
-        if points.shape[0] == 1:
-            cached = getattr(self, "_operator", None)
-            if cached is None or not np.array_equal(cached[0], points[0]):
-                self._operator = (points[0].copy(),
-                                  skin.lbs_operator(self.index, self.weight, joints, points[0]))
-            out = skin.skin_static(self._operator[1], mats)
-        else:
-            if not hasattr(self, "_csr"):
-                self._csr = skin.sparse_weights(self.index, self.weight, joints)
-            out = skin.skin_dynamic(self._csr, mats, points)
-        return out
+        """Reference sparse products, or the compiled fast path on big batches (skin_fast)."""
+        from rigc.kernels import skin_fast
+
+        if getattr(self, "_skinner", None) is None:
+            self._skinner = skin_fast.LinearSkinner(self.index, self.weight, None,
+                                                    len(self.bind_inverse))
+        return self._skinner.skin(mats, points)
 
 
 def lower(item: SkinClusterSpec, b: Builder) -> None:
@@ -221,15 +216,9 @@ def _blend_weights(item: SkinClusterSpec, b: Builder, mesh) -> np.ndarray | None
 
 
 def _blend_file(name: str, b: Builder, mark, count: int) -> np.ndarray:
-    path = b.resolve_file(name, mark)
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            blend = np.asarray(npz["blend"], dtype=np.float64)
-    except FileNotFoundError:
-        raise SpecError(f"blendWeights file '{name}' not found", mark) from None
-    except (OSError, ValueError, KeyError) as exc:
-        raise SpecError(f"blendWeights file '{name}' is not an npz with a 'blend' array "
-                        f"({exc})", mark) from None
+    from rigc.io.npzdata import read_npz
+
+    blend = read_npz(b.resolve_file(name, mark), name, ("blend",), mark)["blend"] * 1.0
     if blend.shape != (count,):
         raise SpecError(f"blendWeights file '{name}' has shape {blend.shape}; the mesh needs "
                         f"({count},) (one value per vertex)", mark)
@@ -258,15 +247,10 @@ def _dense_weights(item: SkinClusterSpec, b: Builder, mesh, infl: list[str]) -> 
             dense[:, infl.index(n)] = part[:, col]
         return dense
     if isinstance(w, WeightsFile):
+        from rigc.io.npzdata import read_npz
+
         path = b.resolve_file(w.file, b.mark(item, "weights", "file"))
-        try:
-            with np.load(path, allow_pickle=False) as npz:
-                dense = np.asarray(npz["weights"], dtype=np.float64)
-        except FileNotFoundError:
-            raise SpecError(f"weights file '{w.file}' not found", mark) from None
-        except (OSError, ValueError, KeyError) as exc:
-            raise SpecError(f"weights file '{w.file}' is not an npz with a 'weights' array "
-                            f"({exc})", mark) from None
+        dense = read_npz(path, w.file, ("weights",), mark)["weights"] * 1.0
         if dense.ndim != 2 or dense.shape != (len(points), len(infl)):
             raise SpecError(f"weights file '{w.file}' has shape {dense.shape}; mesh "
                             f"'{item.mesh}' needs ({len(points)}, {len(infl)}) (vertices, "

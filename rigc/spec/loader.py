@@ -5,8 +5,9 @@ them ourselves, without recursion (PyYAML's composers recurse, the C one on
 the C stack: a deeply nested document kills the process), rejecting
 anchors/aliases (no alias bombs) and absurd nesting as soon as the parser
 reports them. The nodes are then converted to plain Python, rejecting
-duplicate keys, tags and non-finite numbers, remembering where every value
-came from. Nothing is ever constructed from YAML tags.
+duplicate keys, tags, control characters in strings, non-finite and absurdly
+large numbers, and remembering where every value came from. Nothing is ever
+constructed from YAML tags.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from rigc.errors import Mark, SpecError
 
 MAX_FILE_BYTES = 16 * 1024 * 1024  # a spec larger than this is certainly a mistake
 MAX_DEPTH = 64
+MAX_NUMBER = 1e12  # no rig needs more (1e12 cm is 1e7 km); far below where products overflow
 _Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 _scalars = yaml.constructor.SafeConstructor()
 
@@ -253,11 +255,14 @@ class _Converter:
             raise SpecError(f"YAML tag '{node.tag}' is not allowed in specs", mark)
         try:
             value = _scalars.construct_object(node)
-        except (ValueError, KeyError, yaml.YAMLError):  # e.g. `!!int x`, an int of 5000 digits
+        except (ValueError, KeyError, IndexError, yaml.YAMLError):  # !!int x, !!int, 5000 digits
             raise SpecError(f"{_shown(node.value)} is not a valid {node.tag.rsplit(':', 1)[-1]}",
                             mark) from None
         if isinstance(value, float) and not math.isfinite(value):
             raise SpecError(f"non-finite number {_shown(node.value)}", mark)
+        if isinstance(value, (int, float)) and abs(value) > MAX_NUMBER:
+            raise SpecError(f"number {_shown(node.value)} is too large (the limit is "
+                            f"{MAX_NUMBER:g} in magnitude)", mark)
         return value
 
 

@@ -47,7 +47,7 @@ class Header(StrictModel):
     name: Identifier
     description: str | None = None
     units: Literal["cm", "m"] = "cm"
-    fps: float = Field(24.0, gt=0, le=10000)
+    fps: float = Field(24.0, ge=0.01, le=10000)  # sane time steps for simulation
     frames: str = "1:24"
     tests: TestsSpec = Field(default_factory=TestsSpec)
 

@@ -4,4 +4,4 @@ name: bad
 joints:
   - {name: a}
 animation:
-  a.rx: {keys: [[1, -1.0e+308], [1.5, 1.0e+308]], tangents: linear}
+  a.rx: {keys: [[0, -1.0e+12], [5.0e-324, 1.0e+12]], tangents: linear}

@@ -1,4 +1,4 @@
-# expect: error: weights file 'weights_not_npz.npz' is not an npz with a 'weights' array
+# expect: error: 'weights_not_npz.npz' is not a readable npz file
 rigc: 1
 name: bad
 joints:

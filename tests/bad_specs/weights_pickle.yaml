@@ -1,4 +1,4 @@
-# expect: error: weights file 'weights_pickle.npz' is not an npz with a 'weights' array (Object arrays cannot be loaded when allow_pickle=False)
+# expect: error: 'weights_pickle.npz' is not a readable npz file (Object arrays cannot be loaded when allow_pickle=False)
 rigc: 1
 name: bad
 joints:

@@ -4,10 +4,10 @@
 
 Any bytes go through rigc.spec.loader.load_yaml_text, component/include expansion
 (rigc.spec.components.expand_document, as if the spec sat in out/fuzz/) and
-rigc.spec.schema.validate; only a RigcError may come out (anything else, a hang or a crash is a finding, and
-libFuzzer saves the input as crash-*/timeout-* in the current folder). With no
-corpus folder given it grows out/fuzz/spec_corpus, seeded from specs/ and
-tests/bad_specs/. The file name keeps it out of pytest's collection.
+rigc.spec.schema.validate; only a RigcError may come out (anything else, a hang or
+a crash is a finding, and libFuzzer saves the input as crash-*/timeout-* in the
+current folder). With no corpus folder given it grows out/fuzz/spec_corpus, seeded
+from specs/ and tests/bad_specs/. The file name keeps it out of pytest's collection.
 """
 
 from __future__ import annotations
