@@ -19,7 +19,7 @@ from pydantic import BeforeValidator, Field
 from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.errors import SpecError
 from rigc.evaluate.ops import Op
-from rigc.kernels import skin, skin_dq
+from rigc.kernels import skin_dq
 from rigc.kernels import weights as wk
 from rigc.nodes.registry import Kind
 from rigc.spec.base import Identifier, StrictModel, _list_to_tuple
