@@ -15,6 +15,9 @@ from rigc.nodes.registry import Kind
 from rigc.spec.base import Identifier, Int2, StrictModel, Vec2, Vec3
 
 
+MAX_GRID_DIVISIONS = 4096  # 16.8 M vertices: beyond that a procedural grid is a typo
+
+
 class TubeSource(StrictModel):
     """A tube along a joint chain, at the chain's rest pose."""
 
@@ -127,6 +130,9 @@ def _procedural(item: MeshSpec, b: Builder):
     if min(g.divisions) < 1 or min(g.size) <= 0:
         raise SpecError("grid size must be positive and divisions at least 1",
                         b.mark(item, "grid"))
+    if max(g.divisions) > MAX_GRID_DIVISIONS:
+        raise SpecError(f"grid divisions are limited to {MAX_GRID_DIVISIONS} per side "
+                        f"(got {list(g.divisions)})", b.mark(item, "grid", "divisions"))
     return procedural.grid(g.size, g.divisions, g.plane, g.center)
 
 
