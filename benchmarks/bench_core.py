@@ -49,11 +49,14 @@ def _load(text: str, folder: Path, name: str):
 
 
 def _time_batched(program, frames: np.ndarray, chunk: int) -> tuple[float, int]:
-    tracemalloc.start()
+    """Wall time of a chunked evaluation, then (separately: tracemalloc slows numpy
+    allocation several-fold) the peak memory of one chunk."""
     t = time.perf_counter()
     for i in range(0, len(frames), chunk):
         program.evaluate(frames[i:i + chunk])
     elapsed = time.perf_counter() - t
+    tracemalloc.start()
+    program.evaluate(frames[:chunk])
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     return elapsed, peak

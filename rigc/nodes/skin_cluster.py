@@ -101,7 +101,7 @@ class SkinClusterOp(Op):
         worlds = np.stack(np.broadcast_arrays(*[env[s] for s in self.inputs[2:2 + joints]]), axis=1)
         mats = worlds @ self._bind_inverse(env)  # (F,J,4,4)
         if self.method == "dualQuaternion":
-            out = skin_dq.skin_dual_quaternion(mats, points, self.index, self.weight)
+            out = self._dual_quaternion(points, mats)
         else:
             out = self._linear(points, mats)
         if self.method == "weightBlended":
@@ -131,6 +131,15 @@ class SkinClusterOp(Op):
         out = np.array(linear)
         out[:, some] = skin_dq.skin_weight_blended(linear[:, some], dq, self.blend[some])
         return out
+
+    def _dual_quaternion(self, points: np.ndarray, mats: np.ndarray) -> np.ndarray:
+        """Reference DQS, or the compiled fast path on big batches (skin_dq_fast)."""
+        from rigc.kernels import skin_dq_fast
+
+        if getattr(self, "_dq_skinner", None) is None:
+            self._dq_skinner = skin_dq_fast.DualQuaternionSkinner(
+                self.index, self.weight, None, len(self.bind_inverse))
+        return self._dq_skinner.skin(mats, points)
 
     def _linear(self, points: np.ndarray, mats: np.ndarray) -> np.ndarray:
         """Reference sparse products, or the compiled fast path on big batches (skin_fast)."""
