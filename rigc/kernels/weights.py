@@ -59,6 +59,14 @@ def chain_weights(points: np.ndarray, chain: np.ndarray) -> np.ndarray:
     return out
 
 
+def chain_weights_columns(points: np.ndarray, chain: np.ndarray, columns: list[int],
+                          count: int) -> np.ndarray:
+    """chain_weights as dense (V, count) influence columns: chain joint i -> columns[i]."""
+    dense = np.zeros((len(points), count))
+    dense[:, columns] = chain_weights(points, chain)
+    return dense
+
+
 def top_k(dense: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     """Keep each row's k largest weights and renormalise (rows must have weight)."""
     k = min(k, dense.shape[1])

@@ -377,10 +377,8 @@ def _skin_weights(item: SplineSpec, b: Builder, ctrl: np.ndarray) -> tuple[list[
         chain = np.array([b.rest_world[n][:3, 3] for n in w.along])
         if np.any(np.linalg.norm(np.diff(chain, axis=0), axis=1) == 0):
             raise SpecError("two consecutive chain joints are at the same place", mark)
-        part = wk.chain_weights(ctrl, chain)
-        dense = np.zeros((len(ctrl), len(infl)))
-        for col, n in enumerate(w.along):
-            dense[:, infl.index(n)] = part[:, col]
+        dense = wk.chain_weights_columns(ctrl, chain, [infl.index(n) for n in w.along],
+                                         len(infl))
     else:
         dense = np.zeros((len(ctrl), len(infl)))
         for name, value in w.items():

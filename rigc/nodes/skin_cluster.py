@@ -250,11 +250,8 @@ def _dense_weights(item: SkinClusterSpec, b: Builder, mesh, infl: list[str]) -> 
         chain = np.array([b.rest_world[n][:3, 3] for n in w.along])
         if np.any(np.linalg.norm(np.diff(chain, axis=0), axis=1) == 0):
             raise SpecError("two consecutive chain joints are at the same place", mark)
-        part = wk.chain_weights(points, chain)
-        dense = np.zeros((len(points), len(infl)))
-        for col, n in enumerate(w.along):
-            dense[:, infl.index(n)] = part[:, col]
-        return dense
+        return wk.chain_weights_columns(points, chain, [infl.index(n) for n in w.along],
+                                        len(infl))
     if isinstance(w, WeightsFile):
         from rigc.io.npzdata import read_npz
 
