@@ -53,9 +53,7 @@ def load(path: str | Path, anim=None) -> Program:
         layer = animation_layer(anim) if isinstance(anim, (str, Path)) else anim
         return compile_file(path, extra_animation=layer)
     if path.suffix == PROGRAM_SUFFIX:
-        import rigc.nodes.all  # noqa: F401  (registers every op type for loading)
-
-        return Program.load(path)
+        return Program.load(path)  # imports only the node modules its ops come from
     if path.suffix not in (".yaml", ".yml"):
         raise SpecError(f"'{path}' is neither a spec (.yaml) nor a compiled program (.rigc)",
                         Mark(str(path)))

@@ -52,18 +52,37 @@ class Op:
 
     # -- serialisation: arrays go to the npz, everything else to JSON --------
     def to_record(self, prefix: str, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
-        rec: dict[str, Any] = {"kind": self.KIND}
+        rec: dict[str, Any] = {"kind": self.KIND, "module": type(self).__module__}
         for f in dataclasses.fields(self):
             rec[f.name] = _encode(getattr(self, f.name), f"{prefix}.{f.name}", arrays)
         return rec
 
     @staticmethod
     def from_record(rec: dict[str, Any], arrays) -> "Op":
+        if rec["kind"] not in OP_TYPES:
+            _import_op_module(rec)
         cls = OP_TYPES[rec["kind"]]
         kwargs = {f.name: _decode(rec[f.name], arrays) for f in dataclasses.fields(cls)}
         for name in ("inputs", "outputs", "origin"):
             kwargs[name] = tuple(kwargs[name])
         return cls(**kwargs)
+
+
+def _import_op_module(rec: dict) -> None:
+    """Import only the node module that defines an op kind (fast `pose` of a program);
+    never a module outside rigc, whatever the file says."""
+    import importlib
+
+    module = rec.get("module", "")
+    if isinstance(module, str) and module.startswith("rigc.") and module.count(".") <= 3:
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            pass
+    if rec["kind"] not in OP_TYPES:
+        import rigc.nodes.all  # noqa: F401  (an older program: register every kind)
+    if rec["kind"] not in OP_TYPES:
+        raise KeyError(rec["kind"])
 
 
 def _encode(value, key: str, arrays: dict[str, np.ndarray]):

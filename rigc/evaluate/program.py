@@ -181,6 +181,11 @@ class Program:
             raise RigcError(f"'{path}' is a compiled program of format {record.get('format')} "
                             f"(written by rigc {record.get('rigc')}); this rigc reads format "
                             f"{FORMAT_VERSION}: rebuild it with 'rigc build'", where)
+        try:
+            ops = [Op.from_record(r, arrays) for r in record["ops"]]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise RigcError(f"'{path}' holds an op this rigc does not know ({exc}); rebuild it "
+                            "with 'rigc build'", where) from None
         meshes = [MeshOutput(name=m["name"], slot=m["slot"], faces=arrays[f"mesh{i}.faces"],
                              uvs=arrays.get(f"mesh{i}.uvs") if m["uvs"] else None,
                              vertex_count=m["vertex_count"])
@@ -189,7 +194,7 @@ class Program:
             name=record["name"], units=record["units"], fps=record["fps"],
             frame_range=tuple(record["frame_range"]), spec_file=record["spec_file"],
             spec_hash=record["spec_hash"],
-            ops=[Op.from_record(r, arrays) for r in record["ops"]],
+            ops=ops,
             meshes=meshes, transforms=record["transforms"],
             attributes={k: AttributeInfo(*v) for k, v in record["attributes"].items()},
             aliases=record["aliases"], tests=record["tests"], summary=record["summary"],

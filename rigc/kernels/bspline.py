@@ -20,7 +20,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.interpolate
 
 
 def _degree(M: int, degree: int) -> int:
@@ -70,6 +69,8 @@ class BSpline:
         """Design matrix (U, C) of the nu-th derivative of the basis functions
         at parameters u (U,), clipped to the domain [knots[p], knots[-p-1]]."""
         u = np.clip(np.asarray(u, dtype=float), self.knots[self.degree], self.knots[-self.degree - 1])
+        import scipy.interpolate  # lazily: it costs ~0.3 s to import
+
         spl = scipy.interpolate.BSpline(self.knots, np.eye(self.n_ctrl), self.degree)
         return spl(u, nu)
 

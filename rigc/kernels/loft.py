@@ -25,7 +25,6 @@ V(k) = target is solved in closed form (`preservation_factor`).
 from __future__ import annotations
 
 import numpy as np
-import scipy.interpolate
 
 from rigc.kernels.bspline import BSpline, averaged_knots, chord_params, interpolation_matrix
 
@@ -54,6 +53,8 @@ def resample_closed(points: np.ndarray, count: int) -> np.ndarray:
         return pts.copy()
     t = np.arange(m + 1) / m
     closed = np.vstack([pts, pts[:1]])
+    import scipy.interpolate  # lazily: it costs ~0.3 s to import
+
     spline = scipy.interpolate.make_interp_spline(t, closed, k=3, bc_type="periodic")
     return spline(np.arange(count) / count)
 

@@ -47,7 +47,6 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-import scipy.interpolate
 from pydantic import Field, model_validator
 
 from rigc.compile.builder import AttrDef, Builder
@@ -109,6 +108,8 @@ class Curve:
     def __init__(self, knots: np.ndarray, degree: int, samples: int):
         knots = np.asarray(knots, dtype=np.float64)
         count = knots.size - degree - 1
+        import scipy.interpolate  # lazily: it costs ~0.3 s to import
+
         spline = scipy.interpolate.BSpline(knots, np.eye(count), degree)
         self.degree = degree
         self.lo, self.hi = knots[degree], knots[-degree - 1]
