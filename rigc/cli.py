@@ -89,6 +89,14 @@ def _load(spec: str, anim: str | None = None):
     return program
 
 
+# options shared by pose and bake (one definition, the same help text)
+SET_OPTION = click.option("--set", "sets", multiple=True, metavar="NODE.ATTR=VALUE",
+                          help="Override an attribute's base value (repeatable).")
+ANIM_OPTION = click.option(
+    "--anim", default=None, type=click.Path(dir_okay=False),
+    help="Layer an animation file (.yaml curves, .bvh, .gltf/.glb clip) over the spec's.")
+
+
 @click.group()
 @click.version_option(package_name="rigc")
 def main() -> None:
@@ -128,14 +136,12 @@ def build(spec: str, out_dir: str, expand: bool) -> None:
 @main.command()
 @click.argument("spec", type=click.Path(dir_okay=False))
 @click.option("--frame", type=float, required=True, help="Frame to evaluate (fractional ok).")
-@click.option("--set", "sets", multiple=True, metavar="NODE.ATTR=VALUE",
-              help="Override an attribute's base value (repeatable).")
+@SET_OPTION
 @click.option("-o", "--output", default=None,
               help="Mesh file: .obj, .ply or .npz (default out/<stem>.obj).")
 @click.option("--joints", "joints_out", default=None, type=click.Path(dir_okay=False),
               help="Write every transform's world matrix (4x4, column vectors) as JSON.")
-@click.option("--anim", default=None, type=click.Path(dir_okay=False),
-              help="Layer an animation file (.yaml curves, .bvh, .gltf/.glb clip) over the spec's.")
+@ANIM_OPTION
 @_guard
 def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
     """Evaluate one frame of SPEC and write its meshes."""
@@ -175,7 +181,7 @@ def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
 @click.argument("spec", type=click.Path(dir_okay=False))
 @click.option("--frames", "frame_range", default=None, metavar="A:B",
               help="Frames to bake, both ends included (default: the spec's range).")
-@click.option("--set", "sets", multiple=True, metavar="NODE.ATTR=VALUE")
+@SET_OPTION
 @click.option("-o", "--output", default=None, help="npz file (default out/<stem>.npz).")
 @click.option("--chunk", type=click.IntRange(min=1), default=None,
               help="Frames per part (default: sized to ~64 MB of evaluation).")
@@ -187,8 +193,7 @@ def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
               help="Bake parts on a Dask distributed scheduler.")
 @click.option("--part-of", "part_of", default=None, type=click.Path(dir_okay=False),
               help="Farm job: write only the part for --frames into PART_OF.parts/.")
-@click.option("--anim", default=None, type=click.Path(dir_okay=False),
-              help="Layer an animation file (.yaml curves, .bvh, .gltf/.glb clip) over the spec's.")
+@ANIM_OPTION
 @_guard
 def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, scheduler,
          part_of, anim) -> None:
