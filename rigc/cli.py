@@ -226,7 +226,7 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
     if part_of:
         click.echo(f"wrote part {frames[0]:g}:{frames[-1]:g} of {out}")
     else:
-        reused = sum(b - a for a, b, _ in done.done)
+        reused = done.resumed
         note = f", {reused} resumed from finished parts" if reused else ""
         click.echo(f"wrote {out} ({len(frames)} frames{note})")
 

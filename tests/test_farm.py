@@ -1,5 +1,6 @@
-"""Bakes that survive: parts, resume after SIGKILL, farm jobs, process pools and Dask."""
+"""Bakes that survive: parts, resume after SIGKILL (from the journal, CRC-checked), farm jobs, process pools and Dask."""
 
+import json
 import os
 import signal
 import subprocess
@@ -49,26 +50,52 @@ def test_parts_of_another_spec_version_are_recomputed(tmp_path):
     assert out.read_bytes() == reference(tmp_path)
 
 
-def test_sigkill_mid_bake_keeps_previous_output_and_resumes(tmp_path):
-    out = tmp_path / "shot.npz"
-    rigc("bake", SPEC, "--frames", "1:5", "-o", out, check=True)
-    previous = out.read_bytes()
-    parts = tmp_path / "shot.npz.parts"
+def _streamed(parts: Path) -> int:
+    """Frames the interrupted bake's journal says are in its output."""
+    try:
+        return json.loads((parts / "manifest.json").read_text())["stream"]["streamed"]
+    except (OSError, ValueError, KeyError):
+        return 0
+
+
+def _kill_mid_bake(tmp_path, out: Path) -> int:
+    parts = tmp_path / (out.name + ".parts")
     proc = subprocess.Popen([sys.executable, "-m", "rigc.cli", "bake", SPEC, "--frames",
                              "1:6000", "--chunk", "10", "-o", str(out)], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 60
-    while time.time() < deadline and len(list(parts.glob("part_*.npz"))) < 3:
+    while time.time() < deadline and _streamed(parts) < 10:
         time.sleep(0.01)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    finished = len(list(parts.glob("part_*.npz")))
-    assert 3 <= finished < 600, "the bake must be killed part-way"
+    found = _streamed(parts)
+    assert found, f"no journal after the kill: {sorted(p.name for p in parts.glob('*'))}"
+    return found
+
+
+def test_sigkill_mid_bake_keeps_previous_output_and_resumes(tmp_path):
+    out = tmp_path / "shot.npz"
+    rigc("bake", SPEC, "--frames", "1:5", "-o", out, check=True)
+    previous = out.read_bytes()
+    finished = _kill_mid_bake(tmp_path, out)
+    assert 10 <= finished < 6000, "the bake must be killed part-way"
     assert out.read_bytes() == previous  # the previous good output is intact
-    leftovers = [p.name for p in tmp_path.iterdir() if p.name not in ("shot.npz", parts.name)]
+    leftovers = [p.name for p in tmp_path.iterdir() if p.name not in ("shot.npz", "shot.npz.parts")]
     assert leftovers == []  # no truncated output next to it
     resumed = rigc("bake", SPEC, "--frames", "1:6000", "--chunk", "10", "-o", out, check=True)
     assert "resumed from finished parts" in resumed.stdout
+    assert out.read_bytes() == reference(tmp_path, "1:6000")
+
+
+def test_damaged_interrupted_output_is_rebaked_not_trusted(tmp_path):
+    out = tmp_path / "shot.npz"
+    assert _kill_mid_bake(tmp_path, out) >= 10
+    stream = tmp_path / "shot.npz.parts" / "bake.npz.tmp"
+    data = bytearray(stream.read_bytes())
+    data[1000] ^= 0xFF  # in the first mesh's frames, which the journal counts as written
+    stream.write_bytes(bytes(data))
+    resumed = rigc("bake", SPEC, "--frames", "1:6000", "--chunk", "10", "-o", out, check=True)
+    assert "resumed" not in resumed.stdout
     assert out.read_bytes() == reference(tmp_path, "1:6000")
 
 

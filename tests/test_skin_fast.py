@@ -170,3 +170,13 @@ def test_bad_shapes_raise():
     skinner = LinearSkinner([[0]], [[1.0]], [[0.0, 0.0, 0.0]], 1)
     with pytest.raises(ValueError):
         skinner.skin(np.zeros((2, 2, 4, 4)))  # two joints, one expected
+
+
+def test_dtype_none_gives_what_each_path_computes_in():
+    index, weight, points, mats = random_rig(300, 4, 10, seed=17)
+    expected = written_out(index, weight, points, mats)
+    fast = LinearSkinner(index, weight, points, J, dtype=None, fast=True).skin(mats)
+    ref = LinearSkinner(index, weight, points, J, dtype=None, fast=False).skin(mats)
+    assert fast.dtype == np.float32 and ref.dtype == np.float64
+    np.testing.assert_allclose(fast, expected, atol=TOL)
+    np.testing.assert_allclose(ref, expected, atol=1e-9)

@@ -7,7 +7,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rigc.evaluate.ops import EvalContext, Op
-from rigc.kernels.curve import curve_from_arrays, evaluate_curve
+from rigc.kernels.curve import curve_from_arrays
+from rigc.kernels.curve_bank import CurveBank
 
 
 @dataclass
@@ -15,7 +16,8 @@ class AttributeSourcesOp(Op):
     """Writes every attribute's base value; `--set` overrides replace them here.
 
     Static values are written with a frame axis of length 1 (constants are
-    broadcast, never repeated per frame).
+    broadcast, never repeated per frame). Curves are evaluated together, as one
+    CurveBank (a few array operations for all of them).
     """
 
     KIND = "attributeSources"
@@ -25,12 +27,12 @@ class AttributeSourcesOp(Op):
     def run(self, env, ctx: EvalContext) -> None:
         count = len(self.const_values)
         over = ctx.overrides
-        for slot, value in zip(self.outputs[:count], self.const_values):
-            env[slot] = np.array([over.get(slot, value)], dtype=np.float64)
-        if not hasattr(self, "_curves"):
-            self._curves = [curve_from_arrays(c) for c in self.curves]
-        for slot, curve in zip(self.outputs[count:], self._curves):
-            if slot in over:
-                env[slot] = np.array([over[slot]], dtype=np.float64)
-            else:
-                env[slot] = evaluate_curve(curve, ctx.frames)
+        if not hasattr(self, "_bank"):
+            self._bank = CurveBank([curve_from_arrays(c) for c in self.curves])
+            self._consts = np.array(self.const_values, dtype=np.float64).reshape(-1, 1)
+            self._consts.setflags(write=False)  # shared by every chunk: nobody may write
+        for slot, value in zip(self.outputs[:count], self._consts):
+            env[slot] = np.array([over[slot]], dtype=np.float64) if slot in over else value
+        values = self._bank.evaluate(ctx.frames) if self.curves else ()
+        for slot, row in zip(self.outputs[count:], values):
+            env[slot] = np.array([over[slot]], dtype=np.float64) if slot in over else row

@@ -85,8 +85,9 @@ class Program:
         return info.base_slot
 
     def evaluate(self, frames, overrides: dict[str, float] | None = None,
-                 meshes: bool = True) -> Result:
-        """Evaluate a batch of frames in one pass over the ops."""
+                 meshes: bool = True, matrices: bool = True) -> Result:
+        """Evaluate a batch of frames in one pass over the ops (`matrices=False`: a bake
+        wants only the meshes, so the world matrices are neither gathered nor checked)."""
         frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
         slots = {self.resolve_override(k): float(v) for k, v in (overrides or {}).items()}
         env = self._run(self.ops, frames, slots)
@@ -97,10 +98,11 @@ class Program:
                 pts = np.broadcast_to(env[m.slot], (count, m.vertex_count, 3))
                 _check_finite(pts, f"mesh '{m.name}'", frames)
                 out_meshes[m.name] = pts
-        matrices = {n: np.broadcast_to(env[s], (count, 4, 4)) for n, s in self.transforms.items()}
-        for name, mat in matrices.items():
+        worlds = {n: np.broadcast_to(env[s], (count, 4, 4))
+                  for n, s in (self.transforms.items() if matrices else ())}
+        for name, mat in worlds.items():
             _check_finite(mat, f"world matrix of '{name}'", frames)
-        return Result(frames=frames, meshes=out_meshes, matrices=matrices)
+        return Result(frames=frames, meshes=out_meshes, matrices=worlds)
 
     def evaluate_slots(self, frames: np.ndarray, slots, overrides: dict[str, float]) -> dict:
         """Evaluate only what `slots` depend on (overrides already resolved to base slots).
@@ -202,10 +204,16 @@ class Program:
 
 
 def _check_finite(values: np.ndarray, what: str, frames: np.ndarray) -> None:
-    """The last guard: no NaN or inf ever leaves rigc."""
-    bad = ~np.isfinite(values.reshape(len(frames), -1)).all(axis=1)
-    if bad.any():
-        frame = frames[np.argmax(bad)]
-        raise EvalError(f"{what} is not finite at frame {frame:g}")
+    """The last guard: no NaN or inf ever leaves rigc.
 
-
+    One pass: a frame's sum is finite exactly when all its values are, unless the
+    sum overflows — such frames alone are checked value by value.
+    """
+    rows = values.reshape(len(frames), -1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        suspect = ~np.isfinite(rows.sum(axis=1))
+    if suspect.any():
+        bad = suspect.copy()
+        bad[suspect] = ~np.isfinite(rows[suspect]).all(axis=1)
+        if bad.any():
+            raise EvalError(f"{what} is not finite at frame {frames[np.argmax(bad)]:g}")

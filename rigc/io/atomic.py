@@ -5,6 +5,10 @@ Data goes to a temporary file in the target's own folder (so the final
 `os.replace` is a same-filesystem rename, atomic on POSIX and Windows), is
 flushed and fsync'ed, and only then renamed over the target. On any
 exception the temporary file is removed and the previous file is untouched.
+
+`durable=False` skips the fsyncs (still atomic against a killed process, not
+against a power cut) for files that are caches validated when read back: a
+bake's parts and journal. Every deliverable is durable.
 """
 
 from __future__ import annotations
@@ -62,7 +66,8 @@ def _fsync_dir(folder: Path) -> None:
 
 
 @contextmanager
-def atomic_write(path: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO[Any]]:
+def atomic_write(path: str | os.PathLike[str], mode: str = "wb",
+                 durable: bool = True) -> Iterator[IO[Any]]:
     """Yield a file object whose contents replace `path` only if the block succeeds.
 
     `mode` is "wb" (bytes) or "w"/"wt" (UTF-8 text, platform newlines).
@@ -85,28 +90,38 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO[
         with tmp:
             yield tmp
             tmp.flush()
-            os.fsync(tmp.fileno())
-        os.chmod(tmp.name, _final_mode(target))
-        os.replace(tmp.name, target)
+            if durable:
+                os.fsync(tmp.fileno())
+        commit_file(tmp.name, target, durable)
     except BaseException:
         with suppress(FileNotFoundError):
             os.unlink(tmp.name)
         raise
-    _fsync_dir(target.parent)
 
 
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
+def commit_file(done: str | os.PathLike[str], target: str | os.PathLike[str],
+                durable: bool = True) -> None:
+    """Rename a finished (already flushed) file over `target`, keeping target's mode."""
+    target = Path(target)
+    os.chmod(done, _final_mode(target))
+    os.replace(done, target)
+    if durable:
+        _fsync_dir(target.parent)
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes, durable: bool = True) -> None:
     """Atomically replace `path` with `data`."""
-    with atomic_write(path, "wb") as f:
+    with atomic_write(path, "wb", durable) as f:
         f.write(data)
 
 
-def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
+def atomic_write_text(path: str | os.PathLike[str], text: str, durable: bool = True) -> None:
     """Atomically replace `path` with `text` as UTF-8, newlines written verbatim."""
-    atomic_write_bytes(path, text.encode("utf-8"))
+    atomic_write_bytes(path, text.encode("utf-8"), durable)
 
 
-def atomic_save_npz(path: str | os.PathLike[str], arrays: Mapping[str, np.ndarray]) -> None:
+def atomic_save_npz(path: str | os.PathLike[str], arrays: Mapping[str, np.ndarray],
+                    durable: bool = True) -> None:
     """Atomically write an uncompressed .npz that `np.load` reads.
 
     Written member by member (what `np.savez` does internally) rather than
@@ -115,7 +130,8 @@ def atomic_save_npz(path: str | os.PathLike[str], arrays: Mapping[str, np.ndarra
     refused (no pickles in rigc's caches), and member timestamps are fixed:
     the same arrays always give the same bytes.
     """
-    with atomic_write(path, "wb") as f, zipfile.ZipFile(f, mode="w", allowZip64=True) as zf:
+    with atomic_write(path, "wb", durable) as f, \
+            zipfile.ZipFile(f, mode="w", allowZip64=True) as zf:
         for name, array in arrays.items():
             info = zipfile.ZipInfo(f"{name}.npy", date_time=_NPZ_DATE)
             with zf.open(info, mode="w", force_zip64=True) as member:

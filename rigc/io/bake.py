@@ -1,28 +1,35 @@
-"""Bakes: evaluate a frame range in chunks ("parts") and assemble one npz.
+"""Bakes: evaluate a frame range in chunks and stream them into one npz.
 
 Layout (a contract: scripts depend on it): one float32 array per mesh,
 named after the mesh, shape (frames, vertices, 3), world positions in spec
 units in the mesh's vertex order; plus a float64 array `frames`. Stored
 uncompressed, with fixed zip timestamps, so the same bake is byte-identical.
 
-Every bake, local or on a farm, goes through the same steps:
-1. plan: frames not covered by valid parts already in `OUT.npz.parts/` are
-   split into chunks (so an interrupted bake resumes, skipping finished parts);
-2. each chunk is evaluated and written atomically as its own part file
-   (`part_<first>_<last>.npz`), by this process, a process pool or Dask;
-   rigs with simulation ops run their chunks in order in one task;
-3. `manifest.json` in the parts folder records every finished part, and is
-   rewritten after each;
-4. the parts are streamed into `OUT.npz` (written to a temporary file and
-   renamed), and the parts folder is removed.
-A farm job (`part_of=True`) does step 2 for its frames only.
+How (every byte is written once; `OUT.npz.parts/` is the working folder):
+1. plan: an interrupted bake's output (`bake.npz.tmp`, whose journal
+   `manifest.json` says how many frames it holds, re-checked by CRC) is
+   resumed; valid farm parts (`part_<first>_<last>.npz`) after it are reused;
+   the rest is cut into chunks;
+2. with an executor (process pool, Dask) the chunks become parts first;
+3. in frame order, each chunk is evaluated (or read from its part) and
+   written in place into `bake.npz.tmp` (rigc.io.npz_stream), and the
+   journal is rewritten;
+4. the zip headers are written, the file fsync'ed and renamed to `OUT.npz`,
+   and the parts folder removed. A killed bake leaves the previous `OUT.npz`
+   untouched. Parts and journal are caches checked when read, so they are
+   not fsync'ed; the output is.
+A farm job (`part_of=True`) writes only its frames' part.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import queue
 import shutil
 import sys
+import threading
+import time
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,10 +38,12 @@ import numpy as np
 
 from rigc import __version__
 from rigc.evaluate.program import Program
-from rigc.io.atomic import atomic_save_npz, atomic_write, atomic_write_text
+from rigc.io.atomic import atomic_save_npz, atomic_write_text, commit_file
+from rigc.io.npz_stream import Member, NpzStream
 
 CHUNK_BYTES = 64 * 1024 * 1024  # float64 evaluation buffer per chunk
-_DATE = (1980, 1, 1, 0, 0, 0)
+STREAM = "bake.npz.tmp"  # the output being filled, inside the parts folder
+JOURNAL_SECONDS = 1.0  # at most this much finished work is lost when a bake is killed
 
 
 def chunk_size(program: Program) -> int:
@@ -52,19 +61,34 @@ def part_path(folder: Path, frames: np.ndarray) -> Path:
 
 @dataclass
 class BakePlan:
+    """What a bake still has to do. `streamed` frames are already in the output being
+    filled (an interrupted bake's); `done` are valid parts for later frames; `todo`
+    are the index ranges to evaluate, in chunks."""
+
     frames: np.ndarray
+    streamed: int = 0
+    stream_state: dict | None = None
     done: list[tuple[int, int, Path]] = field(default_factory=list)  # (start, stop, part)
-    todo: list[tuple[int, int]] = field(default_factory=list)  # index ranges to evaluate
+    todo: list[tuple[int, int]] = field(default_factory=list)
 
-    def ordered_parts(self, folder: Path) -> list[Path]:
-        spans = self.done + [(a, b, part_path(folder, self.frames[a:b])) for a, b in self.todo]
-        return [p for _, _, p in sorted(spans)]
+    @property
+    def resumed(self) -> int:
+        return self.streamed + sum(b - a for a, b, _ in self.done)
+
+    def spans(self) -> list[tuple[int, int, Path | None]]:
+        """Everything after the streamed prefix, in frame order: a part or None (evaluate)."""
+        return sorted(self.done + [(a, b, None) for a, b in self.todo], key=lambda s: s[0])
 
 
-def plan(program: Program, frames: np.ndarray, folder: Path, chunk: int) -> BakePlan:
-    """Reuse valid parts that match a contiguous run of `frames`; chunk the rest."""
+def plan(program: Program, frames: np.ndarray, folder: Path, chunk: int,
+         members: list[Member]) -> BakePlan:
+    """Resume an interrupted bake's output, reuse valid parts after it; chunk the rest."""
     result = BakePlan(frames=frames)
+    journal = _read_journal(folder, program, frames, members)
+    if journal is not None:
+        result.streamed, result.stream_state = journal["streamed"], journal["state"]
     covered = np.zeros(len(frames), dtype=bool)
+    covered[:result.streamed] = True
     for path in sorted(folder.glob("part_*.npz")) if folder.is_dir() else []:
         meta = read_part_meta(path)
         if meta is None or meta["spec_hash"] != program.spec_hash:
@@ -101,52 +125,86 @@ def read_part_meta(path: Path) -> dict | None:
         return None  # a damaged or foreign file is simply recomputed
 
 
+def _read_part(path: Path, names: list[str]) -> dict[str, np.ndarray] | None:
+    """A part's meshes, or None if it cannot be read whole (its CRCs are checked)."""
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            return {n: npz[n] for n in names}
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError):
+        return None
+
+
+def _evaluate(program: Program, frames: np.ndarray,
+              overrides: dict[str, float] | None) -> dict[str, np.ndarray]:
+    result = program.evaluate(frames, overrides, matrices=False)
+    return {name: np.asarray(p, dtype=np.float32) for name, p in result.meshes.items()}
+
+
 def write_part(program: Program, frames: np.ndarray, folder: Path,
                overrides: dict[str, float] | None) -> Path:
-    """Evaluate one chunk and write it atomically as a part file."""
-    result = program.evaluate(frames, overrides)
-    arrays = {name: np.asarray(p, dtype=np.float32) for name, p in result.meshes.items()}
+    """Evaluate one chunk and write it atomically as a part file (a farm job's output)."""
+    arrays = _evaluate(program, frames, overrides)
     arrays["frames"] = np.asarray(frames, dtype=np.float64)
     meta = {"rigc": __version__, "spec_hash": program.spec_hash}
     arrays["__meta__"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     path = part_path(folder, frames)
-    atomic_save_npz(path, arrays)
+    atomic_save_npz(path, arrays, durable=False)  # a cache: validated when read back
     return path
 
 
-def write_manifest(folder: Path, program: Program, frames: np.ndarray, done: list[Path],
-                   complete: bool) -> None:
+def _members(program: Program, frames: np.ndarray) -> list[Member]:
+    return [Member(m.name, "<f4", (len(frames), m.vertex_count, 3)) for m in program.meshes] \
+        + [Member("frames", "<f8", (len(frames),))]
+
+
+def _frames_key(frames: np.ndarray) -> str:
+    return hashlib.sha256(np.ascontiguousarray(frames, dtype="<f8").tobytes()).hexdigest()
+
+
+def _write_journal(folder: Path, program: Program, frames: np.ndarray, members: list[Member],
+                   streamed: int, state: dict, parts: list[Path]) -> None:
+    """manifest.json: what is finished, rewritten (atomically, not fsync'ed) after each chunk."""
     data = {"rigc": __version__, "spec_hash": program.spec_hash,
             "frames": {"first": float(frames[0]), "last": float(frames[-1]),
-                       "count": int(len(frames))},
-            "parts": sorted(p.name for p in done), "complete": complete}
-    atomic_write_text(folder / "manifest.json", json.dumps(data, indent=1) + "\n")
+                       "count": int(len(frames)), "sha256": _frames_key(frames)},
+            "members": [[m.name, m.dtype, list(m.shape)] for m in members],
+            "parts": sorted(p.name for p in parts),
+            "stream": {"file": STREAM, "streamed": streamed, "state": state}}
+    atomic_write_text(folder / "manifest.json", json.dumps(data, indent=1) + "\n",
+                      durable=False)
 
 
-def assemble(parts: list[Path], out: Path, meshes: list[tuple[str, int]],
-             frames: np.ndarray) -> None:
-    """Stream parts (in frame order) into one uncompressed npz, atomically."""
-    with atomic_write(out) as fh:
-        with zipfile.ZipFile(fh, mode="w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
-            for name, count in meshes:
-                info = zipfile.ZipInfo(f"{name}.npy", date_time=_DATE)
-                with zf.open(info, "w", force_zip64=True) as dst:
-                    header = {"descr": "<f4", "fortran_order": False,
-                              "shape": (len(frames), count, 3)}
-                    np.lib.format.write_array_header_1_0(dst, header)
-                    for part in parts:
-                        with np.load(part, allow_pickle=False) as npz:
-                            dst.write(np.ascontiguousarray(npz[name], dtype="<f4").tobytes())
-            info = zipfile.ZipInfo("frames.npy", date_time=_DATE)
-            with zf.open(info, "w", force_zip64=True) as dst:
-                np.lib.format.write_array(dst, np.asarray(frames, dtype=np.float64),
-                                          allow_pickle=False)
+def _read_journal(folder: Path, program: Program, frames: np.ndarray,
+                  members: list[Member]) -> dict | None:
+    """The interrupted output's progress, if it belongs to this bake and its bytes check out."""
+    try:
+        data = json.loads((folder / "manifest.json").read_text())
+        stream = data["stream"]
+        ok = (data["spec_hash"] == program.spec_hash
+              and data["frames"]["sha256"] == _frames_key(frames)
+              and data["members"] == [[m.name, m.dtype, list(m.shape)] for m in members]
+              and 0 < int(stream["streamed"]) <= len(frames))
+        if not ok or not _stream_intact(folder / STREAM, members, stream["state"]):
+            return None
+        return {"streamed": int(stream["streamed"]), "state": stream["state"]}
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _stream_intact(path: Path, members: list[Member], state: dict) -> bool:
+    """Re-read what the journal says is written and compare CRCs (cheap next to a re-bake)."""
+    with NpzStream(path, members, state) as probe:
+        return probe.verify()
 
 
 def bake(program: Program, frames: np.ndarray, out: str | Path,
          overrides: dict[str, float] | None = None, progress: bool | None = None,
-         chunk: int | None = None, executor=None, part_of: bool = False) -> BakePlan:
-    """Bake `frames` to `out` (or, with part_of, write only this job's part)."""
+         chunk: int | None = None, executor=None, part_of: bool = False,
+         durable: bool = True) -> BakePlan:
+    """Bake `frames` to `out` (or, with part_of, write only this job's part).
+
+    `durable=False` skips the final fsync (benchmarks: it measures the disk, ~330 MB/s
+    here, not rigc); the rename is atomic either way."""
     out = Path(out)
     frames = np.asarray(frames, dtype=np.float64)
     folder = parts_folder(out)
@@ -154,23 +212,104 @@ def bake(program: Program, frames: np.ndarray, out: str | Path,
         write_part(program, frames, folder, overrides)
         return BakePlan(frames=frames)
     chunk = chunk or chunk_size(program)
-    the_plan = plan(program, frames, folder, chunk)
+    members = _members(program, frames)
+    the_plan = plan(program, frames, folder, chunk, members)
     _prefer_fast_kernels(program, len(frames))
-    done = [p for _, _, p in the_plan.done]
     show = sys.stderr.isatty() if progress is None else progress
     with _progress(show, len(frames), program.name) as advance:
-        advance(sum(b - a for a, b, _ in the_plan.done))
-        chunks = [frames[a:b] for a, b in the_plan.todo]
-        runner = executor or run_sequential
-        for path, count in runner(program, chunks, folder, overrides):
-            done.append(path)
-            write_manifest(folder, program, frames, done, complete=False)
-            advance(count)
-    write_manifest(folder, program, frames, done, complete=True)
-    assemble(the_plan.ordered_parts(folder), out,
-             [(m.name, m.vertex_count) for m in program.meshes], frames)
+        advance(the_plan.resumed)
+        if executor is not None and the_plan.todo:
+            chunks = [frames[a:b] for a, b in the_plan.todo]
+            for path, count in executor(program, chunks, folder, overrides):
+                meta = read_part_meta(Path(path))
+                a = int(np.flatnonzero(frames == meta["frames"][0])[0])
+                the_plan.done.append((a, a + count, Path(path)))
+                advance(count)
+            the_plan.todo = []
+        _fill(program, the_plan, folder, members, overrides, advance, durable)
+    commit_file(folder / STREAM, out, durable)
     shutil.rmtree(folder, ignore_errors=True)
     return the_plan
+
+
+def _fill(program: Program, the_plan: BakePlan, folder: Path, members: list[Member],
+          overrides: dict[str, float] | None, advance, durable: bool) -> None:
+    """Write every span after the streamed prefix into the output, in frame order.
+
+    A writer thread does the writes, CRCs and journal (zlib and pwrite release
+    the GIL) while this thread evaluates the next chunk; at most one chunk
+    waits in between, so memory stays at two chunks.
+    """
+    frames, names = the_plan.frames, [m.name for m in members[:-1]]
+    folder.mkdir(parents=True, exist_ok=True)
+    parts = [p for _, _, p in the_plan.done]
+    with NpzStream(folder / STREAM, members, the_plan.stream_state) as stream:
+        if stream.written["frames"] == 0:
+            stream.write("frames", frames)
+        journal = _Journal(lambda b: _write_journal(folder, program, frames, members, b,
+                                                    stream.state(), parts))
+        with _Writer(stream, names, journal) as writer:
+            for a, b, part in the_plan.spans():
+                arrays = _read_part(part, names) if part is not None else None
+                if arrays is None:
+                    arrays = _evaluate(program, frames[a:b], overrides)
+                    if part is None:
+                        advance(b - a)
+                writer.put(arrays, b)
+        stream.finish(durable)
+
+
+class _Journal:
+    """Rewrite the journal after the first chunk, then at most every JOURNAL_SECONDS:
+    renames are not free (each commits the file system's journal)."""
+
+    def __init__(self, write):
+        self.write, self.last = write, None
+
+    def __call__(self, streamed: int) -> None:
+        now = time.monotonic()
+        if self.last is None or now - self.last >= JOURNAL_SECONDS:
+            self.write(streamed)
+            self.last = now
+
+
+class _Writer:
+    """One background thread writing chunks into the stream, in order."""
+
+    def __init__(self, stream: NpzStream, names: list[str], journal: _Journal):
+        self.stream, self.names, self.journal = stream, names, journal
+        self.queue: queue.Queue = queue.Queue(maxsize=1)
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._loop, name="rigc-bake-writer", daemon=True)
+
+    def _loop(self) -> None:
+        while (item := self.queue.get()) is not None:
+            if self.error is None:
+                try:
+                    arrays, streamed = item
+                    for name in self.names:
+                        self.stream.write(name, arrays[name])
+                    self.journal(streamed)
+                except BaseException as exc:  # handed to the evaluating thread
+                    self.error = exc
+
+    def put(self, arrays: dict[str, np.ndarray], streamed: int) -> None:
+        self._raise()
+        self.queue.put((arrays, streamed))
+
+    def _raise(self) -> None:
+        if self.error is not None:
+            raise self.error
+
+    def __enter__(self) -> _Writer:
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.queue.put(None)
+        self.thread.join()
+        if exc[0] is None:
+            self._raise()
 
 
 def _prefer_fast_kernels(program: Program, frames: int) -> None:
@@ -181,12 +320,6 @@ def _prefer_fast_kernels(program: Program, frames: int) -> None:
     work = frames * sum(m.vertex_count for m in program.meshes)
     if skin_fast.DEFAULT is None and work >= 25_000_000:
         skin_fast.DEFAULT = True
-
-
-def run_sequential(program: Program, chunks, folder: Path, overrides):
-    """The in-process executor: chunks in order (simulation state carries over)."""
-    for frames in chunks:
-        yield write_part(program, frames, folder, overrides), len(frames)
 
 
 class _progress:

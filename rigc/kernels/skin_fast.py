@@ -109,7 +109,10 @@ class LinearSkinner:
     tables are cached until different points arrive, or per-frame (F, V, 3),
     as skin.skin_dynamic. `points` may be None at construction if every call
     passes them. `fast`: None chooses (use_fast: DEFAULT, else the call's
-    size), True needs numba, False is the reference.
+    size), True needs numba, False is the reference. `dtype` None means "as
+    computed": float32 from the compiled kernels (whose arithmetic is float32,
+    so float64 would only double the bytes a bake moves), float64 from the
+    reference.
     """
 
     def __init__(self, index: ArrayLike, weight: ArrayLike, points: ArrayLike | None,
@@ -121,7 +124,8 @@ class LinearSkinner:
                              "the same (V, K)")
         if self.index.size and (self.index.min() < 0 or self.index.max() >= joints):
             raise ValueError(f"influence index out of range [0, {joints})")
-        self.joints, self.dtype, self.fast = int(joints), np.dtype(dtype), fast
+        self.joints, self.fast = int(joints), fast
+        self.dtype = None if dtype is None else np.dtype(dtype)
         self._weight32 = self.weight.astype(np.float32)
         self.points = None
         self._bound = self._operator = self._csr = None
@@ -192,17 +196,22 @@ class LinearSkinner:
     def _deliver(self, result: np.ndarray, out: np.ndarray | None) -> np.ndarray:
         """A reference result as the fast path's: contiguous `dtype`, in `out` if given."""
         if out is None:
-            return np.ascontiguousarray(result, dtype=self.dtype)
-        self._output(len(result), out)[...] = result
+            return np.ascontiguousarray(result, dtype=_or(self.dtype, np.float64))
+        self._output(len(result), out, np.float64)[...] = result
         return out
 
-    def _output(self, frames: int, out: np.ndarray | None) -> np.ndarray:
-        shape = (frames, self.vertices, 3)
+    def _output(self, frames: int, out: np.ndarray | None, computed=np.float32) -> np.ndarray:
+        shape, dtype = (frames, self.vertices, 3), _or(self.dtype, computed)
         if out is None:
-            return np.empty(shape, self.dtype)
-        if out.shape != shape or out.dtype != self.dtype or not out.flags.c_contiguous:
-            raise ValueError(f"out must be C-contiguous {shape} {self.dtype}")
+            return np.empty(shape, dtype)
+        if out.shape != shape or out.dtype != dtype or not out.flags.c_contiguous:
+            raise ValueError(f"out must be C-contiguous {shape} {dtype}")
         return out
+
+
+def _or(dtype: np.dtype | None, default) -> np.dtype:
+    """`dtype`, or `default` if None (a dtype's truth value is its field count: never `or`)."""
+    return np.dtype(default) if dtype is None else dtype
 
 
 def threads() -> int:

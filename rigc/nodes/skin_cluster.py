@@ -147,7 +147,7 @@ class SkinClusterOp(Op):
 
         if getattr(self, "_skinner", None) is None:
             self._skinner = skin_fast.LinearSkinner(self.index, self.weight, None,
-                                                    len(self.bind_inverse))
+                                                    len(self.bind_inverse), dtype=None)
         return self._skinner.skin(mats, points)
 
 
