@@ -13,7 +13,8 @@ import platform
 import sys
 from pathlib import Path
 
-SUITES = ["bench_core", "bench_skin", "bench_expr", "bench_ik", "bench_ik_rig", "bench_shapes", "bench_flesh"]
+SUITES = ["bench_core", "bench_skin", "bench_expr", "bench_ik", "bench_ik_rig", "bench_shapes",
+          "bench_flesh", "bench_production"]
 
 
 def machine() -> dict:

@@ -17,3 +17,5 @@ def test_quick_benchmarks_run(tmp_path):
     assert any(c["case"].startswith("skin linear") for c in cases)
     assert all(c["frames_per_s"] > 0 and c["speedup"] > 0 for c in cases)
     assert data["machine"]["cores"] >= 1
+    production = data["suites"]["bench_production"]
+    assert production["counts"]["spline_iks"] == 2 and production["counts"]["muscles"] > 0

@@ -180,3 +180,34 @@ def test_dtype_none_gives_what_each_path_computes_in():
     assert fast.dtype == np.float32 and ref.dtype == np.float64
     np.testing.assert_allclose(fast, expected, atol=TOL)
     np.testing.assert_allclose(ref, expected, atol=1e-9)
+
+
+def test_gather_and_sparse_reference_paths_agree_with_the_written_out_sum(monkeypatch):
+    index, weight, points, mats = random_rig(700, 4, 6, seed=19)
+    moving = points + np.random.default_rng(19).normal(0.0, 3.0, (6, 700, 3))
+    expected, expected_moving = written_out(index, weight, points, mats), np.stack(
+        [written_out(index, weight, moving[f], mats[f:f + 1])[0] for f in range(6)])
+    for limit in (1 << 30, 0):  # everything gathered, then everything through scipy.sparse
+        monkeypatch.setattr(skin, "GATHER_WORK", limit)
+        skinner = LinearSkinner(index, weight, points, J, fast=False)
+        np.testing.assert_allclose(skinner.skin(mats), expected, atol=1e-9)
+        np.testing.assert_allclose(skinner.skin(mats, moving), expected_moving, atol=1e-9)
+
+
+def test_a_single_frame_does_not_import_scipy():
+    code = ("import sys, numpy as np; from rigc.kernels.skin_fast import LinearSkinner;"
+            "m = np.tile(np.eye(4), (1, 3, 1, 1)); s = LinearSkinner([[0, 1]] * 5, [[.5, .5]] * 5,"
+            " np.ones((5, 3)), 3); s.skin(m); print('scipy.sparse' in sys.modules)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert res.stdout.strip() == "False"
+
+
+def test_float32_per_frame_points_are_read_as_they_are():
+    index, weight, points, mats = random_rig(500, 4, 8, seed=23)
+    moving = (points + np.random.default_rng(23).normal(0.0, 2.0, (8, 500, 3)))
+    expected = np.stack([written_out(index, weight, moving[f], mats[f:f + 1])[0]
+                         for f in range(8)])
+    for fast in (True, False):
+        out = LinearSkinner(index, weight, None, J, fast=fast).skin(mats,
+                                                                    moving.astype(np.float32))
+        np.testing.assert_allclose(out, expected, atol=TOL)

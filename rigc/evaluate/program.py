@@ -124,9 +124,54 @@ class Program:
         return self._run([op for i, op in enumerate(self.ops) if i in needed],
                          np.asarray(frames, dtype=np.float64), overrides)
 
-    def _run(self, ops, frames: np.ndarray, overrides: dict[str, float]) -> dict:
+    def evaluate_chunks(self, frames, overrides: dict[str, float] | None = None,
+                        mesh_chunk: int | None = None):
+        """Yield (start, stop, meshes) over `frames`, for bakes of many frames.
+
+        The rig part (curves, transforms, expressions, constraints, IK: small
+        arrays) is evaluated for all of `frames` in one pass, so its per-op cost
+        is paid once per batch; the mesh part (every op that reads or writes mesh
+        points, and all that depends on them) runs in sub-chunks of `mesh_chunk`
+        frames, so mesh-sized arrays stay small. Same values as evaluate().
+        """
+        frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
+        slots = {self.resolve_override(k): float(v) for k, v in (overrides or {}).items()}
+        rig, mesh, wanted = self.stages()
+        count = len(frames)
+        step = max(1, mesh_chunk or count)
+        shared = self._run(rig, frames, slots)
+        for a in range(0, count, step):
+            b = min(count, a + step)
+            env = {k: shared[k][a:b] if len(shared[k]) == count else shared[k]
+                   for k in wanted if k in shared}
+            env = self._run(mesh, frames[a:b], slots, env)
+            out = {}
+            for m in self.meshes:
+                pts = np.broadcast_to(env[m.slot], (b - a, m.vertex_count, 3))
+                _check_finite(pts, f"mesh '{m.name}'", frames[a:b])
+                out[m.name] = pts
+            yield a, b, out
+
+    def stages(self) -> tuple[list[Op], list[Op], set[str]]:
+        """(rig ops, mesh ops, the rig slots mesh ops read), split once: an op is in the
+        mesh part if it reads or writes a mesh's points or reads what a mesh op wrote."""
+        if getattr(self, "_stages", None) is None:
+            rig, mesh, heavy = [], [], set()
+            for op in self.ops:
+                if any(".points@" in s for s in op.outputs) or any(
+                        s in heavy or ".points@" in s for s in op.inputs):
+                    mesh.append(op)
+                    heavy.update(op.outputs)
+                else:
+                    rig.append(op)
+            wanted = {s for op in mesh for s in op.inputs} - heavy
+            self._stages = (rig, mesh, wanted)
+        return self._stages
+
+    def _run(self, ops, frames: np.ndarray, overrides: dict[str, float],
+             env: dict[str, np.ndarray] | None = None) -> dict:
         ctx = EvalContext(frames=frames, fps=self.fps, overrides=overrides, program=self)
-        env: dict[str, np.ndarray] = {}
+        env = {} if env is None else env
         with np.errstate(all="ignore"):
             for op in ops:
                 op.run(env, ctx)

@@ -31,6 +31,7 @@ import sys
 import threading
 import time
 import zipfile
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,14 +42,27 @@ from rigc.evaluate.program import Program
 from rigc.io.atomic import atomic_save_npz, atomic_write_text, commit_file
 from rigc.io.npz_stream import Member, NpzStream
 
-CHUNK_BYTES = 64 * 1024 * 1024  # float64 evaluation buffer per chunk
+CHUNK_BYTES = 64 * 1024 * 1024  # float64 evaluation buffer per mesh sub-chunk
+RIG_BYTES = 256 * 1024 * 1024  # the rig part's slots per pass
+MAX_RIG_FRAMES = 1000
 STREAM = "bake.npz.tmp"  # the output being filled, inside the parts folder
 JOURNAL_SECONDS = 1.0  # at most this much finished work is lost when a bake is killed
 
 
 def chunk_size(program: Program) -> int:
+    """Frames per mesh sub-chunk: ~CHUNK_BYTES of float64 points."""
     verts = max(1, sum(m.vertex_count for m in program.meshes))
     return int(max(1, min(2000, CHUNK_BYTES // (verts * 3 * 8))))
+
+
+def rig_chunk_size(program: Program) -> int:
+    """Frames per part and per pass of the rig (Program.evaluate_chunks): as many as
+    RIG_BYTES of its slots allow (a world matrix is 128 bytes a frame, a scalar 8), up
+    to MAX_RIG_FRAMES, and never fewer than a mesh sub-chunk."""
+    rig, _, _ = program.stages()
+    per_frame = sum(128 if s.endswith("worldMatrix") else 8 for op in rig for s in op.outputs)
+    frames = min(MAX_RIG_FRAMES, RIG_BYTES // max(1, per_frame))
+    return int(max(chunk_size(program), frames))
 
 
 def parts_folder(out: Path) -> Path:
@@ -134,16 +148,17 @@ def _read_part(path: Path, names: list[str]) -> dict[str, np.ndarray] | None:
         return None
 
 
-def _evaluate(program: Program, frames: np.ndarray,
-              overrides: dict[str, float] | None) -> dict[str, np.ndarray]:
-    result = program.evaluate(frames, overrides, matrices=False)
-    return {name: np.asarray(p, dtype=np.float32) for name, p in result.meshes.items()}
+def _evaluate(program: Program, frames: np.ndarray, overrides: dict[str, float] | None):
+    """Yield (start, stop, float32 meshes) of `frames`, in mesh sub-chunks."""
+    for a, b, meshes in program.evaluate_chunks(frames, overrides, chunk_size(program)):
+        yield a, b, {name: np.asarray(p, dtype=np.float32) for name, p in meshes.items()}
 
 
 def write_part(program: Program, frames: np.ndarray, folder: Path,
                overrides: dict[str, float] | None) -> Path:
     """Evaluate one chunk and write it atomically as a part file (a farm job's output)."""
-    arrays = _evaluate(program, frames, overrides)
+    pieces = [m for _, _, m in _evaluate(program, frames, overrides)]
+    arrays = {name: np.concatenate([p[name] for p in pieces]) for name in pieces[0]}
     arrays["frames"] = np.asarray(frames, dtype=np.float64)
     meta = {"rigc": __version__, "spec_hash": program.spec_hash}
     arrays["__meta__"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
@@ -211,12 +226,12 @@ def bake(program: Program, frames: np.ndarray, out: str | Path,
     if part_of:
         write_part(program, frames, folder, overrides)
         return BakePlan(frames=frames)
-    chunk = chunk or chunk_size(program)
+    chunk = chunk or rig_chunk_size(program)
     members = _members(program, frames)
     the_plan = plan(program, frames, folder, chunk, members)
-    _prefer_fast_kernels(program, len(frames))
     show = sys.stderr.isatty() if progress is None else progress
-    with _progress(show, len(frames), program.name) as advance:
+    with _fast_kernels_for(program, len(frames)), \
+            _progress(show, len(frames), program.name) as advance:
         advance(the_plan.resumed)
         if executor is not None and the_plan.todo:
             chunks = [frames[a:b] for a, b in the_plan.todo]
@@ -251,11 +266,13 @@ def _fill(program: Program, the_plan: BakePlan, folder: Path, members: list[Memb
         with _Writer(stream, names, journal) as writer:
             for a, b, part in the_plan.spans():
                 arrays = _read_part(part, names) if part is not None else None
-                if arrays is None:
-                    arrays = _evaluate(program, frames[a:b], overrides)
+                if arrays is not None:
+                    writer.put(arrays, b)
+                    continue
+                for start, stop, arrays in _evaluate(program, frames[a:b], overrides):
+                    writer.put(arrays, a + stop)
                     if part is None:
-                        advance(b - a)
-                writer.put(arrays, b)
+                        advance(stop - start)
         stream.finish(durable)
 
 
@@ -312,14 +329,21 @@ class _Writer:
             self._raise()
 
 
-def _prefer_fast_kernels(program: Program, frames: int) -> None:
-    """Long bakes amortise numba's start-up (~1 s): use the compiled skinning kernels
-    (rigc.kernels.skin_fast) unless the user chose with RIGC_FAST."""
+@contextmanager
+def _fast_kernels_for(program: Program, frames: int):
+    """Long bakes amortise numba's start-up (~1 s): during the bake, use the compiled
+    skinning kernels (rigc.kernels.skin_fast) unless the user chose with RIGC_FAST;
+    afterwards the process's setting is what it was."""
     from rigc.kernels import skin_fast
 
+    before = skin_fast.DEFAULT
     work = frames * sum(m.vertex_count for m in program.meshes)
-    if skin_fast.DEFAULT is None and work >= 25_000_000:
+    if before is None and work >= 25_000_000:
         skin_fast.DEFAULT = True
+    try:
+        yield
+    finally:
+        skin_fast.DEFAULT = before
 
 
 class _progress:

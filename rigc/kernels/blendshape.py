@@ -11,8 +11,12 @@ sparse (3V × S) product for the whole batch.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy import sparse
+
+if TYPE_CHECKING:
+    from scipy import sparse
 
 
 def inbetween_coefficients(weight: np.ndarray, knots: np.ndarray) -> np.ndarray:
@@ -37,6 +41,8 @@ def delta_matrix(index: np.ndarray, delta: np.ndarray, ptr: np.ndarray,
     shapes = len(ptr) - 1
     cols = np.repeat(np.arange(shapes), np.diff(ptr))
     rows = (np.asarray(index, dtype=np.int64)[:, None] * 3 + np.arange(3)).reshape(-1)
+    from scipy import sparse  # lazily: ~0.2 s to import, more than a pose's evaluation
+
     m = sparse.coo_matrix((np.asarray(delta, dtype=np.float64).reshape(-1),
                            (rows, np.repeat(cols, 3))), shape=(3 * vertices, shapes))
     return m.tocsr()

@@ -5,7 +5,10 @@
 With constant bind-space points the whole batch is one sparse product:
 S (V × 4J) holds w_vj·[p_v,1] and multiplies the (4J × 3F) stack of every
 frame's skinning matrices. With per-frame points (blend shapes upstream) the
-blended per-vertex matrices Σ w·M are formed first.
+blended per-vertex matrices Σ w·M are formed first. Small batches (a pose)
+take `skin_gather` instead: the same sum by gathering each influence's
+matrices, in plain numpy — importing scipy.sparse costs more (~0.2 s) than a
+pose's whole evaluation.
 """
 
 from __future__ import annotations
@@ -51,3 +54,19 @@ def skin_dynamic(weights_csr, skin_matrices: np.ndarray, points: np.ndarray) -> 
     blended = (weights_csr @ m).reshape(-1, f, 3, 4).transpose(1, 0, 2, 3)  # (F,V,3,4)
     pts = np.broadcast_to(points, (f,) + points.shape[1:])
     return np.einsum("fvij,fvj->fvi", blended[..., :3], pts) + blended[..., 3]
+
+
+GATHER_WORK = 1 << 18  # vertex-frames up to which skin_gather is used (~25 MB temporaries)
+
+
+def skin_gather(index: np.ndarray, weight: np.ndarray, points: np.ndarray,
+                skin_matrices: np.ndarray) -> np.ndarray:
+    """Σ_k w_k · M_{j_k} · [p, 1] for points (V,3) or (F|1,V,3) -> (F,V,3), no scipy."""
+    mats = skin_matrices[:, :, :3, :]
+    pts = points[None] if points.ndim == 2 else points
+    out = 0.0
+    for k in range(index.shape[1]):
+        m = mats[:, index[:, k]]  # (F,V,3,4)
+        moved = np.matmul(m[..., :3], pts[..., None])[..., 0] + m[..., 3]
+        out = out + weight[None, :, k, None] * moved
+    return np.broadcast_to(out, (max(len(mats), len(pts)),) + out.shape[1:])

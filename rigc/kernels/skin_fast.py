@@ -149,10 +149,12 @@ class LinearSkinner:
         if mats.ndim != 4 or mats.shape[1:] != (self.joints, 4, 4):
             raise ValueError(f"skin matrices {mats.shape}, expected (F, {self.joints}, 4, 4)")
         if points is not None:
-            points = np.asarray(points, dtype=np.float64)
+            points = np.asarray(points)
+            if points.dtype != np.float32:  # float32 (a fast blend-shape stage) stays so
+                points = points.astype(np.float64, copy=False)
             if points.ndim == 3 and points.shape[0] > 1:
                 return self._dynamic(mats, points, out)
-            flat = points.reshape(-1, 3)
+            flat = points.reshape(-1, 3).astype(np.float64, copy=False)
             if self.points is None or not np.array_equal(self.points, flat):
                 self._set_points(flat)
         if self.points is None:
@@ -161,6 +163,9 @@ class LinearSkinner:
         if not use_fast(self.vertices, frames, self.fast):
             from rigc.kernels import skin
 
+            if frames * self.vertices <= skin.GATHER_WORK:
+                return self._deliver(skin.skin_gather(self.index, self.weight, self.points,
+                                                      mats), out)
             if self._operator is None:
                 self._operator = skin.lbs_operator(self.index, self.weight, self.joints,
                                                    self.points)
@@ -183,6 +188,9 @@ class LinearSkinner:
         if not use_fast(self.vertices, frames, self.fast):
             from rigc.kernels import skin
 
+            if frames * self.vertices <= skin.GATHER_WORK:
+                return self._deliver(skin.skin_gather(self.index, self.weight, points, mats),
+                                     out)
             if self._csr is None:
                 self._csr = skin.sparse_weights(self.index, self.weight, self.joints)
             return self._deliver(skin.skin_dynamic(self._csr, mats, points), out)

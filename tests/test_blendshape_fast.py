@@ -1,0 +1,43 @@
+"""The compiled blend-shape kernel against the sparse-product reference."""
+
+import numpy as np
+import pytest
+
+from rigc.kernels.blendshape import apply_shapes, delta_matrix
+
+pytest.importorskip("numba")
+from rigc.kernels.blendshape_fast import ShapeBlender  # noqa: E402
+
+
+def _shapes(rng, vertices, shapes):
+    index, delta, ptr = [], [], [0]
+    for _ in range(shapes):
+        touched = np.sort(rng.choice(vertices, size=int(rng.integers(1, vertices // 3)),
+                                     replace=False))
+        index.append(touched)
+        delta.append(rng.normal(0.0, 2.0, (len(touched), 3)))
+        ptr.append(ptr[-1] + len(touched))
+    return np.concatenate(index), np.concatenate(delta), np.array(ptr)
+
+
+@pytest.mark.parametrize("point_frames", [1, 9])
+def test_matches_the_sparse_product(point_frames):
+    rng = np.random.default_rng(point_frames)
+    index, delta, ptr = _shapes(rng, 600, 12)
+    points = rng.uniform(-100, 100, (point_frames, 600, 3))
+    coeffs = rng.uniform(-1.5, 1.5, (9, 12))
+    coeffs[:, 3] = 0.0  # an inactive shape
+    expected = apply_shapes(points, coeffs, delta_matrix(index, delta, ptr, 600))
+    out = ShapeBlender(index, delta, ptr, 600).apply(points, coeffs)
+    assert out.dtype == np.float32 and out.shape == (9, 600, 3)
+    np.testing.assert_allclose(out, expected, rtol=0, atol=1e-4)
+
+
+def test_untouched_vertices_are_copied_and_constant_coefficients_broadcast():
+    index, delta, ptr = np.array([2]), np.array([[1.0, 2.0, 3.0]]), np.array([0, 1])
+    points = np.arange(5 * 3, dtype=np.float64).reshape(1, 5, 3)
+    out = ShapeBlender(index, delta, ptr, 5).apply(np.repeat(points, 4, axis=0),
+                                                   np.array([[0.5]]))
+    expected = np.repeat(points, 4, axis=0)
+    expected[:, 2] += [0.5, 1.0, 1.5]
+    np.testing.assert_array_equal(out, expected.astype(np.float32))
