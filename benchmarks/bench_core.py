@@ -48,15 +48,25 @@ def _load(text: str, folder: Path, name: str):
     return load(path), path
 
 
+def _evaluate_like_a_bake(program, frames: np.ndarray, chunk: int) -> None:
+    """What a bake evaluates, without writing: the rig part in passes of
+    rig_chunk_size frames, meshes in sub-chunks of `chunk`."""
+    from rigc.io.bake import rig_chunk_size
+
+    big = max(chunk, rig_chunk_size(program))
+    for i in range(0, len(frames), big):
+        for _ in program.evaluate_chunks(frames[i:i + big], mesh_chunk=chunk):
+            pass
+
+
 def _time_batched(program, frames: np.ndarray, chunk: int) -> tuple[float, int]:
     """Wall time of a chunked evaluation, then (separately: tracemalloc slows numpy
-    allocation several-fold) the peak memory of one chunk."""
+    allocation several-fold) the peak memory of one pass."""
     t = time.perf_counter()
-    for i in range(0, len(frames), chunk):
-        program.evaluate(frames[i:i + chunk])
+    _evaluate_like_a_bake(program, frames, chunk)
     elapsed = time.perf_counter() - t
     tracemalloc.start()
-    program.evaluate(frames[:chunk])
+    _evaluate_like_a_bake(program, frames[:chunk], chunk)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     return elapsed, peak

@@ -20,6 +20,7 @@ from rigc.errors import EvalError, Mark, RigcError, SpecError
 from rigc.evaluate.ops import EvalContext, Op
 
 FORMAT_VERSION = 1
+SMALL_MESH = 2000  # vertices: meshes up to this size are evaluated with the rig part
 MAGIC = "rigc-program"
 
 
@@ -64,6 +65,7 @@ class Program:
     aliases: dict[str, str]  # short attribute name -> long name
     tests: dict = field(default_factory=dict)
     summary: dict = field(default_factory=dict)
+    sources: list = field(default_factory=list)  # every file the compile read (spec_hash_of)
 
     # -- evaluation ------------------------------------------------------
     def resolve_override(self, address: str) -> str:
@@ -125,7 +127,7 @@ class Program:
                          np.asarray(frames, dtype=np.float64), overrides)
 
     def evaluate_chunks(self, frames, overrides: dict[str, float] | None = None,
-                        mesh_chunk: int | None = None):
+                        mesh_chunk: int | None = None, small: int | None = None):
         """Yield (start, stop, meshes) over `frames`, for bakes of many frames.
 
         The rig part (curves, transforms, expressions, constraints, IK: small
@@ -136,14 +138,14 @@ class Program:
         """
         frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
         slots = {self.resolve_override(k): float(v) for k, v in (overrides or {}).items()}
-        rig, mesh, wanted = self.stages()
+        rig, mesh, wanted = self.stages(small)
         count = len(frames)
         step = max(1, mesh_chunk or count)
         shared = self._run(rig, frames, slots)
         for a in range(0, count, step):
             b = min(count, a + step)
             env = {k: shared[k][a:b] if len(shared[k]) == count else shared[k]
-                   for k in wanted if k in shared}
+                   for k in wanted if k in shared}  # slices: views, not copies
             env = self._run(mesh, frames[a:b], slots, env)
             out = {}
             for m in self.meshes:
@@ -152,21 +154,33 @@ class Program:
                 out[m.name] = pts
             yield a, b, out
 
-    def stages(self) -> tuple[list[Op], list[Op], set[str]]:
-        """(rig ops, mesh ops, the rig slots mesh ops read), split once: an op is in the
-        mesh part if it reads or writes a mesh's points or reads what a mesh op wrote."""
-        if getattr(self, "_stages", None) is None:
+    def stages(self, small: int | None = None) -> tuple[list[Op], list[Op], set[str]]:
+        """(rig ops, mesh ops, the rig slots the mesh part reads), split once.
+
+        An op is in the mesh part if it reads or writes the points of a mesh of
+        more than `small` vertices (default SMALL_MESH), or reads what a mesh op
+        wrote; small meshes (muscles, proxies) stay in the rig part, whose batch
+        is long."""
+        small = SMALL_MESH if small is None else small
+        if getattr(self, "_stages", (None,))[0] != small:
+            sizes = {m.name: m.vertex_count for m in self.meshes}
+
+            def big(slot: str) -> bool:
+                name, sep, _ = slot.partition(".points@")
+                return bool(sep) and sizes.get(name, small + 1) > small
+
             rig, mesh, heavy = [], [], set()
             for op in self.ops:
-                if any(".points@" in s for s in op.outputs) or any(
-                        s in heavy or ".points@" in s for s in op.inputs):
+                if any(big(s) for s in op.outputs) or any(s in heavy or big(s)
+                                                         for s in op.inputs):
                     mesh.append(op)
                     heavy.update(op.outputs)
                 else:
                     rig.append(op)
-            wanted = {s for op in mesh for s in op.inputs} - heavy
-            self._stages = (rig, mesh, wanted)
-        return self._stages
+            wanted = ({s for op in mesh for s in op.inputs} | {m.slot for m in self.meshes}) \
+                - heavy
+            self._stages = (small, (rig, mesh, wanted))
+        return self._stages[1]
 
     def _run(self, ops, frames: np.ndarray, overrides: dict[str, float],
              env: dict[str, np.ndarray] | None = None) -> dict:
@@ -199,6 +213,7 @@ class Program:
             "aliases": self.aliases,
             "tests": self.tests,
             "summary": self.summary,
+            "sources": self.sources,
         }
         for i, m in enumerate(self.meshes):
             arrays[f"mesh{i}.faces"] = m.faces
@@ -245,7 +260,22 @@ class Program:
             meshes=meshes, transforms=record["transforms"],
             attributes={k: AttributeInfo(*v) for k, v in record["attributes"].items()},
             aliases=record["aliases"], tests=record["tests"], summary=record["summary"],
+            sources=record.get("sources", []),
         )
+
+
+def spec_hash_of(files) -> str:
+    """The spec hash: rigc's version and the bytes of every file a compile read, in order
+    (a file that cannot be read counts as empty)."""
+    import hashlib
+
+    h = hashlib.sha256(__version__.encode())
+    for f in files:
+        try:
+            h.update(Path(f).read_bytes())
+        except OSError:
+            pass
+    return h.hexdigest()
 
 
 def _check_finite(values: np.ndarray, what: str, frames: np.ndarray) -> None:
