@@ -185,13 +185,19 @@ def test_dtype_none_gives_what_each_path_computes_in():
 def test_gather_and_sparse_reference_paths_agree_with_the_written_out_sum(monkeypatch):
     index, weight, points, mats = random_rig(700, 4, 6, seed=19)
     moving = points + np.random.default_rng(19).normal(0.0, 3.0, (6, 700, 3))
+    index[::5, 1] = index[::5, 0]  # repeated influences: the sparse matrix sums them
+    weight[::5, 1] = 0.0
     expected, expected_moving = written_out(index, weight, points, mats), np.stack(
         [written_out(index, weight, moving[f], mats[f:f + 1])[0] for f in range(6)])
+    results = []
     for limit in (1 << 30, 0):  # everything gathered, then everything through scipy.sparse
         monkeypatch.setattr(skin, "GATHER_WORK", limit)
         skinner = LinearSkinner(index, weight, points, J, fast=False)
-        np.testing.assert_allclose(skinner.skin(mats), expected, atol=1e-9)
-        np.testing.assert_allclose(skinner.skin(mats, moving), expected_moving, atol=1e-9)
+        results.append((skinner.skin(mats), skinner.skin(mats, moving)))
+        np.testing.assert_allclose(results[-1][0], expected, atol=1e-9)
+        np.testing.assert_allclose(results[-1][1], expected_moving, atol=1e-9)
+    for gathered, sparse in zip(*results):  # the same sums in the same order: bit for bit
+        np.testing.assert_array_equal(gathered, sparse)
 
 
 def test_a_single_frame_does_not_import_scipy():

@@ -59,14 +59,52 @@ def skin_dynamic(weights_csr, skin_matrices: np.ndarray, points: np.ndarray) -> 
 GATHER_WORK = 1 << 18  # vertex-frames up to which skin_gather is used (~25 MB temporaries)
 
 
+def _csr_rows(cols: np.ndarray, vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the entries scipy's CSR holds, in its order: sorted by column, a run of
+    equal columns summed in order into its first entry (the others become 0.0, which
+    adds nothing)."""
+    order = np.argsort(cols, axis=1, kind="stable")
+    cols = np.take_along_axis(cols, order, axis=1)
+    vals = np.take_along_axis(vals, order, axis=1).copy()
+    start = np.zeros(len(cols), dtype=np.int64)  # where the current run of equal columns began
+    for p in range(1, cols.shape[1]):
+        same = cols[:, p] == cols[:, p - 1]
+        start = np.where(same, start, p)
+        rows = np.flatnonzero(same)
+        vals[rows, start[rows]] += vals[rows, p]
+        vals[rows, p] = 0.0
+    return cols, vals
+
+
 def skin_gather(index: np.ndarray, weight: np.ndarray, points: np.ndarray,
                 skin_matrices: np.ndarray) -> np.ndarray:
-    """Σ_k w_k · M_{j_k} · [p, 1] for points (V,3) or (F|1,V,3) -> (F,V,3), no scipy."""
-    mats = skin_matrices[:, :, :3, :]
-    pts = points[None] if points.ndim == 2 else points
-    out = 0.0
-    for k in range(index.shape[1]):
-        m = mats[:, index[:, k]]  # (F,V,3,4)
-        moved = np.matmul(m[..., :3], pts[..., None])[..., 0] + m[..., 3]
-        out = out + weight[None, :, k, None] * moved
-    return np.broadcast_to(out, (max(len(mats), len(pts)),) + out.shape[1:])
+    """The reference's sums without scipy, for small batches: points (V,3) or
+    (F|1,V,3) -> (F,V,3), bit for bit what skin_static / skin_dynamic give.
+
+    The sparse products add one CSR entry after another into zeros; here the
+    same entries (_csr_rows) are added in the same order, each product rounded
+    before its sum, so the results are identical, not merely close (a rig whose
+    output is sensitive to the last bit, e.g. skin sliding's closest points,
+    must not change with the path a pose takes)."""
+    f = skin_matrices.shape[0]
+    if points.ndim == 2 or points.shape[0] == 1:  # the constant operator S = w·[p, 1]
+        pts = points.reshape(-1, 3)
+        v, k = index.shape
+        hom = np.concatenate([pts, np.ones((v, 1))], axis=1)
+        cols, vals = _csr_rows((index[:, :, None] * 4 + np.arange(4)).reshape(v, k * 4),
+                               (weight[:, :, None] * hom[:, None, :]).reshape(v, k * 4))
+        m = skin_matrices[:, :, :3, :].transpose(1, 3, 0, 2)  # (J, 4, F, 3)
+        out = np.zeros((v, f, 3))
+        for p in range(cols.shape[1]):
+            out += vals[:, p, None, None] * m[cols[:, p] // 4, cols[:, p] % 4]
+        return out.transpose(1, 0, 2)
+    cols, vals = _csr_rows(index, weight)
+    frames = max(f, len(points))
+    mats = np.broadcast_to(skin_matrices[:, :, :3, :], (frames,) + skin_matrices.shape[1:2]
+                           + (3, 4)).transpose(1, 0, 2, 3)  # (J, F, 3, 4)
+    blended = np.zeros((len(index), frames, 3, 4))
+    for p in range(cols.shape[1]):
+        blended += vals[:, p, None, None, None] * mats[cols[:, p]]
+    blended = blended.transpose(1, 0, 2, 3)
+    pts = np.broadcast_to(points, (frames,) + points.shape[1:])
+    return np.einsum("fvij,fvj->fvi", blended[..., :3], pts) + blended[..., 3]
