@@ -23,7 +23,7 @@ from rigc.evaluate.ops import Op
 from rigc.spec.loader import Document
 
 
-@dataclass
+@dataclass(slots=True)  # slots: a transform has 15 attributes; a big rig, 100,000s
 class AttrDef:
     """One attribute of a node: its static (base) value and limits."""
 
@@ -34,7 +34,7 @@ class AttrDef:
     kind: str = "float"  # float | int | bool | enum
 
 
-@dataclass
+@dataclass(slots=True)
 class NodeInfo:
     name: str
     kind: str  # joint | transform | locator | ikHandle | deformer | muscle ...
@@ -52,7 +52,7 @@ class NodeInfo:
     segment_scale_compensate: bool = False  # joints: IS = inverse parent scale
 
 
-@dataclass
+@dataclass(slots=True)
 class Driver:
     label: str
     mark: Mark
@@ -88,7 +88,8 @@ class Builder:
     # -- locations -------------------------------------------------------
     def mark(self, item, *sub, key: bool = False) -> Mark:
         """Mark of a spec model item (or of one of its fields)."""
-        return self.doc.mark(tuple(item._path) + sub, key=key)
+        # item._path, read without pydantic's __getattr__ fallback (a few µs, twice per node)
+        return self.doc.mark(tuple(item.__pydantic_private__["_path"]) + sub, key=key)
 
     # -- nodes and attributes ----------------------------------------------
     def add_node(self, info: NodeInfo) -> NodeInfo:

@@ -19,13 +19,20 @@ def schedule(ops: list[Op]) -> list[Op]:
                                 f"(line {other.origin[1]}) and {op.label}", _mark(op))
             producer[slot] = i
     deps: list[set[int]] = []
-    for op in ops:
-        d = set()
-        for slot in op.inputs:
-            if slot not in producer:
-                raise SpecError(f"{op.label} reads '{slot}', which nothing computes", _mark(op))
-            d.add(producer[slot])
+    in_order = True  # every op reads only what earlier ops wrote (usual): the heap below
+    # would give the emitted order back, so skip it
+    for i, op in enumerate(ops):
+        try:
+            d = {producer[slot] for slot in op.inputs}
+        except KeyError:
+            slot = next(s for s in op.inputs if s not in producer)
+            raise SpecError(f"{op.label} reads '{slot}', which nothing computes",
+                            _mark(op)) from None
+        if in_order and d and max(d) >= i:
+            in_order = False
         deps.append(d)
+    if in_order:
+        return list(ops)
     users: list[list[int]] = [[] for _ in ops]
     for i, d in enumerate(deps):
         for j in d:
