@@ -3,8 +3,8 @@
 import numpy as np
 
 from rigc.compile.fuse import fuse
-from rigc.compile.hierarchy import TransformBatchOp, TransformOp
 from rigc.evaluate.ops import EvalContext
+from rigc.ops.transforms import TransformBatchOp, TransformOp
 
 CH = ["tx", "ty", "tz", "rx", "ry", "rz", "sx", "sy", "sz", "rax", "ray", "raz"]
 

@@ -1,38 +1,6 @@
-"""Base values of attributes: static values and animation curves, in one op."""
+"""Base values of attributes: the op lives in rigc.ops.sources (a compiled program
+loads it without the compiler); re-exported here for rigc.compile.compiler."""
 
-from __future__ import annotations
+from rigc.ops.sources import AttributeSourcesOp
 
-from dataclasses import dataclass, field
-
-import numpy as np
-
-from rigc.evaluate.ops import EvalContext, Op
-from rigc.kernels.curve import curve_from_arrays
-from rigc.kernels.curve_bank import CurveBank
-
-
-@dataclass
-class AttributeSourcesOp(Op):
-    """Writes every attribute's base value; `--set` overrides replace them here.
-
-    Static values are written with a frame axis of length 1 (constants are
-    broadcast, never repeated per frame). Curves are evaluated together, as one
-    CurveBank (a few array operations for all of them).
-    """
-
-    KIND = "attributeSources"
-    const_values: np.ndarray = None  # (C,) for outputs[:C]
-    curves: list = field(default_factory=list)  # curve arrays for outputs[C:]
-
-    def run(self, env, ctx: EvalContext) -> None:
-        count = len(self.const_values)
-        over = ctx.overrides
-        if not hasattr(self, "_bank"):
-            self._bank = CurveBank([curve_from_arrays(c) for c in self.curves])
-            self._consts = np.array(self.const_values, dtype=np.float64).reshape(-1, 1)
-            self._consts.setflags(write=False)  # shared by every chunk: nobody may write
-        for slot, value in zip(self.outputs[:count], self._consts):
-            env[slot] = np.array([over[slot]], dtype=np.float64) if slot in over else value
-        values = self._bank.evaluate(ctx.frames) if self.curves else ()
-        for slot, row in zip(self.outputs[count:], values):
-            env[slot] = np.array([over[slot]], dtype=np.float64) if slot in over else row
+__all__ = ["AttributeSourcesOp"]

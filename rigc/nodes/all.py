@@ -3,5 +3,5 @@
 from rigc.nodes import registry
 
 registry.load()
-import rigc.compile.hierarchy  # noqa: E402,F401
-import rigc.compile.sources  # noqa: E402,F401
+import rigc.ops.sources  # noqa: E402,F401
+import rigc.ops.transforms  # noqa: E402,F401

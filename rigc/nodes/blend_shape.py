@@ -24,7 +24,6 @@ one mesh, deformers apply in the order listed.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Annotated, Literal
 
 import numpy as np
@@ -32,9 +31,8 @@ from pydantic import BeforeValidator, Field, model_validator
 
 from rigc.compile.builder import AttrDef, Builder, MeshRecord, NodeInfo
 from rigc.errors import Mark, SpecError
-from rigc.evaluate.ops import Op
-from rigc.kernels import blendshape as bs
 from rigc.nodes.registry import Kind
+from rigc.ops.blend_shape import BlendShapeOp
 from rigc.spec.base import Identifier, StrictModel, _list_to_tuple
 
 SparseDelta = Annotated[tuple[int, float, float, float], BeforeValidator(_list_to_tuple)]
@@ -83,42 +81,6 @@ class BlendShapeSpec(StrictModel):
     mesh: Identifier
     targets: list[TargetSpec] = Field(min_length=1)
     envelope: float = 1.0
-
-
-@dataclass
-class BlendShapeOp(Op):
-    """inputs: points, envelope, one weight per target; output: points + Σ coeff · delta.
-
-    Shapes are stored CSR-like (`ptr` into `index`/`delta`); `knots` holds each
-    shape's weight, `target_ptr` which shapes belong to which target.
-    """
-
-    KIND = "blendShape"
-    index: np.ndarray = None  # (nnz,) int64 vertex numbers
-    delta: np.ndarray = None  # (nnz, 3)
-    ptr: np.ndarray = None  # (S+1,)
-    knots: np.ndarray = None  # (S,)
-    target_ptr: np.ndarray = None  # (T+1,)
-    vertex_count: int = 0
-
-    def set_shapes(self, index, delta, ptr) -> None:
-        """Replace the shapes' deltas (a corrective's finalize phase)."""
-        self.index, self.delta, self.ptr = index, delta, ptr
-        self.__dict__.pop("_matrix", None)
-
-    def run(self, env, ctx) -> None:
-        points, envelope = env[self.inputs[0]], env[self.inputs[1]]
-        weights = [env[s] for s in self.inputs[2:]]
-        frames = max(len(envelope), *(len(w) for w in weights))
-        coeffs = np.empty((frames, len(self.knots)))
-        for t, w in enumerate(weights):
-            a, b = self.target_ptr[t], self.target_ptr[t + 1]
-            coeffs[:, a:b] = bs.inbetween_coefficients(np.broadcast_to(w, (frames,)),
-                                                       self.knots[a:b])
-        coeffs *= np.broadcast_to(envelope, (frames,))[:, None]
-        if not hasattr(self, "_matrix"):
-            self._matrix = bs.delta_matrix(self.index, self.delta, self.ptr, self.vertex_count)
-        env[self.outputs[0]] = bs.apply_shapes(points, coeffs, self._matrix)
 
 
 # -- lowering helpers shared with correctives and human-to-beast ---------------

@@ -28,7 +28,6 @@ scale. Aim degenerate cases: rigc.kernels.constraint.aim_rotation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -37,12 +36,13 @@ from pydantic import Field, field_validator, model_validator
 from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.compile.hierarchy import CHANNELS
 from rigc.errors import SpecError
-from rigc.evaluate.ops import Op
 from rigc.kernels import constraint as ck
-from rigc.kernels.channels import world_rotation_to_rotate_matrix, world_translation_to_channels
-from rigc.kernels.rotation import euler_to_matrix, matrix_to_euler, orthonormalize
+from rigc.kernels.channels import world_translation_to_channels
+from rigc.kernels.rotation import orthonormalize
 from rigc.kernels.xform import invert_affine
 from rigc.nodes.registry import Kind
+from rigc.ops.constraints import (AimConstraintOp, OrientConstraintOp, ParentConstraintOp,
+                                  PointConstraintOp, ScaleConstraintOp, nonzero)
 from rigc.spec.base import Identifier, StrictModel, Vec3
 
 Axis = Literal["x", "y", "z"]
@@ -168,204 +168,6 @@ def drive(item: ConstraintSpec, b: Builder) -> None:
                     blends=True)
 
 
-# -- ops -----------------------------------------------------------------------
-
-def _stack(env, slots) -> np.ndarray:
-    """(F|1, 3) from three channel slots."""
-    return np.stack(np.broadcast_arrays(*[env[s] for s in slots]), axis=-1)
-
-
-class _Inputs:
-    """Reads an op's inputs in order."""
-
-    def __init__(self, env, slots):
-        self.env, self.slots, self.i = env, slots, 0
-
-    def take(self, n: int = 1) -> list[np.ndarray]:
-        out = [self.env[s] for s in self.slots[self.i:self.i + n]]
-        self.i += n
-        return out
-
-    def vec(self) -> np.ndarray:
-        return np.stack(np.broadcast_arrays(*self.take(3)), axis=-1)
-
-
-@dataclass
-class _ConstraintOp(Op):
-    """inputs: N target worlds, N weights, blend, [parent world], then per type.
-
-    outputs: the claimed channels, translate before rotate, x before z.
-    """
-
-    n_targets: int = 1
-    has_parent: bool = False
-    axes: list = field(default_factory=list)  # claimed channel indices
-    offsets: np.ndarray = None  # per target, type-specific
-
-    def _common(self, env):
-        src = _Inputs(env, self.inputs)
-        targets = np.stack(np.broadcast_arrays(*src.take(self.n_targets)), axis=-3)  # (F,N,4,4)
-        weights = np.stack(np.broadcast_arrays(*src.take(self.n_targets)), axis=-1)  # (F,N)
-        weights, has_weight = ck.normalized_weights(weights)
-        blend = np.clip(src.take()[0], 0.0, 1.0)
-        effective = np.where(has_weight, blend, 0.0)
-        parent = src.take()[0] if self.has_parent else None
-        return src, targets, weights, effective, parent
-
-    def _write(self, env, values: np.ndarray, first: int = 0) -> int:
-        for k, i in enumerate(self.axes):
-            env[self.outputs[first + k]] = np.ascontiguousarray(values[..., i])
-        return first + len(self.axes)
-
-
-def _blend_linear(base: np.ndarray, target: np.ndarray, effective: np.ndarray) -> np.ndarray:
-    return base + effective[..., None] * (target - base)
-
-
-@dataclass
-class _RotationOp(_ConstraintOp):
-    rotate_order: str = "xyz"
-    has_joint_orient: bool = False
-
-    def _rotation_channels(self, src: _Inputs):
-        rotate = src.vec()
-        jo = src.vec() if self.has_joint_orient else None
-        ra = src.vec()
-        return rotate, jo, ra
-
-    def _to_channels(self, world_rot, effective, parent, base, jo, ra) -> np.ndarray:
-        """Slerp base -> constrained by `effective`, decompose nearest the base values."""
-        target = world_rotation_to_rotate_matrix(world_rot, parent, jo, ra)
-        if not np.all(effective == 1.0):
-            own = euler_to_matrix(np.radians(base), self.rotate_order)
-            target = ck.slerp_rotations(own, target, effective)
-        hint = np.radians(base)
-        out = np.degrees(matrix_to_euler(target, self.rotate_order, hint=hint))
-        return np.where(effective[..., None] == 0.0, base, out)
-
-    def _world_base(self, parent, base, jo, ra) -> np.ndarray:
-        """The node's world rotation from its base channel values (for fallbacks)."""
-        r = euler_to_matrix(np.radians(base), self.rotate_order)
-        if jo is not None:
-            r = euler_to_matrix(np.radians(jo), "xyz") @ r
-        r = r @ euler_to_matrix(np.radians(ra), "xyz")
-        return r if parent is None else orthonormalize(parent[..., :3, :3]) @ r
-
-
-@dataclass
-class OrientConstraintOp(_RotationOp):
-    """offsets (N,3,3): per target, the rotation applied in the target's frame."""
-
-    KIND = "orientConstraint"
-    interp: str = "average"
-
-    def run(self, env, ctx) -> None:
-        src, targets, weights, effective, parent = self._common(env)
-        base, jo, ra = self._rotation_channels(src)
-        rot = orthonormalize(targets[..., :3, :3]) @ self.offsets
-        world = ck.blend_rotations(rot, weights, self.interp)
-        self._write(env, self._to_channels(world, effective, parent, base, jo, ra))
-
-
-@dataclass
-class PointConstraintOp(_ConstraintOp):
-    """offsets (N,3): per target, added in the driven's parent space."""
-
-    KIND = "pointConstraint"
-
-    def run(self, env, ctx) -> None:
-        src, targets, weights, effective, parent = self._common(env)
-        base = src.vec()
-        pos = ck.weighted_points(targets[..., :3, 3], weights)
-        local = world_translation_to_channels(pos, parent) + weights @ self.offsets
-        self._write(env, _blend_linear(base, local, effective))
-
-
-@dataclass
-class ScaleConstraintOp(_ConstraintOp):
-    """offsets (N,3): per target, multiplies the target's scale.
-
-    Channel scale = weighted target world scales (column norms) / the scale
-    of the driven's parent frame (parent world column norms, divided by the
-    parent's scale channels under segment scale compensation). Exact when the
-    parent frame's scale is uniform or aligned with the node's axes.
-    """
-
-    KIND = "scaleConstraint"
-    compensate: bool = False  # inputs end with the parent's scale channels
-
-    def run(self, env, ctx) -> None:
-        src, targets, weights, effective, parent = self._common(env)
-        base = src.vec()
-        scale = np.linalg.norm(targets[..., :3, :3], axis=-2) * self.offsets  # (F,N,3)
-        wanted = np.einsum("...n,...ni->...i", weights, scale)
-        if parent is not None:
-            frame = np.linalg.norm(parent[..., :3, :3], axis=-2)
-            if self.compensate:
-                frame = frame / _nonzero(src.vec())
-            wanted = wanted / _nonzero(frame)
-        self._write(env, _blend_linear(base, wanted, effective))
-
-
-def _nonzero(x: np.ndarray) -> np.ndarray:
-    """x with exact zeros replaced by 1 (a zero scale cannot be divided out)."""
-    return np.where(x == 0.0, 1.0, x)
-
-
-@dataclass
-class ParentConstraintOp(_RotationOp):
-    """offsets (N,4,4): per target, the driven's rest matrix in the target's frame."""
-
-    KIND = "parentConstraint"
-    interp: str = "average"
-
-    def run(self, env, ctx) -> None:
-        src, targets, weights, effective, parent = self._common(env)
-        base_t = src.vec()
-        base_r, jo, ra = self._rotation_channels(src)
-        placed = targets @ self.offsets
-        pos = ck.weighted_points(placed[..., :3, 3], weights)
-        world = ck.blend_rotations(orthonormalize(placed[..., :3, :3]), weights, self.interp)
-        translate = _blend_linear(base_t, world_translation_to_channels(pos, parent), effective)
-        first = self._write(env, translate)
-        self._write(env, self._to_channels(world, effective, parent, base_r, jo, ra), first)
-
-
-@dataclass
-class AimConstraintOp(_RotationOp):
-    """offsets (3,3): rotation applied in the node's frame (maintainOffset), or identity.
-
-    inputs after the common ones: translate (final), rotate, [jointOrient],
-    rotateAxis, [worldUpObject world].
-    """
-
-    KIND = "aimConstraint"
-    aim_vector: np.ndarray = None
-    up_vector: np.ndarray = None
-    world_up_type: str = "scene"
-    world_up_vector: np.ndarray = None
-
-    def run(self, env, ctx) -> None:
-        src, targets, weights, effective, parent = self._common(env)
-        translate = src.vec()
-        base, jo, ra = self._rotation_channels(src)
-        up_object = src.take()[0] if self.world_up_type in ("object", "objectRotation") else None
-        origin = translate if parent is None else \
-            np.einsum("...ij,...j->...i", parent[..., :3, :3], translate) + parent[..., :3, 3]
-        aim_at = ck.weighted_points(targets[..., :3, 3], weights)
-        if self.world_up_type == "object":
-            up = up_object[..., :3, 3] - origin
-        elif self.world_up_type == "objectRotation":
-            up = up_object[..., :3, :3] @ self.world_up_vector
-        else:
-            up = np.broadcast_to(self.world_up_vector, origin.shape)
-        own = self._world_base(parent, base, jo, ra)
-        rot, defined = ck.aim_rotation(aim_at - origin, up, self.aim_vector, self.up_vector,
-                                       own @ self.up_vector)
-        effective = np.where(defined, effective, 0.0)
-        self._write(env, self._to_channels(rot @ self.offsets, effective, parent, base, jo, ra))
-
-
 # -- lowering ------------------------------------------------------------------
 
 def _slots(driven: str, vec: str) -> list[str]:
@@ -440,11 +242,11 @@ def _scale_op(item: ScaleSpec, b: Builder, info: NodeInfo, inputs, common, targe
     offsets = np.ones((len(target_rest), 3))
     if item.maintainOffset:
         own = np.array([info.attrs[c].default for c in CHANNELS["scale"]])
-        offsets = own / _nonzero(np.linalg.norm(target_rest[:, :3, :3], axis=-2))
+        offsets = own / nonzero(np.linalg.norm(target_rest[:, :3, :3], axis=-2))
         if info.parent is not None:
             frame = np.linalg.norm(b.rest_world[info.parent][:3, :3], axis=-2)
             if compensate:
-                frame = frame / _nonzero(np.array(
+                frame = frame / nonzero(np.array(
                     [b.nodes[info.parent].attrs[c].default for c in CHANNELS["scale"]]))
             offsets = offsets * frame
     inputs = inputs + _read(b, item.driven, "scale")

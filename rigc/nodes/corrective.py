@@ -52,10 +52,10 @@ from pydantic import Field, model_validator
 from rigc.compile.builder import Builder
 from rigc.errors import SpecError
 from rigc.evaluate.ops import EvalContext
-from rigc.nodes.blend_shape import (BlendShapeOp, DeltasFile, SparseDelta, check_bind_space,
-                                    declare_weights, inline_deltas, npz_deltas, pack,
-                                    read_shape_file)
+from rigc.nodes.blend_shape import (DeltasFile, SparseDelta, check_bind_space, declare_weights,
+                                    inline_deltas, npz_deltas, pack, read_shape_file)
 from rigc.nodes.registry import Kind
+from rigc.ops.blend_shape import BlendShapeOp
 from rigc.spec.base import AttrAddress, Identifier, StrictModel
 
 RCOND = 1e-3  # singular values below RCOND × the largest are dropped (see module docstring)

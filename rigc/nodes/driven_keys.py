@@ -12,16 +12,13 @@ spec, and a second item on the same attribute is a two-driver error.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-import numpy as np
 from pydantic import Field
 
 from rigc.compile.builder import Builder
-from rigc.evaluate.ops import Op
-from rigc.kernels.curve import curve_from_arrays, curve_to_arrays, evaluate_curve
+from rigc.kernels.curve import curve_to_arrays
 from rigc.nodes.animation import CurveSpec, curve_from_spec
 from rigc.nodes.registry import Kind
+from rigc.ops.driven_keys import DrivenKeysOp
 from rigc.spec.base import AttrAddress, StrictModel
 
 
@@ -34,23 +31,6 @@ class DrivenCurve(CurveSpec):
 class DrivenKeysSpec(StrictModel):
     driven: AttrAddress
     curves: list[DrivenCurve] = Field(min_length=1)
-
-
-@dataclass
-class DrivenKeysOp(Op):
-    """inputs: one driver per curve; output: the sum of the curves at the drivers' values."""
-
-    KIND = "drivenKeys"
-    curves: list = field(default_factory=list)
-
-    def run(self, env, ctx) -> None:
-        if not hasattr(self, "_curves"):
-            self._curves = [curve_from_arrays(c) for c in self.curves]
-        total = None
-        for slot, curve in zip(self.inputs, self._curves):
-            value = evaluate_curve(curve, np.atleast_1d(env[slot]))
-            total = value if total is None else total + value
-        env[self.outputs[0]] = total
 
 
 def drive(item: DrivenKeysSpec, b: Builder) -> None:

@@ -7,26 +7,10 @@ target may not also be animated or driven by anything else.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from rigc.compile.builder import Builder
 from rigc.errors import Mark, SpecError
-from rigc.evaluate.ops import Op
 from rigc.nodes.registry import Section
-
-
-@dataclass
-class ExpressionOp(Op):
-    KIND = "expression"
-    statement: dict = None  # rigc.expr.statement_to_record(...)
-
-    def run(self, env, ctx) -> None:
-        from rigc.expr import evaluate_statement
-        from rigc.expr.statement import statement_from_record
-
-        if not hasattr(self, "_stmt"):
-            self._stmt = statement_from_record(self.statement)
-        env[self.outputs[0]] = evaluate_statement(self._stmt, env, ctx.frames, ctx.time)
+from rigc.ops.expressions import ExpressionOp
 
 
 def _blocks(value) -> list[tuple[str, tuple]]:

@@ -35,19 +35,17 @@ build error (and an evaluation error if animation collapses one).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from pydantic import Field
 
 from rigc.compile.builder import AttrDef, Builder
-from rigc.evaluate.ops import Op
-from rigc.kernels.ik import solve_rotate_plane
 from rigc.kernels.rotation import orthonormalize
-from rigc.nodes.ik_chain import (ChainOp, HandleSpec, Reader, chain_fields, claim_chain,
-                                 declare_handle, place_handle, resolve_chain)
+from rigc.nodes.ik_chain import (HandleSpec, chain_fields, claim_chain, declare_handle,
+                                 place_handle, resolve_chain)
 from rigc.nodes.registry import Kind
+from rigc.ops.ik import PoleVectorOp, RotatePlaneOp
 from rigc.spec.base import Identifier, Vec3
 
 POLE = ("poleVectorX", "poleVectorY", "poleVectorZ")
@@ -118,54 +116,6 @@ def rest_pole(b: Builder, chain: list[str]) -> np.ndarray:
             normal = perp(R0[:, 2]) if np.linalg.norm(perp(R0[:, 2])) >= 0.5 else perp(R0[:, 1])
             side = np.cross(axis, normal)
     return start + length * side / np.linalg.norm(side)
-
-
-@dataclass
-class PoleVectorOp(Op):
-    """The pole-vector constraint: poleVectorX/Y/Z = the node's world position."""
-
-    KIND = "poleVectorConstraint"
-
-    def run(self, env, ctx) -> None:
-        world = env[self.inputs[0]]
-        for k, slot in enumerate(self.outputs):
-            env[slot] = np.ascontiguousarray(world[..., k, 3])
-
-
-@dataclass
-class RotatePlaneOp(ChainOp):
-    """ChainOp inputs, then: handle world, [poleVectorX/Y/Z], twist, ikBlend,
-    stretch, soft."""
-
-    KIND = "ikRotatePlane"
-    has_pole: bool = True
-
-    def run(self, env, ctx) -> None:
-        src = Reader(env, self.inputs)
-        chain = self.read_chain(src)
-        target = src.one()[..., :3, 3]
-        pole = src.vec() if self.has_pole else None
-        twist = np.radians(src.one())
-        blend = src.one()
-        stretch = src.one() >= 0.5
-        soft = np.maximum(src.one(), 0.0)
-
-        def solve(flag: bool):
-            try:
-                return solve_rotate_plane(chain.P, chain.Rw, target, pole, twist, stretch=flag,
-                                          soft=soft)
-            except ValueError as exc:
-                raise self.fail(exc) from None
-
-        if not stretch.any():
-            Rw_new, P_new = solve(False)
-        elif stretch.all():
-            Rw_new, P_new = solve(True)
-        else:
-            (r0, p0), (r1, p1) = solve(False), solve(True)
-            Rw_new = np.where(stretch[:, None, None, None], r1, r0)
-            P_new = np.where(stretch[:, None, None], p1, p0)
-        self.write(env, chain, Rw_new, P_new, blend, stretch)
 
 
 def lower(item: SingleChainSpec | RotatePlaneSpec, b: Builder) -> None:

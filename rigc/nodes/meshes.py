@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -10,8 +9,8 @@ from pydantic import Field, model_validator
 
 from rigc.compile.builder import Builder, MeshRecord
 from rigc.errors import SpecError
-from rigc.evaluate.ops import Op
 from rigc.nodes.registry import Kind
+from rigc.ops.meshes import MeshSourceOp
 from rigc.spec.base import Identifier, Int2, StrictModel, Vec2, Vec3
 
 
@@ -58,17 +57,6 @@ class MeshSpec(StrictModel):
             raise ValueError("a mesh needs exactly one of 'file', 'tube', 'capsule', 'grid'"
                              + (f" (got {', '.join(given)})" if given else ""))
         return self
-
-
-@dataclass
-class MeshSourceOp(Op):
-    """The mesh's rest (bind-space) points: a constant with frame axis 1."""
-
-    KIND = "meshSource"
-    rest: np.ndarray = None
-
-    def run(self, env, ctx) -> None:
-        env[self.outputs[0]] = self.rest[None]
 
 
 def declare(item: MeshSpec, b: Builder) -> None:

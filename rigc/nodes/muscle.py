@@ -36,7 +36,6 @@ clusters take it like a joint; it cannot have children.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -45,10 +44,10 @@ from pydantic import Field, model_validator
 from rigc.compile.builder import AttrDef, Builder, MeshRecord, NodeInfo
 from rigc.compile.hierarchy import CHANNELS, transform_attrs
 from rigc.errors import SpecError
-from rigc.evaluate.ops import Op
 from rigc.kernels import loft
 from rigc.nodes.registry import Kind
 from rigc.nodes.transforms import RotateOrder
+from rigc.ops.muscle import MuscleOp, evaluate_muscle
 from rigc.spec.base import Identifier, StrictModel, Vec3
 
 OUTPUTS = ("length", "volume", "bulge", "stretch")
@@ -113,57 +112,6 @@ def declare(item: MuscleSpec, b: Builder) -> None:
                         world_op=True))
     b.add_mesh(MeshRecord(name=_mesh_name(item), mark=b.mark(item, "mesh" if item.mesh else "name"),
                           rest=None, faces=None, uvs=None))
-
-
-@dataclass
-class MuscleOp(Op):
-    """inputs: N section world matrices, then their 3N scale channels;
-    outputs: mesh points, worldMatrix, length, volume, bulge, stretch."""
-
-    KIND = "muscle"
-    local: np.ndarray = None  # (N,S,3) section points in their section's frame
-    mu: np.ndarray = None  # (U,N) sections -> rings
-    half: np.ndarray = None  # (N,) sections -> the centre curve at u = 0.5
-    faces: np.ndarray = None  # (M,3)
-    rest_linear: np.ndarray = None  # (N,3,3) rest world 3x3 of each section
-    rest_pivots: np.ndarray = None  # (N,3)
-    rest_scale: np.ndarray = None  # (N,3) static scale channels
-    up_axis: int = 1  # axis of the first section giving the influence's Y
-    rest_length: float = 1.0
-    preserve: bool = True
-
-    def run(self, env, ctx) -> None:
-        n = len(self.local)
-        worlds = np.stack(np.broadcast_arrays(*[env[s] for s in self.inputs[:n]]), axis=1)
-        scale = np.stack(np.broadcast_arrays(*[env[s] for s in self.inputs[n:]]), axis=-1)
-        out = evaluate_muscle(self, worlds, scale.reshape(len(scale), n, 3))
-        for slot, value in zip(self.outputs, out):
-            env[slot] = value
-
-
-def evaluate_muscle(op: MuscleOp, worlds: np.ndarray, scale: np.ndarray) -> tuple:
-    """worlds (F,N,4,4), scale (F|1,N,3) -> (points, world, length, volume, bulge, stretch)."""
-    pivots = worlds[..., :3, 3]
-    offsets = np.einsum("fnij,nsj->fnsi", worlds[..., :3, :3], op.local)
-    c, r, centres = loft.split_vertices(op.mu, pivots, offsets)
-    a2, a3 = loft.volume_coefficients(c, r, op.faces)
-    if op.preserve:
-        placed = op.rest_linear * (scale / op.rest_scale)[..., None, :]
-        target_off = np.einsum("fnij,nsj->fnsi", placed, op.local)
-        tc, tr, _ = loft.split_vertices(op.mu, op.rest_pivots[None], target_off)
-        b2, b3 = loft.volume_coefficients(tc, tr, op.faces)
-        bulge = loft.preservation_factor(a2, a3, b2 + b3)
-    else:
-        bulge = np.ones(len(a2))
-    points = c + bulge[:, None, None] * r
-    volume = a2 * bulge ** 2 + a3 * bulge ** 3
-    length = loft.polyline_length(centres)
-    stretch = length / op.rest_length
-    centre = np.einsum("n,fnc->fc", op.half, pivots)
-    size = np.stack(np.broadcast_arrays(stretch, bulge, bulge), axis=-1)
-    world = loft.influence_frame(centre, pivots[:, 0], pivots[:, -1],
-                                 worlds[:, 0, :3, op.up_axis], size)
-    return points, world, length, volume, bulge, stretch
 
 
 def drive(item: MuscleSpec, b: Builder) -> None:

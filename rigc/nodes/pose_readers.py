@@ -30,7 +30,6 @@ interpolates the example poses with scipy.interpolate.RBFInterpolator
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -38,8 +37,8 @@ from pydantic import Field, model_validator
 
 from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.errors import SpecError
-from rigc.evaluate.ops import Op
 from rigc.nodes.registry import Kind
+from rigc.ops.pose_readers import ConeReaderOp, RbfOp, interpolator
 from rigc.spec.base import AttrAddress, Identifier, StrictModel, Vec2, Vec3
 
 KERNELS = ("linear", "thin_plate_spline", "cubic", "quintic", "multiquadric",
@@ -97,29 +96,6 @@ def drive_cone(item: ConeSpec, b: Builder) -> None:
         b.drive(f"{item.name}.{a}", f"cone reader {item.name}", b.mark(item, "name"), blends=False)
 
 
-@dataclass
-class ConeReaderOp(Op):
-    """inputs: the node's world matrix [, the space's]; outputs: angle (degrees), weight."""
-
-    KIND = "coneReader"
-    axis: int = 0
-    target: np.ndarray = None  # (3,) unit, in the space's frame
-    cone: float = 90.0  # degrees
-    smooth: bool = True
-
-    def run(self, env, ctx) -> None:
-        world = env[self.inputs[0]]
-        v = world[:, :3, self.axis]
-        if len(self.inputs) > 1:
-            # pinv: the inverse, and finite even for a zero-scaled space
-            v = (np.linalg.pinv(env[self.inputs[1]][:, :3, :3]) @ v[..., None])[..., 0]
-        angle = np.degrees(np.arctan2(np.linalg.norm(np.cross(v, self.target), axis=-1),
-                                      v @ self.target))
-        x = np.clip(1.0 - angle / self.cone, 0.0, 1.0)
-        env[self.outputs[0]] = angle
-        env[self.outputs[1]] = x * x * (3.0 - 2.0 * x) if self.smooth else x
-
-
 def lower_cone(item: ConeSpec, b: Builder) -> None:
     node = b.node(item.node, b.mark(item, "node"), transform=True)
     space = item.space if item.space is not None else node.parent
@@ -153,36 +129,6 @@ def drive_rbf(item: RbfSpec, b: Builder) -> None:
         b.drive(slot, f"the RBF driver {item.name}", b.mark(item, "outputs", i), blends=False)
 
 
-def _interpolator(centres, values, kernel: str, epsilon: float, smoothing: float):
-    from scipy.interpolate import RBFInterpolator
-
-    return RBFInterpolator(centres, values, kernel=kernel, epsilon=epsilon, smoothing=smoothing)
-
-
-@dataclass
-class RbfOp(Op):
-    """inputs: the driver attributes; outputs: the driven ones."""
-
-    KIND = "rbfDriver"
-    centres: np.ndarray = None  # (P, D)
-    values: np.ndarray = None  # (P, M)
-    kernel: str = "thin_plate_spline"
-    epsilon: float = 1.0
-    smoothing: float = 0.0
-    clip: list = None  # [low, high] or None
-
-    def run(self, env, ctx) -> None:
-        if not hasattr(self, "_rbf"):
-            self._rbf = _interpolator(self.centres, self.values, self.kernel, self.epsilon,
-                                      self.smoothing)
-        x = np.stack(np.broadcast_arrays(*[np.atleast_1d(env[s]) for s in self.inputs]), axis=-1)
-        y = self._rbf(x)
-        if self.clip is not None:
-            y = np.clip(y, *self.clip)
-        for k, slot in enumerate(self.outputs):
-            env[slot] = y[:, k]
-
-
 def lower_rbf(item: RbfSpec, b: Builder) -> None:
     inputs = [b.attr_address(a, b.mark(item, "inputs", i)) for i, a in enumerate(item.inputs)]
     centres = np.array([p.input for p in item.poses], dtype=np.float64)
@@ -192,7 +138,7 @@ def lower_rbf(item: RbfSpec, b: Builder) -> None:
         k = int(np.sort(first[counts > 1])[0])
         raise SpecError("two poses have the same inputs", b.mark(item, "poses", k))
     try:
-        _interpolator(centres, values, item.kernel, item.epsilon, item.smoothing)
+        interpolator(centres, values, item.kernel, item.epsilon, item.smoothing)
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise SpecError(f"RBF driver '{item.name}' cannot interpolate its poses: {exc}",
                         b.mark(item, "poses")) from None

@@ -27,7 +27,6 @@ for expressions.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -36,9 +35,9 @@ from pydantic import Field, model_validator
 from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.compile.hierarchy import CHANNELS
 from rigc.errors import SpecError
-from rigc.evaluate.ops import Op
-from rigc.kernels.rotation import euler_to_matrix, quat_from_matrix, swing_twist, unwrap_near
+from rigc.kernels.rotation import euler_to_matrix
 from rigc.nodes.registry import Kind
+from rigc.ops.twist import TwistOp
 from rigc.spec.base import Identifier, StrictModel
 
 
@@ -95,32 +94,6 @@ def drive(item: TwistSpec, b: Builder) -> None:
             raise SpecError(f"twist joint '{joint}' is listed twice", mark)
         seen.add(joint)
         b.drive(f"{joint}.{_channel(item)}", label, mark, blends=False)
-
-
-@dataclass
-class TwistOp(Op):
-    """inputs: the driver's rotate (3) and rotateAxis (3) channels; outputs: twist, joints."""
-
-    KIND = "twistDistribution"
-    rotate_order: str = "xyz"
-    axis: int = 0
-    reference: np.ndarray = None  # (3,3) R0
-    rest_channel: float = 0.0  # degrees, subtracted from the channel for the branch hint
-    multipliers: np.ndarray = None  # (J,)
-
-    def run(self, env, ctx) -> None:
-        vals = [env[s] for s in self.inputs]
-        rotate = np.stack(np.broadcast_arrays(*vals[:3]), axis=-1)
-        rotate_axis = np.stack(np.broadcast_arrays(*vals[3:6]), axis=-1)
-        ra = euler_to_matrix(np.radians(rotate_axis), "xyz")
-        relative = (np.swapaxes(ra, -1, -2) @ self.reference.T
-                    @ euler_to_matrix(np.radians(rotate), self.rotate_order) @ ra)
-        _, angle = swing_twist(quat_from_matrix(relative), np.eye(3)[self.axis])
-        hint = np.radians(rotate[..., self.axis] - self.rest_channel)
-        twist = np.degrees(unwrap_near(angle, hint))
-        env[self.outputs[0]] = twist
-        for slot, k in zip(self.outputs[1:], self.multipliers):
-            env[slot] = k * twist
 
 
 def lower(item: TwistSpec, b: Builder) -> None:

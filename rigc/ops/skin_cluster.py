@@ -1,0 +1,80 @@
+"""The skin-cluster op: linear, dual-quaternion or weight-blended skinning (spec and
+semantics: rigc.nodes.skin_cluster)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rigc.evaluate.ops import Op
+from rigc.kernels import skin_dq
+
+
+@dataclass
+class SkinClusterOp(Op):
+    """inputs: points, envelope, one world matrix per influence, then the per-frame bind
+    matrices of the influences listed in `dynamic_bind` (published by human-to-beast)."""
+
+    KIND = "skinCluster"
+    bind_inverse: np.ndarray = None  # (J,4,4)
+    dynamic_bind: np.ndarray = None  # (D,) influences whose bind comes from an input slot
+    index: np.ndarray = None  # (V,K)
+    weight: np.ndarray = None  # (V,K)
+    method: str = "linear"
+    blend: np.ndarray = None  # (V,) weightBlended: 0 linear .. 1 dual quaternion
+
+    def run(self, env, ctx) -> None:
+        points, envelope = env[self.inputs[0]], env[self.inputs[1]]
+        joints = len(self.bind_inverse)
+        worlds = np.stack(np.broadcast_arrays(*[env[s] for s in self.inputs[2:2 + joints]]), axis=1)
+        mats = worlds @ self._bind_inverse(env)  # (F,J,4,4)
+        if self.method == "dualQuaternion":
+            out = self._dual_quaternion(points, mats)
+        else:
+            out = self._linear(points, mats)
+        if self.method == "weightBlended":
+            out = self._blend_dq(out, points, mats)
+        if np.all(envelope == 1.0):
+            env[self.outputs[0]] = out
+        else:
+            env[self.outputs[0]] = points + envelope[:, None, None] * (out - points)
+
+    def _bind_inverse(self, env) -> np.ndarray:
+        """(J,4,4) static inverse binds, or (F,J,4,4) with the dynamic ones from their slots."""
+        if self.dynamic_bind is None:
+            return self.bind_inverse
+        slots = self.inputs[2 + len(self.bind_inverse):]
+        binds = np.stack(np.broadcast_arrays(*[env[s] for s in slots]), axis=1)
+        out = np.array(np.broadcast_to(self.bind_inverse, (len(binds),) + self.bind_inverse.shape))
+        out[:, self.dynamic_bind] = np.linalg.inv(binds)
+        return out
+
+    def _blend_dq(self, linear: np.ndarray, points: np.ndarray, mats: np.ndarray) -> np.ndarray:
+        """Mix in DQ results, computed only for vertices with a non-zero blend."""
+        some = np.flatnonzero(self.blend > 0.0)
+        if len(some) == 0:
+            return linear
+        dq = skin_dq.skin_dual_quaternion(mats, points[:, some], self.index[some],
+                                          self.weight[some])
+        out = np.array(linear)
+        out[:, some] = skin_dq.skin_weight_blended(linear[:, some], dq, self.blend[some])
+        return out
+
+    def _dual_quaternion(self, points: np.ndarray, mats: np.ndarray) -> np.ndarray:
+        """Reference DQS, or the compiled fast path on big batches (skin_dq_fast)."""
+        from rigc.kernels import skin_dq_fast
+
+        if getattr(self, "_dq_skinner", None) is None:
+            self._dq_skinner = skin_dq_fast.DualQuaternionSkinner(
+                self.index, self.weight, None, len(self.bind_inverse))
+        return self._dq_skinner.skin(mats, points)
+
+    def _linear(self, points: np.ndarray, mats: np.ndarray) -> np.ndarray:
+        """Reference sparse products, or the compiled fast path on big batches (skin_fast)."""
+        from rigc.kernels import skin_fast
+
+        if getattr(self, "_skinner", None) is None:
+            self._skinner = skin_fast.LinearSkinner(self.index, self.weight, None,
+                                                    len(self.bind_inverse), dtype=None)
+        return self._skinner.skin(mats, points)
