@@ -37,11 +37,13 @@ def animation_layer(path: str | Path):
     raise SpecError(f"animation file '{path}' must be .yaml, .bvh, .gltf or .glb", Mark("--anim"))
 
 
-def load(path: str | Path, anim=None) -> Program:
+def load(path: str | Path, anim=None, cached: bool = False) -> Program:
     """A spec (.yaml/.yml: validated and compiled) or a compiled program (.rigc).
 
     `anim`: a path to an animation file, or a layer from animation_layer();
     its curves replace the spec's own keys on the attributes they name.
+    `cached`: reuse the program compiled from this spec before if none of the
+    files it read changed (rigc.io.program_cache; `rigc pose` and `rigc bake`).
     """
     path = Path(path)
     if anim is not None:
@@ -57,6 +59,15 @@ def load(path: str | Path, anim=None) -> Program:
     if path.suffix not in (".yaml", ".yml"):
         raise SpecError(f"'{path}' is neither a spec (.yaml) nor a compiled program (.rigc)",
                         Mark(str(path)))
+    if cached:
+        from rigc.io import program_cache
+
+        program = program_cache.lookup(path)
+        if program is not None:
+            return program
     from rigc.compile.compiler import compile_file
 
-    return compile_file(path)
+    program = compile_file(path)
+    if cached:
+        program_cache.store(path, program)
+    return program

@@ -77,11 +77,13 @@ def _frames(text: str | None, program) -> "np.ndarray":
     return np.arange(a, b + 1e-9, 1.0)
 
 
-def _load(spec: str, anim: str | None = None):
+def _load(spec: str, anim: str | None = None, cached: bool = False):
+    """`cached` (pose, bake): reuse the program compiled from an unchanged spec; build and
+    golden always compile."""
     from rigc.api import animation_layer, load
 
     if anim is None:
-        return load(spec)
+        return load(spec, cached=cached)
     layer = animation_layer(anim)
     program = load(spec, anim=layer)
     for note in layer.notes:
@@ -149,7 +151,7 @@ def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
 
     from rigc.io.atomic import atomic_save_npz, atomic_write_text
 
-    program = _load(spec, anim)
+    program = _load(spec, anim, cached=True)
     overrides = _overrides(sets)
     result = program.evaluate([frame], overrides)
     output = output or str(Path("out") / (Path(spec).stem + ".obj"))
@@ -204,7 +206,7 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
     if anim is not None and (workers or dask_local or scheduler or part_of):
         raise SpecError("--anim works in-process only (workers reload the spec by path)",
                         Mark("--anim"))
-    program = _load(spec, anim)
+    program = _load(spec, anim, cached=True)
     frames = _frames(frame_range, program)
     out = Path(part_of or output or Path("out") / (Path(spec).stem + ".npz"))
     if out.suffix != ".npz":

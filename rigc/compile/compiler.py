@@ -2,22 +2,21 @@
 
 from __future__ import annotations
 
-import hashlib
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
-from rigc import __version__
 from rigc.compile.builder import Builder
 from rigc.compile.hierarchy import emit_transform_ops, resolve_hierarchy
+from rigc.compile.fuse import fuse
 from rigc.compile.schedule import schedule
 from rigc.compile.sources import AttributeSourcesOp
 from rigc.errors import SpecError
-from rigc.evaluate.program import AttributeInfo, MeshOutput, Program
+from rigc.evaluate.program import AttributeInfo, MeshOutput, Program, spec_hash_of
 from rigc.kernels.curve import curve_to_arrays
 from rigc.spec.components import expand_document
-from rigc.spec.loader import load_yaml_file
+from rigc.spec.loader import collector_paused, load_yaml_file
 from rigc.spec.schema import parse_frame_range, validate
 
 
@@ -31,7 +30,7 @@ def compile_file(path: str | Path, extra_animation=None) -> Program:
     terminal before the error): what matters is checked explicitly instead,
     e.g. every rest-pose matrix must be finite.
     """
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), collector_paused():
         return _compile(Path(path), extra_animation)
 
 
@@ -52,11 +51,14 @@ def _compile(path: Path, extra_animation=None) -> Program:
     def run(phase: str, *extra) -> None:
         """One phase over every section's items, in registry then spec order."""
         for section, table in by_section.items():
+            step = {t: getattr(k, phase) for t, k in table.items()}
+            if all(fn is None for fn in step.values()):
+                continue  # e.g. 10,000 joints have nothing to lower
+            only = next(iter(step.values())) if len(step) == 1 else None
             for item in getattr(spec, section):
-                kind = table[getattr(item, "type", None)] if len(table) > 1 else \
-                    next(iter(table.values()))
-                if getattr(kind, phase) is not None:
-                    getattr(kind, phase)(item, b, *extra)
+                fn = only if only is not None else step[getattr(item, "type", None)]
+                if fn is not None:
+                    fn(item, b, *extra)
         for s in sections:
             if getattr(s, phase) is not None:
                 getattr(s, phase)(getattr(spec, s.name), b, *extra)
@@ -73,7 +75,7 @@ def _compile(path: Path, extra_animation=None) -> Program:
     b.emit(_sources_op(b))
     emit_transform_ops(b, order)
     run("lower")
-    program = _program(spec, b, schedule(b.ops), path)
+    program = _program(spec, b, fuse(schedule(b.ops)), path)
     run("finalize", program)
     return program
 
@@ -96,16 +98,17 @@ def _check_replaced_animation(b: Builder) -> None:
 
 def _sources_op(b: Builder) -> AttributeSourcesOp:
     const_slots, const_values, curve_slots, curves = [], [], [], []
+    drivers, animated = b.drivers, b.animated
     for node in b.nodes.values():
         for attr, adef in node.attrs.items():
             slot = f"{node.name}.{attr}"
-            d = b.drivers.get(slot)
+            d = drivers.get(slot)
             if d is not None and not d.blends:
                 continue
-            out = b.base(slot)
-            if slot in b.animated:
+            out = slot if d is None else b.base(slot)
+            if slot in animated:
                 curve_slots.append(out)
-                curves.append(curve_to_arrays(b.animated[slot][0]))
+                curves.append(curve_to_arrays(animated[slot][0]))
             else:
                 const_slots.append(out)
                 const_values.append(adef.default)
@@ -117,12 +120,6 @@ def _sources_op(b: Builder) -> AttributeSourcesOp:
 
 
 def _program(spec, b: Builder, ops, path: Path) -> Program:
-    h = hashlib.sha256(__version__.encode())
-    for f in b.files:
-        try:
-            h.update(f.read_bytes())
-        except OSError:
-            pass
     meshes = []
     for name, rec in b.meshes.items():
         meshes.append(MeshOutput(name=name, slot=b.points_slot(name),
@@ -130,14 +127,16 @@ def _program(spec, b: Builder, ops, path: Path) -> Program:
                                  vertex_count=len(rec.rest)))
     attributes = {}
     aliases = {}
+    drivers = b.drivers
     for node in b.nodes.values():
         aliases.update(node.aliases)
         for attr in node.attrs:
             slot = f"{node.name}.{attr}"
-            d = b.drivers.get(slot)
-            attributes[slot] = AttributeInfo(
-                base_slot=None if d is not None and not d.blends else b.base(slot),
-                driver=d.label if d is not None else None)
+            d = drivers.get(slot)
+            if d is None:  # an undriven attribute is its own base slot
+                attributes[slot] = AttributeInfo(slot, None)
+            else:
+                attributes[slot] = AttributeInfo(b.base(slot) if d.blends else None, d.label)
     kinds = Counter(n.kind for n in b.nodes.values())
     summary = {
         "nodes": len(b.nodes),
@@ -153,7 +152,8 @@ def _program(spec, b: Builder, ops, path: Path) -> Program:
     return Program(
         name=spec.name, units=spec.units, fps=spec.fps,
         frame_range=parse_frame_range(spec.frames), spec_file=str(path),
-        spec_hash=h.hexdigest(), ops=ops, meshes=meshes,
+        spec_hash=spec_hash_of(b.files), ops=ops, meshes=meshes,
         transforms={n.name: b.world(n.name) for n in b.nodes.values() if n.is_transform},
         attributes=attributes, aliases=aliases, tests=tests, summary=summary,
+        sources=[str(f) for f in b.files],
     )
