@@ -35,10 +35,10 @@ class ShapeBlender:
         self.vptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
 
     def apply(self, points: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
-        coeffs = np.ascontiguousarray(coeffs, dtype=np.float64)
-        frames = max(len(points), len(coeffs))
+        coeffs_t = np.ascontiguousarray(np.asarray(coeffs, dtype=np.float64).T)  # (S, F|1)
+        frames = max(len(points), coeffs_t.shape[1])
         out = np.empty((frames, self.vertices, 3), np.float32)
-        run_split(_kernel(), self.vertices, np.ascontiguousarray(points), coeffs, self.vptr,
+        run_split(_kernel(), self.vertices, np.ascontiguousarray(points), coeffs_t, self.vptr,
                   self.shape, self.delta, out)
         return out
 
@@ -48,22 +48,34 @@ def _kernel():
     import numba as nb
 
     @nb.njit(nogil=True, cache=True)
-    def blend(points, coeffs, vptr, shape, delta, out, start, stop):
-        """out[f, v] = points[f or 0, v] + Σ over v's shapes s of coeffs[f or 0, s] · δ."""
+    def blend(points, coeffs_t, vptr, shape, delta, out, start, stop):
+        """out[f, v] = points[f or 0, v] + Σ over v's shapes s of coeffs[f or 0, s] · δ.
+
+        Per vertex the frame sums run innermost over contiguous coefficient rows
+        (vectorised); each output value is stored once."""
         n_frames = out.shape[0]
-        many_points, many_coeffs = points.shape[0] > 1, coeffs.shape[0] > 1
+        many_points, many_coeffs = points.shape[0] > 1, coeffs_t.shape[1] > 1
+        ax, ay, az = np.empty(n_frames), np.empty(n_frames), np.empty(n_frames)
         for v in range(start, stop):
-            r0, r1 = vptr[v], vptr[v + 1]
+            ax[:] = 0.0
+            ay[:] = 0.0
+            az[:] = 0.0
+            for r in range(vptr[v], vptr[v + 1]):
+                c = coeffs_t[shape[r]]
+                dx, dy, dz = delta[r, 0], delta[r, 1], delta[r, 2]
+                if many_coeffs:
+                    for f in range(n_frames):
+                        ax[f] += c[f] * dx
+                        ay[f] += c[f] * dy
+                        az[f] += c[f] * dz
+                else:
+                    ax += c[0] * dx
+                    ay += c[0] * dy
+                    az += c[0] * dz
             for f in range(n_frames):
                 pf = f if many_points else 0
-                cf = f if many_coeffs else 0
-                x, y, z = points[pf, v, 0], points[pf, v, 1], points[pf, v, 2]
-                for r in range(r0, r1):
-                    c = coeffs[cf, shape[r]]
-                    x += c * delta[r, 0]
-                    y += c * delta[r, 1]
-                    z += c * delta[r, 2]
-                o = out[f, v]
-                o[0], o[1], o[2] = x, y, z
+                out[f, v, 0] = points[pf, v, 0] + ax[f]
+                out[f, v, 1] = points[pf, v, 1] + ay[f]
+                out[f, v, 2] = points[pf, v, 2] + az[f]
 
     return blend

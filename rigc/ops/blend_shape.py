@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rigc.evaluate.ops import Op
+from rigc.kernels import skin_fast
 from rigc.kernels import blendshape as bs
 
 
@@ -31,6 +32,7 @@ class BlendShapeOp(Op):
         """Replace the shapes' deltas (a corrective's finalize phase)."""
         self.index, self.delta, self.ptr = index, delta, ptr
         self.__dict__.pop("_matrix", None)
+        self.__dict__.pop("_blender", None)
 
     def run(self, env, ctx) -> None:
         points, envelope = env[self.inputs[0]], env[self.inputs[1]]
@@ -42,6 +44,13 @@ class BlendShapeOp(Op):
             coeffs[:, a:b] = bs.inbetween_coefficients(np.broadcast_to(w, (frames,)),
                                                        self.knots[a:b])
         coeffs *= np.broadcast_to(envelope, (frames,))[:, None]
+        if skin_fast.use_fast(self.vertex_count, max(frames, len(points))):
+            if not hasattr(self, "_blender"):  # compiled (bakes): float32 out, one pass
+                from rigc.kernels.blendshape_fast import ShapeBlender
+
+                self._blender = ShapeBlender(self.index, self.delta, self.ptr, self.vertex_count)
+            env[self.outputs[0]] = self._blender.apply(points, coeffs)
+            return
         if not hasattr(self, "_matrix"):
             self._matrix = bs.delta_matrix(self.index, self.delta, self.ptr, self.vertex_count)
         env[self.outputs[0]] = bs.apply_shapes(points, coeffs, self._matrix)
