@@ -9,6 +9,7 @@ deterministically (seeded); nothing large lives in the repository.
 from __future__ import annotations
 
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -137,19 +138,23 @@ def compile_case(quick: bool, folder: Path) -> dict:
 
 
 def pose_latency_case(folder: Path) -> dict:
-    """Process start to file written, for a compiled program and for the spec."""
+    """Process start to file written: from a compiled program, from the spec the first
+    time (compiling), and from the spec again (the program cache); best of 3."""
     subprocess.run([sys.executable, "-m", "rigc.cli", "build", str(ROOT / "specs/arm_fk.yaml"),
                     "-o", str(folder)], check=True, capture_output=True)
+    env = dict(os.environ, RIGC_CACHE_DIR=str(folder / "cache"))
+    command = ["rigc"] if _has_script() else [sys.executable, "-m", "rigc.cli"]
+
+    def pose(src: Path) -> float:
+        t = time.perf_counter()
+        subprocess.run([*command, "pose", str(src), "--frame", "10", "-o", str(folder / "p.obj")],
+                       check=True, capture_output=True, env=env)
+        return time.perf_counter() - t
+
     out = {"case": "pose latency (arm_fk)"}
-    for label, src in (("program_s", folder / "arm_fk.rigc"), ("spec_s", ROOT / "specs/arm_fk.yaml")):
-        best = np.inf
-        for _ in range(3):
-            t = time.perf_counter()
-            subprocess.run(["rigc" if _has_script() else sys.executable, *([] if _has_script()
-                            else ["-m", "rigc.cli"]), "pose", str(src), "--frame", "10", "-o",
-                            str(folder / "p.obj")], check=True, capture_output=True)
-            best = min(best, time.perf_counter() - t)
-        out[label] = best
+    out["program_s"] = min(pose(folder / "arm_fk.rigc") for _ in range(3))
+    out["spec_first_s"] = pose(ROOT / "specs/arm_fk.yaml")
+    out["spec_cached_s"] = min(pose(ROOT / "specs/arm_fk.yaml") for _ in range(3))
     return out
 
 
@@ -159,23 +164,44 @@ def _has_script() -> bool:
     return shutil.which("rigc") is not None
 
 
-def long_bake_case(quick: bool, folder: Path) -> dict:
-    """A long bake streamed to disk, in a child process so its peak RSS is its own."""
-    frames = 200 if quick else 10_000
+def bake_case(quick: bool, folder: Path, frames: int, durable: bool) -> dict:
+    """A bake streamed to disk, in a child process so its peak RSS is its own; `durable`
+    False skips the final fsync (then the file is in the page cache, not yet on disk)."""
+    frames = 200 if quick else frames
     vertices = 2_000 if quick else 50_000
     spec = folder / "long.yaml"
     spec.write_text(_skin_spec(vertices, 10 if quick else 100, 4, "linear", frames))
     code = ("import resource, sys, time, numpy as np;"
             "from rigc.api import load; from rigc.io.bake import bake;"
             f"p = load({str(spec)!r}); t = time.perf_counter();"
-            f"bake(p, np.arange(1, {frames} + 1, dtype=float), {str(folder / 'long.npz')!r}, progress=False);"
+            f"bake(p, np.arange(1, {frames} + 1, dtype=float), {str(folder / 'long.npz')!r}, "
+            f"progress=False, durable={durable});"
             "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
     res = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
     seconds, rss_kb = res.stdout.split()
     size = (folder / "long.npz").stat().st_size
-    return {"case": f"long bake {frames} frames x {vertices // 1000}k verts to disk",
+    (folder / "long.npz").unlink()
+    return {"case": f"bake {frames} frames x {vertices // 1000}k verts to disk"
+                    + ("" if durable else " (no fsync)"),
             "seconds": float(seconds), "ms_per_frame": float(seconds) / frames * 1e3,
             "peak_rss_mb": int(rss_kb) / 1024, "npz_mb": size / 2**20}
+
+
+def disk_case(quick: bool, folder: Path) -> dict:
+    """The floor a durable bake cannot beat: this disk's write bandwidth with fsync."""
+    block = np.zeros(1 << 24, dtype=np.uint8)
+    count = 4 if quick else 64  # 64 MB or 1 GB
+    t = time.perf_counter()
+    with open(folder / "disk.bin", "wb") as fh:
+        for _ in range(count):
+            fh.write(block)
+        fh.flush()
+        os.fsync(fh.fileno())
+    seconds = time.perf_counter() - t
+    (folder / "disk.bin").unlink()
+    mb_s = count * 16 / seconds
+    return {"case": "disk write bandwidth with fsync", "mb_per_s": mb_s,
+            "floor_ms_per_frame_50k": 50_000 * 12 / 2**20 / mb_s * 1e3}
 
 
 def scaling_cases(quick: bool, folder: Path) -> list[dict]:
@@ -196,8 +222,10 @@ def run(quick: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         cases = skinning_cases(quick, folder) + spec_cases(quick) + scaling_cases(quick, folder)
-        extra = [compile_case(quick, folder), pose_latency_case(folder),
-                 long_bake_case(quick, folder)]
+        extra = [compile_case(quick, folder), pose_latency_case(folder), disk_case(quick, folder),
+                 bake_case(quick, folder, 1_000, durable=False),
+                 bake_case(quick, folder, 1_000, durable=True),
+                 bake_case(quick, folder, 10_000, durable=True)]
     return {"cases": cases, "other": extra}
 
 
