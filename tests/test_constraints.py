@@ -1,5 +1,7 @@
 """Constraints against closed forms and scipy (world matrices of the compiled rig)."""
 
+import textwrap
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation, Slerp
@@ -397,6 +399,22 @@ def test_bad_constraints(tmp_path, body, message):
             """)
 
 
+@pytest.mark.parametrize("kind", ["parent", "scale"])
+def test_maintain_offset_on_a_zero_scale_target_is_a_spec_error(tmp_path, kind):
+    with pytest.raises(SpecError, match="target 'z' has a zero scale at the rest pose") as err:
+        spec(tmp_path, f"""
+            transforms:
+              - {{name: a}}
+              - {{name: z, scale: [1, 0, 1]}}
+              - {{name: d}}
+            constraints:
+              - {{type: {kind}, driven: d, targets: [a, z], maintainOffset: true}}
+            """)
+    mark = err.value.mark
+    assert mark.line == 9  # 2 header lines, then a blank
+    assert (tmp_path / "t.yaml").read_text().splitlines()[8][mark.col - 1] == "z"
+
+
 def test_constrained_channel_is_base_settable(tmp_path):
     """--set on a constrained channel changes its base value (seen when the weights are 0)."""
     p = spec(tmp_path, """
@@ -447,3 +465,128 @@ def test_channel_kernels_invert_the_joint_matrix(order):
     got = world_rotation_to_channels(rot, parent, jo, order, ra, hint)
     np.testing.assert_allclose(got, channels, atol=1e-8)
     np.testing.assert_allclose(world_translation_to_channels(pos, parent), t, atol=1e-12)
+
+
+# -- maintainOffset: the rest pose is a no-op ------------------------------------
+
+_PARENTS = {
+    "uniform": """
+        transforms:
+          <targets>
+          - {name: grp, translate: [3, -4, 5], rotate: [20, -35, 50], scale: [1.5, 1.5, 1.5]}
+          - {name: d, parent: grp, translate: [1, 2, -3], rotate: [10, 40, -25],
+             scale: [1.2, 0.7, 2], rotateAxis: [5, -10, 15], rotateOrder: zxy}
+        """,
+    "non_uniform": """
+        transforms:
+          <targets>
+          - {name: grp, translate: [0, 100, 0], rotate: [-30, 15, 70], scale: [2, 0.5, 3]}
+          - {name: d, parent: grp, translate: [0, -2, 5], rotate: [25, -50, 35],
+             scale: [0.5, 1, 1.5], rotateAxis: [0, 20, 0], rotateOrder: yxz}
+        """,
+    "zero_scale": """
+        transforms:
+          <targets>
+          - {name: grp, translate: [0, 100, 0], rotate: [10, 20, 30], scale: [0, 1, 1]}
+          - {name: d, parent: grp, translate: [1, 2, 3], rotate: [5, 60, 7], scale: [2, 1, 1]}
+        """,
+    "joint_chain": """
+        joints:
+          - {name: top, translate: [2, 3, 4], rotate: [0, 45, 10], scale: [2, 3, 0.5]}
+          - {name: grp, parent: top, translate: [5, 0, 1], rotate: [15, 0, -60],
+             scale: [1.5, 0.8, 1.2]}
+          - {name: d, parent: grp, translate: [4, 1, -2], rotate: [10, 20, 30],
+             jointOrient: [0, 90, 45], scale: [1.1, 0.9, 1.3]}
+        transforms:
+          <targets>
+        """,
+}
+_TARGETS = """- {name: tgrp, translate: [-7, 2, 1], rotate: [60, 10, -20], scale: [0.5, 2, 1]}
+          - {name: ta, parent: tgrp, translate: [3, 9, -4], rotate: [-15, 30, 80], scale: [2, 1, 3]}
+          - {name: tb, translate: [12, -5, 20], rotate: [5, -70, 40], scale: [1, 1.5, 0.5]}
+          - {name: up, translate: [-3, 30, 8], rotate: [0, 30, 90]}"""  # fills <targets>
+_TWO = "targets: [ta, {node: tb, weight: 2}]"
+_KINDS = {  # each: {type: ..., driven: d, maintainOffset: true, <this>}
+    "orient": f"type: orient, {_TWO}",
+    "orient_x": "type: orient, targets: [ta], axes: [x]",
+    "point": f"type: point, {_TWO}",
+    "parent": f"type: parent, {_TWO}",
+    "aim": f"type: aim, {_TWO}",
+    "aim_object": "type: aim, targets: [tb], worldUpType: object, worldUpObject: up, "
+                  "aimVector: [0, 0, 1], upVector: [1, 0, 0]",
+    "aim_object_rotation": "type: aim, targets: [ta], worldUpType: objectRotation, "
+                           "worldUpObject: up, worldUpVector: [0, 0, 1]",
+    "scale": f"type: scale, {_TWO}",
+}
+
+
+@pytest.mark.parametrize("parent", sorted(_PARENTS))
+@pytest.mark.parametrize("kind", sorted(_KINDS))
+def test_maintain_offset_is_a_no_op_at_rest(tmp_path, parent, kind):
+    """Under a translated, rotated and scaled parent the driven stays at its rest world matrix.
+
+    The reference is the same rig without the constraint (no constraint code involved).
+    """
+    rig = textwrap.dedent(_PARENTS[parent].replace("<targets>", _TARGETS))
+    free = spec(tmp_path, rig, "free.yaml").evaluate([1]).matrices
+    item = f"{{driven: d, maintainOffset: true, {_KINDS[kind]}}}"
+    constrained = spec(tmp_path, rig + f"constraints:\n  - {item}\n", "c.yaml")
+    np.testing.assert_allclose(constrained.evaluate([1]).matrices["d"], free["d"], atol=1e-9)
+
+
+def test_point_maintain_offset_under_a_translated_parent(tmp_path):
+    """Repro: grp at y=100, c at grp-local (0, -2, 5); targets move, c follows their mean.
+
+    At rest c stays at (0, 98, 5). Moving a by (10, 0, 0) and b by (0, 4, -2) with weights
+    1 and 3 moves c by (10 + 3·(0, 4, -2))/4 = (2.5, 3, -1.5) in the world, whatever the
+    parent's rotation and scale (the offset is constant in the parent's space).
+    """
+    for grp in ("translate: [0, 100, 0]", "translate: [0, 100, 0], rotate: [30, 0, 45], "
+                "scale: [2, 1, 0.5]"):
+        p = spec(tmp_path, f"""
+            transforms:
+              - {{name: grp, type: locator, {grp}}}
+              - {{name: a, type: locator, translate: [0, 90, -30]}}
+              - {{name: b, type: locator, translate: [0, 110, 40]}}
+              - {{name: c, type: locator, parent: grp, translate: [0, -2, 5]}}
+            constraints:
+              - {{type: point, name: c_pc, driven: c, targets: [a, {{node: b, weight: 3}}],
+                 maintainOffset: true}}
+            """)
+        rest = p.evaluate([1]).matrices
+        np.testing.assert_allclose(rest["c"][0], rest["grp"][0] @ _translation([0, -2, 5]),
+                                   atol=1e-9)
+        if grp == "translate: [0, 100, 0]":
+            np.testing.assert_allclose(rest["c"][0, :3, 3], [0, 98, 5], atol=1e-12)
+        moved = p.evaluate([1], {"a.translateX": 10, "b.translateY": 114,
+                                 "b.translateZ": 38}).matrices["c"][0, :3, 3]
+        np.testing.assert_allclose(moved, rest["c"][0, :3, 3] + [2.5, 3, -1.5], atol=1e-9)
+
+
+def test_parent_maintain_offset_under_a_scaled_parent_follows_rigidly(tmp_path):
+    """Uniformly scaled, rotated, translated parent: world(d) = tgt · tgt_rest⁻¹ · rest(d)."""
+    p = spec(tmp_path, """
+        transforms:
+          - {name: grp, translate: [3, -4, 5], rotate: [20, -35, 50], scale: [2, 2, 2]}
+          - {name: d, parent: grp, translate: [1, 2, -3], rotate: [10, 40, -25], scale: [1, 3, 1]}
+          - {name: tgt, translate: [-3, 2, 5], rotate: [15, 25, 35]}
+        constraints:
+          - {type: parent, driven: d, targets: [tgt], maintainOffset: true}
+        """)
+    grp = _translation([3, -4, 5])
+    grp[:3, :3] = euler([20, -35, 50])[0] * 2
+    local = _translation([1, 2, -3])
+    local[:3, :3] = euler([10, 40, -25])[0] * [1, 3, 1]
+    rest_d = grp @ local
+    tgt_rest, tgt = _translation([-3, 2, 5]), _translation([4, 0, -1])
+    tgt_rest[:3, :3], tgt[:3, :3] = euler([15, 25, 35])[0], euler([-40, 5, 110])[0]
+    np.testing.assert_allclose(p.evaluate([1]).matrices["d"][0], rest_d, atol=1e-9)
+    moved = p.evaluate([1], {"tgt.tx": 4, "tgt.ty": 0, "tgt.tz": -1, "tgt.rx": -40,
+                             "tgt.ry": 5, "tgt.rz": 110}).matrices["d"][0]
+    np.testing.assert_allclose(moved, tgt @ np.linalg.inv(tgt_rest) @ rest_d, atol=1e-9)
+
+
+def _translation(t) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, 3] = t
+    return m

@@ -122,6 +122,39 @@ def test_targets_on_together_still_reproduce_each_sculpt(tmp_path):
         np.testing.assert_allclose(out, expected, atol=1e-9)
 
 
+def test_tiny_weights_at_the_other_poses_store_only_the_sculpted_vertices(tmp_path):
+    """Weights of ~1e-13 (not exactly 0) at the other target's pose used to leak a ~1e-13
+    share of every sculpt into every target: both stored all 7 sculpted vertices."""
+    p = rig(tmp_path, TWO_JOINTS, """
+        deformers:
+          - type: corrective
+            name: c
+            mesh: m
+            targets:
+              - {name: bend, pose: {b.rotateZ: 90},
+                 offsets: [[5, 0.3, 0.2, 0.1], [6, 0, 0, 1], [7, 0, -0.4, 0]]}
+              - {name: turn, pose: {b.rotateY: -60},
+                 offsets: [[14, 0, 0, 1], [15, 0.2, 0, 0], [16, 0, 0.5, 0.5], [17, 1, 0, 0]]}
+          - {type: skinCluster, mesh: m, influences: [a, b], weights: {along: [a, b]}}
+        expressions: |
+          c.bend = b.rotateZ / 90 + 3e-13 * b.rotateY / -60;
+          c.turn = b.rotateY / -60 + 2e-13 * b.rotateZ / 90;
+        """)
+    assert p.summary["correctives"]["c"]["targets"] == {"bend": 3, "turn": 4}
+    shapes = next(op for op in p.ops if op.KIND == "blendShape" and op.label == "corrective c")
+    assert [sorted(shapes.index[shapes.ptr[t]:shapes.ptr[t + 1]]) for t in range(2)] == \
+        [[5, 6, 7], [14, 15, 16, 17]]
+    rest = p.evaluate([1]).meshes["m"][0]
+    binds = worlds_at(p, ["a", "b"], {})
+    for pose, offsets in (({"b.rotateZ": 90}, {5: [0.3, 0.2, 0.1], 6: [0, 0, 1], 7: [0, -0.4, 0]}),
+                          ({"b.rotateY": -60}, {14: [0, 0, 1], 15: [0.2, 0, 0], 16: [0, 0.5, 0.5],
+                                                17: [1, 0, 0]})):
+        expected = lbs(blended(skin_of(p), worlds_at(p, ["a", "b"], pose), binds), rest)
+        for v, d in offsets.items():
+            expected[v] += d
+        np.testing.assert_allclose(p.evaluate([1], pose).meshes["m"][0], expected, atol=1e-9)
+
+
 def test_near_singular_skinning_uses_the_truncated_inverse_and_reports_it(tmp_path):
     p = rig(tmp_path, TWO_JOINTS, """
         deformers:

@@ -20,10 +20,17 @@ the weights sum to zero or blend is 0:
   blend, then decomposed on the Euler branch nearest the base channel values
   (no flips); only the claimed channels are written.
 
-maintainOffset captures, per target, the offset at the rest pose
-(b.rest_world), so the rest pose is unchanged; it is in the target's frame
-for orient/parent, in the driven's parent space for point, and a ratio for
-scale. Aim degenerate cases: rigc.kernels.constraint.aim_rotation.
+maintainOffset captures, per target, the offset at the rest pose so that at
+rest the constraint is a no-op (Maya): it writes the driven's own static
+channel values back, so its world matrix is its rest world matrix. The
+offsets are taken against what the op inverts, not against the driven's
+world matrix: for point, the driven's own translate minus the target's
+position in the driven's rest parent space (translate lives there); for
+orient/parent/aim, a rotation in the target's frame that lands on
+P · JO · R · RA (rigc.ops.constraints.channels_world_rotation, P the
+parent's orthonormalised rest frame), which differs from the driven's
+orthonormalised world rotation under a non-uniformly scaled parent; for
+scale, a ratio. Aim degenerate cases: rigc.kernels.constraint.aim_rotation.
 """
 
 from __future__ import annotations
@@ -42,7 +49,8 @@ from rigc.kernels.rotation import orthonormalize
 from rigc.kernels.xform import invert_affine
 from rigc.nodes.registry import Kind
 from rigc.ops.constraints import (AimConstraintOp, OrientConstraintOp, ParentConstraintOp,
-                                  PointConstraintOp, ScaleConstraintOp, nonzero)
+                                  PointConstraintOp, ScaleConstraintOp, channels_world_rotation,
+                                  nonzero)
 from rigc.spec.base import Identifier, StrictModel, Vec3
 
 Axis = Literal["x", "y", "z"]
@@ -186,10 +194,27 @@ def _rotation_inputs(b: Builder, info: NodeInfo) -> list[str]:
     return slots + _slots(info.name, "rotateAxis")
 
 
-def _rigid(m: np.ndarray) -> np.ndarray:
-    out = m.copy()
-    out[:3, :3] = orthonormalize(m[:3, :3])
-    return out
+def _static(info: NodeInfo, vec: str) -> np.ndarray:
+    return np.array([info.attrs[c].default for c in CHANNELS[vec]], dtype=np.float64)
+
+
+def _rest_rotation(b: Builder, info: NodeInfo) -> np.ndarray:
+    """(3,3) the world rotation the rotation ops turn into the driven's rest channels."""
+    parent = b.rest_world[info.parent] if info.parent is not None else None
+    jo = _static(info, "jointOrient") if "jointOrientX" in info.attrs else None
+    return channels_world_rotation(parent, _static(info, "rotate"), jo,
+                                   _static(info, "rotateAxis"), info.rotate_order)
+
+
+def _check_scaled(item: ConstraintSpec, b: Builder, target_rest: np.ndarray) -> None:
+    """maintainOffset of parent/scale divides by each target's rest frame: it must be invertible."""
+    linear = target_rest[:, :3, :3]
+    size = np.max(np.abs(linear), axis=(-2, -1))
+    singular = np.flatnonzero(np.abs(np.linalg.det(linear)) <= 1e-12 * size ** 3)
+    if singular.size:
+        i = int(singular[0])
+        raise SpecError(f"maintainOffset: target '{_targets(item)[i][0]}' has a zero scale at the "
+                        "rest pose, so there is no offset to keep", b.mark(item, "targets", i))
 
 
 def lower(item: ConstraintSpec, b: Builder) -> None:
@@ -212,15 +237,15 @@ def lower(item: ConstraintSpec, b: Builder) -> None:
     offset = item.maintainOffset
     if isinstance(item, OrientSpec):
         rot = orthonormalize(target_rest[:, :3, :3])
-        offsets = np.swapaxes(rot, -1, -2) @ orthonormalize(rest[:3, :3]) if offset else \
+        offsets = np.swapaxes(rot, -1, -2) @ _rest_rotation(b, info) if offset else \
             np.broadcast_to(np.eye(3), rot.shape).copy()
         op = OrientConstraintOp(inputs=tuple(inputs + _rotation_inputs(b, info)), **common,
                                 **rotation, offsets=offsets, interp=item.interpType)
     elif isinstance(item, PointSpec):
         offsets = np.zeros((len(targets), 3))
         if offset:
-            offsets = rest[:3, 3] - world_translation_to_channels(target_rest[:, :3, 3],
-                                                                  parent_rest)
+            offsets = _static(info, "translate") - world_translation_to_channels(
+                target_rest[:, :3, 3], parent_rest)
         op = PointConstraintOp(inputs=tuple(inputs + _read(b, item.driven, "translate")),
                                **common, offsets=offsets)
     elif isinstance(item, ScaleSpec):
@@ -228,7 +253,15 @@ def lower(item: ConstraintSpec, b: Builder) -> None:
     elif isinstance(item, ParentSpec):
         offsets = np.broadcast_to(np.eye(4), target_rest.shape).copy()
         if offset:
-            offsets = invert_affine(target_rest) @ _rigid(rest)
+            # the point the op maps to the rest translate, also under a zero-scale parent
+            # (whose inverse world_translation_to_channels replaces by a shift)
+            own = _static(info, "translate")
+            frame = np.eye(4)
+            frame[:3, :3] = _rest_rotation(b, info)
+            frame[:3, 3] = rest[:3, 3] + own - world_translation_to_channels(rest[:3, 3],
+                                                                             parent_rest)
+            _check_scaled(item, b, target_rest)
+            offsets = invert_affine(target_rest) @ frame
         op = ParentConstraintOp(
             inputs=tuple(inputs + _read(b, item.driven, "translate") + _rotation_inputs(b, info)),
             **common, **rotation, offsets=offsets, interp=item.interpType)
@@ -241,14 +274,14 @@ def _scale_op(item: ScaleSpec, b: Builder, info: NodeInfo, inputs, common, targe
     compensate = info.segment_scale_compensate and info.parent is not None
     offsets = np.ones((len(target_rest), 3))
     if item.maintainOffset:
-        own = np.array([info.attrs[c].default for c in CHANNELS["scale"]])
+        _check_scaled(item, b, target_rest)
+        own = _static(info, "scale")
         offsets = own / nonzero(np.linalg.norm(target_rest[:, :3, :3], axis=-2))
         if info.parent is not None:
             frame = np.linalg.norm(b.rest_world[info.parent][:3, :3], axis=-2)
             if compensate:
-                frame = frame / nonzero(np.array(
-                    [b.nodes[info.parent].attrs[c].default for c in CHANNELS["scale"]]))
-            offsets = offsets * frame
+                frame = frame / nonzero(_static(b.nodes[info.parent], "scale"))
+            offsets = offsets * nonzero(frame)  # the op divides by nonzero(frame)
     inputs = inputs + _read(b, item.driven, "scale")
     if compensate:
         inputs += _slots(info.parent, "scale")
@@ -275,7 +308,7 @@ def _aim_op(item: AimSpec, b: Builder, info: NodeInfo, inputs, common, rotation,
             up_rest = b.rest_world[item.worldUpObject][:3, :3] @ world_up
         else:
             up_rest = world_up
-        own = orthonormalize(rest[:3, :3])
+        own = _rest_rotation(b, info)
         rot, defined = ck.aim_rotation(weights @ target_rest[:, :3, 3] - origin, up_rest, aim, up,
                                        own @ up)
         if not defined:

@@ -35,8 +35,18 @@ between two influences), the truncated pseudo-inverse is used: the part of
 the sculpt along the collapsed direction is dropped (minimum-norm
 least-squares) rather than amplified without bound. The number of such
 vertices is reported in `program.summary["correctives"]`, with each
-target's stored vertex count. Sculpt offsets below 1e-9 of the mesh's
-extent count as none (no delta stored).
+target's stored vertex count.
+
+Negligible deltas are not stored. The tolerance is tol = 1e-9 × the
+diagonal of the mesh's bind-space bounding box (a size that does not depend
+on where the mesh sits or on the pose; 0 for a single point, then only exact
+zeros count as none): a sculpt offset shorter than tol counts as none, and
+so does a delta row shorter than tol. Dropping a row changes the bind-space
+point by less than weight × tol (then through the skin's linear part),
+far below any sculpt's precision. Without this, weights that are ~1e-13
+instead of exactly 0 at the other targets' poses (pose readers evaluated in
+floating point) make the solve give every target a ~1e-13 share of every
+other sculpt: each target would store the union of all sculpts' vertices.
 Poses are evaluated at the first frame of the spec's range (it matters only
 to expressions reading `frame` or `time`).
 """
@@ -59,7 +69,7 @@ from rigc.ops.blend_shape import BlendShapeOp
 from rigc.spec.base import AttrAddress, Identifier, StrictModel
 
 RCOND = 1e-3  # singular values below RCOND × the largest are dropped (see module docstring)
-UNCHANGED = 1e-9  # sculpt offsets below UNCHANGED × mesh extent store no delta
+UNCHANGED = 1e-9  # offsets and deltas below UNCHANGED × bounding-box diagonal are none
 
 
 class CorrectiveTarget(StrictModel):
@@ -254,8 +264,9 @@ def finalize(item: CorrectiveSpec, b: Builder, program) -> None:
             residual[i] = data[0] - skinned[i]
         else:
             residual[i][data[0]] = data[1]
-    extent = 1.0 + float(np.abs(skinned).max())
-    moved = np.abs(residual).max(axis=-1) > UNCHANGED * extent  # (T, V): what each sculpt moves
+    rest = b.mesh(item.mesh, b.mark(item, "mesh")).rest
+    tol = UNCHANGED * float(np.linalg.norm(np.ptp(rest, axis=0)))  # meshes have vertices
+    moved = np.linalg.norm(residual, axis=-1) > tol  # (T, V): what each sculpt moves
     pose, vertex = np.nonzero(moved)
     local = np.zeros_like(residual)
     local[pose, vertex], singular = solve_truncated(a[pose, vertex], residual[pose, vertex])
@@ -264,7 +275,7 @@ def finalize(item: CorrectiveSpec, b: Builder, program) -> None:
     deltas = deltas.reshape(count, len(changed), 3)
     shapes = []
     for j in range(count):
-        keep = np.any(deltas[j] != 0.0, axis=1)
+        keep = np.linalg.norm(deltas[j], axis=1) > tol
         shapes.append((changed[keep].astype(np.int64), deltas[j][keep]))
     pending.op.set_shapes(*pack(shapes))
     program.summary.setdefault("correctives", {})[name] = {

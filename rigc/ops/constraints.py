@@ -60,6 +60,20 @@ def _blend_linear(base: np.ndarray, target: np.ndarray, effective: np.ndarray) -
     return base + effective[..., None] * (target - base)
 
 
+def channels_world_rotation(parent, rotate, jo, ra, rotate_order: str) -> np.ndarray:
+    """The world rotation P · JO · R · RA whose channels (world_rotation_to_rotate_matrix) are
+    exactly `rotate` (degrees), P the parent's orthonormalised world 3x3 (identity if None).
+
+    The rotation ops map world rotations to channels through this frame, so an offset taken
+    against it (maintainOffset) reproduces the rest channels even under a sheared parent.
+    """
+    r = euler_to_matrix(np.radians(rotate), rotate_order)
+    if jo is not None:
+        r = euler_to_matrix(np.radians(jo), "xyz") @ r
+    r = r @ euler_to_matrix(np.radians(ra), "xyz")
+    return r if parent is None else orthonormalize(parent[..., :3, :3]) @ r
+
+
 @dataclass
 class _RotationOp(_ConstraintOp):
     rotate_order: str = "xyz"
@@ -80,14 +94,6 @@ class _RotationOp(_ConstraintOp):
         hint = np.radians(base)
         out = np.degrees(matrix_to_euler(target, self.rotate_order, hint=hint))
         return np.where(effective[..., None] == 0.0, base, out)
-
-    def _world_base(self, parent, base, jo, ra) -> np.ndarray:
-        """The node's world rotation from its base channel values (for fallbacks)."""
-        r = euler_to_matrix(np.radians(base), self.rotate_order)
-        if jo is not None:
-            r = euler_to_matrix(np.radians(jo), "xyz") @ r
-        r = r @ euler_to_matrix(np.radians(ra), "xyz")
-        return r if parent is None else orthonormalize(parent[..., :3, :3]) @ r
 
 
 @dataclass
@@ -197,7 +203,7 @@ class AimConstraintOp(_RotationOp):
             up = up_object[..., :3, :3] @ self.world_up_vector
         else:
             up = np.broadcast_to(self.world_up_vector, origin.shape)
-        own = self._world_base(parent, base, jo, ra)
+        own = channels_world_rotation(parent, base, jo, ra, self.rotate_order)
         rot, defined = ck.aim_rotation(aim_at - origin, up, self.aim_vector, self.up_vector,
                                        own @ self.up_vector)
         effective = np.where(defined, effective, 0.0)
