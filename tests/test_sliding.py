@@ -210,3 +210,50 @@ def test_bad_sliding_specs_are_located_errors(tmp_path, surface, extra, message)
     with pytest.raises(SpecError, match=message) as err:
         arm(tmp_path, surface=surface, extra_mesh=mesh, after=after)
     assert err.value.mark is not None and err.value.mark.line > 0
+
+
+def test_smooth_normals_agree_across_an_edge():
+    """A point on the edge shared by two triangles gets one normal from either of them."""
+    box = trimesh.creation.box(extents=(2.0, 2.0, 2.0))
+    vertices, faces = np.asarray(box.vertices, float), np.asarray(box.faces)
+    pairs = [(a, b) for a in range(len(faces)) for b in range(a + 1, len(faces))
+             if len(set(faces[a]) & set(faces[b])) == 2]
+    for a, b in pairs:
+        shared = sorted(set(faces[a]) & set(faces[b]))
+        point = 0.3 * vertices[shared[0]] + 0.7 * vertices[shared[1]]
+        normals = []
+        for t in (a, b):
+            bary = np.array([[0.3 if v == shared[0] else 0.7 if v == shared[1] else 0.0
+                              for v in faces[t]]])
+            np.testing.assert_allclose(bary[0] @ vertices[faces[t]], point, atol=1e-12)
+            normals.append(flesh.smooth_normals(vertices, faces, np.array([t]), bary)[0])
+        np.testing.assert_allclose(normals[0], normals[1], atol=1e-12)
+        assert abs(np.linalg.norm(normals[0]) - 1.0) < 1e-12
+
+
+def test_sliding_is_continuous_in_its_input():
+    """Points sliding over a box's edges and corners: perturbing every closest-point query
+    by 1e-11 moves the result by about that much, not by a jump between faces."""
+    box = trimesh.creation.box(extents=(2.0, 2.0, 2.0))
+    surface, faces = np.asarray(box.vertices, float), np.asarray(box.faces)
+    rng = np.random.default_rng(5)
+    start = rng.normal(size=(200, 3))
+    start = 1.3 * start / np.abs(start).max(axis=1, keepdims=True)  # just outside the box
+    path = start[None] + np.linspace(0.0, 1.0, 12)[:, None, None] * rng.normal(0, 0.4, (1, 200, 3))
+    kernel = flesh.SlideKernel(faces=faces, substeps=3, alpha=0.4, region=np.arange(200))
+    runs = []
+    for noise in (0.0, 1e-11):
+        closest = flesh.closest_on_mesh
+        local = np.random.default_rng(1)
+
+        def perturbed(points, v, f, candidates=8, _c=closest, _n=noise):
+            return _c(points + local.normal(0.0, _n, points.shape), v, f, candidates)
+
+        flesh.closest_on_mesh = perturbed
+        try:
+            state = kernel.initial(path[0], surface)
+            out, _ = kernel.advance(state, path, np.repeat(surface[None], 12, axis=0))
+        finally:
+            flesh.closest_on_mesh = closest
+        runs.append(out.astype(np.float64) + path)
+    assert np.abs(runs[1] - runs[0]).max() < 1e-6

@@ -56,9 +56,12 @@ so the result is the true closest point.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse
+
+if TYPE_CHECKING:
+    import scipy.sparse
 
 
 # -- the damped oscillator -------------------------------------------------
@@ -120,6 +123,8 @@ class VolumePatch:
 
     @classmethod
     def from_local(cls, patch: np.ndarray, faces: np.ndarray, region: np.ndarray) -> "VolumePatch":
+        import scipy.sparse  # imported when a volume patch is built, not with every rig
+
         faces = np.asarray(faces, dtype=np.int64)
         row_of = np.full(len(patch), -1)
         row_of[region] = np.arange(len(region))
@@ -440,13 +445,34 @@ def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
 
 
+def smooth_normals(vertices: np.ndarray, faces: np.ndarray, tri: np.ndarray,
+                   bary: np.ndarray) -> np.ndarray:
+    """Unit normals (N, 3) at surface points (triangle, barycentrics): area-weighted vertex
+    normals interpolated. Why not the triangle's own normal: a point on an edge or corner
+    is the closest point of every triangle that shares it, and which one the search
+    reports turns on the last bit of its input; interpolated vertex normals agree there.
+    A zero interpolation (a degenerate spot) falls back to the triangle's normal."""
+    v = vertices[faces]
+    area_normal = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    per_vertex = np.zeros_like(vertices, dtype=np.float64)
+    for k in range(3):
+        np.add.at(per_vertex, faces[:, k], area_normal)
+    n = np.einsum("nk,nki->ni", bary, per_vertex[faces[tri]])
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    fallback = face_normals(vertices, faces)[tri]
+    return np.divide(n, length, out=fallback, where=length > 1e-300)
+
+
 # -- sliding -----------------------------------------------------------------
 @dataclass
 class SlideKernel:
     """Keep the region's vertices at their start-frame distance to a surface.
 
     faces (M, 3): the surface's triangles; alpha: the fraction of the way to
-    the goal per substep (1 - exp(-h / relax_time)).
+    the goal per substep (1 - exp(-h / relax_time)). Continuous in its inputs
+    (away from the surface's medial axis, where the closest point itself
+    jumps): normals are interpolated (smooth_normals), and a point is put back
+    along the line to its closest point, outward.
     """
 
     faces: np.ndarray
@@ -458,7 +484,7 @@ class SlideKernel:
         """goal (V,3), surface (S,3) at the start frame: bind heights, rest on the goal."""
         x = goal[self.region]
         c, tri, bary = closest_on_mesh(x, surface, self.faces)
-        side = np.sign(_dot(x - c, face_normals(surface, self.faces)[tri]))
+        side = np.sign(_dot(x - c, smooth_normals(surface, self.faces, tri, bary)))
         height = np.where(side < 0, -1.0, 1.0) * np.linalg.norm(x - c, axis=1)
         return {"x": x, "tri": tri.astype(np.float64), "bary": bary, "height": height,
                 "g_prev": x.copy(), "s_prev": surface.copy(), "flags": np.zeros(1)}
@@ -492,18 +518,18 @@ class SlideKernel:
         return out, new
 
     def _substep(self, x, tri, bary, height, goal, surface):
-        normals = face_normals(surface, self.faces)
         corners = surface[self.faces[tri]]  # (R, 3, 3)
-        carried = np.einsum("rk,rki->ri", bary, corners) + height[:, None] * normals[tri]
+        carried = np.einsum("rk,rki->ri", bary, corners) \
+            + height[:, None] * smooth_normals(surface, self.faces, tri, bary)
         relaxed = carried + self.alpha * (goal - carried)
         c, tri, bary = closest_on_mesh(relaxed, surface, self.faces)
         e = relaxed - c
         length = np.linalg.norm(e, axis=1)
-        n = normals[tri]
+        n = smooth_normals(surface, self.faces, tri, bary)
         scale = max(1.0, float(np.abs(surface).max()))
-        outside = _dot(e, n) >= 0
+        outward = np.where(_dot(e, n) >= 0, 1.0, -1.0)  # inside: away from the point
         unit = np.divide(e, length[:, None], out=np.zeros_like(e), where=length[:, None] > 0)
-        direction = np.where((outside & (length > 1e-12 * scale))[:, None], unit, n)
+        direction = np.where((length > 1e-12 * scale)[:, None], outward[:, None] * unit, n)
         return c + height[:, None] * direction, tri, bary
 
 
