@@ -107,12 +107,21 @@ def split_vertices(mu: np.ndarray, pivots: np.ndarray, offsets: np.ndarray):
 def volume_coefficients(c: np.ndarray, r: np.ndarray, faces: np.ndarray):
     """(a2, a3), each (F,), with the volume of the mesh c + k r equal to
     a2 k^2 + a3 k^3 (see the module docstring)."""
-    c0, c1, c2 = (c[:, faces[:, i]] for i in range(3))
-    r0, r1, r2 = (r[:, faces[:, i]] for i in range(3))
-    r12 = np.cross(r1, r2)
-    a3 = np.einsum("fti,fti->f", r0, r12) / 6.0
-    a2 = (np.einsum("fti,fti->f", c0, r12) + np.einsum("fti,fti->f", r0, np.cross(c1, r2))
-          + np.einsum("fti,fti->f", r0, np.cross(r1, c2))) / 6.0
+    # Component planes (F, T) per face corner: the triple products written out, which is
+    # several times faster than np.cross on (F, T, 3) stacks (its axis juggling and
+    # temporaries dominate at muscle sizes).
+    cx, cy, cz = (np.ascontiguousarray(c[..., i]) for i in range(3))
+    rx, ry, rz = (np.ascontiguousarray(r[..., i]) for i in range(3))
+    corner = [faces[:, i] for i in range(3)]
+    C = [(cx[:, k], cy[:, k], cz[:, k]) for k in corner]
+    R = [(rx[:, k], ry[:, k], rz[:, k]) for k in corner]
+
+    def triple(a, b, d) -> np.ndarray:  # Σ over faces of a · (b × d), per frame
+        return (a[0] * (b[1] * d[2] - b[2] * d[1]) + a[1] * (b[2] * d[0] - b[0] * d[2])
+                + a[2] * (b[0] * d[1] - b[1] * d[0])).sum(axis=-1)
+
+    a3 = triple(R[0], R[1], R[2]) / 6.0
+    a2 = (triple(C[0], R[1], R[2]) + triple(R[0], C[1], R[2]) + triple(R[0], R[1], C[2])) / 6.0
     return a2, a3
 
 
