@@ -131,7 +131,10 @@ def build(spec: str, out_dir: str, expand: bool) -> None:
                f"{s['ops']} ops; frames {a:g}:{b:g} at {program.fps:g} fps")
     target = Path(out_dir) / (Path(spec).stem + ".rigc")
     if Path(spec).suffix != ".rigc":
-        program.save(target)
+        from rigc.spec.loader import collector_paused
+
+        with collector_paused():  # compiling left a huge heap; saving frees next to nothing
+            program.save(target)
         click.echo(f"wrote {target}")
 
 

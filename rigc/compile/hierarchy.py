@@ -13,7 +13,7 @@ import numpy as np
 
 from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.errors import SpecError
-from rigc.kernels.xform import compose, local_matrix
+from rigc.kernels.xform import local_matrix
 from rigc.ops.transforms import TransformOp
 
 CHANNELS = {
@@ -24,6 +24,8 @@ CHANNELS = {
     "jointOrient": ("jointOrientX", "jointOrientY", "jointOrientZ"),
 }
 SHORT = {"translate": "t", "rotate": "r", "scale": "s", "rotateAxis": "ra", "jointOrient": "jo"}
+# the channels every transform has
+_STATIC = CHANNELS["translate"] + CHANNELS["rotate"] + CHANNELS["scale"] + CHANNELS["rotateAxis"]
 
 
 def transform_attrs(values: dict[str, tuple[float, float, float]]):
@@ -74,24 +76,77 @@ def resolve_hierarchy(b: Builder) -> list[str]:
     return order
 
 
-def _static_vec(node: NodeInfo, vec: str) -> np.ndarray:
-    return np.array([node.attrs[c].default for c in CHANNELS[vec]], dtype=np.float64)
+def refresh_rest_world(b: Builder, name: str) -> None:
+    """Recompute the rest world matrices of `name` and everything below it, after its
+    static channels changed (an IK handle placed on its end joint); the rest is unchanged."""
+    children = b.state.get("hierarchy:children")
+    if children is None:
+        children = b.state["hierarchy:children"] = {}
+        for n in transform_nodes(b):
+            if not n.world_op and n.parent is not None:
+                children.setdefault(n.parent, []).append(n.name)
+    subtree = [name]
+    for parent in subtree:  # breadth first: parents before children
+        subtree += children.get(parent, ())
+    _rest_world(b, subtree)
 
 
 def _rest_world(b: Builder, order: list[str]) -> None:
-    """Rest-pose world matrices from static values (bind pose, procedural meshes)."""
-    for name in order:
-        n = b.nodes[name]
-        info = n
-        jo = _static_vec(n, "jointOrient") if "jointOrientX" in n.attrs else None
-        ips = None
-        if info.segment_scale_compensate and n.parent is not None:
-            ips = _static_vec(b.nodes[n.parent], "scale")
-        local = local_matrix(_static_vec(n, "translate"), _static_vec(n, "rotate"),
-                             _static_vec(n, "scale"), info.rotate_order, jo,
-                             _static_vec(n, "rotateAxis"), ips)
-        parent = b.rest_world[n.parent] if n.parent is not None else None
-        b.rest_world[name] = compose(parent, local)
+    """Rest-pose world matrices from static values (bind pose, procedural meshes).
+
+    `order` lists parents before children; a parent not in it already has its rest
+    world. The math of local_matrix and compose per node, batched: one local_matrix
+    call per group of nodes that take the same branches in it (rotate order, nonzero
+    joint orient, nonzero rotate axis, segment scale compensation), so every matrix is
+    bit for bit the one a call per node gives; then parents first, one matmul per depth.
+    """
+    if not order:
+        return
+    nodes = [b.nodes[name] for name in order]
+    count = len(nodes)
+    channels = np.array([[n.attrs[c].default for c in _STATIC] for n in nodes], dtype=np.float64)
+    jo = np.zeros((count, 3))
+    ips = np.ones((count, 3))
+    has_ips = np.zeros(count, dtype=bool)
+    index = {name: i for i, name in enumerate(order)}
+    parent = np.full(count, -1)  # index in `order`; -1: a root or a parent outside `order`
+    depth = np.zeros(count, dtype=np.int64)
+    outside = []  # members whose parent is not in `order`
+    for i, n in enumerate(nodes):
+        if "jointOrientX" in n.attrs:
+            jo[i] = [n.attrs[c].default for c in CHANNELS["jointOrient"]]
+        if n.parent is None:
+            continue
+        if n.segment_scale_compensate:
+            has_ips[i] = True
+            ips[i] = [b.nodes[n.parent].attrs[c].default for c in CHANNELS["scale"]]
+        j = index.get(n.parent)
+        if j is None:
+            outside.append(i)
+        else:
+            parent[i] = j
+            depth[i] = depth[j] + 1
+    t, r, s, ra = channels[:, 0:3], channels[:, 3:6], channels[:, 6:9], channels[:, 9:12]
+    orders = list(dict.fromkeys(n.rotate_order for n in nodes))
+    order_id = np.array([orders.index(n.rotate_order) for n in nodes])
+    # np.any per node, as local_matrix decides (NaN counts as nonzero there too)
+    group = order_id * 8 + jo.any(axis=1) * 4 + ra.any(axis=1) * 2 + has_ips
+    local = np.empty((count, 4, 4))
+    for key in np.unique(group):
+        m = np.flatnonzero(group == key)
+        local[m] = local_matrix(t[m], r[m], s[m], orders[key // 8], jo[m] if key & 4 else None,
+                                ra[m], ips[m] if key & 1 else None)
+    world = local.copy()
+    if outside:
+        world[outside] = np.matmul(np.array([b.rest_world[nodes[i].parent] for i in outside]),
+                                   local[outside])
+    by_depth = np.argsort(depth, kind="stable")
+    ends = np.cumsum(np.bincount(depth))
+    for start, end in zip(ends[:-1], ends[1:]):
+        m = by_depth[start:end]
+        world[m] = np.matmul(world[parent[m]], local[m])
+    for name, matrix in zip(order, world):
+        b.rest_world[name] = matrix
 
 
 def emit_transform_ops(b: Builder, order: list[str]) -> None:

@@ -69,20 +69,43 @@ class Op:
 
 
 def _import_op_module(rec: dict) -> None:
-    """Import only the node module that defines an op kind (fast `pose` of a program);
+    """Import only the module that defines an op kind (fast `pose` of a program);
     never a module outside rigc, whatever the file says."""
     import importlib
 
     module = rec.get("module", "")
     if isinstance(module, str) and module.startswith("rigc.") and module.count(".") <= 3:
-        try:
-            importlib.import_module(module)
-        except ImportError:
-            pass
+        for name in _op_modules(module):
+            try:
+                importlib.import_module(name)
+            except ImportError:
+                continue
+            if rec["kind"] in OP_TYPES:
+                break
     if rec["kind"] not in OP_TYPES:
         import rigc.nodes.all  # noqa: F401  (an older program: register every kind)
     if rec["kind"] not in OP_TYPES:
         raise KeyError(rec["kind"])
+
+
+# where the ops of the compiler's own modules went when ops moved to rigc/ops/
+_MOVED = {"rigc.compile.hierarchy": "rigc.ops.transforms",
+          "rigc.compile.sources": "rigc.ops.sources"}
+
+
+def _op_modules(module: str) -> tuple[str, ...]:
+    """Modules to try for an op recorded in `module`: a program saved before ops moved
+    to rigc/ops/ names rigc.nodes.X (which imports pydantic and the spec models), so
+    rigc.ops.X comes first; then the module as recorded."""
+    if module in _MOVED:
+        return _MOVED[module], module
+    if module.startswith("rigc.nodes."):
+        return "rigc.ops." + module.removeprefix("rigc.nodes."), module
+    return (module,)
+
+
+# exactly these types (not np.float64, a float subclass) are saved as they are
+_PLAIN = frozenset({str, int, float, bool, type(None)})
 
 
 def _encode(value, key: str, arrays: dict[str, np.ndarray]):
@@ -90,6 +113,8 @@ def _encode(value, key: str, arrays: dict[str, np.ndarray]):
         arrays[key] = value
         return {"$array": key}
     if isinstance(value, (list, tuple)):
+        if set(map(type, value)) <= _PLAIN:  # e.g. the slot names of inputs and outputs
+            return list(value)
         return [_encode(v, f"{key}.{i}", arrays) for i, v in enumerate(value)]
     if isinstance(value, dict):
         return {"$dict": [[k, _encode(v, f"{key}.{i}", arrays)] for i, (k, v) in enumerate(value.items())]}

@@ -27,7 +27,7 @@ import numpy as np
 from pydantic import Field
 
 from rigc.compile.builder import AttrDef, Builder, NodeInfo
-from rigc.compile.hierarchy import CHANNELS, resolve_hierarchy, transform_attrs
+from rigc.compile.hierarchy import CHANNELS, refresh_rest_world, transform_attrs
 from rigc.errors import Mark, SpecError
 from rigc.kernels.channels import world_translation_to_channels
 from rigc.kernels.ik import check_bone_lengths
@@ -104,7 +104,7 @@ def place_handle(item: HandleSpec, b: Builder, chain: list[str]) -> None:
     node = b.nodes[item.name]
     for c, v in zip(CHANNELS["translate"], t):
         node.attrs[c].default = float(v)
-    resolve_hierarchy(b)  # the handle's (and its children's) rest world moved
+    refresh_rest_world(b, item.name)  # the handle's (and its children's) rest world moved
 
 
 def claim_chain(b: Builder, chain: list[str], label: str, mark: Mark, move_start: bool) -> None:
