@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -107,7 +106,20 @@ def skinning_cases(quick: bool, folder: Path) -> list[dict]:
                                               frames), folder, "skin")
                 out.append(_case(f"skin {method} {vertices // 1000}k x{influences}", program,
                                  np.arange(1, frames + 1, dtype=float), naive_frames=5))
+                if not quick:  # what a bake uses: the compiled kernels, as bakes choose them
+                    out.append(_compiled(f"skin {method} {vertices // 1000}k x{influences}, "
+                                         "compiled kernels", program, frames))
     return out
+
+
+def _compiled(name: str, program, frames: int) -> dict:
+    from rigc.kernels import skin_fast
+
+    before, skin_fast.DEFAULT = skin_fast.DEFAULT, True
+    try:
+        return _case(name, program, np.arange(1, frames + 1, dtype=float), naive_frames=5)
+    finally:
+        skin_fast.DEFAULT = before
 
 
 def spec_cases(quick: bool) -> list[dict]:
@@ -164,27 +176,42 @@ def _has_script() -> bool:
     return shutil.which("rigc") is not None
 
 
-def bake_case(quick: bool, folder: Path, frames: int, durable: bool) -> dict:
+def bake_case(quick: bool, folder: Path, frames: int, durable: bool, warm: bool = False) -> dict:
     """A bake streamed to disk, in a child process so its peak RSS is its own; `durable`
-    False skips the final fsync (then the file is in the page cache, not yet on disk)."""
+    False skips the final fsync (then the file is in the page cache, not yet on disk);
+    `warm`: the compiled kernels are loaded (numba's ~1 s start) before the clock starts,
+    as in a farm worker that bakes many shots."""
     frames = 200 if quick else frames
     vertices = 2_000 if quick else 50_000
     spec = folder / "long.yaml"
     spec.write_text(_skin_spec(vertices, 10 if quick else 100, 4, "linear", frames))
-    code = ("import resource, sys, time, numpy as np;"
+    warm_up = ("from rigc.kernels import skin_fast; skin_fast.DEFAULT = True;"
+               f"bake(p, np.arange(1, 61, dtype=float), {str(folder / 'warm.npz')!r}, "
+               "progress=False, durable=False); skin_fast.DEFAULT = None;") if warm else ""
+    code = ("import sys, time, numpy as np;"
             "from rigc.api import load; from rigc.io.bake import bake;"
-            f"p = load({str(spec)!r}); t = time.perf_counter();"
+            "from benchmarks.bench_core import _peak_kb;"
+            f"p = load({str(spec)!r}); {warm_up} t = time.perf_counter();"
             f"bake(p, np.arange(1, {frames} + 1, dtype=float), {str(folder / 'long.npz')!r}, "
             f"progress=False, durable={durable});"
-            "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
-    res = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
+            "print(time.perf_counter() - t, _peak_kb())")
+    res = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True,
+                         cwd=ROOT)
     seconds, rss_kb = res.stdout.split()
     size = (folder / "long.npz").stat().st_size
     (folder / "long.npz").unlink()
     return {"case": f"bake {frames} frames x {vertices // 1000}k verts to disk"
-                    + ("" if durable else " (no fsync)"),
+                    + ("" if durable else " (no fsync)") + (", kernels loaded" if warm else ""),
             "seconds": float(seconds), "ms_per_frame": float(seconds) / frames * 1e3,
             "peak_rss_mb": int(rss_kb) / 1024, "npz_mb": size / 2**20}
+
+
+def _peak_kb() -> int:
+    """This process's peak RSS (kB) since its exec: VmHWM. Not getrusage's ru_maxrss, which
+    Linux carries over from the parent at fork, so a child of a big process reports the
+    parent's size."""
+    with open("/proc/self/status") as fh:
+        return next(int(line.split()[1]) for line in fh if line.startswith("VmHWM"))
 
 
 def disk_case(quick: bool, folder: Path) -> dict:
@@ -224,7 +251,8 @@ def run(quick: bool = False) -> dict:
         cases = skinning_cases(quick, folder) + spec_cases(quick) + scaling_cases(quick, folder)
         extra = [compile_case(quick, folder), pose_latency_case(folder), disk_case(quick, folder),
                  bake_case(quick, folder, 1_000, durable=False),
-                 bake_case(quick, folder, 1_000, durable=True),
+                 bake_case(quick, folder, 1_000, durable=False, warm=True),
+                 bake_case(quick, folder, 1_000, durable=True, warm=True),
                  bake_case(quick, folder, 10_000, durable=True)]
     return {"cases": cases, "other": extra}
 
