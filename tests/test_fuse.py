@@ -1,6 +1,7 @@
 """Level fusion: batched transforms give exactly what one op per node gives."""
 
 import numpy as np
+import pytest
 
 from rigc.compile.fuse import fuse
 from rigc.evaluate.ops import EvalContext
@@ -31,15 +32,16 @@ def _env(rng, ops, frames):
     return env
 
 
-def test_a_level_of_transforms_fuses_and_matches_exactly():
+@pytest.mark.parametrize("frames", [7, 300])  # the batched path, then member by member
+def test_a_level_of_transforms_fuses_and_matches_exactly(frames):
     rng = np.random.default_rng(3)
     orders = ["xyz", "zxy", "yzx", "xzy", "yxz", "zyx"]
     roots = [_op(f"r{i}", jo=i % 2 == 0, order=orders[i % 6]) for i in range(4)]
     kids = [_op(f"k{i}", parent=f"r{i % 4}", jo=i % 3 == 0, ssc=i % 2 == 1, order=orders[i % 6])
             for i in range(9)]
     ops = roots + kids
-    ctx = EvalContext(frames=np.arange(7.0), fps=24.0)
-    reference = _env(rng, ops, 7)
+    ctx = EvalContext(frames=np.arange(float(frames)), fps=24.0)
+    reference = _env(rng, ops, frames)
     for op in ops:
         op.run(reference, ctx)
     fused = fuse(ops)
@@ -50,8 +52,8 @@ def test_a_level_of_transforms_fuses_and_matches_exactly():
         op.run(env, ctx)
     for op in ops:
         slot = op.outputs[0]
-        np.testing.assert_array_equal(np.broadcast_to(env[slot], (7, 4, 4)),
-                                      np.broadcast_to(reference[slot], (7, 4, 4)))
+        np.testing.assert_array_equal(np.broadcast_to(env[slot], (frames, 4, 4)),
+                                      np.broadcast_to(reference[slot], (frames, 4, 4)))
 
 
 def test_constant_transforms_stay_constant_and_singletons_are_left_alone():

@@ -58,6 +58,11 @@ class TransformOp(Op):
             rotate_orders=[op.rotate_order for op in ops], layout=layout)
 
 
+def self_order(rotate_orders: list, mask: np.ndarray) -> str:
+    """The one rotate order of the members selected by `mask`."""
+    return rotate_orders[int(np.flatnonzero(mask)[0])]
+
+
 @dataclass
 class TransformBatchOp(Op):
     """World matrices of N independent transforms at once (TransformOp's math, batched).
@@ -72,36 +77,66 @@ class TransformBatchOp(Op):
     rotate_orders: list = None  # (N,) rotate order per member
     layout: np.ndarray = None  # (N, 19) int64
 
+    BLOCK_BYTES = 4 << 20  # per block of frames: the temporaries stay in cache
+    LONG = 256  # frames from which members are computed one by one
+
     def run(self, env, ctx: EvalContext) -> None:
         vals = [env[s] for s in self.inputs]
-        parent_col = self.layout[:, 0]
-        scalars = sorted({int(i) for i in self.layout[:, 1:].ravel() if i >= 0})
-        frames = max([len(vals[i]) for i in range(len(vals))], default=1)
+        frames = max([len(v) for v in vals], default=1)
+        if frames >= self.LONG:
+            self._each(vals, env)
+            return
+        world = np.empty((len(self.layout), frames, 4, 4))
+        self._batched(vals, world)
+        for n, slot in enumerate(self.outputs):
+            env[slot] = world[n]
+
+    def _each(self, vals, env) -> None:
+        """Long batches: member by member, exactly as TransformOp (the per-op overhead is
+        nothing next to the arithmetic there, and each member skips its zero joint orient,
+        rotate axis or compensation)."""
+
+        def vec(n: int, first: int):
+            return np.stack(np.broadcast_arrays(*[vals[i] for i in self.layout[n, first:first + 3]]),
+                            axis=-1)
+
+        for n in range(len(self.layout)):
+            jo = vec(n, 13) if self.layout[n, 13] >= 0 else None
+            ips = vec(n, 16) if self.layout[n, 16] >= 0 else None
+            local = local_matrix(vec(n, 1), vec(n, 4), vec(n, 7), self.rotate_orders[n], jo,
+                                 vec(n, 10), ips)
+            parent = self.layout[n, 0]
+            env[self.outputs[n]] = local if parent < 0 else compose(vals[parent], local)
+
+    def _batched(self, vals, world) -> None:
+        """Short batches (a bake's sub-chunks): all members in a few array operations, in
+        blocks of frames whose temporaries stay in cache."""
+        frames, parent_col = world.shape[1], self.layout[:, 0]
         table = np.zeros((len(vals) + 2, frames))  # every scalar input; then 0s, then 1s
-        for i in scalars:
+        for i in {int(i) for i in self.layout[:, 1:].ravel() if i >= 0}:
             table[i] = vals[i]
         table[-1] = 1.0
         idx = self.layout[:, 1:].copy()
         idx[:, 12:15][idx[:, 12:15] < 0] = len(vals)  # no joint orient: 0
         idx[:, 15:18][idx[:, 15:18] < 0] = len(vals) + 1  # no compensation: 1
-        ch = table[idx].transpose(0, 2, 1)  # (N, F, 18)
         has_jo = bool((self.layout[:, 13] >= 0).any())
         has_ips = bool((self.layout[:, 16] >= 0).any())
-        local = np.empty((len(self.layout), frames, 4, 4))
-        orders = np.array(self.rotate_orders)
-        for order in dict.fromkeys(self.rotate_orders):
-            m = orders == order
-            c = ch[m]
-            local[m] = local_matrix(c[..., 0:3], c[..., 3:6], c[..., 6:9], order,
-                                    c[..., 12:15] if has_jo else None, c[..., 9:12],
-                                    c[..., 15:18] if has_ips else None)
-        world = local
         with_parent = np.flatnonzero(parent_col >= 0)
-        if len(with_parent):
-            parents = np.empty((len(with_parent), frames, 4, 4))
-            for k, n in enumerate(with_parent):
-                parents[k] = vals[parent_col[n]]
-            world = local.copy()
-            world[with_parent] = np.matmul(parents, local[with_parent])
-        for n, slot in enumerate(self.outputs):
-            env[slot] = world[n]
+        orders = np.array(self.rotate_orders)
+        groups = [orders == order for order in dict.fromkeys(self.rotate_orders)]
+        step = max(1, self.BLOCK_BYTES // (len(self.layout) * 18 * 8 * 4))
+        for a in range(0, frames, step):
+            b = min(frames, a + step)
+            ch = table[:, a:b][idx].transpose(0, 2, 1)  # (N, f, 18)
+            local = world[:, a:b]
+            for m in groups:
+                c = ch[m]
+                local[m] = local_matrix(c[..., 0:3], c[..., 3:6], c[..., 6:9], self_order(
+                    self.rotate_orders, m), c[..., 12:15] if has_jo else None, c[..., 9:12],
+                    c[..., 15:18] if has_ips else None)
+            if len(with_parent):
+                parents = np.empty((len(with_parent), b - a, 4, 4))
+                for k, n in enumerate(with_parent):
+                    p = vals[parent_col[n]]
+                    parents[k] = p[a:b] if len(p) == frames else p
+                local[with_parent] = np.matmul(parents, local[with_parent])
