@@ -24,16 +24,15 @@ changing invalidates it.
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from rigc import __version__
+from rigc.cache_paths import cache_root, code_hash
 from rigc.evaluate.ops import EvalContext, Op
 
 CHUNK_FRAMES = 100
@@ -99,7 +98,7 @@ class SimulationCache:
         spec_hash = ctx.program.spec_hash if ctx.program is not None else ""
         read = _upstream_reads(ctx.program, op) if ctx.program is not None else None
         overrides = {k: v for k, v in ctx.overrides.items() if read is None or k in read}
-        raw = json.dumps([__version__, _code_hash(), spec_hash, op.label, op.outputs,
+        raw = json.dumps([__version__, code_hash(), spec_hash, op.label, op.outputs,
                           sorted(overrides.items())])
         key = hashlib.sha256(raw.encode()).hexdigest()[:32]
         if key not in cls._memory:
@@ -186,18 +185,6 @@ class SimulationCache:
         self.done = index * CHUNK_FRAMES
 
 
-@functools.lru_cache(maxsize=1)
-def _code_hash() -> str:
-    """A hash of rigc's own source: an edited (e.g. editable-installed) rigc keeps its
-    version number, and must not read simulations cached by the code before the edit."""
-    h = hashlib.sha256()
-    root = Path(__file__).resolve().parent.parent
-    for path in sorted(root.rglob("*.py")):
-        h.update(str(path.relative_to(root)).encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()
-
-
 def _upstream_reads(program, op: SimulationOp) -> set[str]:
     """Every slot the op's stepped inputs depend on: the overrides that change the
     simulation are the ones among these (others, e.g. the envelope, do not)."""
@@ -214,9 +201,5 @@ def _upstream_reads(program, op: SimulationOp) -> set[str]:
 
 
 def _cache_root() -> Path | None:
-    """The on-disk cache folder; RIGC_CACHE_DIR='' disables it."""
-    value = os.environ.get("RIGC_CACHE_DIR")
-    if value == "":
-        return None
-    root = Path(value) if value else Path.home() / ".cache" / "rigc"
-    return root / "sim"
+    """The on-disk simulation cache folder; RIGC_CACHE_DIR='' disables it."""
+    return cache_root("sim")

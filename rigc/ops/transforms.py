@@ -58,7 +58,7 @@ class TransformOp(Op):
             rotate_orders=[op.rotate_order for op in ops], layout=layout)
 
 
-def self_order(rotate_orders: list, mask: np.ndarray) -> str:
+def _order_of(rotate_orders: list, mask: np.ndarray) -> str:
     """The one rotate order of the members selected by `mask`."""
     return rotate_orders[int(np.flatnonzero(mask)[0])]
 
@@ -131,7 +131,7 @@ class TransformBatchOp(Op):
             local = world[:, a:b]
             for m in groups:
                 c = ch[m]
-                local[m] = local_matrix(c[..., 0:3], c[..., 3:6], c[..., 6:9], self_order(
+                local[m] = local_matrix(c[..., 0:3], c[..., 3:6], c[..., 6:9], _order_of(
                     self.rotate_orders, m), c[..., 12:15] if has_jo else None, c[..., 9:12],
                     c[..., 15:18] if has_ips else None)
             if len(with_parent):
