@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from rigc.api import load
+from rigc.kernels import skin_fast
 from rigc.evaluate.ops import EvalContext
 from rigc.io.bake import chunk_size
 
@@ -89,22 +90,31 @@ def run(quick: bool = False) -> dict:
         build = time.perf_counter() - start
     frames = np.arange(1.0, count + 1)
     chunk = chunk_size(program)
-    wall: dict = defaultdict(float)
-    cpu: dict = defaultdict(float)
-    for a in range(0, count, chunk):
-        _timed(program, frames[a:a + chunk], wall, cpu)
-    return {
-        "vertices": program.meshes[0].vertex_count, "frames": count, "chunk": chunk,
-        "targets": TARGETS, "correctives": CORRECTIVES, "build_s": round(build, 2),
-        "correctives_stored_vertices": sum(program.summary["correctives"]["cr"]["targets"].values()),
-        "shapes_frames_per_s": round(count / wall["blendShape"], 1),
-        "shapes_frames_per_cpu_s": round(count / cpu["blendShape"], 1),
-        "skin_frames_per_s": round(count / wall["skinCluster"], 1),
-        "skin_frames_per_cpu_s": round(count / cpu["skinCluster"], 1),
-        "rig_frames_per_s": round(count / sum(wall.values()), 1),
-        "rig_frames_per_cpu_s": round(count / sum(cpu.values()), 1),
-        "target_frames_per_s": 200,
-    }
+    result = {"vertices": program.meshes[0].vertex_count, "frames": count, "chunk": chunk,
+              "targets": TARGETS, "correctives": CORRECTIVES, "build_s": round(build, 2),
+              "correctives_stored_vertices":
+                  sum(program.summary["correctives"]["cr"]["targets"].values()),
+              "target_frames_per_s": 200}
+    for label, fast in (("", False), ("compiled_", True)):  # reference, then what bakes use
+        if fast and not skin_fast.numba_available():
+            continue
+        before, skin_fast.DEFAULT = skin_fast.DEFAULT, fast
+        try:
+            _timed(program, frames[:chunk], defaultdict(float), defaultdict(float))  # warm
+            wall: dict = defaultdict(float)
+            cpu: dict = defaultdict(float)
+            for a in range(0, count, chunk):
+                _timed(program, frames[a:a + chunk], wall, cpu)
+        finally:
+            skin_fast.DEFAULT = before
+        result.update({
+            f"{label}shapes_frames_per_s": round(count / wall["blendShape"], 1),
+            f"{label}shapes_frames_per_cpu_s": round(count / cpu["blendShape"], 1),
+            f"{label}skin_frames_per_s": round(count / wall["skinCluster"], 1),
+            f"{label}skin_frames_per_cpu_s": round(count / cpu["skinCluster"], 1),
+            f"{label}rig_frames_per_s": round(count / sum(wall.values()), 1),
+            f"{label}rig_frames_per_cpu_s": round(count / sum(cpu.values()), 1)})
+    return result
 
 
 def main() -> None:
