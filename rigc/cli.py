@@ -189,7 +189,8 @@ def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
 @SET_OPTION
 @click.option("-o", "--output", default=None, help="npz file (default out/<stem>.npz).")
 @click.option("--chunk", type=click.IntRange(min=1), default=None,
-              help="Frames per part (default: sized to ~64 MB of evaluation).")
+              help="Frames per part and per pass of the rig (default: up to 1000, as memory "
+                   "allows; meshes are evaluated in ~64 MB sub-chunks).")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
               help="Bake parts in a local pool of N processes.")
 @click.option("--dask-local", type=click.IntRange(min=1), default=None,

@@ -58,8 +58,7 @@ def chunk_size(program: Program) -> int:
 def rig_chunk_size(program: Program) -> int:
     """Frames per part and per pass of the rig (Program.evaluate_chunks): as many as
     RIG_BYTES of its slots allow (a world matrix is 128 bytes a frame, a scalar 8, a small
-    mesh 24 a vertex), up
-    to MAX_RIG_FRAMES, and never fewer than a mesh sub-chunk."""
+    mesh 24 a vertex), up to MAX_RIG_FRAMES, and never fewer than a mesh sub-chunk."""
     rig, _, _ = program.stages()
     sizes = {m.name: m.vertex_count for m in program.meshes}
     per_frame = sum(128 if s.endswith("worldMatrix") else
