@@ -36,6 +36,10 @@ def _guard(fn):
             sys.exit(0)
         except (click.exceptions.Exit, click.ClickException, SystemExit):
             raise
+        except OSError as exc:  # the file system refused: a full disk, a path under a file
+            where = f"{exc.filename}: " if exc.filename else ""
+            click.echo(f"{where}error: cannot write: {exc.strerror or exc}", err=True)
+            sys.exit(2)
         except Exception as exc:  # a bug: say so plainly
             if os.environ.get("RIGC_DEBUG"):
                 raise

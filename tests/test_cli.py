@@ -4,6 +4,7 @@ import json
 import shutil
 
 import numpy as np
+import pytest
 
 from helpers import ROOT, rigc
 
@@ -107,3 +108,16 @@ def test_console_script_if_installed(tmp_path):
     proc = subprocess.run([exe, "build", "specs/walk_cycle.yaml", "-o", tmp_path], cwd=ROOT,
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
+
+
+@pytest.mark.parametrize("command", [("bake", "-o", "{f}/x.npz"), ("pose", "--frame", "3", "-o",
+                                                                     "{f}/x.obj")])
+def test_an_output_the_file_system_refuses_is_a_clear_error(tmp_path, command):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    args = [a.replace("{f}", str(blocker)) for a in command]
+    proc = rigc(args[0], "specs/arm_fk.yaml", *args[1:])
+    assert proc.returncode == 2
+    assert "cannot write" in proc.stderr and str(blocker) in proc.stderr
+    assert "Traceback" not in proc.stderr and "internal error" not in proc.stderr
+    assert blocker.read_text() == "not a folder"
