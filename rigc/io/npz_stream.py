@@ -115,7 +115,10 @@ class NpzStream:
             raise ValueError(f"member {name!r}: more data than its shape {m.shape}")
         at = self._data[name] + self.written[name]
         while view:  # pwrite may write less than asked
-            n = os.pwrite(self._fd, view, at)
+            try:
+                n = os.pwrite(self._fd, view, at)
+            except OSError as exc:  # e.g. a full disk: say which file
+                raise OSError(exc.errno, exc.strerror, str(self.path)) from None
             view, at = view[n:], at + n
         self.crc[name] = crc32(data, self.crc[name])
         self.written[name] += data.nbytes
