@@ -352,6 +352,26 @@ def _controls(r: _Rig, s: Size, n: dict) -> None:
     r.wave("look_ctl.space", 0.5, 200, offset=0.5)
 
 
+def _limb_twists(r: _Rig, tag: str, segments) -> None:
+    """Per segment (name, start, end, helper, like, host): two twist joints a third and two
+    thirds along it; a half-twist helper, an X-only orient constraint between a copy of
+    `like` and a copy of it at rest, both under `host`; the twist joints take 2/3 and 4/3
+    of the helper's twist."""
+    for seg, a, b, *_ in segments:
+        for i in (1, 2):
+            r.joint(f"{seg}_twist_{tag}_{i}", a, r.pos(a) + (r.pos(b) - r.pos(a)) * i / 3,
+                    r.rot(a))
+    for *_, helper, like, host in segments:
+        r.copy_joint(f"{helper}_rest_{tag}", like, host)
+        r.copy_joint(f"{helper}_half_{tag}", like, host)
+        r.constrain("orient", f"{helper}_half_{tag}_oc", f"{helper}_half_{tag}",
+                    [like, f"{helper}_rest_{tag}"], axes=["x"])
+    for i in (1, 2):
+        for seg, _, _, helper, *_ in segments:
+            r.expr(f"{seg}_twist_{tag}_{i}.rotateX = {helper}_half_{tag}.rotateX * 2"
+                   f" * {i / 3:.2f};")
+
+
 def _legs(r: _Rig, s: Size) -> None:
     """Per leg: IK leg and foot with poles, space switch, twist joints, toes."""
     for leg in s.legs:
@@ -370,18 +390,8 @@ def _legs(r: _Rig, s: Size) -> None:
         r.tubes.append(([r.pos(j) for j in (hip, knee, ankle, ball, toe)],
                         [9.0, 6.0, 4.0, 3.5, 1.5] if not front else [8.0, 5.5, 3.8, 3.2, 1.4],
                         16, 32))
-        for seg, (a, b) in (("thigh", (hip, knee)), ("shin", (knee, ankle))):
-            for i in (1, 2):
-                p = r.pos(a) + (r.pos(b) - r.pos(a)) * i / 3
-                r.joint(f"{seg}_twist_{leg}_{i}", a, p, r.rot(a))
-        for helper, like, host in (("hip", hip, parent), ("ankle", ankle, knee)):
-            r.copy_joint(f"{helper}_rest_{leg}", like, host)
-            r.copy_joint(f"{helper}_half_{leg}", like, host)
-            r.constrain("orient", f"{helper}_half_{leg}_oc", f"{helper}_half_{leg}",
-                        [like, f"{helper}_rest_{leg}"], axes=["x"])
-        for i in (1, 2):
-            r.expr(f"thigh_twist_{leg}_{i}.rotateX = hip_half_{leg}.rotateX * 2 * {i / 3:.2f};")
-            r.expr(f"shin_twist_{leg}_{i}.rotateX = ankle_half_{leg}.rotateX * 2 * {i / 3:.2f};")
+        _limb_twists(r, leg, (("thigh", hip, knee, "hip", hip, parent),
+                              ("shin", knee, ankle, "ankle", ankle, knee)))
         space, ctl = f"foot_space_{leg}", f"foot_ctl_{leg}"
         r.xform(space, None, r.pos(ankle))
         r.xform(ctl, space, r.pos(ankle), attrs=("kneeTwist", "bank", "toeCurl", "toeSpread",
@@ -428,18 +438,8 @@ def _wings(r: _Rig, s: Size) -> None:
             [[sx * 6, 122, 40], [sx * 18, 128, 38], [sx * 50, 140, 22], [sx * 82, 134, 38]], "chest")
         r.tubes.append(([r.pos(j) for j in (clav, shoulder, elbow, wrist)], [6.0, 5.0, 3.5, 2.5],
                         12, 24))
-        for seg, (a, b) in (("upper", (shoulder, elbow)), ("fore", (elbow, wrist))):
-            for i in (1, 2):
-                r.joint(f"{seg}_twist_{tag}_{i}", a, r.pos(a) + (r.pos(b) - r.pos(a)) * i / 3,
-                        r.rot(a))
-        for helper, like, host in (("shoulder", shoulder, clav), ("wrist", wrist, elbow)):
-            r.copy_joint(f"{helper}_rest_{tag}", like, host)
-            r.copy_joint(f"{helper}_half_{tag}", like, host)
-            r.constrain("orient", f"{helper}_half_{tag}_oc", f"{helper}_half_{tag}",
-                        [like, f"{helper}_rest_{tag}"], axes=["x"])
-        for i in (1, 2):
-            r.expr(f"upper_twist_{tag}_{i}.rotateX = shoulder_half_{tag}.rotateX * 2 * {i / 3:.2f};")
-            r.expr(f"fore_twist_{tag}_{i}.rotateX = wrist_half_{tag}.rotateX * 2 * {i / 3:.2f};")
+        _limb_twists(r, tag, (("upper", shoulder, elbow, "shoulder", shoulder, clav),
+                              ("fore", elbow, wrist, "wrist", wrist, elbow)))
         space, ctl = f"wing_space_{tag}", f"wing_ctl_{tag}"
         r.xform(space, None, r.pos(wrist))
         r.xform(ctl, space, r.pos(wrist), attrs=("fingerCurl", "spread", "elbowTwist", "space"))
