@@ -115,11 +115,8 @@ def skinning_cases(quick: bool, folder: Path) -> list[dict]:
 def _compiled(name: str, program, frames: int) -> dict:
     from rigc.kernels import skin_fast
 
-    before, skin_fast.DEFAULT = skin_fast.DEFAULT, True
-    try:
+    with skin_fast.preferring(True):
         return _case(name, program, np.arange(1, frames + 1, dtype=float), naive_frames=5)
-    finally:
-        skin_fast.DEFAULT = before
 
 
 def spec_cases(quick: bool) -> list[dict]:

@@ -808,19 +808,24 @@ def breakdown(program, frames: np.ndarray, passes: int = 3) -> list[dict]:
 
 def _bake(program, frames: np.ndarray, folder: Path) -> dict:
     """A real bake to disk, the time inside rigc.io.bake._evaluate (evaluation and float32
-    conversion) split from the rest (streaming to the npz, CRCs, journal). bake() may switch
-    the compiled skinning kernels on for the rest of the process (long bakes): reported,
-    then put back, as is _evaluate."""
+    conversion) split from the rest (handing chunks to the writer thread, which streams them
+    to the npz in parallel). Whether the bake used the compiled skinning kernels (long bakes
+    switch them on for their duration) is reported."""
     from rigc.io import bake as baking
     from rigc.kernels import skin_fast
 
-    before, evaluate, inside = skin_fast.DEFAULT, baking._evaluate, [0.0]
+    evaluate, inside, used = baking._evaluate, [0.0], ["per call"]
 
-    def timed(*args):
-        start = time.perf_counter()
-        out = evaluate(*args)
-        inside[0] += time.perf_counter() - start
-        return out
+    def timed(*args):  # _evaluate yields sub-chunks: time each one's evaluation
+        chunks = evaluate(*args)
+        while True:
+            start = time.perf_counter()
+            item = next(chunks, None)
+            inside[0] += time.perf_counter() - start
+            if item is None:
+                return
+            used[0] = skin_fast.DEFAULT if skin_fast.DEFAULT is not None else "per call"
+            yield item
 
     out = folder / "bake.npz"
     baking._evaluate = timed
@@ -828,9 +833,9 @@ def _bake(program, frames: np.ndarray, folder: Path) -> dict:
         start = time.perf_counter()
         baking.bake(program, frames, out, progress=False)
         seconds = time.perf_counter() - start
-        used = skin_fast.DEFAULT if skin_fast.DEFAULT is not None else "per call"
     finally:
-        baking._evaluate, skin_fast.DEFAULT = evaluate, before
+        baking._evaluate = evaluate
+    used = used[0]
     return {"frames": int(len(frames)), "seconds": seconds, "frames_per_s": len(frames) / seconds,
             "ms_per_frame": seconds / len(frames) * 1e3, "evaluate_s": inside[0],
             "write_s": seconds - inside[0], "npz_mb": out.stat().st_size / 2**20,
@@ -854,15 +859,11 @@ def _fast_case(program, frames: np.ndarray) -> dict | None:
 
     if not skin_fast.numba_available():
         return None
-    before = skin_fast.DEFAULT
-    skin_fast.DEFAULT = True
-    try:
+    with skin_fast.preferring(True):
         program.evaluate(frames[:chunk_size(program)])  # numba start-up, not measured
         elapsed, _ = _time_batched(program, frames, chunk_size(program))
         skin = next(row for row in breakdown(program, frames[:chunk_size(program)])
                     if row["kind"] == "skinCluster")
-    finally:
-        skin_fast.DEFAULT = before
     return {"frames_per_s": len(frames) / elapsed, "ms_per_frame": elapsed / len(frames) * 1e3,
             "skinCluster_ms_per_frame": skin["ms_per_frame"]}
 

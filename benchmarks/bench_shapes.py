@@ -98,15 +98,12 @@ def run(quick: bool = False) -> dict:
     for label, fast in (("", False), ("compiled_", True)):  # reference, then what bakes use
         if fast and not skin_fast.numba_available():
             continue
-        before, skin_fast.DEFAULT = skin_fast.DEFAULT, fast
-        try:
+        wall: dict = defaultdict(float)
+        cpu: dict = defaultdict(float)
+        with skin_fast.preferring(fast):
             _timed(program, frames[:chunk], defaultdict(float), defaultdict(float))  # warm
-            wall: dict = defaultdict(float)
-            cpu: dict = defaultdict(float)
             for a in range(0, count, chunk):
                 _timed(program, frames[a:a + chunk], wall, cpu)
-        finally:
-            skin_fast.DEFAULT = before
         result.update({
             f"{label}shapes_frames_per_s": round(count / wall["blendShape"], 1),
             f"{label}shapes_frames_per_cpu_s": round(count / cpu["blendShape"], 1),

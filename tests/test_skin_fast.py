@@ -217,3 +217,12 @@ def test_float32_per_frame_points_are_read_as_they_are():
         out = LinearSkinner(index, weight, None, J, fast=fast).skin(mats,
                                                                     moving.astype(np.float32))
         np.testing.assert_allclose(out, expected, atol=TOL)
+
+
+def test_preferring_restores_the_process_setting_even_on_error(monkeypatch):
+    monkeypatch.setattr(skin_fast, "DEFAULT", None)
+    with pytest.raises(RuntimeError):
+        with skin_fast.preferring(True):
+            assert skin_fast.DEFAULT is True
+            raise RuntimeError("a failing bake")
+    assert skin_fast.DEFAULT is None

@@ -31,7 +31,6 @@ import sys
 import threading
 import time
 import zipfile
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -332,21 +331,15 @@ class _Writer:
             self._raise()
 
 
-@contextmanager
 def _fast_kernels_for(program: Program, frames: int):
     """Long bakes amortise numba's start-up (~1 s): during the bake, use the compiled
     skinning kernels (rigc.kernels.skin_fast) unless the user chose with RIGC_FAST;
     afterwards the process's setting is what it was."""
     from rigc.kernels import skin_fast
 
-    before = skin_fast.DEFAULT
     work = frames * sum(m.vertex_count for m in program.meshes)
-    if before is None and work >= 25_000_000:
-        skin_fast.DEFAULT = True
-    try:
-        yield
-    finally:
-        skin_fast.DEFAULT = before
+    long_bake = skin_fast.DEFAULT is None and work >= 25_000_000
+    return skin_fast.preferring(True if long_bake else skin_fast.DEFAULT)
 
 
 class _progress:

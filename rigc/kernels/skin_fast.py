@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+from contextlib import contextmanager
 from functools import cache
 from typing import TYPE_CHECKING
 
@@ -88,6 +89,17 @@ def _env_default() -> bool | None:
 
 
 DEFAULT: bool | None = _env_default()  # process-wide choice; RIGC_FAST=0/1 sets it
+
+
+@contextmanager
+def preferring(fast: bool | None):
+    """DEFAULT = `fast` for the block, then what it was (a bake, a benchmark case)."""
+    global DEFAULT
+    before, DEFAULT = DEFAULT, fast
+    try:
+        yield
+    finally:
+        DEFAULT = before
 
 
 def use_fast(vertices: int, frames: int, fast: bool | None = None,
