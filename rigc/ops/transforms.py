@@ -21,24 +21,17 @@ class TransformOp(Op):
     has_joint_orient: bool = False
     inverse_parent_scale: bool = False  # the last 3 inputs are the parent's scale channels
 
+    def columns(self) -> list[int]:
+        """Which of the 19 layout columns (TransformBatchOp.layout) the inputs fill, in order."""
+        return ([0] if self.has_parent else []) + list(range(1, 13)) \
+            + (list(range(13, 16)) if self.has_joint_orient else []) \
+            + (list(range(16, 19)) if self.inverse_parent_scale else [])
+
     def run(self, env, ctx: EvalContext) -> None:
-        vals = [env[s] for s in self.inputs]
-        i = 0
-        parent = None
-        if self.has_parent:
-            parent, i = vals[0], 1
-
-        def vec():
-            nonlocal i
-            out = np.stack(np.broadcast_arrays(*vals[i:i + 3]), axis=-1)
-            i += 3
-            return out
-
-        t, r, s, ra = vec(), vec(), vec(), vec()
-        jo = vec() if self.has_joint_orient else None
-        ips = vec() if self.inverse_parent_scale else None
-        local = local_matrix(t, r, s, self.rotate_order, jo, ra, ips)
-        env[self.outputs[0]] = compose(parent, local)
+        row = np.full(19, -1, dtype=np.int64)
+        row[self.columns()] = np.arange(len(self.inputs))
+        env[self.outputs[0]] = member_world([env[s] for s in self.inputs], row,
+                                            self.rotate_order)
 
     @staticmethod
     def fuse(ops: list[TransformOp]) -> TransformBatchOp:
@@ -46,16 +39,25 @@ class TransformOp(Op):
         slots: dict[str, int] = {}
         layout = np.full((len(ops), 19), -1, dtype=np.int64)
         for n, op in enumerate(ops):
-            it = iter(op.inputs)
-            columns = ([0] if op.has_parent else []) + list(range(1, 13)) \
-                + (list(range(13, 16)) if op.has_joint_orient else []) \
-                + (list(range(16, 19)) if op.inverse_parent_scale else [])
-            for col in columns:
-                layout[n, col] = slots.setdefault(next(it), len(slots))
+            for col, slot in zip(op.columns(), op.inputs):
+                layout[n, col] = slots.setdefault(slot, len(slots))
         return TransformBatchOp(
             label=f"{len(ops)} transforms ({ops[0].label}, ...)", inputs=tuple(slots),
             outputs=tuple(op.outputs[0] for op in ops), origin=ops[0].origin,
             rotate_orders=[op.rotate_order for op in ops], layout=layout)
+
+
+def member_world(vals: list, row: np.ndarray, order: str) -> np.ndarray:
+    """One node's world matrix. row (19,): indices into vals as TransformBatchOp.layout,
+    -1 where absent (no parent, no joint orient, no segment scale compensation)."""
+
+    def vec(first: int) -> np.ndarray:
+        return np.stack(np.broadcast_arrays(*[vals[i] for i in row[first:first + 3]]), axis=-1)
+
+    jo = vec(13) if row[13] >= 0 else None
+    ips = vec(16) if row[16] >= 0 else None
+    local = local_matrix(vec(1), vec(4), vec(7), order, jo, vec(10), ips)
+    return local if row[0] < 0 else compose(vals[row[0]], local)
 
 
 def _order_of(rotate_orders: list, mask: np.ndarray) -> str:
@@ -92,21 +94,11 @@ class TransformBatchOp(Op):
             env[slot] = world[n]
 
     def _each(self, vals, env) -> None:
-        """Long batches: member by member, exactly as TransformOp (the per-op overhead is
-        nothing next to the arithmetic there, and each member skips its zero joint orient,
-        rotate axis or compensation)."""
-
-        def vec(n: int, first: int):
-            return np.stack(np.broadcast_arrays(*[vals[i] for i in self.layout[n, first:first + 3]]),
-                            axis=-1)
-
-        for n in range(len(self.layout)):
-            jo = vec(n, 13) if self.layout[n, 13] >= 0 else None
-            ips = vec(n, 16) if self.layout[n, 16] >= 0 else None
-            local = local_matrix(vec(n, 1), vec(n, 4), vec(n, 7), self.rotate_orders[n], jo,
-                                 vec(n, 10), ips)
-            parent = self.layout[n, 0]
-            env[self.outputs[n]] = local if parent < 0 else compose(vals[parent], local)
+        """Long batches: member by member, as TransformOp (the per-op overhead is nothing
+        next to the arithmetic there, and each member skips its zero joint orient, rotate
+        axis or compensation)."""
+        for n, slot in enumerate(self.outputs):
+            env[slot] = member_world(vals, self.layout[n], self.rotate_orders[n])
 
     def _batched(self, vals, world) -> None:
         """Short batches (a bake's sub-chunks): all members in a few array operations, in
