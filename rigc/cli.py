@@ -300,5 +300,9 @@ from rigc.commands.interchange import COMMANDS  # noqa: E402  (export, import, g
 for _command in COMMANDS:
     main.add_command(_command)
 
+from rigc.commands.schema import schema  # noqa: E402
+
+main.add_command(schema)
+
 if __name__ == "__main__":
     main()

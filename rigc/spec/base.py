@@ -31,8 +31,12 @@ def _address(value: str) -> str:
     return value
 
 
-Identifier = Annotated[str, AfterValidator(_identifier)]
-AttrAddress = Annotated[str, AfterValidator(_address)]
+# The patterns are for the editor schema (rigc schema) only; the validators above decide.
+_NAME_PATTERN = "[A-Za-z_][A-Za-z0-9_]*"
+Identifier = Annotated[str, AfterValidator(_identifier),
+                       Field(json_schema_extra={"pattern": f"^{_NAME_PATTERN}$"})]
+AttrAddress = Annotated[str, AfterValidator(_address),
+                        Field(json_schema_extra={"pattern": f"^{_NAME_PATTERN}\\.{_NAME_PATTERN}$"})]
 def _list_to_tuple(value):
     """YAML gives lists; strict pydantic wants tuples for fixed-size vectors."""
     return tuple(value) if isinstance(value, list) else value
