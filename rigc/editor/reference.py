@@ -114,7 +114,9 @@ def _default(p: dict) -> str:
 
 
 def _limits(p: dict) -> str:
-    found = [f"{sign} {_number(p[key])}" for key, sign in _LIMITS if key in p]
+    fixed = "prefixItems" in p  # [x, y, z]: its length is already in the type
+    found = [f"{sign} {_number(p[key])}" for key, sign in _LIMITS
+             if key in p and not (fixed and key.endswith("Items"))]
     for branch in p.get("anyOf", ()):
         found += [f"{sign} {_number(branch[key])}" for key, sign in _LIMITS if key in branch]
     return ", ".join(found)
