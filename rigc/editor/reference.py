@@ -144,6 +144,9 @@ def _type(p: dict, anchors: dict) -> str:
             return "[" + ", ".join(_type(x, anchors) for x in p["prefixItems"]) + "]"
         return f"list of {_type(p.get('items', {}), anchors)}"
     if kind == "object":
+        for pattern, values in p.get("patternProperties", {}).items():  # keys: names, addresses
+            keys = "node.attribute" if "\\." in pattern else "name"
+            return f"map of {keys} → {_type(values, anchors)}"
         values = p.get("additionalProperties")
         if isinstance(values, dict):
             return f"map of {_type(values, anchors)}"
