@@ -230,3 +230,40 @@ def test_wrist_twist_tutorial_numbers(tmp_path: Path):
         jumps[name] = (frames[int(per_frame.argmax())], float(per_frame.max()))
     assert jumps["wrist_course"][0] == 25.0 and round(jumps["wrist_course"][1], 1) == 7.2
     assert jumps["wrist_node"][0] <= 12.0 and round(jumps["wrist_node"][1], 2) == 0.46
+
+
+def _guide_example(page: str, tmp_path: Path):
+    """The first `spec base=` block of a guide, merged and loaded as a program."""
+    from rigc.api import load
+
+    block = next(b for b in blocks(ROOT / "docs/guides" / page)
+                 if b.marker.startswith("spec base="))
+    base = block.marker.split("=", 1)[1]
+    data = merged(yaml.safe_load((SPECS / f"{base}.yaml").read_text()),
+                  yaml.safe_load(block.body))
+    path = spec_folder(tmp_path) / f"{page[:-3]}_example.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return load(str(path))
+
+
+def test_constraints_guide_example_aims_and_follows(tmp_path: Path):
+    import numpy as np
+
+    m = _guide_example("constraints.md", tmp_path).evaluate(np.array([1.0, 24.0, 48.0])).matrices
+    x_axis = m["eye"][:, :3, 0] / np.linalg.norm(m["eye"][:, :3, 0], axis=-1, keepdims=True)
+    to_target = m["look_at"][:, :3, 3] - m["eye"][:, :3, 3]
+    to_target /= np.linalg.norm(to_target, axis=-1, keepdims=True)
+    np.testing.assert_allclose(np.sum(x_axis * to_target, axis=-1), 1.0, atol=1e-12)
+    # the prop keeps its rest offset from the wrist: (60, 140, 0) - (56, 140, 0) in wrist space
+    offset = (np.linalg.inv(m["wrist"]) @ np.broadcast_to(m["prop"], m["wrist"].shape))[:, :3, 3]
+    np.testing.assert_allclose(offset, [[4.0, 0.0, 0.0]] * 3, atol=1e-9)
+
+
+def test_ik_guide_example_reaches_the_parented_handle(tmp_path: Path):
+    import numpy as np
+
+    m = _guide_example("ik.md", tmp_path).evaluate(np.array([1.0, 24.0, 48.0])).matrices
+    ctrl = np.broadcast_to(m["arm_ctrl"], m["wrist"].shape)[:, :3, 3]
+    np.testing.assert_allclose(ctrl[:2], [[48, 128, 8], [48, 150, 8]], atol=1e-9)
+    np.testing.assert_allclose(m["wrist"][:2, :3, 3], ctrl[:2], atol=1e-6)  # ikBlend 1: reached
+    np.testing.assert_allclose(m["wrist"][2, :3, 3], [56, 140, 0], atol=1e-6)  # ikBlend 0: FK rest
