@@ -4,7 +4,7 @@
   copy is rewritten by this test, which then fails: commit the new file).
 * Both documents are valid draft 2020-12 schemas, and every shipped spec and
   part file validates against its schema.
-* Named bad specs of tests/bad_specs/ (schema-level errors: unknown key, wrong
+* 18 named bad specs of tests/bad_specs/ (schema-level errors: unknown key, wrong
   type, out-of-range value, bad enum, missing key) fail the schema at the key
   rigc names: the path is written out here by hand, and the line rigc reports
   is the line where PyYAML's own composer finds that key.
@@ -144,6 +144,11 @@ BAD_AT = {
     "wrong_version": (["rigc"], "const"),
     "version_as_string": (["rigc"], "const"),
     "missing_field": (["joints", 0, "name"], "required"),
+    # the source format: instances, mirror, component parameters, loops
+    "source_instance_unknown_key": (["instances", 0, "sufix"], "additionalProperties"),
+    "source_mirror_bad_plane": (["instances", 0, "mirror", "plane"], "enum"),
+    "source_param_bad_type": (["components", "arm", "params", "twists", "type"], "enum"),
+    "source_foreach_unknown_key": (["joints", 0, "rnage"], "additionalProperties"),
 }
 
 
@@ -195,7 +200,10 @@ def test_bad_spec_fails_the_schema_where_rigc_says(schemas, stem: str, tmp_path:
     keyed = kind in ("additionalProperties", "required")
     where = _rigc_style(expected[:-1] if keyed else expected)
     named = message.split(": ")[0] if ": " in message else ""
-    assert where.startswith(named), (where, first)
+    if re.fullmatch(r"[\w.\[\]]*", named):  # rigc's path: 'joints[0].translate[1]'
+        assert where.startswith(named), (where, first)
+    else:  # the expander names the key in words: "mirror plane must be one of ..."
+        assert re.search(rf"\b{re.escape(str(expected[-1]))}\b", message), first
     if keyed:
         assert f"'{expected[-1]}'" in message, first
     if m.group(1):  # the line rigc reports is the line of the key the schema names
