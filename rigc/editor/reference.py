@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from rigc.editor.json_schema import GLOSSARY
+from rigc.editor.json_schema import GLOSSARY, source_schemas
 
 _LIMITS = (("minimum", "≥"), ("exclusiveMinimum", ">"), ("maximum", "≤"),
            ("exclusiveMaximum", "<"), ("minItems", "items ≥"), ("maxItems", "items ≤"),
@@ -57,6 +57,7 @@ def spec_reference_markdown(spec_model, header_keys: tuple[str, ...], kinds) -> 
                 out += [_one_line(model["description"]), ""]
             out += _table(model.get("properties", {}), set(model.get("required", ())), anchors)
             out.append("")
+    out += _source_format(spec_model)
     kind_models = {k.model.__name__ for k in kinds}
     nested = [n for n in defs if n not in kind_models]
     if nested:
@@ -72,6 +73,31 @@ def spec_reference_markdown(spec_model, header_keys: tuple[str, ...], kinds) -> 
                 out += [f"Type: {_type(d, anchors)}."]
             out.append("")
     return "\n".join(out) + "\n"
+
+
+def _source_format(spec_model) -> list[str]:
+    """Tables for include, instances, components and forEach, from the editor schema."""
+    spec, _ = source_schemas(spec_model)
+    defs = spec["$defs"]
+    instance = defs["Instance"]["properties"]
+    mirror = instance["mirror"]["anyOf"][1]["properties"]
+    component = defs["Component"]["properties"]
+    param = component["params"]["additionalProperties"]["properties"]
+    loop = dict(spec["properties"]["joints"]["items"]["then"]["properties"])
+    loop["item"] = {"description": "the item made for each value, of the list's own kind"}
+    loop["items"] = {"type": "array", "description": "several items per value"}
+    out = ["", "## Source format: `include`, `components`, `instances`, `forEach`", "",
+           "Expanded before validation (see [Components and mirroring](../guides/components.md)); "
+           "`rigc build SPEC --expand` prints the result. Any value may also be a `${...}` "
+           "template.", "", f"`include`: {_one_line(defs['Include']['description'])}.", ""]
+    for title, props, required in (
+            ("### An instance (`instances:` / `use:` items)", instance, {"component"}),
+            ("### `mirror:` of an instance (or `mirror: true`)", mirror, set()),
+            ("### A component (`components: {name: ...}`)", component, {"body"}),
+            ("### A component parameter (`params: {name: ...}`)", param, {"type"}),
+            ("### A loop (any list item)", loop, {"forEach"})):
+        out += [title, ""] + _table(props, required, {}) + [""]
+    return out
 
 
 def _display(def_name: str) -> str:
@@ -114,11 +140,11 @@ def _default(p: dict) -> str:
 
 
 def _limits(p: dict) -> str:
-    fixed = "prefixItems" in p  # [x, y, z]: its length is already in the type
-    found = [f"{sign} {_number(p[key])}" for key, sign in _LIMITS
-             if key in p and not (fixed and key.endswith("Items"))]
-    for branch in p.get("anyOf", ()):
-        found += [f"{sign} {_number(branch[key])}" for key, sign in _LIMITS if key in branch]
+    found = []
+    for schema in (p, *p.get("anyOf", ())):
+        fixed = "prefixItems" in schema  # [x, y, z]: its length is already in the type
+        found += [f"{sign} {_number(schema[key])}" for key, sign in _LIMITS
+                  if key in schema and not (fixed and key.endswith("Items"))]
     return ", ".join(found)
 
 
@@ -130,6 +156,8 @@ def _type(p: dict, anchors: dict) -> str:
     """A short readable type: `number`, `[number, number, number]`, a link to an object."""
     if "$ref" in p:
         name = p["$ref"].rsplit("/", 1)[-1]
+        if name == "Template":
+            return "`${...}`"
         return f"[{_display(name)}](#{anchors[name]})" if name in anchors else name
     if "const" in p:
         return f"`{json.dumps(p['const'])}`"
