@@ -87,6 +87,7 @@ def source_schemas(spec_model) -> tuple[dict, dict]:
     core = spec_model.model_json_schema(ref_template="#/$defs/{model}")
     defs = {name: _source(d) for name, d in core.pop("$defs", {}).items()}
     defs["Template"] = TEMPLATE
+    defs["Loop"] = LOOP
     props = {k: _unwrapped(_source(v)) for k, v in core["properties"].items()}
     _describe(props)
     for d in defs.values():
@@ -191,24 +192,28 @@ def _templated(node: dict) -> dict:
 
 
 def _loop(item: Any) -> dict:
-    """A list item, or a forEach loop producing such items."""
-    loop = {
-        "description": "repeat: {forEach: var, range: [first, last] | in: list, "
-                       "item: X | items: [X, ...]}, ${var} bound in the body",
-        "type": "object", "additionalProperties": False, "required": ["forEach"],
-        "properties": {
-            "forEach": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_]*$",
-                        "description": "the loop variable's name"},
-            "range": {"description": "[first, last], integers, both ends included",
-                      "type": "array", "minItems": 2, "maxItems": 2,
-                      "items": {"anyOf": [{"type": "integer"}, _IS_TEMPLATE]}},
-            "in": {"description": "the values to loop over: a list, or a ${...} list parameter",
-                   "anyOf": [{"type": "array"}, _IS_TEMPLATE]},
-            "item": item,
-            "items": {"description": "several items per value", "type": "array",
-                      "items": item}},
-        "oneOf": [{"required": ["range"]}, {"required": ["in"]}]}
-    return {"if": _IS_LOOP, "then": loop, "else": item}
+    """A list item, or a forEach loop producing such items (the loop's keys: $defs/Loop)."""
+    return {"if": _IS_LOOP,
+            "then": {"$ref": "#/$defs/Loop",
+                     "properties": {"item": item, "items": {"type": "array", "items": item}}},
+            "else": item}
+
+
+LOOP = {
+    "description": "repeat: {forEach: var, range: [first, last] | in: list, item: X | "
+                   "items: [X, ...]}, ${var} bound in the body",
+    "type": "object", "additionalProperties": False, "required": ["forEach"],
+    "properties": {
+        "forEach": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_]*$",
+                    "description": "the loop variable's name"},
+        "range": {"description": "[first, last], integers, both ends included",
+                  "type": "array", "minItems": 2, "maxItems": 2,
+                  "items": {"anyOf": [{"type": "integer"}, _IS_TEMPLATE]}},
+        "in": {"description": "the values to loop over: a list, or a ${...} list parameter",
+               "anyOf": [{"type": "array"}, _IS_TEMPLATE]},
+        "item": {"description": "the item made for each value, of the list's own kind"},
+        "items": {"description": "several items per value", "type": "array"}},
+    "oneOf": [{"required": ["range"]}, {"required": ["in"]}]}
 
 
 def _dispatch(node: dict) -> dict:

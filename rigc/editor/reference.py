@@ -83,9 +83,7 @@ def _source_format(spec_model) -> list[str]:
     mirror = instance["mirror"]["anyOf"][1]["properties"]
     component = defs["Component"]["properties"]
     param = component["params"]["additionalProperties"]["properties"]
-    loop = dict(spec["properties"]["joints"]["items"]["then"]["properties"])
-    loop["item"] = {"description": "the item made for each value, of the list's own kind"}
-    loop["items"] = {"type": "array", "description": "several items per value"}
+    loop = defs["Loop"]["properties"]
     out = ["", "## Source format: `include`, `components`, `instances`, `forEach`", "",
            "Expanded before validation (see [Components and mirroring](../guides/components.md)); "
            "`rigc build SPEC --expand` prints the result. Any value may also be a `${...}` "
