@@ -267,3 +267,18 @@ def test_ik_guide_example_reaches_the_parented_handle(tmp_path: Path):
     np.testing.assert_allclose(ctrl[:2], [[48, 128, 8], [48, 150, 8]], atol=1e-9)
     np.testing.assert_allclose(m["wrist"][:2, :3, 3], ctrl[:2], atol=1e-6)  # ikBlend 1: reached
     np.testing.assert_allclose(m["wrist"][2, :3, 3], [56, 140, 0], atol=1e-6)  # ikBlend 0: FK rest
+
+
+def test_main_job_command_runs(tmp_path: Path, monkeypatch):
+    """The README's main job: its install half is what CI does; its rigc half runs here,
+    from a folder laid out like the repository (specs/ beside out/)."""
+    import numpy as np
+
+    setup = [b for b in blocks(ROOT / "README.md") if b.lang == "bash" and b.marker == "no-run"]
+    main_job = next(b.body.strip() for b in setup if "rigc bake" in b.body)
+    install, command = (part.strip() for part in main_job.split("&&"))
+    assert install == "python3 -m pip install -e ."
+    spec_folder(tmp_path)
+    run_commands(command, tmp_path, monkeypatch)
+    with np.load(tmp_path / "out/arm_fk.npz") as baked:
+        assert baked["arm_skin"].shape == (48, 228, 3) and baked["frames"][[0, -1]].tolist() == [1, 48]
