@@ -71,7 +71,17 @@ GLOSSARY = {
     "poleVector": "a node (pole-vector constraint), [x, y, z] world position, or omitted",
     "startFrame": "the frame the simulation starts from (default: the first of `frames`)",
     "substeps": "simulation steps per frame",
-    "frames": "frames, 'A:B' with both ends included",
+}
+
+# Descriptions of the header's keys (a spec's top level only).
+HEADER_NOTES = {
+    "rigc": "the version of the spec format: 1",
+    "name": "the rig's name (output files are named after the spec's file)",
+    "description": "free text about the rig",
+    "units": "the length unit of every number in the spec: cm or m",
+    "fps": "frames per second: frame f is at f / fps seconds",
+    "frames": "the rig's frame range 'A:B', both ends included (bakes default to it)",
+    "tests": "the rig's golden test: frames and tolerance",
 }
 
 
@@ -89,9 +99,9 @@ def source_schemas(spec_model) -> tuple[dict, dict]:
     defs["Template"] = TEMPLATE
     defs["Loop"] = LOOP
     props = {k: _unwrapped(_source(v)) for k, v in core["properties"].items()}
-    _describe(props)
+    _describe(props, HEADER_NOTES)
     for d in defs.values():
-        _describe(d.get("properties", {}))
+        _describe(d.get("properties", {}), GLOSSARY)
     header_keys = [k for k in spec_model.model_fields if k in _header_names()]
     header = {k: props[k] for k in header_keys}
     sections = {k: v for k, v in props.items() if k not in header_keys}
@@ -137,10 +147,10 @@ def _header_names() -> tuple[str, ...]:
     return tuple(Header.model_fields)
 
 
-def _describe(props: dict) -> None:
+def _describe(props: dict, notes: dict) -> None:
     for key, value in props.items():
-        if isinstance(value, dict) and "description" not in value and key in GLOSSARY:
-            value["description"] = GLOSSARY[key]
+        if isinstance(value, dict) and "description" not in value and key in notes:
+            value["description"] = notes[key]
 
 
 def _source(node: Any) -> Any:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from rigc.editor.json_schema import GLOSSARY, source_schemas
+from rigc.editor.json_schema import GLOSSARY, HEADER_NOTES, source_schemas
 
 _LIMITS = (("minimum", "≥"), ("exclusiveMinimum", ">"), ("maximum", "≤"),
            ("exclusiveMaximum", "<"), ("minItems", "items ≥"), ("maxItems", "items ≤"),
@@ -35,7 +35,7 @@ def spec_reference_markdown(spec_model, header_keys: tuple[str, ...], kinds) -> 
     out = ["## Header", "",
            "The top-level keys of a spec file (an included part file has none of them).", ""]
     out += _table({k: schema["properties"][k] for k in header_keys},
-                  set(schema.get("required", ())), anchors)
+                  set(schema.get("required", ())), anchors, HEADER_NOTES)
     by_section: dict[str, list] = {}
     for k in kinds:
         by_section.setdefault(k.section, []).append(k)
@@ -114,11 +114,11 @@ def _one_line(text: str) -> str:
     return " ".join(text.split())
 
 
-def _table(props: dict, required: set, anchors: dict) -> list[str]:
+def _table(props: dict, required: set, anchors: dict, notes: dict = GLOSSARY) -> list[str]:
     rows = ["| key | type | default | limits | description |", "|---|---|---|---|---|"]
     for key, p in props.items():
         default = "**required**" if key in required else _default(p)
-        note = p.get("description") or GLOSSARY.get(key, "")
+        note = p.get("description") or notes.get(key, "")
         rows.append(f"| `{key}` | {_type(p, anchors)} | {default} | {_limits(p)} | "
                     f"{_cell(note)} |")
     return rows
