@@ -221,3 +221,10 @@ def _rigc_style(path: list) -> str:
     for comp in path:
         out += f"[{comp}]" if isinstance(comp, int) else ("." if out else "") + comp
     return out
+
+
+def test_cli_refuses_a_folder_as_output(tmp_path: Path):
+    result = CliRunner().invoke(main, ["schema", "-o", str(tmp_path)])
+    assert result.exit_code == 2
+    assert result.stderr.startswith(f"-o: error: '{tmp_path}' is a folder")
+    assert list(tmp_path.iterdir()) == []

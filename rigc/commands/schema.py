@@ -40,7 +40,11 @@ def schema(output: str | None, part: bool) -> None:
     if output is None:
         click.echo(text, nl=False)
         return
+    from rigc.errors import Mark, SpecError
     from rigc.io.atomic import atomic_write_text
 
+    if Path(output).is_dir():
+        raise SpecError(f"'{output}' is a folder; give a file name such as "
+                        f"{Path(output) / 'rigc.schema.json'}", Mark("-o"))
     atomic_write_text(Path(output), text)
     click.echo(f"wrote {output}")
