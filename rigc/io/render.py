@@ -9,6 +9,7 @@ across panels.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +40,9 @@ def _camera(camera: str) -> np.ndarray:
     except ValueError:
         raise SpecError(f"camera '{camera}' is not one of {', '.join(CAMERAS)} or "
                         "'AZIMUTH,ELEVATION' in degrees", Mark("--camera")) from None
+    if not (math.isfinite(az) and math.isfinite(el)):
+        raise SpecError(f"camera '{camera}': azimuth and elevation must be finite numbers of "
+                        "degrees", Mark("--camera"))
     return camera_axes(az, max(-89.9, min(89.9, el)))
 
 

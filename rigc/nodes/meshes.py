@@ -28,8 +28,10 @@ class TubeSource(StrictModel):
 
 
 class CapsuleSource(StrictModel):
+    """A capsule: a cylinder of `length` (> 0) between two hemispheres of `radius`."""
+
     radius: float = Field(gt=0)
-    length: float = Field(ge=0)
+    length: float = Field(gt=0)  # the kernel needs a cylinder: a sphere is not a capsule
     axis: Literal["x", "y", "z"] = "x"
     center: Vec3 = (0.0, 0.0, 0.0)
     rings: int = Field(8, ge=1, le=256)

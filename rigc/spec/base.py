@@ -7,7 +7,7 @@ from typing import Annotated
 
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr
 
-_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # always fullmatch: `$` would pass "b\n"
 
 
 class StrictModel(BaseModel):
@@ -18,16 +18,16 @@ class StrictModel(BaseModel):
 
 
 def _identifier(value: str) -> str:
-    if not _IDENT.match(value):
-        raise ValueError(f"'{value}' is not a valid name (letters, digits and '_', "
+    if not _IDENT.fullmatch(value):
+        raise ValueError(f"{value!r} is not a valid name (letters, digits and '_', "
                          "not starting with a digit)")
     return value
 
 
 def _address(value: str) -> str:
     parts = value.split(".")
-    if len(parts) != 2 or not all(_IDENT.match(p) for p in parts):
-        raise ValueError(f"'{value}' is not an attribute address 'node.attribute'")
+    if len(parts) != 2 or not all(_IDENT.fullmatch(p) for p in parts):
+        raise ValueError(f"{value!r} is not an attribute address 'node.attribute'")
     return value
 
 

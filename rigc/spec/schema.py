@@ -15,6 +15,7 @@ from pydantic import Field, ValidationError, create_model, field_validator
 from rigc.errors import SpecError
 from rigc.spec.base import Identifier, StrictModel
 from rigc.spec.loader import Document
+from rigc.spec.suggest import did_you_mean
 
 _RANGE = re.compile(r"^\s*(-?\d+(?:\.\d*)?)\s*:\s*(-?\d+(?:\.\d*)?)\s*$")
 MAX_FRAMES = 1_000_000  # frames in one range: a bake must not start by exhausting memory
@@ -96,6 +97,7 @@ def validate(doc: Document):
 
 
 def _located(exc: ValidationError, doc: Document) -> SpecError:
+    model, _, _ = spec_model()
     found: list[tuple[str, Any]] = []
     seen = set()
     for err in exc.errors(include_url=False):
@@ -106,7 +108,7 @@ def _located(exc: ValidationError, doc: Document) -> SpecError:
         else:
             path, tail = _walk(doc.data, err["loc"])
         if kind == "extra_forbidden":
-            message = f"unknown key '{tail}'" + _suggest(doc.data, path, tail)
+            message = f"unknown key '{tail}'" + did_you_mean(model, err["loc"][:-1], tail)
             mark = doc.mark(path + (tail,), key=True)
         elif kind == "missing":
             message = f"missing required field '{tail}'"
@@ -158,15 +160,3 @@ def _describe(data, path: tuple) -> str:
             out += ("." if out else "") + str(comp)
             cur = cur.get(comp) if isinstance(cur, dict) else None
     return out
-
-
-def _suggest(data, path: tuple, key) -> str:
-    import difflib
-
-    model, _, _ = spec_model()
-    if not path:
-        names = list(model.model_fields)
-    else:
-        return ""
-    close = difflib.get_close_matches(str(key), names, n=1)
-    return f" (did you mean '{close[0]}'?)" if close else ""

@@ -10,8 +10,9 @@ The evaluator is our own (never `eval`): numbers, parameter and loop
 names, `+ - * / // % **`, unary minus, parentheses, indexing `list[i]`
 (0-based) and the functions min max abs floor ceil round sqrt int float
 len. Python's rules: int op int stays int except `/`; `//` and `%` floor.
-Results must be finite and integers below 1e15; anything else is a located
-SpecError.
+Results must be finite and integers below 1e15, and nesting is at most
+MAX_DEPTH levels deep (the parser recurses; 170 parentheses would otherwise
+exhaust Python's stack); anything else is a located SpecError.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from rigc.errors import Mark, SpecError
 from rigc.spec.marked import Edit, rewrite
 
 MAX_EXPR_CHARS = 1000
+MAX_DEPTH = 64  # nesting of parentheses, indexing, calls, signs and powers (as rigc.expr's limit)
 MAX_INT = 10 ** 15
 PATTERN = re.compile(r"\$\$\{|\$\{([^{}]*)\}|\$\{")
 _TOKEN = re.compile(r"\s*(?:(\d+\.\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?|\d+[eE][-+]?\d+)"
@@ -88,7 +90,7 @@ class _Parser:
             kind = ("float", "int", "name", "op")[[g is not None for g in m.groups()].index(True)]
             self.tokens.append((kind, m.group(m.lastindex)))
             pos = m.end()
-        self.i = 0
+        self.i = self.depth = 0
 
     def fail(self, message: str):
         raise SpecError(f"in '${{{self.text.strip()}}}': {message}", self.mark)
@@ -126,10 +128,17 @@ class _Parser:
         return value
 
     def unary(self) -> Any:
-        if self.peek() in ("-", "+"):
-            op = self.take()[1]
-            return self.arith(op, 0, self.unary())
-        return self.power()
+        """Every nesting (a bracket, a call, a sign, an exponent) recurses through here."""
+        self.depth += 1
+        if self.depth > MAX_DEPTH:
+            self.fail(f"nested more than {MAX_DEPTH} levels deep")
+        try:
+            if self.peek() in ("-", "+"):
+                op = self.take()[1]
+                return self.arith(op, 0, self.unary())
+            return self.power()
+        finally:
+            self.depth -= 1
 
     def power(self) -> Any:
         base = self.postfix()
