@@ -15,7 +15,7 @@ from pydantic import Field, ValidationError, create_model, field_validator
 from rigc.errors import SpecError
 from rigc.spec.base import Identifier, StrictModel
 from rigc.spec.loader import Document
-from rigc.spec.suggest import did_you_mean
+from rigc.spec.suggest import did_you_mean, value_hint
 
 _RANGE = re.compile(r"^\s*(-?\d+(?:\.\d*)?)\s*:\s*(-?\d+(?:\.\d*)?)\s*$")
 MAX_FRAMES = 1_000_000  # frames in one range: a bake must not start by exhausting memory
@@ -116,7 +116,8 @@ def _located(exc: ValidationError, doc: Document) -> SpecError:
         else:
             if tail is not None:
                 path = path + (tail,)
-            message = err["msg"].replace("Value error, ", "")
+            message = err["msg"].replace("Value error, ", "").replace(
+                "a valid tuple", "a valid list") + value_hint(err)
             mark = doc.mark(path)
         where = _describe(doc.data, path)
         text = f"{where}: {message}" if where else message
@@ -155,8 +156,13 @@ def _describe(data, path: tuple) -> str:
             out += f"[{comp}]"
             cur = cur[comp] if isinstance(cur, list) and comp < len(cur) else None
             if isinstance(cur, dict) and isinstance(cur.get("name"), str):
-                out += f" ({cur['name']})"
+                out += f" ({_printable(cur['name'])})"
         else:
-            out += ("." if out else "") + str(comp)
+            out += ("." if out else "") + _printable(str(comp))
             cur = cur.get(comp) if isinstance(cur, dict) else None
     return out
+
+
+def _printable(text: str) -> str:
+    """A name as one line of text: 'b\\n', not a line break inside the message."""
+    return text if text.isprintable() else repr(text)[1:-1]

@@ -1,4 +1,5 @@
-"""'Did you mean ...?' for a misspelt key, at any depth of the spec.
+"""Hints for refused input: 'did you mean' for a misspelt key at any depth, and
+the likely fix for a value of the wrong type.
 
 Pydantic reports an unknown key by its location (`loc`), e.g.
 `('deformers', 0, 'skinCluster', 'maxInfluence')`, but not by the model that
@@ -6,16 +7,24 @@ refused it. `accepted_keys` follows that location through the spec model's
 type annotations (lists, dicts, optionals, unions and the `type`-tagged
 unions of node kinds) to the model that holds the key, and returns the keys
 that model accepts; `did_you_mean` turns the closest of them into a hint.
+
+`value_hint` reads one pydantic error: a number-shaped string such as `1e-4`
+is YAML 1.1's reading of an exponent without a dot, and a scalar where a list
+belongs wants brackets.
 """
 
 from __future__ import annotations
 
 import difflib
+import re
 import types
 import typing
 from typing import Any, Literal
 
 from pydantic import BaseModel
+
+_EXPONENT = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+_NUMBER_TYPES = ("float_type", "int_type", "float_parsing", "int_parsing", "int_from_float")
 
 
 def did_you_mean(model: type[BaseModel], loc: tuple, key: Any) -> str:
@@ -23,6 +32,27 @@ def did_you_mean(model: type[BaseModel], loc: tuple, key: Any) -> str:
     names = accepted_keys(model, loc)
     close = difflib.get_close_matches(str(key), names, n=1)
     return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def value_hint(error: dict) -> str:
+    """The fix for one pydantic error (from `errors()`), as text to append, or ''."""
+    value, kind = error.get("input"), error.get("type")
+    if kind in _NUMBER_TYPES and isinstance(value, str) and _EXPONENT.fullmatch(value.strip()):
+        mantissa, _, exponent = value.strip().lower().partition("e")
+        dotted = mantissa + ("" if "." in mantissa else ".0") + "e" + exponent
+        return (f" (YAML 1.1 reads '{value}' as text: write exponents with a dot, "
+                f"{dotted})")
+    if kind in ("list_type", "tuple_type") and isinstance(value, (str, int, float, bool)):
+        shown = value if isinstance(value, str) else _scalar_text(value)
+        return f" (write a list: [{shown}])" if kind == "list_type" else \
+            f" (write a list: [{shown}, ...])"
+    return ""
+
+
+def _scalar_text(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return repr(value)
 
 
 def accepted_keys(model: type[BaseModel], loc: tuple) -> list[str]:
