@@ -242,13 +242,16 @@ class JiggleKernel:
         return out, new
 
     def _goal(self, frame: np.ndarray):
-        """(patch goal (3, P) or None, region goal (3, R)) of one frame's (V, 3) goal."""
+        """(patch goal (3, P) or None, region goal (3, R)), float64, of one frame's (V, 3)
+        goal; the goal may be float32 (from the compiled skinning kernels), the
+        simulation is float64 throughout."""
         vp = self.volume
         if vp is not None:
-            q = np.ascontiguousarray((frame if len(vp.patch) == len(frame) else frame[vp.patch]).T)
+            rows = frame if len(vp.patch) == len(frame) else frame[vp.patch]
+            q = np.ascontiguousarray(rows.T, dtype=np.float64)
             return q, (q if vp.full else np.ascontiguousarray(q[:, vp.region]))
         rows = frame if self.region is None else frame[self.region]
-        return None, np.ascontiguousarray(rows.T)
+        return None, np.ascontiguousarray(rows.T, dtype=np.float64)
 
     def _substep(self) -> None:
         p00, p01, p10, p11 = self.phi.ravel()
@@ -481,8 +484,10 @@ class SlideKernel:
     region: np.ndarray
 
     def initial(self, goal: np.ndarray, surface: np.ndarray) -> dict[str, np.ndarray]:
-        """goal (V,3), surface (S,3) at the start frame: bind heights, rest on the goal."""
-        x = goal[self.region]
+        """goal (V,3), surface (S,3) at the start frame: bind heights, rest on the goal.
+        Either may be float32 (the compiled skinning kernels); the state is float64."""
+        x = np.asarray(goal[self.region], dtype=np.float64)
+        surface = np.asarray(surface, dtype=np.float64)
         c, tri, bary = closest_on_mesh(x, surface, self.faces)
         side = np.sign(_dot(x - c, smooth_normals(surface, self.faces, tri, bary)))
         height = np.where(side < 0, -1.0, 1.0) * np.linalg.norm(x - c, axis=1)
@@ -491,8 +496,8 @@ class SlideKernel:
 
     def advance(self, state: dict, goal: np.ndarray, surface: np.ndarray):
         """goal (C, V, 3), surface (C, S, 3) at consecutive frames (the first call's
-        first frame is the start frame). Returns (x - goal per frame (C, R, 3)
-        float32, new state)."""
+        first frame is the start frame; either may be float32, the simulation is
+        float64). Returns (x - goal per frame (C, R, 3) float32, new state)."""
         x = np.array(state["x"], dtype=np.float64)
         tri = np.asarray(state["tri"]).astype(np.int64)
         bary = np.array(state["bary"], dtype=np.float64)
@@ -502,8 +507,8 @@ class SlideKernel:
         started = bool(state["flags"][0])
         out = np.empty((len(goal), len(self.region), 3), dtype=np.float32)
         for k in range(len(goal)):
-            g = goal[k][self.region]
-            s = surface[k]
+            g = np.asarray(goal[k][self.region], dtype=np.float64)
+            s = np.asarray(surface[k], dtype=np.float64)
             if started:
                 for j in range(1, self.substeps + 1):
                     t = j / self.substeps
