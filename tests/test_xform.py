@@ -51,6 +51,24 @@ def test_segment_scale_compensation(tmp_path):
     np.testing.assert_allclose(m["c"][0][:3, :3], 2 * np.eye(3), atol=1e-12)
 
 
+def test_segment_scale_compensation_under_an_animated_parent_scale(tmp_path):
+    """The parent's scale animated, the child's channels static: the child's local matrix
+    takes its frame count from the parent's scale alone (this raised a broadcast
+    ValueError, exit 3, for any bake). a.scaleX runs 1 -> 3 linearly over frames 1..3."""
+    p = spec(tmp_path, """
+        frames: "1:3"
+        joints:
+          - {name: a}
+          - {name: b, parent: a, translate: [5, 0, 0]}
+        animation:
+          a.scaleX: {keys: [[1, 1], [3, 3]], tangents: linear}
+        """)
+    m = p.evaluate([1, 2, 3]).matrices["b"]
+    for f, sx in enumerate([1.0, 2.0, 3.0]):
+        np.testing.assert_allclose(m[f][:3, 3], [5 * sx, 0, 0], atol=1e-12)
+        np.testing.assert_allclose(m[f][:3, :3], np.eye(3), atol=1e-12)  # compensated
+
+
 def test_chain_world_positions_by_hand(tmp_path):
     p = spec(tmp_path, """
         joints:

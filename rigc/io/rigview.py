@@ -69,6 +69,7 @@ class MeshExport:
     morph_names: list[str] = field(default_factory=list)
     morph_deltas: np.ndarray | None = None  # (T, V, 3)
     morph_weights: np.ndarray | None = None  # (F, T)
+    loss: str | None = None  # its line in RigExport.lossy: deformers a linear skin cannot carry
 
 
 @dataclass
@@ -261,11 +262,12 @@ def _mesh(rig: RigExport, m, rest, stack, final, env, bake: bool, moving=None) -
                                for f in rig.frames]
             out.morph_deltas = residual
             out.morph_weights = np.eye(len(rig.frames))
-        rig.lossy.append(f"mesh '{m.name}': {what} baked into {len(rig.frames)} morph targets "
-                         f"(one per frame; exact at the exported frames, linear between them)")
+        out.loss = (f"mesh '{m.name}': {what} baked into {len(rig.frames)} morph targets "
+                    f"(one per frame; exact at the exported frames, linear between them)")
     else:
-        rig.lossy.append(f"mesh '{m.name}': {what} left out (up to {worst:.3g} {rig.units} "
-                         "from rigc's output; --bake-deformers bakes it into morph targets)")
+        out.loss = (f"mesh '{m.name}': {what} left out (up to {worst:.3g} {rig.units} "
+                    "from rigc's output; --bake-deformers bakes it into morph targets)")
+    rig.lossy.append(out.loss)
     return out
 
 

@@ -7,13 +7,19 @@ per frame (timeCodesPerSecond = fps, so frame f is at f / fps seconds):
         Skeleton (Skeleton: every transform node, paths parent/child,
                   bind = each influence's bind matrix, rest = first frame)
             Animation (SkelAnimation: local TRS per frame, blend-shape weights)
-        <mesh> (Mesh + SkelBindingAPI: joints, jointIndices/jointWeights,
-                identity geomBindTransform; BlendShapes as children; a mesh
-                without a skin instead has time-sampled points, rigc's output)
+        Geometry (Scope)
+            <mesh> (Mesh + SkelBindingAPI: joints, jointIndices/jointWeights,
+                    identity geomBindTransform; BlendShapes as children; a mesh
+                    without a skin instead has time-sampled points, rigc's output)
+
+The meshes have a scope of their own so that no mesh name can take the
+Skeleton's path (a mesh named `Skeleton` once replaced it).
 
 UsdSkel's own linear blend skinning of this stage reproduces rigc's output
-at every exported frame; SkelAnimation stores scales as half floats, so a rig
-with animated joint scale is exact only to about 1e-3 relative in the scale.
+at every exported frame; SkelAnimation stores scales as half floats (up to
+2^-11 relative), which the lossy report measures (rigc.io.usd_loss). A mesh
+without a skin is written as rigc's own points per time code, so nothing of
+its deformers is left out.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ import numpy as np
 from rigc.errors import Mark, SpecError
 from rigc.io.atomic import atomic_write_bytes
 from rigc.io.rigview import RigExport
+from rigc.io.usd_loss import half_scale_loss
 
 METERS_PER_UNIT = {"cm": 0.01, "m": 1.0}
 
@@ -83,6 +90,9 @@ def build_stage(rig: RigExport):
         m[:3, 3] = t[0]
         rest.append(m)
     skel.CreateRestTransformsAttr(_matrices(np.array(rest)))
+    scale_loss = half_scale_loss(rig, trs)
+    if scale_loss is not None:
+        rig.lossy.append(scale_loss)
 
     anim = UsdSkel.Animation.Define(stage, f"/{rig.name}/Skeleton/Animation")
     anim.CreateJointsAttr(joints)
@@ -102,7 +112,10 @@ def build_stage(rig: RigExport):
 
     shape_names: list[str] = []
     shape_weights: list[np.ndarray] = []
+    UsdGeom.Scope.Define(stage, f"/{rig.name}/Geometry")
     for mesh in rig.meshes:
+        if mesh.skin is None and mesh.loss in rig.lossy:  # written as time-sampled points
+            rig.lossy.remove(mesh.loss)
         _mesh(stage, rig, mesh, skel, paths, shape_names, shape_weights)
     if shape_names:
         anim.CreateBlendShapesAttr(Vt.TokenArray(shape_names))
@@ -122,7 +135,7 @@ def _quat_matrix(q: np.ndarray) -> np.ndarray:
 def _mesh(stage, rig, mesh, skel, paths, shape_names, shape_weights) -> None:
     from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
-    geom = UsdGeom.Mesh.Define(stage, f"/{rig.name}/{mesh.name}")
+    geom = UsdGeom.Mesh.Define(stage, f"/{rig.name}/Geometry/{mesh.name}")
     geom.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(mesh.rest.astype(np.float32)))
     geom.CreateFaceVertexCountsAttr(Vt.IntArray([3] * len(mesh.faces)))
     geom.CreateFaceVertexIndicesAttr(Vt.IntArray(mesh.faces.reshape(-1).tolist()))

@@ -17,9 +17,8 @@ from rigc.kernels.rotation import euler_to_matrix
 
 def local_matrix(translate, rotate_deg, scale, order: str = "xyz", joint_orient_deg=None,
                  rotate_axis_deg=None, inverse_parent_scale=None) -> np.ndarray:
-    """(F,3) channel arrays -> (F,4,4) local matrices (F may be 1)."""
+    """(F,3) channel arrays (F may be 1, each its own) -> (F,4,4) local matrices."""
     translate, rotate_deg, scale = np.broadcast_arrays(translate, rotate_deg, scale)
-    lead = translate.shape[:-1]
     rot = euler_to_matrix(np.radians(rotate_deg), order)
     if rotate_axis_deg is not None and np.any(rotate_axis_deg):
         rot = rot @ euler_to_matrix(np.radians(rotate_axis_deg), "xyz")
@@ -28,7 +27,7 @@ def local_matrix(translate, rotate_deg, scale, order: str = "xyz", joint_orient_
     lin = rot * scale[..., None, :]  # R · S: scale the columns
     if inverse_parent_scale is not None:
         lin = lin / inverse_parent_scale[..., :, None]  # IS · (JO R RA S): scale the rows
-    out = np.zeros(lead + (4, 4))
+    out = np.zeros(lin.shape[:-2] + (4, 4))  # a per-frame parent scale alone can set F
     out[..., :3, :3] = lin
     out[..., :3, 3] = translate
     out[..., 3, 3] = 1.0
