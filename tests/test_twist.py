@@ -178,7 +178,8 @@ def test_twist_errors(tmp_path, extra, message):
 
 
 def test_course_spec_and_twist_node_spec_agree_inside_the_range():
-    """specs/arm_wrist_twist.yaml (constraint + expressions) vs arm_wrist_twist_node.yaml.
+    """specs/arm_wrist_twist.yaml (constraint + expressions) vs arm_wrist_twist_node3.yaml
+    (the twist node with the course's three joints).
 
     The wrist's roll is inside (-180°, 180°) up to frame 44 (it passes 180°
     at frame 44.94): there both rigs give the same mesh; at frame 48 (300°)
@@ -189,12 +190,57 @@ def test_course_spec_and_twist_node_spec_agree_inside_the_range():
 
     frames = np.arange(1.0, 49)
     course = load(ROOT / "specs" / "arm_wrist_twist.yaml").evaluate(frames)
-    node = load(ROOT / "specs" / "arm_wrist_twist_node.yaml").evaluate(frames)
+    node = load(ROOT / "specs" / "arm_wrist_twist_node3.yaml").evaluate(frames)
     a, b = course.meshes["arm_skin"], node.meshes["arm_skin"]
     np.testing.assert_allclose(a[:44], b[:44], atol=1e-9)
     roll = {name: local_roll(res, "twist_1")[-1, 0] for name, res in (("c", course), ("n", node))}
     assert roll["c"] == pytest.approx(0.9 * -60, abs=1e-9)  # 2 · 0.9 · (-30°)
     assert wrapped(roll["n"] - 0.9 * 300) == pytest.approx(0, abs=1e-9)
+
+
+def _wrist_roll(frame: float) -> float:
+    """specs/arm_wrist_twist_node.yaml's wrist.rotateX: linear through its five keys."""
+    return float(np.interp(frame, [1, 12, 24, 36, 48], [0, 90, 170, -170, 300]))
+
+
+def test_shipped_twist_node_spec_has_six_joints_at_k_sixths():
+    """specs/arm_wrist_twist_node.yaml: twist_k sits at (7 - k)/6 of the 26 cm forearm and
+    turns by (7 - k)/6 of the wrist's roll about the forearm (twist_1 at the wrist: 1;
+    twist_6 nearest the elbow: 1/6), at every frame, past 180° too."""
+    from helpers import ROOT
+    from rigc.api import load
+
+    frames = np.arange(1.0, 49)
+    res = load(ROOT / "specs" / "arm_wrist_twist_node.yaml").evaluate(frames)
+    elbow = res.matrices["elbow"]
+    for k in range(1, 7):
+        m = (7 - k) / 6
+        local = np.linalg.inv(elbow) @ res.matrices[f"twist_{k}"]
+        np.testing.assert_allclose(local[:, :3, 3], np.tile([26 * m, 0, 0], (48, 1)), atol=1e-9)
+        want = Rotation.from_euler("x", [[m * _wrist_roll(f)] for f in frames], degrees=True)
+        np.testing.assert_allclose(local[:, :3, :3], want.as_matrix(), atol=1e-9)
+    assert f"twist_{7}" not in res.matrices
+
+
+def test_shipped_twist_node_spec_keeps_82_percent_of_the_section_at_300_degrees():
+    """At frame 48 (roll 300°, elbow straight) neighbouring influences differ by 50°, so
+    the thinnest ring (a segment's midpoint, weights 1/2, 1/2) keeps cos²(25°) of its
+    area (tests/test_collapse.py's closed form); with the course's three joints the
+    0.9 -> 1 step is 30° but 0.5 -> 0.9 is 120°: cos²(60°) = 1/4."""
+    from helpers import ROOT
+    from rigc.api import load
+
+    def thinnest(name: str) -> float:
+        """Smallest ratio of a ring's vector area at frame 48 to its rest area (16 sides)."""
+        points = load(ROOT / "specs" / f"{name}.yaml").evaluate([1.0, 48.0]).meshes["arm_skin"]
+        rings = points.reshape(2, -1, 16, 3)
+        centred = rings - rings.mean(axis=2, keepdims=True)
+        area = np.linalg.norm(np.cross(centred, np.roll(centred, -1, axis=2)).sum(axis=2), axis=-1)
+        return float((area[1] / area[0]).min())
+
+    assert thinnest("arm_wrist_twist_node") == pytest.approx(np.cos(np.radians(25)) ** 2,
+                                                             abs=1e-9)
+    assert thinnest("arm_wrist_twist_node3") == pytest.approx(0.25, abs=1e-9)
 
 
 def test_expression_reads_the_twist_attribute(tmp_path):
