@@ -95,6 +95,15 @@ def _load(spec: str, anim: str | None = None, cached: bool = False):
     return program
 
 
+def _warn_reach(program, frames, overrides: dict[str, float], err: bool = True) -> None:
+    """One warning per IK handle out of reach at `frames` (build: in its summary, on
+    stdout; pose and bake: on stderr)."""
+    from rigc.evaluate.reach import reach_warnings
+
+    for line in reach_warnings(program, frames, overrides):
+        click.echo(line, err=err)
+
+
 # options shared by pose and bake (one definition, the same help text)
 SET_OPTION = click.option("--set", "sets", multiple=True, metavar="NODE.ATTR=VALUE",
                           help="Override an attribute's base value (repeatable).")
@@ -133,6 +142,7 @@ def build(spec: str, out_dir: str, expand: bool) -> None:
     click.echo(f"{program.name}: {s['nodes']} nodes ({kinds}), {s['joints']} joints, "
                f"{s['meshes']} meshes, {s['vertices']} vertices, {s['deformers']} deformers, "
                f"{s['ops']} ops; frames {a:g}:{b:g} at {program.fps:g} fps")
+    _warn_reach(program, _frames(None, program), {}, err=False)
     target = Path(out_dir) / (Path(spec).stem + ".rigc")
     if Path(spec).suffix != ".rigc":
         from rigc.spec.loader import collector_paused
@@ -161,6 +171,7 @@ def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
     program = _load(spec, anim, cached=True)
     overrides = _overrides(sets)
     result = program.evaluate([frame], overrides)
+    _warn_reach(program, [frame], overrides)
     output = output or str(Path("out") / (Path(spec).stem + ".obj"))
     out = Path(output)
     if out.suffix == ".npz":
@@ -231,6 +242,7 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
             raise SpecError("Dask is not installed: pip install 'rigc[dask]'",
                             Mark("bake")) from None
         executor = farm.DaskExecutor(spec, scheduler=scheduler, local_workers=dask_local)
+    _warn_reach(program, frames, _overrides(sets))
     done = run_bake(program, frames, out, _overrides(sets), chunk=chunk, executor=executor,
                     part_of=part_of is not None)
     if part_of:
@@ -284,7 +296,8 @@ def golden_check(specs, golden_dir, report) -> None:
                              heatmap_dir=Path(report).parent)
         checks.append(result)
         status = "ok" if result.ok else "FAIL"
-        click.echo(f"{status:4} {spec}" + (f": {result.message}" if result.message else ""))
+        notes = "; ".join(n for n in (result.message, result.spec_changed) if n)
+        click.echo(f"{status:4} {spec}" + (f": {notes}" if notes else ""))
         for m in result.meshes:
             click.echo(f"     {m.mesh}: {m.message}"
                        + (f"; heat-map: {m.heatmap}" if m.heatmap else ""))

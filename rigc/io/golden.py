@@ -3,7 +3,9 @@
 golden/<spec stem>/meshes.npz holds float32 (frames, vertices, 3) per mesh
 and `frames`; meta.json records the rigc and schema versions, the spec hash,
 the frames, vertex counts and tolerance. Checks compare with a tolerance on
-each vertex's distance, never bytes.
+each vertex's distance, never bytes, and say beside the error numbers when
+the spec hash differs from meta.json's (the spec, a file it reads or rigc
+changed since the golden was written).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ class SpecCheck:
     ok: bool
     meshes: list[MeshCheck] = field(default_factory=list)
     message: str = ""
+    spec_changed: str = ""  # why the spec hash differs from meta.json's, if it does
 
 
 def golden_frames(program: Program, spec: str) -> tuple[list[float], float]:
@@ -75,7 +78,7 @@ def check(program: Program, spec: str, root: Path, heatmap_dir: Path | None = No
         return SpecCheck(spec, False, message=f"golden frames {gold_frames.tolist()} differ from "
                                               f"the spec's test frames {frames}")
     result = program.evaluate(frames)
-    out = SpecCheck(spec, True)
+    out = SpecCheck(spec, True, spec_changed=_spec_changed(program, folder / "meta.json"))
     for name, pts in result.meshes.items():
         if name not in stored:
             out.meshes.append(MeshCheck(name, False, "mesh has no golden"))
@@ -104,6 +107,25 @@ def check(program: Program, spec: str, root: Path, heatmap_dir: Path | None = No
         out.meshes.append(MeshCheck(name, False, "golden mesh no longer produced by the spec"))
     out.ok = all(m.ok for m in out.meshes)
     return out
+
+
+def _spec_changed(program: Program, meta_path: Path) -> str:
+    """'' if meta.json's spec hash is the program's; else what changed, with both hashes
+    (the hash covers rigc's version and every file the compile read)."""
+    try:
+        meta = json.loads(meta_path.read_text())
+    except (OSError, ValueError):
+        return "the golden has no readable meta.json, so whether the spec changed is unknown"
+    stored = meta.get("spec_hash") if isinstance(meta, dict) else None
+    if stored == program.spec_hash:
+        return ""
+    if not isinstance(stored, str):
+        return "meta.json records no spec hash, so whether the spec changed is unknown"
+    what = "the spec or a file it reads"
+    if meta.get("rigc") != __version__:
+        what = f"rigc (golden written by {meta.get('rigc')}, now {__version__}) or the spec"
+    return (f"{what} changed since the golden was written (spec hash {stored[:12]} in "
+            f"meta.json, now {program.spec_hash[:12]})")
 
 
 def write_report(path: Path, checks: list[SpecCheck]) -> None:

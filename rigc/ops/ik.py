@@ -31,7 +31,8 @@ class RotatePlaneOp(ChainOp):
     KIND = "ikRotatePlane"
     has_pole: bool = True
 
-    def run(self, env, ctx) -> None:
+    def _read(self, env):
+        """(chain, target (F,3), pole (F,3) or None, twist rad, ikBlend, stretch bool, soft)."""
         src = Reader(env, self.inputs)
         chain = self.read_chain(src)
         target = src.one()[..., :3, 3]
@@ -40,6 +41,20 @@ class RotatePlaneOp(ChainOp):
         blend = src.one()
         stretch = src.one() >= 0.5
         soft = np.maximum(src.one(), 0.0)
+        return chain, target, pole, twist, blend, stretch, soft
+
+    def reach_shortfall(self, env) -> np.ndarray:
+        """(F,) how far the handle lies beyond the chain's full length (start -> handle
+        minus the sum of the bones), 0 where it is within reach, stretching, or not
+        followed at all (ikBlend 0). F may be 1. Reads this op's inputs from `env`."""
+        chain, target, _, _, blend, stretch, _ = self._read(env)
+        reach = np.linalg.norm(np.diff(chain.P, axis=1), axis=-1).sum(axis=-1)
+        distance = np.linalg.norm(target - chain.P[:, 0], axis=-1)
+        short = np.maximum(distance - reach, 0.0)
+        return np.where(stretch | (np.asarray(blend) <= 0.0), 0.0, short)
+
+    def run(self, env, ctx) -> None:
+        chain, target, pole, twist, blend, stretch, soft = self._read(env)
 
         def solve(flag: bool):
             try:
