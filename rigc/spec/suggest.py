@@ -37,12 +37,19 @@ def did_you_mean(model: type[BaseModel], loc: tuple, key: Any) -> str:
 def value_hint(error: dict) -> str:
     """The fix for one pydantic error (from `errors()`), as text to append, or ''."""
     value, kind = error.get("input"), error.get("type")
-    if kind in _NUMBER_TYPES and isinstance(value, str) and _EXPONENT.fullmatch(value.strip()):
+    exponent_text = isinstance(value, str) and bool(_EXPONENT.fullmatch(value.strip()))
+    if kind in _NUMBER_TYPES and exponent_text:
+        if kind.startswith("int"):
+            number = float(value)
+            fix = f"write {int(number)}" if number.is_integer() and abs(number) < 1e15 else \
+                "write the integer in digits"
+            return f" (YAML 1.1 reads '{value}' as text; {fix})"
         mantissa, _, exponent = value.strip().lower().partition("e")
         dotted = mantissa + ("" if "." in mantissa else ".0") + "e" + exponent
         return (f" (YAML 1.1 reads '{value}' as text: write exponents with a dot, "
                 f"{dotted})")
-    if kind in ("list_type", "tuple_type") and isinstance(value, (str, int, float, bool)):
+    if kind in ("list_type", "tuple_type") and isinstance(value, (str, int, float, bool)) \
+            and not exponent_text:  # a number written as text: the number hint says it
         shown = value if isinstance(value, str) else _scalar_text(value)
         return f" (write a list: [{shown}])" if kind == "list_type" else \
             f" (write a list: [{shown}, ...])"
