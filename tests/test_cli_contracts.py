@@ -121,6 +121,16 @@ def test_no_warning_when_the_handle_is_reached_or_not_followed(reach_spec, tmp_p
     assert "warning" not in err
 
 
+def test_a_one_bone_chain_aims_and_never_warns(tmp_path):
+    """One bone aims at its handle (shoulder.yaml's clavicle): reach is not its job."""
+    path = tmp_path / "aim.yaml"
+    path.write_text(REACH.replace("endJoint: c, translate: [15, 0, 0]",
+                                  "endJoint: b, translate: [15, 0, 0]"))
+    code, out, err = invoke("build", path, "-o", tmp_path / "out")
+    assert code == 0, err
+    assert "warning" not in out + err
+
+
 # -- golden check: did the spec change? ---------------------------------------
 def test_golden_check_says_when_the_spec_changed(tmp_path):
     spec = tmp_path / "arm_fk.yaml"

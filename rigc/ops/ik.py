@@ -46,8 +46,11 @@ class RotatePlaneOp(ChainOp):
     def reach_shortfall(self, env) -> np.ndarray:
         """(F,) how far the handle lies beyond the chain's full length (start -> handle
         minus the sum of the bones), 0 where it is within reach, stretching, or not
-        followed at all (ikBlend 0). F may be 1. Reads this op's inputs from `env`."""
+        followed at all (ikBlend 0). A one-bone chain aims at its handle (reaching it
+        is not its job): always 0. F may be 1. Reads this op's inputs from `env`."""
         chain, target, _, _, blend, stretch, _ = self._read(env)
+        if len(self.joints) < 3:
+            return np.zeros(len(chain.P))
         reach = np.linalg.norm(np.diff(chain.P, axis=1), axis=-1).sum(axis=-1)
         distance = np.linalg.norm(target - chain.P[:, 0], axis=-1)
         short = np.maximum(distance - reach, 0.0)
