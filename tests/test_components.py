@@ -250,7 +250,7 @@ def test_error_inside_nested_instances_prints_definition_and_both_instantiations
     proc = rigc("build", top, "-o", tmp_path / "out")
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert proc.stderr.splitlines() == [
-        f"{top}:9:79: error: joints[0] (f1_L): unknown key 'rotat'",  # instances come first
+        f"{top}:9:79: error: joints[0] (f1_L): unknown key 'rotat' (did you mean 'rotate'?)",
         f"{top}:15:11: note: instantiated here",
         f"{top}:17:5: note: instantiated here",
     ]
