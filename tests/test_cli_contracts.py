@@ -121,6 +121,17 @@ def test_no_warning_when_the_handle_is_reached_or_not_followed(reach_spec, tmp_p
     assert "warning" not in err
 
 
+def test_reach_is_checked_in_chunks_with_the_same_answer(reach_spec, monkeypatch):
+    """Long bakes evaluate the handles' inputs in chunks; runs spanning chunks join up."""
+    from rigc.api import load
+    from rigc.evaluate import reach
+
+    monkeypatch.setattr(reach, "CHUNK_FRAMES", 3)  # chunks 1-3, 4-6, 7-9, 10-11
+    warnings = reach.reach_warnings(load(reach_spec), np.arange(1.0, 12.0))
+    assert warnings == [f"{reach_spec}:12:31: warning: {FAR} frames 7-11, falling short by "
+                        "up to 5 cm"]
+
+
 def test_a_one_bone_chain_aims_and_never_warns(tmp_path):
     """One bone aims at its handle (shoulder.yaml's clavicle): reach is not its job."""
     path = tmp_path / "aim.yaml"

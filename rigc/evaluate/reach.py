@@ -16,6 +16,7 @@ from rigc.evaluate.program import Program
 
 REACH_TOL = 1e-9  # spec units: a straight chain exactly at full length is within reach
 MAX_RANGES = 4  # frame ranges listed per handle before "..."
+CHUNK_FRAMES = 10_000  # frames per evaluation of the handles' inputs
 
 
 def reach_warnings(program: Program, frames, overrides: dict[str, float] | None = None
@@ -26,10 +27,16 @@ def reach_warnings(program: Program, frames, overrides: dict[str, float] | None 
         return []
     frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
     slots = {program.resolve_override(k): float(v) for k, v in (overrides or {}).items()}
-    env = program.evaluate_slots(frames, sorted({s for op in ops for s in op.inputs}), slots)
+    inputs = sorted({s for op in ops for s in op.inputs})
+    shortfalls: list[list[np.ndarray]] = [[] for _ in ops]
+    for a in range(0, len(frames), CHUNK_FRAMES):  # a long bake's frames, in bounded memory
+        part = frames[a:a + CHUNK_FRAMES]
+        env = program.evaluate_slots(part, inputs, slots)
+        for k, op in enumerate(ops):
+            shortfalls[k].append(np.broadcast_to(op.reach_shortfall(env), part.shape))
     out = []
-    for op in ops:
-        short = np.broadcast_to(op.reach_shortfall(env), frames.shape)
+    for op, parts in zip(ops, shortfalls):
+        short = np.concatenate(parts)
         hit = short > REACH_TOL
         if not hit.any():
             continue
