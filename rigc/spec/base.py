@@ -32,11 +32,13 @@ def _address(value: str) -> str:
 
 
 # The patterns are for the editor schema (rigc schema) only; the validators above decide.
-_NAME_PATTERN = "[A-Za-z_][A-Za-z0-9_]*"
+_NAME_PATTERN = _IDENT.pattern
 Identifier = Annotated[str, AfterValidator(_identifier),
                        Field(json_schema_extra={"pattern": f"^{_NAME_PATTERN}$"})]
 AttrAddress = Annotated[str, AfterValidator(_address),
                         Field(json_schema_extra={"pattern": f"^{_NAME_PATTERN}\\.{_NAME_PATTERN}$"})]
+
+
 def _list_to_tuple(value):
     """YAML gives lists; strict pydantic wants tuples for fixed-size vectors."""
     return tuple(value) if isinstance(value, list) else value
