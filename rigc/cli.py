@@ -95,6 +95,16 @@ def _load(spec: str, anim: str | None = None, cached: bool = False):
     return program
 
 
+def _refuse_clobbering(spec: str, program, outputs, anim: str | None = None,
+                       folders=()) -> None:
+    """Exit 2 before anything is written if an output is an input or another output
+    (rigc.io.clobber); `outputs` are (option, path) pairs, None paths skipped."""
+    from rigc.io.clobber import program_inputs, refuse_clobbering
+
+    refuse_clobbering([(o, p) for o, p in outputs if p is not None],
+                      program_inputs(spec, program, anim), folders)
+
+
 # options shared by pose and bake (one definition, the same help text)
 SET_OPTION = click.option("--set", "sets", multiple=True, metavar="NODE.ATTR=VALUE",
                           help="Override an attribute's base value (repeatable).")
@@ -135,6 +145,7 @@ def build(spec: str, out_dir: str, expand: bool) -> None:
                f"{s['ops']} ops; frames {a:g}:{b:g} at {program.fps:g} fps")
     target = Path(out_dir) / (Path(spec).stem + ".rigc")
     if Path(spec).suffix != ".rigc":
+        _refuse_clobbering(spec, program, [("-o", target)])
         from rigc.spec.loader import collector_paused
 
         with collector_paused():  # compiling left a huge heap; saving frees next to nothing
@@ -160,30 +171,38 @@ def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
 
     program = _load(spec, anim, cached=True)
     overrides = _overrides(sets)
+    out = Path(output or Path("out") / (Path(spec).stem + ".obj"))
+    targets = _pose_targets(program, out)
+    _refuse_clobbering(spec, program, [("-o", t) for t in targets] + [("--joints", joints_out)],
+                       anim)
     result = program.evaluate([frame], overrides)
-    output = output or str(Path("out") / (Path(spec).stem + ".obj"))
-    out = Path(output)
     if out.suffix == ".npz":
         arrays = {n: np.asarray(p, dtype=np.float32) for n, p in result.meshes.items()}
         arrays["frames"] = result.frames
         atomic_save_npz(out, arrays)
-        written = [out]
-    elif out.suffix in (".obj", ".ply"):
+    else:
         from rigc.io.meshio import write_mesh
 
-        written = []
-        for m in program.meshes:
-            target = out if len(program.meshes) == 1 else out.with_name(
-                f"{out.stem}.{m.name}{out.suffix}")
+        for m, target in zip(program.meshes, targets):
             write_mesh(target, result.meshes[m.name][0], m.faces, m.uvs)
-            written.append(target)
-    else:
-        raise SpecError(f"output '{output}' must end in .obj, .ply or .npz", Mark("-o"))
+    written = list(targets)
     if joints_out:
         data = {n: m[0].tolist() for n, m in result.matrices.items()}
         atomic_write_text(joints_out, json.dumps(data, indent=1) + "\n")
         written.append(Path(joints_out))
     click.echo("wrote " + ", ".join(str(w) for w in written))
+
+
+def _pose_targets(program, out: Path) -> list[Path]:
+    """The files `pose -o out` writes: one .npz, or one .obj/.ply per mesh
+    (`out.<mesh>.obj` when there are several)."""
+    if out.suffix == ".npz":
+        return [out]
+    if out.suffix not in (".obj", ".ply"):
+        raise SpecError(f"output '{out}' must end in .obj, .ply or .npz", Mark("-o"))
+    if len(program.meshes) == 1:
+        return [out]
+    return [out.with_name(f"{out.stem}.{m.name}{out.suffix}") for m in program.meshes]
 
 
 @main.command()
@@ -219,6 +238,7 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
     out = Path(part_of or output or Path("out") / (Path(spec).stem + ".npz"))
     if out.suffix != ".npz":
         raise SpecError(f"bake output '{out}' must end in .npz", Mark("-o"))
+    _refuse_bake_clobbering(spec, program, anim, out, frames, part_of is not None)
     if sum(x is not None for x in (workers, dask_local, scheduler)) > 1:
         raise SpecError("choose one of --workers, --dask-local, --scheduler", Mark("bake"))
     executor = None
@@ -241,6 +261,18 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
         click.echo(f"wrote {out} ({len(frames)} frames{note})")
 
 
+def _refuse_bake_clobbering(spec: str, program, anim, out: Path, frames, part_of: bool) -> None:
+    """A bake writes OUT.npz and works in OUT.npz.parts/ (removed when it ends); a farm job
+    writes only its part there."""
+    from rigc.io.bake import part_path, parts_folder
+
+    folder = parts_folder(out)
+    if part_of:
+        _refuse_clobbering(spec, program, [("--part-of", part_path(folder, frames))], anim)
+    else:
+        _refuse_clobbering(spec, program, [("-o", out)], anim, folders=[("-o", folder)])
+
+
 @main.group()
 def golden() -> None:
     """Golden-mesh regression files: update and check."""
@@ -255,6 +287,16 @@ def _specs(specs: tuple[str, ...]) -> list[str]:
     return found
 
 
+def _refuse_golden_clobbering(specs, programs, outputs, goldens=()) -> None:
+    """Golden commands compile every spec before writing anything: no output may be a file
+    any of them reads, nor a golden a check compares with (heat-maps: every one a failing
+    mesh could write)."""
+    from rigc.io.clobber import program_inputs, refuse_clobbering
+
+    inputs = [i for spec, program in zip(specs, programs) for i in program_inputs(spec, program)]
+    refuse_clobbering(outputs, inputs + [("the golden it compares with", g) for g in goldens])
+
+
 @golden.command("update")
 @click.argument("specs", nargs=-1, required=True)
 @click.option("--golden-dir", default="golden", show_default=True)
@@ -263,8 +305,12 @@ def golden_update(specs, golden_dir) -> None:
     """Write golden meshes for each SPEC's test frames (only when a change is intended)."""
     from rigc.io import golden as store
 
-    for spec in specs:
-        folder = store.update(_load(spec), spec, Path(golden_dir))
+    programs = [_load(spec) for spec in specs]
+    _refuse_golden_clobbering(specs, programs, [
+        (f"--golden-dir (for {spec})", f)
+        for spec in specs for f in store.golden_files(spec, Path(golden_dir))])
+    for spec, program in zip(specs, programs):
+        folder = store.update(program, spec, Path(golden_dir))
         click.echo(f"updated {folder}")
 
 
@@ -278,10 +324,15 @@ def golden_check(specs, golden_dir, report) -> None:
     """Compare each SPEC (default: all of specs/) with its golden meshes."""
     from rigc.io import golden as store
 
+    specs = _specs(specs)
+    programs = [_load(spec) for spec in specs]
+    _refuse_golden_clobbering(specs, programs, [("--report", report)] + [
+        ("--report (heat-map)", store.heatmap_path(Path(report).parent, spec, m.name))
+        for spec, program in zip(specs, programs) for m in program.meshes],
+        goldens=[f for spec in specs for f in store.golden_files(spec, Path(golden_dir))])
     checks = []
-    for spec in _specs(specs):
-        result = store.check(_load(spec), spec, Path(golden_dir),
-                             heatmap_dir=Path(report).parent)
+    for spec, program in zip(specs, programs):
+        result = store.check(program, spec, Path(golden_dir), heatmap_dir=Path(report).parent)
         checks.append(result)
         status = "ok" if result.ok else "FAIL"
         click.echo(f"{status:4} {spec}" + (f": {result.message}" if result.message else ""))

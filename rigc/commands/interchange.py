@@ -56,6 +56,14 @@ def _load(spec: str):
     return load(spec)
 
 
+def _refuse_clobbering(spec: str, program, outputs) -> None:
+    """Exit 2 before anything is written if one of `outputs` ((option, path) pairs) is a
+    file the command reads or another of its outputs (rigc.io.clobber)."""
+    from rigc.io.clobber import program_inputs, refuse_clobbering
+
+    refuse_clobbering(outputs, program_inputs(spec, program))
+
+
 @click.command("export")
 @click.argument("spec", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True,
@@ -77,6 +85,8 @@ def export(spec: str, output: str, fmt: str | None, frame_range: str | None,
                         f"{', '.join(EXPORT_FORMATS)} or --format", Mark("-o"))
     program = _load(spec)
     frames = _frames(frame_range, program)
+    out = _export_path(out, fmt)
+    _refuse_clobbering(spec, program, _export_files(program, frames, out, fmt))
     written: list[Path]
     lossy: list[str] = []
     if fmt in ("gltf", "usd"):
@@ -86,24 +96,20 @@ def export(spec: str, output: str, fmt: str | None, frame_range: str | None,
         if fmt == "gltf":
             from rigc.io.gltf_export import export_gltf
 
-            if out.suffix.lower() not in (".glb", ".gltf"):
-                out = out.with_suffix(".glb")
             export_gltf(rig, out)
         else:
             from rigc.io.usd_export import export_usd
 
-            if out.suffix.lower() not in (".usda", ".usdc", ".usd"):
-                out = out.with_suffix(".usdc")
             export_usd(rig, out)
         written, lossy = [out], rig.lossy
     elif fmt == "mdd":
         from rigc.io.mdd import export_mdd
 
-        written = export_mdd(program, frames, out.with_suffix(".mdd"))
+        written = export_mdd(program, frames, out)
     else:
         from rigc.io.sequence import export_sequence
 
-        written = export_sequence(program, frames, out.with_suffix("." + fmt))
+        written = export_sequence(program, frames, out)
     if lossy:
         click.echo("lossy export:", err=True)
         for line in lossy:
@@ -111,6 +117,30 @@ def export(spec: str, output: str, fmt: str | None, frame_range: str | None,
     shown = ", ".join(str(w) for w in written[:4]) + (
         f" ... ({len(written)} files)" if len(written) > 4 else "")
     click.echo(f"wrote {shown} ({len(frames)} frames)")
+
+
+def _export_path(out: Path, fmt: str) -> Path:
+    """The output as the exporter names it: a glTF/USD output keeps an extension of its
+    format (else .glb/.usdc), an MDD or mesh sequence takes the format's."""
+    keep = {"gltf": (".glb", ".gltf"), "usd": (".usda", ".usdc", ".usd")}.get(fmt, ())
+    if out.suffix.lower() in keep:
+        return out
+    return out.with_suffix({"gltf": ".glb", "usd": ".usdc"}.get(fmt, "." + fmt))
+
+
+def _export_files(program, frames, out: Path, fmt: str) -> list[tuple[str, Path]]:
+    """Every file `export` writes, with the option that named it: one glTF/USD file, an .mdd
+    and its rest .obj per mesh, or one mesh file per mesh and frame."""
+    if fmt == "mdd":
+        from rigc.io.mdd import mdd_paths
+
+        return [x for mdd, obj in mdd_paths(program, out)
+                for x in (("-o", mdd), ("-o (rest mesh)", obj))]
+    if fmt in ("obj", "ply"):
+        from rigc.io.sequence import sequence_paths
+
+        return [("-o", p) for paths in sequence_paths(program, frames, out) for p in paths]
+    return [("-o", out)]
 
 
 @click.command("import")
@@ -144,8 +174,11 @@ def graph(spec: str, output: str | None) -> None:
     """Draw SPEC's evaluation DAG (ops coloured by kind)."""
     from rigc.io.graph import write_graph
 
+    from rigc.io.graph import graph_files
+
     program = _load(spec)
     out = Path(output or Path("out") / (Path(spec).stem + ".dot"))
+    _refuse_clobbering(spec, program, [("-o", f) for f in graph_files(out)])
     written = write_graph(program, out)
     click.echo(f"wrote {', '.join(str(w) for w in written)} ({len(program.ops)} ops)")
 
@@ -174,6 +207,7 @@ def render(spec: str, frame_list: str | None, camera: str, output: str | None) -
         raise SpecError(f"{len(frames)} frames is too many panels for one sheet (at most 64)",
                         Mark("--frames"))
     out = Path(output or Path("out") / (Path(spec).stem + ".sheet.png"))
+    _refuse_clobbering(spec, program, [("-o", out)])
     contact_sheet(program, frames, out, camera=camera)
     click.echo(f"wrote {out} ({len(frames)} frames)")
 

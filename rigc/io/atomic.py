@@ -77,26 +77,43 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "wb",
     if mode not in _MODES:
         raise ValueError(f"atomic_write mode must be one of {sorted(_MODES)}, got {mode!r}")
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = tempfile.NamedTemporaryFile(
-        mode=mode,
-        encoding=_MODES[mode],
-        delete=False,
-        dir=target.parent,
-        prefix="." + target.name + ".",
-        suffix=".tmp",
-    )
+    with _naming(target, None):
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = tempfile.NamedTemporaryFile(
+            mode=mode,
+            encoding=_MODES[mode],
+            delete=False,
+            dir=target.parent,
+            prefix="." + target.name + ".",
+            suffix=".tmp",
+        )
     try:
-        with tmp:
-            yield tmp
-            tmp.flush()
-            if durable:
-                os.fsync(tmp.fileno())
-        commit_file(tmp.name, target, durable)
+        with _naming(target, tmp.name):
+            with tmp:
+                yield tmp
+                tmp.flush()
+                if durable:
+                    os.fsync(tmp.fileno())
+            commit_file(tmp.name, target, durable)
     except BaseException:
         with suppress(FileNotFoundError):
             os.unlink(tmp.name)
         raise
+
+
+@contextmanager
+def _naming(target: Path, tmp: str | None) -> Iterator[None]:
+    """An OSError while writing names the target, never the hidden temporary file: a full
+    disk or a refused folder raises with the temporary's name or with no name at all.
+    Errors about other files (`filename` set to something else) pass unchanged."""
+    try:
+        yield
+    except OSError as exc:
+        hidden = exc.filename is None or str(exc.filename) == tmp or (
+            tmp is None and Path(exc.filename).name.startswith("." + target.name + "."))
+        if exc.errno is None or not hidden:
+            raise
+        raise OSError(exc.errno, exc.strerror, str(target)) from None
 
 
 def commit_file(done: str | os.PathLike[str], target: str | os.PathLike[str],

@@ -6,10 +6,15 @@ units in the mesh's vertex order; plus a float64 array `frames`. Stored
 uncompressed, with fixed zip timestamps, so the same bake is byte-identical.
 
 How (every byte is written once; `OUT.npz.parts/` is the working folder):
+0. the bake takes the folder's lock (rigc.io.bake_lock): a second bake to the
+   same output fails at once;
 1. plan: an interrupted bake's output (`bake.npz.tmp`, whose journal
    `manifest.json` says how many frames it holds, re-checked by CRC) is
    resumed; valid farm parts (`part_<first>_<last>.npz`) after it are reused;
-   the rest is cut into chunks;
+   the rest is cut into chunks. Both count only if made with the same key
+   (bake_key: the spec and every file it read, --set, units, fps, rigc's code;
+   the journal also the frames and the skinning kernels): anything else is
+   recomputed, and the stream restarts;
 2. with an executor (process pool, Dask) the chunks become parts first;
 3. in frame order, each chunk is evaluated (or read from its part) and
    written in place into `bake.npz.tmp` (rigc.io.npz_stream), and the
@@ -18,27 +23,35 @@ How (every byte is written once; `OUT.npz.parts/` is the working folder):
    and the parts folder removed. A killed bake leaves the previous `OUT.npz`
    untouched. Parts and journal are caches checked when read, so they are
    not fsync'ed; the output is.
-A farm job (`part_of=True`) writes only its frames' part.
+A bake that fails (an exception: exit 1, 2 or 3 from the CLI) removes the
+folder; one interrupted (KeyboardInterrupt: Ctrl-C, SIGINT) or killed by a
+signal (SIGTERM, SIGKILL) leaves it, to resume. A farm job (`part_of=True`)
+writes only its frames' part, takes no lock and removes nothing but its own
+temporary file.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
 import queue
 import shutil
 import sys
 import threading
 import time
 import zipfile
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from rigc import __version__
+from rigc.cache_paths import code_hash
 from rigc.evaluate.program import Program
 from rigc.io.atomic import atomic_save_npz, atomic_write_text, commit_file
+from rigc.io.bake_lock import BakeLock
 from rigc.io.npz_stream import Member, NpzStream
 
 CHUNK_BYTES = 64 * 1024 * 1024  # float64 evaluation buffer per mesh sub-chunk
@@ -71,6 +84,19 @@ def parts_folder(out: Path) -> Path:
     return out.parent / (out.name + ".parts")
 
 
+def bake_key(program: Program, overrides: dict[str, float] | None) -> str:
+    """What a part's or an interrupted output's values depend on, besides its frames: the
+    spec hash (rigc's version and the bytes of the spec and of every file the compile read,
+    --anim included), units, fps, rigc's code, and the --set values, by the slot they set
+    (so `wrist.tx` and `wrist.translateX` are one override; the last one given wins, as in
+    Program.evaluate). Raises the SpecError of an unknown --set attribute."""
+    slots = {program.resolve_override(k): float(v) for k, v in (overrides or {}).items()}
+    raw = json.dumps({"rigc": __version__, "code": code_hash(), "spec": program.spec_hash,
+                      "units": program.units, "fps": program.fps,
+                      "set": sorted(slots.items())})
+    return hashlib.sha256(raw.encode()).hexdigest()
+
+
 def part_path(folder: Path, frames: np.ndarray) -> Path:
     return folder / f"part_{frames[0]:g}_{frames[-1]:g}.npz"
 
@@ -96,18 +122,19 @@ class BakePlan:
         return sorted(self.done + [(a, b, None) for a, b in self.todo], key=lambda s: s[0])
 
 
-def plan(program: Program, frames: np.ndarray, folder: Path, chunk: int,
-         members: list[Member]) -> BakePlan:
-    """Resume an interrupted bake's output, reuse valid parts after it; chunk the rest."""
+def plan(frames: np.ndarray, folder: Path, chunk: int, members: list[Member],
+         key: str, kernels: bool | None) -> BakePlan:
+    """Resume an interrupted bake's output, reuse valid parts after it; chunk the rest.
+    Only what was made with `key` (bake_key), and for the output `kernels`, counts."""
     result = BakePlan(frames=frames)
-    journal = _read_journal(folder, program, frames, members)
+    journal = _read_journal(folder, frames, members, key, kernels)
     if journal is not None:
         result.streamed, result.stream_state = journal["streamed"], journal["state"]
     covered = np.zeros(len(frames), dtype=bool)
     covered[:result.streamed] = True
     for path in sorted(folder.glob("part_*.npz")) if folder.is_dir() else []:
         meta = read_part_meta(path)
-        if meta is None or meta["spec_hash"] != program.spec_hash:
+        if meta is None or meta.get("key") != key:
             continue
         pf = meta["frames"]
         hits = np.flatnonzero(frames == pf[0])
@@ -158,11 +185,13 @@ def _evaluate(program: Program, frames: np.ndarray, overrides: dict[str, float] 
 
 def write_part(program: Program, frames: np.ndarray, folder: Path,
                overrides: dict[str, float] | None) -> Path:
-    """Evaluate one chunk and write it atomically as a part file (a farm job's output)."""
+    """Evaluate one chunk and write it atomically as a part file (a farm job's output),
+    stamped with its bake_key."""
+    key = bake_key(program, overrides)
     pieces = [m for _, _, m in _evaluate(program, frames, overrides)]
     arrays = {name: np.concatenate([p[name] for p in pieces]) for name in pieces[0]}
     arrays["frames"] = np.asarray(frames, dtype=np.float64)
-    meta = {"rigc": __version__, "spec_hash": program.spec_hash}
+    meta = {"rigc": __version__, "spec_hash": program.spec_hash, "key": key}
     arrays["__meta__"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     path = part_path(folder, frames)
     atomic_save_npz(path, arrays, durable=False)  # a cache: validated when read back
@@ -178,10 +207,10 @@ def _frames_key(frames: np.ndarray) -> str:
     return hashlib.sha256(np.ascontiguousarray(frames, dtype="<f8").tobytes()).hexdigest()
 
 
-def _write_journal(folder: Path, program: Program, frames: np.ndarray, members: list[Member],
-                   streamed: int, state: dict, parts: list[Path]) -> None:
+def _write_journal(folder: Path, key: str, kernels: bool | None, frames: np.ndarray,
+                   members: list[Member], streamed: int, state: dict, parts: list[Path]) -> None:
     """manifest.json: what is finished, rewritten (atomically, not fsync'ed) after each chunk."""
-    data = {"rigc": __version__, "spec_hash": program.spec_hash,
+    data = {"rigc": __version__, "key": key, "kernels": kernels,
             "frames": {"first": float(frames[0]), "last": float(frames[-1]),
                        "count": int(len(frames)), "sha256": _frames_key(frames)},
             "members": [[m.name, m.dtype, list(m.shape)] for m in members],
@@ -191,13 +220,14 @@ def _write_journal(folder: Path, program: Program, frames: np.ndarray, members: 
                       durable=False)
 
 
-def _read_journal(folder: Path, program: Program, frames: np.ndarray,
-                  members: list[Member]) -> dict | None:
-    """The interrupted output's progress, if it belongs to this bake and its bytes check out."""
+def _read_journal(folder: Path, frames: np.ndarray, members: list[Member], key: str,
+                  kernels: bool | None) -> dict | None:
+    """The interrupted output's progress, if it belongs to this bake (same key, kernels,
+    frames and layout) and its bytes check out."""
     try:
         data = json.loads((folder / "manifest.json").read_text())
         stream = data["stream"]
-        ok = (data["spec_hash"] == program.spec_hash
+        ok = (data["key"] == key and data["kernels"] == kernels
               and data["frames"]["sha256"] == _frames_key(frames)
               and data["members"] == [[m.name, m.dtype, list(m.shape)] for m in members]
               and 0 < int(stream["streamed"]) <= len(frames))
@@ -225,15 +255,39 @@ def bake(program: Program, frames: np.ndarray, out: str | Path,
     out = Path(out)
     frames = np.asarray(frames, dtype=np.float64)
     folder = parts_folder(out)
+    key = bake_key(program, overrides)  # an unknown --set fails here, before any file
     if part_of:
-        write_part(program, frames, folder, overrides)
+        with _naming(out, folder):
+            try:
+                write_part(program, frames, folder, overrides)
+            except BaseException:  # other jobs' parts stay; an empty folder need not
+                with suppress(OSError):
+                    folder.rmdir()
+                raise
         return BakePlan(frames=frames)
-    chunk = chunk or rig_chunk_size(program)
+    with _naming(out, folder), BakeLock(folder, out):
+        try:
+            the_plan = _bake_locked(program, frames, out, folder, key, overrides, progress,
+                                    chunk or rig_chunk_size(program), executor, durable)
+        except KeyboardInterrupt:  # Ctrl-C: keep the folder, to resume
+            raise
+        except BaseException:  # a failed bake leaves nothing behind
+            shutil.rmtree(folder, ignore_errors=True)
+            raise
+        shutil.rmtree(folder, ignore_errors=True)
+    return the_plan
+
+
+def _bake_locked(program: Program, frames: np.ndarray, out: Path, folder: Path, key: str,
+                 overrides, progress, chunk: int, executor, durable: bool) -> BakePlan:
+    """Plan, evaluate (or collect parts), fill the output and rename it into place."""
+    from rigc.kernels import skin_fast
+
+    kernels = _kernel_choice(program, len(frames))
     members = _members(program, frames)
-    the_plan = plan(program, frames, folder, chunk, members)
+    the_plan = plan(frames, folder, chunk, members, key, kernels)
     show = sys.stderr.isatty() if progress is None else progress
-    with _fast_kernels_for(program, len(frames)), \
-            _progress(show, len(frames), program.name) as advance:
+    with skin_fast.preferring(kernels), _progress(show, len(frames), program.name) as advance:
         advance(the_plan.resumed)
         if executor is not None and the_plan.todo:
             chunks = [frames[a:b] for a, b in the_plan.todo]
@@ -243,15 +297,31 @@ def bake(program: Program, frames: np.ndarray, out: str | Path,
                 the_plan.done.append((a, a + count, Path(path)))
                 advance(count)
             the_plan.todo = []
-        _fill(program, the_plan, folder, members, overrides, advance, durable)
+        _fill(program, the_plan, folder, members, overrides, advance, durable,
+              lambda *done: _write_journal(folder, key, kernels, *done))
     commit_file(folder / STREAM, out, durable)
-    shutil.rmtree(folder, ignore_errors=True)
     return the_plan
 
 
+@contextmanager
+def _naming(out: Path, folder: Path):
+    """An OSError about a file in the working folder names the output instead: the user
+    asked for OUT.npz and never heard of OUT.npz.parts/bake.npz.tmp."""
+    root = Path(os.path.abspath(folder))
+    try:
+        yield
+    except OSError as exc:
+        names = [Path(os.path.abspath(f)) for f in (exc.filename, exc.filename2)
+                 if isinstance(f, (str, os.PathLike))]
+        if exc.errno is None or not any(f == root or root in f.parents for f in names):
+            raise
+        raise OSError(exc.errno, exc.strerror, str(out)) from None
+
+
 def _fill(program: Program, the_plan: BakePlan, folder: Path, members: list[Member],
-          overrides: dict[str, float] | None, advance, durable: bool) -> None:
-    """Write every span after the streamed prefix into the output, in frame order.
+          overrides: dict[str, float] | None, advance, durable: bool, journal) -> None:
+    """Write every span after the streamed prefix into the output, in frame order;
+    `journal(frames, members, streamed, state, parts)` records the progress.
 
     A writer thread does the writes, CRCs and journal (zlib and pwrite release
     the GIL) while this thread evaluates the next chunk; at most one chunk
@@ -263,9 +333,8 @@ def _fill(program: Program, the_plan: BakePlan, folder: Path, members: list[Memb
     with NpzStream(folder / STREAM, members, the_plan.stream_state) as stream:
         if stream.written["frames"] == 0:
             stream.write("frames", frames)
-        journal = _Journal(lambda b: _write_journal(folder, program, frames, members, b,
-                                                    stream.state(), parts))
-        with _Writer(stream, names, journal) as writer:
+        throttled = _Journal(lambda b: journal(frames, members, b, stream.state(), parts))
+        with _Writer(stream, names, throttled) as writer:
             for a, b, part in the_plan.spans():
                 arrays = _read_part(part, names) if part is not None else None
                 if arrays is not None:
@@ -331,15 +400,16 @@ class _Writer:
             self._raise()
 
 
-def _fast_kernels_for(program: Program, frames: int):
+def _kernel_choice(program: Program, frames: int) -> bool | None:
     """Long bakes amortise numba's start-up (~1 s): during the bake, use the compiled
-    skinning kernels (rigc.kernels.skin_fast) unless the user chose with RIGC_FAST;
-    afterwards the process's setting is what it was."""
+    skinning kernels (rigc.kernels.skin_fast) unless the user chose with RIGC_FAST
+    (skin_fast.DEFAULT; None lets each call choose by its size). The bake sets it with
+    skin_fast.preferring; afterwards the process's setting is what it was."""
     from rigc.kernels import skin_fast
 
     work = frames * sum(m.vertex_count for m in program.meshes)
     long_bake = skin_fast.DEFAULT is None and work >= 25_000_000
-    return skin_fast.preferring(True if long_bake else skin_fast.DEFAULT)
+    return True if long_bake else skin_fast.DEFAULT
 
 
 class _progress:

@@ -36,12 +36,14 @@ import json
 import math
 import re
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from rigc.errors import Mark, SpecError
 from rigc.io.atomic import atomic_save_npz, atomic_write_text
+from rigc.io.clobber import refuse_clobbering
 from rigc.kernels.rotation import (decompose_matrix, euler_to_matrix, matrix_to_euler,
                                    quat_normalize, quat_slerp, quat_to_matrix)
 
@@ -81,6 +83,7 @@ class GltfFile:
         for ext in self.doc.extensionsRequired or []:
             raise SpecError(f"'{path}' requires the glTF extension {ext}, which rigc cannot "
                             "read", where)
+        self.files = [self.path]  # every file read: the glTF and its external buffers
         self.buffers = [self._buffer(b) for b in self.doc.buffers]
         self.parent: dict[int, int] = {}
         for i, n in enumerate(self.doc.nodes):
@@ -99,6 +102,7 @@ class GltfFile:
             except (ValueError, IndexError):
                 raise SpecError(f"'{self.path}': a buffer's data URI is not base64", where) from None
         target = (self.path.parent / b.uri).resolve()
+        self.files.append(target)
         try:
             return target.read_bytes()
         except OSError:
@@ -410,12 +414,12 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
         else:
             transforms.append(entry)
     stem = out.stem
-    meshes, deformers = [], []
+    meshes, deformers, writes = [], [], []
     for i in skinned:
-        m, d, files = _mesh(g, i, out.parent, stem, notes)
+        m, d, w = _mesh(g, i, out.parent, stem, notes)
         meshes += m
         deformers += d
-        report.files += files
+        writes += w
     animation, frames = {}, None
     k = g.clip(clip)
     if k is not None:
@@ -449,6 +453,12 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
         header["frames"] = frames
     text = _spec_text(header, {"joints": joints, "transforms": transforms, "meshes": meshes,
                                "deformers": deformers, "animation": animation})
+    refuse_clobbering([("-o", out)] + [(f"-o ({what})", f) for f, what, _ in writes],
+                      [("the glTF it imports", g.path)]
+                      + [(f"a buffer file the glTF reads ({f.name})", f) for f in g.files[1:]])
+    for file, _, write in writes:
+        write()
+        report.files.append(file)
     atomic_write_text(out, text)
     notes[:0] = g.notes
     report.files.insert(0, out)
@@ -461,7 +471,8 @@ def _spec_name(stem: str) -> str:
 
 
 def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
-    """(mesh entries, skinCluster entries, files written) for one skinned node."""
+    """(mesh entries, skinCluster entries, (file, what, write it)) for one skinned node:
+    nothing is written until the import has checked every file it will write."""
     from rigc.io.meshio import write_mesh
 
     n = g.doc.nodes[node]
@@ -519,9 +530,8 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
             notes.append(f"{what}: {len(prim.targets)} morph targets not imported")
         obj = folder / f"{stem}.{name}.obj"
         npz = folder / f"{stem}.{name}.weights.npz"
-        write_mesh(obj, pos, faces, uvs)
-        atomic_save_npz(npz, {"weights": dense})
-        files += [obj, npz]
+        files += [(obj, "mesh", partial(write_mesh, obj, pos, faces, uvs)),
+                  (npz, "weights", partial(atomic_save_npz, npz, {"weights": dense}))]
         used = int(max(1, (dense > 0).sum(axis=1).max()))
         meshes.append({"name": name, "file": obj.name})
         deformers.append({"type": "skinCluster", "mesh": name, "influences": names,

@@ -47,18 +47,29 @@ def golden_frames(program: Program, spec: str) -> tuple[list[float], float]:
     return [float(f) for f in g["frames"]], float(g["atol"])
 
 
+def golden_files(spec: str, root: Path) -> tuple[Path, Path]:
+    """(meshes.npz, meta.json) of a spec's golden, under root/<spec stem>/."""
+    folder = root / Path(spec).stem
+    return folder / "meshes.npz", folder / "meta.json"
+
+
+def heatmap_path(folder: Path, spec: str, mesh: str) -> Path:
+    """Where `check` draws a failing mesh's error: <folder>/<spec stem>.<mesh>.heatmap.png."""
+    return Path(folder) / f"{Path(spec).stem}.{mesh}.heatmap.png"
+
+
 def update(program: Program, spec: str, root: Path) -> Path:
     frames, atol = golden_frames(program, spec)
     result = program.evaluate(frames)
-    folder = root / Path(spec).stem
+    meshes_file, meta_file = golden_files(spec, root)
     arrays = {name: pts.astype(np.float32) for name, pts in result.meshes.items()}
     arrays["frames"] = np.asarray(frames, dtype=np.float64)
-    atomic_save_npz(folder / "meshes.npz", arrays)
+    atomic_save_npz(meshes_file, arrays)
     meta = {"rigc": __version__, "schema": SCHEMA_VERSION, "spec_hash": program.spec_hash,
             "frames": frames, "atol": atol,
             "vertex_counts": {m.name: m.vertex_count for m in program.meshes}}
-    atomic_write_text(folder / "meta.json", json.dumps(meta, indent=2) + "\n")
-    return folder
+    atomic_write_text(meta_file, json.dumps(meta, indent=2) + "\n")
+    return meshes_file.parent
 
 
 def check(program: Program, spec: str, root: Path, heatmap_dir: Path | None = None) -> SpecCheck:
@@ -96,7 +107,7 @@ def check(program: Program, spec: str, root: Path, heatmap_dir: Path | None = No
             from rigc.io.render import heatmap
 
             faces = next(m.faces for m in program.meshes if m.name == name)
-            picture = Path(heatmap_dir) / f"{Path(spec).stem}.{name}.heatmap.png"
+            picture = heatmap_path(heatmap_dir, spec, name)
             heatmap(np.asarray(pts[f]), faces, err[f], picture, f"{Path(spec).stem} / {name}: "
                     f"{msg}", program.units)
             out.meshes[-1].heatmap = str(picture)

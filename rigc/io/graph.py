@@ -50,6 +50,15 @@ def program_dot(program: Program) -> str:
     return "\n".join(lines) + "\n"
 
 
+def graph_files(path: str | Path) -> list[Path]:
+    """Every file write_graph(path) may write: path, and for .svg/.png without Graphviz the
+    DOT text beside it."""
+    path = Path(path)
+    if path.suffix.lower() in (".svg", ".png") and shutil.which("dot") is None:
+        return [path, path.with_suffix(".dot")]
+    return [path]
+
+
 def write_graph(program: Program, path: str | Path) -> list[Path]:
     """Write the DAG to path (.dot/.gv, or .svg/.png through Graphviz). Returns files written.
 

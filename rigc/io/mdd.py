@@ -48,18 +48,23 @@ def read_mdd(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return times, points.reshape(frames, count, 3).astype(np.float64)
 
 
+def mdd_paths(program: Program, path: str | Path) -> list[tuple[Path, Path]]:
+    """(.mdd, rest .obj) per mesh: path, or path.<mesh>.mdd with several meshes; the .obj
+    beside it with the same stem."""
+    several = len(program.meshes) > 1
+    targets = [per_mesh_path(Path(path), m.name, several) for m in program.meshes]
+    return [(t, t.with_suffix(".obj")) for t in targets]
+
+
 def export_mdd(program: Program, frames: np.ndarray, path: str | Path) -> list[Path]:
-    """One .mdd per mesh (path, or path.<mesh>.mdd with several meshes) plus its rest .obj."""
+    """One .mdd per mesh plus its rest .obj (named by mdd_paths)."""
     from rigc.io.meshio import write_mesh
 
-    path = Path(path)
     result = program.evaluate(frames)
     rest = rest_points(program)
     written = []
-    for m in program.meshes:
-        target = per_mesh_path(path, m.name, len(program.meshes) > 1)
+    for m, (target, obj) in zip(program.meshes, mdd_paths(program, path)):
         write_mdd(target, np.asarray(frames) / program.fps, result.meshes[m.name])
-        obj = target.with_suffix(".obj")
         write_mesh(obj, rest[m.name], m.faces, m.uvs)
         written += [target, obj]
     return written

@@ -19,6 +19,8 @@ from __future__ import annotations
 import io
 import os
 import struct
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -114,12 +116,10 @@ class NpzStream:
         if self.written[name] + len(view) > m.data_bytes:
             raise ValueError(f"member {name!r}: more data than its shape {m.shape}")
         at = self._data[name] + self.written[name]
-        while view:  # pwrite may write less than asked
-            try:
+        with self._named():
+            while view:  # pwrite may write less than asked
                 n = os.pwrite(self._fd, view, at)
-            except OSError as exc:  # e.g. a full disk: say which file
-                raise OSError(exc.errno, exc.strerror, str(self.path)) from None
-            view, at = view[n:], at + n
+                view, at = view[n:], at + n
         self.crc[name] = crc32(data, self.crc[name])
         self.written[name] += data.nbytes
 
@@ -146,8 +146,9 @@ class NpzStream:
         for n in self._order:
             m = self.members[n]
             size = len(m.npy_header()) + m.data_bytes
-            os.pwrite(self._fd, _local_header(m, self.crc[n], size) + m.npy_header(),
-                      self._offset[n])
+            with self._named():
+                os.pwrite(self._fd, _local_header(m, self.crc[n], size) + m.npy_header(),
+                          self._offset[n])
             central += _central_entry(m, self.crc[n], size, self._offset[n])
         count = len(self._order)
         end64 = self.size + len(central)
@@ -156,10 +157,19 @@ class NpzStream:
                 + struct.pack("<IIQI", 0x07064B50, 0, end64, 1)
                 + struct.pack("<IHHHHIIH", 0x06054B50, 0, 0, min(count, 0xFFFF),
                               min(count, 0xFFFF), min(len(central), _FFFF32), _FFFF32, 0))
-        os.pwrite(self._fd, central + tail, self.size)
-        os.ftruncate(self._fd, end64 + len(tail))
-        if durable:
-            os.fsync(self._fd)
+        with self._named():
+            os.pwrite(self._fd, central + tail, self.size)
+            os.ftruncate(self._fd, end64 + len(tail))
+            if durable:
+                os.fsync(self._fd)
+
+    @contextmanager
+    def _named(self) -> Iterator[None]:
+        """An OSError on the descriptor (e.g. a full disk) says which file."""
+        try:
+            yield
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, str(self.path)) from None
 
     def close(self) -> None:
         if self._fd >= 0:

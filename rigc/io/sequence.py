@@ -31,18 +31,23 @@ def sequence_path(path: Path, mesh: str, several: bool, number: int) -> Path:
     return base.with_name(f"{base.stem}.{number:04d}{base.suffix}")
 
 
-def export_sequence(program: Program, frames: np.ndarray, path: str | Path) -> list[Path]:
-    """Write every frame of every mesh; evaluated in chunks to bound memory."""
-    path = Path(path)
+def sequence_paths(program: Program, frames: np.ndarray, path: str | Path) -> list[list[Path]]:
+    """Per mesh, the file of each frame, in frame order."""
     numbers = frame_numbers(frames)
     several = len(program.meshes) > 1
+    return [[sequence_path(Path(path), m.name, several, n) for n in numbers]
+            for m in program.meshes]
+
+
+def export_sequence(program: Program, frames: np.ndarray, path: str | Path) -> list[Path]:
+    """Write every frame of every mesh; evaluated in chunks to bound memory."""
+    paths = sequence_paths(program, frames, path)
     step = chunk_size(program)
     written = []
     for start in range(0, len(frames), step):
         result = program.evaluate(frames[start:start + step])
-        for m in program.meshes:
+        for m, targets in zip(program.meshes, paths):
             for i, pts in enumerate(result.meshes[m.name]):
-                target = sequence_path(path, m.name, several, numbers[start + i])
-                write_mesh(target, pts, m.faces, m.uvs)
-                written.append(target)
+                write_mesh(targets[start + i], pts, m.faces, m.uvs)
+                written.append(targets[start + i])
     return written
