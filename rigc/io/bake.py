@@ -362,16 +362,33 @@ class _Journal:
 
 
 class _Writer:
-    """One background thread writing chunks into the stream, in order."""
+    """One background thread writing chunks into the stream, in order.
+
+    Ctrl-C (KeyboardInterrupt in the evaluating thread) may land inside the queue's
+    locking and lose a wake-up, so neither side waits on the queue without a timeout,
+    and leaving always waits for the writer: the stream's descriptor must not close
+    (and its number be reused) while a chunk is being written to it.
+    """
+
+    POLL = 0.1  # seconds
 
     def __init__(self, stream: NpzStream, names: list[str], journal: _Journal):
         self.stream, self.names, self.journal = stream, names, journal
         self.queue: queue.Queue = queue.Queue(maxsize=1)
         self.error: BaseException | None = None
+        self.closing = False  # the evaluating thread left: write what is queued, then stop
         self.thread = threading.Thread(target=self._loop, name="rigc-bake-writer", daemon=True)
 
     def _loop(self) -> None:
-        while (item := self.queue.get()) is not None:
+        while True:
+            try:
+                item = self.queue.get(timeout=self.POLL)
+            except queue.Empty:
+                if self.closing:
+                    return
+                continue
+            if item is None:
+                return
             if self.error is None:
                 try:
                     arrays, streamed = item
@@ -393,10 +410,22 @@ class _Writer:
         self.thread.start()
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.queue.put(None)
-        self.thread.join()
-        if exc[0] is None:
+    def __exit__(self, kind, *_) -> None:
+        interrupted = None
+        try:
+            if kind is None:
+                self.queue.put(None)  # after every chunk: the writer finishes them all
+        except KeyboardInterrupt as exc:
+            interrupted = exc
+        self.closing = True
+        while self.thread.is_alive():
+            try:
+                self.thread.join(timeout=self.POLL)
+            except KeyboardInterrupt as exc:  # a second Ctrl-C: still wait for the writer
+                interrupted = exc
+        if interrupted is not None:
+            raise interrupted
+        if kind is None:
             self._raise()
 
 

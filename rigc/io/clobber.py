@@ -59,13 +59,13 @@ def refuse_clobbering(outputs: Sequence[Named], inputs: Iterable[Named] = (),
         for key in _identities(Path(path)):
             owners.setdefault(key, role)
     for option, path in outputs:
-        path = Path(path)
-        keys = _identities(path)
+        named = f"{option} {os.fspath(path)}"  # as the user spelt it
+        keys = _identities(Path(path))
         hit = next((owners[k] for k in keys if k in owners), None)
         if hit is not None:
-            raise SpecError(f"output would replace {hit}", Mark(f"{option} {path}"))
+            raise SpecError(f"output would replace {hit}", Mark(named))
         for key in keys:
-            owners[key] = f"another output of this command ({option} {path})"
+            owners[key] = f"another output of this command ({named})"
     for option, folder in folders:
         root = os.path.realpath(folder)
         for role, path in inputs:
