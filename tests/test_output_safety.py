@@ -9,6 +9,7 @@ second, uninterrupted run) or, for --set, from the closed form of a root transla
 from __future__ import annotations
 
 import base64
+import errno
 import json
 import os
 import shutil
@@ -207,6 +208,34 @@ def test_a_bake_the_file_system_refuses_names_the_output_and_removes_its_parts(a
     assert res.exit_code == 2
     assert res.stderr.strip() == "d.npz: error: cannot write: Is a directory"
     assert not (arm / "d.npz.parts").exists()
+
+
+def _full_disk(*args):
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))  # as fsync reports it: no name
+
+
+def test_a_full_disk_during_an_atomic_write_names_the_target(tmp_path, monkeypatch):
+    from rigc.io.atomic import atomic_write_bytes
+
+    monkeypatch.setattr(os, "fsync", _full_disk)
+    with pytest.raises(OSError) as caught:
+        atomic_write_bytes(tmp_path / "mesh.obj", b"v 0 0 0\n")
+    assert caught.value.errno == errno.ENOSPC
+    assert caught.value.filename == str(tmp_path / "mesh.obj")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_full_disk_at_the_end_of_a_bake_names_the_output_and_removes_its_parts(
+        tmp_path, monkeypatch):
+    from rigc.api import load
+    from rigc.io.bake import bake
+
+    program = load(WALK)
+    monkeypatch.setattr(os, "fsync", _full_disk)  # the stream's last step: fsync the output
+    with pytest.raises(OSError) as caught:
+        bake(program, np.arange(1, 21, dtype=float), tmp_path / "shot.npz", chunk=10)
+    assert caught.value.filename == str(tmp_path / "shot.npz")
+    assert list(tmp_path.iterdir()) == []
 
 
 # -- a failed bake leaves nothing behind ------------------------------------------------

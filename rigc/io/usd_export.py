@@ -175,8 +175,11 @@ def export_usd(rig: RigExport, path: str | Path) -> None:
     if suffix == ".usda":
         atomic_write_bytes(path, stage.GetRootLayer().ExportToString().encode("utf-8"))
         return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
+    try:  # USD writes crates only to a named file: a hidden one beside the target
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
+    except OSError as exc:  # name the target, not the temporary
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
     os.close(fd)
     try:
         if not stage.GetRootLayer().Export(tmp, args={"format": "usdc"}):
