@@ -251,12 +251,9 @@ def test_a_bake_failing_on_a_non_finite_value_removes_its_parts(arm):
     assert (arm / "shot.npz").read_bytes() == b"previous good output"
 
 
-def test_a_bake_failing_on_a_bug_removes_its_parts(tmp_path, monkeypatch):
-    from rigc.api import load
+def test_a_bake_failing_on_a_bug_exits_3_and_removes_its_parts(tmp_path, monkeypatch):
     from rigc.evaluate.program import Program
-    from rigc.io.bake import bake
 
-    program = load(WALK)
     real = Program.evaluate_chunks
 
     def breaks_after_one_chunk(self, frames, *args, **kwargs):
@@ -265,8 +262,10 @@ def test_a_bake_failing_on_a_bug_removes_its_parts(tmp_path, monkeypatch):
         yield from real(self, frames, *args, **kwargs)
 
     monkeypatch.setattr(Program, "evaluate_chunks", breaks_after_one_chunk)
-    with pytest.raises(RuntimeError, match="a bug"):
-        bake(program, np.arange(1, 41, dtype=float), tmp_path / "shot.npz", chunk=10)
+    monkeypatch.chdir(tmp_path)
+    res = cli("bake", WALK, "--frames", "1:40", "--chunk", "10", "-o", "shot.npz")
+    assert res.exit_code == 3
+    assert res.stderr.startswith("internal error: RuntimeError: a bug")
     assert list(tmp_path.iterdir()) == []
 
 

@@ -67,11 +67,13 @@ def refuse_clobbering(outputs: Sequence[Named], inputs: Iterable[Named] = (),
         for key in keys:
             owners[key] = f"another output of this command ({named})"
     for option, folder in folders:
-        root = os.path.realpath(folder)
+        roots = {os.path.abspath(folder), os.path.realpath(folder)}
         for role, path in inputs:
-            if os.path.realpath(path).startswith(root + os.sep):
-                raise SpecError(f"the working folder {folder} is removed when the command "
-                                f"ends, and it holds {role}", Mark(f"{option} {folder}"))
+            names = {os.path.abspath(path), os.path.realpath(path)}
+            if any(n.startswith(r + os.sep) for n in names for r in roots):
+                raise SpecError(f"the working folder {os.fspath(folder)} is removed when the "
+                                f"command ends, and it holds {role}",
+                                Mark(f"{option} {os.fspath(folder)}"))
 
 
 def _identities(path: Path) -> set[object]:
