@@ -323,6 +323,48 @@ def test_a_bake_killed_and_rerun_with_another_set_does_not_mix_runs(tmp_path):
             np.testing.assert_allclose(moved[leg], rest[leg] + [-5.0, 0, 0], atol=1e-4)
 
 
+def test_an_interrupted_output_resumes_only_with_the_same_skinning_kernels(tmp_path,
+                                                                            monkeypatch):
+    """The compiled (float32) and reference skinning kernels differ in the last bits, so an
+    output begun with one is finished with the other only by starting over."""
+    from rigc.api import load
+    from rigc.evaluate.program import Program
+    from rigc.io.bake import bake
+    from rigc.kernels import skin_fast
+
+    program = load(WALK)
+    frames = np.arange(1, 101, dtype=float)
+    real = Program.evaluate_chunks
+
+    def interrupt(out: Path, fast: bool) -> None:
+        """Ctrl-C once frame 40 is reached: the same path as a real one (KeyboardInterrupt)."""
+        def until_frame_40(self, f, *args, **kwargs):
+            if f[0] > 40:
+                raise KeyboardInterrupt
+            yield from real(self, f, *args, **kwargs)
+
+        with monkeypatch.context() as m:
+            m.setattr(Program, "evaluate_chunks", until_frame_40)
+            m.setattr(skin_fast, "DEFAULT", fast)
+            with pytest.raises(KeyboardInterrupt):
+                bake(program, frames, out, chunk=10)
+        assert _streamed(out.parent / (out.name + ".parts")) >= 10
+
+    def finish(out: Path, fast: bool):
+        with monkeypatch.context() as m:
+            m.setattr(skin_fast, "DEFAULT", fast)
+            return bake(program, frames, out, chunk=10)
+
+    same, other, fresh = tmp_path / "same.npz", tmp_path / "other.npz", tmp_path / "fresh.npz"
+    interrupt(same, False)
+    interrupt(other, False)
+    assert finish(same, False).resumed >= 10  # same kernels: resumed
+    assert finish(other, True).resumed == 0  # other kernels: started over
+    finish(fresh, True)
+    assert other.read_bytes() == fresh.read_bytes()
+    assert same.read_bytes() != fresh.read_bytes()  # the kernels do differ on this rig
+
+
 # -- one bake at a time per output ---------------------------------------------------------
 
 def test_a_second_bake_fails_at_once_naming_the_pid_and_farm_jobs_do_not_lock(tmp_path):
