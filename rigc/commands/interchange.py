@@ -172,9 +172,7 @@ def import_(source: str, output: str, clip: str | None, fps: float, resample: bo
 @_guarded
 def graph(spec: str, output: str | None) -> None:
     """Draw SPEC's evaluation DAG (ops coloured by kind)."""
-    from rigc.io.graph import write_graph
-
-    from rigc.io.graph import graph_files
+    from rigc.io.graph import graph_files, write_graph
 
     program = _load(spec)
     out = Path(output or Path("out") / (Path(spec).stem + ".dot"))
