@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from helpers import ROOT, rigc
+from helpers import ROOT
 
 WALK = ROOT / "specs" / "walk_cycle.yaml"
 
@@ -33,6 +33,13 @@ def cli(*args):
     from rigc.cli import main
 
     return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def ok(*args):
+    """cli(ARGS), which must succeed."""
+    res = cli(*args)
+    assert res.exit_code == 0, res.stderr
+    return res
 
 
 @pytest.fixture
@@ -198,8 +205,8 @@ def test_a_refused_write_names_the_target_not_the_temporary(arm):
     res = cli("pose", "arm_fk.yaml", "--frame", "1", "-o", "d.obj")
     assert res.exit_code == 2
     assert res.stderr.strip() == "d.obj: error: cannot write: Is a directory"
-    assert sorted(p.name for p in arm.iterdir()) == ["arm_fk.yaml", "d.obj", "elbow_corrective.yaml",
-                                                    "elbow_corrective_sculpt.obj"]
+    assert sorted(p.name for p in arm.iterdir()) == [
+        "arm_fk.yaml", "d.obj", "elbow_corrective.yaml", "elbow_corrective_sculpt.obj"]
 
 
 def test_a_bake_the_file_system_refuses_names_the_output_and_removes_its_parts(arm):
@@ -274,12 +281,11 @@ def test_a_bake_failing_on_a_bug_exits_3_and_removes_its_parts(tmp_path, monkeyp
 def test_farm_parts_made_with_another_set_are_recomputed(tmp_path):
     out = tmp_path / "shot.npz"
     for frames in ("1:20", "21:48"):
-        rigc("bake", WALK, "--frames", frames, "--set", "pelvis.translateX=5", "--part-of",
-             out, check=True)
-    proc = rigc("bake", WALK, "--frames", "1:48", "-o", out, check=True)
+        ok("bake", WALK, "--frames", frames, "--set", "pelvis.translateX=5", "--part-of", out)
+    proc = ok("bake", WALK, "--frames", "1:48", "-o", out)
     assert "resumed" not in proc.stdout
     fresh = tmp_path / "fresh.npz"
-    rigc("bake", WALK, "--frames", "1:48", "-o", fresh, check=True)
+    ok("bake", WALK, "--frames", "1:48", "-o", fresh)
     assert out.read_bytes() == fresh.read_bytes()
 
 
@@ -310,14 +316,14 @@ def _stop(proc: subprocess.Popen, sig=signal.SIGKILL) -> int:
 
 def test_a_bake_killed_and_rerun_with_another_set_does_not_mix_runs(tmp_path):
     out = tmp_path / "shot.npz"
-    killed = _start_bake(out, "--frames", "1:3000", "--set", "pelvis.translateX=5")
+    killed = _start_bake(out, "--frames", "1:2000", "--set", "pelvis.translateX=5")
     _stop(killed)
-    assert 10 <= _streamed(tmp_path / "shot.npz.parts") < 3000
-    proc = rigc("bake", WALK, "--frames", "1:3000", "--chunk", "10", "--set",
-                "pelvis.translateX=-5", "-o", out, check=True)
+    assert 10 <= _streamed(tmp_path / "shot.npz.parts") < 2000
+    proc = ok("bake", WALK, "--frames", "1:2000", "--chunk", "10", "--set",
+              "pelvis.translateX=-5", "-o", out)
     assert "resumed" not in proc.stdout
     plain = tmp_path / "plain.npz"
-    rigc("bake", WALK, "--frames", "1:3000", "-o", plain, check=True)
+    ok("bake", WALK, "--frames", "1:2000", "-o", plain)
     with np.load(out) as moved, np.load(plain) as rest:
         for leg in ("leg_L", "leg_R"):  # the root moved by -5 in x moves every vertex so
             np.testing.assert_allclose(moved[leg], rest[leg] + [-5.0, 0, 0], atol=1e-4)
@@ -372,12 +378,12 @@ def test_a_second_bake_fails_at_once_naming_the_pid_and_farm_jobs_do_not_lock(tm
     first = _start_bake(out, "--frames", "1:100000")
     try:
         started = time.monotonic()
-        second = rigc("bake", WALK, "--frames", "1:48", "-o", out)
-        assert second.returncode == 2
+        second = cli("bake", WALK, "--frames", "1:48", "-o", out)  # this process: the second
+        assert second.exit_code == 2
         assert f"{out}: error: another bake (pid {first.pid} on " in second.stderr
         assert time.monotonic() - started < 30  # it did not wait for the first
-        job = rigc("bake", WALK, "--frames", "1:20", "--part-of", out)
-        assert job.returncode == 0, job.stderr
+        job = cli("bake", WALK, "--frames", "1:20", "--part-of", out)
+        assert job.exit_code == 0, job.stderr
         assert (tmp_path / "shot.npz.parts" / "part_1_20.npz").exists()
         assert first.poll() is None  # the first bake was never disturbed
     finally:
@@ -387,14 +393,14 @@ def test_a_second_bake_fails_at_once_naming_the_pid_and_farm_jobs_do_not_lock(tm
 
 def test_the_lock_of_a_killed_bake_is_taken_over(tmp_path):
     out = tmp_path / "shot.npz"
-    killed = _start_bake(out, "--frames", "1:3000")
+    killed = _start_bake(out, "--frames", "1:2000")
     _stop(killed)
     lock = tmp_path / "shot.npz.parts" / "lock"
     assert lock.read_text().startswith(f"pid {killed.pid} on ")
-    proc = rigc("bake", WALK, "--frames", "1:3000", "--chunk", "10", "-o", out, check=True)
+    proc = ok("bake", WALK, "--frames", "1:2000", "--chunk", "10", "-o", out)
     assert "resumed from finished parts" in proc.stdout
     fresh = tmp_path / "fresh.npz"
-    rigc("bake", WALK, "--frames", "1:3000", "-o", fresh, check=True)
+    ok("bake", WALK, "--frames", "1:2000", "-o", fresh)
     assert out.read_bytes() == fresh.read_bytes()
     assert not (tmp_path / "shot.npz.parts").exists()
 
@@ -402,7 +408,7 @@ def test_the_lock_of_a_killed_bake_is_taken_over(tmp_path):
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, -signal.SIGTERM)])
 def test_an_interrupted_bake_keeps_its_parts_to_resume(tmp_path, sig, code):
     out = tmp_path / "shot.npz"
-    proc = _start_bake(out, "--frames", "1:3000")
+    proc = _start_bake(out, "--frames", "1:2000")
     assert _stop(proc, sig) == code
     parts = tmp_path / "shot.npz.parts"
     assert _streamed(parts) >= 10 and (parts / "bake.npz.tmp").exists()

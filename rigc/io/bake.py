@@ -272,10 +272,21 @@ def bake(program: Program, frames: np.ndarray, out: str | Path,
         except KeyboardInterrupt:  # Ctrl-C: keep the folder, to resume
             raise
         except BaseException:  # a failed bake leaves nothing behind
-            shutil.rmtree(folder, ignore_errors=True)
+            _remove(folder)
             raise
-        shutil.rmtree(folder, ignore_errors=True)
+        _remove(folder)
     return the_plan
+
+
+def _remove(folder: Path) -> None:
+    """Remove the working folder (lock held): renamed aside first, atomically, so that a
+    bake starting meanwhile makes a fresh folder instead of working in one being deleted."""
+    aside = folder.with_name(f".{folder.name}.removing-{os.getpid()}")
+    try:
+        os.rename(folder, aside)
+    except OSError:  # e.g. already gone
+        aside = folder
+    shutil.rmtree(aside, ignore_errors=True)
 
 
 def _bake_locked(program: Program, frames: np.ndarray, out: Path, folder: Path, key: str,
