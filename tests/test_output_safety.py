@@ -155,6 +155,14 @@ def test_graph_render_export_refuse_a_link_to_the_spec(arm, command, out):
     assert (arm / out).is_symlink() and _unchanged(arm, "arm_fk.yaml")
 
 
+def test_build_refuses_a_program_path_that_is_a_link_to_the_spec(arm):
+    (arm / "arm_fk.rigc").symlink_to("arm_fk.yaml")
+    res = cli("build", "arm_fk.yaml", "-o", ".")
+    assert res.exit_code == 2
+    assert "-o arm_fk.rigc: error: output would replace the spec it reads" in res.stderr
+    assert (arm / "arm_fk.rigc").is_symlink() and _unchanged(arm, "arm_fk.yaml")
+
+
 def _imported(arm: Path) -> Path:
     """arm_fk exported to glTF with its buffer in a file named like an import's side file
     (imp.arm_skin.obj); returns the glTF."""
