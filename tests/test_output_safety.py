@@ -379,6 +379,44 @@ def test_an_interrupted_output_resumes_only_with_the_same_skinning_kernels(tmp_p
     assert same.read_bytes() != fresh.read_bytes()  # the kernels do differ on this rig
 
 
+def test_an_interrupted_output_is_not_resumed_after_the_anim_file_changed(tmp_path,
+                                                                           monkeypatch):
+    """Same --anim path, other content: the key holds the file's bytes, not its name."""
+    from rigc.api import load
+    from rigc.evaluate.program import Program
+    from rigc.io.bake import bake
+
+    anim, out = tmp_path / "move.yaml", tmp_path / "shot.npz"
+    frames = np.arange(1, 101, dtype=float)
+
+    def layer(distance: float):
+        anim.write_text(f"rigc: 1\nanimation:\n  pelvis.translateX: "
+                        f"{{keys: [[1, 0], [101, {distance}]], tangents: linear}}\n")
+        return load(WALK, anim=anim)
+
+    real = Program.evaluate_chunks
+
+    def until_frame_40(self, f, *args, **kwargs):
+        if f[0] > 40:
+            raise KeyboardInterrupt
+        yield from real(self, f, *args, **kwargs)
+
+    with monkeypatch.context() as m:
+        m.setattr(Program, "evaluate_chunks", until_frame_40)
+        with pytest.raises(KeyboardInterrupt):
+            bake(layer(10.0), frames, out, chunk=10)
+    assert _streamed(tmp_path / "shot.npz.parts") >= 10
+    assert bake(layer(20.0), frames, out, chunk=10).resumed == 0
+    plain = tmp_path / "plain.npz"
+    bake(load(WALK), frames, plain)
+    shift = np.zeros((len(frames), 1, 3))
+    shift[:, 0, 0] = 20.0 * (frames - 1) / 100  # the new curve: 0 at frame 1, 20 at 101
+    with np.load(out) as moved, np.load(plain) as rest:
+        for leg in ("leg_L", "leg_R"):  # the root's x moves every vertex by as much
+            np.testing.assert_allclose(moved[leg] - rest[leg],
+                                       np.broadcast_to(shift, rest[leg].shape), atol=1e-4)
+
+
 # -- one bake at a time per output ---------------------------------------------------------
 
 def test_a_second_bake_fails_at_once_naming_the_pid_and_farm_jobs_do_not_lock(tmp_path):
