@@ -51,6 +51,10 @@ def _guard(fn):
 
 
 def _overrides(values: tuple[str, ...]) -> dict[str, float]:
+    """--set values: numbers within the spec's own limit on numbers (the attribute's min/max
+    are the program's to check: Program.resolve_overrides)."""
+    from rigc.spec.loader import MAX_NUMBER
+
     out = {}
     for item in values:
         address, sep, value = item.partition("=")
@@ -62,6 +66,9 @@ def _overrides(values: tuple[str, ...]) -> dict[str, float]:
             raise SpecError(f"--set {address}: '{value}' is not a number", Mark("--set")) from None
         if number != number or number in (float("inf"), float("-inf")):
             raise SpecError(f"--set {address}: value must be finite", Mark("--set"))
+        if abs(number) > MAX_NUMBER:
+            raise SpecError(f"--set {address}={value}: numbers are limited to {MAX_NUMBER:g} in "
+                            "magnitude (as in specs)", Mark("--set"))
         out[address.strip()] = number
     return out
 
@@ -160,6 +167,7 @@ def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
 
     program = _load(spec, anim, cached=True)
     overrides = _overrides(sets)
+    program.check_frames([frame], Mark("--frame"))
     result = program.evaluate([frame], overrides)
     output = output or str(Path("out") / (Path(spec).stem + ".obj"))
     out = Path(output)
@@ -216,6 +224,7 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
                         Mark("--anim"))
     program = _load(spec, anim, cached=True)
     frames = _frames(frame_range, program)
+    program.check_frames(frames, Mark("--frames"))
     out = Path(part_of or output or Path("out") / (Path(spec).stem + ".npz"))
     if out.suffix != ".npz":
         raise SpecError(f"bake output '{out}' must end in .npz", Mark("-o"))

@@ -77,6 +77,7 @@ def export(spec: str, output: str, fmt: str | None, frame_range: str | None,
                         f"{', '.join(EXPORT_FORMATS)} or --format", Mark("-o"))
     program = _load(spec)
     frames = _frames(frame_range, program)
+    program.check_frames(frames, Mark("--frames"))
     written: list[Path]
     lossy: list[str] = []
     if fmt in ("gltf", "usd"):

@@ -133,10 +133,12 @@ def _program(spec, b: Builder, ops, path: Path) -> Program:
         for attr in node.attrs:
             slot = f"{node.name}.{attr}"
             d = drivers.get(slot)
+            low, high = node.attrs[attr].minimum, node.attrs[attr].maximum
             if d is None:  # an undriven attribute is its own base slot
-                attributes[slot] = AttributeInfo(slot, None)
+                attributes[slot] = AttributeInfo(slot, None, low, high)
             else:
-                attributes[slot] = AttributeInfo(b.base(slot) if d.blends else None, d.label)
+                attributes[slot] = AttributeInfo(b.base(slot) if d.blends else None, d.label,
+                                                 low, high)
     kinds = Counter(n.kind for n in b.nodes.values())
     summary = {
         "nodes": len(b.nodes),

@@ -16,12 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from rigc import __version__
+from rigc.bounds import MAX_FRAMES
 from rigc.errors import EvalError, Mark, RigcError, SpecError
 from rigc.evaluate.ops import EvalContext, Op
 
 FORMAT_VERSION = 1
 SMALL_MESH = 2000  # vertices: meshes up to this size are evaluated with the rig part
 MAGIC = "rigc-program"
+FLOAT32_MAX = float(np.finfo(np.float32).max)  # outputs are stored as float32: beyond is inf
 
 
 @dataclass
@@ -39,6 +41,8 @@ class AttributeInfo:
 
     base_slot: str | None  # None: a replacing driver owns the attribute
     driver: str | None  # label of the driver, for messages
+    minimum: float | None = None  # the attribute's declared range, which --set obeys
+    maximum: float | None = None
 
 
 @dataclass
@@ -86,12 +90,54 @@ class Program:
                             "only (set the driver's inputs instead)", Mark("--set"))
         return info.base_slot
 
+    def resolve_overrides(self, overrides: dict[str, float] | None) -> dict[str, float]:
+        """{node.attr: value} -> {base slot: value}; a value outside the attribute's declared
+        min/max is refused like a spec value would be."""
+        slots = {}
+        for address, value in (overrides or {}).items():
+            slot = self.resolve_override(address)
+            node, attr = address.split(".")
+            info = self.attributes[f"{node}.{self.aliases.get(attr, attr)}"]
+            low, high = info.minimum, info.maximum
+            if (low is not None and value < low) or (high is not None and value > high):
+                bounds = f"[{'-inf' if low is None else f'{low:g}'}, " \
+                         f"{'inf' if high is None else f'{high:g}'}]"
+                raise SpecError(f"--set {address}={value:g} is outside the attribute's range "
+                                f"{bounds}", Mark("--set"))
+            slots[slot] = float(value)
+        return slots
+
+    def simulation_start(self) -> float | None:
+        """The earliest start frame of the program's simulations (None: it has none)."""
+        from rigc.evaluate.simulation import SimulationOp
+
+        starts = [op.start_frame for op in self.ops if isinstance(op, SimulationOp)]
+        return min(starts) if starts else None
+
+    def check_frames(self, frames, mark: Mark) -> None:
+        """Frames must be finite and within ±MAX_FRAMES, the bound frame ranges have; a
+        simulation steps every frame from its start, so there the distance from the start
+        counts against the same bound (`pose --frame 1e9` would otherwise run for days)."""
+        frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
+        if not np.isfinite(frames).all():
+            raise SpecError(f"frame {frames[~np.isfinite(frames)][0]:g} is not a finite number",
+                            mark)
+        far = frames[np.abs(frames) > MAX_FRAMES]
+        if far.size:
+            raise SpecError(f"frame {far[0]:g} is beyond frame ±{MAX_FRAMES}", mark)
+        start = self.simulation_start() if frames.size else None
+        if start is not None and frames.max() - start > MAX_FRAMES:
+            raise SpecError(f"frame {frames.max():g} is {frames.max() - start:g} frames after "
+                            f"the simulation's start frame {start:g}; a simulation runs at most "
+                            f"{MAX_FRAMES} frames", mark)
+
     def evaluate(self, frames, overrides: dict[str, float] | None = None,
                  meshes: bool = True, matrices: bool = True) -> Result:
         """Evaluate a batch of frames in one pass over the ops (`matrices=False`: a bake
         wants only the meshes, so the world matrices are neither gathered nor checked)."""
         frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
-        slots = {self.resolve_override(k): float(v) for k, v in (overrides or {}).items()}
+        self.check_frames(frames, Mark("frames"))
+        slots = self.resolve_overrides(overrides)
         env = self._run(self.ops, frames, slots)
         count = len(frames)
         out_meshes = {}
@@ -137,7 +183,8 @@ class Program:
         frames, so mesh-sized arrays stay small. Same values as evaluate().
         """
         frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
-        slots = {self.resolve_override(k): float(v) for k, v in (overrides or {}).items()}
+        self.check_frames(frames, Mark("frames"))
+        slots = self.resolve_overrides(overrides)
         rig, mesh, wanted = self.stages(small)
         count = len(frames)
         step = max(1, mesh_chunk or count)
@@ -209,7 +256,8 @@ class Program:
             "ops": [op.to_record(f"op{i}", arrays) for i, op in enumerate(self.ops)],
             "meshes": [],
             "transforms": self.transforms,
-            "attributes": {k: [v.base_slot, v.driver] for k, v in self.attributes.items()},
+            "attributes": {k: [v.base_slot, v.driver, v.minimum, v.maximum]
+                           for k, v in self.attributes.items()},
             "aliases": self.aliases,
             "tests": self.tests,
             "summary": self.summary,
@@ -279,16 +327,24 @@ def spec_hash_of(files) -> str:
 
 
 def _check_finite(values: np.ndarray, what: str, frames: np.ndarray) -> None:
-    """The last guard: no NaN or inf ever leaves rigc.
+    """The last guard: no NaN or inf ever leaves rigc, and outputs are stored as float32,
+    so a value beyond float32's range (|x| > 3.4e38, inf once stored) counts as not finite.
 
-    One pass: a frame's sum is finite exactly when all its values are, unless the
-    sum overflows — such frames alone are checked value by value.
+    One pass: float64 rows are reduced to their sum of squares (np.einsum, about the cost of
+    a sum, no temporary), which is at most FLOAT32_MAX**2 exactly when every value of the
+    row is in range (NaN and inf make it fail too); float32 rows (already in range unless
+    inf) to their sum. Only rows that fail (or overflow) are checked value by value.
     """
     rows = values.reshape(len(frames), -1)
     with np.errstate(over="ignore", invalid="ignore"):
-        suspect = ~np.isfinite(rows.sum(axis=1))
+        if rows.dtype == np.float32:
+            suspect = ~np.isfinite(rows.sum(axis=1))
+        else:
+            rows = rows.astype(np.float64, copy=False)
+            suspect = ~(np.einsum("ij,ij->i", rows, rows) <= FLOAT32_MAX ** 2)
     if suspect.any():
         bad = suspect.copy()
-        bad[suspect] = ~np.isfinite(rows[suspect]).all(axis=1)
+        bad[suspect] = ~(np.abs(rows[suspect]) <= FLOAT32_MAX).all(axis=1)
         if bad.any():
-            raise EvalError(f"{what} is not finite at frame {frames[np.argmax(bad)]:g}")
+            raise EvalError(f"{what} is not finite at frame {frames[np.argmax(bad)]:g} (NaN, "
+                            f"inf or beyond float32's ±{FLOAT32_MAX:.3g}, its stored form)")

@@ -12,12 +12,12 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import Field, ValidationError, create_model, field_validator
 
+from rigc.bounds import MAX_FRAMES  # frames in one range, and a frame's magnitude
 from rigc.errors import SpecError
 from rigc.spec.base import Identifier, StrictModel
 from rigc.spec.loader import Document
 
 _RANGE = re.compile(r"^\s*(-?\d+(?:\.\d*)?)\s*:\s*(-?\d+(?:\.\d*)?)\s*$")
-MAX_FRAMES = 1_000_000  # frames in one range: a bake must not start by exhausting memory
 
 
 def parse_frame_range(text: str) -> tuple[float, float]:
@@ -30,6 +30,8 @@ def parse_frame_range(text: str) -> tuple[float, float]:
         raise ValueError(f"frame range '{text}' ends before it starts")
     if not b - a < MAX_FRAMES:  # also catches ends too large to be finite
         raise ValueError(f"frame range '{text}' spans more than {MAX_FRAMES} frames")
+    if max(abs(a), abs(b)) > MAX_FRAMES:
+        raise ValueError(f"frame range '{text}' goes beyond frame ±{MAX_FRAMES}")
     return a, b
 
 
