@@ -92,11 +92,12 @@ def test_oversized_file_is_refused_before_parsing(tmp_path):
 
 
 @pytest.mark.skipif(not Path("/dev/zero").exists(), reason="needs /dev/zero")
-def test_spec_that_is_an_endless_device_is_read_only_up_to_the_cap(tmp_path):
-    """A device reports size 0 to stat: the read itself must stop at the cap."""
+def test_spec_that_is_an_endless_device_is_refused_before_reading(tmp_path):
+    """A device reports size 0 to stat and never ends: regular files only, so nothing of it
+    is read (the cap on reads stays for files that grow while read)."""
     spec = tmp_path / "zero.yaml"
     spec.symlink_to("/dev/zero")
-    with pytest.raises(SpecError, match=f"specs are limited to {MAX_FILE_BYTES} bytes"):
+    with pytest.raises(SpecError, match="it is a character device, not a regular file"):
         load_yaml_file(spec)
 
 

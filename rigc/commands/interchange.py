@@ -123,15 +123,19 @@ def export(spec: str, output: str, fmt: str | None, frame_range: str | None,
               help="Frames per second: a key at t seconds lands on frame t * fps.")
 @click.option("--resample", is_flag=True,
               help="Also key every whole frame (sampled as glTF does, slerp for rotations).")
+@click.option("--allow-outside", is_flag=True,
+              help="Read buffers named by absolute URIs or outside the glTF's folder.")
 @_guarded
-def import_(source: str, output: str, clip: str | None, fps: float, resample: bool) -> None:
+def import_(source: str, output: str, clip: str | None, fps: float, resample: bool,
+            allow_outside: bool) -> None:
     """Turn a skinned, animated glTF (.gltf/.glb) into a rigc spec."""
     from rigc.io.gltf_import import import_gltf
 
     if Path(source).suffix.lower() not in (".gltf", ".glb"):
         raise SpecError(f"'{source}': rigc imports glTF (.gltf, .glb); for BVH motion use "
                         "'--anim FILE.bvh' on pose/bake", Mark(source))
-    report = import_gltf(source, output, clip=clip, fps=fps, resample=resample)
+    report = import_gltf(source, output, clip=clip, fps=fps, resample=resample,
+                         allow_outside=allow_outside)
     for note in report.notes:
         click.echo(f"note: {note}", err=True)
     click.echo("wrote " + ", ".join(str(f) for f in report.files))

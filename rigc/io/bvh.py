@@ -25,9 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
+from rigc.bounds import MAX_FRAMES
 from rigc.errors import Mark, SpecError
+from rigc.regular_files import read_regular
 from rigc.kernels.rotation import euler_to_matrix, orthonormalize, quat_to_matrix
 from rigc.io.gltf_import import euler_keys
+
+MAX_BVH_BYTES = 512 << 20  # ~100,000 frames of a 100-joint capture: beyond, bvhio runs out of memory
 
 
 @dataclass
@@ -41,6 +45,33 @@ class Motion:
     has_position: list[bool]
 
 
+def _check_frame_count(path: str | Path, where: Mark) -> None:
+    """Before bvhio reads it: a regular file of at most MAX_BVH_BYTES whose `Frames:` count
+    is at most MAX_FRAMES and no more than the motion lines it holds (bvhio reads the count
+    it is told, and waits forever at the end of a file that claims more)."""
+    try:
+        text = read_regular(path, MAX_BVH_BYTES, "BVH file")
+    except OSError as exc:
+        raise SpecError(f"cannot read '{path}': {exc.strerror or exc}", where) from None
+    _, sep, motion = text.partition(b"\nMOTION")
+    lines = motion.splitlines()
+    count = next((ln.split(b":", 1)[1].strip() for ln in lines
+                  if ln.strip().startswith(b"Frames:")), None) if sep else None
+    if count is None:
+        return  # no motion section: bvhio's own error says so
+    try:
+        claimed = int(count)
+    except ValueError:
+        return  # bvhio's own error names the line
+    held = sum(1 for ln in lines if ln.strip()) - 2  # minus "Frames:" and "Frame Time:"
+    if claimed > MAX_FRAMES:
+        raise SpecError(f"'{path}' claims {claimed} frames; rigc reads at most {MAX_FRAMES}",
+                        where)
+    if claimed > held:
+        raise SpecError(f"'{path}' claims {claimed} frames but holds {max(held, 0)} lines of "
+                        "motion", where)
+
+
 def read_bvh(path: str | Path) -> Motion:
     """Parse a BVH file with bvhio; any parse problem is a SpecError."""
     import warnings
@@ -52,6 +83,7 @@ def read_bvh(path: str | Path) -> Motion:
     where = Mark(str(path))
     if not Path(path).exists():
         raise SpecError(f"BVH file '{path}' not found", where)
+    _check_frame_count(path, where)
     try:
         data = bvhio.readAsBvh(str(path))
     except (SyntaxError, ValueError, IndexError, TypeError, OSError) as exc:

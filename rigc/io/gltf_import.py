@@ -37,14 +37,17 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from urllib.parse import unquote, urlsplit
 
 import numpy as np
 
 from rigc.errors import Mark, SpecError
 from rigc.io.atomic import atomic_save_npz, atomic_write_text
+from rigc.regular_files import open_regular, read_regular
 from rigc.kernels.rotation import (decompose_matrix, euler_to_matrix, matrix_to_euler,
                                    quat_normalize, quat_slerp, quat_to_matrix)
 
+MAX_GLTF_BYTES = 2 << 30  # a glTF/GLB file, and each buffer it names
 _DTYPES = {5120: "i1", 5121: "u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 _NORM = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
@@ -62,18 +65,32 @@ class ImportReport:
 
 
 class GltfFile:
-    """A parsed glTF/GLB: JSON, decoded buffers, and a tolerant accessor reader."""
+    """A parsed glTF/GLB: JSON, decoded buffers, and a tolerant accessor reader.
 
-    def __init__(self, path: str | Path):
+    Containment (as for a spec's files): a buffer or image URI that is absolute, has a
+    scheme other than data:, or leads out of the glTF's folder is refused unless
+    `allow_outside`; every file read must be a regular file (a buffer naming /dev/zero
+    once exhausted the machine's memory), and a buffer is read up to its declared
+    byteLength only."""
+
+    def __init__(self, path: str | Path, allow_outside: bool = False):
         import pygltflib
 
         self.path = Path(path)
+        self.allow_outside = allow_outside
         self.notes: list[str] = []
         where = Mark(str(path))
         if not self.path.exists():
             raise SpecError(f"glTF file '{path}' not found", where)
         try:
-            self.doc = pygltflib.GLTF2().load(str(path))
+            data = read_regular(self.path, MAX_GLTF_BYTES, "glTF file")
+        except OSError as exc:
+            raise SpecError(f"cannot read '{path}': {exc.strerror or exc}", where) from None
+        try:
+            if self.path.suffix.lower() == ".glb":
+                self.doc = pygltflib.GLTF2.load_from_bytes(data)
+            else:
+                self.doc = pygltflib.GLTF2.gltf_from_json(data.decode("utf-8"))
         except Exception as exc:  # pygltflib raises many kinds on bad input
             raise SpecError(f"'{path}' is not a readable glTF file ({exc})", where) from None
         if self.doc is None:
@@ -81,6 +98,9 @@ class GltfFile:
         for ext in self.doc.extensionsRequired or []:
             raise SpecError(f"'{path}' requires the glTF extension {ext}, which rigc cannot "
                             "read", where)
+        for image in self.doc.images or []:  # not imported, but a file it names must be ours
+            if image.uri and not image.uri.startswith("data:"):
+                self._contained(image.uri, "image")
         self.buffers = [self._buffer(b) for b in self.doc.buffers]
         self.parent: dict[int, int] = {}
         for i, n in enumerate(self.doc.nodes):
@@ -88,6 +108,25 @@ class GltfFile:
                 self.parent[c] = i
         self.names = _unique_names(self.doc.nodes)
         self._strided: set[int] = set()
+
+    def _contained(self, uri: str, what: str) -> Path:
+        """The file a relative URI names, refused if it leaves the glTF's folder."""
+        where = Mark(str(self.path))
+        name = unquote(uri)
+        root = self.path.parent.resolve()
+        target = (root / name).resolve()
+        absolute = bool(urlsplit(uri).scheme) or Path(name).is_absolute() or \
+            name.startswith(("/", "\\"))
+        if self.allow_outside and not urlsplit(uri).scheme:
+            return target
+        if absolute:
+            raise SpecError(f"'{self.path}': {what} URI '{uri}' is absolute; a glTF's files "
+                            "must be beside it (rigc import --allow-outside reads it anyway)",
+                            where)
+        if root not in target.parents:
+            raise SpecError(f"'{self.path}': {what} URI '{uri}' escapes the glTF's folder "
+                            "(rigc import --allow-outside reads it anyway)", where)
+        return target
 
     def _buffer(self, b) -> bytes:
         where = Mark(str(self.path))
@@ -98,11 +137,23 @@ class GltfFile:
                 return base64.b64decode(b.uri.split(",", 1)[1])
             except (ValueError, IndexError):
                 raise SpecError(f"'{self.path}': a buffer's data URI is not base64", where) from None
-        target = (self.path.parent / b.uri).resolve()
+        target = self._contained(b.uri, "buffer")
+        size = b.byteLength
+        if not isinstance(size, int) or not 0 <= size <= MAX_GLTF_BYTES:
+            raise SpecError(f"'{self.path}': buffer '{b.uri}' declares byteLength {size}; rigc "
+                            f"reads buffers of at most {MAX_GLTF_BYTES} bytes", where)
         try:
-            return target.read_bytes()
-        except OSError:
+            with open_regular(target) as fh:
+                data = fh.read(size)
+        except FileNotFoundError:
             raise SpecError(f"'{self.path}': buffer file '{b.uri}' not found", where) from None
+        except OSError as exc:
+            raise SpecError(f"'{self.path}': cannot read buffer file '{b.uri}': "
+                            f"{exc.strerror or exc}", where) from None
+        if len(data) < size:
+            raise SpecError(f"'{self.path}': buffer file '{b.uri}' holds {len(data)} bytes, "
+                            f"fewer than its byteLength {size}", where)
+        return data
 
     def accessor(self, i: int, what: str, vertex: bool = False) -> np.ndarray:
         """(count, width) float64 (normalised integers scaled to [0, 1] / [-1, 1])."""
@@ -369,9 +420,10 @@ def _clean(v: np.ndarray) -> list[float]:
 
 
 def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps: float = 24.0,
-                resample: bool = False) -> ImportReport:
-    """Write a rigc spec (plus OBJ and weights npz per mesh) for a skinned glTF."""
-    g = GltfFile(path)
+                resample: bool = False, allow_outside: bool = False) -> ImportReport:
+    """Write a rigc spec (plus OBJ and weights npz per mesh) for a skinned glTF
+    (`allow_outside`: read buffers that lie outside the glTF's folder)."""
+    g = GltfFile(path, allow_outside=allow_outside)
     out = Path(out)
     if out.suffix not in (".yaml", ".yml"):
         raise SpecError(f"import output '{out}' must end in .yaml", Mark("-o"))

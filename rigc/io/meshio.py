@@ -32,6 +32,9 @@ import numpy as np
 
 from rigc.errors import EvalError, Mark, SpecError
 from rigc.io.atomic import atomic_write_bytes, atomic_write_text
+from rigc.regular_files import read_regular
+
+MAX_MESH_BYTES = 2 << 30  # 2 GiB of OBJ/PLY text or binary: far beyond any rig's mesh
 
 
 @dataclass(frozen=True)
@@ -59,8 +62,8 @@ def read_mesh(path: str | os.PathLike[str], mark: Mark | None = None) -> MeshDat
         raise SpecError(f"mesh file '{name}' has unsupported format '{p.suffix}' (expected .obj or .ply)", mark)
     if not p.exists():
         raise SpecError(f"mesh file '{name}' not found", mark)
-    try:
-        data = p.read_bytes()
+    try:  # regular files only: a FIFO would block, a device never end
+        data = read_regular(p, MAX_MESH_BYTES, "mesh file")
     except OSError as exc:
         raise SpecError(f"'{name}' is not a readable mesh: {exc.strerror or exc}", mark) from None
     try:

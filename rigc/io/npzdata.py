@@ -12,29 +12,51 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+from numpy.lib import format as npy
 
 from rigc.errors import Mark, SpecError
+from rigc.regular_files import open_regular
+
+MAX_NPZ_BYTES = 2 << 30  # the named arrays' uncompressed bytes, together
+_HEADERS = {(1, 0): npy.read_array_header_1_0, (2, 0): npy.read_array_header_2_0,
+            (3, 0): npy.read_array_header_2_0}  # 3.0 is 2.0 with UTF-8 field names
 
 
 def read_npz(path: Path, shown: str, required: tuple[str, ...], mark: Mark,
              optional: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
-    """The named arrays as float64 (integer arrays keep an integer dtype)."""
+    """The named arrays as float64 (integer arrays keep an integer dtype).
+
+    Bounded before anything is inflated: a regular file only; the members' declared
+    uncompressed sizes (zipfile never inflates past them) at most MAX_NPZ_BYTES together;
+    each array's header shape no larger than its member (a header claiming 10^12 values
+    would otherwise be allocated first and found short after)."""
     want = ", ".join(f"'{k}'" for k in required)
     try:
-        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as data:
-            if not isinstance(data, np.lib.npyio.NpzFile):
+        with open_regular(path) as fh:
+            if fh.read(6) == npy.MAGIC_PREFIX:
                 raise SpecError(f"'{shown}' is a single .npy array; rigc needs an npz holding "
                                 f"{want}", mark)
-            missing = [k for k in required if k not in data.files]
-            if missing:
-                raise SpecError(f"'{shown}' has no array '{missing[0]}' (it holds "
-                                f"{', '.join(data.files) or 'nothing'})", mark)
-            arrays = {k: data[k] for k in required + tuple(k for k in optional
-                                                            if k in data.files)}
+            fh.seek(0)
+            with zipfile.ZipFile(fh) as zf:
+                members = {i.filename[:-4]: i for i in zf.infolist()
+                           if i.filename.endswith(".npy")}
+                missing = [k for k in required if k not in members]
+                if missing:
+                    raise SpecError(f"'{shown}' has no array '{missing[0]}' (it holds "
+                                    f"{', '.join(members) or 'nothing'})", mark)
+                keys = required + tuple(k for k in optional if k in members)
+                total = sum(members[k].file_size for k in keys)
+                if total > MAX_NPZ_BYTES:
+                    raise SpecError(f"'{shown}': its arrays {', '.join(keys)} inflate to "
+                                    f"{total} bytes; rigc reads at most {MAX_NPZ_BYTES} bytes "
+                                    "of arrays from one file", mark)
+                arrays = {k: _read_member(zf, members[k], shown, mark) for k in keys}
     except FileNotFoundError:
         raise SpecError(f"file '{shown}' not found", mark) from None
     except IsADirectoryError:
         raise SpecError(f"'{shown}' is a folder, not an npz file", mark) from None
+    except MemoryError:
+        raise SpecError(f"'{shown}' holds arrays too large to load into memory", mark) from None
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, TypeError) as exc:
         raise SpecError(f"'{shown}' is not a readable npz file ({exc})", mark) from None
     out = {}
@@ -47,3 +69,21 @@ def read_npz(path: Path, shown: str, required: tuple[str, ...], mark: Mark,
             raise SpecError(f"'{shown}': array '{key}' has dtype {value.dtype}; it must hold "
                             "real numbers", mark)
     return out
+
+
+def _read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, shown: str,
+                 mark: Mark) -> np.ndarray:
+    """One member's array, after checking that its header's shape fits in the member."""
+    key = info.filename[:-4]
+    with zf.open(info) as member:
+        version = npy.read_magic(member)
+        if version not in _HEADERS:
+            raise ValueError(f"array '{key}' has an unknown .npy format version {version}")
+        shape, _, dtype = _HEADERS[version](member)
+        claimed = int(np.prod(shape, dtype=object)) * dtype.itemsize
+        room = info.file_size - member.tell()
+    if claimed > room:
+        raise SpecError(f"'{shown}': array '{key}' claims shape {tuple(shape)} ({claimed} "
+                        f"bytes) but its file member holds {room} bytes", mark)
+    with zf.open(info) as member:
+        return npy.read_array(member, allow_pickle=False)

@@ -29,6 +29,7 @@ from typing import Any
 import yaml
 
 from rigc.errors import Mark, SpecError
+from rigc.regular_files import open_regular
 
 MAX_FILE_BYTES = 16 * 1024 * 1024  # a spec larger than this is certainly a mistake
 MAX_DEPTH = 64
@@ -162,8 +163,8 @@ def load_yaml_file(path: str | Path, display: str | None = None) -> Document:
     if size > MAX_FILE_BYTES:
         raise SpecError(f"'{name}' is {size} bytes; specs are limited to {MAX_FILE_BYTES} bytes",
                         Mark(name))
-    try:
-        with path.open("rb") as fh:  # read at most the cap: a device or pipe has no honest size
+    try:  # regular files only (a FIFO blocks, a device never ends); at most the cap
+        with open_regular(path) as fh:
             raw = fh.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise SpecError(f"cannot read '{name}': {exc.strerror}", Mark(name)) from None
