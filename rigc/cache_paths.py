@@ -2,7 +2,7 @@
 
 Caches (simulation state, compiled programs) sit under $RIGC_CACHE_DIR
 (default ~/.cache/rigc), one folder per kind; RIGC_CACHE_DIR='' disables
-them. Cached results also key on `code_hash()`: an edited (e.g.
+them; rigc.cache_prune keeps them under a size cap. Cached results also key on `code_hash()`: an edited (e.g.
 editable-installed) rigc keeps its version number, and must not read results
 of the code before the edit.
 """
@@ -15,13 +15,18 @@ import os
 from pathlib import Path
 
 
-def cache_root(kind: str) -> Path | None:
-    """The folder for one kind of cache, or None when caching is disabled."""
+def cache_base() -> Path | None:
+    """The folder holding every kind of cache, or None when caching is disabled."""
     value = os.environ.get("RIGC_CACHE_DIR")
     if value == "":
         return None
-    root = Path(value) if value else Path.home() / ".cache" / "rigc"
-    return root / kind
+    return Path(value) if value else Path.home() / ".cache" / "rigc"
+
+
+def cache_root(kind: str) -> Path | None:
+    """The folder for one kind of cache, or None when caching is disabled."""
+    base = cache_base()
+    return None if base is None else base / kind
 
 
 @functools.lru_cache(maxsize=1)

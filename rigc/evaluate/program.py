@@ -314,13 +314,18 @@ class Program:
 
 def spec_hash_of(files) -> str:
     """The spec hash: rigc's version and the bytes of every file a compile read, in order
-    (a file that cannot be read counts as empty)."""
+    (a file that cannot be read, or is no longer a regular file, counts as empty: a cache
+    lookup must not block on a FIFO put in a source's place)."""
     import hashlib
+
+    from rigc.regular_files import open_regular
 
     h = hashlib.sha256(__version__.encode())
     for f in files:
         try:
-            h.update(Path(f).read_bytes())
+            with open_regular(f) as fh:
+                while block := fh.read(1 << 20):
+                    h.update(block)
         except OSError:
             pass
     return h.hexdigest()

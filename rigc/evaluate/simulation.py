@@ -16,7 +16,9 @@ interpolate the stored state linearly between the two neighbouring steps.
 Caches live in memory (per program, per override set) and on disk under
 $RIGC_CACHE_DIR (default ~/.cache/rigc/sim/<key>/), as float32 state per
 frame in chunk files plus a full float64 checkpoint at each chunk's end. The
-key hashes the program's spec hash (spec, every referenced file, rigc
+caches stay under RIGC_CACHE_MAX together (rigc.cache_prune: least recently used entries
+go first; this simulation's folder is touched when read, pruning runs after each
+extension). The key hashes the program's spec hash (spec, every referenced file, rigc
 version), rigc's own source, the op and the --set overrides of slots its stepping depends on
 (an override of, e.g., the envelope reuses the simulation); anything else
 changing invalidates it.
@@ -33,6 +35,7 @@ import numpy as np
 
 from rigc import __version__
 from rigc.cache_paths import cache_root, code_hash
+from rigc.cache_prune import cache_max, prune, touch
 from rigc.evaluate.ops import EvalContext, Op
 
 CHUNK_FRAMES = 100
@@ -139,6 +142,7 @@ class SimulationCache:
         """Simulate whole chunks until at least `need` frames are stored."""
         op = self.op
         dt = 1.0 / self.fps
+        written, budget = 0, cache_max() // 4  # a long extension prunes as it goes
         while self.done < need:
             first = self.done
             frames = op.start_frame + np.arange(first, first + CHUNK_FRAMES, dtype=np.float64)
@@ -153,6 +157,18 @@ class SimulationCache:
             self.chunks.append(stored)
             self.done += CHUNK_FRAMES
             self._save_chunk(len(self.chunks) - 1)
+            written += sum(np.asarray(v).nbytes for part in (stored, self.state)
+                           for v in part.values())
+            if written > budget:
+                self._prune()
+                written = 0
+        self._prune()
+
+    def _prune(self) -> None:
+        """Keep the disk caches under RIGC_CACHE_MAX; if this simulation alone is over
+        it, it was removed, and it stops writing to disk (it stays in memory)."""
+        if self.folder is not None and not prune(keep=self.folder):
+            self.folder = None
 
     # -- disk --------------------------------------------------------------
     def _save_chunk(self, index: int) -> None:
@@ -183,6 +199,7 @@ class SimulationCache:
             self.state = state
             index += 1
         self.done = index * CHUNK_FRAMES
+        touch(self.folder)  # recently used: pruned last
 
 
 def _upstream_reads(program, op: SimulationOp) -> set[str]:

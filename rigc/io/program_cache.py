@@ -8,7 +8,9 @@ compile read — the spec, its includes, meshes, weights, sculpts, animation
 layers — and the program's spec hash, which is the hash of exactly those
 files' bytes: an entry is used only while they hash the same. The root is
 $RIGC_CACHE_DIR (default ~/.cache/rigc); RIGC_CACHE_DIR='' disables caching.
-A damaged or foreign entry is ignored and rewritten.
+A damaged or foreign entry is ignored and rewritten. The caches together stay under
+RIGC_CACHE_MAX (rigc.cache_prune): a hit touches its entry, a store prunes the
+least recently used.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import json
 from pathlib import Path
 
 from rigc.cache_paths import cache_root, code_hash
+from rigc.cache_prune import prune, touch
 from rigc.errors import RigcError
 from rigc.evaluate.program import Program, spec_hash_of
 
@@ -42,7 +45,10 @@ def lookup(spec: str | Path) -> Program | None:
         program = Program.load(entry.with_suffix(".rigc"))
     except (OSError, ValueError, KeyError, TypeError, RigcError):
         return None
-    return program if program.spec_hash == meta["spec_hash"] else None
+    if program.spec_hash != meta["spec_hash"]:
+        return None
+    touch(entry.with_suffix(".rigc"), entry.with_suffix(".json"))  # recently used: kept
+    return program
 
 
 def store(spec: str | Path, program: Program) -> None:
@@ -59,4 +65,5 @@ def store(spec: str | Path, program: Program) -> None:
             {"spec": str(Path(spec).resolve()), "sources": program.sources,
              "spec_hash": program.spec_hash}) + "\n", durable=False)
     except OSError:
-        pass
+        return
+    prune(keep=entry.with_suffix(".rigc"))  # within RIGC_CACHE_MAX, this entry last

@@ -15,6 +15,8 @@ from rigc.spec.base import Identifier, Int2, StrictModel, Vec2, Vec3
 
 
 MAX_GRID_DIVISIONS = 4096  # 16.8 M vertices: beyond that a procedural grid is a typo
+MAX_PROCEDURAL_VERTICES = (MAX_GRID_DIVISIONS + 1) ** 2  # all procedural meshes together
+CAPSULE_CAP_RINGS = 4  # rigc.kernels.procedural.capsule's default cap_rings, which lower() uses
 
 
 class TubeSource(StrictModel):
@@ -60,8 +62,30 @@ class MeshSpec(StrictModel):
 
 
 def declare(item: MeshSpec, b: Builder) -> None:
+    """Record the mesh; a procedural one's vertex count counts against a budget shared by
+    all of them, checked here, before any is built (each may be legal alone, while a
+    handful of them would exhaust memory building)."""
+    planned = _planned_vertices(item)
+    total = planned + sum(r.extra.get("planned", 0) for r in b.meshes.values())
+    if total > MAX_PROCEDURAL_VERTICES:
+        raise SpecError(f"mesh '{item.name}' brings the procedural meshes to {total} vertices; "
+                        f"together they are limited to {MAX_PROCEDURAL_VERTICES}",
+                        b.mark(item, "name"))
     b.add_mesh(MeshRecord(name=item.name, mark=b.mark(item, "name"), rest=None, faces=None,
-                          uvs=None))
+                          uvs=None, extra={"planned": planned}))
+
+
+def _planned_vertices(item: MeshSpec) -> int:
+    """The vertex count rigc.kernels.procedural will build for `item` (0 for a file)."""
+    if item.grid is not None:
+        return (max(item.grid.divisions[0], 0) + 1) * (max(item.grid.divisions[1], 0) + 1)
+    if item.tube is not None:
+        t = item.tube
+        return ((len(t.along) - 1) * t.ringsPerSegment + 1) * t.sides + (2 if t.caps else 0)
+    if item.capsule is not None:
+        c = item.capsule
+        return (c.rings + 1 + 2 * (CAPSULE_CAP_RINGS - 1)) * c.sides + 2
+    return 0
 
 
 def lower(item: MeshSpec, b: Builder) -> None:
@@ -82,7 +106,7 @@ def lower(item: MeshSpec, b: Builder) -> None:
     else:
         mesh = _procedural(item, b)
         rec.rest, rec.faces, rec.uvs = mesh.vertices, mesh.faces, mesh.uvs
-        rec.extra = {"ring": mesh.ring, "param": mesh.param}
+        rec.extra.update(ring=mesh.ring, param=mesh.param)
     rec.rest = np.ascontiguousarray(rec.rest, dtype=np.float64)
     b.emit(MeshSourceOp(label=f"mesh {item.name}", inputs=(), outputs=(b.points_slot(item.name),),
                         origin=b.origin(rec.mark), rest=rec.rest))
