@@ -144,12 +144,12 @@ class Program:
         if meshes:
             for m in self.meshes:
                 pts = np.broadcast_to(env[m.slot], (count, m.vertex_count, 3))
-                _check_finite(pts, f"mesh '{m.name}'", frames)
+                check_finite(pts, f"mesh '{m.name}'", frames)
                 out_meshes[m.name] = pts
         worlds = {n: np.broadcast_to(env[s], (count, 4, 4))
                   for n, s in (self.transforms.items() if matrices else ())}
         for name, mat in worlds.items():
-            _check_finite(mat, f"world matrix of '{name}'", frames)
+            check_finite(mat, f"world matrix of '{name}'", frames)
         return Result(frames=frames, meshes=out_meshes, matrices=worlds)
 
     def evaluate_slots(self, frames: np.ndarray, slots, overrides: dict[str, float]) -> dict:
@@ -197,7 +197,7 @@ class Program:
             out = {}
             for m in self.meshes:
                 pts = np.broadcast_to(env[m.slot], (b - a, m.vertex_count, 3))
-                _check_finite(pts, f"mesh '{m.name}'", frames[a:b])
+                check_finite(pts, f"mesh '{m.name}'", frames[a:b])
                 out[m.name] = pts
             yield a, b, out
 
@@ -331,7 +331,7 @@ def spec_hash_of(files) -> str:
     return h.hexdigest()
 
 
-def _check_finite(values: np.ndarray, what: str, frames: np.ndarray) -> None:
+def check_finite(values: np.ndarray, what: str, frames: np.ndarray) -> None:
     """The last guard: no NaN or inf ever leaves rigc, and outputs are stored as float32,
     so a value beyond float32's range (|x| > 3.4e38, inf once stored) counts as not finite.
 

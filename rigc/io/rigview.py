@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from rigc.errors import EvalError
-from rigc.evaluate.program import Program
+from rigc.evaluate.program import Program, check_finite
 from rigc.kernels.rotation import decompose_matrix, quat_from_matrix
 
 WORLD = ".worldMatrix"
@@ -105,6 +105,8 @@ class RigExport:
             if err > SHEAR_TOL * size:
                 self.lossy.append(f"node '{name}': its local matrix has shear (up to {err:.3g}), "
                                   "which TRS cannot store; the shear is dropped")
+            check_finite(t, f"local translation of '{name}'", self.frames)  # stored float32
+            check_finite(s, f"local scale of '{name}'", self.frames)
             out[name] = (t, continuous_quaternions(quat_from_matrix(rot)), s)
         return out
 

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rigc.errors import Mark, SpecError
+from rigc.errors import EvalError, Mark, SpecError
 from rigc.io.atomic import atomic_write_bytes
 from rigc.io.rigview import RigExport
 
@@ -91,6 +91,7 @@ def build_stage(rig: RigExport):
     T = np.stack([trs[n][0] for n in rig.nodes], axis=1).astype(np.float32)
     Q = np.stack([trs[n][1] for n in rig.nodes], axis=1)
     S = np.stack([trs[n][2] for n in rig.nodes], axis=1).astype(np.float16)
+    _check_half(S, rig)
     for f, frame in enumerate(rig.frames):
         code = Usd.TimeCode(float(frame))
         t_attr.Set(Vt.Vec3fArray.FromNumpy(T[f]), code)
@@ -184,3 +185,13 @@ def export_usd(rig: RigExport, path: str | Path) -> None:
         atomic_write_bytes(path, Path(tmp).read_bytes())
     finally:
         Path(tmp).unlink(missing_ok=True)
+
+
+def _check_half(scales: np.ndarray, rig) -> None:
+    """UsdSkel stores joint scales as half floats (|x| <= 65504): beyond is inf once stored.
+    `scales`: (F, J, 3) float16, joints in rig.nodes order."""
+    bad = ~np.isfinite(scales).all(axis=2)
+    if bad.any():
+        f, j = np.argwhere(bad)[0]
+        raise EvalError(f"scale of '{rig.nodes[j]}' is beyond half-float range (±65504, how "
+                        f"UsdSkel stores joint scales) at frame {rig.frames[f]:g}")
