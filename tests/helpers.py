@@ -26,3 +26,16 @@ def rigc(*args, cwd=None, check=False) -> subprocess.CompletedProcess:
     if check and proc.returncode != 0:
         raise AssertionError(proc.stderr)
     return proc
+
+
+def rigc_within(seconds: float, *args, cwd=None, preexec_fn=None) -> subprocess.CompletedProcess:
+    """`rigc` in a subprocess that must finish within `seconds` (a hang fails the test
+    instead of stalling the suite); `preexec_fn` e.g. caps the child's memory."""
+    import pytest
+
+    try:
+        return subprocess.run([sys.executable, "-m", "rigc.cli", *map(str, args)],
+                              capture_output=True, text=True, cwd=cwd or ROOT, timeout=seconds,
+                              preexec_fn=preexec_fn)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"rigc {' '.join(map(str, args[:2]))} still running after {seconds} s")

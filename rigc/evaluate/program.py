@@ -124,11 +124,12 @@ class Program:
                             mark)
         far = frames[np.abs(frames) > MAX_FRAMES]
         if far.size:
-            raise SpecError(f"frame {far[0]:g} is beyond frame ±{MAX_FRAMES}", mark)
+            raise SpecError(f"frame {far[0]:.10g} is beyond frame ±{MAX_FRAMES}", mark)
         start = self.simulation_start() if frames.size else None
         if start is not None and frames.max() - start > MAX_FRAMES:
-            raise SpecError(f"frame {frames.max():g} is {frames.max() - start:g} frames after "
-                            f"the simulation's start frame {start:g}; a simulation runs at most "
+            last = frames.max()
+            raise SpecError(f"frame {last:.10g} is {last - start:.10g} frames after the "
+                            f"simulation's start frame {start:.10g}; a simulation runs at most "
                             f"{MAX_FRAMES} frames", mark)
 
     def evaluate(self, frames, overrides: dict[str, float] | None = None,
