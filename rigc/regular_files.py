@@ -56,9 +56,18 @@ def open_regular(path: str | os.PathLike[str]) -> BinaryIO:
 
 
 def read_regular(path: str | os.PathLike[str], limit: int, what: str = "file") -> bytes:
-    """All of a regular file's bytes, at most `limit` of them (InputFileError beyond)."""
+    """All of a regular file's bytes, at most `limit` of them (InputFileError beyond).
+
+    The read is sized by fstat, not by `limit`: read(n) allocates n bytes up front, so
+    reading a small file with a limit of gigabytes would itself exhaust a capped memory."""
     with open_regular(path) as fh:
-        data = fh.read(limit + 1)
+        size = os.fstat(fh.fileno()).st_size
+        if size > limit:
+            raise InputFileError(f"it is {size} bytes, more than the {limit} allowed for a "
+                                 f"{what}", str(path))
+        data = fh.read(size + 1)  # one more: a file that grew meanwhile is read on
+        while len(data) <= limit and (block := fh.read(min(1 << 20, limit + 1 - len(data)))):
+            data += block
     if len(data) > limit:
         raise InputFileError(f"it holds more than {limit} bytes, the limit for a {what}",
                              str(path))

@@ -34,6 +34,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -143,16 +144,17 @@ class GltfFile:
             raise SpecError(f"'{self.path}': buffer '{b.uri}' declares byteLength {size}; rigc "
                             f"reads buffers of at most {MAX_GLTF_BYTES} bytes", where)
         try:
-            with open_regular(target) as fh:
-                data = fh.read(size)
+            with open_regular(target) as fh:  # a short file is not read (read(n) allocates n)
+                data = fh.read(size) if os.fstat(fh.fileno()).st_size >= size else b""
         except FileNotFoundError:
             raise SpecError(f"'{self.path}': buffer file '{b.uri}' not found", where) from None
         except OSError as exc:
             raise SpecError(f"'{self.path}': cannot read buffer file '{b.uri}': "
                             f"{exc.strerror or exc}", where) from None
         if len(data) < size:
-            raise SpecError(f"'{self.path}': buffer file '{b.uri}' holds {len(data)} bytes, "
-                            f"fewer than its byteLength {size}", where)
+            raise SpecError(f"'{self.path}': buffer file '{b.uri}' holds "
+                            f"{target.stat().st_size} bytes, fewer than its byteLength {size}",
+                            where)
         return data
 
     def accessor(self, i: int, what: str, vertex: bool = False) -> np.ndarray:
