@@ -44,7 +44,7 @@ from rigc.errors import SpecError
 from rigc.kernels import flesh
 from rigc.nodes.registry import Kind
 from rigc.ops.jiggle import JiggleOp
-from rigc.spec.base import Identifier, StrictModel, Vec3, _list_to_tuple
+from rigc.spec.base import Frame, Identifier, StrictModel, Vec3, _list_to_tuple
 from rigc.spec.schema import parse_frame_range
 
 Pair = Annotated[tuple[int, float], BeforeValidator(_list_to_tuple)]
@@ -80,7 +80,7 @@ class JiggleSpec(StrictModel):
     gravity: Vec3 | None = None
     maxDisplacement: float | list[Pair] | MapFile | None = None
     preserveVolume: bool = True
-    startFrame: float | None = None
+    startFrame: Frame | None = None
     substeps: int = Field(2, ge=1, le=64)
     envelope: float = 1.0
 

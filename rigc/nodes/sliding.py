@@ -41,7 +41,7 @@ from rigc.kernels import procedural
 from rigc.nodes.jiggle import VertexMap, _name, declare, region_weights, start_frame
 from rigc.nodes.registry import Kind
 from rigc.ops.sliding import BoneProxyOp, SlidingOp
-from rigc.spec.base import Identifier, StrictModel
+from rigc.spec.base import Frame, Identifier, StrictModel
 
 
 class BoneSurface(StrictModel):
@@ -64,7 +64,7 @@ class SlidingSpec(StrictModel):
     surface: BoneSurface | MeshSurface
     weights: VertexMap = 1.0
     relaxTime: float = Field(0.1, ge=0, le=1e6)
-    startFrame: float | None = None
+    startFrame: Frame | None = None
     substeps: int = Field(2, ge=1, le=64)
     envelope: float = 1.0
 

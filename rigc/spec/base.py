@@ -7,6 +7,8 @@ from typing import Annotated
 
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr
 
+from rigc.bounds import MAX_FRAMES
+
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -39,6 +41,7 @@ def _list_to_tuple(value):
 
 
 Vec3 = Annotated[tuple[float, float, float], BeforeValidator(_list_to_tuple)]
+Frame = Annotated[float, Field(ge=-MAX_FRAMES, le=MAX_FRAMES)]  # as frame ranges are bounded
 Vec2 = Annotated[tuple[float, float], BeforeValidator(_list_to_tuple)]
 Int2 = Annotated[tuple[int, int], BeforeValidator(_list_to_tuple)]
 PositiveInt = Annotated[int, Field(ge=1)]

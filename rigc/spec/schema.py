@@ -14,7 +14,7 @@ from pydantic import Field, ValidationError, create_model, field_validator
 
 from rigc.bounds import MAX_FRAMES  # frames in one range, and a frame's magnitude
 from rigc.errors import SpecError
-from rigc.spec.base import Identifier, StrictModel
+from rigc.spec.base import Frame, Identifier, StrictModel
 from rigc.spec.loader import Document
 
 _RANGE = re.compile(r"^\s*(-?\d+(?:\.\d*)?)\s*:\s*(-?\d+(?:\.\d*)?)\s*$")
@@ -36,7 +36,7 @@ def parse_frame_range(text: str) -> tuple[float, float]:
 
 
 class GoldenTests(StrictModel):
-    frames: list[float] = Field(min_length=1)
+    frames: list[Frame] = Field(min_length=1)
     atol: float = Field(1e-4, gt=0)
 
 
