@@ -65,6 +65,8 @@ def declare(item: MeshSpec, b: Builder) -> None:
     """Record the mesh; a procedural one's vertex count counts against a budget shared by
     all of them, checked here, before any is built (each may be legal alone, while a
     handful of them would exhaust memory building)."""
+    if item.grid is not None:
+        _check_grid(item, b)
     planned = _planned_vertices(item)
     total = planned + sum(r.extra.get("planned", 0) for r in b.meshes.values())
     if total > MAX_PROCEDURAL_VERTICES:
@@ -78,7 +80,7 @@ def declare(item: MeshSpec, b: Builder) -> None:
 def _planned_vertices(item: MeshSpec) -> int:
     """The vertex count rigc.kernels.procedural will build for `item` (0 for a file)."""
     if item.grid is not None:
-        return (max(item.grid.divisions[0], 0) + 1) * (max(item.grid.divisions[1], 0) + 1)
+        return (item.grid.divisions[0] + 1) * (item.grid.divisions[1] + 1)
     if item.tube is not None:
         t = item.tube
         return ((len(t.along) - 1) * t.ringsPerSegment + 1) * t.sides + (2 if t.caps else 0)
@@ -139,13 +141,18 @@ def _procedural(item: MeshSpec, b: Builder):
         c = item.capsule
         return procedural.capsule(c.radius, c.length, c.axis, c.rings, c.sides, center=c.center)
     g = item.grid
+    return procedural.grid(g.size, g.divisions, g.plane, g.center)
+
+
+def _check_grid(item: MeshSpec, b: Builder) -> None:
+    """A grid's own limits, before its vertices count against the shared budget."""
+    g = item.grid
     if min(g.divisions) < 1 or min(g.size) <= 0:
         raise SpecError("grid size must be positive and divisions at least 1",
                         b.mark(item, "grid"))
     if max(g.divisions) > MAX_GRID_DIVISIONS:
         raise SpecError(f"grid divisions are limited to {MAX_GRID_DIVISIONS} per side "
                         f"(got {list(g.divisions)})", b.mark(item, "grid", "divisions"))
-    return procedural.grid(g.size, g.divisions, g.plane, g.center)
 
 
 KINDS = [Kind(section="meshes", model=MeshSpec, declare=declare, lower=lower)]
