@@ -55,6 +55,7 @@ def load(path: str | Path, anim=None, cached: bool = False) -> Program:
         layer = animation_layer(anim) if isinstance(anim, (str, Path)) else anim
         return compile_file(path, extra_animation=layer)
     if path.suffix == PROGRAM_SUFFIX:
+        _check_program_file(path)
         return Program.load(path)  # imports only the node modules its ops come from
     if path.suffix not in (".yaml", ".yml"):
         raise SpecError(f"'{path}' is neither a spec (.yaml) nor a compiled program (.rigc)",
@@ -71,3 +72,15 @@ def load(path: str | Path, anim=None, cached: bool = False) -> Program:
     if cached:
         program_cache.store(path, program)
     return program
+
+
+def _check_program_file(path: Path) -> None:
+    """A compiled program must be a regular file: np.load would block on a FIFO."""
+    from rigc.regular_files import check_regular
+
+    try:
+        check_regular(path)
+    except FileNotFoundError:
+        return  # Program.load words it
+    except OSError as exc:
+        raise SpecError(f"cannot read '{path}': {exc.strerror or exc}", Mark(str(path))) from None

@@ -16,7 +16,6 @@ from __future__ import annotations
 import errno
 import os
 import stat
-from pathlib import Path
 from typing import BinaryIO
 
 _KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
@@ -74,9 +73,7 @@ def read_regular(path: str | os.PathLike[str], limit: int, what: str = "file") -
     return data
 
 
-def is_regular(path: str | os.PathLike[str]) -> bool:
-    """Whether `path` (symlinks followed) is a regular file; False if it cannot be stat'ed."""
-    try:
-        return stat.S_ISREG(Path(path).stat().st_mode)
-    except OSError:
-        return False
+def check_regular(path: str | os.PathLike[str]) -> None:
+    """Raise as open_regular would, for a reader that opens `path` itself (np.load)."""
+    with open_regular(path):
+        pass

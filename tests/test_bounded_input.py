@@ -63,10 +63,12 @@ def weights_spec(tmp_path: Path, name: str) -> Path:
 FIFO = "it is a FIFO (named pipe), not a regular file; rigc reads only regular files"
 
 
-def test_a_spec_that_is_a_fifo_is_refused_without_blocking(tmp_path):
-    spec = tmp_path / "pipe.yaml"
+@pytest.mark.parametrize("suffix", [".yaml", ".rigc"])
+def test_a_spec_or_program_that_is_a_fifo_is_refused_without_blocking(tmp_path, suffix):
+    spec = tmp_path / f"pipe{suffix}"
     os.mkfifo(spec)
-    refused(rigc_within(30, "build", spec, "-o", tmp_path / "out"), FIFO)
+    refused(rigc_within(30, "pose", spec, "--frame", 1, "-o", tmp_path / "out" / "a.obj"),
+            f"{spec}: error: cannot read '{spec}': " + FIFO)
     assert not (tmp_path / "out").exists()
 
 
