@@ -39,3 +39,23 @@ def rigc_within(seconds: float, *args, cwd=None, preexec_fn=None) -> subprocess.
                               preexec_fn=preexec_fn)
     except subprocess.TimeoutExpired:
         pytest.fail(f"rigc {' '.join(map(str, args[:2]))} still running after {seconds} s")
+
+
+def rigc_in_process(*args, cwd=None) -> tuple[int, str]:
+    """The CLI in-process (a second of imports saved per call): (exit code, stderr); a
+    traceback that escapes the CLI's guard fails the test."""
+    import os
+
+    from click.testing import CliRunner
+
+    from rigc.cli import main
+
+    old = os.getcwd()
+    os.chdir(cwd or ROOT)
+    try:
+        result = CliRunner().invoke(main, [str(a) for a in args])
+    finally:
+        os.chdir(old)
+    if result.exception is not None and not isinstance(result.exception, SystemExit):
+        raise result.exception
+    return result.exit_code, result.stderr

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from numpy.lib import format as npy
 
-from helpers import ROOT, rigc_within
+from helpers import ROOT, rigc_in_process, rigc_within
 from rigc.errors import SpecError
 
 HEADER = "rigc: 1\nname: bounded\n"
@@ -144,9 +144,9 @@ def test_a_bvh_claiming_more_frames_than_it_holds_fails(tmp_path):
                         "--anim", tmp_path / "short.bvh", "-o", tmp_path / "a.obj"),
             "claims 3 frames but holds 2 lines of motion")
     (tmp_path / "exact.bvh").write_text(BVH % 2)  # the control: the same file, honest
-    proc = rigc_within(60, "pose", ROOT / "specs" / "arm_fk.yaml", "--frame", 1,
-                       "--anim", tmp_path / "exact.bvh", "-o", tmp_path / "a.obj")
-    assert proc.returncode == 0, proc.stderr
+    code, err = rigc_in_process("pose", ROOT / "specs" / "arm_fk.yaml", "--frame", 1,
+                                "--anim", tmp_path / "exact.bvh", "-o", tmp_path / "a.obj")
+    assert code == 0, err
 
 
 def npy_bytes(shape: tuple[int, ...], payload: bytes) -> bytes:
@@ -291,11 +291,11 @@ def test_a_gltf_buffer_outside_its_folder_needs_allow_outside(tmp_path, exported
     src = gltf_with_buffer(tmp_path / "in", exported_gltf, "../elsewhere/arm.bin",
                            tmp_path / "elsewhere" / "arm.bin")
     out = tmp_path / "out" / "a.yaml"
-    refused(rigc_within(60, "import", src, "-o", out),
-            "buffer URI '../elsewhere/arm.bin' escapes the glTF's folder")
+    code, err = rigc_in_process("import", src, "-o", out)
+    assert code == 2 and "buffer URI '../elsewhere/arm.bin' escapes the glTF's folder" in err, err
     assert not out.exists()
-    proc = rigc_within(60, "import", src, "-o", out, "--allow-outside")
-    assert proc.returncode == 0, proc.stderr
+    code, err = rigc_in_process("import", src, "-o", out, "--allow-outside")
+    assert code == 0, err
     assert out.exists()
 
 
@@ -304,8 +304,8 @@ def test_a_gltf_image_outside_its_folder_is_refused(tmp_path, exported_gltf):
     src = tmp_path / "in" / "arm.gltf"
     src.parent.mkdir()
     src.write_text(json.dumps(doc))
-    refused(rigc_within(60, "import", src, "-o", tmp_path / "a.yaml"),
-            "image URI '../../etc/passwd' escapes the glTF's folder")
+    code, err = rigc_in_process("import", src, "-o", tmp_path / "a.yaml")
+    assert code == 2 and "image URI '../../etc/passwd' escapes the glTF's folder" in err, err
 
 
 def test_a_gltf_buffer_is_read_up_to_its_byte_length(tmp_path, exported_gltf):
@@ -316,8 +316,10 @@ def test_a_gltf_buffer_is_read_up_to_its_byte_length(tmp_path, exported_gltf):
                            extra=bytes(1 << 20))
     assert len(GltfFile(src).buffers[0]) == length
     (tmp_path / "in" / "arm.bin").write_bytes(bytes(length - 1))
-    refused(rigc_within(60, "import", src, "-o", tmp_path / "a.yaml"),
-            f"buffer file 'arm.bin' holds {length - 1} bytes, fewer than its byteLength {length}")
+    code, err = rigc_in_process("import", src, "-o", tmp_path / "a.yaml")
+    assert code == 2, err
+    assert f"buffer file 'arm.bin' holds {length - 1} bytes, fewer than its byteLength " \
+        f"{length}" in err, err
 
 
 def test_a_gltf_that_is_a_fifo_is_refused(tmp_path):

@@ -14,10 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
-
 from helpers import ROOT, rigc_within
-from rigc.cli import main
+from helpers import rigc_in_process as cli
 from rigc.errors import EvalError
 from rigc.evaluate.program import check_finite
 
@@ -44,21 +42,6 @@ deformers:
 tests:
   golden: {frames: [85, 89]}
 """
-
-
-def cli(*args, cwd: Path) -> tuple[int, str]:
-    """The CLI in-process (a second of imports saved per case); a traceback fails the test."""
-    import os
-
-    old = os.getcwd()
-    os.chdir(cwd)
-    try:
-        result = CliRunner().invoke(main, [str(a) for a in args])
-    finally:
-        os.chdir(old)
-    if result.exception is not None and not isinstance(result.exception, SystemExit):
-        raise result.exception
-    return result.exit_code, result.stderr
 
 
 @pytest.fixture
