@@ -72,6 +72,13 @@ def test_a_spec_or_program_that_is_a_fifo_is_refused_without_blocking(tmp_path, 
     assert not (tmp_path / "out").exists()
 
 
+def test_an_include_that_is_a_fifo_is_refused(tmp_path):
+    spec = folder_with(tmp_path, "include: [parts.yaml]\n")
+    os.mkfifo(spec.parent / "parts.yaml")
+    refused(rigc_within(30, "build", spec, "-o", tmp_path / "out"),
+            "cannot read", "parts.yaml': " + FIFO)
+
+
 def test_a_mesh_file_that_is_a_fifo_is_refused(tmp_path):
     spec = folder_with(tmp_path, "meshes:\n  - {name: m, file: pipe.obj}\n")
     os.mkfifo(spec.parent / "pipe.obj")

@@ -234,7 +234,7 @@ class _Expander:
         path = (self.root / rel).resolve()
         if self.root not in path.parents:
             raise SpecError(f"include '{rel}' escapes the spec's folder", item.mark)
-        if not path.is_file():
+        if not path.exists():  # a folder, FIFO or device: load_yaml_file says what it is
             raise SpecError(f"included file '{rel}' not found", item.mark)
         display = os.path.normpath(os.path.join(os.path.dirname(self.top.file), rel))
         return path, display
