@@ -26,3 +26,36 @@ def rigc(*args, cwd=None, check=False) -> subprocess.CompletedProcess:
     if check and proc.returncode != 0:
         raise AssertionError(proc.stderr)
     return proc
+
+
+def rigc_within(seconds: float, *args, cwd=None, preexec_fn=None) -> subprocess.CompletedProcess:
+    """`rigc` in a subprocess that must finish within `seconds` (a hang fails the test
+    instead of stalling the suite); `preexec_fn` e.g. caps the child's memory."""
+    import pytest
+
+    try:
+        return subprocess.run([sys.executable, "-m", "rigc.cli", *map(str, args)],
+                              capture_output=True, text=True, cwd=cwd or ROOT, timeout=seconds,
+                              preexec_fn=preexec_fn)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"rigc {' '.join(map(str, args[:2]))} still running after {seconds} s")
+
+
+def rigc_in_process(*args, cwd=None) -> tuple[int, str]:
+    """The CLI in-process (a second of imports saved per call): (exit code, stderr); a
+    traceback that escapes the CLI's guard fails the test."""
+    import os
+
+    from click.testing import CliRunner
+
+    from rigc.cli import main
+
+    old = os.getcwd()
+    os.chdir(cwd or ROOT)
+    try:
+        result = CliRunner().invoke(main, [str(a) for a in args])
+    finally:
+        os.chdir(old)
+    if result.exception is not None and not isinstance(result.exception, SystemExit):
+        raise result.exception
+    return result.exit_code, result.stderr
