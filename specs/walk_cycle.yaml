@@ -1,7 +1,10 @@
 # Walk-cycle basics (scenario 8): a pelvis with two legs built hip -> ankle,
 # X down the bone. 25 keyed frames, frame 25 repeating frame 1, so the cycle's
 # period is 24 frames; cycle infinity repeats it forever, and the forward
-# travel uses cycle-with-offset so the character keeps walking.
+# travel uses cycle-with-offset so the character keeps walking. `tangents:
+# cyclic` gives the loop key (frame 1 = frame 25) the slope the repeating
+# curve has there, so the body keeps its speed through the loop point
+# instead of stopping at it (auto tangents' flat ends).
 rigc: 1
 name: walk_cycle
 units: cm
@@ -31,14 +34,15 @@ animation:
   # body up-down: down after each contact (4, 16), up at passing (7, 19)
   pelvis.translateY:
     keys: [[1, 90], [4, 88.5], [7, 92], [10, 90.5], [13, 90], [16, 88.5], [19, 92], [22, 90.5], [25, 90]]
+    tangents: cyclic
     infinity: cycle
   # forward travel: 140 cm per cycle, accumulating
   pelvis.translateZ: {keys: [[1, 0], [25, 140]], tangents: linear, infinity: cycleOffset}
   # legs swing about the hip (local Y is world X here; negative swings forward, +Z)
-  hip_L.rotateY: {keys: [[1, -25], [13, 25], [25, -25]], infinity: cycle}
-  hip_R.rotateY: {keys: [[1, 25], [13, -25], [25, 25]], infinity: cycle}
-  knee_L.rotateY: {keys: [[1, 5], [7, 10], [13, 20], [19, 60], [25, 5]], infinity: cycle}
-  knee_R.rotateY: {keys: [[1, 20], [7, 60], [13, 5], [19, 10], [25, 20]], infinity: cycle}
+  hip_L.rotateY: {keys: [[1, -25], [13, 25], [25, -25]], tangents: cyclic, infinity: cycle}
+  hip_R.rotateY: {keys: [[1, 25], [13, -25], [25, 25]], tangents: cyclic, infinity: cycle}
+  knee_L.rotateY: {keys: [[1, 5], [7, 10], [13, 20], [19, 60], [25, 5]], tangents: cyclic, infinity: cycle}
+  knee_R.rotateY: {keys: [[1, 20], [7, 60], [13, 5], [19, 10], [25, 20]], tangents: cyclic, infinity: cycle}
 
 tests:
   golden: {frames: [-11, 1, 4, 7, 10, 13, 16, 19, 22, 25, 31.5, 37, 49, 73, 100], atol: 1.0e-4}

@@ -19,6 +19,16 @@ Conventions:
           neighbour, else the Fritsch-Carlson weighted harmonic mean of the
           two secants (as in PCHIP), which keeps every segment monotone; end
           keys are flat, as Maya's auto tangents.
+- Cyclic tangents (opt-in, `cyclic=True`, needs cycle or cycleOffset
+  infinity on a side): the first and last keys are one loop key, so both get
+  the slope their rule gives with the neighbours across the loop: the
+  secant on their left is the last segment's, (v[-1]-v[-2])/(t[-1]-t[-2]),
+  and on their right the first segment's, (v[1]-v[0])/(t[1]-t[0]). That is
+  the curve continued by its infinity (cycleOffset's offset cancels in a
+  secant; a cycle whose end values differ jumps anyway), so the in-slope at
+  the last key equals the out-slope at the first and the loop point is C1.
+  linear then takes these secants as in/out, spline their time-weighted
+  mean (Catmull-Rom across the loop), auto their Fritsch-Carlson mean.
 - Infinity (outside [times[0], times[-1]]): constant holds the end value;
   linear continues with the end key's outer slope (first key's in-slope,
   last key's out-slope); cycle repeats the keyed range (period
@@ -40,6 +50,7 @@ from rigc.errors import EvalError, SpecError
 TANGENTS = ("linear", "step", "flat", "spline", "auto")
 INFINITIES = ("constant", "linear", "cycle", "cycleOffset", "oscillate")
 
+_LOOPING = ("cycle", "cycleOffset")  # infinities under which the ends meet
 _ARRAY_FIELDS = ("times", "values", "in_slopes", "out_slopes", "step")
 
 
@@ -65,8 +76,12 @@ def build_curve(
     tangents: str | Sequence[str],
     pre_infinity: str = "constant",
     post_infinity: str = "constant",
+    cyclic: bool = False,
 ) -> Curve:
-    """Validate keys and resolve every key's slopes; raises SpecError on bad input."""
+    """Validate keys and resolve every key's slopes; raises SpecError on bad input.
+
+    `cyclic` computes the end keys' slopes across the loop (module docstring).
+    """
     t = _float_keys(times, "key times")
     v = _float_keys(values, "key values")
     if t.shape != v.shape:
@@ -76,7 +91,10 @@ def build_curve(
     kinds = _tangent_kinds(tangents, t.size)
     _check_infinity(pre_infinity, "pre")
     _check_infinity(post_infinity, "post")
-    in_s, out_s = _slopes(t, v, kinds)
+    if cyclic and not {pre_infinity, post_infinity} & set(_LOOPING):
+        raise SpecError("cyclic tangents need cycle or cycleOffset infinity "
+                        f"(this curve has {pre_infinity} before and {post_infinity} after)")
+    in_s, out_s = _slopes(t, v, kinds, cyclic)
     step = kinds == TANGENTS.index("step")
     return _freeze(t, v, in_s, out_s, step, pre_infinity, post_infinity)
 
@@ -198,8 +216,10 @@ def _tangent_kinds(tangents: str | Sequence[str], k: int) -> np.ndarray:
     return np.array([TANGENTS.index(n) for n in names], dtype=np.int64)
 
 
-def _slopes(t: np.ndarray, v: np.ndarray, kinds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(in_slopes, out_slopes) per key from its tangent type."""
+def _slopes(
+    t: np.ndarray, v: np.ndarray, kinds: np.ndarray, cyclic: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """(in_slopes, out_slopes) per key from its tangent type; (K,) each."""
     k = t.size
     if k == 1:
         return np.zeros(1), np.zeros(1)
@@ -213,6 +233,13 @@ def _slopes(t: np.ndarray, v: np.ndarray, kinds: np.ndarray) -> tuple[np.ndarray
         spline[1:-1] = (v[2:] - v[:-2]) / (t[2:] - t[:-2])
         auto = np.zeros(k)
         auto[1:-1] = _fritsch_carlson(d[:-1], d[1:], h[:-1], h[1:])
+        if cyclic:
+            # The loop key: left secant/interval the last segment's, right the first's.
+            dl, dr, hl, hr = d[-1:], d[:1], h[-1:], h[:1]
+            lin_in[[0, -1]] = dl[0]
+            lin_out[[0, -1]] = dr[0]
+            spline[[0, -1]] = ((hl * dl + hr * dr) / (hl + hr))[0]
+            auto[[0, -1]] = _fritsch_carlson(dl, dr, hl, hr)[0]
     zero = np.zeros(k)
     # Order follows TANGENTS: linear, step, flat, spline, auto.
     in_s = np.choose(kinds, [lin_in, zero, zero, spline, auto])

@@ -2,6 +2,8 @@
 
 Keys are (frame, value) or (frame, value, tangent); angles in degrees, as
 every rotation in a spec. Curves become base values of their attributes.
+`tangents: cyclic` is auto tangents whose end keys see across the loop
+(`cyclicTangents: true` does that for any tangent rule; see rigc.kernels.curve).
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ Key = Annotated[tuple[float, float] | tuple[float, float, Tangent], BeforeValida
 
 class CurveSpec(StrictModel):
     keys: list[Key] = Field(min_length=1)
-    tangents: Tangent = "auto"
+    tangents: Tangent | Literal["cyclic"] = "auto"  # cyclic: auto, ends across the loop
+    cyclicTangents: bool = False
     infinity: Infinity | None = None  # shorthand for both pre and post
     preInfinity: Infinity = "constant"
     postInfinity: Infinity = "constant"
@@ -35,11 +38,13 @@ def curve_from_spec(c: CurveSpec, mark):
     """Build the kernel curve, relocating its errors to the spec."""
     times = [k[0] for k in c.keys]
     values = [k[1] for k in c.keys]
-    tangents = [k[2] if len(k) == 3 else c.tangents for k in c.keys]
+    rule = "auto" if c.tangents == "cyclic" else c.tangents
+    tangents = [k[2] if len(k) == 3 else rule for k in c.keys]
     pre = c.infinity or c.preInfinity
     post = c.infinity or c.postInfinity
+    cyclic = c.cyclicTangents or c.tangents == "cyclic"
     try:
-        return build_curve(times, values, tangents, pre, post)
+        return build_curve(times, values, tangents, pre, post, cyclic)
     except SpecError as exc:
         raise SpecError(exc.message, mark) from None
 
