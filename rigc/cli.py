@@ -313,5 +313,9 @@ from rigc.commands.interchange import COMMANDS  # noqa: E402  (export, import, g
 for _command in COMMANDS:
     main.add_command(_command)
 
+from rigc.commands.weights import weights as _weights  # noqa: E402
+
+main.add_command(_weights)
+
 if __name__ == "__main__":
     main()

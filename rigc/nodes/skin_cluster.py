@@ -28,7 +28,8 @@ Matrix4 = Annotated[tuple[Row4, Row4, Row4, Row4], BeforeValidator(_list_to_tupl
 
 
 class WeightsFile(StrictModel):
-    """An npz with `weights`: dense (V, influences) in the order of `influences`."""
+    """An npz with `weights`: dense (V, influences) in the order of `influences`; or a
+    Maya deformerWeights .xml (rigc.io.deformer_weights) whose sources name influences."""
 
     file: str
 
@@ -181,6 +182,8 @@ def _dense_weights(item: SkinClusterSpec, b: Builder, mesh, infl: list[str]) -> 
             raise SpecError("two consecutive chain joints are at the same place", mark)
         return wk.chain_weights_columns(points, chain, [infl.index(n) for n in w.along],
                                         len(infl))
+    if isinstance(w, WeightsFile) and w.file.lower().endswith(".xml"):
+        return _xml_weights(item, b, len(points), infl)
     if isinstance(w, WeightsFile):
         from rigc.io.npzdata import read_npz
 
@@ -207,6 +210,30 @@ def _dense_weights(item: SkinClusterSpec, b: Builder, mesh, infl: list[str]) -> 
                                 f"{len(points)} vertices", b.mark(item, "weights", name, k))
             dense[vertex, col] = weight
     _check_values(dense, mark)
+    return dense
+
+
+def _xml_weights(item: SkinClusterSpec, b: Builder, count: int, infl: list[str]) -> np.ndarray:
+    """(V, influences) from a deformerWeights file; its influences absent from it weigh 0."""
+    import difflib
+
+    from rigc.io.deformer_weights import read_xml
+
+    name = item.weights.file
+    mark = b.mark(item, "weights", "file")
+    data = read_xml(b.resolve_file(name, mark), str(b.base_dir / name), mark)
+    if data.vertex_count != count:
+        raise SpecError(f"'{name}' holds weights for {data.vertex_count} vertices; mesh "
+                        f"'{item.mesh}' of skin cluster '{_name(item)}' has {count}",
+                        data.count_mark)
+    dense = np.zeros((count, len(infl)))
+    for j, source in enumerate(data.influences):
+        if source not in infl:
+            close = difflib.get_close_matches(source, infl, n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise SpecError(f"'{name}' weights '{source}', which is not an influence of skin "
+                            f"cluster '{_name(item)}'{hint}", data.marks[source])
+        dense[:, infl.index(source)] = data.weights[:, j]
     return dense
 
 

@@ -40,6 +40,16 @@ class SkinClusterOp(Op):
         else:
             env[self.outputs[0]] = points + envelope[:, None, None] * (out - points)
 
+    def influence_slots(self) -> tuple[str, ...]:
+        """The world-matrix slot of each influence, in influence order (J,)."""
+        return tuple(self.inputs[2:2 + len(self.bind_inverse)])
+
+    def dense_weights(self) -> np.ndarray:
+        """(V, J) float64: the weights skinning uses (top-K, rows summing to 1), dense."""
+        dense = np.zeros((len(self.index), len(self.bind_inverse)))
+        np.put_along_axis(dense, self.index, self.weight, axis=1)
+        return dense
+
     def _bind_inverse(self, env) -> np.ndarray:
         """(J,4,4) static inverse binds, or (F,J,4,4) with the dynamic ones from their slots."""
         if self.dynamic_bind is None:
