@@ -11,10 +11,13 @@ fps: 24
 frames: "1:48"
 
 joints:
-  - {name: hip, translate: [10, 95, 0], jointOrient: [-90, -3.814075, -90]}
-  - {name: knee, parent: hip, translate: [45.099889, 0, 0], jointOrient: [0, 0, 7.899692]}
-  - {name: ankle, parent: knee, translate: [42.107007, 0, 0], jointOrient: [0, 0, -67.520566]}
-  - {name: ball, parent: ankle, translate: [13.416408, 0, 0]}
+  # placed in world space and oriented like Maya's Orient Joint: X at the child,
+  # Z (the knee's bend axis) towards world +X; the ball, an end joint, takes
+  # the ankle's orientation
+  - {name: hip, position: [10, 95, 0], orient: {aim: x, up: z, worldUp: [1, 0, 0]}}
+  - {name: knee, parent: hip, position: [10, 50, 3]}
+  - {name: ankle, parent: knee, position: [10, 8, 0]}
+  - {name: ball, parent: ankle, position: [10, 2, 12]}
 
 transforms:
   - {name: knee_pole, type: locator, translate: [10, 50, 40]}

@@ -29,31 +29,35 @@ joints:
   - {name: spine_1, translate: [0, 120, 0]}
   - {name: spine_2, parent: spine_1, translate: [0, 20, 0]}
   - {name: neck, parent: spine_2, translate: [0, 15, 0]}
-  # clavicle: X along the bone, Y towards the pole
-  - {name: clav, parent: spine_2, translate: [2, 6, 4], jointOrient: [-6.846861, 19.249975, 12.094757]}
-  - {name: clav_end, parent: clav, translate: [15.165751, 0, 0]}
+  # clavicle: X along the bone (to clav_end, at the shoulder), Y towards the
+  # pole; its copies aim at clav_end too
+  - {name: clav, parent: spine_2, translate: [2, 6, 4], orient: {aim: x, up: y, upObject: clav_pole}}
+  - {name: clav_end, parent: clav, position: [16, 149, -1]}
   - {name: scapula, parent: clav}
-  - {name: clav_rest, parent: spine_2, translate: [2, 6, 4], jointOrient: [-6.846861, 19.249975, 12.094757]}
-  - {name: clav_half, parent: spine_2, translate: [2, 6, 4], jointOrient: [-6.846861, 19.249975, 12.094757]}
+  - {name: clav_rest, parent: spine_2, translate: [2, 6, 4],
+     orient: {aim: x, up: y, upObject: clav_pole, aimAt: clav_end}}
+  - {name: clav_half, parent: spine_2, translate: [2, 6, 4],
+     orient: {aim: x, up: y, upObject: clav_pole, aimAt: clav_end}}
   # the arm (T pose), its rest copy and its half-twist copy
   - {name: arm, parent: spine_2, translate: [16, 9, -1]}
   - {name: elbow, parent: arm, translate: [28, 0, 0]}
   - {name: wrist, parent: elbow, translate: [25, 0, 0]}
   - {name: arm_rest, parent: spine_2, translate: [16, 9, -1]}
   - {name: arm_half, parent: spine_2, translate: [16, 9, -1]}
-  # the spline chain: X axes point back along the chain, towards the neck
-  - {name: sh_1, parent: spine_2, translate: [3, 6, 2], jointOrient: [-180, -10.527804, -164.168313]}
-  - {name: sh_2, parent: sh_1, translate: [-3.590337, 0, 0], jointOrient: [-0.633493, -1.810784, 3.429254]}
-  - {name: sh_3, parent: sh_2, translate: [-3.590618, 0, 0], jointOrient: [-0.440818, -1.536884, 2.893469]}
-  - {name: sh_4, parent: sh_3, translate: [-3.591275, 0, 0], jointOrient: [-0.301156, -1.307404, 2.407696]}
-  - {name: sh_5, parent: sh_4, translate: [-3.589447, 0, 0], jointOrient: [-0.211067, -1.135617, 2.069131]}
-  - {name: sh_6, parent: sh_5, translate: [-3.590424, 0, 0], jointOrient: [-0.144967, -0.974542, 1.766936]}
-  - {name: sh_7, parent: sh_6, translate: [-3.591096, 0, 0], jointOrient: [-0.100804, -0.877423, 1.551916]}
-  - {name: sh_8, parent: sh_7, translate: [-3.590865, 0, 0], jointOrient: [-0.067326, -0.764951, 1.357421]}
-  - {name: sh_9, parent: sh_8, translate: [-3.589395, 0, 0], jointOrient: [-0.043935, -0.671122, 1.212806]}
-  - {name: sh_10, parent: sh_9, translate: [-3.591563, 0, 0], jointOrient: [-0.026196, -0.606079, 1.069084]}
-  - {name: sh_11, parent: sh_10, translate: [-3.591559, 0, 0], jointOrient: [-0.013589, -0.542119, 0.976137]}
-  - {name: sh_12, parent: sh_11, translate: [-3.588911, 0, 0]}
+  # the spline chain, placed in world space: X axes point back along the
+  # chain, towards the neck (aim -x), Z towards world -Z
+  - {name: sh_1, parent: spine_2, position: [3, 146, 2], orient: {aim: -x, up: z, worldUp: [0, 0, -1]}}
+  - {name: sh_2, parent: sh_1, position: [6.396, 146.963, 1.344]}
+  - {name: sh_3, parent: sh_2, position: [9.863, 147.723, 0.801]}
+  - {name: sh_4, parent: sh_3, position: [13.378, 148.308, 0.354]}
+  - {name: sh_5, parent: sh_4, position: [16.922, 148.745, -0.011]}
+  - {name: sh_6, parent: sh_5, position: [20.487, 149.054, -0.305]}
+  - {name: sh_7, parent: sh_6, position: [24.065, 149.253, -0.538]}
+  - {name: sh_8, parent: sh_7, position: [27.65, 149.355, -0.716]}
+  - {name: sh_9, parent: sh_8, position: [31.237, 149.372, -0.846]}
+  - {name: sh_10, parent: sh_9, position: [34.827, 149.313, -0.934]}
+  - {name: sh_11, parent: sh_10, position: [38.416, 149.187, -0.984]}
+  - {name: sh_12, parent: sh_11, position: [42, 149, -1]}
 
 transforms:
   - {name: clav_pole, type: locator, parent: spine_2, translate: [4, 18, 1]}

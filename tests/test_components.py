@@ -457,6 +457,10 @@ def test_mirror_refusals_are_located(tmp_path):
     top.write_text(top.read_text().replace(", {name: centre}", "").replace(
         "joints:", 'meshes: [{name: "m${suffix}", file: m.obj}]\n      joints:'))
     assert "a mesh file cannot be mirrored yet" in error(top).message
+    top.write_text(top.read_text().replace('meshes: [{name: "m${suffix}", file: m.obj}]\n', "")
+                   .replace('{name: "j${suffix}"}', '{name: "j${suffix}", position: [1, 0, 0]}'))
+    e = error(top)
+    assert e.message.startswith("cannot mirror joint 'j_R': position is not mirrored yet")
 
 
 # -- --expand ---------------------------------------------------------------------

@@ -109,11 +109,17 @@ def test_rest_frame_is_the_rest_pose(poses):
     """Frame 1 has every key at its static value: the IK keeps the modelled pose."""
     rest = poses[1]
     pts = np.stack([rest[n][:3, 3] for n in CHAIN])
-    np.testing.assert_allclose(pts[0], [3, 146, 2], atol=1e-9)
+    np.testing.assert_allclose(pts, [[3, 146, 2], [6.396, 146.963, 1.344],
+                                     [9.863, 147.723, 0.801], [13.378, 148.308, 0.354],
+                                     [16.922, 148.745, -0.011], [20.487, 149.054, -0.305],
+                                     [24.065, 149.253, -0.538], [27.65, 149.355, -0.716],
+                                     [31.237, 149.372, -0.846], [34.827, 149.313, -0.934],
+                                     [38.416, 149.187, -0.984], [42, 149, -1]], atol=1e-9)
+    # the bone lengths the spec used to type as translates (six decimals, so 1e-6)
     bones = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     np.testing.assert_allclose(bones, [3.590337, 3.590618, 3.591275, 3.589447, 3.590424,
                                        3.591096, 3.590865, 3.589395, 3.591563, 3.591559,
-                                       3.588911], atol=1e-9)
+                                       3.588911], atol=1e-6)
     # the clavicle lies along [2, 146, 4] -> [16, 149, -1] (the arm's rest position)
     np.testing.assert_allclose(rest["clav_end"][:3, 3], [16, 149, -1], atol=1e-5)
 
@@ -168,9 +174,13 @@ def test_clavicle_aims_at_its_handle_with_y_towards_the_pole(poses, frame):
 
 @pytest.mark.parametrize("frame", FRAMES + GOLDEN)
 def test_scapula_counter_rotates(poses, frame):
-    """scapula.rotateY = clav_half.rotateY * -2 (clav_half has the clavicle's joint orient)."""
-    pose = poses[frame]
-    jo = Rotation.from_euler("xyz", [-6.846861, 19.249975, 12.094757], degrees=True).as_matrix()
+    """scapula.rotateY = clav_half.rotateY * -2 (clav_half has the clavicle's joint orient:
+    X at clav_end, Y towards the pole, under the world-aligned spine_2)."""
+    pose, rest = poses[frame], poses[1]
+    start = rest["clav"][:3, 3]
+    x = unit(rest["clav_end"][:3, 3] - start)
+    y = unit(perp(rest["clav_pole"][:3, 3] - start, x))
+    jo = np.column_stack([x, y, np.cross(x, y)])
     half = jo.T @ local(pose, "clav_half", "spine_2")
     half_ry = np.degrees(np.arctan2(half[0, 2], half[0, 0]))
     scap = local(pose, "scapula", "clav")

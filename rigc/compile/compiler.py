@@ -15,6 +15,7 @@ from rigc.compile.sources import AttributeSourcesOp
 from rigc.errors import SpecError
 from rigc.evaluate.program import AttributeInfo, MeshOutput, Program, spec_hash_of
 from rigc.kernels.curve import curve_to_arrays
+from rigc.nodes.joint_orient import place_and_orient
 from rigc.spec.components import expand_document
 from rigc.spec.loader import collector_paused, load_yaml_file
 from rigc.spec.schema import parse_frame_range, validate
@@ -65,6 +66,7 @@ def _compile(path: Path, extra_animation=None) -> Program:
 
     run("declare")
     order = resolve_hierarchy(b)
+    place_and_orient(b, order)  # joints' position: and orient: (rigc.nodes.joint_orient)
     run("drive")
     if extra_animation is not None:
         from rigc.nodes.animation import apply_layer

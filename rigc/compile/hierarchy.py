@@ -91,6 +91,12 @@ def refresh_rest_world(b: Builder, name: str) -> None:
     _rest_world(b, subtree)
 
 
+def update_rest_world(b: Builder, names: list[str]) -> None:
+    """Recompute the rest world matrices of `names` (parents first) from their static
+    channels; every other node keeps its own (joint placement changes one node at a time)."""
+    _rest_world(b, names)
+
+
 def _rest_world(b: Builder, order: list[str]) -> None:
     """Rest-pose world matrices from static values (bind pose, procedural meshes).
 

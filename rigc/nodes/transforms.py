@@ -4,13 +4,15 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.compile.hierarchy import transform_attrs
 from rigc.errors import SpecError
 from rigc.nodes.registry import Kind
 from rigc.spec.base import ROTATE_ORDERS, Identifier, StrictModel, Vec3
+
+Axis = Literal["x", "y", "z", "-x", "-y", "-z"]
 
 RotateOrder = Literal[ROTATE_ORDERS]  # type: ignore[valid-type]
 
@@ -37,9 +39,31 @@ class TransformBase(StrictModel):
     attributes: list[CustomAttribute] = Field(default_factory=list)
 
 
+class OrientSpec(StrictModel):
+    """Compute jointOrient like Maya's Orient Joint (rigc.nodes.joint_orient)."""
+
+    aim: Axis = "x"  # points at the first child joint (or aimAt)
+    up: Axis = "y"  # points along the world up, made perpendicular to the aim
+    worldUp: Vec3 = (0.0, 1.0, 0.0)
+    upObject: Identifier | None = None  # up: from the joint towards this node instead
+    aimAt: Identifier | None = None  # aim at this node instead of the first child joint
+
+    @model_validator(mode="after")
+    def _axes(self):
+        if self.aim[-1] == self.up[-1]:
+            raise ValueError(f"aim '{self.aim}' and up '{self.up}' must be different axes")
+        if self.upObject is not None and "worldUp" in self.model_fields_set:
+            raise ValueError("give worldUp or upObject, not both")
+        if not any(self.worldUp):
+            raise ValueError("worldUp must not be [0, 0, 0]")
+        return self
+
+
 class JointSpec(TransformBase):
     jointOrient: Vec3 = (0.0, 0.0, 0.0)
     segmentScaleCompensate: bool = True
+    position: Vec3 | None = None  # world rest position instead of translate
+    orient: OrientSpec | Literal[False] | None = None  # also orients the joints below
 
 
 class TransformSpec(TransformBase):
@@ -77,6 +101,21 @@ def declare_joint(item: JointSpec, b: Builder) -> None:
     _declare(item, b, "joint", {"translate": item.translate, "rotate": item.rotate,
                                 "scale": item.scale, "rotateAxis": item.rotateAxis,
                                 "jointOrient": item.jointOrient})
+    given = item.model_fields_set
+    if "jointOrient" in given:
+        b.nodes[item.name].extra_marks["jointOrient"] = b.mark(item, "jointOrient")
+    if item.position is not None:
+        if "translate" in given:
+            raise SpecError(f"joint '{item.name}' gives both translate and position; "
+                            "position places it in world space, so give one",
+                            b.mark(item, "position"))
+        b.state.setdefault("joint:position", {})[item.name] = (item.position,
+                                                               b.mark(item, "position"))
+    if item.orient is not None:
+        if item.orient is not False and "jointOrient" in given:
+            raise SpecError(f"joint '{item.name}' gives both jointOrient and orient; orient "
+                            "computes the jointOrient, so give one", b.mark(item, "orient"))
+        b.state.setdefault("joint:orient", {})[item.name] = (item.orient, b.mark(item, "orient"))
 
 
 def declare_transform(item: TransformSpec, b: Builder) -> None:

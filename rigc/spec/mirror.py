@@ -33,7 +33,8 @@ rest pose; M̂ for a parent on the mirror plane, symmetric about it):
 * animation, driven keys: same values, except translate channels (negated
   under a mirrored parent, G's diagonal for roots), the channels above for
   root transforms and IK twist; per-vertex data (weight lists and files,
-  jiggle maps) and mesh files cannot be mirrored yet (a located error);
+  jiggle maps), mesh files and joints' position/orient cannot be mirrored
+  yet (a located error);
 * names: every identifier and `node.attr` address (not file names or
   descriptions) and all expression text get the replace pairs (substring
   replacement, longest first, like Maya's search/replace). Expressions are
@@ -312,6 +313,11 @@ def _joints(m: _Mirror, section: Node) -> None:
         info = m.nodes.get(_text(item.get("name")))
         if info is None:
             continue
+        for key in ("position", "orient"):
+            if item.get(key) is not None:
+                raise SpecError(f"cannot mirror joint '{_text(item.get('name'))}': {key} is not "
+                                "mirrored yet (give it translate and jointOrient, or "
+                                "instantiate each side)", item.value[key].mark)
         _translate(m, info)
         if info.child:
             continue
