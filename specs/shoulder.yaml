@@ -89,7 +89,7 @@ expressions: |
 meshes:
   - name: shoulder_skin
     tube:
-      along: [sh_1, sh_2, sh_3, sh_4, sh_5, sh_6, sh_7, sh_8, sh_9, sh_10, sh_11, sh_12, elbow, wrist]
+      along: [sh_*, elbow, wrist]
       radius: [3, 3.5, 4.2, 5, 5.6, 6, 6, 5.8, 5.5, 5.2, 4.9, 4.6, 4.4, 3.2]
       ringsPerSegment: 3
       sides: 16
@@ -97,10 +97,10 @@ meshes:
     capsule: {radius: 2.5, length: 8, axis: y, center: [9, 143, -7], rings: 4, sides: 10}
 
 deformers:
-  - type: skinCluster
+  - type: skinCluster  # sh_* is the spline chain, sh_1 ... sh_12 in spec order
     mesh: shoulder_skin
-    influences: [sh_1, sh_2, sh_3, sh_4, sh_5, sh_6, sh_7, sh_8, sh_9, sh_10, sh_11, sh_12, elbow, wrist]
-    weights: {along: [sh_1, sh_2, sh_3, sh_4, sh_5, sh_6, sh_7, sh_8, sh_9, sh_10, sh_11, sh_12, elbow, wrist]}
+    influences: [sh_*, elbow, wrist]
+    weights: {along: [sh_*, elbow, wrist]}
   - type: skinCluster
     mesh: scapula_plate
     influences: [scapula]

@@ -15,6 +15,7 @@ ops. The rule for who may write an attribute lives here:
 from __future__ import annotations
 
 import difflib
+import fnmatch
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -110,6 +111,29 @@ class Builder:
         if transform and not info.is_transform:
             raise SpecError(f"'{name}' is a {info.kind}, not a transform", mark)
         return info
+
+    def expand_names(self, names, mark_of, what: str = "transform node") -> list[tuple[str, Mark]]:
+        """(name, mark) per entry of a list of names where entries with wildcards (fnmatch,
+        case-sensitive: `arm_*`, `twist_?`, `sh_[1-3]`) become the transform nodes they
+        match, in the order the spec declares them. A name given plainly is not added
+        again by a pattern, nor is one an earlier pattern matched; a pattern that matches
+        nothing is an error at its mark. Plain names are returned unchecked."""
+        plain = {n for n in names if not any(c in n for c in "*?[")}
+        out: list[tuple[str, Mark]] = []
+        taken: set[str] = set()
+        for i, name in enumerate(names):
+            if name in plain:
+                out.append((name, mark_of(i)))
+                continue
+            matched = [n for n, info in self.nodes.items() if info.is_transform
+                       and fnmatch.fnmatchcase(n, name)]
+            if not matched:
+                raise SpecError(f"pattern '{name}' matches no {what} (names are "
+                                "case-sensitive)", mark_of(i))
+            found = [n for n in matched if n not in plain and n not in taken]
+            taken.update(found)
+            out += [(n, mark_of(i)) for n in found]
+        return out
 
     def attr(self, node: str, attr: str, mark: Mark) -> str:
         """Resolve `node.attr` (long name or short alias) to its slot."""

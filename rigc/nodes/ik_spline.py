@@ -57,11 +57,11 @@ from rigc.nodes.ik_chain import (HandleSpec, chain_fields, claim_chain, declare_
 from rigc.nodes.registry import Kind
 from rigc.nodes.skin_cluster import AutoWeights, ChainWeights, InlineWeights
 from rigc.ops.ik_spline import SplineIkOp
-from rigc.spec.base import Identifier, StrictModel, Vec3
+from rigc.spec.base import Identifier, NamePattern, StrictModel, Vec3
 
 
 class CurveSkin(StrictModel):
-    influences: list[Identifier] = Field(min_length=1)
+    influences: list[NamePattern] = Field(min_length=1)  # names or wildcards
     weights: Literal["auto"] | AutoWeights | ChainWeights | InlineWeights = "auto"
     maxInfluences: int = Field(4, ge=1, le=16)
 
@@ -109,9 +109,11 @@ def drive(item: SplineSpec, b: Builder) -> None:
 
 
 def _nodes(b: Builder, item: SplineSpec, path: tuple, names: list[str], what: str) -> list[str]:
-    for i, name in enumerate(names):
-        b.node(name, b.mark(item, "curve", *path, i), transform=True, what=what)
-    return list(names)
+    """The nodes named (wildcards expanded), each checked to be a transform."""
+    found = b.expand_names(names, lambda i: b.mark(item, "curve", *path, i), what)
+    for name, mark in found:
+        b.node(name, mark, transform=True, what=what)
+    return [name for name, _ in found]
 
 
 def _rest_curve(item: SplineSpec, b: Builder, chain: list[str]):

@@ -11,7 +11,7 @@ from rigc.compile.builder import Builder, MeshRecord
 from rigc.errors import SpecError
 from rigc.nodes.registry import Kind
 from rigc.ops.meshes import MeshSourceOp
-from rigc.spec.base import Identifier, Int2, StrictModel, Vec2, Vec3
+from rigc.spec.base import Identifier, Int2, NamePattern, StrictModel, Vec2, Vec3
 
 
 MAX_GRID_DIVISIONS = 4096  # 16.8 M vertices: beyond that a procedural grid is a typo
@@ -20,8 +20,8 @@ MAX_GRID_DIVISIONS = 4096  # 16.8 M vertices: beyond that a procedural grid is a
 class TubeSource(StrictModel):
     """A tube along a joint chain, at the chain's rest pose."""
 
-    along: list[Identifier] = Field(min_length=2)
-    radius: float | list[float] = 1.0  # one value, or one per joint of `along`
+    along: list[NamePattern] = Field(min_length=1)  # names or wildcards (sh_*); 2+ joints
+    radius: float | list[float] = 1.0  # one value, or one per joint of `along` (expanded)
     ringsPerSegment: int = Field(8, ge=1, le=256)
     sides: int = Field(12, ge=3, le=256)
     caps: bool = False
@@ -96,13 +96,17 @@ def _procedural(item: MeshSpec, b: Builder):
     if item.tube is not None:
         tube = item.tube
         pts = []
-        for i, joint in enumerate(tube.along):
-            b.node(joint, b.mark(item, "tube", "along", i), transform=True, what="joint")
+        along = b.expand_names(tube.along, lambda i: b.mark(item, "tube", "along", i), "joint")
+        if len(along) < 2:
+            raise SpecError(f"a tube runs along at least 2 joints; 'along' names {len(along)}",
+                            b.mark(item, "tube", "along"))
+        for joint, mark in along:
+            b.node(joint, mark, transform=True, what="joint")
             pts.append(b.rest_world[joint][:3, 3])
         radius = tube.radius
         if isinstance(radius, list):
-            if len(radius) != len(tube.along):
-                raise SpecError(f"tube radius has {len(radius)} values for {len(tube.along)} "
+            if len(radius) != len(along):
+                raise SpecError(f"tube radius has {len(radius)} values for {len(along)} "
                                 "joints", b.mark(item, "tube", "radius"))
             if min(radius) <= 0:
                 raise SpecError("tube radii must be positive", b.mark(item, "tube", "radius"))

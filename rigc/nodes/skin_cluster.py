@@ -20,7 +20,7 @@ from rigc.errors import SpecError
 from rigc.kernels import weights as wk
 from rigc.nodes.registry import Kind
 from rigc.ops.skin_cluster import SkinClusterOp
-from rigc.spec.base import Identifier, StrictModel, _list_to_tuple
+from rigc.spec.base import Identifier, NamePattern, StrictModel, _list_to_tuple
 
 Pair = Annotated[tuple[int, float], BeforeValidator(_list_to_tuple)]
 Row4 = Annotated[tuple[float, float, float, float], BeforeValidator(_list_to_tuple)]
@@ -37,7 +37,7 @@ class WeightsFile(StrictModel):
 class ChainWeights(StrictModel):
     """Linear falloff between consecutive joints of a chain (two influences per vertex)."""
 
-    along: list[Identifier] = Field(min_length=2)
+    along: list[NamePattern] = Field(min_length=1)  # names or wildcards; 2+ joints
 
 
 class AutoWeights(StrictModel):
@@ -63,7 +63,7 @@ class SkinClusterSpec(StrictModel):
     type: Literal["skinCluster"]
     name: Identifier | None = None  # default: <mesh>_skinCluster
     mesh: Identifier
-    influences: list[Identifier] = Field(min_length=1)
+    influences: list[NamePattern] = Field(min_length=1)  # names or wildcards (arm_*)
     method: Literal["linear", "dualQuaternion", "weightBlended"] = "linear"
     blendWeights: BlendWeights | None = None  # weightBlended only
     weights: Literal["auto"] | AutoWeights | ChainWeights | WeightsFile | InlineWeights = "auto"
@@ -84,10 +84,11 @@ def declare(item: SkinClusterSpec, b: Builder) -> None:
 def lower(item: SkinClusterSpec, b: Builder) -> None:
     mesh = b.mesh(item.mesh, b.mark(item, "mesh"))
     infl = []
-    for i, name in enumerate(item.influences):
-        b.node(name, b.mark(item, "influences", i), transform=True, what="influence")
+    for name, mark in b.expand_names(item.influences, lambda i: b.mark(item, "influences", i),
+                                     "influence"):
+        b.node(name, mark, transform=True, what="influence")
         if name in infl:
-            raise SpecError(f"influence '{name}' is listed twice", b.mark(item, "influences", i))
+            raise SpecError(f"influence '{name}' is listed twice", mark)
         infl.append(name)
     dense = _dense_weights(item, b, mesh, infl)
     missing = int((dense.sum(axis=1) <= 0).sum())
@@ -173,14 +174,17 @@ def _dense_weights(item: SkinClusterSpec, b: Builder, mesh, infl: list[str]) -> 
         power = w.power if isinstance(w, AutoWeights) else 4.0
         return wk.auto_weights(points, [_segment(b, n) for n in infl], power)
     if isinstance(w, ChainWeights):
-        for i, n in enumerate(w.along):
+        along = b.expand_names(w.along, lambda i: b.mark(item, "weights", "along", i), "joint")
+        if len(along) < 2:
+            raise SpecError(f"chain weights run along at least 2 joints; 'along' names "
+                            f"{len(along)}", b.mark(item, "weights", "along"))
+        for n, m in along:
             if n not in infl:
-                raise SpecError(f"chain joint '{n}' is not an influence of this skin cluster",
-                                b.mark(item, "weights", "along", i))
-        chain = np.array([b.rest_world[n][:3, 3] for n in w.along])
+                raise SpecError(f"chain joint '{n}' is not an influence of this skin cluster", m)
+        chain = np.array([b.rest_world[n][:3, 3] for n, _ in along])
         if np.any(np.linalg.norm(np.diff(chain, axis=0), axis=1) == 0):
             raise SpecError("two consecutive chain joints are at the same place", mark)
-        return wk.chain_weights_columns(points, chain, [infl.index(n) for n in w.along],
+        return wk.chain_weights_columns(points, chain, [infl.index(n) for n, _ in along],
                                         len(infl))
     if isinstance(w, WeightsFile) and w.file.lower().endswith(".xml"):
         return _xml_weights(item, b, len(points), infl)

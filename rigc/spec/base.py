@@ -32,6 +32,22 @@ def _address(value: str) -> str:
 
 
 Identifier = Annotated[str, AfterValidator(_identifier)]
+
+_PATTERN = re.compile(r"[A-Za-z0-9_*?\[\]!-]+")
+
+
+def _name_pattern(value: str) -> str:
+    if any(c in value for c in "*?["):
+        if not _PATTERN.fullmatch(value):
+            raise ValueError(f"{value!r} is not a valid name pattern (name characters and the "
+                             "wildcards * ? [...])")
+        return value
+    return _identifier(value)
+
+
+# A node name, or an fnmatch pattern (`arm_*`, `twist_?`, `sh_[1-3]`) expanded by
+# Builder.expand_names to the nodes it matches
+NamePattern = Annotated[str, AfterValidator(_name_pattern)]
 AttrAddress = Annotated[str, AfterValidator(_address)]
 def _list_to_tuple(value):
     """YAML gives lists; strict pydantic wants tuples for fixed-size vectors."""
