@@ -157,13 +157,18 @@ def graph(spec: str, output: str | None) -> None:
 @click.option("--camera", default="three-quarter", show_default=True,
               help="front, side, top, three-quarter, or AZIMUTH,ELEVATION in degrees.")
 @click.option("-o", "--output", default=None, help="PNG (default out/<stem>.sheet.png).")
+@click.option("--hide", multiple=True, metavar="MESH",
+              help="Leave out the meshes this name or pattern (body_*) matches; repeatable.")
+@click.option("--size", default=None, metavar="W,H", help="Picture size in pixels.")
 @_guarded
-def render(spec: str, frame_list: str | None, camera: str, output: str | None) -> None:
+def render(spec: str, frame_list: str | None, camera: str, output: str | None,
+           hide: tuple[str, ...], size: str | None) -> None:
     """A contact sheet (PNG) of SPEC's meshes posed at several frames."""
     import numpy as np
 
     from rigc.io.render import contact_sheet
 
+    pixels = _size(size)
     program = _load(spec)
     if frame_list is None:
         a, b = program.frame_range
@@ -174,8 +179,22 @@ def render(spec: str, frame_list: str | None, camera: str, output: str | None) -
         raise SpecError(f"{len(frames)} frames is too many panels for one sheet (at most 64)",
                         Mark("--frames"))
     out = Path(output or Path("out") / (Path(spec).stem + ".sheet.png"))
-    contact_sheet(program, frames, out, camera=camera)
+    contact_sheet(program, frames, out, camera=camera, hide=hide, size=pixels)
     click.echo(f"wrote {out} ({len(frames)} frames)")
+
+
+def _size(text: str | None) -> tuple[int, int] | None:
+    """--size 'W,H': whole pixels, each 64 to 8192."""
+    if text is None:
+        return None
+    try:
+        w, h = (int(x) for x in text.split(","))
+    except ValueError:
+        raise SpecError(f"--size '{text}' is not W,H in whole pixels (e.g. 1600,900)",
+                        Mark("--size")) from None
+    if not (64 <= w <= 8192 and 64 <= h <= 8192):
+        raise SpecError(f"--size {w},{h}: each side must be 64 to 8192 pixels", Mark("--size"))
+    return w, h
 
 
 COMMANDS = (export, import_, graph, render)

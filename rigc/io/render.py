@@ -21,6 +21,7 @@ from rigc.io.atomic import atomic_write_bytes
 CAMERAS = {"front": (0.0, 0.0), "side": (90.0, 0.0), "top": (0.0, 89.9),
            "three-quarter": (35.0, 20.0)}
 MESH_COLOURS = ("#9ab8d8", "#e3a87c", "#a7cf9a", "#d39ad3", "#d8d08a")
+_DPI = 100
 
 
 def camera_axes(azimuth: float, elevation: float) -> np.ndarray:
@@ -63,13 +64,36 @@ def _draw(ax, points: np.ndarray, faces: np.ndarray, axes: np.ndarray, colours,
                                      edgecolors="none", antialiased=False))
 
 
-def _figure(panels: int, width: float):
+def _figure(panels: int, width: float, size: tuple[int, int] | None = None):
+    """A figure of up to 4 panels a row; `size` (W, H) in pixels fixes the picture's size."""
     from matplotlib.figure import Figure
 
     cols = min(panels, 4)
     rows = -(-panels // cols)
-    fig = Figure(figsize=(width, width / cols * rows * 1.05 + 0.4), dpi=100)
+    figsize = (width, width / cols * rows * 1.05 + 0.4) if size is None else \
+        (size[0] / _DPI, size[1] / _DPI)
+    fig = Figure(figsize=figsize, dpi=_DPI)
     return fig, [fig.add_subplot(rows, cols, i + 1) for i in range(panels)]
+
+
+def visible_meshes(program: Program, hide=()) -> list[int]:
+    """Indices of the meshes not hidden by any of the `hide` names or fnmatch patterns;
+    a pattern that hides nothing, or hiding every mesh, is an error on --hide."""
+    import difflib
+    import fnmatch
+
+    names = [m.name for m in program.meshes]
+    for pattern in hide:
+        if not any(fnmatch.fnmatchcase(n, pattern) for n in names):
+            close = difflib.get_close_matches(pattern, names, n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else \
+                f" (the meshes are {', '.join(names)})"
+            raise SpecError(f"--hide '{pattern}' matches no mesh{hint}", Mark("--hide"))
+    shown = [i for i, n in enumerate(names)
+             if not any(fnmatch.fnmatchcase(n, p) for p in hide)]
+    if not shown:
+        raise SpecError("--hide hides every mesh: nothing is left to render", Mark("--hide"))
+    return shown
 
 
 def _frame_axes(ax, lo: np.ndarray, hi: np.ndarray) -> None:
@@ -93,8 +117,9 @@ def _save(fig, path: Path) -> None:
 
 
 def contact_sheet(program: Program, frames, path: str | Path, camera: str = "three-quarter",
-                  width: float = 12.0) -> Path:
-    """A PNG with one panel per frame showing every mesh of the rig posed."""
+                  width: float = 12.0, hide=(), size: tuple[int, int] | None = None) -> Path:
+    """A PNG with one panel per frame showing the rig's meshes posed: all but those the
+    `hide` names or patterns match (a mesh keeps its colour), `size` (W, H) pixels."""
     from matplotlib.colors import to_rgba
 
     path = Path(path)
@@ -103,14 +128,17 @@ def contact_sheet(program: Program, frames, path: str | Path, camera: str = "thr
     frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
     if not program.meshes:
         raise SpecError("the rig has no mesh to render", Mark(program.spec_file))
+    shown = visible_meshes(program, hide)
     axes = _camera(camera)
     result = program.evaluate(frames)
-    every = np.concatenate([result.meshes[m.name].reshape(-1, 3) for m in program.meshes])
+    every = np.concatenate([result.meshes[program.meshes[i].name].reshape(-1, 3)
+                            for i in shown])
     flat = every @ axes.T
     lo, hi = flat.min(axis=0), flat.max(axis=0)
-    fig, panels = _figure(len(frames), width)
+    fig, panels = _figure(len(frames), width, size)
     for k, ax in enumerate(panels):
-        for i, m in enumerate(program.meshes):
+        for i in shown:
+            m = program.meshes[i]
             _draw(ax, result.meshes[m.name][k], m.faces, axes,
                   to_rgba(MESH_COLOURS[i % len(MESH_COLOURS)]))
         _frame_axes(ax, lo, hi)
