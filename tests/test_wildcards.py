@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -67,3 +68,27 @@ def test_a_pattern_matching_nothing_is_a_located_error(tmp_path):
 def test_a_pattern_with_other_characters_is_refused(tmp_path):
     with pytest.raises(SpecError, match="is not a valid name pattern"):
         build(tmp_path, ["arm.*"])
+
+
+def test_top_level_foreach_and_a_pattern_over_what_it_made(tmp_path):
+    """forEach works in a plain spec's lists (no component needed); twist_* then lists its
+    joints in loop order, 1 ... 12 (spec order, not text order: twist_10 after twist_9)."""
+    path = tmp_path / "loop.yaml"
+    path.write_text(textwrap.dedent("""\
+        rigc: 1
+        name: loop
+        joints:
+          - {name: twist_0}
+          - forEach: k
+            range: [1, 12]
+            item: {name: "twist_${k}", parent: "twist_${k - 1}", translate: [1, 0, 0]}
+        meshes:
+          - {name: m, tube: {along: ["twist_*"], sides: 4, ringsPerSegment: 1}}
+        deformers:
+          - {type: skinCluster, mesh: m, influences: ["twist_*"]}
+        """))
+    program = load(path)
+    assert skin_weights(program, "m_skinCluster").influences == tuple(
+        f"twist_{k}" for k in range(13))
+    xs = program.evaluate(np.array([1.0])).meshes["m"][0][:, 0]
+    np.testing.assert_allclose(np.unique(np.round(xs, 9)), np.arange(13.0), atol=1e-9)
