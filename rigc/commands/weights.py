@@ -69,9 +69,11 @@ def skin_weights(program, deformer: str):
     op = skins[deformer]
     node_of = {slot: name for name, slot in program.transforms.items()}
     mesh = op.inputs[0].partition(".points@")[0]
-    rest = f"{mesh}.points@0"
-    points = np.asarray(program.evaluate_slots(np.array([program.frame_range[0]]), [rest],
-                                               {})[rest]).reshape(-1, 3)
+    rest = f"{mesh}.points@0"  # the mesh as built, before any deformer (Builder.points_slot)
+    points = None
+    if any(rest in o.outputs for o in program.ops):
+        frame = np.array([program.frame_range[0]])
+        points = np.asarray(program.evaluate_slots(frame, [rest], {})[rest]).reshape(-1, 3)
     return DeformerWeights(deformer=deformer, shape=mesh,
                            influences=tuple(node_of[s] for s in op.influence_slots()),
                            weights=op.dense_weights(), points=points)
