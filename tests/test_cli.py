@@ -83,7 +83,7 @@ def test_program_of_another_format_is_a_clear_error(tmp_path):
     with open(path, "wb") as fh:
         np.savez(fh, **arrays)
     proc = rigc("pose", path, "--frame", "1", "-o", tmp_path / "x.obj")
-    assert proc.returncode != 0 and "rebuild it with 'rigc build'" in proc.stderr
+    assert proc.returncode == 2 and "recompile it from its spec with 'rigc build'" in proc.stderr
     assert "Traceback" not in proc.stderr
 
 

@@ -1,6 +1,5 @@
 """Saving and loading ops (rigc.evaluate.ops): the records of shipped programs are what
-the plain recursive encoding gives (written out here again), and programs naming the
-modules ops lived in before rigc/ops/ load without the compiler's stack."""
+the plain recursive encoding gives (written out here again); flesh ops import light."""
 
 from __future__ import annotations
 
@@ -18,7 +17,6 @@ from rigc.evaluate import ops as ops_module
 from rigc.evaluate.ops import Op
 
 ROOT = Path(__file__).resolve().parent.parent
-HEAVY = ("pydantic", "rigc.spec.base", "rigc.compile.builder")
 
 
 def recursive_encode(value, key: str, arrays: dict):
@@ -39,7 +37,7 @@ def recursive_encode(value, key: str, arrays: dict):
 def recursive_record(op: Op, prefix: str, arrays: dict) -> dict:
     import dataclasses
 
-    rec = {"kind": op.KIND, "module": type(op).__module__}
+    rec = {"kind": op.KIND}
     for f in dataclasses.fields(op):
         rec[f.name] = recursive_encode(getattr(op, f.name), f"{prefix}.{f.name}", arrays)
     return rec
@@ -70,26 +68,6 @@ def test_plain_lists_pass_through_and_numpy_scalars_become_python_ones():
     assert nested == [[1, 2], {"$array": "k.1"}] and arrays["k.1"].tolist() == [0, 1]
 
 
-def test_modules_tried_for_an_op():
-    assert ops_module._op_modules("rigc.nodes.skin_cluster") == (
-        "rigc.ops.skin_cluster", "rigc.nodes.skin_cluster")
-    assert ops_module._op_modules("rigc.compile.hierarchy") == (
-        "rigc.ops.transforms", "rigc.compile.hierarchy")
-    assert ops_module._op_modules("rigc.compile.sources") == (
-        "rigc.ops.sources", "rigc.compile.sources")
-    assert ops_module._op_modules("rigc.ops.ik") == ("rigc.ops.ik",)
-
-
-LOAD = """
-import sys
-import numpy as np
-from rigc.evaluate.program import Program
-program = Program.load(sys.argv[1])
-np.savez(sys.argv[2], **program.evaluate([10.0]).meshes)
-print(" ".join(sorted(sys.modules)))
-"""
-
-
 def _fresh(code: str, *args) -> set[str]:
     """Run `code` in a fresh interpreter (this one has imported everything); its modules."""
     env = dict(os.environ, RIGC_CACHE_DIR="")
@@ -97,30 +75,6 @@ def _fresh(code: str, *args) -> set[str]:
                           text=True, cwd=ROOT, env=env, timeout=120)
     assert done.returncode == 0, done.stderr
     return set(done.stdout.split())
-
-
-def test_a_program_naming_the_old_modules_loads_without_the_compiler(tmp_path):
-    compiled = rigc.api.load(ROOT / "specs" / "leg_ikfk.yaml")
-    path = tmp_path / "new.rigc"
-    compiled.save(path)
-    with np.load(path) as npz:
-        arrays = {k: npz[k] for k in npz.files}
-    record = json.loads(bytes(arrays["program.json"]).decode())
-    old = {"rigc.ops.transforms": "rigc.compile.hierarchy",
-           "rigc.ops.sources": "rigc.compile.sources"}
-    for op in record["ops"]:
-        op["module"] = old.get(op["module"], op["module"].replace("rigc.ops.", "rigc.nodes."))
-    assert "rigc.nodes.ik" in {op["module"] for op in record["ops"]}
-    arrays["program.json"] = np.frombuffer(json.dumps(record).encode(), dtype=np.uint8)
-    with open(tmp_path / "old.rigc", "wb") as fh:
-        np.savez(fh, **arrays)
-    modules = _fresh(LOAD, tmp_path / "old.rigc", tmp_path / "pose.npz")
-    assert not [m for m in HEAVY if m in modules]
-    assert not [m for m in modules if m.startswith(("rigc.nodes", "rigc.compile", "rigc.spec"))]
-    expected = compiled.evaluate([10.0]).meshes
-    with np.load(tmp_path / "pose.npz") as got:
-        for name, points in expected.items():
-            np.testing.assert_array_equal(got[name], points)
 
 
 def test_flesh_ops_import_without_scipy_sparse():

@@ -2,7 +2,6 @@
 models, the builder): it costs ~200 ms of a ~0.7 s `rigc pose`. Each check runs in a
 fresh interpreter, since this test process has imported everything already."""
 
-import json
 import os
 import subprocess
 import sys
@@ -61,28 +60,3 @@ def test_every_op_module_imports_no_compiler():
     assert "rigc.ops.skin_cluster" in modules and "rigc.ops.transforms" in modules
     assert not [m for m in modules if m.split(".")[0] == "pydantic"
                 or m.startswith(("rigc.nodes", "rigc.compile", "rigc.spec"))]
-
-
-def test_a_program_saved_before_the_ops_moved_still_loads(tmp_path):
-    """Older programs name the node module of each op (rigc.nodes.skin_cluster,
-    rigc.compile.hierarchy); importing it still registers the op."""
-    compiled = rigc.api.load(ROOT / "specs" / "arm_fk.yaml")
-    path = tmp_path / "new.rigc"
-    compiled.save(path)
-    old_names = {"rigc.ops.transforms": "rigc.compile.hierarchy",
-                 "rigc.ops.sources": "rigc.compile.sources"}
-    with np.load(path) as npz:
-        arrays = {k: npz[k] for k in npz.files}
-    record = json.loads(bytes(arrays["program.json"]).decode())
-    for op in record["ops"]:
-        op["module"] = old_names.get(op["module"], op["module"].replace("rigc.ops.", "rigc.nodes."))
-    assert {op["module"] for op in record["ops"]} == {
-        "rigc.compile.sources", "rigc.compile.hierarchy", "rigc.nodes.meshes",
-        "rigc.nodes.skin_cluster"}
-    arrays["program.json"] = np.frombuffer(json.dumps(record).encode(), dtype=np.uint8)
-    old = tmp_path / "old.rigc"
-    with open(old, "wb") as fh:
-        np.savez(fh, **arrays)
-    _run(POSE, old, tmp_path / "pose.npz")
-    with np.load(tmp_path / "pose.npz") as got:
-        np.testing.assert_array_equal(got["arm_skin"], compiled.evaluate([10.0]).meshes["arm_skin"])

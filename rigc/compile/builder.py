@@ -68,6 +68,7 @@ class MeshRecord:
     uvs: object | None
     extra: dict = field(default_factory=dict)  # e.g. tube ring/param arrays for weights
     deformers: int = 0  # how many deformers are stacked so far
+    stack: list[str] = field(default_factory=list)  # the deformer node of each stage, bottom up
 
 
 class Builder:
@@ -172,12 +173,19 @@ class Builder:
 
     def points_slot(self, mesh: str) -> str:
         """The slot holding the mesh's points after the deformers stacked so far."""
-        return f"{mesh}.points@{self.meshes[mesh].deformers}"
+        return self.stage_slot(mesh, self.meshes[mesh].deformers)
 
-    def push_deformer(self, mesh: str) -> tuple[str, str]:
-        """Reserve the next stage of a mesh's deformer stack: (input slot, output slot)."""
+    @staticmethod
+    def stage_slot(mesh: str, stage: int) -> str:
+        """The slot of the mesh's points after its first `stage` deformers."""
+        return f"{mesh}.points@{stage}"
+
+    def push_deformer(self, mesh: str, node: str) -> tuple[str, str]:
+        """Reserve the next stage of a mesh's deformer stack for the deformer node `node`:
+        (input slot, output slot)."""
         src = self.points_slot(mesh)
         self.meshes[mesh].deformers += 1
+        self.meshes[mesh].stack.append(node)
         return src, self.points_slot(mesh)
 
     # -- files ---------------------------------------------------------------

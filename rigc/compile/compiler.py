@@ -10,6 +10,7 @@ import numpy as np
 from rigc.compile.builder import Builder
 from rigc.compile.hierarchy import emit_transform_ops, resolve_hierarchy
 from rigc.compile.fuse import fuse
+from rigc.compile.rig_description import describe
 from rigc.compile.schedule import schedule
 from rigc.compile.sources import AttributeSourcesOp
 from rigc.errors import SpecError
@@ -155,5 +156,5 @@ def _program(spec, b: Builder, ops, path: Path) -> Program:
         spec_hash=spec_hash_of(b.files), ops=ops, meshes=meshes,
         transforms={n.name: b.world(n.name) for n in b.nodes.values() if n.is_transform},
         attributes=attributes, aliases=aliases, tests=tests, summary=summary,
-        sources=[str(f) for f in b.files],
+        sources=[str(f) for f in b.files], rig=describe(b, ops),
     )

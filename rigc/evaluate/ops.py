@@ -52,56 +52,33 @@ class Op:
 
     # -- serialisation: arrays go to the npz, everything else to JSON --------
     def to_record(self, prefix: str, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
-        rec: dict[str, Any] = {"kind": self.KIND, "module": type(self).__module__}
+        rec: dict[str, Any] = {"kind": self.KIND}
         for f in dataclasses.fields(self):
             rec[f.name] = _encode(getattr(self, f.name), f"{prefix}.{f.name}", arrays)
         return rec
 
+    def export_mode(self) -> str:
+        """How an exporter carries this op as a mesh deformer (rigc.evaluate.rig.EXPORT_MODES):
+        "linearSkin", "morphTargets" (the op has `morph_targets`, see rigc.io.rigview) or
+        "baked" (per-frame morph targets, or left out). An op kind that a format can carry
+        says so by overriding this; exporters ask, never compare kind names."""
+        return "morphTargets" if hasattr(self, "morph_targets") else "baked"
+
     @staticmethod
     def from_record(rec: dict[str, Any], arrays) -> "Op":
-        if rec["kind"] not in OP_TYPES:
-            _import_op_module(rec)
-        cls = OP_TYPES[rec["kind"]]
+        """Raises KeyError for a kind missing from rigc.evaluate.op_kinds.OP_MODULES."""
+        kind = rec["kind"]
+        if kind not in OP_TYPES:
+            import importlib
+
+            from rigc.evaluate.op_kinds import OP_MODULES
+
+            importlib.import_module(OP_MODULES[kind])  # KeyError: not a kind rigc knows
+        cls = OP_TYPES[kind]
         kwargs = {f.name: _decode(rec[f.name], arrays) for f in dataclasses.fields(cls)}
         for name in ("inputs", "outputs", "origin"):
             kwargs[name] = tuple(kwargs[name])
         return cls(**kwargs)
-
-
-def _import_op_module(rec: dict) -> None:
-    """Import only the module that defines an op kind (fast `pose` of a program);
-    never a module outside rigc, whatever the file says."""
-    import importlib
-
-    module = rec.get("module", "")
-    if isinstance(module, str) and module.startswith("rigc.") and module.count(".") <= 3:
-        for name in _op_modules(module):
-            try:
-                importlib.import_module(name)
-            except ImportError:
-                continue
-            if rec["kind"] in OP_TYPES:
-                break
-    if rec["kind"] not in OP_TYPES:
-        import rigc.nodes.all  # noqa: F401  (an older program: register every kind)
-    if rec["kind"] not in OP_TYPES:
-        raise KeyError(rec["kind"])
-
-
-# where the ops of the compiler's own modules went when ops moved to rigc/ops/
-_MOVED = {"rigc.compile.hierarchy": "rigc.ops.transforms",
-          "rigc.compile.sources": "rigc.ops.sources"}
-
-
-def _op_modules(module: str) -> tuple[str, ...]:
-    """Modules to try for an op recorded in `module`: a program saved before ops moved
-    to rigc/ops/ names rigc.nodes.X (which imports pydantic and the spec models), so
-    rigc.ops.X comes first; then the module as recorded."""
-    if module in _MOVED:
-        return _MOVED[module], module
-    if module.startswith("rigc.nodes."):
-        return "rigc.ops." + module.removeprefix("rigc.nodes."), module
-    return (module,)
 
 
 # exactly these types (not np.float64, a float subclass) are saved as they are

@@ -2,24 +2,30 @@
 
 It is the artefact `rigc build` writes and `pose`/`bake` load, so its
 on-disk form is versioned: an uncompressed npz holding the arrays and one
-JSON record (`program.json`) describing ops and outputs. No pickle.
+JSON record (`program.json`) describing ops, outputs and the rig description
+(rigc.evaluate.rig). No pickle. Ops are named by kind only (the modules come
+from rigc.evaluate.op_kinds). Loading reads a bounded amount (rigc.evaluate.
+artefact) and checks the program before anything uses it: a damaged, foreign
+or old-format file is exit 2, naming the file.
+
+Format history: 1 (until the rig description); 2 adds `rig`, drops op modules.
 """
 
 from __future__ import annotations
 
 
 import json
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from rigc import __version__
-from rigc.errors import EvalError, Mark, RigcError, SpecError
+from rigc.errors import EvalError, Mark, SpecError
 from rigc.evaluate.ops import EvalContext, Op
+from rigc.evaluate.rig import Rig
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 SMALL_MESH = 2000  # vertices: meshes up to this size are evaluated with the rig part
 MAGIC = "rigc-program"
 
@@ -66,6 +72,7 @@ class Program:
     tests: dict = field(default_factory=dict)
     summary: dict = field(default_factory=dict)
     sources: list = field(default_factory=list)  # every file the compile read (spec_hash_of)
+    rig: Rig | None = None  # the skeleton and deformer stacks (always set by the compiler)
 
     # -- evaluation ------------------------------------------------------
     def resolve_override(self, address: str) -> str:
@@ -214,6 +221,7 @@ class Program:
             "tests": self.tests,
             "summary": self.summary,
             "sources": self.sources,
+            "rig": self.rig.to_record(arrays),
         }
         for i, m in enumerate(self.meshes):
             arrays[f"mesh{i}.faces"] = m.faces
@@ -227,41 +235,48 @@ class Program:
 
     @classmethod
     def load(cls, path: str | Path) -> "Program":
+        """Read and check a `.rigc`; SpecError (exit 2) if it is not a sound program of this
+        format."""
+        from rigc.evaluate.artefact import check_program, read_arrays
+
         where = Mark(str(path))
-        try:
-            with np.load(path, allow_pickle=False) as npz:
-                arrays = {k: npz[k] for k in npz.files}
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-            raise RigcError(f"'{path}' is not a compiled rigc program ({exc})", where) from None
+
+        def damaged(why: str) -> SpecError:
+            return SpecError(f"'{path}' is not a sound compiled rigc program ({why}); "
+                             "rebuild it with 'rigc build'", where)
+
+        arrays = read_arrays(path)
         try:
             record = json.loads(bytes(arrays.pop("program.json")).decode())
-        except (KeyError, ValueError):
-            raise RigcError(f"'{path}' is not a compiled rigc program", where) from None
-        if record.get("magic") != MAGIC:
-            raise RigcError(f"'{path}' is not a compiled rigc program", where)
+        except (KeyError, ValueError, RecursionError):
+            raise damaged("no readable program.json") from None
+        if not isinstance(record, dict) or record.get("magic") != MAGIC:
+            raise SpecError(f"'{path}' is not a compiled rigc program", where)
         if record.get("format") != FORMAT_VERSION:
-            raise RigcError(f"'{path}' is a compiled program of format {record.get('format')} "
+            raise SpecError(f"'{path}' is a compiled program of format {record.get('format')} "
                             f"(written by rigc {record.get('rigc')}); this rigc reads format "
-                            f"{FORMAT_VERSION}: rebuild it with 'rigc build'", where)
+                            f"{FORMAT_VERSION}: recompile it from its spec with 'rigc build'",
+                            where)
         try:
             ops = [Op.from_record(r, arrays) for r in record["ops"]]
-        except (KeyError, TypeError, ValueError) as exc:
-            raise RigcError(f"'{path}' holds an op this rigc does not know ({exc}); rebuild it "
-                            "with 'rigc build'", where) from None
-        meshes = [MeshOutput(name=m["name"], slot=m["slot"], faces=arrays[f"mesh{i}.faces"],
-                             uvs=arrays.get(f"mesh{i}.uvs") if m["uvs"] else None,
-                             vertex_count=m["vertex_count"])
-                  for i, m in enumerate(record["meshes"])]
-        return cls(
-            name=record["name"], units=record["units"], fps=record["fps"],
-            frame_range=tuple(record["frame_range"]), spec_file=record["spec_file"],
-            spec_hash=record["spec_hash"],
-            ops=ops,
-            meshes=meshes, transforms=record["transforms"],
-            attributes={k: AttributeInfo(*v) for k, v in record["attributes"].items()},
-            aliases=record["aliases"], tests=record["tests"], summary=record["summary"],
-            sources=record.get("sources", []),
-        )
+            meshes = [MeshOutput(name=m["name"], slot=m["slot"], faces=arrays[f"mesh{i}.faces"],
+                                 uvs=arrays.get(f"mesh{i}.uvs") if m["uvs"] else None,
+                                 vertex_count=m["vertex_count"])
+                      for i, m in enumerate(record["meshes"])]
+            program = cls(
+                name=record["name"], units=record["units"], fps=record["fps"],
+                frame_range=tuple(record["frame_range"]), spec_file=record["spec_file"],
+                spec_hash=record["spec_hash"], ops=ops, meshes=meshes,
+                transforms=record["transforms"],
+                attributes={k: AttributeInfo(*v) for k, v in record["attributes"].items()},
+                aliases=record["aliases"], tests=record["tests"], summary=record["summary"],
+                sources=record["sources"], rig=Rig.from_record(record["rig"], arrays))
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise damaged(f"a missing or malformed entry: {type(exc).__name__} {exc}") from None
+        problem = check_program(program)
+        if problem:
+            raise damaged(problem)
+        return program
 
 
 def spec_hash_of(files) -> str:

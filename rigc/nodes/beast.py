@@ -118,7 +118,7 @@ def lower(item: HumanToBeastSpec, b: Builder) -> None:
     shape = read_shape_file(b, item.beastMesh, mesh, f"humanToBeast '{item.name}' beastMesh",
                             b.mark(item, "beastMesh"))
     index, delta = sparse_rows(shape - mesh.rest)
-    src, dst = b.push_deformer(item.mesh)
+    src, dst = b.push_deformer(item.mesh, item.name)
     inputs = (f"{item.name}.blend", f"{item.name}.envelope")
     b.emit(BlendShapeOp(label=f"humanToBeast {item.name} (mesh)", inputs=(src, *inputs),
                         outputs=(dst,), origin=b.origin(b.mark(item, "type")),

@@ -222,7 +222,7 @@ def lower(item: BlendShapeSpec, b: Builder) -> None:
             knots.append(w)
         target_ptr.append(len(knots))
     index, delta, ptr = pack(shapes)
-    src, dst = b.push_deformer(item.mesh)
+    src, dst = b.push_deformer(item.mesh, name)
     weights = [f"{name}.{t.name}" for t in item.targets]
     b.emit(BlendShapeOp(label=f"blendShape {name}", inputs=(src, f"{name}.envelope", *weights),
                         outputs=(dst,), origin=b.origin(b.mark(item, "type")), index=index,

@@ -147,7 +147,7 @@ def lower(item: CorrectiveSpec, b: Builder) -> None:
                                                       path + ("offsets",))))
     count = len(item.targets)
     index, delta, ptr = pack([(np.zeros(0, np.int64), np.zeros((0, 3)))] * count)
-    src, dst = b.push_deformer(item.mesh)
+    src, dst = b.push_deformer(item.mesh, name)
     weights = [f"{name}.{t.name}" for t in item.targets]
     op = b.emit(BlendShapeOp(label=f"corrective {name}", inputs=(src, f"{name}.envelope", *weights),
                              outputs=(dst,), origin=b.origin(b.mark(item, "type")), index=index,

@@ -173,7 +173,7 @@ def lower(item: JiggleSpec, b: Builder) -> None:
         vp = flesh.VolumePatch.build(faces, region, len(rest))
         patch, patch_faces, patch_region = vp.patch, vp.faces, vp.region
         rest_volume = float(flesh.enclosed_volume(rest, faces))
-    src, dst = b.push_deformer(item.mesh)
+    src, dst = b.push_deformer(item.mesh, name)
     gravity = np.zeros(3) if item.gravity is None else np.array(item.gravity, dtype=np.float64)
     b.emit(JiggleOp(label=f"jiggle {name}", inputs=(src, f"{name}.envelope"), outputs=(dst,),
                     origin=b.origin(b.mark(item, "type")), start_frame=start_frame(item, b),

@@ -108,8 +108,8 @@ def lower(item: SkinClusterSpec, b: Builder) -> None:
                                 b.mark(item, "bindPose", name, key=True))
     if np.any(np.abs(np.linalg.det(bind[:, :3, :3])) < 1e-12):
         raise SpecError("a bind matrix is singular", b.mark(item, "influences"))
-    src, dst = b.push_deformer(item.mesh)
     name = _name(item)
+    src, dst = b.push_deformer(item.mesh, name)
     published = b.state.get("bind_slots", {})  # node -> slot of its per-frame bind matrix
     dynamic = [i for i, n in enumerate(infl)
                if n in published and not (item.bindPose and n in item.bindPose)]

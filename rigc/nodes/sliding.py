@@ -79,7 +79,7 @@ def lower(item: SlidingSpec, b: Builder) -> None:
         slot, faces = _bone_surface(item, b, name)
     if len(faces) == 0:
         raise SpecError("the sliding surface has no triangles", b.mark(item, "surface"))
-    src, dst = b.push_deformer(item.mesh)
+    src, dst = b.push_deformer(item.mesh, name)
     b.emit(SlidingOp(label=f"skinSliding {name}", inputs=(src, f"{name}.envelope", slot),
                      outputs=(dst,), origin=b.origin(b.mark(item, "type")),
                      start_frame=start_frame(item, b), substeps=item.substeps, region=region,

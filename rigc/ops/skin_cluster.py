@@ -24,6 +24,10 @@ class SkinClusterOp(Op):
     method: str = "linear"
     blend: np.ndarray = None  # (V,) weightBlended: 0 linear .. 1 dual quaternion
 
+    def export_mode(self) -> str:
+        """Only linear skinning is what glTF and UsdSkel evaluate."""
+        return "linearSkin" if self.method == "linear" else "baked"
+
     def run(self, env, ctx) -> None:
         points, envelope = env[self.inputs[0]], env[self.inputs[1]]
         joints = len(self.bind_inverse)

@@ -1,0 +1,83 @@
+"""Build the rig description (rigc.evaluate.rig) from the builder once a spec is lowered.
+
+The skeleton is every transform node in depth-first pre-order, siblings in
+the order the spec declares them; its rest channels are the attributes'
+static values after every phase (an IK handle placed on its end joint has
+its final rest). A mesh's deformer stack is the node each stage was pushed
+for (Builder.push_deformer) and the op writing that stage's points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rigc.compile.builder import Builder, NodeInfo
+from rigc.compile.hierarchy import CHANNELS
+from rigc.evaluate.ops import Op
+from rigc.evaluate.rig import Deformer, MeshRig, Rig, Skeleton
+
+
+def preorder(nodes: list[NodeInfo]) -> list[NodeInfo]:
+    """Depth-first pre-order over the parent links, siblings and roots in list order."""
+    names = {n.name for n in nodes}
+    children: dict[str | None, list[NodeInfo]] = {}
+    for n in nodes:
+        children.setdefault(n.parent if n.parent in names else None, []).append(n)
+    out: list[NodeInfo] = []
+    stack = list(reversed(children.get(None, [])))
+    while stack:
+        n = stack.pop()
+        out.append(n)
+        stack += reversed(children.get(n.name, []))
+    return out
+
+
+def _vector(n: NodeInfo, vec: str, default: float) -> list[float]:
+    return [n.attrs[c].default if c in n.attrs else default for c in CHANNELS[vec]]
+
+
+def skeleton(b: Builder) -> Skeleton:
+    nodes = preorder([n for n in b.nodes.values() if n.is_transform])
+    row = {n.name: i for i, n in enumerate(nodes)}
+    owner, names, kinds, values = [], [], [], []
+    for i, n in enumerate(nodes):
+        for attr, a in n.attrs.items():
+            owner.append(i)
+            names.append(attr)
+            kinds.append(a.kind)
+            values.append([a.default, np.nan if a.minimum is None else a.minimum,
+                           np.nan if a.maximum is None else a.maximum])
+
+    def vectors(vec: str, default: float) -> np.ndarray:
+        return np.array([_vector(n, vec, default) for n in nodes], dtype=np.float64).reshape(-1, 3)
+
+    return Skeleton(
+        names=[n.name for n in nodes], kinds=[n.kind for n in nodes],
+        parents=np.array([row[n.parent] if n.parent is not None else -1 for n in nodes],
+                         dtype=np.int64),
+        translate=vectors("translate", 0.0), rotate=vectors("rotate", 0.0),
+        scale=vectors("scale", 1.0), joint_orient=vectors("jointOrient", 0.0),
+        rotate_axis=vectors("rotateAxis", 0.0), rotate_orders=[n.rotate_order for n in nodes],
+        segment_scale_compensate=np.array(
+            [n.segment_scale_compensate and n.parent is not None for n in nodes], dtype=bool),
+        computed=np.array([n.world_op for n in nodes], dtype=bool),
+        world_slots=[b.world(n.name) for n in nodes],
+        attr_owner=np.array(owner, dtype=np.int64), attr_names=names, attr_kinds=kinds,
+        attr_values=np.array(values, dtype=np.float64).reshape(-1, 3))
+
+
+def describe(b: Builder, ops: list[Op]) -> Rig:
+    """The rig description of the scheduled, fused `ops`."""
+    writer = {s: i for i, op in enumerate(ops) for s in op.outputs}
+    meshes = []
+    for name, rec in b.meshes.items():
+        stages = [b.stage_slot(name, k) for k in range(rec.deformers + 1)]
+        deformers = []
+        for slot, node in zip(stages[1:], rec.stack):
+            op = ops[writer[slot]]
+            envelope = f"{node}.envelope" if "envelope" in b.nodes[node].attrs else None
+            deformers.append(Deformer(kind=op.KIND, name=node, op=writer[slot],
+                                      inputs=tuple(op.inputs), envelope=envelope,
+                                      export=op.export_mode()))
+        meshes.append(MeshRig(name=name, source=writer[stages[0]], deformers=deformers))
+    return Rig(skeleton=skeleton(b), meshes=meshes)

@@ -1,0 +1,117 @@
+"""Reading a `.rigc` file safely: bounded reads, then a check of what was read.
+
+Why: `rigc pose prog.rigc` must fail with exit 2 on a damaged, truncated,
+foreign or hostile file (a zip bomb, an array header claiming a huge shape,
+a FIFO), never hang, exhaust memory or crash later with exit 3.
+
+Reading: only a regular file of at most MAX_BYTES; a zip whose members are
+all stored uncompressed (`np.savez` never compresses, so memory used is
+bounded by the file's size) and are `.npy` arrays whose header claims no
+more bytes than the member holds, of a plain (non-object) dtype.
+
+Checking (check_program): every op reads only slots written by an op before
+it, every mesh, world matrix and attribute slot is written by some op, mesh
+faces index their vertices, UVs have one row per vertex, and the rig
+description is consistent with the ops (rigc.evaluate.rig.Rig.problems).
+Op-specific arrays (weights, deltas) are not checked here.
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from rigc.errors import Mark, SpecError
+
+MAX_BYTES = 4 << 30  # the largest program rigc reads
+
+
+def read_arrays(path: str | Path, limit: int = MAX_BYTES) -> dict[str, np.ndarray]:
+    """Every array of the npz at `path`, by member name without `.npy`."""
+    where = Mark(str(path))
+
+    def refuse(why: str) -> SpecError:
+        return SpecError(f"'{path}' is not a compiled rigc program ({why})", where)
+
+    try:
+        info = os.stat(path)
+    except OSError as exc:
+        raise SpecError(f"cannot read '{path}': {exc.strerror or exc}", where) from None
+    if not stat.S_ISREG(info.st_mode):
+        raise refuse("not a regular file")
+    if info.st_size > limit:
+        raise refuse(f"{info.st_size} bytes, more than the {limit} a program may have")
+    arrays: dict[str, np.ndarray] = {}
+    try:
+        with zipfile.ZipFile(path) as z:
+            members = z.infolist()
+            if sum(m.file_size for m in members) > info.st_size:
+                raise refuse("its members claim more bytes than the file holds")
+            for m in members:
+                if m.compress_type != zipfile.ZIP_STORED or not m.filename.endswith(".npy"):
+                    raise refuse(f"member '{m.filename}' is not a stored .npy array")
+                with z.open(m) as fh:
+                    arrays[m.filename[:-4]] = _read_npy(fh, m.file_size, m.filename, refuse)
+    except SpecError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zipfile.LargeZipFile,
+            NotImplementedError) as exc:
+        raise refuse(f"{type(exc).__name__}: {exc}") from None
+    return arrays
+
+
+def _read_npy(fh, size: int, name: str, refuse) -> np.ndarray:
+    """One .npy member, after checking its header against the member's size."""
+    fmt = np.lib.format
+    version = fmt.read_magic(fh)
+    if version == (1, 0):
+        shape, fortran, dtype = fmt.read_array_header_1_0(fh)
+    elif version == (2, 0):
+        shape, fortran, dtype = fmt.read_array_header_2_0(fh)
+    else:
+        raise refuse(f"member '{name}' has .npy version {version}")
+    if dtype.hasobject:
+        raise refuse(f"member '{name}' holds Python objects")
+    count = int(np.prod(shape, dtype=object))
+    if count * dtype.itemsize > size:
+        raise refuse(f"member '{name}' claims shape {shape} of {dtype}, more than it holds")
+    array = np.empty(count, dtype=dtype)  # writable, as np.load gives it
+    if count and fh.readinto(memoryview(array).cast("B")) != count * dtype.itemsize:
+        raise refuse(f"member '{name}' is truncated")
+    if fortran:
+        return array.reshape(shape[::-1]).T
+    return array.reshape(shape)
+
+
+def check_program(program) -> str | None:
+    """The first inconsistency of a loaded Program, or None."""
+    written: set[str] = set()
+    for i, op in enumerate(program.ops):
+        if not all(isinstance(s, str) for s in (*op.inputs, *op.outputs)):
+            return f"op {i} ({op.KIND}) has a slot that is not a name"
+        for s in op.inputs:
+            if s not in written:
+                return f"op {i} ({op.label}) reads '{s}', which no op before it writes"
+        written.update(op.outputs)
+    for m in program.meshes:
+        if m.slot not in written:
+            return f"mesh '{m.name}': no op writes its points '{m.slot}'"
+        faces = m.faces
+        if faces.ndim != 2 or faces.shape[1] != 3 or faces.dtype.kind not in "iu":
+            return f"mesh '{m.name}': faces have shape {faces.shape} of {faces.dtype}"
+        if faces.size and (faces.min() < 0 or faces.max() >= m.vertex_count):
+            return f"mesh '{m.name}': a face names a vertex outside 0..{m.vertex_count - 1}"
+        if m.uvs is not None and m.uvs.shape != (m.vertex_count, 2):
+            return f"mesh '{m.name}': UVs have shape {m.uvs.shape} for {m.vertex_count} vertices"
+    for name, slot in program.transforms.items():
+        if slot not in written:
+            return f"no op writes the world matrix of '{name}'"
+    for name, info in program.attributes.items():
+        if info.base_slot is not None and info.base_slot not in written:
+            return f"no op writes the base value of '{name}'"
+    problems = program.rig.problems(program.ops)
+    return problems[0] if problems else None
