@@ -1,12 +1,18 @@
 """glTF 2.0 export (.glb, .gltf with an embedded buffer) with pygltflib.
 
-Layout: one root node named after the rig, parent of every top-level
-transform (so the joints always have a common root); one skinned mesh node
-per mesh at the scene root with no transform (its transform is ignored by
-glTF skinning anyway); one animation holding every node's local TRS at every
-exported frame, frame f at time f / fps, linear interpolation, quaternion
-signs continuous. Local TRS = parentWorld⁻¹ · world from rigc's evaluation,
-so IK, constraints, expressions and twist are all baked.
+Layout: the spec's node hierarchy as it is (every transform node: joints,
+locators, controls, IK handles; each under its spec parent, the node's kind
+in `extras.rigcKind`). A rig with one root node has it at the scene root; a
+rig with several (a muscle's node beside the skeleton) gets one identity
+node named after the rig above them, `extras.rigcRoot: true`, because glTF
+wants a skin's joints to share a root (rigc import drops it). One skinned mesh
+node per mesh at the scene root with no transform (its transform is ignored
+by glTF skinning anyway); one animation holding every node's local TRS at
+every exported frame, frame f at time f / fps, linear interpolation,
+quaternion signs continuous. The local TRS is the node's local transform
+with jointOrient and rotateAxis folded into the rotation, taken from rigc's
+evaluation (rigc.io.local_trs), so IK, constraints, expressions and twist
+are all baked into local channels.
 
 Evaluated as the glTF spec says (p' = Σ w · jointWorld · inverseBind · p),
 the file reproduces rigc's output at every exported frame, converted to
@@ -69,20 +75,28 @@ def export_gltf(rig: RigExport, path: str | Path) -> None:
     u = METRES[rig.units]
     gltf = g.GLTF2(asset=g.Asset(generator="rigc", version="2.0"), scene=0)
     blob = _Blob(gltf)
-    index = {name: i + 1 for i, name in enumerate(rig.nodes)}
+    tops = [n for n in rig.nodes if rig.parents[n] is None]
+    wrap = len(tops) > 1
+    index = {name: i + wrap for i, name in enumerate(rig.nodes)}
+    children: dict[str | None, list[int]] = {}
+    for name in rig.nodes:
+        children.setdefault(rig.parents[name], []).append(index[name])
+    if wrap:
+        gltf.nodes.append(g.Node(name=rig.name, children=children[None],
+                                 extras={"rigcRoot": True}))
     trs = rig.local_trs()
-    root = g.Node(name=rig.name, children=[index[n] for n in rig.nodes if rig.parents[n] is None])
-    gltf.nodes.append(root)
     for name in rig.nodes:
         t, q, s = trs[name]
-        node = g.Node(name=name, children=[index[c] for c in rig.nodes if rig.parents[c] == name])
+        node = g.Node(name=name, children=children.get(name, []),
+                      extras={"rigcKind": rig.kinds[name]})
         node.translation = (t[0] * u).tolist()
         node.rotation = (q[0] / np.linalg.norm(q[0])).tolist()
         node.scale = s[0].tolist()
         gltf.nodes.append(node)
-    scene_nodes = [0]
+    root = 0 if wrap or not tops else index[tops[0]]
+    scene_nodes = [root] if rig.nodes else []
     for mesh in rig.meshes:
-        scene_nodes.append(_add_mesh(gltf, blob, mesh, index, u))
+        scene_nodes.append(_add_mesh(gltf, blob, mesh, index, u, root))
     gltf.scenes.append(g.Scene(name=rig.name, nodes=scene_nodes))
     _add_animation(gltf, blob, rig, trs, index, u)
     gltf.buffers.append(g.Buffer(byteLength=len(blob.data)))
@@ -118,7 +132,9 @@ def _weights32(weight: np.ndarray) -> np.ndarray:
     return w
 
 
-def _add_mesh(gltf, blob: _Blob, mesh: MeshExport, index: dict[str, int], u: float) -> int:
+def _add_mesh(gltf, blob: _Blob, mesh: MeshExport, index: dict[str, int], u: float,
+              root: int) -> int:
+    """`root`: the skeleton's root node (the skin's `skeleton`)."""
     import pygltflib as g
 
     rest = mesh.rest * u
@@ -144,7 +160,7 @@ def _add_mesh(gltf, blob: _Blob, mesh: MeshExport, index: dict[str, int], u: flo
         ibm = skin.bind_inverse.copy()
         ibm[:, :3, 3] *= u
         ibm[:, 3] = (0.0, 0.0, 0.0, 1.0)
-        gltf.skins.append(g.Skin(name=f"{mesh.name}_skin", skeleton=0,
+        gltf.skins.append(g.Skin(name=f"{mesh.name}_skin", skeleton=root,
                                  joints=[index[n] for n in skin.influences],
                                  inverseBindMatrices=blob.add(
                                      ibm.transpose(0, 2, 1).reshape(-1, 16), FLOAT, width=16)))

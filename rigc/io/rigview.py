@@ -1,10 +1,11 @@
-"""What exporters (glTF, USD) need from a compiled program, read off its ops.
+"""What exporters (glTF, USD) need from a compiled program, read off its rig description.
 
-Works for a spec and a compiled .rigc alike. The transform hierarchy comes
-from the TransformOps (a parent's world matrix is their first input), each
-mesh's deformer stack from the ops writing `mesh.points@k`, and per-frame
-values from rigc's own evaluation, so IK, constraints and expressions are
-all baked into the joints' world matrices.
+Works for a spec and a compiled .rigc alike. The node hierarchy and kinds
+come from the program's skeleton (rigc.evaluate.rig), each mesh's deformer
+stack from its records there, and per-frame values from rigc's own
+evaluation, written as each node's local channels relative to its spec
+parent (rigc.io.local_trs), so IK, constraints and expressions are all
+baked into the joints' local animation.
 
 A format stores a skinned mesh as: morph targets (bind space) -> one linear
 blend skin. A mesh whose stack is exactly that (a linear skin cluster with
@@ -13,7 +14,10 @@ Anything else (dual-quaternion skinning, post deformers, an animated
 envelope) is either baked into one morph target per frame
 (`bake_deformers=True`: the bind-space displacement that the exported linear
 skin turns into rigc's output) or left out; both cases are reported in
-`RigExport.lossy`.
+`RigExport.lossy`, as is every node written as its nearest TRS, with the
+frames and how far that moves each mesh. How a deformer exports is its op
+kind's own answer (the record's `export`, from Op.export_mode); a deformer
+whose op has `influence_slots` (a skin cluster) provides the skin binding.
 
 Blend-shape hook: a deformer op whose output is its input points plus a
 linear combination of bind-space deltas (out = in + Σ c_t · delta_t, the
@@ -33,10 +37,10 @@ import numpy as np
 
 from rigc.errors import EvalError
 from rigc.evaluate.program import Program
-from rigc.kernels.rotation import decompose_matrix, quat_from_matrix
+from rigc.evaluate.rig import Deformer
+from rigc.io.local_trs import export_locals, frame_ranges
 
-WORLD = ".worldMatrix"
-SHEAR_TOL = 1e-6  # relative: a local matrix further than this from T·R·S is reported
+MESH_TOL = 1e-9  # relative to the mesh's size: an approximated node moving it more is reported
 
 
 @dataclass
@@ -69,6 +73,7 @@ class MeshExport:
     morph_names: list[str] = field(default_factory=list)
     morph_deltas: np.ndarray | None = None  # (T, V, 3)
     morph_weights: np.ndarray | None = None  # (F, T)
+    node_error: float = 0.0  # spec units: what nodes written as their nearest TRS move it
 
 
 @dataclass
@@ -77,45 +82,19 @@ class RigExport:
     units: str
     fps: float
     frames: np.ndarray  # (F,)
-    nodes: list[str]  # parents before children
-    parents: dict[str, str | None]
-    kinds: dict[str, str]
-    world: dict[str, np.ndarray]  # (F, 4, 4)
+    nodes: list[str]  # the skeleton's order: depth-first, parents before children
+    parents: dict[str, str | None]  # the spec's parent of each node
+    kinds: dict[str, str]  # joint, transform, locator, ikHandle, ...
+    world: dict[str, np.ndarray]  # (F, 4, 4) rigc's world matrices
+    trs: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]  # the local channels written
+    posed: dict[str, np.ndarray]  # (F, 4, 4) the world matrices a reader rebuilds from trs
     meshes: list[MeshExport]
     lossy: list[str]
 
     def local_trs(self) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        """Each node's local (translate (F,3), quaternion xyzw (F,4), scale (F,3)).
-
-        local = parentWorld⁻¹ · world, so whatever drives a node is baked.
-        Quaternion signs are continuous across frames (each key in the
-        hemisphere of the previous one). A shear (possible with segment
-        scale compensation under non-uniform scale) cannot be stored as
-        TRS: it is dropped and reported in `lossy`.
-        """
-        out = {}
-        for name in self.nodes:
-            world = self.world[name]
-            parent = self.parents[name]
-            local = world if parent is None else np.linalg.solve(self.world[parent], world)
-            t, rot, s = decompose_matrix(local)
-            rebuilt = rot * s[:, None, :]
-            err = float(np.max(np.abs(rebuilt - local[:, :3, :3]))) if len(local) else 0.0
-            size = max(1.0, float(np.max(np.abs(local[:, :3, :3]))))
-            if err > SHEAR_TOL * size:
-                self.lossy.append(f"node '{name}': its local matrix has shear (up to {err:.3g}), "
-                                  "which TRS cannot store; the shear is dropped")
-            out[name] = (t, continuous_quaternions(quat_from_matrix(rot)), s)
-        return out
-
-
-def continuous_quaternions(q: np.ndarray) -> np.ndarray:
-    """(F, 4) quaternions with signs flipped so consecutive keys have a non-negative dot."""
-    if len(q) < 2:
-        return q
-    dots = np.sum(q[1:] * q[:-1], axis=-1)
-    sign = np.concatenate([[1.0], np.cumprod(np.where(dots < 0.0, -1.0, 1.0))])
-    return q * sign[:, None]
+        """Each node's local (translate (F,3), quaternion xyzw (F,4), scale (F,3)),
+        relative to its spec parent; quaternion signs continuous across frames."""
+        return self.trs
 
 
 def evaluate_slots(program: Program, frames: np.ndarray, slots: list[str]) -> dict[str, np.ndarray]:
@@ -130,129 +109,115 @@ def evaluate_slots(program: Program, frames: np.ndarray, slots: list[str]) -> di
     return out
 
 
-def hierarchy(program: Program) -> tuple[list[str], dict[str, str | None], dict[str, str]]:
-    """(names parents-first, parent of each, kind of each) from the transform ops."""
-    parents: dict[str, str | None] = {n: None for n in program.transforms}
-    kinds = {n: "transform" for n in program.transforms}
-    for op in program.ops:
-        if op.KIND == "transform":
-            name = op.outputs[0].removesuffix(WORLD)
-            kinds[name] = op.label.split(" ", 1)[0]
-            if op.has_parent:
-                parents[name] = op.inputs[0].removesuffix(WORLD)
-    order: list[str] = []
-    seen: set[str] = set()
-
-    def visit(n: str) -> None:
-        if n in seen:
-            return
-        seen.add(n)
-        if parents[n] is not None:
-            visit(parents[n])
-        order.append(n)
-
-    for n in program.transforms:
-        visit(n)
-    return order, parents, kinds
-
-
 def rig_export(program: Program, frames, bake_deformers: bool = False) -> RigExport:
-    """Evaluate `frames` and describe the rig as skeleton + skinned, morphed meshes."""
+    """Evaluate `frames` and describe the rig as its node hierarchy + skinned, morphed meshes."""
     frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
     result = program.evaluate(frames)
-    order, parents, kinds = hierarchy(program)
+    skeleton = program.rig.skeleton
+    nodes = list(skeleton.names)
+    parents = {n: skeleton.parent_name(i) for i, n in enumerate(nodes)}
+    world = {n: np.asarray(m) for n, m in result.matrices.items()}
+    trs, posed, approximated = export_locals(nodes, parents, world, frames)
     rig = RigExport(name=program.name, units=program.units, fps=program.fps, frames=frames,
-                    nodes=order, parents=parents, kinds=kinds,
-                    world={n: np.asarray(m) for n, m in result.matrices.items()},
-                    meshes=[], lossy=[])
-    writers = {op.outputs[0]: op for op in program.ops if op.outputs}
-    stacks = {}
-    for m in program.meshes:
-        stack, k = [], 1
-        while f"{m.name}.points@{k}" in writers:
-            stack.append(writers[f"{m.name}.points@{k}"])
-            k += 1
-        stacks[m.name] = stack
-    wanted = {s for stack in stacks.values() for op in stack for s in _value_slots(op)}
-    computed = [m.name for m in program.meshes if not _static_source(writers, m.name)]
-    wanted.update(f"{name}.points@0" for name in computed)
+                    nodes=nodes, parents=parents, kinds=dict(zip(nodes, skeleton.kinds)),
+                    world=world, trs=trs, posed=posed, meshes=[], lossy=[])
+    node_of = dict(zip(skeleton.world_slots, nodes))
+    stacks = {m.name: m.deformers for m in program.rig.meshes}
+    wanted = {s for stack in stacks.values() for d in stack
+              for s in _value_slots(program.ops[d.op], d)}
+    computed = [m.name for m in program.rig.meshes if not _static_source(program, m.name)]
+    sources = {m.name: program.ops[m.source] for m in program.rig.meshes}
+    wanted.update(sources[name].outputs[0] for name in computed)
     env = evaluate_slots(program, frames, sorted(wanted)) if wanted else {}
     for m in program.meshes:
-        source = writers[f"{m.name}.points@0"]
+        source = sources[m.name]
         moving = None
         if m.name in computed:
-            points = env[f"{m.name}.points@0"]
+            points = env[source.outputs[0]]
             rest = np.asarray(points[0], dtype=np.float64)
             moving = source if np.any(points != points[:1]) else None
         else:
             rest = np.asarray(source.rest, dtype=np.float64)
-        rig.meshes.append(_mesh(rig, m, rest, stacks[m.name],
+        rig.meshes.append(_mesh(rig, m, rest, [(program.ops[d.op], d) for d in stacks[m.name]],
                                 np.asarray(result.meshes[m.name], np.float64), env,
-                                bake_deformers, moving))
+                                bake_deformers, moving, node_of))
+    for a in approximated:
+        rig.lossy.append(f"node '{a.node}': its local matrix has shear (up to {a.error:.3g}) at "
+                         f"frames {frame_ranges(a.frames)}, which a TRS cannot store; written as "
+                         "the nearest TRS (polar decomposition), its parent kept"
+                         + _moved_meshes(rig))
     return rig
 
 
-def _static_source(writers, mesh: str) -> bool:
+def _moved_meshes(rig: RigExport) -> str:
+    moved = [f"'{m.name}' by up to {m.node_error:.3g} {rig.units}" for m in rig.meshes
+             if m.node_error > 0.0]
+    return "; this moves mesh " + ", ".join(moved) if moved else ""
+
+
+def _static_source(program: Program, mesh: str) -> bool:
     """Is the mesh's rest a constant held by its source op (not computed per frame)?"""
-    return getattr(writers[f"{mesh}.points@0"], "rest", None) is not None
+    return getattr(program.ops[program.rig.mesh(mesh).source], "rest", None) is not None
 
 
-def _value_slots(op) -> list[str]:
-    """Slots a deformer's export needs per frame: envelopes and morph weights."""
-    if op.KIND == "skinCluster":
-        return [op.inputs[1], *op.inputs[2 + len(op.bind_inverse):]]
-    if hasattr(op, "morph_targets"):
-        return list(op.inputs)
-    return []
+def _value_slots(op, d: Deformer) -> list[str]:
+    """Slots a deformer's export needs per frame: envelopes, bind matrices, morph weights."""
+    slots = [d.envelope] if d.envelope is not None else []
+    if hasattr(op, "bind_slots"):
+        slots += op.bind_slots()
+    if d.export == "morphTargets":
+        slots += op.inputs
+    return slots
 
 
-def _skin(op, env) -> tuple[SkinBinding, bool]:
+def _skin(op, env, node_of: dict[str, str]) -> tuple[SkinBinding, bool]:
     """The skin at the first exported frame, and whether its bind matrices move later
     (bind matrices published per frame by another node, e.g. human-to-beast)."""
-    joints = len(op.bind_inverse)
-    bind_inverse = np.array(op.bind_inverse, dtype=np.float64)
-    moving = False
-    if getattr(op, "dynamic_bind", None) is not None:
-        binds = np.stack([env[s] for s in op.inputs[2 + joints:]], axis=1)  # (F, D, 4, 4)
-        bind_inverse[np.asarray(op.dynamic_bind)] = np.linalg.inv(binds[0])
-        moving = bool(np.any(binds != binds[:1]))
-    return SkinBinding(influences=[s.removesuffix(WORLD) for s in op.inputs[2:2 + joints]],
+    bind_inverse, moving = op.bind_inverse_at(env)
+    return SkinBinding(influences=[node_of[s] for s in op.influence_slots()],
                        bind_inverse=bind_inverse, index=np.asarray(op.index, dtype=np.int64),
                        weight=np.asarray(op.weight, dtype=np.float64)), moving
 
 
 def _describe(op) -> str:
-    if op.KIND == "skinCluster":
+    if hasattr(op, "influence_slots"):
         return f"{op.method} skinning ({op.label})"
     return f"{op.label} ({op.KIND})"
 
 
-def _mesh(rig: RigExport, m, rest, stack, final, env, bake: bool, moving=None) -> MeshExport:
-    """`moving`: the op computing the mesh's own points per frame (e.g. a muscle), if any."""
+def _mesh(rig: RigExport, m, rest, stack, final, env, bake: bool, moving, node_of) -> MeshExport:
+    """`stack`: (op, record) per deformer, bottom up; `moving`: the op computing the mesh's
+    own points per frame (e.g. a muscle), if any."""
     out = MeshExport(name=m.name, rest=rest, faces=np.asarray(m.faces), uvs=m.uvs, skin=None,
                      final=final)
-    skins = [i for i, op in enumerate(stack) if op.KIND == "skinCluster"]
-    morphs = [i for i, op in enumerate(stack) if hasattr(op, "morph_targets")]
+    skins = [i for i, (op, _) in enumerate(stack) if hasattr(op, "influence_slots")]
+    morphs = [i for i, (_, d) in enumerate(stack) if d.export == "morphTargets"]
     last_skin = skins[-1] if skins else None
     exact = (len(skins) <= 1 and len(morphs) + len(skins) == len(stack)
              and all(i < (last_skin if last_skin is not None else len(stack)) for i in morphs)
              and moving is None)
+    unit_envelope = moving_bind = True
     if last_skin is not None:
-        op = stack[last_skin]
-        out.skin, moving_bind = _skin(op, env)
-        exact = (exact and op.method == "linear" and bool(np.all(env[op.inputs[1]] == 1.0))
-                 and not moving_bind)
+        op, d = stack[last_skin]
+        out.skin, moving_bind = _skin(op, env, node_of)
+        unit_envelope = d.envelope is None or bool(np.all(env[d.envelope] == 1.0))
+        exact = exact and d.export == "linearSkin" and unit_envelope and not moving_bind
     if exact:
-        _exact_morphs(out, [stack[i] for i in morphs], env)
-        return out
+        _exact_morphs(out, [stack[i][0] for i in morphs], env)
+        out.node_error = _node_error(rig, out)
+        if not (bake and out.node_error > 0.0):
+            return out
+        out.morph_names, out.morph_deltas, out.morph_weights = [], None, None
     parts = [] if moving is None else [f"points computed per frame by {_describe(moving)}"]
-    what = ", ".join(parts + [_describe(op) for i, op in enumerate(stack)
-                              if not (i == last_skin and op.method == "linear")
+    what = ", ".join(parts + [_describe(op) for i, (op, d) in enumerate(stack)
+                              if not (i == last_skin and d.export == "linearSkin")
                               and i not in morphs])
-    if last_skin is not None and np.any(env[stack[last_skin].inputs[1]] != 1.0):
+    if not unit_envelope:
         what += (", " if what else "") + "the skin cluster's envelope"
     if last_skin is not None and moving_bind:
         what += (", " if what else "") + "per-frame bind matrices"
+    if exact:
+        what = "nodes written as their nearest TRS"
     residual = _residual(rig, out)
     worst = float(np.max(np.linalg.norm(residual, axis=-1))) if residual.size else 0.0
     if bake:
@@ -267,6 +232,29 @@ def _mesh(rig: RigExport, m, rest, stack, final, env, bake: bool, moving=None) -
         rig.lossy.append(f"mesh '{m.name}': {what} left out (up to {worst:.3g} {rig.units} "
                          "from rigc's output; --bake-deformers bakes it into morph targets)")
     return out
+
+
+def exported_points(rig: RigExport, out: MeshExport) -> np.ndarray:
+    """(F, V, 3) what a reader of the file computes: rest plus morph targets, then the
+    linear skin over the posed (exported) world matrices."""
+    base = np.broadcast_to(out.rest, (len(rig.frames),) + out.rest.shape)
+    if out.morph_names:
+        base = base + np.einsum("ft,tvi->fvi", out.morph_weights, out.morph_deltas)
+    if out.skin is None:
+        return np.asarray(base)
+    lin, off = skin_affine(rig, out.skin)
+    return np.einsum("fvij,fvj->fvi", lin, base) + off
+
+
+def _node_error(rig: RigExport, out: MeshExport) -> float:
+    """How far (spec units) the exact export is from rigc's output because some nodes are
+    written as their nearest TRS; 0 when that is below MESH_TOL of the mesh's size."""
+    if out.skin is None or all(rig.posed[n] is rig.world[n] or np.array_equal(
+            rig.posed[n], rig.world[n]) for n in out.skin.influences):
+        return 0.0
+    err = float(np.max(np.linalg.norm(exported_points(rig, out) - out.final, axis=-1)))
+    size = float(np.linalg.norm(np.ptp(out.rest, axis=0))) if len(out.rest) else 0.0
+    return err if err > MESH_TOL * max(size, 1.0) else 0.0
 
 
 def _exact_morphs(out: MeshExport, ops, env) -> None:
@@ -284,7 +272,7 @@ def _exact_morphs(out: MeshExport, ops, env) -> None:
 
 def skin_affine(rig: RigExport, skin: SkinBinding) -> tuple[np.ndarray, np.ndarray]:
     """Per-vertex LBS matrices (F, V, 3, 3) and offsets (F, V, 3): p' = A p + b."""
-    mats = np.stack([rig.world[n] for n in skin.influences], axis=1) @ skin.bind_inverse
+    mats = np.stack([rig.posed[n] for n in skin.influences], axis=1) @ skin.bind_inverse
     per = np.einsum("vk,fvkij->fvij", skin.weight, mats[:, skin.index, :3, :])
     return per[..., :3], per[..., 3]
 
@@ -310,14 +298,14 @@ def _residual(rig: RigExport, out: MeshExport) -> np.ndarray:
 def rest_points(program: Program) -> dict[str, np.ndarray]:
     """Each mesh's (V, 3) rest (bind-space) points: its source op's, or for points
     computed per frame (a muscle's), their value at the first frame of the range."""
-    writers = {op.outputs[0]: op for op in program.ops if op.outputs}
     out = {}
-    for m in program.meshes:
-        if _static_source(writers, m.name):
-            out[m.name] = np.asarray(writers[f"{m.name}.points@0"].rest, dtype=np.float64)
+    for m in program.rig.meshes:
+        source = program.ops[m.source]
+        if _static_source(program, m.name):
+            out[m.name] = np.asarray(source.rest, dtype=np.float64)
         else:
             first = np.array([program.frame_range[0]])
-            slot = f"{m.name}.points@0"
+            slot = source.outputs[0]
             out[m.name] = np.asarray(evaluate_slots(program, first, [slot])[slot][0], np.float64)
     return out
 

@@ -28,6 +28,23 @@ class SkinClusterOp(Op):
         """Only linear skinning is what glTF and UsdSkel evaluate."""
         return "linearSkin" if self.method == "linear" else "baked"
 
+    # -- what an exporter writes as the mesh's (linear) skin binding ----------
+    def influence_slots(self) -> tuple[str, ...]:
+        """The (F, 4, 4) world-matrix slot of each influence, in `bind_inverse` order."""
+        return self.inputs[2:2 + len(self.bind_inverse)]
+
+    def bind_slots(self) -> tuple[str, ...]:
+        """The per-frame bind-matrix slots of the `dynamic_bind` influences."""
+        return self.inputs[2 + len(self.bind_inverse):]
+
+    def bind_inverse_at(self, env) -> tuple[np.ndarray, bool]:
+        """(J, 4, 4) inverse binds at the first frame of `env` (slot -> (F, ...) value), and
+        whether any of them changes at a later frame."""
+        if self.dynamic_bind is None:
+            return np.array(self.bind_inverse, dtype=np.float64), False
+        per_frame = self._bind_inverse(env)
+        return per_frame[0], bool(np.any(per_frame != per_frame[:1]))
+
     def run(self, env, ctx) -> None:
         points, envelope = env[self.inputs[0]], env[self.inputs[1]]
         joints = len(self.bind_inverse)
