@@ -116,8 +116,11 @@ def main() -> None:
 @click.option("--expand", is_flag=True,
               help="Print the spec with includes, components and loops expanded (YAML); "
                    "compile and write nothing.")
+@click.option("--print", "print_program", is_flag=True,
+              help="Print the compiled program as text (the rig, then one line per op with "
+                   "its inputs and outputs) instead of the summary; write nothing.")
 @_guard
-def build(spec: str, out_dir: str, expand: bool) -> None:
+def build(spec: str, out_dir: str, expand: bool, print_program: bool) -> None:
     """Validate and compile SPEC; print a summary and write the compiled program."""
     if expand:
         from rigc.spec.components import expanded_yaml
@@ -127,6 +130,11 @@ def build(spec: str, out_dir: str, expand: bool) -> None:
         click.echo(expanded_yaml(spec), nl=False)
         return
     program = _load(spec)
+    if print_program:
+        from rigc.evaluate.printer import program_text
+
+        click.echo(program_text(program), nl=False)
+        return
     s = program.summary
     a, b = program.frame_range
     kinds = ", ".join(f"{n} {k}" for k, n in s["kinds"].items())
@@ -149,7 +157,8 @@ def build(spec: str, out_dir: str, expand: bool) -> None:
 @click.option("-o", "--output", default=None,
               help="Mesh file: .obj, .ply or .npz (default out/<stem>.obj).")
 @click.option("--joints", "joints_out", default=None, type=click.Path(dir_okay=False),
-              help="Write every transform's world matrix (4x4, column vectors) as JSON.")
+              help="Write every transform's world matrix (4x4, column vectors) as JSON, "
+                   "parents before children.")
 @ANIM_OPTION
 @_guard
 def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
@@ -180,7 +189,7 @@ def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
     else:
         raise SpecError(f"output '{output}' must end in .obj, .ply or .npz", Mark("-o"))
     if joints_out:
-        data = {n: m[0].tolist() for n, m in result.matrices.items()}
+        data = {n: result.matrices[n][0].tolist() for n in program.rig.skeleton.names}
         atomic_write_text(joints_out, json.dumps(data, indent=1) + "\n")
         written.append(Path(joints_out))
     click.echo("wrote " + ", ".join(str(w) for w in written))

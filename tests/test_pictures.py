@@ -43,7 +43,20 @@ def test_dot_has_every_op_and_edge_coloured_by_kind():
     fills = {line.split('fillcolor="')[1][:7] for line in text.splitlines() if "legend_" in line}
     assert len(fills) == len(kinds)
     reads = sum(1 for i, op in enumerate(program.ops) for s in set(op.inputs))
-    assert 0 < text.count(" -> ") <= reads
+    op_edges = [line for line in text.splitlines() if line.startswith("  op") and " -> op" in line]
+    assert 0 < len(op_edges) <= reads
+
+
+def test_dot_draws_the_skeleton_from_the_rig_description():
+    """arm_fk: shoulder -> elbow -> wrist -> hand, each fed by the op writing its world matrix."""
+    program = load(ARM)
+    text = program_dot(program)
+    names = {line.split("[label=")[1].split("\\n")[0].strip('"'): line.split()[0]
+             for line in text.splitlines() if line.startswith("    n") and "ellipse" in line}
+    assert set(names) == {"shoulder", "elbow", "wrist", "hand"}
+    for parent, child in (("shoulder", "elbow"), ("elbow", "wrist"), ("wrist", "hand")):
+        assert f"    {names[parent]} -> {names[child]};" in text
+    assert text.count("[style=dotted]") == 4
 
 
 @needs_dot

@@ -157,8 +157,11 @@ def graph(spec: str, output: str | None) -> None:
 @click.option("--camera", default="three-quarter", show_default=True,
               help="front, side, top, three-quarter, or AZIMUTH,ELEVATION in degrees.")
 @click.option("-o", "--output", default=None, help="PNG (default out/<stem>.sheet.png).")
+@click.option("--skeleton", is_flag=True, help="Draw each node's bone to its parent over the "
+              "meshes.")
 @_guarded
-def render(spec: str, frame_list: str | None, camera: str, output: str | None) -> None:
+def render(spec: str, frame_list: str | None, camera: str, output: str | None,
+           skeleton: bool) -> None:
     """A contact sheet (PNG) of SPEC's meshes posed at several frames."""
     import numpy as np
 
@@ -174,7 +177,7 @@ def render(spec: str, frame_list: str | None, camera: str, output: str | None) -
         raise SpecError(f"{len(frames)} frames is too many panels for one sheet (at most 64)",
                         Mark("--frames"))
     out = Path(output or Path("out") / (Path(spec).stem + ".sheet.png"))
-    contact_sheet(program, frames, out, camera=camera)
+    contact_sheet(program, frames, out, camera=camera, skeleton=skeleton)
     click.echo(f"wrote {out} ({len(frames)} frames)")
 
 

@@ -2,7 +2,9 @@
 
 Mapping (exact at every key time):
 - Every skin joint becomes a rigc joint, every non-joint ancestor of one a
-  plain transform, with `segmentScaleCompensate: false`, so rigc's local
+  plain transform (a file rigc exported also brings back every node it wrote,
+  with `extras.rigcKind`: joints as joints, locators as locators, the rest
+  as transforms; its `rigcRoot` wrapper node is dropped), with `segmentScaleCompensate: false`, so rigc's local
   matrix T · JO · R · S is glTF's T · R · S. A joint's rest rotation goes
   into `jointOrient` (xyz Euler) and its animation into `rotate`
   (R = JO⁻¹ · Q(t), xyz order); a transform keeps its rotation in `rotate`.
@@ -378,13 +380,19 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     if not fps > 0:
         raise SpecError("--fps must be positive", Mark("--fps"))
     skinned = [i for i, n in enumerate(g.doc.nodes) if n.mesh is not None and n.skin is not None]
-    if not skinned:
+    ours = any(isinstance(_rigc_extra(n, "rigcKind"), str) for n in g.doc.nodes)
+    if not skinned and not ours:
         raise SpecError(f"'{path}' has no skinned mesh (a node with both 'mesh' and 'skin')",
                         Mark(str(path)))
     joint_set = {j for i in skinned for j in g.doc.skins[g.doc.nodes[i].skin].joints}
-    keep = set(joint_set)
-    for j in joint_set:
+    kinds = {i: _rigc_extra(n, "rigcKind") for i, n in enumerate(g.doc.nodes)}
+    joint_set |= {i for i, k in kinds.items() if k == "joint"}
+    keep = joint_set | {i for i, k in kinds.items() if isinstance(k, str)}
+    for j in list(keep):
         keep.update(g.ancestors(j))
+    wrappers = {i for i in keep if _rigc_extra(g.doc.nodes[i], "rigcRoot") is True
+                and _identity(g.rest(i))}
+    keep -= wrappers
     order = sorted(keep, key=lambda i: (len(g.ancestors(i)), i))
     report = ImportReport(spec=out, files=[])
     notes = report.notes
@@ -392,7 +400,7 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     for i in order:
         t, rot, s = g.rest(i)
         entry = {"name": g.names[i]}
-        if i in g.parent:
+        if i in g.parent and g.parent[i] not in wrappers:
             entry["parent"] = g.names[g.parent[i]]
         entry["translate"] = _clean(t)
         euler = np.degrees(matrix_to_euler(rot, "xyz"))
@@ -400,7 +408,7 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
             entry["jointOrient"] = _clean(euler)
             orients[i] = euler_to_matrix(np.radians(euler), "xyz")
         else:
-            entry["type"] = "transform"
+            entry["type"] = "locator" if kinds[i] == "locator" else "transform"
             entry["rotate"] = _clean(euler)
             orients[i] = np.eye(3)
         entry["scale"] = _clean(s)
@@ -410,6 +418,8 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
         else:
             transforms.append(entry)
     stem = out.stem
+    if not skinned:
+        notes.append("no skinned mesh: imported the skeleton and its animation only")
     meshes, deformers = [], []
     for i in skinned:
         m, d, files = _mesh(g, i, out.parent, stem, notes)
@@ -453,6 +463,18 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     notes[:0] = g.notes
     report.files.insert(0, out)
     return report
+
+
+def _rigc_extra(node, key: str):
+    """A value rigc's own exporter wrote in a node's extras (None for other files)."""
+    extras = node.extras if isinstance(node.extras, dict) else {}
+    return extras.get(key)
+
+
+def _identity(rest) -> bool:
+    t, rot, s = rest
+    return bool(np.all(t == 0.0) and np.allclose(rot, np.eye(3), atol=1e-12)
+                and np.all(s == 1.0))
 
 
 def _spec_name(stem: str) -> str:

@@ -1,4 +1,7 @@
-"""Drawings of the evaluation DAG: one box per op, an edge per slot read.
+"""Drawings of the evaluation DAG: one box per op, an edge per slot read; beside it the
+rig's skeleton from the program's rig description (one ellipse per node with its
+kind, an edge from parent to child, and a dotted edge from the op computing the
+node's world matrix, fused batches included).
 
 DOT text is always written (no dependency); SVG and PNG are rendered by
 Graphviz's `dot` (Debian package graphviz) when it is on PATH. Boxes are
@@ -43,11 +46,28 @@ def program_dot(program: Program) -> str:
     edges = sorted({(producer[s], i) for i, op in enumerate(program.ops) for s in op.inputs
                     if s in producer})
     lines += [f"  op{a} -> op{b};" for a, b in edges]
+    lines += _skeleton_dot(program, producer)
     lines.append('  subgraph cluster_legend { label="op kinds"; fontname="Helvetica";')
     for k, c in colours.items():
         lines.append(f'    legend_{k} [label={json.dumps(k)}, fillcolor="{c}"];')
     lines += ["  }", "}"]
     return "\n".join(lines) + "\n"
+
+
+def _skeleton_dot(program: Program, producer: dict[str, int]) -> list[str]:
+    """The skeleton cluster: node n<i> per transform, parent -> child, op -> node."""
+    sk = program.rig.skeleton
+    if not len(sk):
+        return []
+    lines = ['  subgraph cluster_skeleton { label="skeleton"; fontname="Helvetica";']
+    for i, name in enumerate(sk.names):
+        label = json.dumps(f"{name}\n({sk.kinds[i]})")
+        lines.append(f'    n{i} [label={label}, shape=ellipse, fillcolor="#ffffff"];')
+    lines += [f"    n{p} -> n{i};" for i, p in enumerate(sk.parents) if p >= 0]
+    lines.append("  }")
+    lines += [f"  op{producer[slot]} -> n{i} [style=dotted];"
+              for i, slot in enumerate(sk.world_slots) if slot in producer]
+    return lines
 
 
 def write_graph(program: Program, path: str | Path) -> list[Path]:

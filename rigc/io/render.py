@@ -88,9 +88,27 @@ def _save(fig, path: Path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def bone_segments(program: Program, matrices: dict[str, np.ndarray], axes: np.ndarray,
+                  k: int) -> np.ndarray:
+    """(B, 2, 2) screen segments from each skeleton node's parent to the node at panel k,
+    read off the rig description (nodes whose world matrix their own op computes, such as
+    muscles, are left out)."""
+    sk = program.rig.skeleton
+    segments = []
+    for i, name in enumerate(sk.names):
+        p = int(sk.parents[i])
+        if p >= 0 and not sk.computed[i]:
+            ends = np.stack([matrices[sk.names[p]][k][:3, 3], matrices[name][k][:3, 3]])
+            segments.append((ends @ axes.T)[:, :2])
+    return np.array(segments).reshape(-1, 2, 2)
+
+
 def contact_sheet(program: Program, frames, path: str | Path, camera: str = "three-quarter",
-                  width: float = 12.0) -> Path:
-    """A PNG with one panel per frame showing every mesh of the rig posed."""
+                  width: float = 12.0, skeleton: bool = False) -> Path:
+    """A PNG with one panel per frame showing every mesh of the rig posed (and, with
+    `skeleton`, a line from every node to its parent over the meshes)."""
+    from matplotlib.collections import LineCollection
+
     from matplotlib.colors import to_rgba
 
     path = Path(path)
@@ -109,6 +127,9 @@ def contact_sheet(program: Program, frames, path: str | Path, camera: str = "thr
         for i, m in enumerate(program.meshes):
             _draw(ax, result.meshes[m.name][k], m.faces, axes,
                   to_rgba(MESH_COLOURS[i % len(MESH_COLOURS)]))
+        if skeleton:
+            ax.add_collection(LineCollection(bone_segments(program, result.matrices, axes, k),
+                                             colors="#c0392b", linewidths=1.5, zorder=3))
         _frame_axes(ax, lo, hi)
         ax.set_title(f"frame {frames[k]:g}", fontsize=10)
     fig.suptitle(f"{program.name} ({camera})", fontsize=12)
