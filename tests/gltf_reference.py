@@ -140,8 +140,9 @@ class Gltf:
     def skinned_nodes(self) -> list[int]:
         return [i for i, n in enumerate(self.doc.nodes) if n.mesh is not None and n.skin is not None]
 
-    def skinned_points(self, node: int, t: float, animation: int | None) -> list[np.ndarray]:
-        """Per primitive (V, 3) world positions at time t."""
+    def skinned_points(self, node: int, t: float, animation: int | None,
+                       morphs: bool = True) -> list[np.ndarray]:
+        """Per primitive (V, 3) world positions at time t (`morphs=False`: skin only)."""
         mats, weights = self.locals_at(t, animation)
         worlds = self.worlds(mats)
         n = self.doc.nodes[node]
@@ -153,7 +154,7 @@ class Gltf:
         out = []
         for prim in mesh.primitives:
             p = self.accessor(prim.attributes.POSITION)
-            for k, target in enumerate(prim.targets or []):
+            for k, target in enumerate(prim.targets if morphs and prim.targets else []):
                 if k < len(w_morph):
                     p = p + w_morph[k] * self.accessor(target["POSITION"])
             total = np.zeros((len(p), 4, 4))

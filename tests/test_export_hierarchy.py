@@ -3,9 +3,10 @@ spec's (parents read from the spec's YAML here, not from rigc), and `rigc import
 the glTF gives back that hierarchy, the same world matrices and the same bake.
 
 The bake of the import is compared with rigc's own bake for meshes the export
-carries exactly, and with the independent glTF evaluator (tests/gltf_reference.py)
-for meshes whose non-linear deformers the export reports as left out (the import
-reads the linear skin, not morph targets)."""
+carries exactly as a linear skin, and with the independent glTF evaluator
+(tests/gltf_reference.py), skin only, for meshes whose non-linear deformers the
+export reports as left out or carries as morph targets (the import reads the
+linear skin, not morph targets)."""
 
 from __future__ import annotations
 
@@ -120,10 +121,12 @@ def test_import_of_the_export_gives_back_hierarchy_worlds_and_bake(path, round_t
     skinned = {m.name for m in rig.meshes if m.skin is not None}
     assert set(back.meshes) == skinned  # the import reads skinned meshes
     g = Gltf(out)
+    morphed = {m.name for m in rig.meshes if m.morph_names}
     for name, points in back.meshes.items():
-        if name in lossy:
+        if name in lossy | morphed:
             node = next(i for i, n in enumerate(g.doc.nodes) if n.name == name and n.mesh is not None)
-            want = np.array([g.skinned_points(node, f / program.fps, 0)[0] for f in check])
+            want = np.array([g.skinned_points(node, f / program.fps, 0, morphs=False)[0]
+                             for f in check])
         else:
             want = original.meshes[name] * u
         assert np.abs(points - want).max() < tol, name
@@ -179,6 +182,21 @@ def test_nearest_trs_is_the_polar_rotation_with_its_best_scale():
         np.testing.assert_allclose(s[k], np.diag(r.T @ m[k, :3, :3]), atol=1e-12)
     np.testing.assert_allclose(rot[0], np.eye(3), atol=1e-12)
     np.testing.assert_allclose(s[0], [-2.0, 1.0, 0.5], atol=1e-12)
+
+
+def test_a_corrective_exports_as_morph_targets_named_after_its_targets(round_trip):
+    """elbow_corrective: the corrective's sculpt is a bind-space morph target before the
+    linear skin, so the export is exact with no per-frame baking."""
+    program, frames, rig, out, _ = round_trip(ROOT / "specs" / "elbow_corrective.yaml")
+    assert rig.lossy == []
+    (mesh,) = rig.meshes
+    assert mesh.morph_names == ["bicep_bulge"]
+    g = Gltf(out)
+    node = next(i for i, n in enumerate(g.doc.nodes) if n.mesh is not None)
+    assert g.doc.meshes[g.doc.nodes[node].mesh].extras["targetNames"] == ["bicep_bulge"]
+    want = program.evaluate(frames[::6]).meshes["arm_skin"] * 0.01
+    got = np.array([g.skinned_points(node, f / program.fps, 0)[0] for f in frames[::6]])
+    assert np.abs(got - want).max() < 1e-6
 
 
 def test_a_sheared_local_matrix_keeps_its_parent_and_is_reported(tmp_path):

@@ -301,3 +301,33 @@ def test_hostile_program_files_fail_fast_with_exit_2_under_1_gib(how, compiled, 
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.startswith(f"{bad}: error: ") and "Traceback" not in proc.stderr
     assert not (tmp_path / "x.obj").exists()
+
+
+def test_a_blend_shape_exports_as_morph_targets_with_its_inbetweens(tmp_path):
+    """Target t: (1, 0, 0) on vertex 0 at weight 1, (0, 2, 0) at the inbetween 0.5. By the
+    hat functions: weight 0.25 -> (0.5, 0), 0.75 -> (0.5, 0.5), 1.5 -> (-1, 2)."""
+    program = spec(tmp_path, """
+joints:
+  - {name: a}
+  - {name: b, parent: a, translate: [10, 0, 0]}
+meshes:
+  - {name: m, tube: {along: [a, b], radius: 1, ringsPerSegment: 2, sides: 4}}
+deformers:
+  - type: blendShape
+    name: bs
+    mesh: m
+    targets:
+      - {name: t, deltas: [[0, 1, 0, 0]], inbetweens: [{weight: 0.5, deltas: [[0, 0, 2, 0]]}]}
+  - {type: skinCluster, mesh: m, influences: [a, b], weights: auto}
+""")
+    stack = program.rig.mesh("m").deformers
+    assert [(d.kind, d.export) for d in stack] == [("blendShape", "morphTargets"),
+                                                    ("skinCluster", "linearSkin")]
+    op = program.ops[stack[0].op]
+    values = {op.inputs[1]: np.ones(3), op.inputs[2]: np.array([0.25, 0.75, 1.5])}
+    names, deltas, weights = op.morph_targets(values)
+    assert names == ["t_0.5", "t_1"]
+    assert deltas.shape == (2, op.vertex_count, 3)
+    np.testing.assert_array_equal(deltas[:, 0], [[0, 2, 0], [1, 0, 0]])
+    assert not deltas[:, 1:].any()
+    np.testing.assert_allclose(weights, [[0.5, 0.0], [0.5, 0.5], [-1.0, 2.0]], atol=1e-15)

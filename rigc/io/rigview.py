@@ -22,9 +22,10 @@ whose op has `influence_slots` (a skin cluster) provides the skin binding.
 Blend-shape hook: a deformer op whose output is its input points plus a
 linear combination of bind-space deltas (out = in + Σ c_t · delta_t, the
 coefficients per frame, e.g. inbetween hat functions of a target weight)
-declares it with a method `morph_targets(self, values) -> MorphTargets`,
-where `values` maps each of the op's input slots to its (F, ...) value at
-the exported frames; exporters write the deltas as glTF morph targets /
+declares it with a method `morph_targets(self, values) -> (names (T,),
+deltas (T, V, 3), weights (F, T))`, where `values` maps each of the op's
+input slots to its (F, ...) value at the exported frames (its export mode is
+then "morphTargets"); exporters write the deltas as glTF morph targets /
 UsdSkel blend shapes with the coefficients as animated weights.
 """
 
@@ -41,15 +42,6 @@ from rigc.evaluate.rig import Deformer
 from rigc.io.local_trs import export_locals, frame_ranges
 
 MESH_TOL = 1e-9  # relative to the mesh's size: an approximated node moving it more is reported
-
-
-@dataclass
-class MorphTargets:
-    """What a blend-shape op exposes: names, (T, V, 3) bind-space deltas, (F, T) weights."""
-
-    names: list[str]
-    deltas: np.ndarray
-    weights: np.ndarray
 
 
 @dataclass
@@ -260,10 +252,10 @@ def _node_error(rig: RigExport, out: MeshExport) -> float:
 def _exact_morphs(out: MeshExport, ops, env) -> None:
     names, deltas, weights = [], [], []
     for op in ops:
-        t = op.morph_targets({s: env[s] for s in op.inputs})
-        names += [f"{op.label}:{n}" if len(ops) > 1 else n for n in t.names]
-        deltas.append(np.asarray(t.deltas, dtype=np.float64))
-        weights.append(np.asarray(t.weights, dtype=np.float64))
+        op_names, op_deltas, op_weights = op.morph_targets({s: env[s] for s in op.inputs})
+        names += [f"{op.label}:{n}" if len(ops) > 1 else n for n in op_names]
+        deltas.append(np.asarray(op_deltas, dtype=np.float64))
+        weights.append(np.asarray(op_weights, dtype=np.float64))
     if names:
         out.morph_names = names
         out.morph_deltas = np.concatenate(deltas, axis=0)

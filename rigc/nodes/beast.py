@@ -124,7 +124,8 @@ def lower(item: HumanToBeastSpec, b: Builder) -> None:
                         outputs=(dst,), origin=b.origin(b.mark(item, "type")),
                         index=index.astype(np.int64), delta=delta,
                         ptr=np.array([0, len(index)], dtype=np.int64), knots=np.ones(1),
-                        target_ptr=np.array([0, 1], dtype=np.int64), vertex_count=len(mesh.rest)))
+                        target_ptr=np.array([0, 1], dtype=np.int64), vertex_count=len(mesh.rest),
+                        target_names=[item.name]))
     _lower_skeleton(item, b, inputs)
 
 

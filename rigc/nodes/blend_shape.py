@@ -228,7 +228,7 @@ def lower(item: BlendShapeSpec, b: Builder) -> None:
                         outputs=(dst,), origin=b.origin(b.mark(item, "type")), index=index,
                         delta=delta, ptr=ptr, knots=np.array(knots, dtype=np.float64),
                         target_ptr=np.array(target_ptr, dtype=np.int64),
-                        vertex_count=len(mesh.rest)))
+                        vertex_count=len(mesh.rest), target_names=[t.name for t in item.targets]))
 
 
 KINDS = [Kind(section="deformers", model=BlendShapeSpec, type="blendShape", declare=declare,

@@ -153,7 +153,8 @@ def lower(item: CorrectiveSpec, b: Builder) -> None:
                              outputs=(dst,), origin=b.origin(b.mark(item, "type")), index=index,
                              delta=delta, ptr=ptr, knots=np.ones(count),
                              target_ptr=np.arange(count + 1, dtype=np.int64),
-                             vertex_count=len(mesh.rest)))
+                             vertex_count=len(mesh.rest),
+                             target_names=[t.name for t in item.targets]))
     b.state.setdefault("correctives", {})[name] = _Pending(op, mesh.deformers, poses, sculpts)
 
 

@@ -27,6 +27,7 @@ class BlendShapeOp(Op):
     knots: np.ndarray = None  # (S,)
     target_ptr: np.ndarray = None  # (T+1,)
     vertex_count: int = 0
+    target_names: list = None  # (T,) the targets' names (exporters name morph targets so)
 
     def set_shapes(self, index, delta, ptr) -> None:
         """Replace the shapes' deltas (a corrective's finalize phase)."""
@@ -34,8 +35,10 @@ class BlendShapeOp(Op):
         self.__dict__.pop("_matrix", None)
         self.__dict__.pop("_blender", None)
 
-    def run(self, env, ctx) -> None:
-        points, envelope = env[self.inputs[0]], env[self.inputs[1]]
+    def coefficients(self, env) -> np.ndarray:
+        """(F, S) each shape's coefficient: the inbetween hat functions of its target's
+        weight, times the envelope (inputs[1]); env maps slots to (F,) or (1,) values."""
+        envelope = env[self.inputs[1]]
         weights = [env[s] for s in self.inputs[2:]]
         frames = max(len(envelope), *(len(w) for w in weights))
         coeffs = np.empty((frames, len(self.knots)))
@@ -44,6 +47,26 @@ class BlendShapeOp(Op):
             coeffs[:, a:b] = bs.inbetween_coefficients(np.broadcast_to(w, (frames,)),
                                                        self.knots[a:b])
         coeffs *= np.broadcast_to(envelope, (frames,))[:, None]
+        return coeffs
+
+    def morph_targets(self, values) -> tuple[list[str], np.ndarray, np.ndarray]:
+        """The op as morph targets: (names (S,), bind-space deltas (S, V, 3), weights (F, S)),
+        out = in + Σ weights · deltas exactly as run() computes it. An inbetween is named
+        after its target and its weight ("smile_0.5")."""
+        shapes = len(self.knots)
+        deltas = np.zeros((shapes, self.vertex_count, 3))
+        np.add.at(deltas, (np.repeat(np.arange(shapes), np.diff(self.ptr)), self.index),
+                  self.delta)  # summed, as the sparse matrix run() uses sums repeats
+        names = []
+        for t, name in enumerate(self.target_names):
+            a, b = self.target_ptr[t], self.target_ptr[t + 1]
+            names += [name] if b - a == 1 else [f"{name}_{k:g}" for k in self.knots[a:b]]
+        return names, deltas, self.coefficients(values)
+
+    def run(self, env, ctx) -> None:
+        points = env[self.inputs[0]]
+        coeffs = self.coefficients(env)
+        frames = len(coeffs)
         if skin_fast.use_fast(self.vertex_count, max(frames, len(points))):
             if not hasattr(self, "_blender"):  # compiled (bakes): float32 out, one pass
                 from rigc.kernels.blendshape_fast import ShapeBlender
