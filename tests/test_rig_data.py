@@ -93,7 +93,7 @@ def test_deformer_stacks_are_typed_records():
     program = load(ROOT / "specs" / "elbow_corrective.yaml")
     (mesh,) = program.rig.meshes
     assert [(d.kind, d.name, d.export) for d in mesh.deformers] == [
-        ("blendShape", "arm_correctives", "baked"),
+        ("blendShape", "arm_correctives", "morphTargets"),
         ("skinCluster", "arm_skin_skinCluster", "linearSkin")]
     assert mesh.deformers[1].envelope == "arm_skin_skinCluster.envelope"
     assert program.ops[mesh.deformers[1].op].outputs == ("arm_skin.points@2",)
@@ -220,6 +220,8 @@ def _damage(how: str, src, dst) -> None:
         arrays["skeleton.translate"] = np.zeros((3, 3))
     elif how == "face_out_of_range":
         arrays["mesh0.faces"] = arrays["mesh0.faces"] + 1000
+    elif how == "bad_fps":
+        record["fps"] = "fast"
     elif how == "missing_rig":
         del record["rig"]
     elif how == "json_garbage":
@@ -234,7 +236,7 @@ def _damage(how: str, src, dst) -> None:
 
 
 DAMAGES = ["parent_after_child", "unresolved_slot", "unknown_kind", "shape_mismatch",
-           "face_out_of_range", "missing_rig", "json_garbage", "compressed"]
+           "face_out_of_range", "bad_fps", "missing_rig", "json_garbage", "compressed"]
 
 
 @pytest.mark.parametrize("how", DAMAGES)

@@ -89,6 +89,10 @@ def _read_npy(fh, size: int, name: str, refuse) -> np.ndarray:
 
 def check_program(program) -> str | None:
     """The first inconsistency of a loaded Program, or None."""
+    numbers = (program.fps, *program.frame_range)
+    if (len(program.frame_range) != 2 or not all(isinstance(x, (int, float)) for x in numbers)
+            or not np.isfinite(numbers).all() or program.fps <= 0):
+        return f"fps {program.fps!r} or frame range {program.frame_range!r} is not usable"
     written: set[str] = set()
     for i, op in enumerate(program.ops):
         if not all(isinstance(s, str) for s in (*op.inputs, *op.outputs)):

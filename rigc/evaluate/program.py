@@ -273,7 +273,10 @@ class Program:
                 sources=record["sources"], rig=Rig.from_record(record["rig"], arrays))
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise damaged(f"a missing or malformed entry: {type(exc).__name__} {exc}") from None
-        problem = check_program(program)
+        try:
+            problem = check_program(program)
+        except (TypeError, ValueError, AttributeError) as exc:
+            problem = f"a malformed entry: {type(exc).__name__} {exc}"
         if problem:
             raise damaged(problem)
         return program
