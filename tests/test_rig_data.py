@@ -134,7 +134,8 @@ def test_the_kind_table_names_every_op_class_and_files_name_no_module(tmp_path):
     import rigc.nodes.all  # noqa: F401  (registers every op class)
     from rigc.evaluate.ops import OP_TYPES
 
-    assert {k: c.__module__ for k, c in OP_TYPES.items()} == OP_MODULES
+    rigc_ops = {k: c.__module__ for k, c in OP_TYPES.items() if c.__module__.startswith("rigc.")}
+    assert rigc_ops == OP_MODULES  # (other tests register op classes of their own)
     load(ARM).save(tmp_path / "arm.rigc")
     with np.load(tmp_path / "arm.rigc") as npz:
         record = json.loads(bytes(npz["program.json"]).decode())
