@@ -221,6 +221,10 @@ def _damage(how: str, src, dst) -> None:
         arrays["skeleton.translate"] = np.zeros((3, 3))
     elif how == "face_out_of_range":
         arrays["mesh0.faces"] = arrays["mesh0.faces"] + 1000
+    elif how == "skin_index":
+        arrays["op6.index"] = arrays["op6.index"] + 4  # arm_fk's skin has 4 influences
+    elif how == "rest_points":
+        arrays["op1.rest"] = arrays["op1.rest"][:100]
     elif how == "bad_fps":
         record["fps"] = "fast"
     elif how == "missing_rig":
@@ -237,7 +241,7 @@ def _damage(how: str, src, dst) -> None:
 
 
 DAMAGES = ["parent_after_child", "unresolved_slot", "unknown_kind", "shape_mismatch",
-           "face_out_of_range", "bad_fps", "missing_rig", "json_garbage", "compressed"]
+           "face_out_of_range", "skin_index", "rest_points", "bad_fps", "missing_rig", "json_garbage", "compressed"]
 
 
 @pytest.mark.parametrize("how", DAMAGES)
@@ -254,7 +258,10 @@ def test_damaged_program_messages_name_what_is_wrong(compiled, tmp_path):
               "unresolved_slot": "reads 'nobody.worldMatrix', which no op before it writes",
               "unknown_kind": "KeyError 'os.system'",
               "shape_mismatch": "skeleton translate has shape (3, 3), expected (4, 3)",
-              "face_out_of_range": "a face names a vertex outside 0..227"}
+              "face_out_of_range": "a face names a vertex outside 0..227",
+              "skin_index": "op 6 (skinCluster arm_skin_skinCluster): an influence index is "
+                            "outside 0..3",
+              "rest_points": "mesh 'arm_skin': 100 rest points for 228 vertices"}
     for how, text in expect.items():
         _damage(how, compiled, tmp_path / f"{how}.rigc")
         with pytest.raises(SpecError, match=None) as err:

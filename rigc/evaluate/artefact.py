@@ -10,10 +10,12 @@ bounded by the file's size) and are `.npy` arrays whose header claims no
 more bytes than the member holds, of a plain (non-object) dtype.
 
 Checking (check_program): every op reads only slots written by an op before
-it, every mesh, world matrix and attribute slot is written by some op, mesh
-faces index their vertices, UVs have one row per vertex, and the rig
-description is consistent with the ops (rigc.evaluate.rig.Rig.problems).
-Op-specific arrays (weights, deltas) are not checked here.
+it and its own arrays agree with its slots (Op.problems: transforms, fused
+batches, skin clusters, blend shapes, mesh sources, attribute sources; other
+kinds do not check theirs yet), every mesh, world matrix and attribute slot
+is written by some op, mesh faces index their vertices, UVs have one row per
+vertex, and the rig description is consistent with the ops
+(rigc.evaluate.rig.Rig.problems).
 """
 
 from __future__ import annotations
@@ -97,11 +99,19 @@ def check_program(program) -> str | None:
     for i, op in enumerate(program.ops):
         if not all(isinstance(s, str) for s in (*op.inputs, *op.outputs)):
             return f"op {i} ({op.KIND}) has a slot that is not a name"
+        trouble = op.problems()
+        if trouble:
+            return f"op {i} ({op.label}): {trouble[0]}"
         for s in op.inputs:
             if s not in written:
                 return f"op {i} ({op.label}) reads '{s}', which no op before it writes"
         written.update(op.outputs)
+    sources = {m.name: program.ops[m.source] for m in program.rig.meshes
+               if 0 <= m.source < len(program.ops)}
     for m in program.meshes:
+        rest = getattr(sources.get(m.name), "rest", None)
+        if rest is not None and len(rest) != m.vertex_count:
+            return f"mesh '{m.name}': {len(rest)} rest points for {m.vertex_count} vertices"
         if m.slot not in written:
             return f"mesh '{m.name}': no op writes its points '{m.slot}'"
         faces = m.faces

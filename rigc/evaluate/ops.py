@@ -57,6 +57,12 @@ class Op:
             rec[f.name] = _encode(getattr(self, f.name), f"{prefix}.{f.name}", arrays)
         return rec
 
+    def problems(self) -> list[str]:
+        """What is inconsistent in this op's saved fields (checked when a program is loaded,
+        so a damaged file is a clear error instead of a crash mid-evaluation). Op kinds
+        override it for the arrays they index with."""
+        return []
+
     def export_mode(self) -> str:
         """How an exporter carries this op as a mesh deformer (rigc.evaluate.rig.EXPORT_MODES):
         "linearSkin", "morphTargets" (the op has `morph_targets`, see rigc.io.rigview) or

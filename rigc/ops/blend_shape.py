@@ -35,6 +35,20 @@ class BlendShapeOp(Op):
         self.__dict__.pop("_matrix", None)
         self.__dict__.pop("_blender", None)
 
+    def problems(self) -> list[str]:
+        ptr, target_ptr = np.asarray(self.ptr), np.asarray(self.target_ptr)
+        index = np.asarray(self.index)
+        if (len(ptr) != len(self.knots) + 1 or ptr[0] != 0 or np.any(np.diff(ptr) < 0)
+                or ptr[-1] != len(index) or np.shape(self.delta) != (len(index), 3)):
+            return ["its shapes' ranges do not match their vertices and deltas"]
+        if (len(target_ptr) != len(self.inputs) - 1 or target_ptr[0] != 0
+                or np.any(np.diff(target_ptr) < 1) or target_ptr[-1] != len(self.knots)
+                or len(self.target_names) != len(target_ptr) - 1):
+            return ["its targets do not match its weight inputs and shapes"]
+        if index.size and (index.min() < 0 or index.max() >= self.vertex_count):
+            return [f"a shape names a vertex outside 0..{self.vertex_count - 1}"]
+        return []
+
     def coefficients(self, env) -> np.ndarray:
         """(F, S) each shape's coefficient: the inbetween hat functions of its target's
         weight, times the envelope (inputs[1]); env maps slots to (F,) or (1,) values."""

@@ -16,5 +16,11 @@ class MeshSourceOp(Op):
     KIND = "meshSource"
     rest: np.ndarray = None
 
+    def problems(self) -> list[str]:
+        rest = np.asarray(self.rest)
+        if rest.ndim != 2 or rest.shape[1] != 3 or not np.isfinite(rest).all():
+            return [f"rest points of shape {rest.shape} (or not finite)"]
+        return []
+
     def run(self, env, ctx) -> None:
         env[self.outputs[0]] = self.rest[None]

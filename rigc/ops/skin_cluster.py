@@ -24,6 +24,22 @@ class SkinClusterOp(Op):
     method: str = "linear"
     blend: np.ndarray = None  # (V,) weightBlended: 0 linear .. 1 dual quaternion
 
+    def problems(self) -> list[str]:
+        joints = len(self.bind_inverse)
+        index, weight = np.asarray(self.index), np.asarray(self.weight)
+        if np.shape(self.bind_inverse) != (joints, 4, 4) or len(self.inputs) < 2 + joints:
+            return [f"{joints} bind matrices for {len(self.inputs) - 2} influence inputs"]
+        if index.ndim != 2 or index.shape != weight.shape or index.dtype.kind not in "iu":
+            return [f"index {index.shape} and weight {weight.shape} do not match"]
+        if index.size and (index.min() < 0 or index.max() >= joints):
+            return [f"an influence index is outside 0..{joints - 1}"]
+        if self.dynamic_bind is not None and (
+                len(self.dynamic_bind) != len(self.inputs) - 2 - joints
+                or (len(self.dynamic_bind) and not 0 <= min(self.dynamic_bind) <= max(
+                    self.dynamic_bind) < joints)):
+            return ["its per-frame bind matrices do not match its influences"]
+        return []
+
     def export_mode(self) -> str:
         """Only linear skinning is what glTF and UsdSkel evaluate."""
         return "linearSkin" if self.method == "linear" else "baked"

@@ -25,6 +25,13 @@ class AttributeSourcesOp(Op):
     const_values: np.ndarray = None  # (C,) for outputs[:C]
     curves: list = field(default_factory=list)  # curve arrays for outputs[C:]
 
+    def problems(self) -> list[str]:
+        values = np.asarray(self.const_values)
+        if values.ndim != 1 or len(values) + len(self.curves) != len(self.outputs):
+            return [f"{values.shape} values and {len(self.curves)} curves for "
+                    f"{len(self.outputs)} outputs"]
+        return []
+
     def run(self, env, ctx: EvalContext) -> None:
         count = len(self.const_values)
         over = ctx.overrides

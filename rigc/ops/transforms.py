@@ -27,6 +27,11 @@ class TransformOp(Op):
             + (list(range(13, 16)) if self.has_joint_orient else []) \
             + (list(range(16, 19)) if self.inverse_parent_scale else [])
 
+    def problems(self) -> list[str]:
+        if len(self.inputs) != len(self.columns()):
+            return [f"{len(self.inputs)} inputs where its flags say {len(self.columns())}"]
+        return []
+
     def run(self, env, ctx: EvalContext) -> None:
         row = np.full(19, -1, dtype=np.int64)
         row[self.columns()] = np.arange(len(self.inputs))
@@ -81,6 +86,18 @@ class TransformBatchOp(Op):
 
     BLOCK_BYTES = 4 << 20  # per block of frames: the temporaries stay in cache
     LONG = 256  # frames from which members are computed one by one
+
+    def problems(self) -> list[str]:
+        layout = np.asarray(self.layout)
+        if layout.shape != (len(self.outputs), 19) or layout.dtype.kind not in "iu":
+            return [f"layout of shape {layout.shape} for {len(self.outputs)} members"]
+        if len(self.rotate_orders) != len(self.outputs):
+            return [f"{len(self.rotate_orders)} rotate orders for {len(self.outputs)} members"]
+        if layout.size and (layout.min() < -1 or layout.max() >= len(self.inputs)):
+            return ["its layout names an input it does not have"]
+        if (layout[:, 1:13] < 0).any():
+            return ["a member lacks a channel"]
+        return []
 
     def run(self, env, ctx: EvalContext) -> None:
         vals = [env[s] for s in self.inputs]
