@@ -32,43 +32,42 @@ def preorder(nodes: list[NodeInfo]) -> list[NodeInfo]:
     return out
 
 
-def _vector(n: NodeInfo, vec: str, default: float) -> list[float]:
-    return [n.attrs[c].default if c in n.attrs else default for c in CHANNELS[vec]]
+_REST = [c for vec in ("translate", "rotate", "scale", "jointOrient", "rotateAxis")
+         for c in CHANNELS[vec]]
+_REST_DEFAULT = np.array([0.0] * 6 + [1.0] * 3 + [0.0] * 6)  # a channel a node lacks
 
 
 def skeleton(b: Builder) -> Skeleton:
     nodes = preorder([n for n in b.nodes.values() if n.is_transform])
     row = {n.name: i for i, n in enumerate(nodes)}
-    owner, names, kinds, values = [], [], [], []
-    for i, n in enumerate(nodes):
-        for attr, a in n.attrs.items():
-            owner.append(i)
-            names.append(attr)
-            kinds.append(a.kind)
-            values.append([a.default, np.nan if a.minimum is None else a.minimum,
-                           np.nan if a.maximum is None else a.maximum])
-
-    def vectors(vec: str, default: float) -> np.ndarray:
-        return np.array([_vector(n, vec, default) for n in nodes], dtype=np.float64).reshape(-1, 3)
-
+    attrs = [a for n in nodes for a in n.attrs.values()]
+    rest = np.array([[n.attrs[c].default if c in n.attrs else np.nan for c in _REST]
+                     for n in nodes], dtype=np.float64).reshape(-1, 15)
+    rest = np.where(np.isnan(rest), _REST_DEFAULT, rest)
     return Skeleton(
         names=[n.name for n in nodes], kinds=[n.kind for n in nodes],
         parents=np.array([row[n.parent] if n.parent is not None else -1 for n in nodes],
                          dtype=np.int64),
-        translate=vectors("translate", 0.0), rotate=vectors("rotate", 0.0),
-        scale=vectors("scale", 1.0), joint_orient=vectors("jointOrient", 0.0),
-        rotate_axis=vectors("rotateAxis", 0.0), rotate_orders=[n.rotate_order for n in nodes],
+        translate=rest[:, 0:3], rotate=rest[:, 3:6], scale=rest[:, 6:9],
+        joint_orient=rest[:, 9:12], rotate_axis=rest[:, 12:15],
+        rotate_orders=[n.rotate_order for n in nodes],
         segment_scale_compensate=np.array(
             [n.segment_scale_compensate and n.parent is not None for n in nodes], dtype=bool),
         computed=np.array([n.world_op for n in nodes], dtype=bool),
         world_slots=[b.world(n.name) for n in nodes],
-        attr_owner=np.array(owner, dtype=np.int64), attr_names=names, attr_kinds=kinds,
-        attr_values=np.array(values, dtype=np.float64).reshape(-1, 3))
+        attr_owner=np.repeat(np.arange(len(nodes), dtype=np.int64),
+                             [len(n.attrs) for n in nodes]),
+        attr_names=[name for n in nodes for name in n.attrs], attr_kinds=[a.kind for a in attrs],
+        # float64 arrays take a missing limit (None) as NaN
+        attr_values=np.array([[a.default for a in attrs], [a.minimum for a in attrs],
+                              [a.maximum for a in attrs]], dtype=np.float64).T.reshape(-1, 3))
 
 
 def describe(b: Builder, ops: list[Op]) -> Rig:
     """The rig description of the scheduled, fused `ops`."""
-    writer = {s: i for i, op in enumerate(ops) for s in op.outputs}
+    stages = {b.stage_slot(name, k) for name, rec in b.meshes.items()
+              for k in range(rec.deformers + 1)}
+    writer = {s: i for i, op in enumerate(ops) for s in op.outputs if s in stages}
     meshes = []
     for name, rec in b.meshes.items():
         stages = [b.stage_slot(name, k) for k in range(rec.deformers + 1)]

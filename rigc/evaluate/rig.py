@@ -61,7 +61,7 @@ class Skeleton:
     segment_scale_compensate: np.ndarray  # (N,) bool, True only where it applies (a parent)
     computed: np.ndarray  # (N,) bool: the world matrix comes from the node's own op
     world_slots: list[str]  # (N,) the slot holding each node's (F, 4, 4) world matrix
-    attr_owner: np.ndarray  # (A,) int64 row of the node carrying each attribute
+    attr_owner: np.ndarray  # (A,) int64 row of the node carrying each attribute (sorted)
     attr_names: list[str]  # (A,)
     attr_kinds: list[str]  # (A,)
     attr_values: np.ndarray  # (A, 3) float64: default, min, max (NaN: no limit)
@@ -79,7 +79,8 @@ class Skeleton:
 
     def attributes(self, i: int) -> list[Attribute]:
         """The attributes node i carries, in declaration order."""
-        rows = np.flatnonzero(self.attr_owner == i)
+        a, b = np.searchsorted(self.attr_owner, [i, i + 1])  # attr_owner is sorted
+        rows = range(a, b)
 
         def limit(x: float) -> float | None:
             return None if np.isnan(x) else float(x)
@@ -115,6 +116,8 @@ class Skeleton:
             out.append(f"skeleton node '{self.names[bad[0]]}' comes before its parent")
         if a and ((self.attr_owner < 0) | (self.attr_owner >= n)).any():
             out.append("a skeleton attribute belongs to no node")
+        elif a and np.any(np.diff(self.attr_owner) < 0):
+            out.append("skeleton attributes are not grouped by node")
         for v in _VECTORS:
             if not np.isfinite(getattr(self, v)).all():
                 out.append(f"skeleton {v} is not finite")
