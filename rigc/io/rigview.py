@@ -83,6 +83,7 @@ class RigExport:
     posed: dict[str, np.ndarray]  # (F, 4, 4) the world matrices a reader rebuilds from trs
     meshes: list[MeshExport]
     lossy: list[str]
+    approximated: set[str] = field(default_factory=set)  # nodes written as their nearest TRS
 
     def local_trs(self) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Each node's local (translate (F,3), quaternion xyzw (F,4), scale (F,3)),
@@ -113,7 +114,8 @@ def rig_export(program: Program, frames, bake_deformers: bool = False) -> RigExp
     trs, posed, approximated = export_locals(nodes, parents, world, frames)
     rig = RigExport(name=program.name, units=program.units, fps=program.fps, frames=frames,
                     nodes=nodes, parents=parents, kinds=dict(zip(nodes, skeleton.kinds)),
-                    world=world, trs=trs, posed=posed, meshes=[], lossy=[])
+                    world=world, trs=trs, posed=posed, meshes=[], lossy=[],
+                    approximated={a.node for a in approximated})
     node_of = dict(zip(skeleton.world_slots, nodes))
     stacks = {m.name: m.deformers for m in program.rig.meshes}
     wanted = {s for stack in stacks.values() for d in stack
@@ -243,9 +245,8 @@ def exported_points(rig: RigExport, out: MeshExport) -> np.ndarray:
 def _node_error(rig: RigExport, out: MeshExport) -> float:
     """How far (spec units) the exact export is from rigc's output because some nodes are
     written as their nearest TRS; 0 when that is below MESH_TOL of the mesh's size."""
-    if out.skin is None or all(rig.posed[n] is rig.world[n] or np.array_equal(
-            rig.posed[n], rig.world[n]) for n in out.skin.influences):
-        return 0.0
+    if out.skin is None or not rig.approximated.intersection(out.skin.influences):
+        return 0.0  # every other node's posed world is rigc's, to rounding
     err = float(np.max(np.linalg.norm(exported_points(rig, out) - out.final, axis=-1)))
     size = float(np.linalg.norm(np.ptp(out.rest, axis=0))) if len(out.rest) else 0.0
     return err if err > MESH_TOL * max(size, 1.0) else 0.0
