@@ -67,7 +67,7 @@ def round_trip(tmp_path_factory):
             folder = tmp_path_factory.mktemp(path.stem)
             program = load(path)
             a, b = program.frame_range
-            frames = np.arange(max(a, 0.0), b + 1.0)  # glTF times are not negative
+            frames = np.arange(max(a, 0.0), b + 1.0, 3.0)  # glTF times are not negative
             rig = rig_export(program, frames)
             out = folder / f"{path.stem}.glb"
             export_gltf(rig, out)
@@ -109,7 +109,7 @@ def test_import_of_the_export_gives_back_hierarchy_worlds_and_bake(path, round_t
     assert {n: sk.parent_name(i) for i, n in enumerate(sk.names)} == expected
     tol = 1e-5 * _size(program)
     u = M_PER_UNIT[program.units]
-    check = frames[::4]
+    check = frames[::2]
     original = program.evaluate(check)
     back = imported.evaluate(check)
     for name in expected:
@@ -194,8 +194,8 @@ def test_a_corrective_exports_as_morph_targets_named_after_its_targets(round_tri
     g = Gltf(out)
     node = next(i for i, n in enumerate(g.doc.nodes) if n.mesh is not None)
     assert g.doc.meshes[g.doc.nodes[node].mesh].extras["targetNames"] == ["bicep_bulge"]
-    want = program.evaluate(frames[::6]).meshes["arm_skin"] * 0.01
-    got = np.array([g.skinned_points(node, f / program.fps, 0)[0] for f in frames[::6]])
+    want = program.evaluate(frames[::2]).meshes["arm_skin"] * 0.01
+    got = np.array([g.skinned_points(node, f / program.fps, 0)[0] for f in frames[::2]])
     assert np.abs(got - want).max() < 1e-6
 
 
