@@ -216,7 +216,10 @@ def test_a_sheared_local_matrix_keeps_its_parent_and_is_reported(tmp_path):
     assert "at frames 1:4," in node and "its parent kept" in node
     (leg,) = rig.meshes
     assert leg.node_error > 1e-3  # cm: clearly visible
-    assert f"this moves mesh 'leg' by up to {leg.node_error:.3g} cm" in node
+    assert leg.loss == (f"mesh 'leg': up to {leg.node_error:.3g} cm from rigc's output, because "
+                        "knee, ankle are written as their nearest TRS (--bake-deformers bakes "
+                        "the difference into morph targets)")
+    assert rig.lossy[-1] == leg.loss
     out = tmp_path / "shear.glb"
     export_gltf(rig, out)
     g = Gltf(out)
@@ -228,6 +231,9 @@ def test_a_sheared_local_matrix_keeps_its_parent_and_is_reported(tmp_path):
     np.testing.assert_allclose(exported_points(rig, leg) * 0.01, got, atol=1e-6)
     # baked, the per-frame residual absorbs the approximation
     baked = rig_export(program, frames, bake_deformers=True)
+    assert [line for line in baked.lossy if line.startswith("mesh")] == [
+        "mesh 'leg': nodes written as their nearest TRS baked into 5 morph targets (one per "
+        "frame; exact at the exported frames, linear between them)"]
     export_gltf(baked, tmp_path / "baked.glb")
     g = Gltf(tmp_path / "baked.glb")
     got = np.array([g.skinned_points(len(g.doc.nodes) - 1, f / program.fps, 0)[0]

@@ -66,7 +66,7 @@ class MeshExport:
     morph_deltas: np.ndarray | None = None  # (T, V, 3)
     morph_weights: np.ndarray | None = None  # (F, T)
     loss: str | None = None  # its line in RigExport.lossy: deformers a linear skin cannot carry
-    node_error: float = 0.0  # spec units: what nodes written as their nearest TRS move it
+    node_error: float = 0.0  # spec units: how far nodes written as their nearest TRS leave it
 
 
 @dataclass
@@ -139,15 +139,15 @@ def rig_export(program: Program, frames, bake_deformers: bool = False) -> RigExp
     for a in approximated:
         rig.lossy.append(f"node '{a.node}': its local matrix has shear (up to {a.error:.3g}) at "
                          f"frames {frame_ranges(a.frames)}, which a TRS cannot store; written as "
-                         "the nearest TRS (polar decomposition), its parent kept"
-                         + _moved_meshes(rig))
+                         "the nearest TRS (polar decomposition), its parent kept")
+    for out in rig.meshes:
+        if out.node_error > 0.0:
+            nodes = ", ".join(n for n in out.skin.influences if n in rig.approximated)
+            out.loss = (f"mesh '{out.name}': up to {out.node_error:.3g} {rig.units} from rigc's "
+                        f"output, because {nodes} are written as their nearest TRS "
+                        "(--bake-deformers bakes the difference into morph targets)")
+            rig.lossy.append(out.loss)
     return rig
-
-
-def _moved_meshes(rig: RigExport) -> str:
-    moved = [f"'{m.name}' by up to {m.node_error:.3g} {rig.units}" for m in rig.meshes
-             if m.node_error > 0.0]
-    return "; this moves mesh " + ", ".join(moved) if moved else ""
 
 
 def _static_source(program: Program, mesh: str) -> bool:
@@ -202,6 +202,7 @@ def _mesh(rig: RigExport, m, rest, stack, final, env, bake: bool, moving, node_o
         out.node_error = _node_error(rig, out)
         if not (bake and out.node_error > 0.0):
             return out
+        out.node_error = 0.0  # the per-frame morph targets below take it up
         out.morph_names, out.morph_deltas, out.morph_weights = [], None, None
     parts = [] if moving is None else [f"points computed per frame by {_describe(moving)}"]
     what = ", ".join(parts + [_describe(op) for i, (op, d) in enumerate(stack)
