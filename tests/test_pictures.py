@@ -120,3 +120,14 @@ def test_failing_golden_check_leaves_a_heatmap_beside_its_report(tmp_path):
     _not_blank(_png(picture))
     ok = golden.check(program, str(ARM), tmp_path / "golden")
     assert ok.meshes[0].heatmap is None  # no picture unless asked for
+
+
+def test_dot_links_every_skeleton_node_to_its_op_fused_batches_included():
+    program = load(ROOT / "specs" / "creature.yaml")
+    batches = [op for op in program.ops if op.KIND == "transformBatch"]
+    assert batches  # the creature's transforms are fused
+    text = program_dot(program)
+    assert text.count("[style=dotted]") == len(program.rig.skeleton)
+    at = next(i for i, op in enumerate(program.ops) if op is batches[0])
+    first = program.rig.skeleton.world_slots.index(batches[0].outputs[0])
+    assert f"  op{at} -> n{first} [style=dotted];" in text
