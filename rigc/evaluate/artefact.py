@@ -11,8 +11,8 @@ more bytes than the member holds, of a plain (non-object) dtype.
 
 Checking (check_program): every op reads only slots written by an op before
 it and its own arrays agree with its slots (Op.problems: transforms, fused
-batches, skin clusters, blend shapes, mesh sources, attribute sources; other
-kinds do not check theirs yet), every mesh, world matrix and attribute slot
+batches, skin clusters, blend shapes, mesh sources, attribute sources, twist
+distributions; other kinds do not check theirs yet), every mesh, world matrix and attribute slot
 is written by some op, mesh faces index their vertices, UVs have one row per
 vertex, and the rig description is consistent with the ops
 (rigc.evaluate.rig.Rig.problems).

@@ -21,6 +21,12 @@ class TwistOp(Op):
     rest_channel: float = 0.0  # degrees, subtracted from the channel for the branch hint
     multipliers: np.ndarray = None  # (J,)
 
+    def problems(self) -> list[str]:
+        if (len(self.inputs) != 6 or np.shape(self.reference) != (3, 3) or self.axis not in (0, 1, 2)
+                or len(self.multipliers) != len(self.outputs) - 1):
+            return ["its inputs, reference, axis or multipliers do not match its outputs"]
+        return []
+
     def run(self, env, ctx) -> None:
         vals = [env[s] for s in self.inputs]
         rotate = np.stack(np.broadcast_arrays(*vals[:3]), axis=-1)
