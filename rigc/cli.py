@@ -51,6 +51,10 @@ def _guard(fn):
 
 
 def _overrides(values: tuple[str, ...]) -> dict[str, float]:
+    """--set values: numbers within the spec's own limit on numbers (the attribute's min/max
+    are the program's to check: Program.resolve_overrides)."""
+    from rigc.spec.loader import MAX_NUMBER
+
     out = {}
     for item in values:
         address, sep, value = item.partition("=")
@@ -62,6 +66,9 @@ def _overrides(values: tuple[str, ...]) -> dict[str, float]:
             raise SpecError(f"--set {address}: '{value}' is not a number", Mark("--set")) from None
         if number != number or number in (float("inf"), float("-inf")):
             raise SpecError(f"--set {address}: value must be finite", Mark("--set"))
+        if abs(number) > MAX_NUMBER:
+            raise SpecError(f"--set {address}={value}: numbers are limited to {MAX_NUMBER:g} in "
+                            "magnitude (as in specs)", Mark("--set"))
         out[address.strip()] = number
     return out
 
@@ -93,6 +100,16 @@ def _load(spec: str, anim: str | None = None, cached: bool = False):
     for note in layer.notes:
         click.echo(f"note: {note}", err=True)
     return program
+
+
+def _refuse_clobbering(spec: str, program, outputs, anim: str | None = None,
+                       folders=()) -> None:
+    """Exit 2 before anything is written if an output is an input or another output
+    (rigc.io.clobber); `outputs` are (option, path) pairs, None paths skipped."""
+    from rigc.io.clobber import program_inputs, refuse_clobbering
+
+    refuse_clobbering([(o, p) for o, p in outputs if p is not None],
+                      program_inputs(spec, program, anim), folders)
 
 
 def _warn_reach(program, frames, overrides: dict[str, float], err: bool = True) -> None:
@@ -153,6 +170,7 @@ def build(spec: str, out_dir: str, expand: bool, print_program: bool) -> None:
     _warn_reach(program, _frames(None, program), {}, err=False)
     target = Path(out_dir) / (Path(spec).stem + ".rigc")
     if Path(spec).suffix != ".rigc":
+        _refuse_clobbering(spec, program, [("-o", target)])
         from rigc.spec.loader import collector_paused
 
         with collector_paused():  # compiling left a huge heap; saving frees next to nothing
@@ -179,31 +197,40 @@ def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
 
     program = _load(spec, anim, cached=True)
     overrides = _overrides(sets)
+    out = Path(output or Path("out") / (Path(spec).stem + ".obj"))
+    targets = _pose_targets(program, out)
+    _refuse_clobbering(spec, program, [("-o", t) for t in targets] + [("--joints", joints_out)],
+                       anim)
+    program.check_frames([frame], Mark("--frame"))
     result = program.evaluate([frame], overrides)
     _warn_reach(program, [frame], overrides)
-    output = output or str(Path("out") / (Path(spec).stem + ".obj"))
-    out = Path(output)
     if out.suffix == ".npz":
         arrays = {n: np.asarray(p, dtype=np.float32) for n, p in result.meshes.items()}
         arrays["frames"] = result.frames
         atomic_save_npz(out, arrays)
-        written = [out]
-    elif out.suffix in (".obj", ".ply"):
+    else:
         from rigc.io.meshio import write_mesh
 
-        written = []
-        for m in program.meshes:
-            target = out if len(program.meshes) == 1 else out.with_name(
-                f"{out.stem}.{m.name}{out.suffix}")
+        for m, target in zip(program.meshes, targets):
             write_mesh(target, result.meshes[m.name][0], m.faces, m.uvs)
-            written.append(target)
-    else:
-        raise SpecError(f"output '{output}' must end in .obj, .ply or .npz", Mark("-o"))
+    written = list(targets)
     if joints_out:
         data = {n: result.matrices[n][0].tolist() for n in program.rig.skeleton.names}
         atomic_write_text(joints_out, json.dumps(data, indent=1) + "\n")
         written.append(Path(joints_out))
     click.echo("wrote " + ", ".join(str(w) for w in written))
+
+
+def _pose_targets(program, out: Path) -> list[Path]:
+    """The files `pose -o out` writes: one .npz, or one .obj/.ply per mesh
+    (`out.<mesh>.obj` when there are several)."""
+    if out.suffix == ".npz":
+        return [out]
+    if out.suffix not in (".obj", ".ply"):
+        raise SpecError(f"output '{out}' must end in .obj, .ply or .npz", Mark("-o"))
+    if len(program.meshes) == 1:
+        return [out]
+    return [out.with_name(f"{out.stem}.{m.name}{out.suffix}") for m in program.meshes]
 
 
 @main.command()
@@ -236,9 +263,11 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
                         Mark("--anim"))
     program = _load(spec, anim, cached=True)
     frames = _frames(frame_range, program)
+    program.check_frames(frames, Mark("--frames"))
     out = Path(part_of or output or Path("out") / (Path(spec).stem + ".npz"))
     if out.suffix != ".npz":
         raise SpecError(f"bake output '{out}' must end in .npz", Mark("-o"))
+    _refuse_bake_clobbering(spec, program, anim, out, frames, part_of is not None)
     if sum(x is not None for x in (workers, dask_local, scheduler)) > 1:
         raise SpecError("choose one of --workers, --dask-local, --scheduler", Mark("bake"))
     executor = None
@@ -262,6 +291,18 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
         click.echo(f"wrote {out} ({len(frames)} frames{note})")
 
 
+def _refuse_bake_clobbering(spec: str, program, anim, out: Path, frames, part_of: bool) -> None:
+    """A bake writes OUT.npz and works in OUT.npz.parts/ (removed when it ends); a farm job
+    writes only its part there."""
+    from rigc.io.bake import part_path, parts_folder
+
+    folder = parts_folder(out)
+    if part_of:
+        _refuse_clobbering(spec, program, [("--part-of", part_path(folder, frames))], anim)
+    else:
+        _refuse_clobbering(spec, program, [("-o", out)], anim, folders=[("-o", folder)])
+
+
 @main.group()
 def golden() -> None:
     """Golden-mesh regression files: update and check."""
@@ -276,6 +317,16 @@ def _specs(specs: tuple[str, ...]) -> list[str]:
     return found
 
 
+def _refuse_golden_clobbering(specs, programs, outputs, goldens=()) -> None:
+    """Golden commands compile every spec before writing anything: no output may be a file
+    any of them reads, nor a golden a check compares with (heat-maps: every one a failing
+    mesh could write)."""
+    from rigc.io.clobber import program_inputs, refuse_clobbering
+
+    inputs = [i for spec, program in zip(specs, programs) for i in program_inputs(spec, program)]
+    refuse_clobbering(outputs, inputs + [("the golden it compares with", g) for g in goldens])
+
+
 @golden.command("update")
 @click.argument("specs", nargs=-1, required=True)
 @click.option("--golden-dir", default="golden", show_default=True)
@@ -284,8 +335,12 @@ def golden_update(specs, golden_dir) -> None:
     """Write golden meshes for each SPEC's test frames (only when a change is intended)."""
     from rigc.io import golden as store
 
-    for spec in specs:
-        folder = store.update(_load(spec), spec, Path(golden_dir))
+    programs = [_load(spec) for spec in specs]
+    _refuse_golden_clobbering(specs, programs, [
+        (f"--golden-dir (for {spec})", f)
+        for spec in specs for f in store.golden_files(spec, Path(golden_dir))])
+    for spec, program in zip(specs, programs):
+        folder = store.update(program, spec, Path(golden_dir))
         click.echo(f"updated {folder}")
 
 
@@ -299,10 +354,15 @@ def golden_check(specs, golden_dir, report) -> None:
     """Compare each SPEC (default: all of specs/) with its golden meshes."""
     from rigc.io import golden as store
 
+    specs = _specs(specs)
+    programs = [_load(spec) for spec in specs]
+    _refuse_golden_clobbering(specs, programs, [("--report", report)] + [
+        ("--report (heat-map)", store.heatmap_path(Path(report).parent, spec, m.name))
+        for spec, program in zip(specs, programs) for m in program.meshes],
+        goldens=[f for spec in specs for f in store.golden_files(spec, Path(golden_dir))])
     checks = []
-    for spec in _specs(specs):
-        result = store.check(_load(spec), spec, Path(golden_dir),
-                             heatmap_dir=Path(report).parent)
+    for spec, program in zip(specs, programs):
+        result = store.check(program, spec, Path(golden_dir), heatmap_dir=Path(report).parent)
         checks.append(result)
         status = "ok" if result.ok else "FAIL"
         notes = "; ".join(n for n in (result.message, result.spec_changed) if n)
@@ -321,6 +381,10 @@ from rigc.commands.interchange import COMMANDS  # noqa: E402  (export, import, g
 
 for _command in COMMANDS:
     main.add_command(_command)
+
+from rigc.commands.schema import schema  # noqa: E402
+
+main.add_command(schema)
 
 if __name__ == "__main__":
     main()

@@ -54,6 +54,15 @@ def program_dot(program: Program) -> str:
     return "\n".join(lines) + "\n"
 
 
+def graph_files(path: str | Path) -> list[Path]:
+    """Every file write_graph(path) may write: path, and for .svg/.png without Graphviz the
+    DOT text beside it."""
+    path = Path(path)
+    if path.suffix.lower() in (".svg", ".png") and shutil.which("dot") is None:
+        return [path, path.with_suffix(".dot")]
+    return [path]
+
+
 def _skeleton_dot(program: Program, producer: dict[str, int]) -> list[str]:
     """The skeleton cluster: node n<i> per transform, parent -> child, op -> node."""
     sk = program.rig.skeleton

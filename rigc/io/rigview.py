@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from rigc.errors import EvalError
-from rigc.evaluate.program import Program
+from rigc.evaluate.program import Program, check_finite
 from rigc.evaluate.rig import Deformer
 from rigc.io.local_trs import export_locals, frame_ranges
 
@@ -112,6 +112,9 @@ def rig_export(program: Program, frames, bake_deformers: bool = False) -> RigExp
     parents = {n: skeleton.parent_name(i) for i, n in enumerate(nodes)}
     world = {n: np.asarray(m) for n, m in result.matrices.items()}
     trs, posed, approximated = export_locals(nodes, parents, world, frames)
+    for name, (t, _, s) in trs.items():  # stored as float32
+        check_finite(t, f"local translation of '{name}'", frames)
+        check_finite(s, f"local scale of '{name}'", frames)
     rig = RigExport(name=program.name, units=program.units, fps=program.fps, frames=frames,
                     nodes=nodes, parents=parents, kinds=dict(zip(nodes, skeleton.kinds)),
                     world=world, trs=trs, posed=posed, meshes=[], lossy=[],

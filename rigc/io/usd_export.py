@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rigc.errors import Mark, SpecError
+from rigc.errors import EvalError, Mark, SpecError
 from rigc.io.atomic import atomic_write_bytes
 from rigc.io.rigview import RigExport
 from rigc.io.usd_loss import half_scale_loss
@@ -101,6 +101,7 @@ def build_stage(rig: RigExport):
     T = np.stack([trs[n][0] for n in rig.nodes], axis=1).astype(np.float32)
     Q = np.stack([trs[n][1] for n in rig.nodes], axis=1)
     S = np.stack([trs[n][2] for n in rig.nodes], axis=1).astype(np.float16)
+    _check_half(S, rig)
     for f, frame in enumerate(rig.frames):
         code = Usd.TimeCode(float(frame))
         t_attr.Set(Vt.Vec3fArray.FromNumpy(T[f]), code)
@@ -188,8 +189,11 @@ def export_usd(rig: RigExport, path: str | Path) -> None:
     if suffix == ".usda":
         atomic_write_bytes(path, stage.GetRootLayer().ExportToString().encode("utf-8"))
         return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
+    try:  # USD writes crates only to a named file: a hidden one beside the target
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
+    except OSError as exc:  # name the target, not the temporary
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
     os.close(fd)
     try:
         if not stage.GetRootLayer().Export(tmp, args={"format": "usdc"}):
@@ -197,3 +201,13 @@ def export_usd(rig: RigExport, path: str | Path) -> None:
         atomic_write_bytes(path, Path(tmp).read_bytes())
     finally:
         Path(tmp).unlink(missing_ok=True)
+
+
+def _check_half(scales: np.ndarray, rig) -> None:
+    """UsdSkel stores joint scales as half floats (|x| <= 65504): beyond is inf once stored.
+    `scales`: (F, J, 3) float16, joints in rig.nodes order."""
+    bad = ~np.isfinite(scales).all(axis=2)
+    if bad.any():
+        f, j = np.argwhere(bad)[0]
+        raise EvalError(f"scale of '{rig.nodes[j]}' is beyond half-float range (±65504, how "
+                        f"UsdSkel stores joint scales) at frame {rig.frames[f]:g}")
