@@ -196,9 +196,11 @@ def graph(spec: str, output: str | None) -> None:
 @click.option("--hide", multiple=True, metavar="MESH",
               help="Leave out the meshes this name or pattern (body_*) matches; repeatable.")
 @click.option("--size", default=None, metavar="W,H", help="Picture size in pixels.")
+@click.option("--skeleton", is_flag=True, help="Draw each node's bone to its parent over the "
+              "meshes.")
 @_guarded
 def render(spec: str, frame_list: str | None, camera: str, output: str | None,
-           hide: tuple[str, ...], size: str | None) -> None:
+           hide: tuple[str, ...], size: str | None, skeleton: bool) -> None:
     """A contact sheet (PNG) of SPEC's meshes posed at several frames."""
     import numpy as np
 
@@ -216,7 +218,8 @@ def render(spec: str, frame_list: str | None, camera: str, output: str | None,
                         Mark("--frames"))
     out = Path(output or Path("out") / (Path(spec).stem + ".sheet.png"))
     _refuse_clobbering(spec, program, [("-o", out)])
-    contact_sheet(program, frames, out, camera=camera, hide=hide, size=pixels)
+    contact_sheet(program, frames, out, camera=camera, hide=hide, size=pixels,
+                  skeleton=skeleton)
     click.echo(f"wrote {out} ({len(frames)} frames)")
 
 
