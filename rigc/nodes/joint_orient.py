@@ -68,7 +68,7 @@ def place_and_orient(b: Builder, order: list[str]) -> None:
 
 
 def _effective_orient(b: Builder, order, oriented) -> dict:
-    """name -> (OrientSpec, mark) for each joint oriented by its own or an ancestor's orient."""
+    """name -> (JointOrientSpec, mark) for each joint oriented by its own or an ancestor's orient."""
     out = {}
     for name in order:
         node = b.nodes[name]

@@ -39,7 +39,7 @@ class TransformBase(StrictModel):
     attributes: list[CustomAttribute] = Field(default_factory=list)
 
 
-class OrientSpec(StrictModel):
+class JointOrientSpec(StrictModel):
     """Compute jointOrient like Maya's Orient Joint (rigc.nodes.joint_orient)."""
 
     aim: Axis = "x"  # points at the first child joint (or aimAt)
@@ -63,7 +63,7 @@ class JointSpec(TransformBase):
     jointOrient: Vec3 = (0.0, 0.0, 0.0)
     segmentScaleCompensate: bool = True
     position: Vec3 | None = None  # world rest position instead of translate
-    orient: OrientSpec | Literal[False] | None = None  # also orients the joints below
+    orient: JointOrientSpec | Literal[False] | None = None  # also orients the joints below
 
 
 class TransformSpec(TransformBase):
