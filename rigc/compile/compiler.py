@@ -12,12 +12,13 @@ from rigc.compile.hierarchy import emit_transform_ops, resolve_hierarchy
 from rigc.compile.fuse import fuse
 from rigc.compile.schedule import schedule
 from rigc.compile.sources import AttributeSourcesOp
+from rigc.compile.spec_model import spec_model, validate
 from rigc.errors import SpecError
 from rigc.evaluate.program import AttributeInfo, MeshOutput, Program, spec_hash_of
 from rigc.kernels.curve import curve_to_arrays
 from rigc.spec.components import expand_document
 from rigc.spec.loader import collector_paused, load_yaml_file
-from rigc.spec.schema import parse_frame_range, validate
+from rigc.spec.schema import parse_frame_range
 
 
 def compile_file(path: str | Path, extra_animation=None) -> Program:
@@ -37,8 +38,6 @@ def compile_file(path: str | Path, extra_animation=None) -> Program:
 def _compile(path: Path, extra_animation=None) -> Program:
     doc = expand_document(load_yaml_file(path), path)
     spec = validate(doc)
-    from rigc.spec.schema import spec_model
-
     _, kinds, sections = spec_model()
     b = Builder(spec, doc, path.parent)
     b.files.append(path.resolve())

@@ -91,7 +91,7 @@ def yaml_layer(path: str | Path) -> AnimationLayer:
     from pydantic import ValidationError
 
     from rigc.spec.loader import load_yaml_file
-    from rigc.spec.schema import _located
+    from rigc.spec.schema import located_error
 
     doc = load_yaml_file(path)
     if not isinstance(doc.data, dict):
@@ -100,7 +100,7 @@ def yaml_layer(path: str | Path) -> AnimationLayer:
     try:
         parsed = AnimationFile.model_validate(doc.data)
     except ValidationError as exc:
-        raise _located(exc, doc) from None
+        raise located_error(exc, doc, AnimationFile) from None
     found = [(a, c, doc.mark(("animation", a), key=True)) for a, c in parsed.animation.items()]
     return AnimationLayer(source=Path(path), curves=lambda b: found)
 

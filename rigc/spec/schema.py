@@ -1,16 +1,17 @@
-"""The top-level spec model, assembled from the node registry, and its validation.
+"""The spec's header model and the translation of pydantic's errors.
 
 Pydantic's errors are turned into located SpecErrors: `file:line:col`, the
-item's name and the dotted path of the attribute.
+item's name and the dotted path of the attribute. The root Spec model is
+assembled from the registered node kinds in rigc.compile.spec_model (above
+both this layer and the node kinds: spec models never import node modules).
 """
 
 from __future__ import annotations
 
 import re
-from functools import lru_cache
-from typing import Annotated, Any, Literal, Union
+from typing import Any, Literal
 
-from pydantic import Field, ValidationError, create_model, field_validator
+from pydantic import Field, ValidationError, field_validator
 
 from rigc.errors import SpecError
 from rigc.spec.base import Identifier, StrictModel
@@ -58,44 +59,10 @@ class Header(StrictModel):
         return value
 
 
-@lru_cache(maxsize=1)
-def spec_model():
-    """The Spec model: the header plus one field per registry section."""
-    from rigc.nodes import registry
-
-    kinds, sections = registry.load()
-    fields: dict[str, Any] = {}
-    by_section: dict[str, list] = {}
-    for k in kinds:
-        by_section.setdefault(k.section, []).append(k)
-    for name, ks in by_section.items():
-        if len(ks) == 1:
-            item = ks[0].model
-        else:
-            item = Annotated[Union[tuple(k.model for k in ks)], Field(discriminator="type")]
-        fields[name] = (list[item], Field(default_factory=list))
-    for s in sections:
-        fields[s.name] = (s.annotation, Field(default_factory=s.default))
-    return create_model("Spec", __base__=Header, **fields), kinds, sections
-
-
-def validate(doc: Document):
-    """Plain data -> frozen Spec, with every error located in the file."""
-    if not isinstance(doc.data, dict):
-        got = type(doc.data).__name__
-        raise SpecError(f"a spec must be a mapping of sections (got a {got})", doc.mark(()))
-    model, kinds, _ = spec_model()
-    try:
-        spec = model.model_validate(doc.data)
-    except ValidationError as exc:
-        raise _located(exc, doc) from None
-    for k in kinds:
-        for i, item in enumerate(getattr(spec, k.section)):
-            item._path = (k.section, i)
-    return spec
-
-
-def _located(exc: ValidationError, doc: Document) -> SpecError:
+def located_error(exc: ValidationError, doc: Document, model) -> SpecError:
+    """A pydantic error on `doc`'s data as a SpecError at its place in the file;
+    `model` is the root model validated (its field names are the suggestions for an
+    unknown top-level key)."""
     found: list[tuple[str, Any]] = []
     seen = set()
     for err in exc.errors(include_url=False):
@@ -106,7 +73,7 @@ def _located(exc: ValidationError, doc: Document) -> SpecError:
         else:
             path, tail = _walk(doc.data, err["loc"])
         if kind == "extra_forbidden":
-            message = f"unknown key '{tail}'" + _suggest(doc.data, path, tail)
+            message = f"unknown key '{tail}'" + _suggest(model, path, tail)
             mark = doc.mark(path + (tail,), key=True)
         elif kind == "missing":
             message = f"missing required field '{tail}'"
@@ -160,13 +127,11 @@ def _describe(data, path: tuple) -> str:
     return out
 
 
-def _suggest(data, path: tuple, key) -> str:
+def _suggest(model, path: tuple, key) -> str:
     import difflib
 
-    model, _, _ = spec_model()
-    if not path:
-        names = list(model.model_fields)
-    else:
+    if path:
         return ""
+    names = list(model.model_fields)
     close = difflib.get_close_matches(str(key), names, n=1)
     return f" (did you mean '{close[0]}'?)" if close else ""

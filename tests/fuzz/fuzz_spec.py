@@ -4,7 +4,7 @@
 
 Any bytes go through rigc.spec.loader.load_yaml_text, component/include expansion
 (rigc.spec.components.expand_document, as if the spec sat in out/fuzz/) and
-rigc.spec.schema.validate; only a RigcError may come out (anything else, a hang or
+rigc.compile.spec_model.validate; only a RigcError may come out (anything else, a hang or
 a crash is a finding, and libFuzzer saves the input as crash-*/timeout-* in the
 current folder). With no corpus folder given it grows out/fuzz/spec_corpus, seeded
 from specs/ and tests/bad_specs/. The file name keeps it out of pytest's collection.
@@ -21,7 +21,7 @@ with atheris.instrument_imports():
     from rigc.errors import RigcError
     from rigc.spec.components import expand_document
     from rigc.spec.loader import load_yaml_text
-    from rigc.spec.schema import validate
+    from rigc.compile.spec_model import validate
 
 ROOT = Path(__file__).resolve().parents[2]
 SPEC_PATH = ROOT / "out" / "fuzz" / "fuzz.yaml"  # includes resolve beside it (and are missing)
