@@ -15,15 +15,8 @@ from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.errors import SpecError
 from rigc.kernels.xform import local_matrix
 from rigc.ops.transforms import TransformOp
+from rigc.spec.base import CHANNELS, SHORT
 
-CHANNELS = {
-    "translate": ("translateX", "translateY", "translateZ"),
-    "rotate": ("rotateX", "rotateY", "rotateZ"),
-    "scale": ("scaleX", "scaleY", "scaleZ"),
-    "rotateAxis": ("rotateAxisX", "rotateAxisY", "rotateAxisZ"),
-    "jointOrient": ("jointOrientX", "jointOrientY", "jointOrientZ"),
-}
-SHORT = {"translate": "t", "rotate": "r", "scale": "s", "rotateAxis": "ra", "jointOrient": "jo"}
 # the channels every transform has
 _STATIC = CHANNELS["translate"] + CHANNELS["rotate"] + CHANNELS["scale"] + CHANNELS["rotateAxis"]
 

@@ -44,3 +44,14 @@ Int2 = Annotated[tuple[int, int], BeforeValidator(_list_to_tuple)]
 PositiveInt = Annotated[int, Field(ge=1)]
 
 ROTATE_ORDERS = ("xyz", "yzx", "zxy", "xzy", "yxz", "zyx")
+
+# a transform's channel attributes, long names per vector, and each vector's short prefix
+# (the spec's vocabulary: the mirror, the hierarchy and the node kinds read them)
+CHANNELS = {
+    "translate": ("translateX", "translateY", "translateZ"),
+    "rotate": ("rotateX", "rotateY", "rotateZ"),
+    "scale": ("scaleX", "scaleY", "scaleZ"),
+    "rotateAxis": ("rotateAxisX", "rotateAxisY", "rotateAxisZ"),
+    "jointOrient": ("jointOrientX", "jointOrientY", "jointOrientZ"),
+}
+SHORT = {"translate": "t", "rotate": "r", "scale": "s", "rotateAxis": "ra", "jointOrient": "jo"}

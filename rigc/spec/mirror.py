@@ -250,7 +250,7 @@ class _Mirror:
     # -- attribute values ----------------------------------------------------------
     def attr_rule(self, address: str, mark: Mark) -> tuple[float, float]:
         """(s, o): a mirrored value of this attribute is s * value + o."""
-        from rigc.compile.hierarchy import CHANNELS, SHORT
+        from rigc.spec.base import CHANNELS, SHORT
 
         node, _, attr = address.partition(".")
         info = self.nodes.get(node)
