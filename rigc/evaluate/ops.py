@@ -15,9 +15,6 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-OP_TYPES: dict[str, type["Op"]] = {}
-
-
 @dataclass
 class EvalContext:
     """Per-evaluation inputs: the frame batch and user overrides."""
@@ -42,11 +39,6 @@ class Op:
     outputs: tuple[str, ...]
     origin: tuple[str, int, int]  # spec file, line, col the op came from
 
-    def __init_subclass__(cls, **kw):
-        super().__init_subclass__(**kw)
-        if cls.KIND:
-            OP_TYPES[cls.KIND] = cls
-
     def run(self, env: dict[str, np.ndarray], ctx: EvalContext) -> None:
         raise NotImplementedError
 
@@ -58,14 +50,35 @@ class Op:
         return rec
 
     @staticmethod
-    def from_record(rec: dict[str, Any], arrays) -> "Op":
-        if rec["kind"] not in OP_TYPES:
+    def from_record(rec: dict[str, Any], arrays, classes: dict[str, type["Op"]] | None = None) -> "Op":
+        """The op a record describes. `classes` (KIND -> class, from op_classes()) is a
+        loader's memo over many records; a kind not in it is imported and added."""
+        classes = {} if classes is None else classes
+        if rec["kind"] not in classes:
+            classes.update(op_classes())
+        if rec["kind"] not in classes:
             _import_op_module(rec)
-        cls = OP_TYPES[rec["kind"]]
+            classes.update(op_classes())
+        if rec["kind"] not in classes:
+            raise KeyError(rec["kind"])
+        cls = classes[rec["kind"]]
         kwargs = {f.name: _decode(rec[f.name], arrays) for f in dataclasses.fields(cls)}
         for name in ("inputs", "outputs", "origin"):
             kwargs[name] = tuple(kwargs[name])
         return cls(**kwargs)
+
+
+def op_classes() -> dict[str, type[Op]]:
+    """KIND -> class of every Op subclass imported so far (Python's own record of
+    subclasses: no registry of our own to fill at import time)."""
+    found: dict[str, type[Op]] = {}
+    stack = list(Op.__subclasses__())
+    while stack:
+        cls = stack.pop()
+        if cls.KIND:
+            found[cls.KIND] = cls
+        stack += cls.__subclasses__()
+    return found
 
 
 def _import_op_module(rec: dict) -> None:
@@ -80,12 +93,8 @@ def _import_op_module(rec: dict) -> None:
                 importlib.import_module(name)
             except ImportError:
                 continue
-            if rec["kind"] in OP_TYPES:
-                break
-    if rec["kind"] not in OP_TYPES:
-        import rigc.nodes.all  # noqa: F401  (an older program: register every kind)
-    if rec["kind"] not in OP_TYPES:
-        raise KeyError(rec["kind"])
+            if rec["kind"] in op_classes():
+                return
 
 
 # where the ops of the compiler's own modules went when ops moved to rigc/ops/

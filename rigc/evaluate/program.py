@@ -17,7 +17,7 @@ import numpy as np
 
 from rigc import __version__
 from rigc.errors import EvalError, Mark, RigcError, SpecError
-from rigc.evaluate.ops import EvalContext, Op
+from rigc.evaluate.ops import EvalContext, Op, op_classes
 
 FORMAT_VERSION = 1
 SMALL_MESH = 2000  # vertices: meshes up to this size are evaluated with the rig part
@@ -244,7 +244,8 @@ class Program:
                             f"(written by rigc {record.get('rigc')}); this rigc reads format "
                             f"{FORMAT_VERSION}: rebuild it with 'rigc build'", where)
         try:
-            ops = [Op.from_record(r, arrays) for r in record["ops"]]
+            classes = op_classes()
+            ops = [Op.from_record(r, arrays, classes) for r in record["ops"]]
         except (KeyError, TypeError, ValueError) as exc:
             raise RigcError(f"'{path}' holds an op this rigc does not know ({exc}); rebuild it "
                             "with 'rigc build'", where) from None
