@@ -6,27 +6,15 @@ usd-core, bvhio, matplotlib) is imported only by the command that needs it.
 
 from __future__ import annotations
 
-import functools
 from pathlib import Path
 
 import click
 
+from rigc.commands.guard import guard
 from rigc.errors import Mark, SpecError
 
 EXPORT_FORMATS = {".glb": "gltf", ".gltf": "gltf", ".usda": "usd", ".usdc": "usd", ".usd": "usd",
                   ".mdd": "mdd", ".obj": "obj", ".ply": "ply"}
-
-
-def _guarded(fn):
-    """rigc.cli's error guard, looked up when the command runs (no import cycle)."""
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        from rigc.cli import _guard
-
-        return _guard(fn)(*args, **kwargs)
-
-    return wrapper
 
 
 def _frames(text: str | None, program):
@@ -66,7 +54,7 @@ def _load(spec: str):
               help="Frames to export (default: the spec's range).")
 @click.option("--bake-deformers", is_flag=True,
               help="glTF/USD: bake what a linear skin cannot carry into per-frame morph targets.")
-@_guarded
+@guard
 def export(spec: str, output: str, fmt: str | None, frame_range: str | None,
            bake_deformers: bool) -> None:
     """Export SPEC's evaluated animation to glTF, USD, MDD or a mesh sequence."""
@@ -122,7 +110,7 @@ def export(spec: str, output: str, fmt: str | None, frame_range: str | None,
               help="Frames per second: a key at t seconds lands on frame t * fps.")
 @click.option("--resample", is_flag=True,
               help="Also key every whole frame (sampled as glTF does, slerp for rotations).")
-@_guarded
+@guard
 def import_(source: str, output: str, clip: str | None, fps: float, resample: bool) -> None:
     """Turn a skinned, animated glTF (.gltf/.glb) into a rigc spec."""
     from rigc.io.gltf_import import import_gltf
@@ -139,7 +127,7 @@ def import_(source: str, output: str, clip: str | None, fps: float, resample: bo
 @click.command("graph")
 @click.argument("spec", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", default=None, help=".dot, .svg or .png (default out/<stem>.dot).")
-@_guarded
+@guard
 def graph(spec: str, output: str | None) -> None:
     """Draw SPEC's evaluation DAG (ops coloured by kind)."""
     from rigc.io.graph import write_graph
@@ -157,7 +145,7 @@ def graph(spec: str, output: str | None) -> None:
 @click.option("--camera", default="three-quarter", show_default=True,
               help="front, side, top, three-quarter, or AZIMUTH,ELEVATION in degrees.")
 @click.option("-o", "--output", default=None, help="PNG (default out/<stem>.sheet.png).")
-@_guarded
+@guard
 def render(spec: str, frame_list: str | None, camera: str, output: str | None) -> None:
     """A contact sheet (PNG) of SPEC's meshes posed at several frames."""
     import numpy as np
