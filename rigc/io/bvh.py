@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from rigc.errors import Mark, SpecError
-from rigc.kernels.rotation import euler_to_matrix, orthonormalize, quat_to_matrix
-from rigc.io.gltf_import import euler_keys
+from rigc.io.rotation_keys import euler_keys, node_rotation
+from rigc.kernels.rotation import orthonormalize, quat_to_matrix
 
 
 @dataclass
@@ -116,14 +116,6 @@ def bvh_layer(path: str | Path, scale: float = 1.0):
     return layer
 
 
-def _rot(node, vec: str) -> np.ndarray:
-    names = {"jointOrient": ("jointOrientX", "jointOrientY", "jointOrientZ"),
-             "rotateAxis": ("rotateAxisX", "rotateAxisY", "rotateAxisZ")}[vec]
-    if names[0] not in node.attrs:
-        return np.eye(3)
-    return euler_to_matrix(np.radians([node.attrs[a].default for a in names]), "xyz")
-
-
 def _curves(m: Motion, b, scale: float, notes: list[str]) -> dict[str, dict]:
     rig = [n for n in b.nodes.values() if n.is_transform and not n.world_op]
     match = match_joints(m.names, [n.name for n in rig])
@@ -155,7 +147,7 @@ def _curves(m: Motion, b, scale: float, notes: list[str]) -> dict[str, dict]:
         d_p = delta[parent] if parent in delta else eye
         r_p = rest[parent] if parent is not None else np.eye(3)
         local = r_p.T @ np.swapaxes(d_p, -1, -2) @ delta[name] @ rest[name]
-        rot = _rot(node, "jointOrient").T @ local @ _rot(node, "rotateAxis").T
+        rot = node_rotation(node, "jointOrient").T @ local @ node_rotation(node, "rotateAxis").T
         euler = euler_keys(rot, node.rotate_order)
         for axis, attr in enumerate(("rotateX", "rotateY", "rotateZ")):
             out[f"{name}.{attr}"] = _keys(frames, euler[:, axis])

@@ -42,6 +42,7 @@ import numpy as np
 
 from rigc.errors import Mark, SpecError
 from rigc.io.atomic import atomic_save_npz, atomic_write_text
+from rigc.io.rotation_keys import euler_keys, node_rotation
 from rigc.kernels.rotation import (decompose_matrix, euler_to_matrix, matrix_to_euler,
                                    quat_normalize, quat_slerp, quat_to_matrix)
 
@@ -251,20 +252,6 @@ def sample(times: np.ndarray, values: np.ndarray, interp: str, path: str,
     if path == "rotation":
         return quat_slerp(v[k], v[k + 1], s[:, 0])
     return (1 - s) * v[k] + s * v[k + 1]
-
-
-def euler_keys(mats: np.ndarray, order: str) -> np.ndarray:
-    """(K,3,3) rotations -> (K,3) degrees, each key's solution nearest the previous key's.
-
-    Sequential by nature (a key's choice depends on the one before), over
-    keys only: this is file conversion, not evaluation.
-    """
-    out = np.zeros((len(mats), 3))
-    hint = np.zeros(3)
-    for k, m in enumerate(mats):
-        hint = matrix_to_euler(m, order, hint=hint)
-        out[k] = hint
-    return np.degrees(out)
 
 
 def channel_curves(times, values, interp: str, path: str, fps: float, resample: bool,
@@ -543,7 +530,6 @@ def clip_layer(path: str | Path, clip: str | None = None):
     are converted from metres to the rig's units, scales kept. Names are
     matched after the import's clean-up (e.g. 'Bone.001' -> 'Bone_001').
     """
-    from rigc.io.bvh import _rot
     from rigc.nodes.animation import AnimationLayer, CurveSpec
 
     g = GltfFile(path)
@@ -566,8 +552,8 @@ def clip_layer(path: str | Path, clip: str | None = None):
                 continue
             for p, (times, values, interp) in paths.items():
                 c = channel_curves(times, values, interp, p, b.spec.fps, False,
-                                   _rot(node, "jointOrient"), _rot(node, "rotateAxis"),
-                                   node.rotate_order, unit, notes, f"'{name}' {p}")
+                                   node_rotation(node, "jointOrient"),
+                                   node_rotation(node, "rotateAxis"), node.rotate_order, unit, notes, f"'{name}' {p}")
                 found += [(f"{name}.{a}", CurveSpec.model_validate(v), mark) for a, v in c.items()]
         layer.notes[:] = g.notes + notes + (
             [f"glTF nodes not in the rig (ignored): {', '.join(missing)}"] if missing else [])
