@@ -12,9 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from rigc.errors import SpecError, Mark
-from rigc.evaluate.program import Program, Result  # noqa: F401  (re-exported)
-
-PROGRAM_SUFFIX = ".rigc"
+from rigc.evaluate.program import PROGRAM_SUFFIX, Program, Result  # noqa: F401  (re-exported)
 
 
 def animation_layer(path: str | Path):
@@ -54,20 +52,14 @@ def load(path: str | Path, anim=None, cached: bool = False) -> Program:
 
         layer = animation_layer(anim) if isinstance(anim, (str, Path)) else anim
         return compile_file(path, extra_animation=layer)
-    if path.suffix == PROGRAM_SUFFIX:
-        return Program.load(path)  # imports only the node modules its ops come from
-    if path.suffix not in (".yaml", ".yml"):
-        raise SpecError(f"'{path}' is neither a spec (.yaml) nor a compiled program (.rigc)",
-                        Mark(str(path)))
-    if cached:
-        from rigc.io import program_cache
+    from rigc.compile.compiler import program_from_path
 
-        program = program_cache.lookup(path)
-        if program is not None:
-            return program
-    from rigc.compile.compiler import compile_file
+    if not cached or path.suffix not in (".yaml", ".yml"):
+        return program_from_path(path)  # a .rigc is loaded, never cached again
+    from rigc.io import program_cache
 
-    program = compile_file(path)
-    if cached:
+    program = program_cache.lookup(path)
+    if program is None:
+        program = program_from_path(path)
         program_cache.store(path, program)
     return program

@@ -13,8 +13,9 @@ from rigc.compile.fuse import fuse
 from rigc.compile.schedule import schedule
 from rigc.compile.sources import AttributeSourcesOp
 from rigc.compile.spec_model import spec_model, validate
-from rigc.errors import SpecError
-from rigc.evaluate.program import AttributeInfo, MeshOutput, Program, spec_hash_of
+from rigc.errors import Mark, SpecError
+from rigc.evaluate.program import (PROGRAM_SUFFIX, AttributeInfo, MeshOutput, Program,
+                                   spec_hash_of)
 from rigc.kernels.curve import curve_to_arrays
 from rigc.spec.components import expand_document
 from rigc.spec.loader import collector_paused, load_yaml_file
@@ -33,6 +34,19 @@ def compile_file(path: str | Path, extra_animation=None) -> Program:
     """
     with np.errstate(all="ignore"), collector_paused():
         return _compile(Path(path), extra_animation)
+
+
+def program_from_path(path: str | Path) -> Program:
+    """A compiled program (.rigc: loaded) or a spec (.yaml/.yml: compiled) by its path:
+    what rigc.api.load does without its animation layers and caches, for the layers
+    below the API (a farm worker loading the job's rig)."""
+    path = Path(path)
+    if path.suffix == PROGRAM_SUFFIX:
+        return Program.load(path)  # imports only the op modules its records name
+    if path.suffix not in (".yaml", ".yml"):
+        raise SpecError(f"'{path}' is neither a spec (.yaml) nor a compiled program (.rigc)",
+                        Mark(str(path)))
+    return compile_file(path)
 
 
 def _compile(path: Path, extra_animation=None) -> Program:

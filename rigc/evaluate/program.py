@@ -22,6 +22,7 @@ from rigc.evaluate.ops import EvalContext, Op, op_classes
 FORMAT_VERSION = 1
 SMALL_MESH = 2000  # vertices: meshes up to this size are evaluated with the rig part
 MAGIC = "rigc-program"
+PROGRAM_SUFFIX = ".rigc"  # a compiled program's file name suffix
 
 
 @dataclass

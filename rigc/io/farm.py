@@ -9,20 +9,19 @@ one task. Dask tasks are retried when a worker dies (`retries`).
 
 from __future__ import annotations
 
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-_PROGRAMS: dict[str, object] = {}
 
-
+@lru_cache(maxsize=4)
 def _program(spec: str):
-    """Per-process cache: a worker compiles each spec once."""
-    if spec not in _PROGRAMS:
-        from rigc.api import load
+    """A worker compiles each spec once (bounded: a long-lived Dask worker serves a few
+    jobs at a time, and an old job's program is dropped, not kept for the process's life)."""
+    from rigc.compile.compiler import program_from_path
 
-        _PROGRAMS[spec] = load(spec)
-    return _PROGRAMS[spec]
+    return program_from_path(spec)
 
 
 def bake_parts_task(spec: str, chunks: list[list[float]], folder: str,
