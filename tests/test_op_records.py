@@ -70,14 +70,14 @@ def test_plain_lists_pass_through_and_numpy_scalars_become_python_ones():
     assert nested == [[1, 2], {"$array": "k.1"}] and arrays["k.1"].tolist() == [0, 1]
 
 
-def test_modules_tried_for_an_op():
-    assert ops_module._op_modules("rigc.nodes.skin_cluster") == (
-        "rigc.ops.skin_cluster", "rigc.nodes.skin_cluster")
-    assert ops_module._op_modules("rigc.compile.hierarchy") == (
-        "rigc.ops.transforms", "rigc.compile.hierarchy")
-    assert ops_module._op_modules("rigc.compile.sources") == (
-        "rigc.ops.sources", "rigc.compile.sources")
-    assert ops_module._op_modules("rigc.ops.ik") == ("rigc.ops.ik",)
+def test_the_loader_imports_only_op_modules():
+    assert ops_module._op_module("rigc.nodes.skin_cluster") == "rigc.ops.skin_cluster"
+    assert ops_module._op_module("rigc.compile.hierarchy") == "rigc.ops.transforms"
+    assert ops_module._op_module("rigc.compile.sources") == "rigc.ops.sources"
+    assert ops_module._op_module("rigc.ops.ik") == "rigc.ops.ik"
+    # never a node kind, the compiler, the CLI, a module outside rigc or a dotted escape
+    for named in ("rigc.cli", "rigc.compile.compiler", "os", "rigc.ops.x.y", "rigc.ops.", 3, None):
+        assert ops_module._op_module(named) is None
 
 
 LOAD = """

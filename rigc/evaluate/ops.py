@@ -82,19 +82,17 @@ def op_classes() -> dict[str, type[Op]]:
 
 
 def _import_op_module(rec: dict) -> None:
-    """Import only the module that defines an op kind (fast `pose` of a program);
-    never a module outside rigc, whatever the file says."""
+    """Import only the op module that defines an op kind (fast `pose` of a program):
+    a module of rigc.ops and nothing else, whatever the file says (loading never imports
+    the compiler, a node kind or anything outside rigc)."""
     import importlib
 
-    module = rec.get("module", "")
-    if isinstance(module, str) and module.startswith("rigc.") and module.count(".") <= 3:
-        for name in _op_modules(module):
-            try:
-                importlib.import_module(name)
-            except ImportError:
-                continue
-            if rec["kind"] in op_classes():
-                return
+    name = _op_module(rec.get("module", ""))
+    if name is not None:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            pass
 
 
 # where the ops of the compiler's own modules went when ops moved to rigc/ops/
@@ -102,15 +100,17 @@ _MOVED = {"rigc.compile.hierarchy": "rigc.ops.transforms",
           "rigc.compile.sources": "rigc.ops.sources"}
 
 
-def _op_modules(module: str) -> tuple[str, ...]:
-    """Modules to try for an op recorded in `module`: a program saved before ops moved
-    to rigc/ops/ names rigc.nodes.X (which imports pydantic and the spec models), so
-    rigc.ops.X comes first; then the module as recorded."""
-    if module in _MOVED:
-        return _MOVED[module], module
+def _op_module(module) -> str | None:
+    """The rigc.ops module holding an op recorded in `module` (None: not an op module).
+    A program saved before ops moved to rigc/ops/ names rigc.nodes.X or a compiler
+    module; their ops are in rigc.ops.X now."""
+    if not isinstance(module, str):
+        return None
+    module = _MOVED.get(module, module)
     if module.startswith("rigc.nodes."):
-        return "rigc.ops." + module.removeprefix("rigc.nodes."), module
-    return (module,)
+        module = "rigc.ops." + module.removeprefix("rigc.nodes.")
+    tail = module.removeprefix("rigc.ops.")
+    return module if tail != module and tail.isidentifier() else None
 
 
 # exactly these types (not np.float64, a float subclass) are saved as they are
