@@ -48,44 +48,45 @@ def _load(text: str, folder: Path, name: str):
     return load(path), path
 
 
-def _evaluate_like_a_bake(program, frames: np.ndarray, chunk: int) -> None:
+def _evaluate_like_a_bake(program, frames: np.ndarray, chunk: int, fast=None) -> None:
     """What a bake evaluates, without writing: the rig part in passes of
-    rig_chunk_size frames, meshes in sub-chunks of `chunk`."""
+    rig_chunk_size frames, meshes in sub-chunks of `chunk` (`fast`: Program.evaluate's)."""
     from rigc.io.bake import rig_chunk_size
 
     big = max(chunk, rig_chunk_size(program))
     for i in range(0, len(frames), big):
-        for _ in program.evaluate_chunks(frames[i:i + big], mesh_chunk=chunk):
+        for _ in program.evaluate_chunks(frames[i:i + big], mesh_chunk=chunk, fast=fast):
             pass
 
 
-def _time_batched(program, frames: np.ndarray, chunk: int) -> tuple[float, int]:
+def _time_batched(program, frames: np.ndarray, chunk: int, fast=None) -> tuple[float, int]:
     """Wall time of a chunked evaluation, then (separately: tracemalloc slows numpy
     allocation several-fold) the peak memory of one pass."""
     t = time.perf_counter()
-    _evaluate_like_a_bake(program, frames, chunk)
+    _evaluate_like_a_bake(program, frames, chunk, fast)
     elapsed = time.perf_counter() - t
     tracemalloc.start()
-    _evaluate_like_a_bake(program, frames[:chunk], chunk)
+    _evaluate_like_a_bake(program, frames[:chunk], chunk, fast)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     return elapsed, peak
 
 
-def _time_naive(program, frames: np.ndarray) -> float:
+def _time_naive(program, frames: np.ndarray, fast=None) -> float:
     """The baseline: one frame at a time through every op."""
     t = time.perf_counter()
     for f in frames:
-        program.evaluate([f])
+        program.evaluate([f], fast=fast)
     return time.perf_counter() - t
 
 
-def _case(name: str, program, frames: np.ndarray, naive_frames: int = 20) -> dict:
+def _case(name: str, program, frames: np.ndarray, naive_frames: int = 20, fast=None) -> dict:
+    """`fast`: the compiled skinning kernels option of every evaluation (Program.evaluate)."""
     from rigc.io.bake import chunk_size
 
-    program.evaluate(frames[:2])  # warm caches (sparse operators, compiled curves)
-    elapsed, peak = _time_batched(program, frames, chunk_size(program))
-    naive = _time_naive(program, frames[:naive_frames]) / naive_frames * len(frames)
+    program.evaluate(frames[:2], fast=fast)  # warm caches (sparse operators, compiled curves)
+    elapsed, peak = _time_batched(program, frames, chunk_size(program), fast)
+    naive = _time_naive(program, frames[:naive_frames], fast) / naive_frames * len(frames)
     verts = sum(m.vertex_count for m in program.meshes)
     return {"case": name, "frames": int(len(frames)), "vertices": verts,
             "frames_per_s": len(frames) / elapsed, "ms_per_frame": elapsed / len(frames) * 1e3,
@@ -113,10 +114,7 @@ def skinning_cases(quick: bool, folder: Path) -> list[dict]:
 
 
 def _compiled(name: str, program, frames: int) -> dict:
-    from rigc.kernels import skin_fast
-
-    with skin_fast.preferring(True):
-        return _case(name, program, np.arange(1, frames + 1, dtype=float), naive_frames=5)
+    return _case(name, program, np.arange(1, frames + 1, dtype=float), naive_frames=5, fast=True)
 
 
 def spec_cases(quick: bool) -> list[dict]:
@@ -182,9 +180,8 @@ def bake_case(quick: bool, folder: Path, frames: int, durable: bool, warm: bool 
     vertices = 2_000 if quick else 50_000
     spec = folder / "long.yaml"
     spec.write_text(_skin_spec(vertices, 10 if quick else 100, 4, "linear", frames))
-    warm_up = ("from rigc.kernels import skin_fast; skin_fast.DEFAULT = True;"
-               f"bake(p, np.arange(1, 61, dtype=float), {str(folder / 'warm.npz')!r}, "
-               "progress=False, durable=False); skin_fast.DEFAULT = None;") if warm else ""
+    warm_up = (f"bake(p, np.arange(1, 61, dtype=float), {str(folder / 'warm.npz')!r}, "
+               "progress=False, durable=False, fast=True);") if warm else ""
     code = ("import sys, time, numpy as np;"
             "from rigc.api import load; from rigc.io.bake import bake;"
             "from benchmarks.bench_core import _peak_kb;"

@@ -779,17 +779,19 @@ def counts(program) -> dict:
     }
 
 
-def breakdown(program, frames: np.ndarray, passes: int = 3) -> list[dict]:
+def breakdown(program, frames: np.ndarray, passes: int = 3, fast=None) -> list[dict]:
     """Each op's `run` timed over one chunk (as Program._run does it), summed by op kind:
     wall and this process's CPU time (steadier on a shared machine; above wall where a kernel
     uses threads), each the minimum over `passes` runs (the least disturbed by other load)."""
     from rigc.evaluate.ops import EvalContext
+    from rigc.kernels.skin_fast import evaluation_choice
 
     wall: dict[str, float] = {}
     cpu: dict[str, float] = {}
     count = Counter(op.KIND for op in program.ops)
     for _ in range(passes):
-        ctx = EvalContext(frames=frames, fps=program.fps, program=program)
+        ctx = EvalContext(frames=frames, fps=program.fps, program=program,
+                          fast=evaluation_choice(fast))
         env: dict = {}
         spent: dict[str, list] = defaultdict(lambda: [0.0, 0.0])
         with np.errstate(all="ignore"):
@@ -812,8 +814,6 @@ def _bake(program, frames: np.ndarray, folder: Path) -> dict:
     to the npz in parallel). Whether the bake used the compiled skinning kernels (long bakes
     switch them on for their duration) is reported."""
     from rigc.io import bake as baking
-    from rigc.kernels import skin_fast
-
     evaluate, inside, used = baking._evaluate, [0.0], ["per call"]
 
     def timed(*args):  # _evaluate yields sub-chunks: time each one's evaluation
@@ -824,7 +824,7 @@ def _bake(program, frames: np.ndarray, folder: Path) -> dict:
             inside[0] += time.perf_counter() - start
             if item is None:
                 return
-            used[0] = skin_fast.DEFAULT if skin_fast.DEFAULT is not None else "per call"
+            used[0] = args[3] if args[3] is not None else "per call"  # the bake's choice
             yield item
 
     out = folder / "bake.npz"
@@ -859,11 +859,10 @@ def _fast_case(program, frames: np.ndarray) -> dict | None:
 
     if not skin_fast.numba_available():
         return None
-    with skin_fast.preferring(True):
-        program.evaluate(frames[:chunk_size(program)])  # numba start-up, not measured
-        elapsed, _ = _time_batched(program, frames, chunk_size(program))
-        skin = next(row for row in breakdown(program, frames[:chunk_size(program)])
-                    if row["kind"] == "skinCluster")
+    program.evaluate(frames[:chunk_size(program)], fast=True)  # numba start-up, not measured
+    elapsed, _ = _time_batched(program, frames, chunk_size(program), fast=True)
+    skin = next(row for row in breakdown(program, frames[:chunk_size(program)], fast=True)
+                if row["kind"] == "skinCluster")
     return {"frames_per_s": len(frames) / elapsed, "ms_per_frame": elapsed / len(frames) * 1e3,
             "skinCluster_ms_per_frame": skin["ms_per_frame"]}
 

@@ -69,9 +69,10 @@ def _spec(folder: Path, divisions: tuple[int, int], frames: int) -> Path:
     return path
 
 
-def _timed(program, frames: np.ndarray, wall: dict, cpu: dict) -> None:
-    """One evaluation pass over the ops (as Program.evaluate), timing each op kind."""
-    ctx = EvalContext(frames=frames, fps=program.fps)
+def _timed(program, frames: np.ndarray, wall: dict, cpu: dict, fast: bool) -> None:
+    """One evaluation pass over the ops (as Program.evaluate), timing each op kind;
+    `fast`: the compiled kernels (the caller has checked that numba is installed)."""
+    ctx = EvalContext(frames=frames, fps=program.fps, fast=fast)
     env: dict = {}
     for op in program.ops:
         start, start_cpu = time.perf_counter(), time.process_time()
@@ -100,10 +101,9 @@ def run(quick: bool = False) -> dict:
             continue
         wall: dict = defaultdict(float)
         cpu: dict = defaultdict(float)
-        with skin_fast.preferring(fast):
-            _timed(program, frames[:chunk], defaultdict(float), defaultdict(float))  # warm
-            for a in range(0, count, chunk):
-                _timed(program, frames[a:a + chunk], wall, cpu)
+        _timed(program, frames[:chunk], defaultdict(float), defaultdict(float), fast)  # warm
+        for a in range(0, count, chunk):
+            _timed(program, frames[a:a + chunk], wall, cpu, fast)
         result.update({
             f"{label}shapes_frames_per_s": round(count / wall["blendShape"], 1),
             f"{label}shapes_frames_per_cpu_s": round(count / cpu["blendShape"], 1),

@@ -8,6 +8,7 @@ as `file:line:col: error: message`; 3 an internal error (a bug in rigc).
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -60,6 +61,14 @@ def _load(spec: str, anim: str | None = None, cached: bool = False):
     for note in layer.notes:
         click.echo(f"note: {note}", err=True)
     return program
+
+
+def _fast_option() -> bool | None:
+    """RIGC_FAST, the documented override of the compiled skinning kernels: 1 (or any
+    value but 0/false/no/off) uses them, 0 never, unset lets rigc decide by size. Read
+    here, once per command, and passed to the evaluation: nothing below the CLI reads it."""
+    value = os.environ.get("RIGC_FAST", "").strip().lower()
+    return None if value == "" else value not in ("0", "false", "no", "off")
 
 
 # options shared by pose and bake (one definition, the same help text)
@@ -127,7 +136,7 @@ def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
 
     program = _load(spec, anim, cached=True)
     overrides = _overrides(sets)
-    result = program.evaluate([frame], overrides)
+    result = program.evaluate([frame], overrides, fast=_fast_option())
     output = output or str(Path("out") / (Path(spec).stem + ".obj"))
     out = Path(output)
     if out.suffix == ".npz":
@@ -199,7 +208,7 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
                             Mark("bake")) from None
         executor = farm.DaskExecutor(spec, scheduler=scheduler, local_workers=dask_local)
     done = run_bake(program, frames, out, _overrides(sets), chunk=chunk, executor=executor,
-                    part_of=part_of is not None)
+                    part_of=part_of is not None, fast=_fast_option())
     if part_of:
         click.echo(f"wrote part {frames[0]:g}:{frames[-1]:g} of {out}")
     else:

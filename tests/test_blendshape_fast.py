@@ -43,18 +43,15 @@ def test_untouched_vertices_are_copied_and_constant_coefficients_broadcast():
     np.testing.assert_array_equal(out, expected.astype(np.float32))
 
 
-def test_a_rig_baked_with_compiled_kernels_matches_the_reference(monkeypatch):
+def test_a_rig_baked_with_compiled_kernels_matches_the_reference():
     from helpers import ROOT
     from rigc.api import load
-    from rigc.kernels import skin_fast
 
     frames = np.arange(1.0, 49.0)
     spec = ROOT / "specs" / "elbow_corrective.yaml"
-    monkeypatch.setattr(skin_fast, "DEFAULT", False)
-    reference = load(spec).evaluate(frames).meshes["arm_skin"]
-    monkeypatch.setattr(skin_fast, "DEFAULT", True)
+    reference = load(spec).evaluate(frames, fast=False).meshes["arm_skin"]
     program = load(spec)
-    fast = program.evaluate(frames).meshes["arm_skin"]
+    fast = program.evaluate(frames, fast=True).meshes["arm_skin"]
     assert hasattr(next(op for op in program.ops if op.KIND == "blendShape"), "_blender")
     assert fast.dtype == np.float32
     np.testing.assert_allclose(fast, reference, rtol=0, atol=1e-4)

@@ -198,8 +198,7 @@ def test_pivot_first_slots_and_pairs():
     assert len(pairs) == len(np.unique(pairs, axis=0)) == 10
 
 
-def test_reference_path_for_small_calls_and_out_buffer(monkeypatch):
-    monkeypatch.setattr(skin_fast, "DEFAULT", None)
+def test_reference_path_for_small_calls_and_out_buffer():
     index, weight, points, mats = random_rig(100, 4, 2, seed=6)
     buf = np.empty((2, 100, 3))
     out = DualQuaternionSkinner(index, weight, points, J).skin(mats, out=buf)

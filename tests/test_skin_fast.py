@@ -132,8 +132,7 @@ def test_points_passed_per_call_replace_the_cached_tables():
                                written_out(index, weight, other, mats), atol=TOL)
 
 
-def test_reference_path_is_used_for_small_calls_and_agrees(monkeypatch):
-    monkeypatch.setattr(skin_fast, "DEFAULT", None)
+def test_reference_path_is_used_for_small_calls_and_agrees():
     index, weight, points, mats = random_rig(200, 4, 3, seed=13)
     assert not skin_fast.use_fast(200, 3)
     assert not skin_fast.use_fast(50_000, 55)  # one bake chunk does not pay for numba's start
@@ -144,14 +143,23 @@ def test_reference_path_is_used_for_small_calls_and_agrees(monkeypatch):
     np.testing.assert_allclose(out, written_out(index, weight, points, mats), atol=1e-9)
 
 
-def test_process_default_and_environment_choose(monkeypatch):
-    monkeypatch.setattr(skin_fast, "DEFAULT", True)
-    assert skin_fast.use_fast(10, 1) and not skin_fast.use_fast(10, 1, fast=False)
-    monkeypatch.setattr(skin_fast, "DEFAULT", False)
-    assert not skin_fast.use_fast(50_000, 1000)
-    for value, expected in (("1", True), ("0", False), ("off", False), ("", None)):
+def test_an_explicit_choice_wins_over_the_call_size():
+    assert skin_fast.use_fast(10, 1, fast=True) and not skin_fast.use_fast(50_000, 1000, False)
+    # an evaluation's option: True only where numba can run, None still decides by size
+    assert skin_fast.evaluation_choice(True) is skin_fast.numba_available()
+    assert skin_fast.evaluation_choice(False) is False
+    assert skin_fast.evaluation_choice(None) is None
+
+
+def test_rigc_fast_is_read_by_the_cli_only(monkeypatch):
+    from rigc import cli
+
+    for value, expected in (("1", True), ("yes", True), ("0", False), ("off", False),
+                            (" FALSE ", False), ("", None)):
         monkeypatch.setenv("RIGC_FAST", value)
-        assert skin_fast._env_default() is expected
+        assert cli._fast_option() is expected
+    monkeypatch.delenv("RIGC_FAST")
+    assert cli._fast_option() is None
 
 
 def test_small_calls_do_not_import_numba():
@@ -217,12 +225,3 @@ def test_float32_per_frame_points_are_read_as_they_are():
         out = LinearSkinner(index, weight, None, J, fast=fast).skin(mats,
                                                                     moving.astype(np.float32))
         np.testing.assert_allclose(out, expected, atol=TOL)
-
-
-def test_preferring_restores_the_process_setting_even_on_error(monkeypatch):
-    monkeypatch.setattr(skin_fast, "DEFAULT", None)
-    with pytest.raises(RuntimeError):
-        with skin_fast.preferring(True):
-            assert skin_fast.DEFAULT is True
-            raise RuntimeError("a failing bake")
-    assert skin_fast.DEFAULT is None

@@ -17,12 +17,16 @@ import numpy as np
 
 @dataclass
 class EvalContext:
-    """Per-evaluation inputs: the frame batch and user overrides."""
+    """Per-evaluation inputs: the frame batch, user overrides and evaluation options."""
 
     frames: np.ndarray  # (F,) float64
     fps: float
     overrides: dict[str, float] = field(default_factory=dict)  # base slot -> value
     program: Any = None  # the Program being evaluated (simulation ops evaluate upstream)
+    # the compiled skinning/blend-shape kernels (rigc.kernels.skin_fast): None decides per
+    # call by its size, True uses them (numba is installed: skin_fast.evaluation_choice),
+    # False never
+    fast: bool | None = None
 
     @property
     def time(self) -> np.ndarray:

@@ -18,6 +18,7 @@ import numpy as np
 from rigc import __version__
 from rigc.errors import EvalError, Mark, RigcError, SpecError
 from rigc.evaluate.ops import EvalContext, Op, op_classes
+from rigc.kernels.skin_fast import evaluation_choice
 
 FORMAT_VERSION = 1
 SMALL_MESH = 2000  # vertices: meshes up to this size are evaluated with the rig part
@@ -88,12 +89,13 @@ class Program:
         return info.base_slot
 
     def evaluate(self, frames, overrides: dict[str, float] | None = None,
-                 meshes: bool = True, matrices: bool = True) -> Result:
+                 meshes: bool = True, matrices: bool = True, fast: bool | None = None) -> Result:
         """Evaluate a batch of frames in one pass over the ops (`matrices=False`: a bake
-        wants only the meshes, so the world matrices are neither gathered nor checked)."""
+        wants only the meshes, so the world matrices are neither gathered nor checked).
+        `fast`: the compiled skinning kernels (EvalContext.fast; None: by each call's size)."""
         frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
         slots = {self.resolve_override(k): float(v) for k, v in (overrides or {}).items()}
-        env = self._run(self.ops, frames, slots)
+        env = self._run(self.ops, frames, slots, fast=fast)
         count = len(frames)
         out_meshes = {}
         if meshes:
@@ -107,7 +109,8 @@ class Program:
             _check_finite(mat, f"world matrix of '{name}'", frames)
         return Result(frames=frames, meshes=out_meshes, matrices=worlds)
 
-    def evaluate_slots(self, frames: np.ndarray, slots, overrides: dict[str, float]) -> dict:
+    def evaluate_slots(self, frames: np.ndarray, slots, overrides: dict[str, float],
+                       fast: bool | None = None) -> dict:
         """Evaluate only what `slots` depend on (overrides already resolved to base slots).
 
         Simulation ops use this to get their inputs on their own frame grid.
@@ -125,29 +128,31 @@ class Program:
             needed.add(i)
             stack += [producer[s] for s in self.ops[i].inputs]
         return self._run([op for i, op in enumerate(self.ops) if i in needed],
-                         np.asarray(frames, dtype=np.float64), overrides)
+                         np.asarray(frames, dtype=np.float64), overrides, fast=fast)
 
     def evaluate_chunks(self, frames, overrides: dict[str, float] | None = None,
-                        mesh_chunk: int | None = None, small: int | None = None):
+                        mesh_chunk: int | None = None, small: int | None = None,
+                        fast: bool | None = None):
         """Yield (start, stop, meshes) over `frames`, for bakes of many frames.
 
         The rig part (curves, transforms, expressions, constraints, IK: small
         arrays) is evaluated for all of `frames` in one pass, so its per-op cost
         is paid once per batch; the mesh part (every op that reads or writes mesh
         points, and all that depends on them) runs in sub-chunks of `mesh_chunk`
-        frames, so mesh-sized arrays stay small. Same values as evaluate().
+        frames, so mesh-sized arrays stay small. Same values as evaluate() (`fast`
+        as there).
         """
         frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
         slots = {self.resolve_override(k): float(v) for k, v in (overrides or {}).items()}
         rig, mesh, wanted = self.stages(small)
         count = len(frames)
         step = max(1, mesh_chunk or count)
-        shared = self._run(rig, frames, slots)
+        shared = self._run(rig, frames, slots, fast=fast)
         for a in range(0, count, step):
             b = min(count, a + step)
             env = {k: shared[k][a:b] if len(shared[k]) == count else shared[k]
                    for k in wanted if k in shared}  # slices: views, not copies
-            env = self._run(mesh, frames[a:b], slots, env)
+            env = self._run(mesh, frames[a:b], slots, env, fast)
             out = {}
             for m in self.meshes:
                 pts = np.broadcast_to(env[m.slot], (b - a, m.vertex_count, 3))
@@ -184,8 +189,9 @@ class Program:
         return self._stages[1]
 
     def _run(self, ops, frames: np.ndarray, overrides: dict[str, float],
-             env: dict[str, np.ndarray] | None = None) -> dict:
-        ctx = EvalContext(frames=frames, fps=self.fps, overrides=overrides, program=self)
+             env: dict[str, np.ndarray] | None = None, fast: bool | None = None) -> dict:
+        ctx = EvalContext(frames=frames, fps=self.fps, overrides=overrides, program=self,
+                          fast=evaluation_choice(fast))
         env = {} if env is None else env
         with np.errstate(all="ignore"):
             for op in ops:

@@ -75,7 +75,7 @@ class SimulationOp(Op):
     def run(self, env, ctx: EvalContext) -> None:
         inputs = {s: env[s] for s in self.inputs}
         cache = SimulationCache.get(ctx, self)
-        stored = cache.stored_at(ctx.frames, inputs)
+        stored = cache.stored_at(ctx.frames, inputs, ctx.fast)
         env.update(self.apply(inputs, stored))
 
 
@@ -106,12 +106,13 @@ class SimulationCache:
         return cls._memory[key]
 
     # -- reading -----------------------------------------------------------
-    def stored_at(self, frames: np.ndarray, inputs: dict[str, np.ndarray]) -> dict:
+    def stored_at(self, frames: np.ndarray, inputs: dict[str, np.ndarray],
+                  fast: bool | None = None) -> dict:
         start = self.op.start_frame
         rel = frames - start
         need = int(np.ceil(rel.max())) + 1 if rel.max() >= 0 else 0
         if need > self.done:
-            self._extend(need)
+            self._extend(need, fast)
         before = rel < 0
         lo = np.clip(np.floor(rel).astype(np.int64), 0, max(self.done - 1, 0))
         hi = np.clip(lo + 1, 0, max(self.done - 1, 0))
@@ -135,15 +136,16 @@ class SimulationCache:
         return np.stack([self.chunks[ci][name][ri] for ci, ri in zip(c, r)])
 
     # -- simulating --------------------------------------------------------
-    def _extend(self, need: int) -> None:
-        """Simulate whole chunks until at least `need` frames are stored."""
+    def _extend(self, need: int, fast: bool | None) -> None:
+        """Simulate whole chunks until at least `need` frames are stored (`fast`: the
+        evaluation's kernel option, EvalContext.fast)."""
         op = self.op
         dt = 1.0 / self.fps
         while self.done < need:
             first = self.done
             frames = op.start_frame + np.arange(first, first + CHUNK_FRAMES, dtype=np.float64)
             stepped = op.stepped_inputs()
-            env = self.program.evaluate_slots(frames, stepped, self.overrides)
+            env = self.program.evaluate_slots(frames, stepped, self.overrides, fast)
             inputs = {s: np.broadcast_to(env[s], (len(frames),) + env[s].shape[1:])
                       for s in stepped}
             if self.state is None:

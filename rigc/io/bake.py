@@ -150,16 +150,19 @@ def _read_part(path: Path, names: list[str]) -> dict[str, np.ndarray] | None:
         return None
 
 
-def _evaluate(program: Program, frames: np.ndarray, overrides: dict[str, float] | None):
+def _evaluate(program: Program, frames: np.ndarray, overrides: dict[str, float] | None,
+              fast: bool | None):
     """Yield (start, stop, float32 meshes) of `frames`, in mesh sub-chunks."""
-    for a, b, meshes in program.evaluate_chunks(frames, overrides, chunk_size(program)):
+    for a, b, meshes in program.evaluate_chunks(frames, overrides, chunk_size(program),
+                                                fast=fast):
         yield a, b, {name: np.asarray(p, dtype=np.float32) for name, p in meshes.items()}
 
 
 def write_part(program: Program, frames: np.ndarray, folder: Path,
-               overrides: dict[str, float] | None) -> Path:
-    """Evaluate one chunk and write it atomically as a part file (a farm job's output)."""
-    pieces = [m for _, _, m in _evaluate(program, frames, overrides)]
+               overrides: dict[str, float] | None, fast: bool | None = None) -> Path:
+    """Evaluate one chunk and write it atomically as a part file (a farm job's output);
+    `fast`: the compiled kernels option (Program.evaluate)."""
+    pieces = [m for _, _, m in _evaluate(program, frames, overrides, fast)]
     arrays = {name: np.concatenate([p[name] for p in pieces]) for name in pieces[0]}
     arrays["frames"] = np.asarray(frames, dtype=np.float64)
     meta = {"rigc": __version__, "spec_hash": program.spec_hash}
@@ -217,40 +220,43 @@ def _stream_intact(path: Path, members: list[Member], state: dict) -> bool:
 def bake(program: Program, frames: np.ndarray, out: str | Path,
          overrides: dict[str, float] | None = None, progress: bool | None = None,
          chunk: int | None = None, executor=None, part_of: bool = False,
-         durable: bool = True) -> BakePlan:
+         durable: bool = True, fast: bool | None = None) -> BakePlan:
     """Bake `frames` to `out` (or, with part_of, write only this job's part).
 
     `durable=False` skips the final fsync (benchmarks: it measures the disk, ~330 MB/s
-    here, not rigc); the rename is atomic either way."""
+    here, not rigc); the rename is atomic either way. `fast`: the compiled skinning
+    kernels (True/False: the caller's choice, e.g. RIGC_FAST; None: long bakes use them,
+    see fast_kernels_for); the executor's workers get the same choice."""
     out = Path(out)
     frames = np.asarray(frames, dtype=np.float64)
     folder = parts_folder(out)
+    fast = fast_kernels_for(program, len(frames), fast)
     if part_of:
-        write_part(program, frames, folder, overrides)
+        write_part(program, frames, folder, overrides, fast)
         return BakePlan(frames=frames)
     chunk = chunk or rig_chunk_size(program)
     members = _members(program, frames)
     the_plan = plan(program, frames, folder, chunk, members)
     show = sys.stderr.isatty() if progress is None else progress
-    with _fast_kernels_for(program, len(frames)), \
-            _progress(show, len(frames), program.name) as advance:
+    with _progress(show, len(frames), program.name) as advance:
         advance(the_plan.resumed)
         if executor is not None and the_plan.todo:
             chunks = [frames[a:b] for a, b in the_plan.todo]
-            for path, count in executor(program, chunks, folder, overrides):
+            for path, count in executor(program, chunks, folder, overrides, fast):
                 meta = read_part_meta(Path(path))
                 a = int(np.flatnonzero(frames == meta["frames"][0])[0])
                 the_plan.done.append((a, a + count, Path(path)))
                 advance(count)
             the_plan.todo = []
-        _fill(program, the_plan, folder, members, overrides, advance, durable)
+        _fill(program, the_plan, folder, members, overrides, advance, durable, fast)
     commit_file(folder / STREAM, out, durable)
     shutil.rmtree(folder, ignore_errors=True)
     return the_plan
 
 
 def _fill(program: Program, the_plan: BakePlan, folder: Path, members: list[Member],
-          overrides: dict[str, float] | None, advance, durable: bool) -> None:
+          overrides: dict[str, float] | None, advance, durable: bool,
+          fast: bool | None) -> None:
     """Write every span after the streamed prefix into the output, in frame order.
 
     A writer thread does the writes, CRCs and journal (zlib and pwrite release
@@ -271,7 +277,7 @@ def _fill(program: Program, the_plan: BakePlan, folder: Path, members: list[Memb
                 if arrays is not None:
                     writer.put(arrays, b)
                     continue
-                for start, stop, arrays in _evaluate(program, frames[a:b], overrides):
+                for start, stop, arrays in _evaluate(program, frames[a:b], overrides, fast):
                     writer.put(arrays, a + stop)
                     if part is None:
                         advance(stop - start)
@@ -331,15 +337,14 @@ class _Writer:
             self._raise()
 
 
-def _fast_kernels_for(program: Program, frames: int):
-    """Long bakes amortise numba's start-up (~1 s): during the bake, use the compiled
-    skinning kernels (rigc.kernels.skin_fast) unless the user chose with RIGC_FAST;
-    afterwards the process's setting is what it was."""
-    from rigc.kernels import skin_fast
-
+def fast_kernels_for(program: Program, frames: int, fast: bool | None) -> bool | None:
+    """The bake's kernel option: the caller's choice if it made one (RIGC_FAST through the
+    CLI), else True for long bakes, which amortise numba's start-up (~1 s) - from 25 M
+    vertex-frames - and None (each call by its size) for short ones."""
+    if fast is not None:
+        return fast
     work = frames * sum(m.vertex_count for m in program.meshes)
-    long_bake = skin_fast.DEFAULT is None and work >= 25_000_000
-    return skin_fast.preferring(True if long_bake else skin_fast.DEFAULT)
+    return True if work >= 25_000_000 else None
 
 
 class _progress:

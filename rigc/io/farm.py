@@ -25,12 +25,14 @@ def _program(spec: str):
 
 
 def bake_parts_task(spec: str, chunks: list[list[float]], folder: str,
-                    overrides: dict[str, float] | None) -> list[tuple[str, int]]:
-    """One task: evaluate chunks in order and write their parts."""
+                    overrides: dict[str, float] | None,
+                    fast: bool | None = None) -> list[tuple[str, int]]:
+    """One task: evaluate chunks in order and write their parts (`fast`: the bake's
+    kernel option, decided once by the coordinating process)."""
     from rigc.io.bake import write_part
 
     program = _program(spec)
-    return [(str(write_part(program, np.asarray(c), Path(folder), overrides)), len(c))
+    return [(str(write_part(program, np.asarray(c), Path(folder), overrides, fast)), len(c))
             for c in chunks]
 
 
@@ -53,13 +55,13 @@ class ProcessPoolExecutor:
     def __init__(self, spec: str, workers: int):
         self.spec, self.workers = spec, workers
 
-    def __call__(self, program, chunks, folder: Path, overrides):
+    def __call__(self, program, chunks, folder: Path, overrides, fast=None):
         import concurrent.futures as cf
         import multiprocessing
 
         ctx = multiprocessing.get_context("spawn")  # no forked numpy/BLAS state
         with cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx) as pool:
-            futures = [pool.submit(bake_parts_task, self.spec, t, str(folder), overrides)
+            futures = [pool.submit(bake_parts_task, self.spec, t, str(folder), overrides, fast)
                        for t in _tasks(program, chunks)]
             for fut in cf.as_completed(futures):
                 for path, count in fut.result():
@@ -75,7 +77,7 @@ class DaskExecutor:
         self.retries = retries
         self.client = None
 
-    def __call__(self, program, chunks, folder: Path, overrides):
+    def __call__(self, program, chunks, folder: Path, overrides, fast=None):
         from distributed import Client, LocalCluster, as_completed
 
         cluster = None
@@ -89,7 +91,7 @@ class DaskExecutor:
             client = Client(cluster)
         try:
             futures = [client.submit(bake_parts_task, str(Path(self.spec).resolve()), t,
-                                     str(folder.resolve()), overrides, pure=False,
+                                     str(folder.resolve()), overrides, fast, pure=False,
                                      retries=self.retries)
                        for t in _tasks(program, chunks)]
             for fut in as_completed(futures):

@@ -145,7 +145,8 @@ class DualQuaternionSkinner:
     (1, V, 3), cached until different points arrive, or per-frame (F, V, 3),
     which the reference skins. `points` may be None at construction if
     every call passes them. `fast`: None chooses (skin_fast.use_fast with
-    this module's MIN_WORK), True needs numba, False is the reference.
+    this module's MIN_WORK), True needs numba, False is the reference; skin(fast=)
+    overrides it for one call.
     `precision`: the blend's float type on the fast path (float32: ≤ 1e-4
     at coordinates of 100, float64: ≤ 1e-12).
     """
@@ -183,8 +184,10 @@ class DualQuaternionSkinner:
         self._moved = None  # w·p per slot, made when a scale/shear joint needs it
 
     def skin(self, skin_matrices: ArrayLike, points: ArrayLike | None = None,
-             out: np.ndarray | None = None) -> np.ndarray:
-        """Skinned points (F, V, 3); `out` (F, V, 3) C-contiguous of `dtype` to reuse a buffer."""
+             out: np.ndarray | None = None, fast: bool | None = None) -> np.ndarray:
+        """Skinned points (F, V, 3); `out` (F, V, 3) C-contiguous of `dtype` to reuse a buffer;
+        `fast` (not None): this call's kernel choice instead of the skinner's."""
+        fast = self.fast if fast is None else fast
         mats = np.asarray(skin_matrices, dtype=np.float64)
         if mats.ndim != 4 or mats.shape[1:] != (self.joints, 4, 4):
             raise ValueError(f"skin matrices {mats.shape}, expected (F, {self.joints}, 4, 4)")
@@ -202,7 +205,7 @@ class DualQuaternionSkinner:
         if out is not None and (out.shape != shape or out.dtype != self.dtype
                                 or not out.flags.c_contiguous):
             raise ValueError(f"out must be C-contiguous {shape} {self.dtype}")
-        if per_frame or not skin_fast.use_fast(vertices, frames, self.fast, MIN_WORK):
+        if per_frame or not skin_fast.use_fast(vertices, frames, fast, MIN_WORK):
             result = skin_dq.skin_dual_quaternion(mats, rest, self.index, self.weight)
             if out is None:
                 return np.ascontiguousarray(result, dtype=self.dtype)

@@ -30,16 +30,17 @@ first time ever, cache=True, a few seconds more). It pays for itself after
 is: a bake's chunk is ≈ 3 M. So the per-call rule (use_fast) takes the
 fast path for calls of ≥ MIN_FRAMES frames and ≥ MIN_WORK vertex-frames,
 and a caller that knows the whole job is large (a long bake, a farm
-worker, a viewer) sets DEFAULT = True, or the user RIGC_FAST=1; DEFAULT =
-False or RIGC_FAST=0 turns it off. Single-frame calls (`rigc pose`) and
-small meshes never import numba unless asked to.
+worker, a viewer) passes `fast=True` in its evaluation (EvalContext.fast,
+from Program.evaluate(fast=...)); the CLI reads the user's RIGC_FAST=1/0
+once and passes it the same way. There is no process-wide setting.
+Single-frame calls (`rigc pose`) and small meshes never import numba unless
+asked to.
 """
 
 from __future__ import annotations
 
 import importlib.util
 import os
-from contextlib import contextmanager
 from functools import cache
 from typing import TYPE_CHECKING
 
@@ -83,32 +84,18 @@ def frame_table(skin_matrices: np.ndarray, per: int, dtype=np.float32) -> np.nda
                                 ).reshape(n, j, 4, per * 3)
 
 
-def _env_default() -> bool | None:
-    value = os.environ.get("RIGC_FAST", "").strip().lower()
-    return None if value == "" else value not in ("0", "false", "no", "off")
-
-
-DEFAULT: bool | None = _env_default()  # process-wide choice; RIGC_FAST=0/1 sets it
-
-
-@contextmanager
-def preferring(fast: bool | None):
-    """DEFAULT = `fast` for the block, then what it was (a bake, a benchmark case)."""
-    global DEFAULT
-    before, DEFAULT = DEFAULT, fast
-    try:
-        yield
-    finally:
-        DEFAULT = before
+def evaluation_choice(fast: bool | None) -> bool | None:
+    """An evaluation's kernel option as the kernels take it: None decides per call by its
+    size; True uses the compiled kernels where numba is installed (the reference where
+    not: an option, not a requirement); False always the reference."""
+    return None if fast is None else bool(fast) and numba_available()
 
 
 def use_fast(vertices: int, frames: int, fast: bool | None = None,
              min_work: int = MIN_WORK) -> bool:
-    """The rule: an explicit `fast` wins, then DEFAULT (if numba is installed), else call size."""
+    """The rule: an explicit `fast` wins (True needs numba), else the call's size decides."""
     if fast is not None:
         return fast
-    if DEFAULT is not None:
-        return DEFAULT and numba_available()
     return frames >= MIN_FRAMES and vertices * frames >= min_work and numba_available()
 
 
@@ -120,8 +107,8 @@ class LinearSkinner:
     `skin(m, points)` takes other bind-space points: (V, 3) or (1, V, 3), whose
     tables are cached until different points arrive, or per-frame (F, V, 3),
     as skin.skin_dynamic. `points` may be None at construction if every call
-    passes them. `fast`: None chooses (use_fast: DEFAULT, else the call's
-    size), True needs numba, False is the reference. `dtype` None means "as
+    passes them. `fast`: None chooses by the call's size (use_fast), True needs
+    numba, False is the reference; skin(fast=) overrides it for one call. `dtype` None means "as
     computed": float32 from the compiled kernels (whose arithmetic is float32,
     so float64 would only double the bytes a bake moves), float64 from the
     reference.
@@ -155,8 +142,10 @@ class LinearSkinner:
         self._bound = self._operator = None
 
     def skin(self, skin_matrices: ArrayLike, points: ArrayLike | None = None,
-             out: np.ndarray | None = None) -> np.ndarray:
-        """Skinned points (F, V, 3); `out` (F, V, 3) C-contiguous of `dtype` to reuse a buffer."""
+             out: np.ndarray | None = None, fast: bool | None = None) -> np.ndarray:
+        """Skinned points (F, V, 3); `out` (F, V, 3) C-contiguous of `dtype` to reuse a buffer;
+        `fast` (not None): this call's kernel choice instead of the skinner's."""
+        fast = self.fast if fast is None else fast
         mats = np.asarray(skin_matrices, dtype=np.float64)
         if mats.ndim != 4 or mats.shape[1:] != (self.joints, 4, 4):
             raise ValueError(f"skin matrices {mats.shape}, expected (F, {self.joints}, 4, 4)")
@@ -165,14 +154,14 @@ class LinearSkinner:
             if points.dtype != np.float32:  # float32 (a fast blend-shape stage) stays so
                 points = points.astype(np.float64, copy=False)
             if points.ndim == 3 and points.shape[0] > 1:
-                return self._dynamic(mats, points, out)
+                return self._dynamic(mats, points, out, fast)
             flat = points.reshape(-1, 3).astype(np.float64, copy=False)
             if self.points is None or not np.array_equal(self.points, flat):
                 self._set_points(flat)
         if self.points is None:
             raise ValueError("no bind-space points: pass them to the constructor or to skin()")
         frames = mats.shape[0]
-        if not use_fast(self.vertices, frames, self.fast):
+        if not use_fast(self.vertices, frames, fast):
             from rigc.kernels import skin
 
             if frames * self.vertices <= skin.GATHER_WORK:
@@ -191,13 +180,13 @@ class LinearSkinner:
         run_split(_kernels().lbs_static, self.vertices, self.index, self._bound, table, out)
         return out
 
-    def _dynamic(self, mats: np.ndarray, points: np.ndarray, out) -> np.ndarray:
+    def _dynamic(self, mats: np.ndarray, points: np.ndarray, out, fast: bool | None) -> np.ndarray:
         frames = max(mats.shape[0], points.shape[0])
         if points.shape[1:] != (self.vertices, 3) or points.shape[0] != frames \
                 or mats.shape[0] not in (1, frames):
             raise ValueError(f"points {points.shape} and skin matrices {mats.shape} do not "
                              f"broadcast over frames for {self.vertices} vertices")
-        if not use_fast(self.vertices, frames, self.fast):
+        if not use_fast(self.vertices, frames, fast):
             from rigc.kernels import skin
 
             if frames * self.vertices <= skin.GATHER_WORK:

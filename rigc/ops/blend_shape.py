@@ -44,7 +44,7 @@ class BlendShapeOp(Op):
             coeffs[:, a:b] = bs.inbetween_coefficients(np.broadcast_to(w, (frames,)),
                                                        self.knots[a:b])
         coeffs *= np.broadcast_to(envelope, (frames,))[:, None]
-        if skin_fast.use_fast(self.vertex_count, max(frames, len(points))):
+        if skin_fast.use_fast(self.vertex_count, max(frames, len(points)), ctx.fast):
             if not hasattr(self, "_blender"):  # compiled (bakes): float32 out, one pass
                 from rigc.kernels.blendshape_fast import ShapeBlender
 

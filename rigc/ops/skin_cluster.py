@@ -30,9 +30,9 @@ class SkinClusterOp(Op):
         worlds = np.stack(np.broadcast_arrays(*[env[s] for s in self.inputs[2:2 + joints]]), axis=1)
         mats = worlds @ self._bind_inverse(env)  # (F,J,4,4)
         if self.method == "dualQuaternion":
-            out = self._dual_quaternion(points, mats)
+            out = self._dual_quaternion(points, mats, ctx.fast)
         else:
-            out = self._linear(points, mats)
+            out = self._linear(points, mats, ctx.fast)
         if self.method == "weightBlended":
             out = self._blend_dq(out, points, mats)
         if np.all(envelope == 1.0):
@@ -61,20 +61,20 @@ class SkinClusterOp(Op):
         out[:, some] = skin_dq.skin_weight_blended(linear[:, some], dq, self.blend[some])
         return out
 
-    def _dual_quaternion(self, points: np.ndarray, mats: np.ndarray) -> np.ndarray:
+    def _dual_quaternion(self, points: np.ndarray, mats: np.ndarray, fast) -> np.ndarray:
         """Reference DQS, or the compiled fast path on big batches (skin_dq_fast)."""
         from rigc.kernels import skin_dq_fast
 
         if getattr(self, "_dq_skinner", None) is None:
             self._dq_skinner = skin_dq_fast.DualQuaternionSkinner(
                 self.index, self.weight, None, len(self.bind_inverse))
-        return self._dq_skinner.skin(mats, points)
+        return self._dq_skinner.skin(mats, points, fast=fast)
 
-    def _linear(self, points: np.ndarray, mats: np.ndarray) -> np.ndarray:
+    def _linear(self, points: np.ndarray, mats: np.ndarray, fast) -> np.ndarray:
         """Reference sparse products, or the compiled fast path on big batches (skin_fast)."""
         from rigc.kernels import skin_fast
 
         if getattr(self, "_skinner", None) is None:
             self._skinner = skin_fast.LinearSkinner(self.index, self.weight, None,
                                                     len(self.bind_inverse), dtype=None)
-        return self._skinner.skin(mats, points)
+        return self._skinner.skin(mats, points, fast=fast)
