@@ -26,3 +26,10 @@ def rigc(*args, cwd=None, check=False) -> subprocess.CompletedProcess:
     if check and proc.returncode != 0:
         raise AssertionError(proc.stderr)
     return proc
+
+
+def forget_simulations(program) -> None:
+    """Drop what the program's simulation ops hold in memory (their runtime state), so the
+    next evaluation reads the disk cache or simulates again."""
+    for op in program.ops:
+        op.prepare()

@@ -11,7 +11,6 @@ from helpers import ROOT, rigc, spec
 from rigc.api import load
 from rigc.errors import SpecError
 from rigc.evaluate import simulation
-from rigc.evaluate.simulation import SimulationCache
 from rigc.kernels import flesh
 from rigc.nodes.jiggle import JiggleOp
 
@@ -19,7 +18,6 @@ from rigc.nodes.jiggle import JiggleOp
 @pytest.fixture(autouse=True)
 def fresh_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("RIGC_CACHE_DIR", str(tmp_path / "cache"))
-    SimulationCache._memory.clear()
 
 
 def impulse_response(t, omega, zeta):
@@ -286,7 +284,6 @@ def test_bad_jiggle_specs_are_located_errors(tmp_path, deformer, message):
 def test_same_numbers_every_run_and_whatever_the_chunking(tmp_path, monkeypatch):
     frames = np.arange(-23.0, 49.0)
     first = load(ROOT / "specs/belly_jiggle.yaml").evaluate(frames).meshes["torso"]
-    SimulationCache._memory.clear()
     monkeypatch.setenv("RIGC_CACHE_DIR", "")
     monkeypatch.setattr(simulation, "CHUNK_FRAMES", 7)
     again = load(ROOT / "specs/belly_jiggle.yaml").evaluate(frames).meshes["torso"]
@@ -343,7 +340,6 @@ def test_compiled_program_round_trip(tmp_path, monkeypatch, name):
     p.save(tmp_path / f"{name}.rigc")
     frames = np.array([1.0, 13.0, 20.5])
     a = p.evaluate(frames).meshes
-    SimulationCache._memory.clear()
     monkeypatch.setenv("RIGC_CACHE_DIR", str(tmp_path / "fresh"))
     b = load(tmp_path / f"{name}.rigc").evaluate(frames).meshes
     assert all(np.array_equal(a[k], b[k]) for k in a)

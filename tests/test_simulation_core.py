@@ -5,9 +5,9 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from helpers import spec
+from helpers import forget_simulations, spec
 from rigc.evaluate import simulation
-from rigc.evaluate.simulation import SimulationCache, SimulationOp
+from rigc.evaluate.simulation import SimulationOp
 
 
 @dataclass
@@ -55,13 +55,12 @@ def closed_form(frame):
 @pytest.fixture(autouse=True)
 def fresh_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("RIGC_CACHE_DIR", str(tmp_path / "cache"))
-    SimulationCache._memory.clear()
 
 
 def test_pose_equals_bake_equals_closed_form(tmp_path):
     p = program_with_integrator(tmp_path)
     single = p._run(p.ops, np.array([250.0]), {})["acc"]
-    SimulationCache._memory.clear()
+    forget_simulations(p)
     batch = p._run(p.ops, np.arange(1.0, 260.0), {})["acc"]
     assert single[0] == pytest.approx(closed_form(250), rel=1e-6)
     assert batch[249] == pytest.approx(single[0], rel=1e-7)
@@ -77,7 +76,7 @@ def test_fractional_frame_interpolates(tmp_path):
 def test_disk_cache_is_reused_and_keyed_by_overrides(tmp_path, monkeypatch):
     p = program_with_integrator(tmp_path)
     first = p._run(p.ops, np.array([150.0]), {})["acc"]
-    SimulationCache._memory.clear()
+    forget_simulations(p)
     calls = []
     orig = Integrator.step
     monkeypatch.setattr(Integrator, "step", lambda *a: calls.append(1) or orig(*a))
@@ -93,3 +92,23 @@ def test_cache_can_be_disabled(tmp_path, monkeypatch):
     assert simulation._cache_root() is None
     p = program_with_integrator(tmp_path)
     assert p._run(p.ops, np.array([30.0]), {})["acc"][0] == pytest.approx(closed_form(30), rel=1e-6)
+
+
+def test_memory_cache_is_bounded_and_lives_with_the_program(tmp_path, monkeypatch):
+    """Each override set is one cache in the op's runtime state; past MEMORY_CACHES the
+    least recently used goes (a long session of --set tweaks does not grow without end),
+    and a second program from the same spec starts with none of the first's."""
+    monkeypatch.setenv("RIGC_CACHE_DIR", "")
+    p = program_with_integrator(tmp_path)
+    op = next(o for o in p.ops if isinstance(o, SimulationOp))
+    values = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    for v in values:
+        got = p._run(p.ops, np.array([40.0]), {"a.translateX": v})["acc"][0]
+        assert got == pytest.approx(v * 0.1 * (40 - 5), rel=1e-9)  # Σ_{k=6}^{40} v · 0.1
+    kept = op.state().caches
+    assert len(kept) == simulation.MEMORY_CACHES
+    assert [c.overrides["a.translateX"] for c in kept.values()] == values[-simulation.MEMORY_CACHES:]
+    p._run(p.ops, np.array([40.0]), {"a.translateX": values[-4]})  # used again: now the newest
+    assert next(reversed(kept.values())).overrides["a.translateX"] == values[-4]
+    other = program_with_integrator(tmp_path)
+    assert all(o.runtime is None for o in other.ops if isinstance(o, SimulationOp))

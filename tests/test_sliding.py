@@ -7,9 +7,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from helpers import spec
+from helpers import forget_simulations, spec
 from rigc.errors import SpecError
-from rigc.evaluate.simulation import SimulationCache
 from rigc.kernels import flesh, procedural
 from rigc.nodes.sliding import BoneProxyOp, SlidingOp
 
@@ -17,7 +16,6 @@ from rigc.nodes.sliding import BoneProxyOp, SlidingOp
 @pytest.fixture(autouse=True)
 def fresh_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("RIGC_CACHE_DIR", str(tmp_path / "cache"))
-    SimulationCache._memory.clear()
 
 
 def distance_to_mesh(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray):
@@ -188,10 +186,10 @@ def test_stacked_simulations_pose_equals_batch(tmp_path):
     """Sliding then a jiggle on the same mesh: two stateful ops, one feeding the other."""
     p = arm(tmp_path, after="- {type: jiggle, mesh: arm, stiffness: 300, damping: 5}")
     batch = p.evaluate(np.arange(1.0, 30.0)).meshes["arm"]
-    SimulationCache._memory.clear()
+    forget_simulations(p)
     single = p.evaluate([23.0]).meshes["arm"]
     np.testing.assert_array_equal(single[0], batch[22])
-    SimulationCache._memory.clear()
+    forget_simulations(p)
     frac = p.evaluate([22.5]).meshes["arm"][0]
     goal = p.evaluate([22.5], {"slide.envelope": 0, "arm_jiggle.envelope": 0}).meshes["arm"][0]
     assert np.isfinite(frac).all() and np.abs(frac - goal).max() > 0

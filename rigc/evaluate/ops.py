@@ -43,8 +43,28 @@ class Op:
     outputs: tuple[str, ...]
     origin: tuple[str, int, int]  # spec file, line, col the op came from
 
+    # Runtime state: what run() needs beyond the saved fields, built from them once (a
+    # curve bank, a skinner's tables, a compiled statement) and never saved. Unannotated,
+    # so not a dataclass field: records and equality ignore it. None until prepare().
+    runtime = None
+
     def run(self, env: dict[str, np.ndarray], ctx: EvalContext) -> None:
         raise NotImplementedError
+
+    def build_runtime(self) -> Any:
+        """The op's runtime state from its saved fields; None if it needs none."""
+        return None
+
+    def prepare(self) -> None:
+        """Build the runtime state (Program.prepare calls it before ops run; call it again
+        after changing saved fields, e.g. a corrective's finalize replacing shapes)."""
+        self.runtime = self.build_runtime()
+
+    def state(self) -> Any:
+        """The runtime state, for run(): prepared now if nobody has (an op run by itself)."""
+        if self.runtime is None:
+            self.prepare()
+        return self.runtime
 
     # -- serialisation: arrays go to the npz, everything else to JSON --------
     def to_record(self, prefix: str, arrays: dict[str, np.ndarray]) -> dict[str, Any]:

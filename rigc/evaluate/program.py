@@ -68,6 +68,8 @@ class Program:
     tests: dict = field(default_factory=dict)
     summary: dict = field(default_factory=dict)
     sources: list = field(default_factory=list)  # every file the compile read (spec_hash_of)
+    # runtime, not saved: stages()' last split, (small, (rig ops, mesh ops, wanted slots))
+    stage_split: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     # -- evaluation ------------------------------------------------------
     def resolve_override(self, address: str) -> str:
@@ -168,7 +170,7 @@ class Program:
         wrote; small meshes (muscles, proxies) stay in the rig part, whose batch
         is long."""
         small = SMALL_MESH if small is None else small
-        if getattr(self, "_stages", (None,))[0] != small:
+        if self.stage_split is None or self.stage_split[0] != small:
             sizes = {m.name: m.vertex_count for m in self.meshes}
 
             def big(slot: str) -> bool:
@@ -185,11 +187,19 @@ class Program:
                     rig.append(op)
             wanted = ({s for op in mesh for s in op.inputs} | {m.slot for m in self.meshes}) \
                 - heavy
-            self._stages = (small, (rig, mesh, wanted))
-        return self._stages[1]
+            self.stage_split = (small, (rig, mesh, wanted))
+        return self.stage_split[1]
+
+    def prepare(self, ops=None) -> None:
+        """Build the runtime state of `ops` (default: all) that have none yet (Op.prepare):
+        the explicit step between the saved records and evaluation."""
+        for op in self.ops if ops is None else ops:
+            if op.runtime is None:
+                op.prepare()
 
     def _run(self, ops, frames: np.ndarray, overrides: dict[str, float],
              env: dict[str, np.ndarray] | None = None, fast: bool | None = None) -> dict:
+        self.prepare(ops)
         ctx = EvalContext(frames=frames, fps=self.fps, overrides=overrides, program=self,
                           fast=evaluation_choice(fast))
         env = {} if env is None else env

@@ -13,7 +13,8 @@ Frame grid: start, start+1, ... (one step per frame, `substeps` inside the
 kernel). Frames before the start have the op's rest state; fractional frames
 interpolate the stored state linearly between the two neighbouring steps.
 
-Caches live in memory (per program, per override set) and on disk under
+Caches live in memory (in the op's runtime state: per op, for the last
+MEMORY_CACHES override sets, so they go with the program and stay bounded) and on disk under
 $RIGC_CACHE_DIR (default ~/.cache/rigc/sim/<key>/), as float32 state per
 frame in chunk files plus a full float64 checkpoint at each chunk's end. The
 key hashes the program's spec hash (spec, every referenced file, rigc
@@ -26,7 +27,8 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from collections import OrderedDict
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +38,15 @@ from rigc.cache_paths import cache_root, code_hash
 from rigc.evaluate.ops import EvalContext, Op
 
 CHUNK_FRAMES = 100
+MEMORY_CACHES = 4  # override sets an op keeps simulated in memory (least recently used goes)
+
+
+@dataclass
+class SimulationRuntime:
+    """A simulation op's runtime state (Op.build_runtime), never saved."""
+
+    caches: OrderedDict = field(default_factory=OrderedDict)  # key -> SimulationCache, LRU
+    kernels: dict = field(default_factory=dict)  # time step -> what a subclass steps with
 
 
 @dataclass
@@ -48,6 +59,9 @@ class SimulationOp(Op):
 
     start_frame: float = 1.0
     substeps: int = 1
+
+    def build_runtime(self) -> SimulationRuntime:
+        return SimulationRuntime()
 
     def stepped_inputs(self) -> tuple[str, ...]:
         """The inputs the stepping reads (initial, step); the others (e.g. an envelope)
@@ -82,8 +96,6 @@ class SimulationOp(Op):
 class SimulationCache:
     """Per (program, op, overrides): simulated frames so far, in memory and on disk."""
 
-    _memory: dict[str, "SimulationCache"] = {}
-
     def __init__(self, key: str, op: SimulationOp, ctx: EvalContext, overrides: dict):
         self.key, self.op = key, op
         self.program, self.overrides, self.fps = ctx.program, dict(overrides), ctx.fps
@@ -95,15 +107,22 @@ class SimulationCache:
 
     @classmethod
     def get(cls, ctx: EvalContext, op: SimulationOp) -> "SimulationCache":
+        """The op's cache for this evaluation's overrides: from the op's runtime state (the
+        most recently used MEMORY_CACHES of them), else a new one (read from disk if there)."""
         spec_hash = ctx.program.spec_hash if ctx.program is not None else ""
         read = _upstream_reads(ctx.program, op) if ctx.program is not None else None
         overrides = {k: v for k, v in ctx.overrides.items() if read is None or k in read}
         raw = json.dumps([__version__, code_hash(), spec_hash, op.label, op.outputs,
                           sorted(overrides.items())])
         key = hashlib.sha256(raw.encode()).hexdigest()[:32]
-        if key not in cls._memory:
-            cls._memory[key] = cls(key, op, ctx, overrides)
-        return cls._memory[key]
+        memory = op.state().caches
+        if key in memory:
+            memory.move_to_end(key)
+        else:
+            memory[key] = cls(key, op, ctx, overrides)
+            while len(memory) > MEMORY_CACHES:
+                memory.popitem(last=False)
+        return memory[key]
 
     # -- reading -----------------------------------------------------------
     def stored_at(self, frames: np.ndarray, inputs: dict[str, np.ndarray],

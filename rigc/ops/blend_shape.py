@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -31,8 +32,10 @@ class BlendShapeOp(Op):
     def set_shapes(self, index, delta, ptr) -> None:
         """Replace the shapes' deltas (a corrective's finalize phase)."""
         self.index, self.delta, self.ptr = index, delta, ptr
-        self.__dict__.pop("_matrix", None)
-        self.__dict__.pop("_blender", None)
+        self.prepare()
+
+    def build_runtime(self) -> "ShapeTables":
+        return ShapeTables(self)
 
     def run(self, env, ctx) -> None:
         points, envelope = env[self.inputs[0]], env[self.inputs[1]]
@@ -44,13 +47,29 @@ class BlendShapeOp(Op):
             coeffs[:, a:b] = bs.inbetween_coefficients(np.broadcast_to(w, (frames,)),
                                                        self.knots[a:b])
         coeffs *= np.broadcast_to(envelope, (frames,))[:, None]
+        tables = self.state()
         if skin_fast.use_fast(self.vertex_count, max(frames, len(points)), ctx.fast):
-            if not hasattr(self, "_blender"):  # compiled (bakes): float32 out, one pass
-                from rigc.kernels.blendshape_fast import ShapeBlender
-
-                self._blender = ShapeBlender(self.index, self.delta, self.ptr, self.vertex_count)
-            env[self.outputs[0]] = self._blender.apply(points, coeffs)
+            env[self.outputs[0]] = tables.blender.apply(points, coeffs)  # float32, one pass
             return
-        if not hasattr(self, "_matrix"):
-            self._matrix = bs.delta_matrix(self.index, self.delta, self.ptr, self.vertex_count)
-        env[self.outputs[0]] = bs.apply_shapes(points, coeffs, self._matrix)
+        env[self.outputs[0]] = bs.apply_shapes(points, coeffs, tables.matrix)
+
+
+class ShapeTables:
+    """A blend-shape op's runtime state: the reference's sparse delta matrix and the
+    compiled kernel's tables, each built by the first call that takes its path (a pose
+    never builds the compiled one, a long bake never the reference's)."""
+
+    def __init__(self, op: BlendShapeOp):
+        self.op = op
+
+    @cached_property
+    def matrix(self):
+        op = self.op
+        return bs.delta_matrix(op.index, op.delta, op.ptr, op.vertex_count)
+
+    @cached_property
+    def blender(self):
+        from rigc.kernels.blendshape_fast import ShapeBlender
+
+        op = self.op
+        return ShapeBlender(op.index, op.delta, op.ptr, op.vertex_count)

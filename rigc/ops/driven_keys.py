@@ -17,11 +17,12 @@ class DrivenKeysOp(Op):
     KIND = "drivenKeys"
     curves: list = field(default_factory=list)
 
+    def build_runtime(self) -> list:
+        return [curve_from_arrays(c) for c in self.curves]
+
     def run(self, env, ctx) -> None:
-        if not hasattr(self, "_curves"):
-            self._curves = [curve_from_arrays(c) for c in self.curves]
         total = None
-        for slot, curve in zip(self.inputs, self._curves):
+        for slot, curve in zip(self.inputs, self.state()):
             value = evaluate_curve(curve, np.atleast_1d(env[slot]))
             total = value if total is None else total + value
         env[self.outputs[0]] = total

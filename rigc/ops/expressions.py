@@ -13,10 +13,12 @@ class ExpressionOp(Op):
     KIND = "expression"
     statement: dict = None  # rigc.expr.statement_to_record(...)
 
-    def run(self, env, ctx) -> None:
-        from rigc.expr import evaluate_statement
+    def build_runtime(self):
         from rigc.expr.statement import statement_from_record
 
-        if not hasattr(self, "_stmt"):
-            self._stmt = statement_from_record(self.statement)
-        env[self.outputs[0]] = evaluate_statement(self._stmt, env, ctx.frames, ctx.time)
+        return statement_from_record(self.statement)
+
+    def run(self, env, ctx) -> None:
+        from rigc.expr import evaluate_statement
+
+        env[self.outputs[0]] = evaluate_statement(self.state(), env, ctx.frames, ctx.time)

@@ -244,6 +244,9 @@ class SplineIkOp(ChainOp):
     bind_inverse: np.ndarray = None  # (J,4,4) skin
     weights: np.ndarray = None  # (C,J) skin
 
+    def build_runtime(self) -> "Curve":
+        return Curve(self.knots, self.degree, self.samples)
+
     def run(self, env, ctx) -> None:
         src = Reader(env, self.inputs)
         chain = self.read_chain(src)
@@ -251,8 +254,7 @@ class SplineIkOp(ChainOp):
         blend = src.one()
         stretch = src.one() >= 0.5
         ctrl = self._ctrl(src)
-        if not hasattr(self, "_curve"):
-            self._curve = Curve(self.knots, self.degree, self.samples)
+        curve = self.state()
         fk_len = np.linalg.norm(np.diff(chain.P, axis=1), axis=-1)
         if not np.all(fk_len > 1e-10 * fk_len.max(axis=1, keepdims=True)):
             i = int(np.argmax(np.any(~(fk_len > 1e-10 * fk_len.max(axis=1, keepdims=True)), 0)))
@@ -261,12 +263,12 @@ class SplineIkOp(ChainOp):
                                 stretch.shape)[0]
         lengths = np.broadcast_to(fk_len, (F, fk_len.shape[1]))
         fallback = np.broadcast_to(_unit(chain.P[:, -1] - chain.P[:, -2], np.eye(3)[0]), (F, 3))
-        P_new = place_on_curve(self._curve, ctrl, lengths, fallback)[0]
+        P_new = place_on_curve(curve, ctrl, lengths, fallback)[0]
         stretch = np.broadcast_to(stretch, (F,))
         if stretch.any():
             some = np.flatnonzero(stretch)
             ctrl_f = np.broadcast_to(ctrl, (F,) + ctrl.shape[1:])
-            P_new[some] = stretch_to_curve(self._curve, ctrl_f[some], lengths[some],
+            P_new[some] = stretch_to_curve(curve, ctrl_f[some], lengths[some],
                                            fallback[some])
         Rw_new = spline_rotations(chain.P, chain.Rw, P_new, np.broadcast_to(roll, (F,)),
                                   np.broadcast_to(twist, (F,)))

@@ -32,9 +32,9 @@ class JiggleOp(SimulationOp):
     rest_volume: float = 1.0  # the closed mesh's enclosed volume at rest
 
     def _kernel(self, dt: float) -> flesh.JiggleKernel:
-        cached = getattr(self, "_cached", None)
-        if cached is not None and cached[0] == dt:
-            return cached[1]
+        kernels = self.state().kernels
+        if dt in kernels:
+            return kernels[dt]
         volume = None
         if self.preserve_volume:
             volume = flesh.VolumePatch.from_local(self.patch, self.patch_faces,
@@ -48,7 +48,7 @@ class JiggleOp(SimulationOp):
             gravity_offset=np.asarray(self.gravity, dtype=np.float64) * self.mass / self.stiffness,
             region=None if every else self.region, volume=volume,
             volume_scale=abs(self.rest_volume))
-        self._cached = (dt, kernel)
+        kernels[dt] = kernel
         return kernel
 
     def stepped_inputs(self):

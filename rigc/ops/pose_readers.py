@@ -52,12 +52,12 @@ class RbfOp(Op):
     smoothing: float = 0.0
     clip: list = None  # [low, high] or None
 
+    def build_runtime(self):
+        return interpolator(self.centres, self.values, self.kernel, self.epsilon, self.smoothing)
+
     def run(self, env, ctx) -> None:
-        if not hasattr(self, "_rbf"):
-            self._rbf = interpolator(self.centres, self.values, self.kernel, self.epsilon,
-                                      self.smoothing)
         x = np.stack(np.broadcast_arrays(*[np.atleast_1d(env[s]) for s in self.inputs]), axis=-1)
-        y = self._rbf(x)
+        y = self.state()(x)
         if self.clip is not None:
             y = np.clip(y, *self.clip)
         for k, slot in enumerate(self.outputs):

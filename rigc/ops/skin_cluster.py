@@ -61,20 +61,23 @@ class SkinClusterOp(Op):
         out[:, some] = skin_dq.skin_weight_blended(linear[:, some], dq, self.blend[some])
         return out
 
+    def build_runtime(self):
+        """The skinner of the op's method: it keeps the weight tables (and, per bind
+        points, the operators) that every call reuses."""
+        if self.method == "dualQuaternion":
+            from rigc.kernels import skin_dq_fast
+
+            return skin_dq_fast.DualQuaternionSkinner(self.index, self.weight, None,
+                                                      len(self.bind_inverse))
+        from rigc.kernels import skin_fast
+
+        return skin_fast.LinearSkinner(self.index, self.weight, None, len(self.bind_inverse),
+                                       dtype=None)
+
     def _dual_quaternion(self, points: np.ndarray, mats: np.ndarray, fast) -> np.ndarray:
         """Reference DQS, or the compiled fast path on big batches (skin_dq_fast)."""
-        from rigc.kernels import skin_dq_fast
-
-        if getattr(self, "_dq_skinner", None) is None:
-            self._dq_skinner = skin_dq_fast.DualQuaternionSkinner(
-                self.index, self.weight, None, len(self.bind_inverse))
-        return self._dq_skinner.skin(mats, points, fast=fast)
+        return self.state().skin(mats, points, fast=fast)
 
     def _linear(self, points: np.ndarray, mats: np.ndarray, fast) -> np.ndarray:
         """Reference sparse products, or the compiled fast path on big batches (skin_fast)."""
-        from rigc.kernels import skin_fast
-
-        if getattr(self, "_skinner", None) is None:
-            self._skinner = skin_fast.LinearSkinner(self.index, self.weight, None,
-                                                    len(self.bind_inverse), dtype=None)
-        return self._skinner.skin(mats, points, fast=fast)
+        return self.state().skin(mats, points, fast=fast)

@@ -25,15 +25,18 @@ class AttributeSourcesOp(Op):
     const_values: np.ndarray = None  # (C,) for outputs[:C]
     curves: list = field(default_factory=list)  # curve arrays for outputs[C:]
 
+    def build_runtime(self) -> tuple[CurveBank, np.ndarray]:
+        """(the curves as one CurveBank, the constants as a read-only (C, 1) column)."""
+        consts = np.array(self.const_values, dtype=np.float64).reshape(-1, 1)
+        consts.setflags(write=False)  # shared by every chunk: nobody may write
+        return CurveBank([curve_from_arrays(c) for c in self.curves]), consts
+
     def run(self, env, ctx: EvalContext) -> None:
         count = len(self.const_values)
         over = ctx.overrides
-        if not hasattr(self, "_bank"):
-            self._bank = CurveBank([curve_from_arrays(c) for c in self.curves])
-            self._consts = np.array(self.const_values, dtype=np.float64).reshape(-1, 1)
-            self._consts.setflags(write=False)  # shared by every chunk: nobody may write
-        for slot, value in zip(self.outputs[:count], self._consts):
+        bank, consts = self.state()
+        for slot, value in zip(self.outputs[:count], consts):
             env[slot] = np.array([over[slot]], dtype=np.float64) if slot in over else value
-        values = self._bank.evaluate(ctx.frames) if self.curves else ()
+        values = bank.evaluate(ctx.frames) if self.curves else ()
         for slot, row in zip(self.outputs[count:], values):
             env[slot] = np.array([over[slot]], dtype=np.float64) if slot in over else row
