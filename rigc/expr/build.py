@@ -36,7 +36,7 @@ def _fold(op: str, values: list[float]) -> float:
         return float(OPS[op].impl(*(np.float64(v) for v in values)))
 
 
-class Builder:
+class StatementBuilder:
     """Makes `Expr`s; errors are located through `mark_at(line, col)`."""
 
     def __init__(self, mark_at: SourceMap):

@@ -8,7 +8,7 @@ from __future__ import annotations
 from typing import Callable
 
 from rigc.errors import Mark, SpecError
-from rigc.expr.build import Builder
+from rigc.expr.build import StatementBuilder
 from rigc.expr.lexer import tokenize
 from rigc.expr.limits import MAX_BLOCK_NODES, MAX_TEXT_CHARS
 from rigc.expr.parser import Parser
@@ -31,7 +31,8 @@ def compile_block(text: str, source_map: SourceMap,
         col = MAX_TEXT_CHARS - (text.rfind("\n", 0, MAX_TEXT_CHARS) + 1) + 1
         raise SpecError(f"expression block is too long ({len(text)} characters; the limit is "
                         f"{MAX_TEXT_CHARS})", source_map(line, col))
-    parser = Parser(tokenize(text, source_map), text, Builder(source_map), resolve_read, resolve_write)
+    parser = Parser(tokenize(text, source_map), text, StatementBuilder(source_map),
+                    resolve_read, resolve_write)
     statements: list[Statement] = []
     written: dict[str, Mark] = {}
     total = 0

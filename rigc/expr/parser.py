@@ -1,4 +1,5 @@
-"""Pratt parser for expression blocks; builds compiled code directly through `Builder`.
+"""Pratt parser for expression blocks; builds compiled code directly through
+`StatementBuilder`.
 
 Each nesting level costs a few Python frames and is counted (limit MAX_DEPTH), so no
 input can exhaust the stack. Left-associative chains are parsed by a loop into one
@@ -11,7 +12,7 @@ import difflib
 from typing import Callable, Iterator
 
 from rigc.errors import Mark, SpecError
-from rigc.expr.build import Builder, Expr
+from rigc.expr.build import Expr, StatementBuilder
 from rigc.expr.functions import FUNCTIONS
 from rigc.expr.lexer import Token
 from rigc.expr.limits import MAX_DEPTH, MAX_STATEMENTS, MAX_TOKENS
@@ -44,7 +45,7 @@ def _suggest(name: str, choices) -> str:
 class Parser:
     """Parses one block; `block()` yields (target slot, Expr, Mark, statement text)."""
 
-    def __init__(self, tokens: list[Token], text: str, builder: Builder,
+    def __init__(self, tokens: list[Token], text: str, builder: StatementBuilder,
                  resolve_read: Resolve, resolve_write: Resolve):
         self.toks, self.text, self.b = tokens, text, builder
         self.resolve_read, self.resolve_write = resolve_read, resolve_write
