@@ -66,7 +66,7 @@ class CurveSkin(StrictModel):
     maxInfluences: int = Field(4, ge=1, le=16)
 
 
-class CurveSpec(StrictModel):
+class SplineCurveSpec(StrictModel):
     through: Literal["chain"] | list[Identifier] | None = None
     points: list[Vec3] | None = None
     cvs: list[Identifier] | None = None
@@ -90,7 +90,7 @@ class CurveSpec(StrictModel):
 
 class SplineSpec(HandleSpec):
     type: Literal["spline"]
-    curve: CurveSpec
+    curve: SplineCurveSpec
     roll: float = 0.0  # degrees
 
 

@@ -13,7 +13,7 @@ from rigc.ops.ik_chain import ChainOp, Reader
 _TINY = 1e-12
 
 
-class Curve:
+class SplineBasis:
     """A clamped B-spline basis on [knots[p], knots[-p-1]], with dense samples
     (the search grid), per-span power-basis coefficients (fast evaluation at
     per-frame parameters) and Gauss-Legendre nodes (arc length). Control
@@ -70,7 +70,7 @@ def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     return np.where(n > _TINY, v / np.where(n > _TINY, n, 1.0), fallback)
 
 
-def place_on_curve(curve: Curve, ctrl: np.ndarray, lengths: np.ndarray,
+def place_on_curve(curve: SplineBasis, ctrl: np.ndarray, lengths: np.ndarray,
                    fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Joint positions (F,N,3) on the curve: joint 0 at its start, joint i+1
     at the first parameter past joint i with |c(u) - p_i| = lengths[:, i]
@@ -132,7 +132,7 @@ def _norm(a: np.ndarray) -> np.ndarray:
     return np.sqrt(_dot(a, a))
 
 
-def stretch_to_curve(curve: Curve, ctrl: np.ndarray, lengths: np.ndarray,
+def stretch_to_curve(curve: SplineBasis, ctrl: np.ndarray, lengths: np.ndarray,
                      fallback: np.ndarray, iterations: int = 12) -> np.ndarray:
     """place_on_curve with every bone scaled by one factor per frame, chosen
     so the end joint lands on the curve's end: secant steps on the factor from
@@ -175,7 +175,7 @@ def _first_beyond(Xc, p, L, k, candidates):
     return idx[rows[:, 0], np.argmax(beyond, axis=1)], beyond.any(axis=1)
 
 
-def _chord_root(curve: Curve, coef, p, L, lo, hi, u, active, iterations: int = 64):
+def _chord_root(curve: SplineBasis, coef, p, L, lo, hi, u, active, iterations: int = 64):
     """u in [lo, hi] with g(u) = |c(u) - p|^2 - L^2 = 0, g(lo) < 0 <= g(hi):
     Newton steps, bisection where a step leaves the bracket; frames stop
     once |g| <= 1e-13 L^2 (or when their bracket collapses)."""
@@ -244,8 +244,8 @@ class SplineIkOp(ChainOp):
     bind_inverse: np.ndarray = None  # (J,4,4) skin
     weights: np.ndarray = None  # (C,J) skin
 
-    def build_runtime(self) -> "Curve":
-        return Curve(self.knots, self.degree, self.samples)
+    def build_runtime(self) -> "SplineBasis":
+        return SplineBasis(self.knots, self.degree, self.samples)
 
     def run(self, env, ctx) -> None:
         src = Reader(env, self.inputs)

@@ -65,14 +65,14 @@ def evaluate(expr: str, scope: dict[str, Any], mark: Mark) -> Any:
     """The value of one `${...}` expression."""
     if len(expr) > MAX_EXPR_CHARS:
         raise SpecError(f"'${{...}}' expression longer than {MAX_EXPR_CHARS} characters", mark)
-    return _Parser(expr, scope, mark).run()
+    return _TemplateParser(expr, scope, mark).run()
 
 
 def _is_num(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-class _Parser:
+class _TemplateParser:
     """Recursive descent, evaluating as it parses (no short-circuit operators)."""
 
     def __init__(self, text: str, scope: dict[str, Any], mark: Mark):
