@@ -31,7 +31,7 @@ class AttrDef:
     animatable: bool = True
     minimum: float | None = None
     maximum: float | None = None
-    kind: str = "float"  # float | int | bool | enum
+    value_type: str = "float"  # float | int | bool | enum
 
 
 @dataclass(slots=True)

@@ -35,7 +35,7 @@ from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.compile.hierarchy import CHANNELS
 from rigc.errors import SpecError
 from rigc.nodes.blend_shape import check_bind_space, read_shape_file, sparse_rows
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.ops.beast import BeastSkeletonOp
 from rigc.ops.blend_shape import BlendShapeOp
 from rigc.spec.base import Identifier, StrictModel, Vec3
@@ -166,5 +166,5 @@ def _lower_skeleton(item: HumanToBeastSpec, b: Builder, inputs: tuple[str, str])
                            orders=[b.nodes[n].rotate_order for n in nodes]))
 
 
-KINDS = [Kind(section="deformers", model=HumanToBeastSpec, type="humanToBeast", declare=declare,
+KINDS = [NodeKind(section="deformers", model=HumanToBeastSpec, type="humanToBeast", declare=declare,
               drive=drive, lower=lower)]

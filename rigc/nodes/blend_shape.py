@@ -31,7 +31,7 @@ from pydantic import BeforeValidator, Field, model_validator
 
 from rigc.compile.builder import AttrDef, Builder, MeshRecord, NodeInfo
 from rigc.errors import Mark, SpecError
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.ops.blend_shape import BlendShapeOp
 from rigc.spec.base import Identifier, StrictModel, _list_to_tuple
 
@@ -231,5 +231,5 @@ def lower(item: BlendShapeSpec, b: Builder) -> None:
                         vertex_count=len(mesh.rest)))
 
 
-KINDS = [Kind(section="deformers", model=BlendShapeSpec, type="blendShape", declare=declare,
+KINDS = [NodeKind(section="deformers", model=BlendShapeSpec, type="blendShape", declare=declare,
               lower=lower)]

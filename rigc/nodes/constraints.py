@@ -47,7 +47,7 @@ from rigc.kernels import constraint as ck
 from rigc.kernels.channels import world_translation_to_channels
 from rigc.kernels.rotation import orthonormalize
 from rigc.kernels.xform import invert_affine
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.ops.constraints import (AimConstraintOp, OrientConstraintOp, ParentConstraintOp,
                                   PointConstraintOp, ScaleConstraintOp, channels_world_rotation,
                                   nonzero)
@@ -321,7 +321,7 @@ def _aim_op(item: AimSpec, b: Builder, info: NodeInfo, inputs, common, rotation,
                            world_up_vector=world_up)
 
 
-KINDS = [Kind(section="constraints", model=model, type=kind, declare=declare, drive=drive,
+KINDS = [NodeKind(section="constraints", model=model, type=kind, declare=declare, drive=drive,
               lower=lower)
          for kind, model in (("orient", OrientSpec), ("point", PointSpec), ("parent", ParentSpec),
                              ("aim", AimSpec), ("scale", ScaleSpec))]

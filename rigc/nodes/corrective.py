@@ -64,7 +64,7 @@ from rigc.errors import SpecError
 from rigc.evaluate.ops import EvalContext
 from rigc.nodes.blend_shape import (DeltasFile, SparseDelta, check_bind_space, declare_weights,
                                     inline_deltas, npz_deltas, pack, read_shape_file)
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.ops.blend_shape import BlendShapeOp
 from rigc.spec.base import AttrAddress, Identifier, StrictModel
 
@@ -297,5 +297,5 @@ def _check_weights(weights: np.ndarray, item: CorrectiveSpec, b: Builder) -> Non
                         b.mark(item, "targets"))
 
 
-KINDS = [Kind(section="deformers", model=CorrectiveSpec, type="corrective", declare=declare,
+KINDS = [NodeKind(section="deformers", model=CorrectiveSpec, type="corrective", declare=declare,
               lower=lower, finalize=finalize)]

@@ -17,7 +17,7 @@ from pydantic import Field
 from rigc.compile.builder import Builder
 from rigc.kernels.curve import curve_to_arrays
 from rigc.nodes.animation import CurveSpec, curve_from_spec
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.ops.driven_keys import DrivenKeysOp
 from rigc.spec.base import AttrAddress, StrictModel
 
@@ -51,4 +51,4 @@ def lower(item: DrivenKeysSpec, b: Builder) -> None:
                         outputs=(slot,), origin=b.origin(b.mark(item)), curves=curves))
 
 
-KINDS = [Kind(section="drivenKeys", model=DrivenKeysSpec, drive=drive, lower=lower)]
+KINDS = [NodeKind(section="drivenKeys", model=DrivenKeysSpec, drive=drive, lower=lower)]

@@ -44,7 +44,7 @@ from rigc.compile.builder import AttrDef, Builder
 from rigc.kernels.rotation import orthonormalize
 from rigc.nodes.ik_chain import (HandleSpec, chain_fields, claim_chain, declare_handle,
                                  place_handle, resolve_chain)
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.ops.ik import PoleVectorOp, RotatePlaneOp
 from rigc.spec.base import Identifier, Vec3
 
@@ -136,5 +136,5 @@ def lower(item: SingleChainSpec | RotatePlaneSpec, b: Builder) -> None:
                          origin=b.origin(b.mark(item, "name")), has_pole=has_pole, **fields))
 
 
-KINDS = [Kind(section="ik", model=model, type=kind, declare=declare, drive=drive, lower=lower)
+KINDS = [NodeKind(section="ik", model=model, type=kind, declare=declare, drive=drive, lower=lower)
          for kind, model in (("rotatePlane", RotatePlaneSpec), ("singleChain", SingleChainSpec))]

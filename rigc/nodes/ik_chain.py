@@ -54,7 +54,8 @@ def declare_handle(item: HandleSpec, b: Builder, extra: dict[str, AttrDef],
                                     "rotateAxis": (0.0, 0.0, 0.0)})
     attrs["twist"] = AttrDef(default=item.twist)
     attrs["ikBlend"] = AttrDef(default=item.ikBlend, minimum=0.0, maximum=1.0)
-    attrs["stretch"] = AttrDef(default=float(item.stretch), minimum=0.0, maximum=1.0, kind="bool")
+    attrs["stretch"] = AttrDef(default=float(item.stretch), minimum=0.0, maximum=1.0,
+                               value_type="bool")
     attrs.update(extra)
     short.update({"twi": "twist", "ikb": "ikBlend"}, **aliases)
     info = NodeInfo(name=item.name, kind="ikHandle", mark=b.mark(item, "name"), attrs=attrs,

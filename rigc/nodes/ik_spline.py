@@ -54,7 +54,7 @@ from rigc.kernels import weights as wk
 from rigc.kernels.bspline import averaged_knots, chord_params, interpolation_matrix
 from rigc.nodes.ik_chain import (HandleSpec, chain_fields, claim_chain, declare_handle,
                                  place_handle, resolve_chain)
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.nodes.skin_cluster import AutoWeights, ChainWeights, InlineWeights
 from rigc.ops.ik_spline import SplineIkOp
 from rigc.spec.base import Identifier, StrictModel, Vec3
@@ -216,5 +216,5 @@ def lower(item: SplineSpec, b: Builder) -> None:
                       origin=b.origin(b.mark(item, "name")), **fields, **curve))
 
 
-KINDS = [Kind(section="ik", model=SplineSpec, type="spline", declare=declare, drive=drive,
+KINDS = [NodeKind(section="ik", model=SplineSpec, type="spline", declare=declare, drive=drive,
               lower=lower)]

@@ -42,7 +42,7 @@ from pydantic import BeforeValidator, Field
 from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.errors import SpecError
 from rigc.kernels import flesh
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.ops.jiggle import JiggleOp
 from rigc.spec.base import Identifier, StrictModel, Vec3, _list_to_tuple
 from rigc.spec.schema import parse_frame_range
@@ -185,4 +185,5 @@ def lower(item: JiggleSpec, b: Builder) -> None:
                     rest_volume=rest_volume))
 
 
-KINDS = [Kind(section="deformers", model=JiggleSpec, type="jiggle", declare=declare, lower=lower)]
+KINDS = [NodeKind(section="deformers", model=JiggleSpec, type="jiggle", declare=declare,
+                  lower=lower)]

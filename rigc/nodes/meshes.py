@@ -9,7 +9,7 @@ from pydantic import Field, model_validator
 
 from rigc.compile.builder import Builder, MeshRecord
 from rigc.errors import SpecError
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.ops.meshes import MeshSourceOp
 from rigc.spec.base import Identifier, Int2, StrictModel, Vec2, Vec3
 
@@ -124,4 +124,4 @@ def _procedural(item: MeshSpec, b: Builder):
     return procedural.grid(g.size, g.divisions, g.plane, g.center)
 
 
-KINDS = [Kind(section="meshes", model=MeshSpec, declare=declare, lower=lower)]
+KINDS = [NodeKind(section="meshes", model=MeshSpec, declare=declare, lower=lower)]

@@ -45,7 +45,7 @@ from rigc.compile.builder import AttrDef, Builder, MeshRecord, NodeInfo
 from rigc.compile.hierarchy import CHANNELS, transform_attrs
 from rigc.errors import SpecError
 from rigc.kernels import loft
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.nodes.transforms import RotateOrder
 from rigc.ops.muscle import MuscleOp, evaluate_muscle
 from rigc.spec.base import Identifier, StrictModel, Vec3
@@ -182,4 +182,4 @@ def lower(item: MuscleSpec, b: Builder) -> None:
     b.emit(op)
 
 
-KINDS = [Kind(section="muscles", model=MuscleSpec, declare=declare, drive=drive, lower=lower)]
+KINDS = [NodeKind(section="muscles", model=MuscleSpec, declare=declare, drive=drive, lower=lower)]

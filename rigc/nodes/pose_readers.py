@@ -37,7 +37,7 @@ from pydantic import Field, model_validator
 
 from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.errors import SpecError
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.ops.pose_readers import ConeReaderOp, RbfOp, interpolator
 from rigc.spec.base import AttrAddress, Identifier, StrictModel, Vec2, Vec3
 
@@ -153,8 +153,8 @@ def declare_rbf(item: RbfSpec, b: Builder) -> None:
 
 
 KINDS = [
-    Kind(section="poseReaders", model=ConeSpec, type="cone", declare=declare_cone,
+    NodeKind(section="poseReaders", model=ConeSpec, type="cone", declare=declare_cone,
          drive=drive_cone, lower=lower_cone),
-    Kind(section="poseReaders", model=RbfSpec, type="rbf", declare=declare_rbf, drive=drive_rbf,
+    NodeKind(section="poseReaders", model=RbfSpec, type="rbf", declare=declare_rbf, drive=drive_rbf,
          lower=lower_rbf),
 ]

@@ -1,8 +1,10 @@
 """The one list of node kinds. A new node type is one module plus one entry here.
 
-A *kind* is a typed item of a list section (`deformers: [{type: skinCluster,
-...}]`); a *section* is a top-level key with a value of its own shape
-(`animation:`, `expressions:`). Each may implement three phases, called by
+A *node kind* (NodeKind) is a typed item of a list section (`deformers: [{type:
+skinCluster, ...}]`); a *section* is a top-level key with a value of its own shape
+(`animation:`, `expressions:`). In rigc "kind" means only this, the kind of a node
+(NodeKind here; NodeInfo.kind - joint, locator, ikHandle... - on a declared node); an
+op's type is its OPCODE and an attribute's its value_type. Each may implement three phases, called by
 the compiler in registry order, items in spec order:
 
 * declare(item, builder) — add nodes and attributes, meshes;
@@ -42,7 +44,9 @@ MODULES = (
 
 
 @dataclass(frozen=True)
-class Kind:
+class NodeKind:
+    """One node kind: its section, spec model, `type:` value and compile phases."""
+
     section: str
     model: type
     type: str | None = None  # the `type:` value; None for a single-kind section
@@ -63,8 +67,8 @@ class Section:
     finalize: Callable | None = None
 
 
-def load() -> tuple[list[Kind], list[Section]]:
-    kinds: list[Kind] = []
+def load() -> tuple[list[NodeKind], list[Section]]:
+    kinds: list[NodeKind] = []
     sections: list[Section] = []
     for name in MODULES:
         module = importlib.import_module(name)

@@ -18,7 +18,7 @@ from pydantic import BeforeValidator, Field
 from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.errors import SpecError
 from rigc.kernels import weights as wk
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.ops.skin_cluster import SkinClusterOp
 from rigc.spec.base import Identifier, StrictModel, _list_to_tuple
 
@@ -226,5 +226,5 @@ def _segment(b: Builder, joint: str) -> tuple[np.ndarray, np.ndarray]:
     return start, start
 
 
-KINDS = [Kind(section="deformers", model=SkinClusterSpec, type="skinCluster", declare=declare,
+KINDS = [NodeKind(section="deformers", model=SkinClusterSpec, type="skinCluster", declare=declare,
               lower=lower)]

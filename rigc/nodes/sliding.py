@@ -39,7 +39,7 @@ from rigc.compile.builder import Builder
 from rigc.errors import SpecError
 from rigc.kernels import procedural
 from rigc.nodes.jiggle import VertexMap, _name, declare, region_weights, start_frame
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.ops.sliding import BoneProxyOp, SlidingOp
 from rigc.spec.base import Identifier, StrictModel
 
@@ -130,5 +130,5 @@ def finalize(item: SlidingSpec, b: Builder, program) -> None:
                             "deformers; list it after every deformer of its surface", mark)
 
 
-KINDS = [Kind(section="deformers", model=SlidingSpec, type="skinSliding", declare=declare,
+KINDS = [NodeKind(section="deformers", model=SlidingSpec, type="skinSliding", declare=declare,
               lower=lower, finalize=finalize)]

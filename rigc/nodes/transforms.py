@@ -9,7 +9,7 @@ from pydantic import Field
 from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.compile.hierarchy import transform_attrs
 from rigc.errors import SpecError
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.spec.base import ROTATE_ORDERS, Identifier, StrictModel, Vec3
 
 RotateOrder = Literal[ROTATE_ORDERS]  # type: ignore[valid-type]
@@ -57,7 +57,8 @@ def custom_attrs(item: TransformBase, b: Builder, reserved) -> dict[str, AttrDef
             raise SpecError(f"attribute '{a.name}': min {a.min} is greater than max {a.max}", mark)
         if a.type == "enum" and not a.enum:
             raise SpecError(f"enum attribute '{a.name}' needs 'enum: [names...]'", mark)
-        out[a.name] = AttrDef(default=float(a.default), minimum=a.min, maximum=a.max, kind=a.type)
+        out[a.name] = AttrDef(default=float(a.default), minimum=a.min, maximum=a.max,
+                              value_type=a.type)
     return out
 
 
@@ -87,6 +88,6 @@ def declare_transform(item: TransformSpec, b: Builder) -> None:
 
 
 KINDS = [
-    Kind(section="joints", model=JointSpec, declare=declare_joint),
-    Kind(section="transforms", model=TransformSpec, declare=declare_transform),
+    NodeKind(section="joints", model=JointSpec, declare=declare_joint),
+    NodeKind(section="transforms", model=TransformSpec, declare=declare_transform),
 ]

@@ -36,7 +36,7 @@ from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.compile.hierarchy import CHANNELS
 from rigc.errors import SpecError
 from rigc.kernels.rotation import euler_to_matrix
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.ops.twist import TwistOp
 from rigc.spec.base import Identifier, StrictModel
 
@@ -111,4 +111,4 @@ def lower(item: TwistSpec, b: Builder) -> None:
                    multipliers=multipliers(item)))
 
 
-KINDS = [Kind(section="twist", model=TwistSpec, declare=declare, drive=drive, lower=lower)]
+KINDS = [NodeKind(section="twist", model=TwistSpec, declare=declare, drive=drive, lower=lower)]

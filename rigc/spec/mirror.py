@@ -75,7 +75,7 @@ class MirrorSpec:
 class _Info:
     """A mirrored transform-like node and its local mirror G (4x4)."""
 
-    kind: str  # joints | transforms | ik
+    section: str  # joints | transforms | ik
     item: Node  # the renamed copy (edited in place)
     orig: Node
     G: np.ndarray = None
@@ -226,7 +226,7 @@ class _Mirror:
         """G for a mirrored node: N̂ under a mirrored parent, else from the rest worlds."""
         p, p2 = _text(info.orig.get("parent")), _text(info.item.get("parent"))
         if p2 is not None and p2 in self.nodes:
-            if self.nodes[p2].kind == "ik":
+            if self.nodes[p2].section == "ik":
                 raise SpecError(f"cannot mirror '{_text(info.item.get('name'))}': its parent "
                                 f"'{p2}' is an IK handle", info.item.value["parent"].mark)
             info.G, info.P, info.child = _N, np.eye(3), True
@@ -260,7 +260,7 @@ class _Mirror:
             for axis, long in enumerate(names):
                 if attr in (long, SHORT[vec] + "xyz"[axis]):
                     return self.channel_rule(info, vec, axis, address, mark)
-        if info.kind == "ik":
+        if info.section == "ik":
             if attr in ("twist", "twi"):
                 return info.twist
             for axis, c in enumerate("XYZ"):
@@ -279,16 +279,16 @@ class _Mirror:
             raise SpecError(f"cannot mirror the animation of '{address}': its node's parent is "
                             "not symmetric about the mirror plane, so translate channels mix",
                             mark)
-        if info.child or info.kind == "ik" or vec == "scale":
+        if info.child or info.section == "ik" or vec == "scale":
             return 1.0, 0.0
-        if vec == "rotate" and info.kind == "joints":
+        if vec == "rotate" and info.section == "joints":
             return 1.0, 0.0
         if vec == "rotate" and np.array_equal(info.P, -self.M):
             return (1.0, 0.0) if axis == self.n else (-1.0, 0.0)
-        if vec == "rotateAxis" and info.kind == "joints":
+        if vec == "rotateAxis" and info.section == "joints":
             return 1.0, 0.0
         raise SpecError(f"cannot mirror the animation of '{address}' on a mirrored root "
-                        f"{info.kind[:-1]} (its mirrored value is not a function of this channel "
+                        f"{info.section[:-1]} (its mirrored value is not a function of this channel "
                         "alone); animate a child of it instead", mark)
 
     def map_value(self, node: Node, rule: tuple[float, float]) -> None:
