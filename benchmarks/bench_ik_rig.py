@@ -79,7 +79,7 @@ def _profile(program, frames: np.ndarray) -> tuple[float, float]:
                 continue
             t = time.perf_counter()
             op.run(env, ctx)
-            spent[op.KIND] += time.perf_counter() - t
+            spent[op.OPCODE] += time.perf_counter() - t
     total = time.perf_counter() - start
     return total, sum(v for k, v in spent.items() if k in IK_KINDS)
 

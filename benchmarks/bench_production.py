@@ -749,10 +749,10 @@ def build_spec(s: Size, folder: Path) -> Path:
 
 def counts(program) -> dict:
     """What the compiled program holds (not what the generator meant to make)."""
-    ops = Counter(op.KIND for op in program.ops)
+    ops = Counter(op.OPCODE for op in program.ops)
     kinds = program.summary["kinds"]
-    shapes = [op for op in program.ops if op.KIND == "blendShape" and op.label.startswith("blendShape")]
-    skin = next(op for op in program.ops if op.KIND == "skinCluster")
+    shapes = [op for op in program.ops if op.OPCODE == "blendShape" and op.label.startswith("blendShape")]
+    skin = next(op for op in program.ops if op.OPCODE == "skinCluster")
     correctives = program.summary.get("correctives", {})
     body = next(m for m in program.meshes if m.name == "body")
     return {
@@ -761,7 +761,7 @@ def counts(program) -> dict:
         "meshes": program.summary["meshes"],
         "expression_statements": ops["expression"],
         "constraints": sum(v for k, v in kinds.items() if k.endswith("Constraint")),
-        "two_bone_iks": sum(1 for op in program.ops if op.KIND == "ikRotatePlane"
+        "two_bone_iks": sum(1 for op in program.ops if op.OPCODE == "ikRotatePlane"
                             and len(op.joints) == 3),
         "spline_iks": ops["ikSpline"],
         "blend_targets": sum(len(op.target_ptr) - 1 for op in shapes),
@@ -788,7 +788,7 @@ def breakdown(program, frames: np.ndarray, passes: int = 3, fast=None) -> list[d
 
     wall: dict[str, float] = {}
     cpu: dict[str, float] = {}
-    count = Counter(op.KIND for op in program.ops)
+    count = Counter(op.OPCODE for op in program.ops)
     for _ in range(passes):
         ctx = EvalContext(frames=frames, fps=program.fps, program=program,
                           fast=evaluation_choice(fast))
@@ -798,8 +798,8 @@ def breakdown(program, frames: np.ndarray, passes: int = 3, fast=None) -> list[d
             for op in program.ops:
                 t, c = time.perf_counter(), time.process_time()
                 op.run(env, ctx)
-                spent[op.KIND][0] += time.perf_counter() - t
-                spent[op.KIND][1] += time.process_time() - c
+                spent[op.OPCODE][0] += time.perf_counter() - t
+                spent[op.OPCODE][1] += time.process_time() - c
         wall = {k: min(v[0], wall.get(k, np.inf)) for k, v in spent.items()}
         cpu = {k: min(v[1], cpu.get(k, np.inf)) for k, v in spent.items()}
     total = sum(wall.values())

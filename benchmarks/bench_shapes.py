@@ -77,8 +77,8 @@ def _timed(program, frames: np.ndarray, wall: dict, cpu: dict, fast: bool) -> No
     for op in program.ops:
         start, start_cpu = time.perf_counter(), time.process_time()
         op.run(env, ctx)
-        wall[op.KIND] += time.perf_counter() - start
-        cpu[op.KIND] += time.process_time() - start_cpu
+        wall[op.OPCODE] += time.perf_counter() - start
+        cpu[op.OPCODE] += time.process_time() - start_cpu
 
 
 def run(quick: bool = False) -> dict:

@@ -32,7 +32,7 @@ def rig():
     p = load(SPEC)
     human = tube(np.cumsum(HUMAN_T, axis=0), [5, 4, 3, 2.5], 8, 16).vertices
     beast = read_obj(ROOT / "specs/human_to_beast_beast.obj")
-    skin = next(op for op in p.ops if op.KIND == "skinCluster")
+    skin = next(op for op in p.ops if op.OPCODE == "skinCluster")
     return p, human, beast, skin
 
 

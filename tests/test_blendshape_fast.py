@@ -52,7 +52,7 @@ def test_a_rig_baked_with_compiled_kernels_matches_the_reference():
     reference = load(spec).evaluate(frames, fast=False).meshes["arm_skin"]
     program = load(spec)
     fast = program.evaluate(frames, fast=True).meshes["arm_skin"]
-    tables = next(op for op in program.ops if op.KIND == "blendShape").state()
+    tables = next(op for op in program.ops if op.OPCODE == "blendShape").state()
     assert "blender" in vars(tables) and "matrix" not in vars(tables)  # only the compiled path ran
     assert fast.dtype == np.float32
     np.testing.assert_allclose(fast, reference, rtol=0, atol=1e-4)

@@ -31,7 +31,7 @@ def lbs(a: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def skin_of(program):
-    return next(op for op in program.ops if op.KIND == "skinCluster")
+    return next(op for op in program.ops if op.OPCODE == "skinCluster")
 
 
 def worlds_at(program, names, overrides):
@@ -141,7 +141,7 @@ def test_tiny_weights_at_the_other_poses_store_only_the_sculpted_vertices(tmp_pa
           c.turn = b.rotateY / -60 + 2e-13 * b.rotateZ / 90;
         """)
     assert p.summary["correctives"]["c"]["targets"] == {"bend": 3, "turn": 4}
-    shapes = next(op for op in p.ops if op.KIND == "blendShape" and op.label == "corrective c")
+    shapes = next(op for op in p.ops if op.OPCODE == "blendShape" and op.label == "corrective c")
     assert [sorted(shapes.index[shapes.ptr[t]:shapes.ptr[t + 1]]) for t in range(2)] == \
         [[5, 6, 7], [14, 15, 16, 17]]
     rest = p.evaluate([1]).meshes["m"][0]

@@ -27,9 +27,9 @@ def test_every_shipped_spec_evaluates_the_same_in_sub_chunks(spec, small, monkey
 def test_the_split_puts_deformers_in_the_mesh_part():
     program = load(Path(__file__).parent.parent / "specs" / "elbow_corrective.yaml")
     rig, mesh, wanted = program.stages(small=0)
-    assert {op.KIND for op in rig} >= {"attributeSources"}
+    assert {op.OPCODE for op in rig} >= {"attributeSources"}
     assert not any(".points@" in s for op in rig for s in (*op.inputs, *op.outputs))
-    assert {"skinCluster"} <= {op.KIND for op in mesh}
+    assert {"skinCluster"} <= {op.OPCODE for op in mesh}
     assert wanted and not any(".points@" in s for s in wanted)  # joints, weights: rig slots
     rig, mesh, _ = program.stages(small=10**6)  # every mesh small: everything in one pass
     assert mesh == [] and len(rig) == len(program.ops)

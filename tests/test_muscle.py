@@ -154,7 +154,7 @@ def _predicted_influence(res, frame: int, rest_length: float, radius: float):
 
 def test_bicep_skin_follows_the_influence_transform_it_predicts():
     p = load(ROOT / "specs/bicep_influence.yaml")
-    skin = next(op for op in p.ops if op.KIND == "skinCluster")
+    skin = next(op for op in p.ops if op.OPCODE == "skinCluster")
     rest_res = p.evaluate([1])
     rest_inf, rest_length = _predicted_influence(rest_res, 0, 1.0, 0.9)
     rest_inf, _ = _predicted_influence(rest_res, 0, rest_length, 0.9)

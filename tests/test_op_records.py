@@ -39,7 +39,7 @@ def recursive_encode(value, key: str, arrays: dict):
 def recursive_record(op: Op, prefix: str, arrays: dict) -> dict:
     import dataclasses
 
-    rec = {"kind": op.KIND, "module": type(op).__module__}
+    rec = {"kind": op.OPCODE, "module": type(op).__module__}
     for f in dataclasses.fields(op):
         rec[f.name] = recursive_encode(getattr(op, f.name), f"{prefix}.{f.name}", arrays)
     return rec

@@ -39,7 +39,7 @@ def test_dot_has_every_op_and_edge_coloured_by_kind():
     assert text.startswith('digraph "arm_fk" {')
     for op in program.ops:
         assert op.label in text
-    kinds = {op.KIND for op in program.ops}
+    kinds = {op.OPCODE for op in program.ops}
     fills = {line.split('fillcolor="')[1][:7] for line in text.splitlines() if "legend_" in line}
     assert len(fills) == len(kinds)
     reads = sum(1 for i, op in enumerate(program.ops) for s in set(op.inputs))

@@ -14,7 +14,7 @@ from rigc.evaluate.simulation import SimulationOp
 class Integrator(SimulationOp):
     """acc_k = acc_{k-1} + x_k · dt: a closed form to test the machinery against."""
 
-    KIND = "testIntegrator"
+    OPCODE = "testIntegrator"
 
     def rest_state(self, inputs):
         return {"acc": np.zeros((len(next(iter(inputs.values()))),))}

@@ -74,7 +74,7 @@ def test_weights_are_normalised_and_limited(tmp_path):
           - {type: skinCluster, mesh: m, influences: [a, b, c, d], maxInfluences: 2,
              weights: {a: [[0, 3.0], [1, 1.0]], b: [[0, 1.0], [1, 1.0]], c: 1.0, d: [[0, 4.0]]}}
         """)
-    op = next(o for o in p.ops if o.KIND == "skinCluster")
+    op = next(o for o in p.ops if o.OPCODE == "skinCluster")
     np.testing.assert_allclose(op.weight.sum(axis=1), 1.0)
     assert op.weight.shape[1] == 2
     # vertex 0: a=3, b=1, c=1, d=4 -> keep d and a -> 4/7, 3/7

@@ -35,9 +35,9 @@ class EvalContext:
 
 @dataclass
 class Op:
-    """One instruction. Subclasses set KIND and implement run()."""
+    """One instruction. Subclasses set OPCODE and implement run()."""
 
-    KIND: ClassVar[str] = ""
+    OPCODE: ClassVar[str] = ""
     label: str  # what the user wrote, for messages ("skinCluster arm_skin_skinCluster")
     inputs: tuple[str, ...]
     outputs: tuple[str, ...]
@@ -68,14 +68,16 @@ class Op:
 
     # -- serialisation: arrays go to the npz, everything else to JSON --------
     def to_record(self, prefix: str, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
-        rec: dict[str, Any] = {"kind": self.KIND, "module": type(self).__module__}
+        # the artefact's key stays "kind" (its encoding belongs to the loader)
+        rec: dict[str, Any] = {"kind": self.OPCODE, "module": type(self).__module__}
         for f in dataclasses.fields(self):
             rec[f.name] = _encode(getattr(self, f.name), f"{prefix}.{f.name}", arrays)
         return rec
 
     @staticmethod
-    def from_record(rec: dict[str, Any], arrays, classes: dict[str, type["Op"]] | None = None) -> "Op":
-        """The op a record describes. `classes` (KIND -> class, from op_classes()) is a
+    def from_record(rec: dict[str, Any], arrays,
+                    classes: dict[str, type["Op"]] | None = None) -> "Op":
+        """The op a record describes. `classes` (OPCODE -> class, from op_classes()) is a
         loader's memo over many records; a kind not in it is imported and added."""
         classes = {} if classes is None else classes
         if rec["kind"] not in classes:
@@ -93,20 +95,20 @@ class Op:
 
 
 def op_classes() -> dict[str, type[Op]]:
-    """KIND -> class of every Op subclass imported so far (Python's own record of
+    """OPCODE -> class of every Op subclass imported so far (Python's own record of
     subclasses: no registry of our own to fill at import time)."""
     found: dict[str, type[Op]] = {}
     stack = list(Op.__subclasses__())
     while stack:
         cls = stack.pop()
-        if cls.KIND:
-            found[cls.KIND] = cls
+        if cls.OPCODE:
+            found[cls.OPCODE] = cls
         stack += cls.__subclasses__()
     return found
 
 
 def _import_op_module(rec: dict) -> None:
-    """Import only the op module that defines an op kind (fast `pose` of a program):
+    """Import only the op module that defines an opcode (fast `pose` of a program):
     a module of rigc.ops and nothing else, whatever the file says (loading never imports
     the compiler, a node kind or anything outside rigc)."""
     import importlib

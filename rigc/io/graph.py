@@ -25,8 +25,8 @@ def kind_colours(program: Program) -> dict[str, str]:
     """Op kind -> fill colour, in order of first appearance (stable for a program)."""
     kinds: list[str] = []
     for op in program.ops:
-        if op.KIND not in kinds:
-            kinds.append(op.KIND)
+        if op.OPCODE not in kinds:
+            kinds.append(op.OPCODE)
     return {k: PALETTE[i % len(PALETTE)] for i, k in enumerate(kinds)}
 
 
@@ -38,8 +38,8 @@ def program_dot(program: Program) -> str:
              '  node [shape=box, style="rounded,filled", fontname="Helvetica", fontsize=10];',
              '  edge [color="#777777", arrowsize=0.6];']
     for i, op in enumerate(program.ops):
-        label = json.dumps(f"{op.label}\n[{op.KIND}]")
-        lines.append(f'  op{i} [label={label}, fillcolor="{colours[op.KIND]}"];')
+        label = json.dumps(f"{op.label}\n[{op.OPCODE}]")
+        lines.append(f'  op{i} [label={label}, fillcolor="{colours[op.OPCODE]}"];')
     edges = sorted({(producer[s], i) for i, op in enumerate(program.ops) for s in op.inputs
                     if s in producer})
     lines += [f"  op{a} -> op{b};" for a, b in edges]

@@ -135,7 +135,7 @@ def hierarchy(program: Program) -> tuple[list[str], dict[str, str | None], dict[
     parents: dict[str, str | None] = {n: None for n in program.transforms}
     kinds = {n: "transform" for n in program.transforms}
     for op in program.ops:
-        if op.KIND == "transform":
+        if op.OPCODE == "transform":
             name = op.outputs[0].removesuffix(WORLD)
             kinds[name] = op.label.split(" ", 1)[0]
             if op.has_parent:
@@ -199,7 +199,7 @@ def _static_source(writers, mesh: str) -> bool:
 
 def _value_slots(op) -> list[str]:
     """Slots a deformer's export needs per frame: envelopes and morph weights."""
-    if op.KIND == "skinCluster":
+    if op.OPCODE == "skinCluster":
         return [op.inputs[1], *op.inputs[2 + len(op.bind_inverse):]]
     if hasattr(op, "morph_targets"):
         return list(op.inputs)
@@ -222,16 +222,16 @@ def _skin(op, env) -> tuple[SkinBinding, bool]:
 
 
 def _describe(op) -> str:
-    if op.KIND == "skinCluster":
+    if op.OPCODE == "skinCluster":
         return f"{op.method} skinning ({op.label})"
-    return f"{op.label} ({op.KIND})"
+    return f"{op.label} ({op.OPCODE})"
 
 
 def _mesh(rig: RigExport, m, rest, stack, final, env, bake: bool, moving=None) -> MeshExport:
     """`moving`: the op computing the mesh's own points per frame (e.g. a muscle), if any."""
     out = MeshExport(name=m.name, rest=rest, faces=np.asarray(m.faces), uvs=m.uvs, skin=None,
                      final=final)
-    skins = [i for i, op in enumerate(stack) if op.KIND == "skinCluster"]
+    skins = [i for i, op in enumerate(stack) if op.OPCODE == "skinCluster"]
     morphs = [i for i, op in enumerate(stack) if hasattr(op, "morph_targets")]
     last_skin = skins[-1] if skins else None
     exact = (len(skins) <= 1 and len(morphs) + len(skins) == len(stack)

@@ -89,7 +89,7 @@ def check_bind_space(b: Builder, mesh: str, what: str, mark: Mark) -> None:
     """A bind-space deformer must come before every skin cluster on its mesh."""
     stages = {f"{mesh}.points@{k}" for k in range(1, b.meshes[mesh].deformers + 1)}
     for op in b.ops:
-        if op.KIND == "skinCluster" and stages & set(op.outputs):
+        if op.OPCODE == "skinCluster" and stages & set(op.outputs):
             raise SpecError(f"{what} comes after {op.label} on mesh '{mesh}'; it deforms the "
                             "bind-space mesh, so list it before the skin cluster", mark)
 

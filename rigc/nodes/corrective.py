@@ -167,9 +167,9 @@ def _skin_after(program, mesh: str, stage: int, label: str, mark):
     k = stage + 1
     while k in writers:
         op = writers[k]
-        if op.KIND == "skinCluster":
+        if op.OPCODE == "skinCluster":
             return op
-        if op.KIND != "blendShape":
+        if op.OPCODE != "blendShape":
             raise SpecError(f"{label} is inverted through the skin cluster after it, but "
                             f"{op.label} sits between them", mark)
         k += 1

@@ -4,8 +4,8 @@ A *node kind* (NodeKind) is a typed item of a list section (`deformers: [{type:
 skinCluster, ...}]`); a *section* is a top-level key with a value of its own shape
 (`animation:`, `expressions:`). In rigc "kind" means only this, the kind of a node
 (NodeKind here; NodeInfo.kind - joint, locator, ikHandle... - on a declared node); an
-op's type is its OPCODE and an attribute's its value_type. Each may implement three phases, called by
-the compiler in registry order, items in spec order:
+op's type is its OPCODE and an attribute's its value_type. Each may implement three
+phases, called by the compiler in registry order, items in spec order:
 
 * declare(item, builder) — add nodes and attributes, meshes;
 * drive(item, builder)   — claim the attributes it writes;

@@ -24,7 +24,7 @@ class BeastSkeletonOp(Op):
     not blended), which channel groups are blended (`blend_t`, `blend_jo`).
     """
 
-    KIND = "beastSkeleton"
+    OPCODE = "beastSkeleton"
     parent: np.ndarray = None  # (N,)
     fixed_parent: np.ndarray = None  # (N,4,4) identity where there is none
     rest: np.ndarray = None  # (N,6,3) translate, rotate, scale, rotateAxis, jointOrient, ips

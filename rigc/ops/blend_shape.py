@@ -21,7 +21,7 @@ class BlendShapeOp(Op):
     shape's weight, `target_ptr` which shapes belong to which target.
     """
 
-    KIND = "blendShape"
+    OPCODE = "blendShape"
     index: np.ndarray = None  # (nnz,) int64 vertex numbers
     delta: np.ndarray = None  # (nnz, 3)
     ptr: np.ndarray = None  # (S+1,)

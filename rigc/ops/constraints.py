@@ -100,7 +100,7 @@ class _RotationOp(_ConstraintOp):
 class OrientConstraintOp(_RotationOp):
     """offsets (N,3,3): per target, the rotation applied in the target's frame."""
 
-    KIND = "orientConstraint"
+    OPCODE = "orientConstraint"
     interp: str = "average"
 
     def run(self, env, ctx) -> None:
@@ -115,7 +115,7 @@ class OrientConstraintOp(_RotationOp):
 class PointConstraintOp(_ConstraintOp):
     """offsets (N,3): per target, added in the driven's parent space."""
 
-    KIND = "pointConstraint"
+    OPCODE = "pointConstraint"
 
     def run(self, env, ctx) -> None:
         src, targets, weights, effective, parent = self._common(env)
@@ -135,7 +135,7 @@ class ScaleConstraintOp(_ConstraintOp):
     parent frame's scale is uniform or aligned with the node's axes.
     """
 
-    KIND = "scaleConstraint"
+    OPCODE = "scaleConstraint"
     compensate: bool = False  # inputs end with the parent's scale channels
 
     def run(self, env, ctx) -> None:
@@ -160,7 +160,7 @@ def nonzero(x: np.ndarray) -> np.ndarray:
 class ParentConstraintOp(_RotationOp):
     """offsets (N,4,4): per target, the driven's rest matrix in the target's frame."""
 
-    KIND = "parentConstraint"
+    OPCODE = "parentConstraint"
     interp: str = "average"
 
     def run(self, env, ctx) -> None:
@@ -183,7 +183,7 @@ class AimConstraintOp(_RotationOp):
     rotateAxis, [worldUpObject world].
     """
 
-    KIND = "aimConstraint"
+    OPCODE = "aimConstraint"
     aim_vector: np.ndarray = None
     up_vector: np.ndarray = None
     world_up_type: str = "scene"

@@ -14,7 +14,7 @@ from rigc.kernels.curve import curve_from_arrays, evaluate_curve
 class DrivenKeysOp(Op):
     """inputs: one driver per curve; output: the sum of the curves at the drivers' values."""
 
-    KIND = "drivenKeys"
+    OPCODE = "drivenKeys"
     curves: list = field(default_factory=list)
 
     def build_runtime(self) -> list:

@@ -10,7 +10,7 @@ from rigc.evaluate.ops import Op
 
 @dataclass
 class ExpressionOp(Op):
-    KIND = "expression"
+    OPCODE = "expression"
     statement: dict = None  # rigc.expr.statement_to_record(...)
 
     def build_runtime(self):

@@ -15,7 +15,7 @@ from rigc.ops.ik_chain import ChainOp, Reader
 class PoleVectorOp(Op):
     """The pole-vector constraint: poleVectorX/Y/Z = the node's world position."""
 
-    KIND = "poleVectorConstraint"
+    OPCODE = "poleVectorConstraint"
 
     def run(self, env, ctx) -> None:
         world = env[self.inputs[0]]
@@ -28,7 +28,7 @@ class RotatePlaneOp(ChainOp):
     """ChainOp inputs, then: handle world, [poleVectorX/Y/Z], twist, ikBlend,
     stretch, soft."""
 
-    KIND = "ikRotatePlane"
+    OPCODE = "ikRotatePlane"
     has_pole: bool = True
 
     def run(self, env, ctx) -> None:

@@ -235,7 +235,7 @@ class SplineIkOp(ChainOp):
     sources: one world matrix per CV node (mode nodes) or per influence
     (mode skin); none for a static curve."""
 
-    KIND = "ikSpline"
+    OPCODE = "ikSpline"
     knots: np.ndarray = None
     degree: int = 3
     samples: int = 64

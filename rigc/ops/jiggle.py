@@ -16,7 +16,7 @@ class JiggleOp(SimulationOp):
     """inputs: goal points, envelope. Stored per frame: u (R, 3), the jiggle offset
     before the weight and envelope."""
 
-    KIND = "jiggle"
+    OPCODE = "jiggle"
     region: np.ndarray = None  # (R,) vertex indices
     weights: np.ndarray = None  # (R,)
     u_limit: np.ndarray = None  # (R,) bound on |u| (inf: none)

@@ -13,7 +13,7 @@ from rigc.evaluate.ops import Op
 class MeshSourceOp(Op):
     """The mesh's rest (bind-space) points: a constant with frame axis 1."""
 
-    KIND = "meshSource"
+    OPCODE = "meshSource"
     rest: np.ndarray = None
 
     def run(self, env, ctx) -> None:

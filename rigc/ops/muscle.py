@@ -15,7 +15,7 @@ class MuscleOp(Op):
     """inputs: N section world matrices, then their 3N scale channels;
     outputs: mesh points, worldMatrix, length, volume, bulge, stretch."""
 
-    KIND = "muscle"
+    OPCODE = "muscle"
     local: np.ndarray = None  # (N,S,3) section points in their section's frame
     mu: np.ndarray = None  # (U,N) sections -> rings
     half: np.ndarray = None  # (N,) sections -> the centre curve at u = 0.5

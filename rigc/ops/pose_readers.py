@@ -14,7 +14,7 @@ from rigc.evaluate.ops import Op
 class ConeReaderOp(Op):
     """inputs: the node's world matrix [, the space's]; outputs: angle (degrees), weight."""
 
-    KIND = "coneReader"
+    OPCODE = "coneReader"
     axis: int = 0
     target: np.ndarray = None  # (3,) unit, in the space's frame
     cone: float = 90.0  # degrees
@@ -44,7 +44,7 @@ def interpolator(centres, values, kernel: str, epsilon: float, smoothing: float)
 class RbfOp(Op):
     """inputs: the driver attributes; outputs: the driven ones."""
 
-    KIND = "rbfDriver"
+    OPCODE = "rbfDriver"
     centres: np.ndarray = None  # (P, D)
     values: np.ndarray = None  # (P, M)
     kernel: str = "thin_plate_spline"

@@ -16,7 +16,7 @@ class SkinClusterOp(Op):
     """inputs: points, envelope, one world matrix per influence, then the per-frame bind
     matrices of the influences listed in `dynamic_bind` (published by human-to-beast)."""
 
-    KIND = "skinCluster"
+    OPCODE = "skinCluster"
     bind_inverse: np.ndarray = None  # (J,4,4)
     dynamic_bind: np.ndarray = None  # (D,) influences whose bind comes from an input slot
     index: np.ndarray = None  # (V,K)

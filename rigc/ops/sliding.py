@@ -17,7 +17,7 @@ from rigc.ops.jiggle import blend
 class BoneProxyOp(Op):
     """inputs: the bone's and its end's world matrices; output: proxy points (F, S, 3)."""
 
-    KIND = "boneProxy"
+    OPCODE = "boneProxy"
     local: np.ndarray = None  # (S, 3) capsule points in the bone frame at rest
     rest_length: float = 1.0
 
@@ -32,7 +32,7 @@ class BoneProxyOp(Op):
 class SlidingOp(SimulationOp):
     """inputs: goal points, envelope, surface points. Stored per frame: x - goal (R, 3)."""
 
-    KIND = "skinSliding"
+    OPCODE = "skinSliding"
     region: np.ndarray = None  # (R,)
     weights: np.ndarray = None  # (R,)
     faces: np.ndarray = None  # (M, 3) surface triangles

@@ -21,7 +21,7 @@ class AttributeSourcesOp(Op):
     CurveBank (a few array operations for all of them).
     """
 
-    KIND = "attributeSources"
+    OPCODE = "attributeSources"
     const_values: np.ndarray = None  # (C,) for outputs[:C]
     curves: list = field(default_factory=list)  # curve arrays for outputs[C:]
 

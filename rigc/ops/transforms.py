@@ -15,7 +15,7 @@ from rigc.kernels.xform import compose, local_matrix
 class TransformOp(Op):
     """World matrix of one node from its channels and its parent's world matrix."""
 
-    KIND = "transform"
+    OPCODE = "transform"
     rotate_order: str = "xyz"
     has_parent: bool = False
     has_joint_orient: bool = False
@@ -75,7 +75,7 @@ class TransformBatchOp(Op):
     -1 where absent (no parent, zero joint orient, no compensation).
     """
 
-    KIND = "transformBatch"
+    OPCODE = "transformBatch"
     rotate_orders: list = None  # (N,) rotate order per member
     layout: np.ndarray = None  # (N, 19) int64
 

@@ -14,7 +14,7 @@ from rigc.kernels.rotation import euler_to_matrix, quat_from_matrix, swing_twist
 class TwistOp(Op):
     """inputs: the driver's rotate (3) and rotateAxis (3) channels; outputs: twist, joints."""
 
-    KIND = "twistDistribution"
+    OPCODE = "twistDistribution"
     rotate_order: str = "xyz"
     axis: int = 0
     reference: np.ndarray = None  # (3,3) R0
