@@ -137,7 +137,6 @@ LAYER_OF = {
     "rigc.compile.compiler": "compile",
     "rigc.compile.fuse": "compile",
     "rigc.compile.schedule": "compile",
-    "rigc.compile.sources": "compile",
     "rigc.compile.spec_model": "compile",
     # run
     "rigc.io.bake": "run",

@@ -11,12 +11,12 @@ from rigc.compile.builder import Builder
 from rigc.compile.hierarchy import emit_transform_ops, resolve_hierarchy
 from rigc.compile.fuse import fuse
 from rigc.compile.schedule import schedule
-from rigc.compile.sources import AttributeSourcesOp
 from rigc.compile.spec_model import spec_model, validate
 from rigc.errors import Mark, SpecError
 from rigc.evaluate.program import (PROGRAM_SUFFIX, AttributeInfo, MeshOutput, Program,
                                    spec_hash_of)
 from rigc.kernels.curve import curve_to_arrays
+from rigc.ops.sources import AttributeSourcesOp
 from rigc.spec.components import expand_document
 from rigc.spec.loader import collector_paused, load_yaml_file
 from rigc.spec.schema import parse_frame_range
