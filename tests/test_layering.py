@@ -42,6 +42,7 @@ LAYER_OF = {
     "rigc": "foundation",
     "rigc.errors": "foundation",
     "rigc.cache_paths": "foundation",
+    "rigc.slots": "foundation",
     "rigc.io": "foundation",
     "rigc.io.atomic": "foundation",
     "rigc.io.meshio": "foundation",

@@ -18,6 +18,7 @@ import difflib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from rigc import slots
 from rigc.errors import Mark, SpecError
 from rigc.evaluate.ops import Op
 from rigc.spec.loader import Document
@@ -120,18 +121,19 @@ class Builder:
             close = difflib.get_close_matches(attr, names, n=1)
             hint = f" (did you mean '{info.aliases.get(close[0], close[0])}'?)" if close else ""
             raise SpecError(f"node '{node}' has no attribute '{attr}'{hint}", mark)
-        return f"{node}.{long}"
+        return slots.attribute(node, long)
 
     def attr_address(self, address: str, mark: Mark) -> str:
         node, _, attr = address.partition(".")
         return self.attr(node, attr, mark)
 
     def attr_def(self, slot: str) -> AttrDef:
-        node, attr = slot.split(".")
-        return self.nodes[node].attrs[attr]
+        """The definition of the attribute a slot ('node.attr' or 'node.attr@base') names."""
+        record = slots.Slot.parse(slot)
+        return self.nodes[record.node].attrs[record.attribute]
 
     def world(self, node: str) -> str:
-        return f"{node}.worldMatrix"
+        return slots.world(node)
 
     # -- drivers -----------------------------------------------------------
     def drive(self, slot: str, label: str, mark: Mark, blends: bool) -> None:
@@ -147,7 +149,7 @@ class Builder:
     def base(self, slot: str) -> str:
         """The slot holding the attribute's base value (for blending drivers)."""
         d = self.drivers.get(slot)
-        return f"{slot}@base" if d is not None and d.blends else slot
+        return slots.base(slot) if d is not None and d.blends else slot
 
     # -- ops and meshes ----------------------------------------------------
     def emit(self, op: Op) -> Op:
@@ -172,7 +174,7 @@ class Builder:
 
     def points_slot(self, mesh: str) -> str:
         """The slot holding the mesh's points after the deformers stacked so far."""
-        return f"{mesh}.points@{self.meshes[mesh].deformers}"
+        return slots.points(mesh, self.meshes[mesh].deformers)
 
     def push_deformer(self, mesh: str) -> tuple[str, str]:
         """Reserve the next stage of a mesh's deformer stack: (input slot, output slot)."""

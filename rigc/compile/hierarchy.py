@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rigc import slots
 from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.errors import SpecError
 from rigc.kernels.xform import local_matrix
@@ -154,10 +155,10 @@ def emit_transform_ops(b: Builder, order: list[str]) -> None:
         if has_jo:
             vecs.append("jointOrient")
         for vec in vecs:
-            inputs += [f"{name}.{c}" for c in CHANNELS[vec]]
+            inputs += [slots.attribute(name, c) for c in CHANNELS[vec]]
         ssc = info.segment_scale_compensate and n.parent is not None
         if ssc:
-            inputs += [f"{n.parent}.{c}" for c in CHANNELS["scale"]]
+            inputs += [slots.attribute(n.parent, c) for c in CHANNELS["scale"]]
         b.emit(TransformOp(label=f"{n.kind} {name}", inputs=tuple(inputs),
                            outputs=(b.world(name),), origin=b.origin(n.mark),
                            rotate_order=info.rotate_order, has_parent=n.parent is not None,

@@ -19,6 +19,7 @@ from rigc import __version__
 from rigc.errors import EvalError, Mark, RigcError, SpecError
 from rigc.evaluate.ops import EvalContext, Op, op_classes
 from rigc.kernels.skin_fast import evaluation_choice
+from rigc.slots import mesh_stage
 
 FORMAT_VERSION = 1
 SMALL_MESH = 2000  # vertices: meshes up to this size are evaluated with the rig part
@@ -174,8 +175,8 @@ class Program:
             sizes = {m.name: m.vertex_count for m in self.meshes}
 
             def big(slot: str) -> bool:
-                name, sep, _ = slot.partition(".points@")
-                return bool(sep) and sizes.get(name, small + 1) > small
+                staged = mesh_stage(slot)
+                return staged is not None and sizes.get(staged[0], small + 1) > small
 
             rig, mesh, heavy = [], [], set()
             for op in self.ops:

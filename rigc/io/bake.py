@@ -40,6 +40,7 @@ from rigc import __version__
 from rigc.evaluate.program import Program
 from rigc.io.atomic import atomic_save_npz, atomic_write_text, commit_file
 from rigc.io.npz_stream import Member, NpzStream
+from rigc.slots import is_world, mesh_stage
 
 CHUNK_BYTES = 64 * 1024 * 1024  # float64 evaluation buffer per mesh sub-chunk
 RIG_BYTES = 256 * 1024 * 1024  # the rig part's slots per pass
@@ -60,11 +61,17 @@ def rig_chunk_size(program: Program) -> int:
     mesh 24 a vertex), up to MAX_RIG_FRAMES, and never fewer than a mesh sub-chunk."""
     rig, _, _ = program.stages()
     sizes = {m.name: m.vertex_count for m in program.meshes}
-    per_frame = sum(128 if s.endswith("worldMatrix") else
-                    24 * sizes.get(s.partition(".points@")[0], 0) if ".points@" in s else 8
-                    for op in rig for s in op.outputs)
+    per_frame = sum(_bytes_per_frame(s, sizes) for op in rig for s in op.outputs)
     frames = min(MAX_RIG_FRAMES, RIG_BYTES // max(1, per_frame))
     return int(max(chunk_size(program), frames))
+
+
+def _bytes_per_frame(key: str, sizes: dict[str, int]) -> int:
+    """A rig slot's bytes per frame: a world matrix 128, a mesh's points 24 a vertex, else 8."""
+    staged = mesh_stage(key)
+    if staged is not None:
+        return 24 * sizes.get(staged[0], 0)
+    return 128 if is_world(key) else 8
 
 
 def parts_folder(out: Path) -> Path:

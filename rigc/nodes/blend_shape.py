@@ -29,6 +29,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BeforeValidator, Field, model_validator
 
+from rigc import slots
 from rigc.compile.builder import AttrDef, Builder, MeshRecord, NodeInfo
 from rigc.errors import Mark, SpecError
 from rigc.nodes.registry import NodeKind
@@ -87,7 +88,7 @@ class BlendShapeSpec(StrictModel):
 
 def check_bind_space(b: Builder, mesh: str, what: str, mark: Mark) -> None:
     """A bind-space deformer must come before every skin cluster on its mesh."""
-    stages = {f"{mesh}.points@{k}" for k in range(1, b.meshes[mesh].deformers + 1)}
+    stages = {slots.points(mesh, k) for k in range(1, b.meshes[mesh].deformers + 1)}
     for op in b.ops:
         if op.OPCODE == "skinCluster" and stages & set(op.outputs):
             raise SpecError(f"{what} comes after {op.label} on mesh '{mesh}'; it deforms the "

@@ -59,6 +59,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
+from rigc import slots
 from rigc.compile.builder import Builder
 from rigc.errors import SpecError
 from rigc.evaluate.ops import EvalContext
@@ -162,8 +163,9 @@ def _skin_after(program, mesh: str, stage: int, label: str, mark):
     writers = {}
     for op in program.ops:
         for slot in op.outputs:
-            if slot.startswith(f"{mesh}.points@"):
-                writers[int(slot.rsplit("@", 1)[1])] = op
+            staged = slots.mesh_stage(slot)
+            if staged is not None and staged[0] == mesh:
+                writers[staged[1]] = op
     k = stage + 1
     while k in writers:
         op = writers[k]
@@ -189,7 +191,7 @@ def evaluate_poses(program, b: Builder, poses: list[dict[str, float]],
     for i, pose in enumerate(poses):
         for slot, value in pose.items():
             if slot not in fixed:
-                fixed[slot] = np.full(count, b.attr_def(slot.split("@")[0]).default)
+                fixed[slot] = np.full(count, b.attr_def(slots.unstaged(slot)).default)
             fixed[slot][i] = value
     ctx = EvalContext(frames=np.full(count, program.frame_range[0]), fps=program.fps,
                       program=program)

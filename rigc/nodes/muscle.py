@@ -41,6 +41,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
+from rigc import slots
 from rigc.compile.builder import AttrDef, Builder, MeshRecord, NodeInfo
 from rigc.compile.hierarchy import CHANNELS, transform_attrs
 from rigc.errors import SpecError
@@ -176,8 +177,8 @@ def lower(item: MuscleSpec, b: Builder) -> None:
     op: MuscleOp = b.state["muscles"][item.name]
     names = _section_names(item)
     op.inputs = tuple([b.world(n) for n in names]
-                      + [f"{n}.{c}" for n in names for c in CHANNELS["scale"]])
-    op.outputs = (f"{_mesh_name(item)}.points@0", b.world(item.name),
+                      + [slots.attribute(n, c) for n in names for c in CHANNELS["scale"]])
+    op.outputs = (slots.points(_mesh_name(item), 0), b.world(item.name),
                   *[f"{item.name}.{a}" for a in OUTPUTS])
     b.emit(op)
 
