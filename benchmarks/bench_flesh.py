@@ -46,7 +46,6 @@ animation:
 
 def run(quick: bool = False) -> dict:
     from rigc.api import load
-    from rigc.evaluate.simulation import SimulationCache
     from rigc.nodes.jiggle import JiggleOp
 
     frames = 200 if quick else 1_000
@@ -70,16 +69,14 @@ def run(quick: bool = False) -> dict:
                 return out
 
             JiggleOp.step = timed
-            SimulationCache._memory.clear()
             start, cpu = time.perf_counter(), time.process_time()
             result = program.evaluate([float(frames)])
             total, total_cpu = time.perf_counter() - start, time.process_time() - cpu
             JiggleOp.step = original
-            cache = next(iter(SimulationCache._memory.values()))
+            cache = next(iter(op.state().caches.values()))  # the op's one override set
             memory = sum(a.nbytes for c in cache.chunks for a in c.values())
             memory += sum(np.asarray(a).nbytes for a in (cache.state or {}).values())
             disk = sum(f.stat().st_size for f in (Path(tmp) / "cache").rglob("*") if f.is_file())
-            SimulationCache._memory.clear()
         finally:
             JiggleOp.step = original
             if old is None:
