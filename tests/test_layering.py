@@ -84,6 +84,7 @@ LAYER_OF = {
     "rigc.spec.marked": "spec",
     "rigc.spec.mirror": "spec",
     "rigc.spec.schema": "spec",
+    "rigc.spec.suggest": "spec",
     "rigc.spec.template": "spec",
     # ops
     "rigc.evaluate": "ops",
@@ -144,6 +145,7 @@ LAYER_OF = {
     "rigc.io.farm": "run",
     "rigc.io.npz_stream": "run",
     "rigc.io.program_cache": "run",
+    "rigc.evaluate.reach": "run",
     # io
     "rigc.io.bvh": "io",
     "rigc.io.gltf_export": "io",
@@ -156,6 +158,7 @@ LAYER_OF = {
     "rigc.io.rotation_keys": "io",
     "rigc.io.sequence": "io",
     "rigc.io.usd_export": "io",
+    "rigc.io.usd_loss": "io",
     # api, commands, cli
     "rigc.api": "api",
     "rigc.commands": "commands",

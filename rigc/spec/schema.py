@@ -16,6 +16,7 @@ from pydantic import Field, ValidationError, field_validator
 from rigc.errors import SpecError
 from rigc.spec.base import Identifier, StrictModel
 from rigc.spec.loader import Document
+from rigc.spec.suggest import did_you_mean, value_hint
 
 _RANGE = re.compile(r"^\s*(-?\d+(?:\.\d*)?)\s*:\s*(-?\d+(?:\.\d*)?)\s*$")
 MAX_FRAMES = 1_000_000  # frames in one range: a bake must not start by exhausting memory
@@ -61,8 +62,7 @@ class Header(StrictModel):
 
 def located_error(exc: ValidationError, doc: Document, model) -> SpecError:
     """A pydantic error on `doc`'s data as a SpecError at its place in the file;
-    `model` is the root model validated (its field names are the suggestions for an
-    unknown top-level key)."""
+    `model` is the root model validated (what a misspelt key's suggestion is read from)."""
     found: list[tuple[str, Any]] = []
     seen = set()
     for err in exc.errors(include_url=False):
@@ -73,7 +73,7 @@ def located_error(exc: ValidationError, doc: Document, model) -> SpecError:
         else:
             path, tail = _walk(doc.data, err["loc"])
         if kind == "extra_forbidden":
-            message = f"unknown key '{tail}'" + _suggest(model, path, tail)
+            message = f"unknown key '{tail}'" + did_you_mean(model, err["loc"][:-1], tail)
             mark = doc.mark(path + (tail,), key=True)
         elif kind == "missing":
             message = f"missing required field '{tail}'"
@@ -81,7 +81,8 @@ def located_error(exc: ValidationError, doc: Document, model) -> SpecError:
         else:
             if tail is not None:
                 path = path + (tail,)
-            message = err["msg"].replace("Value error, ", "")
+            message = err["msg"].replace("Value error, ", "").replace(
+                "a valid tuple", "a valid list") + value_hint(err)
             mark = doc.mark(path)
         where = _describe(doc.data, path)
         text = f"{where}: {message}" if where else message
@@ -120,18 +121,13 @@ def _describe(data, path: tuple) -> str:
             out += f"[{comp}]"
             cur = cur[comp] if isinstance(cur, list) and comp < len(cur) else None
             if isinstance(cur, dict) and isinstance(cur.get("name"), str):
-                out += f" ({cur['name']})"
+                out += f" ({_printable(cur['name'])})"
         else:
-            out += ("." if out else "") + str(comp)
+            out += ("." if out else "") + _printable(str(comp))
             cur = cur.get(comp) if isinstance(cur, dict) else None
     return out
 
 
-def _suggest(model, path: tuple, key) -> str:
-    import difflib
-
-    if path:
-        return ""
-    names = list(model.model_fields)
-    close = difflib.get_close_matches(str(key), names, n=1)
-    return f" (did you mean '{close[0]}'?)" if close else ""
+def _printable(text: str) -> str:
+    """A name as one line of text: 'b\\n', not a line break inside the message."""
+    return text if text.isprintable() else repr(text)[1:-1]
