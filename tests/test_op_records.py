@@ -128,3 +128,25 @@ def test_flesh_ops_import_without_scipy_sparse():
                      "print(' '.join(sorted(sys.modules)))")
     assert "rigc.kernels.flesh" in modules
     assert "scipy.sparse" not in modules
+
+
+def test_runtime_state_is_built_by_prepare_and_never_saved(tmp_path):
+    """Evaluating builds each op's runtime state (the sources' curve bank, the skinner);
+    the saved records are byte for byte those of the unevaluated program, and a loaded
+    program has no runtime state until it is prepared, then poses the same."""
+    fresh = rigc.api.load(ROOT / "specs" / "arm_fk.yaml")
+    before = [json.dumps(op.to_record(f"op{i}", {})) for i, op in enumerate(fresh.ops)]
+    expected = fresh.evaluate([10.0]).meshes
+    sources = next(op for op in fresh.ops if op.OPCODE == "attributeSources")
+    skin = next(op for op in fresh.ops if op.OPCODE == "skinCluster")
+    assert type(sources.runtime[0]).__name__ == "CurveBank"
+    assert type(skin.runtime).__name__ == "LinearSkinner"
+    assert [json.dumps(op.to_record(f"op{i}", {})) for i, op in enumerate(fresh.ops)] == before
+    fresh.save(tmp_path / "a.rigc")
+    loaded = rigc.api.load(tmp_path / "a.rigc")
+    assert all(op.runtime is None for op in loaded.ops)
+    loaded.prepare()
+    assert type(next(op for op in loaded.ops if op.OPCODE == "attributeSources").runtime[0]) \
+        is type(sources.runtime[0])
+    got = loaded.evaluate([10.0]).meshes
+    assert all(np.array_equal(got[k], expected[k]) for k in expected)
