@@ -63,3 +63,4 @@ def load(path: str | Path, anim=None, cached: bool = False) -> Program:
         program = program_from_path(path)
         program_cache.store(path, program)
     return program
+

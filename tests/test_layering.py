@@ -22,7 +22,7 @@ PACKAGE = ROOT / "rigc"
 
 # bottom up; a module may import its own layer and the layers below it
 LAYERS = (
-    "foundation",  # errors, atomic files, cache paths, data files a spec references
+    "foundation",  # errors, slots, bounds, safe file access, cache paths, data files
     "kernels",  # pure array functions; the expression language
     "spec",  # YAML loading, the header and shared spec models, components, mirroring
     "ops",  # the program's instructions (Op, simulation ops, one module per kind)
@@ -31,7 +31,7 @@ LAYERS = (
     "kinds",  # node kinds: spec model + declare/drive/lower, and their registry
     "compile",  # the root Spec model from the registry; spec file -> Program
     "run",  # bakes, the farm, the program cache
-    "io",  # exports, imports, pictures, goldens
+    "io",  # exports, imports, pictures, goldens, editor schemas
     "api",  # the Python API
     "commands",  # CLI command groups and their error guard
     "cli",  # the `rigc` command
@@ -43,6 +43,10 @@ LAYER_OF = {
     "rigc.errors": "foundation",
     "rigc.cache_paths": "foundation",
     "rigc.slots": "foundation",
+    "rigc.bounds": "foundation",
+    "rigc.regular_files": "foundation",
+    "rigc.cache_prune": "foundation",
+    "rigc.io.clobber": "foundation",
     "rigc.io": "foundation",
     "rigc.io.atomic": "foundation",
     "rigc.io.meshio": "foundation",
@@ -146,6 +150,7 @@ LAYER_OF = {
     "rigc.io.npz_stream": "run",
     "rigc.io.program_cache": "run",
     "rigc.evaluate.reach": "run",
+    "rigc.io.bake_lock": "run",
     # io
     "rigc.io.bvh": "io",
     "rigc.io.gltf_export": "io",
@@ -159,11 +164,15 @@ LAYER_OF = {
     "rigc.io.sequence": "io",
     "rigc.io.usd_export": "io",
     "rigc.io.usd_loss": "io",
+    "rigc.editor": "io",
+    "rigc.editor.json_schema": "io",
+    "rigc.editor.reference": "io",
     # api, commands, cli
     "rigc.api": "api",
     "rigc.commands": "commands",
     "rigc.commands.guard": "commands",
     "rigc.commands.interchange": "commands",
+    "rigc.commands.schema": "commands",
     "rigc.cli": "cli",
 }
 
@@ -233,9 +242,10 @@ def test_every_module_has_a_layer():
 
 def test_every_import_points_down(graph):
     rank = {layer: i for i, layer in enumerate(LAYERS)}
+    placed = {m for m in graph if m in LAYER_OF}  # the others fail the test above
     upward = [f"{src} ({LAYER_OF[src]}) line {line} imports {dst} ({LAYER_OF[dst]})"
               for src, edges in graph.items() for dst, line in edges.items()
-              if rank[LAYER_OF[dst]] > rank[LAYER_OF[src]]]
+              if {src, dst} <= placed and rank[LAYER_OF[dst]] > rank[LAYER_OF[src]]]
     assert upward == []
 
 

@@ -42,11 +42,24 @@ def program_from_path(path: str | Path) -> Program:
     below the API (a farm worker loading the job's rig)."""
     path = Path(path)
     if path.suffix == PROGRAM_SUFFIX:
+        _check_program_file(path)
         return Program.load(path)  # imports only the op modules its records name
     if path.suffix not in (".yaml", ".yml"):
         raise SpecError(f"'{path}' is neither a spec (.yaml) nor a compiled program (.rigc)",
                         Mark(str(path)))
     return compile_file(path)
+
+
+def _check_program_file(path: Path) -> None:
+    """A compiled program must be a regular file: np.load would block on a FIFO."""
+    from rigc.regular_files import check_regular
+
+    try:
+        check_regular(path)
+    except FileNotFoundError:
+        return  # Program.load words it
+    except OSError as exc:
+        raise SpecError(f"cannot read '{path}': {exc.strerror or exc}", Mark(str(path))) from None
 
 
 def _compile(path: Path, extra_animation=None) -> Program:
@@ -146,10 +159,12 @@ def _program(spec, b: Builder, ops, path: Path) -> Program:
         for attr in node.attrs:
             slot = f"{node.name}.{attr}"
             d = drivers.get(slot)
+            low, high = node.attrs[attr].minimum, node.attrs[attr].maximum
             if d is None:  # an undriven attribute is its own base slot
-                attributes[slot] = AttributeInfo(slot, None)
+                attributes[slot] = AttributeInfo(slot, None, low, high)
             else:
-                attributes[slot] = AttributeInfo(b.base(slot) if d.blends else None, d.label)
+                attributes[slot] = AttributeInfo(b.base(slot) if d.blends else None, d.label,
+                                                 low, high)
     kinds = Counter(n.kind for n in b.nodes.values())
     summary = {
         "nodes": len(b.nodes),

@@ -34,18 +34,24 @@ from __future__ import annotations
 import base64
 import json
 import math
+import os
 import re
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
+from urllib.parse import unquote, urlsplit
 
 import numpy as np
 
 from rigc.errors import Mark, SpecError
 from rigc.io.atomic import atomic_save_npz, atomic_write_text
+from rigc.io.clobber import refuse_clobbering
 from rigc.io.rotation_keys import euler_keys, node_rotation
 from rigc.kernels.rotation import (decompose_matrix, euler_to_matrix, matrix_to_euler,
                                    quat_normalize, quat_slerp, quat_to_matrix)
+from rigc.regular_files import open_regular, read_regular
 
+MAX_GLTF_BYTES = 2 << 30  # a glTF/GLB file, and each buffer it names
 _DTYPES = {5120: "i1", 5121: "u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 _NORM = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
@@ -63,18 +69,32 @@ class ImportReport:
 
 
 class GltfFile:
-    """A parsed glTF/GLB: JSON, decoded buffers, and a tolerant accessor reader."""
+    """A parsed glTF/GLB: JSON, decoded buffers, and a tolerant accessor reader.
 
-    def __init__(self, path: str | Path):
+    Containment (as for a spec's files): a buffer or image URI that is absolute, has a
+    scheme other than data:, or leads out of the glTF's folder is refused unless
+    `allow_outside`; every file read must be a regular file (a buffer naming /dev/zero
+    once exhausted the machine's memory), and a buffer is read up to its declared
+    byteLength only."""
+
+    def __init__(self, path: str | Path, allow_outside: bool = False):
         import pygltflib
 
         self.path = Path(path)
+        self.allow_outside = allow_outside
         self.notes: list[str] = []
         where = Mark(str(path))
         if not self.path.exists():
             raise SpecError(f"glTF file '{path}' not found", where)
         try:
-            self.doc = pygltflib.GLTF2().load(str(path))
+            data = read_regular(self.path, MAX_GLTF_BYTES, "glTF file")
+        except OSError as exc:
+            raise SpecError(f"cannot read '{path}': {exc.strerror or exc}", where) from None
+        try:
+            if self.path.suffix.lower() == ".glb":
+                self.doc = pygltflib.GLTF2.load_from_bytes(data)
+            else:
+                self.doc = pygltflib.GLTF2.gltf_from_json(data.decode("utf-8"))
         except Exception as exc:  # pygltflib raises many kinds on bad input
             raise SpecError(f"'{path}' is not a readable glTF file ({exc})", where) from None
         if self.doc is None:
@@ -82,6 +102,10 @@ class GltfFile:
         for ext in self.doc.extensionsRequired or []:
             raise SpecError(f"'{path}' requires the glTF extension {ext}, which rigc cannot "
                             "read", where)
+        self.files = [self.path]  # every file read: the glTF and its external buffers
+        for image in self.doc.images or []:  # not imported, but a file it names must be ours
+            if image.uri and not image.uri.startswith("data:"):
+                self._contained(image.uri, "image")
         self.buffers = [self._buffer(b) for b in self.doc.buffers]
         self.parent: dict[int, int] = {}
         for i, n in enumerate(self.doc.nodes):
@@ -89,6 +113,25 @@ class GltfFile:
                 self.parent[c] = i
         self.names = _unique_names(self.doc.nodes)
         self._strided: set[int] = set()
+
+    def _contained(self, uri: str, what: str) -> Path:
+        """The file a relative URI names, refused if it leaves the glTF's folder."""
+        where = Mark(str(self.path))
+        name = unquote(uri)
+        root = self.path.parent.resolve()
+        target = (root / name).resolve()
+        absolute = bool(urlsplit(uri).scheme) or Path(name).is_absolute() or \
+            name.startswith(("/", "\\"))
+        if self.allow_outside and not urlsplit(uri).scheme:
+            return target
+        if absolute:
+            raise SpecError(f"'{self.path}': {what} URI '{uri}' is absolute; a glTF's files "
+                            "must be beside it (rigc import --allow-outside reads it anyway)",
+                            where)
+        if root not in target.parents:
+            raise SpecError(f"'{self.path}': {what} URI '{uri}' escapes the glTF's folder "
+                            "(rigc import --allow-outside reads it anyway)", where)
+        return target
 
     def _buffer(self, b) -> bytes:
         where = Mark(str(self.path))
@@ -99,11 +142,25 @@ class GltfFile:
                 return base64.b64decode(b.uri.split(",", 1)[1])
             except (ValueError, IndexError):
                 raise SpecError(f"'{self.path}': a buffer's data URI is not base64", where) from None
-        target = (self.path.parent / b.uri).resolve()
+        target = self._contained(b.uri, "buffer")
+        self.files.append(target)
+        size = b.byteLength
+        if not isinstance(size, int) or not 0 <= size <= MAX_GLTF_BYTES:
+            raise SpecError(f"'{self.path}': buffer '{b.uri}' declares byteLength {size}; rigc "
+                            f"reads buffers of at most {MAX_GLTF_BYTES} bytes", where)
         try:
-            return target.read_bytes()
-        except OSError:
+            with open_regular(target) as fh:  # a short file is not read (read(n) allocates n)
+                data = fh.read(size) if os.fstat(fh.fileno()).st_size >= size else b""
+        except FileNotFoundError:
             raise SpecError(f"'{self.path}': buffer file '{b.uri}' not found", where) from None
+        except OSError as exc:
+            raise SpecError(f"'{self.path}': cannot read buffer file '{b.uri}': "
+                            f"{exc.strerror or exc}", where) from None
+        if len(data) < size:
+            raise SpecError(f"'{self.path}': buffer file '{b.uri}' holds "
+                            f"{target.stat().st_size} bytes, fewer than its byteLength {size}",
+                            where)
+        return data
 
     def accessor(self, i: int, what: str, vertex: bool = False) -> np.ndarray:
         """(count, width) float64 (normalised integers scaled to [0, 1] / [-1, 1])."""
@@ -356,9 +413,10 @@ def _clean(v: np.ndarray) -> list[float]:
 
 
 def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps: float = 24.0,
-                resample: bool = False) -> ImportReport:
-    """Write a rigc spec (plus OBJ and weights npz per mesh) for a skinned glTF."""
-    g = GltfFile(path)
+                resample: bool = False, allow_outside: bool = False) -> ImportReport:
+    """Write a rigc spec (plus OBJ and weights npz per mesh) for a skinned glTF
+    (`allow_outside`: read buffers that lie outside the glTF's folder)."""
+    g = GltfFile(path, allow_outside=allow_outside)
     out = Path(out)
     if out.suffix not in (".yaml", ".yml"):
         raise SpecError(f"import output '{out}' must end in .yaml", Mark("-o"))
@@ -397,12 +455,12 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
         else:
             transforms.append(entry)
     stem = out.stem
-    meshes, deformers = [], []
+    meshes, deformers, writes = [], [], []
     for i in skinned:
-        m, d, files = _mesh(g, i, out.parent, stem, notes)
+        m, d, w = _mesh(g, i, out.parent, stem, notes)
         meshes += m
         deformers += d
-        report.files += files
+        writes += w
     animation, frames = {}, None
     k = g.clip(clip)
     if k is not None:
@@ -436,6 +494,12 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
         header["frames"] = frames
     text = _spec_text(header, {"joints": joints, "transforms": transforms, "meshes": meshes,
                                "deformers": deformers, "animation": animation})
+    refuse_clobbering([("-o", out)] + [(f"-o ({what})", f) for f, what, _ in writes],
+                      [("the glTF it imports", g.path)]
+                      + [(f"a buffer file the glTF reads ({f.name})", f) for f in g.files[1:]])
+    for file, _, write in writes:
+        write()
+        report.files.append(file)
     atomic_write_text(out, text)
     notes[:0] = g.notes
     report.files.insert(0, out)
@@ -448,7 +512,8 @@ def _spec_name(stem: str) -> str:
 
 
 def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
-    """(mesh entries, skinCluster entries, files written) for one skinned node."""
+    """(mesh entries, skinCluster entries, (file, what, write it)) for one skinned node:
+    nothing is written until the import has checked every file it will write."""
     from rigc.io.meshio import write_mesh
 
     n = g.doc.nodes[node]
@@ -506,9 +571,8 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
             notes.append(f"{what}: {len(prim.targets)} morph targets not imported")
         obj = folder / f"{stem}.{name}.obj"
         npz = folder / f"{stem}.{name}.weights.npz"
-        write_mesh(obj, pos, faces, uvs)
-        atomic_save_npz(npz, {"weights": dense})
-        files += [obj, npz]
+        files += [(obj, "mesh", partial(write_mesh, obj, pos, faces, uvs)),
+                  (npz, "weights", partial(atomic_save_npz, npz, {"weights": dense}))]
         used = int(max(1, (dense > 0).sum(axis=1).max()))
         meshes.append({"name": name, "file": obj.name})
         deformers.append({"type": "skinCluster", "mesh": name, "influences": names,

@@ -7,6 +7,8 @@ from typing import Annotated
 
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr
 
+from rigc.bounds import MAX_FRAMES
+
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # always fullmatch: `$` would pass "b\n"
 
 
@@ -31,14 +33,21 @@ def _address(value: str) -> str:
     return value
 
 
-Identifier = Annotated[str, AfterValidator(_identifier)]
-AttrAddress = Annotated[str, AfterValidator(_address)]
+# The patterns are for the editor schema (rigc schema) only; the validators above decide.
+_NAME_PATTERN = _IDENT.pattern
+Identifier = Annotated[str, AfterValidator(_identifier),
+                       Field(json_schema_extra={"pattern": f"^{_NAME_PATTERN}$"})]
+AttrAddress = Annotated[str, AfterValidator(_address),
+                        Field(json_schema_extra={"pattern": f"^{_NAME_PATTERN}\\.{_NAME_PATTERN}$"})]
+
+
 def _list_to_tuple(value):
     """YAML gives lists; strict pydantic wants tuples for fixed-size vectors."""
     return tuple(value) if isinstance(value, list) else value
 
 
 Vec3 = Annotated[tuple[float, float, float], BeforeValidator(_list_to_tuple)]
+Frame = Annotated[float, Field(ge=-MAX_FRAMES, le=MAX_FRAMES)]  # as frame ranges are bounded
 Vec2 = Annotated[tuple[float, float], BeforeValidator(_list_to_tuple)]
 Int2 = Annotated[tuple[int, int], BeforeValidator(_list_to_tuple)]
 PositiveInt = Annotated[int, Field(ge=1)]

@@ -13,13 +13,13 @@ from typing import Any, Literal
 
 from pydantic import Field, ValidationError, field_validator
 
+from rigc.bounds import MAX_FRAMES  # frames in one range, and a frame's magnitude
 from rigc.errors import SpecError
-from rigc.spec.base import Identifier, StrictModel
+from rigc.spec.base import Frame, Identifier, StrictModel
 from rigc.spec.loader import Document
 from rigc.spec.suggest import did_you_mean, value_hint
 
 _RANGE = re.compile(r"^\s*(-?\d+(?:\.\d*)?)\s*:\s*(-?\d+(?:\.\d*)?)\s*$")
-MAX_FRAMES = 1_000_000  # frames in one range: a bake must not start by exhausting memory
 
 
 def parse_frame_range(text: str) -> tuple[float, float]:
@@ -32,11 +32,13 @@ def parse_frame_range(text: str) -> tuple[float, float]:
         raise ValueError(f"frame range '{text}' ends before it starts")
     if not b - a < MAX_FRAMES:  # also catches ends too large to be finite
         raise ValueError(f"frame range '{text}' spans more than {MAX_FRAMES} frames")
+    if max(abs(a), abs(b)) > MAX_FRAMES:
+        raise ValueError(f"frame range '{text}' goes beyond frame ±{MAX_FRAMES}")
     return a, b
 
 
 class GoldenTests(StrictModel):
-    frames: list[float] = Field(min_length=1)
+    frames: list[Frame] = Field(min_length=1)
     atol: float = Field(1e-4, gt=0)
 
 
