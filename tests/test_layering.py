@@ -51,6 +51,7 @@ LAYER_OF = {
     "rigc.io.atomic": "foundation",
     "rigc.io.meshio": "foundation",
     "rigc.io.npzdata": "foundation",
+    "rigc.io.deformer_weights": "foundation",
     # kernels
     "rigc.kernels": "kernels",
     "rigc.kernels.blendshape": "kernels",
@@ -131,6 +132,7 @@ LAYER_OF = {
     "rigc.nodes.ik": "kinds",
     "rigc.nodes.ik_chain": "kinds",
     "rigc.nodes.ik_spline": "kinds",
+    "rigc.nodes.joint_orient": "kinds",
     "rigc.nodes.jiggle": "kinds",
     "rigc.nodes.meshes": "kinds",
     "rigc.nodes.muscle": "kinds",
@@ -173,6 +175,7 @@ LAYER_OF = {
     "rigc.commands.guard": "commands",
     "rigc.commands.interchange": "commands",
     "rigc.commands.schema": "commands",
+    "rigc.commands.weights": "commands",
     "rigc.cli": "cli",
 }
 

@@ -40,6 +40,23 @@ Identifier = Annotated[str, AfterValidator(_identifier),
 AttrAddress = Annotated[str, AfterValidator(_address),
                         Field(json_schema_extra={"pattern": f"^{_NAME_PATTERN}\\.{_NAME_PATTERN}$"})]
 
+_PATTERN = re.compile(r"[A-Za-z0-9_*?\[\]!-]+")
+
+
+def _name_pattern(value: str) -> str:
+    if any(c in value for c in "*?["):
+        if not _PATTERN.fullmatch(value):
+            raise ValueError(f"{value!r} is not a valid name pattern (name characters and the "
+                             "wildcards * ? [...])")
+        return value
+    return _identifier(value)
+
+
+# A node name, or an fnmatch pattern (`arm_*`, `twist_?`, `sh_[1-3]`) expanded by
+# Builder.expand_names to the nodes it matches
+NamePattern = Annotated[str, AfterValidator(_name_pattern),
+                        Field(json_schema_extra={"pattern": r"^[A-Za-z0-9_*?\[\]!-]+$"})]
+
 
 def _list_to_tuple(value):
     """YAML gives lists; strict pydantic wants tuples for fixed-size vectors."""
