@@ -7,7 +7,6 @@ as `file:line:col: error: message`; 3 an internal error (a bug in rigc).
 
 from __future__ import annotations
 
-import functools
 import json
 import os
 import sys
@@ -15,39 +14,8 @@ from pathlib import Path
 
 import click
 
-from rigc.errors import RigcError, SpecError, Mark
-
-
-def _guard(fn):
-    """Turn rigc's errors into located messages and exit codes, never tracebacks."""
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        try:
-            return fn(*args, **kwargs)
-        except RigcError as exc:
-            click.echo(exc.format(), err=True)
-            sys.exit(exc.exit_code)
-        except KeyboardInterrupt:
-            click.echo("interrupted", err=True)
-            sys.exit(130)
-        except BrokenPipeError:  # `rigc build spec | head -1`: the reader left, not an error
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            sys.exit(0)
-        except (click.exceptions.Exit, click.ClickException, SystemExit):
-            raise
-        except OSError as exc:  # the file system refused: a full disk, a path under a file
-            where = f"{exc.filename}: " if exc.filename else ""
-            click.echo(f"{where}error: cannot write: {exc.strerror or exc}", err=True)
-            sys.exit(2)
-        except Exception as exc:  # a bug: say so plainly
-            if os.environ.get("RIGC_DEBUG"):
-                raise
-            click.echo(f"internal error: {type(exc).__name__}: {exc} "
-                       "(set RIGC_DEBUG=1 for a traceback)", err=True)
-            sys.exit(3)
-
-    return wrapper
+from rigc.commands.guard import guard as _guard
+from rigc.errors import SpecError, Mark
 
 
 def _overrides(values: tuple[str, ...]) -> dict[str, float]:
@@ -100,6 +68,14 @@ def _load(spec: str, anim: str | None = None, cached: bool = False):
     for note in layer.notes:
         click.echo(f"note: {note}", err=True)
     return program
+
+
+def _fast_option() -> bool | None:
+    """RIGC_FAST, the documented override of the compiled skinning kernels: 1 (or any
+    value but 0/false/no/off) uses them, 0 never, unset lets rigc decide by size. Read
+    here, once per command, and passed to the evaluation: nothing below the CLI reads it."""
+    value = os.environ.get("RIGC_FAST", "").strip().lower()
+    return None if value == "" else value not in ("0", "false", "no", "off")
 
 
 def _refuse_clobbering(spec: str, program, outputs, anim: str | None = None,
@@ -202,7 +178,7 @@ def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
     _refuse_clobbering(spec, program, [("-o", t) for t in targets] + [("--joints", joints_out)],
                        anim)
     program.check_frames([frame], Mark("--frame"))
-    result = program.evaluate([frame], overrides)
+    result = program.evaluate([frame], overrides, fast=_fast_option())
     _warn_reach(program, [frame], overrides)
     if out.suffix == ".npz":
         arrays = {n: np.asarray(p, dtype=np.float32) for n, p in result.meshes.items()}
@@ -282,7 +258,7 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
         executor = farm.DaskExecutor(spec, scheduler=scheduler, local_workers=dask_local)
     _warn_reach(program, frames, _overrides(sets))
     done = run_bake(program, frames, out, _overrides(sets), chunk=chunk, executor=executor,
-                    part_of=part_of is not None)
+                    part_of=part_of is not None, fast=_fast_option())
     if part_of:
         click.echo(f"wrote part {frames[0]:g}:{frames[-1]:g} of {out}")
     else:

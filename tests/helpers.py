@@ -28,6 +28,13 @@ def rigc(*args, cwd=None, check=False) -> subprocess.CompletedProcess:
     return proc
 
 
+def forget_simulations(program) -> None:
+    """Drop what the program's simulation ops hold in memory (their runtime state), so the
+    next evaluation reads the disk cache or simulates again."""
+    for op in program.ops:
+        op.prepare()
+
+
 def rigc_within(seconds: float, *args, cwd=None, preexec_fn=None) -> subprocess.CompletedProcess:
     """`rigc` in a subprocess that must finish within `seconds` (a hang fails the test
     instead of stalling the suite); `preexec_fn` e.g. caps the child's memory."""

@@ -131,10 +131,16 @@ def test_the_rig_survives_save_and_load(tmp_path):
 
 
 def test_the_kind_table_names_every_op_class_and_files_name_no_module(tmp_path):
-    import rigc.nodes.all  # noqa: F401  (registers every op class)
-    from rigc.evaluate.ops import OP_TYPES
+    import importlib
+    import pkgutil
 
-    rigc_ops = {k: c.__module__ for k, c in OP_TYPES.items() if c.__module__.startswith("rigc.")}
+    import rigc.ops
+    from rigc.evaluate.ops import op_classes
+
+    for info in pkgutil.iter_modules(rigc.ops.__path__):  # every op class rigc has
+        importlib.import_module(f"rigc.ops.{info.name}")
+    rigc_ops = {k: c.__module__ for k, c in op_classes().items()
+                if c.__module__.startswith("rigc.")}
     assert rigc_ops == OP_MODULES  # (other tests register op classes of their own)
     load(ARM).save(tmp_path / "arm.rigc")
     with np.load(tmp_path / "arm.rigc") as npz:
@@ -172,7 +178,7 @@ def test_print_shows_fused_transform_batches(tmp_path):
 
     program = load(ROOT / "specs" / "creature.yaml")
     text = program_text(program)
-    batches = [op for op in program.ops if op.KIND == "transformBatch"]
+    batches = [op for op in program.ops if op.OPCODE == "transformBatch"]
     assert batches and text.count(" transformBatch[") == len(batches)
     line = next(x for x in text.splitlines() if " transformBatch[" in x)
     assert f"rotate_orders=list[{len(batches[0].outputs)}]" in line

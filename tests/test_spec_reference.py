@@ -12,7 +12,8 @@ import re
 import pytest
 
 from rigc.editor.reference import spec_reference_markdown
-from rigc.spec.schema import Header, spec_model
+from rigc.compile.spec_model import spec_model
+from rigc.spec.schema import Header
 
 
 @pytest.fixture(scope="module")

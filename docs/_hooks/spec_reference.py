@@ -11,7 +11,8 @@ def on_page_markdown(markdown, page, config, files):
     if MARKER not in markdown:
         return markdown
     from rigc.editor.reference import spec_reference_markdown
-    from rigc.spec.schema import Header, spec_model
+    from rigc.compile.spec_model import spec_model
+    from rigc.spec.schema import Header
 
     model, kinds, _ = spec_model()
     return markdown.replace(MARKER, spec_reference_markdown(model, tuple(Header.model_fields),

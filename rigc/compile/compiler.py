@@ -12,14 +12,16 @@ from rigc.compile.hierarchy import emit_transform_ops, resolve_hierarchy
 from rigc.compile.fuse import fuse
 from rigc.compile.rig_description import describe
 from rigc.compile.schedule import schedule
-from rigc.compile.sources import AttributeSourcesOp
-from rigc.errors import SpecError
-from rigc.evaluate.program import AttributeInfo, MeshOutput, Program, spec_hash_of
+from rigc.compile.spec_model import spec_model, validate
+from rigc.errors import Mark, SpecError
+from rigc.evaluate.program import (PROGRAM_SUFFIX, AttributeInfo, MeshOutput, Program,
+                                   spec_hash_of)
 from rigc.kernels.curve import curve_to_arrays
 from rigc.nodes.joint_orient import place_and_orient
+from rigc.ops.sources import AttributeSourcesOp
 from rigc.spec.components import expand_document
 from rigc.spec.loader import collector_paused, load_yaml_file
-from rigc.spec.schema import parse_frame_range, validate
+from rigc.spec.schema import parse_frame_range
 
 
 def compile_file(path: str | Path, extra_animation=None) -> Program:
@@ -36,11 +38,35 @@ def compile_file(path: str | Path, extra_animation=None) -> Program:
         return _compile(Path(path), extra_animation)
 
 
+def program_from_path(path: str | Path) -> Program:
+    """A compiled program (.rigc: loaded) or a spec (.yaml/.yml: compiled) by its path:
+    what rigc.api.load does without its animation layers and caches, for the layers
+    below the API (a farm worker loading the job's rig)."""
+    path = Path(path)
+    if path.suffix == PROGRAM_SUFFIX:
+        _check_program_file(path)
+        return Program.load(path)  # imports only the op modules its records name
+    if path.suffix not in (".yaml", ".yml"):
+        raise SpecError(f"'{path}' is neither a spec (.yaml) nor a compiled program (.rigc)",
+                        Mark(str(path)))
+    return compile_file(path)
+
+
+def _check_program_file(path: Path) -> None:
+    """A compiled program must be a regular file: np.load would block on a FIFO."""
+    from rigc.regular_files import check_regular
+
+    try:
+        check_regular(path)
+    except FileNotFoundError:
+        return  # Program.load words it
+    except OSError as exc:
+        raise SpecError(f"cannot read '{path}': {exc.strerror or exc}", Mark(str(path))) from None
+
+
 def _compile(path: Path, extra_animation=None) -> Program:
     doc = expand_document(load_yaml_file(path), path)
     spec = validate(doc)
-    from rigc.spec.schema import spec_model
-
     _, kinds, sections = spec_model()
     b = Builder(spec, doc, path.parent)
     b.files.append(path.resolve())

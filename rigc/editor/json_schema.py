@@ -89,7 +89,7 @@ def source_schemas(spec_model) -> tuple[dict, dict]:
     """(spec schema, part-file schema) for the assembled Spec model.
 
     `spec_model`: the pydantic model rigc validates an expanded spec with
-    (rigc.spec.schema.spec_model()[0]). Both results are plain JSON data.
+    (rigc.compile.spec_model.spec_model()[0]). Both results are plain JSON data.
     """
     from rigc.spec import components as comp
     from rigc.spec.mirror import PLANES

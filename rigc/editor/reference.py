@@ -6,7 +6,7 @@ added. The docs build (docs/_hooks/spec_reference.py, an MkDocs hook) calls
 `<!-- rigc:spec-reference -->`, so every key, type, default and limit shown
 is the one pydantic enforces.
 
-Input: the assembled Spec model (rigc.spec.schema.spec_model()). Output:
+Input: the assembled Spec model (rigc.compile.spec_model.spec_model()). Output:
 Markdown: the header, then one section per top-level key (a table per kind
 for discriminated sections), then every nested object once, linked by
 anchor.

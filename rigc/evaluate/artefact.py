@@ -98,7 +98,7 @@ def check_program(program) -> str | None:
     written: set[str] = set()
     for i, op in enumerate(program.ops):
         if not all(isinstance(s, str) for s in (*op.inputs, *op.outputs)):
-            return f"op {i} ({op.KIND}) has a slot that is not a name"
+            return f"op {i} ({op.OPCODE}) has a slot that is not a name"
         trouble = op.problems()
         if trouble:
             return f"op {i} ({op.label}): {trouble[0]}"

@@ -15,17 +15,18 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-OP_TYPES: dict[str, type["Op"]] = {}
-
-
 @dataclass
 class EvalContext:
-    """Per-evaluation inputs: the frame batch and user overrides."""
+    """Per-evaluation inputs: the frame batch, user overrides and evaluation options."""
 
     frames: np.ndarray  # (F,) float64
     fps: float
     overrides: dict[str, float] = field(default_factory=dict)  # base slot -> value
     program: Any = None  # the Program being evaluated (simulation ops evaluate upstream)
+    # the compiled skinning/blend-shape kernels (rigc.kernels.skin_fast): None decides per
+    # call by its size, True uses them (numba is installed: skin_fast.evaluation_choice),
+    # False never
+    fast: bool | None = None
 
     @property
     def time(self) -> np.ndarray:
@@ -34,25 +35,40 @@ class EvalContext:
 
 @dataclass
 class Op:
-    """One instruction. Subclasses set KIND and implement run()."""
+    """One instruction. Subclasses set OPCODE and implement run()."""
 
-    KIND: ClassVar[str] = ""
+    OPCODE: ClassVar[str] = ""
     label: str  # what the user wrote, for messages ("skinCluster arm_skin_skinCluster")
     inputs: tuple[str, ...]
     outputs: tuple[str, ...]
     origin: tuple[str, int, int]  # spec file, line, col the op came from
 
-    def __init_subclass__(cls, **kw):
-        super().__init_subclass__(**kw)
-        if cls.KIND:
-            OP_TYPES[cls.KIND] = cls
+    # Runtime state: what run() needs beyond the saved fields, built from them once (a
+    # curve bank, a skinner's tables, a compiled statement) and never saved. Unannotated,
+    # so not a dataclass field: records and equality ignore it. None until prepare().
+    runtime = None
 
     def run(self, env: dict[str, np.ndarray], ctx: EvalContext) -> None:
         raise NotImplementedError
 
+    def build_runtime(self) -> Any:
+        """The op's runtime state from its saved fields; None if it needs none."""
+        return None
+
+    def prepare(self) -> None:
+        """Build the runtime state (Program.prepare calls it before ops run; call it again
+        after changing saved fields, e.g. a corrective's finalize replacing shapes)."""
+        self.runtime = self.build_runtime()
+
+    def state(self) -> Any:
+        """The runtime state, for run(): prepared now if nobody has (an op run by itself)."""
+        if self.runtime is None:
+            self.prepare()
+        return self.runtime
+
     # -- serialisation: arrays go to the npz, everything else to JSON --------
     def to_record(self, prefix: str, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
-        rec: dict[str, Any] = {"kind": self.KIND}
+        rec: dict[str, Any] = {"kind": self.OPCODE}
         for f in dataclasses.fields(self):
             rec[f.name] = _encode(getattr(self, f.name), f"{prefix}.{f.name}", arrays)
         return rec
@@ -71,20 +87,41 @@ class Op:
         return "morphTargets" if hasattr(self, "morph_targets") else "baked"
 
     @staticmethod
-    def from_record(rec: dict[str, Any], arrays) -> "Op":
-        """Raises KeyError for a kind missing from rigc.evaluate.op_kinds.OP_MODULES."""
+    def from_record(rec: dict[str, Any], arrays,
+                    classes: dict[str, type["Op"]] | None = None) -> "Op":
+        """The op a record describes. `classes` (OPCODE -> class, from op_classes()) is a
+        loader's memo over many records; a kind not in it has its module imported from the
+        static table rigc.evaluate.op_kinds.OP_MODULES (never a module path from the file).
+        Raises KeyError for a kind missing from that table."""
+        classes = {} if classes is None else classes
         kind = rec["kind"]
-        if kind not in OP_TYPES:
+        if kind not in classes:
+            classes.update(op_classes())
+        if kind not in classes:
             import importlib
 
             from rigc.evaluate.op_kinds import OP_MODULES
 
             importlib.import_module(OP_MODULES[kind])  # KeyError: not a kind rigc knows
-        cls = OP_TYPES[kind]
+            classes.update(op_classes())
+        cls = classes[kind]
         kwargs = {f.name: _decode(rec[f.name], arrays) for f in dataclasses.fields(cls)}
         for name in ("inputs", "outputs", "origin"):
             kwargs[name] = tuple(kwargs[name])
         return cls(**kwargs)
+
+
+def op_classes() -> dict[str, type[Op]]:
+    """OPCODE -> class of every Op subclass imported so far (Python's own record of
+    subclasses: no registry of our own to fill at import time)."""
+    found: dict[str, type[Op]] = {}
+    stack = list(Op.__subclasses__())
+    while stack:
+        cls = stack.pop()
+        if cls.OPCODE:
+            found[cls.OPCODE] = cls
+        stack += cls.__subclasses__()
+    return found
 
 
 # exactly these types (not np.float64, a float subclass) are saved as they are

@@ -23,12 +23,15 @@ import numpy as np
 from rigc import __version__
 from rigc.bounds import MAX_FRAMES
 from rigc.errors import EvalError, Mark, SpecError
-from rigc.evaluate.ops import EvalContext, Op
+from rigc.evaluate.ops import EvalContext, Op, op_classes
 from rigc.evaluate.rig import Rig
+from rigc.kernels.skin_fast import evaluation_choice
+from rigc.slots import mesh_stage
 
 FORMAT_VERSION = 2
 SMALL_MESH = 2000  # vertices: meshes up to this size are evaluated with the rig part
 MAGIC = "rigc-program"
+PROGRAM_SUFFIX = ".rigc"  # a compiled program's file name suffix
 FLOAT32_MAX = float(np.finfo(np.float32).max)  # outputs are stored as float32: beyond is inf
 
 
@@ -77,6 +80,8 @@ class Program:
     summary: dict = field(default_factory=dict)
     sources: list = field(default_factory=list)  # every file the compile read (spec_hash_of)
     rig: Rig | None = None  # the skeleton and deformer stacks (always set by the compiler)
+    # runtime, not saved: stages()' last split, (small, (rig ops, mesh ops, wanted slots))
+    stage_split: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     # -- evaluation ------------------------------------------------------
     def resolve_override(self, address: str) -> str:
@@ -140,13 +145,14 @@ class Program:
                             f"{MAX_FRAMES} frames", mark)
 
     def evaluate(self, frames, overrides: dict[str, float] | None = None,
-                 meshes: bool = True, matrices: bool = True) -> Result:
+                 meshes: bool = True, matrices: bool = True, fast: bool | None = None) -> Result:
         """Evaluate a batch of frames in one pass over the ops (`matrices=False`: a bake
-        wants only the meshes, so the world matrices are neither gathered nor checked)."""
+        wants only the meshes, so the world matrices are neither gathered nor checked).
+        `fast`: the compiled skinning kernels (EvalContext.fast; None: by each call's size)."""
         frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
         self.check_frames(frames, Mark("frames"))
         slots = self.resolve_overrides(overrides)
-        env = self._run(self.ops, frames, slots)
+        env = self._run(self.ops, frames, slots, fast=fast)
         count = len(frames)
         out_meshes = {}
         if meshes:
@@ -160,7 +166,8 @@ class Program:
             check_finite(mat, f"world matrix of '{name}'", frames)
         return Result(frames=frames, meshes=out_meshes, matrices=worlds)
 
-    def evaluate_slots(self, frames: np.ndarray, slots, overrides: dict[str, float]) -> dict:
+    def evaluate_slots(self, frames: np.ndarray, slots, overrides: dict[str, float],
+                       fast: bool | None = None) -> dict:
         """Evaluate only what `slots` depend on (overrides already resolved to base slots).
 
         Simulation ops use this to get their inputs on their own frame grid.
@@ -178,17 +185,19 @@ class Program:
             needed.add(i)
             stack += [producer[s] for s in self.ops[i].inputs]
         return self._run([op for i, op in enumerate(self.ops) if i in needed],
-                         np.asarray(frames, dtype=np.float64), overrides)
+                         np.asarray(frames, dtype=np.float64), overrides, fast=fast)
 
     def evaluate_chunks(self, frames, overrides: dict[str, float] | None = None,
-                        mesh_chunk: int | None = None, small: int | None = None):
+                        mesh_chunk: int | None = None, small: int | None = None,
+                        fast: bool | None = None):
         """Yield (start, stop, meshes) over `frames`, for bakes of many frames.
 
         The rig part (curves, transforms, expressions, constraints, IK: small
         arrays) is evaluated for all of `frames` in one pass, so its per-op cost
         is paid once per batch; the mesh part (every op that reads or writes mesh
         points, and all that depends on them) runs in sub-chunks of `mesh_chunk`
-        frames, so mesh-sized arrays stay small. Same values as evaluate().
+        frames, so mesh-sized arrays stay small. Same values as evaluate() (`fast`
+        as there).
         """
         frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
         self.check_frames(frames, Mark("frames"))
@@ -196,12 +205,12 @@ class Program:
         rig, mesh, wanted = self.stages(small)
         count = len(frames)
         step = max(1, mesh_chunk or count)
-        shared = self._run(rig, frames, slots)
+        shared = self._run(rig, frames, slots, fast=fast)
         for a in range(0, count, step):
             b = min(count, a + step)
             env = {k: shared[k][a:b] if len(shared[k]) == count else shared[k]
                    for k in wanted if k in shared}  # slices: views, not copies
-            env = self._run(mesh, frames[a:b], slots, env)
+            env = self._run(mesh, frames[a:b], slots, env, fast)
             out = {}
             for m in self.meshes:
                 pts = np.broadcast_to(env[m.slot], (b - a, m.vertex_count, 3))
@@ -217,12 +226,12 @@ class Program:
         wrote; small meshes (muscles, proxies) stay in the rig part, whose batch
         is long."""
         small = SMALL_MESH if small is None else small
-        if getattr(self, "_stages", (None,))[0] != small:
+        if self.stage_split is None or self.stage_split[0] != small:
             sizes = {m.name: m.vertex_count for m in self.meshes}
 
             def big(slot: str) -> bool:
-                name, sep, _ = slot.partition(".points@")
-                return bool(sep) and sizes.get(name, small + 1) > small
+                staged = mesh_stage(slot)
+                return staged is not None and sizes.get(staged[0], small + 1) > small
 
             rig, mesh, heavy = [], [], set()
             for op in self.ops:
@@ -234,12 +243,21 @@ class Program:
                     rig.append(op)
             wanted = ({s for op in mesh for s in op.inputs} | {m.slot for m in self.meshes}) \
                 - heavy
-            self._stages = (small, (rig, mesh, wanted))
-        return self._stages[1]
+            self.stage_split = (small, (rig, mesh, wanted))
+        return self.stage_split[1]
+
+    def prepare(self, ops=None) -> None:
+        """Build the runtime state of `ops` (default: all) that have none yet (Op.prepare):
+        the explicit step between the saved records and evaluation."""
+        for op in self.ops if ops is None else ops:
+            if op.runtime is None:
+                op.prepare()
 
     def _run(self, ops, frames: np.ndarray, overrides: dict[str, float],
-             env: dict[str, np.ndarray] | None = None) -> dict:
-        ctx = EvalContext(frames=frames, fps=self.fps, overrides=overrides, program=self)
+             env: dict[str, np.ndarray] | None = None, fast: bool | None = None) -> dict:
+        self.prepare(ops)
+        ctx = EvalContext(frames=frames, fps=self.fps, overrides=overrides, program=self,
+                          fast=evaluation_choice(fast))
         env = {} if env is None else env
         with np.errstate(all="ignore"):
             for op in ops:
@@ -307,7 +325,8 @@ class Program:
                             f"{FORMAT_VERSION}: recompile it from its spec with 'rigc build'",
                             where)
         try:
-            ops = [Op.from_record(r, arrays) for r in record["ops"]]
+            classes = op_classes()
+            ops = [Op.from_record(r, arrays, classes) for r in record["ops"]]
             meshes = [MeshOutput(name=m["name"], slot=m["slot"], faces=arrays[f"mesh{i}.faces"],
                                  uvs=arrays.get(f"mesh{i}.uvs") if m["uvs"] else None,
                                  vertex_count=m["vertex_count"])

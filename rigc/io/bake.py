@@ -53,6 +53,7 @@ from rigc.evaluate.program import Program
 from rigc.io.atomic import atomic_save_npz, atomic_write_text, commit_file
 from rigc.io.bake_lock import BakeLock
 from rigc.io.npz_stream import Member, NpzStream
+from rigc.slots import is_world, mesh_stage
 
 CHUNK_BYTES = 64 * 1024 * 1024  # float64 evaluation buffer per mesh sub-chunk
 RIG_BYTES = 256 * 1024 * 1024  # the rig part's slots per pass
@@ -73,11 +74,17 @@ def rig_chunk_size(program: Program) -> int:
     mesh 24 a vertex), up to MAX_RIG_FRAMES, and never fewer than a mesh sub-chunk."""
     rig, _, _ = program.stages()
     sizes = {m.name: m.vertex_count for m in program.meshes}
-    per_frame = sum(128 if s.endswith("worldMatrix") else
-                    24 * sizes.get(s.partition(".points@")[0], 0) if ".points@" in s else 8
-                    for op in rig for s in op.outputs)
+    per_frame = sum(_bytes_per_frame(s, sizes) for op in rig for s in op.outputs)
     frames = min(MAX_RIG_FRAMES, RIG_BYTES // max(1, per_frame))
     return int(max(chunk_size(program), frames))
+
+
+def _bytes_per_frame(key: str, sizes: dict[str, int]) -> int:
+    """A rig slot's bytes per frame: a world matrix 128, a mesh's points 24 a vertex, else 8."""
+    staged = mesh_stage(key)
+    if staged is not None:
+        return 24 * sizes.get(staged[0], 0)
+    return 128 if is_world(key) else 8
 
 
 def parts_folder(out: Path) -> Path:
@@ -177,18 +184,20 @@ def _read_part(path: Path, names: list[str]) -> dict[str, np.ndarray] | None:
         return None
 
 
-def _evaluate(program: Program, frames: np.ndarray, overrides: dict[str, float] | None):
+def _evaluate(program: Program, frames: np.ndarray, overrides: dict[str, float] | None,
+              fast: bool | None):
     """Yield (start, stop, float32 meshes) of `frames`, in mesh sub-chunks."""
-    for a, b, meshes in program.evaluate_chunks(frames, overrides, chunk_size(program)):
+    for a, b, meshes in program.evaluate_chunks(frames, overrides, chunk_size(program),
+                                                fast=fast):
         yield a, b, {name: np.asarray(p, dtype=np.float32) for name, p in meshes.items()}
 
 
 def write_part(program: Program, frames: np.ndarray, folder: Path,
-               overrides: dict[str, float] | None) -> Path:
+               overrides: dict[str, float] | None, fast: bool | None = None) -> Path:
     """Evaluate one chunk and write it atomically as a part file (a farm job's output),
-    stamped with its bake_key."""
+    stamped with its bake_key; `fast`: the compiled kernels option (Program.evaluate)."""
     key = bake_key(program, overrides)
-    pieces = [m for _, _, m in _evaluate(program, frames, overrides)]
+    pieces = [m for _, _, m in _evaluate(program, frames, overrides, fast)]
     arrays = {name: np.concatenate([p[name] for p in pieces]) for name in pieces[0]}
     arrays["frames"] = np.asarray(frames, dtype=np.float64)
     meta = {"rigc": __version__, "spec_hash": program.spec_hash, "key": key}
@@ -247,19 +256,22 @@ def _stream_intact(path: Path, members: list[Member], state: dict) -> bool:
 def bake(program: Program, frames: np.ndarray, out: str | Path,
          overrides: dict[str, float] | None = None, progress: bool | None = None,
          chunk: int | None = None, executor=None, part_of: bool = False,
-         durable: bool = True) -> BakePlan:
+         durable: bool = True, fast: bool | None = None) -> BakePlan:
     """Bake `frames` to `out` (or, with part_of, write only this job's part).
 
     `durable=False` skips the final fsync (benchmarks: it measures the disk, ~330 MB/s
-    here, not rigc); the rename is atomic either way."""
+    here, not rigc); the rename is atomic either way. `fast`: the compiled skinning
+    kernels (True/False: the caller's choice, e.g. RIGC_FAST; None: long bakes use them,
+    see fast_kernels_for); the executor's workers get the same choice."""
     out = Path(out)
     frames = np.asarray(frames, dtype=np.float64)
     folder = parts_folder(out)
     key = bake_key(program, overrides)  # an unknown --set fails here, before any file
+    kernels = fast_kernels_for(program, len(frames), fast)
     if part_of:
         with _naming(out, folder):
             try:
-                write_part(program, frames, folder, overrides)
+                write_part(program, frames, folder, overrides, kernels)
             except BaseException:  # other jobs' parts stay; an empty folder need not
                 with suppress(OSError):
                     folder.rmdir()
@@ -268,7 +280,8 @@ def bake(program: Program, frames: np.ndarray, out: str | Path,
     with _naming(out, folder), BakeLock(folder, out):
         try:
             the_plan = _bake_locked(program, frames, out, folder, key, overrides, progress,
-                                    chunk or rig_chunk_size(program), executor, durable)
+                                    chunk or rig_chunk_size(program), executor, durable,
+                                    kernels)
         except KeyboardInterrupt:  # Ctrl-C: keep the folder, to resume
             raise
         except BaseException:  # a failed bake leaves nothing behind
@@ -290,26 +303,25 @@ def _remove(folder: Path) -> None:
 
 
 def _bake_locked(program: Program, frames: np.ndarray, out: Path, folder: Path, key: str,
-                 overrides, progress, chunk: int, executor, durable: bool) -> BakePlan:
-    """Plan, evaluate (or collect parts), fill the output and rename it into place."""
-    from rigc.kernels import skin_fast
-
-    kernels = _kernel_choice(program, len(frames))
+                 overrides, progress, chunk: int, executor, durable: bool,
+                 kernels: bool | None) -> BakePlan:
+    """Plan, evaluate (or collect parts), fill the output and rename it into place;
+    `kernels`: the bake's compiled-kernel option (fast_kernels_for)."""
     members = _members(program, frames)
     the_plan = plan(frames, folder, chunk, members, key, kernels)
     show = sys.stderr.isatty() if progress is None else progress
-    with skin_fast.preferring(kernels), _progress(show, len(frames), program.name) as advance:
+    with _progress(show, len(frames), program.name) as advance:
         advance(the_plan.resumed)
         if executor is not None and the_plan.todo:
             chunks = [frames[a:b] for a, b in the_plan.todo]
-            for path, count in executor(program, chunks, folder, overrides):
+            for path, count in executor(program, chunks, folder, overrides, kernels):
                 meta = read_part_meta(Path(path))
                 a = int(np.flatnonzero(frames == meta["frames"][0])[0])
                 the_plan.done.append((a, a + count, Path(path)))
                 advance(count)
             the_plan.todo = []
         _fill(program, the_plan, folder, members, overrides, advance, durable,
-              lambda *done: _write_journal(folder, key, kernels, *done))
+              lambda *done: _write_journal(folder, key, kernels, *done), kernels)
     commit_file(folder / STREAM, out, durable)
     return the_plan
 
@@ -330,9 +342,11 @@ def _naming(out: Path, folder: Path):
 
 
 def _fill(program: Program, the_plan: BakePlan, folder: Path, members: list[Member],
-          overrides: dict[str, float] | None, advance, durable: bool, journal) -> None:
+          overrides: dict[str, float] | None, advance, durable: bool, journal,
+          fast: bool | None) -> None:
     """Write every span after the streamed prefix into the output, in frame order;
-    `journal(frames, members, streamed, state, parts)` records the progress.
+    `journal(frames, members, streamed, state, parts)` records the progress; `fast`: the
+    bake's kernel option.
 
     A writer thread does the writes, CRCs and journal (zlib and pwrite release
     the GIL) while this thread evaluates the next chunk; at most one chunk
@@ -351,7 +365,7 @@ def _fill(program: Program, the_plan: BakePlan, folder: Path, members: list[Memb
                 if arrays is not None:
                     writer.put(arrays, b)
                     continue
-                for start, stop, arrays in _evaluate(program, frames[a:b], overrides):
+                for start, stop, arrays in _evaluate(program, frames[a:b], overrides, fast):
                     writer.put(arrays, a + stop)
                     if part is None:
                         advance(stop - start)
@@ -440,16 +454,15 @@ class _Writer:
             self._raise()
 
 
-def _kernel_choice(program: Program, frames: int) -> bool | None:
-    """Long bakes amortise numba's start-up (~1 s): during the bake, use the compiled
-    skinning kernels (rigc.kernels.skin_fast) unless the user chose with RIGC_FAST
-    (skin_fast.DEFAULT; None lets each call choose by its size). The bake sets it with
-    skin_fast.preferring; afterwards the process's setting is what it was."""
-    from rigc.kernels import skin_fast
-
+def fast_kernels_for(program: Program, frames: int, fast: bool | None) -> bool | None:
+    """The bake's kernel option: the caller's choice if it made one (RIGC_FAST through the
+    CLI), else True for long bakes, which amortise numba's start-up (~1 s) - from 25 M
+    vertex-frames - and None (each call by its size) for short ones. It is also part of
+    the journal: a bake resumes only output made with the same kernels."""
+    if fast is not None:
+        return fast
     work = frames * sum(m.vertex_count for m in program.meshes)
-    long_bake = skin_fast.DEFAULT is None and work >= 25_000_000
-    return True if long_bake else skin_fast.DEFAULT
+    return True if work >= 25_000_000 else None
 
 
 class _progress:

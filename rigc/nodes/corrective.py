@@ -59,12 +59,13 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
+from rigc import slots
 from rigc.compile.builder import Builder
 from rigc.errors import SpecError
 from rigc.evaluate.ops import EvalContext
 from rigc.nodes.blend_shape import (DeltasFile, SparseDelta, check_bind_space, declare_weights,
                                     inline_deltas, npz_deltas, pack, read_shape_file)
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.ops.blend_shape import BlendShapeOp
 from rigc.spec.base import AttrAddress, Identifier, StrictModel
 
@@ -163,14 +164,15 @@ def _skin_after(program, mesh: str, stage: int, label: str, mark):
     writers = {}
     for op in program.ops:
         for slot in op.outputs:
-            if slot.startswith(f"{mesh}.points@"):
-                writers[int(slot.rsplit("@", 1)[1])] = op
+            staged = slots.mesh_stage(slot)
+            if staged is not None and staged[0] == mesh:
+                writers[staged[1]] = op
     k = stage + 1
     while k in writers:
         op = writers[k]
-        if op.KIND == "skinCluster":
+        if op.OPCODE == "skinCluster":
             return op
-        if op.KIND != "blendShape":
+        if op.OPCODE != "blendShape":
             raise SpecError(f"{label} is inverted through the skin cluster after it, but "
                             f"{op.label} sits between them", mark)
         k += 1
@@ -190,7 +192,7 @@ def evaluate_poses(program, b: Builder, poses: list[dict[str, float]],
     for i, pose in enumerate(poses):
         for slot, value in pose.items():
             if slot not in fixed:
-                fixed[slot] = np.full(count, b.attr_def(slot.split("@")[0]).default)
+                fixed[slot] = np.full(count, b.attr_def(slots.unstaged(slot)).default)
             fixed[slot][i] = value
     ctx = EvalContext(frames=np.full(count, program.frame_range[0]), fps=program.fps,
                       program=program)
@@ -298,5 +300,5 @@ def _check_weights(weights: np.ndarray, item: CorrectiveSpec, b: Builder) -> Non
                         b.mark(item, "targets"))
 
 
-KINDS = [Kind(section="deformers", model=CorrectiveSpec, type="corrective", declare=declare,
+KINDS = [NodeKind(section="deformers", model=CorrectiveSpec, type="corrective", declare=declare,
               lower=lower, finalize=finalize)]

@@ -41,11 +41,12 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
+from rigc import slots
 from rigc.compile.builder import AttrDef, Builder, MeshRecord, NodeInfo
 from rigc.compile.hierarchy import CHANNELS, transform_attrs
 from rigc.errors import SpecError
 from rigc.kernels import loft
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.nodes.transforms import RotateOrder
 from rigc.ops.muscle import MuscleOp, evaluate_muscle
 from rigc.spec.base import Identifier, StrictModel, Vec3
@@ -176,10 +177,10 @@ def lower(item: MuscleSpec, b: Builder) -> None:
     op: MuscleOp = b.state["muscles"][item.name]
     names = _section_names(item)
     op.inputs = tuple([b.world(n) for n in names]
-                      + [f"{n}.{c}" for n in names for c in CHANNELS["scale"]])
-    op.outputs = (f"{_mesh_name(item)}.points@0", b.world(item.name),
+                      + [slots.attribute(n, c) for n in names for c in CHANNELS["scale"]])
+    op.outputs = (slots.points(_mesh_name(item), 0), b.world(item.name),
                   *[f"{item.name}.{a}" for a in OUTPUTS])
     b.emit(op)
 
 
-KINDS = [Kind(section="muscles", model=MuscleSpec, declare=declare, drive=drive, lower=lower)]
+KINDS = [NodeKind(section="muscles", model=MuscleSpec, declare=declare, drive=drive, lower=lower)]

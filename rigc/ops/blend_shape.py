@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -20,7 +21,7 @@ class BlendShapeOp(Op):
     shape's weight, `target_ptr` which shapes belong to which target.
     """
 
-    KIND = "blendShape"
+    OPCODE = "blendShape"
     index: np.ndarray = None  # (nnz,) int64 vertex numbers
     delta: np.ndarray = None  # (nnz, 3)
     ptr: np.ndarray = None  # (S+1,)
@@ -32,8 +33,10 @@ class BlendShapeOp(Op):
     def set_shapes(self, index, delta, ptr) -> None:
         """Replace the shapes' deltas (a corrective's finalize phase)."""
         self.index, self.delta, self.ptr = index, delta, ptr
-        self.__dict__.pop("_matrix", None)
-        self.__dict__.pop("_blender", None)
+        self.prepare()
+
+    def build_runtime(self) -> "ShapeTables":
+        return ShapeTables(self)
 
     def problems(self) -> list[str]:
         ptr, target_ptr = np.asarray(self.ptr), np.asarray(self.target_ptr)
@@ -81,13 +84,29 @@ class BlendShapeOp(Op):
         points = env[self.inputs[0]]
         coeffs = self.coefficients(env)
         frames = len(coeffs)
-        if skin_fast.use_fast(self.vertex_count, max(frames, len(points))):
-            if not hasattr(self, "_blender"):  # compiled (bakes): float32 out, one pass
-                from rigc.kernels.blendshape_fast import ShapeBlender
-
-                self._blender = ShapeBlender(self.index, self.delta, self.ptr, self.vertex_count)
-            env[self.outputs[0]] = self._blender.apply(points, coeffs)
+        tables = self.state()
+        if skin_fast.use_fast(self.vertex_count, max(frames, len(points)), ctx.fast):
+            env[self.outputs[0]] = tables.blender.apply(points, coeffs)  # float32, one pass
             return
-        if not hasattr(self, "_matrix"):
-            self._matrix = bs.delta_matrix(self.index, self.delta, self.ptr, self.vertex_count)
-        env[self.outputs[0]] = bs.apply_shapes(points, coeffs, self._matrix)
+        env[self.outputs[0]] = bs.apply_shapes(points, coeffs, tables.matrix)
+
+
+class ShapeTables:
+    """A blend-shape op's runtime state: the reference's sparse delta matrix and the
+    compiled kernel's tables, each built by the first call that takes its path (a pose
+    never builds the compiled one, a long bake never the reference's)."""
+
+    def __init__(self, op: BlendShapeOp):
+        self.op = op
+
+    @cached_property
+    def matrix(self):
+        op = self.op
+        return bs.delta_matrix(op.index, op.delta, op.ptr, op.vertex_count)
+
+    @cached_property
+    def blender(self):
+        from rigc.kernels.blendshape_fast import ShapeBlender
+
+        op = self.op
+        return ShapeBlender(op.index, op.delta, op.ptr, op.vertex_count)

@@ -10,13 +10,15 @@ from rigc.evaluate.ops import Op
 
 @dataclass
 class ExpressionOp(Op):
-    KIND = "expression"
+    OPCODE = "expression"
     statement: dict = None  # rigc.expr.statement_to_record(...)
+
+    def build_runtime(self):
+        from rigc.expr.statement import statement_from_record
+
+        return statement_from_record(self.statement)
 
     def run(self, env, ctx) -> None:
         from rigc.expr import evaluate_statement
-        from rigc.expr.statement import statement_from_record
 
-        if not hasattr(self, "_stmt"):
-            self._stmt = statement_from_record(self.statement)
-        env[self.outputs[0]] = evaluate_statement(self._stmt, env, ctx.frames, ctx.time)
+        env[self.outputs[0]] = evaluate_statement(self.state(), env, ctx.frames, ctx.time)

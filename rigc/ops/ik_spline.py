@@ -13,7 +13,7 @@ from rigc.ops.ik_chain import ChainOp, Reader
 _TINY = 1e-12
 
 
-class Curve:
+class SplineBasis:
     """A clamped B-spline basis on [knots[p], knots[-p-1]], with dense samples
     (the search grid), per-span power-basis coefficients (fast evaluation at
     per-frame parameters) and Gauss-Legendre nodes (arc length). Control
@@ -70,7 +70,7 @@ def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     return np.where(n > _TINY, v / np.where(n > _TINY, n, 1.0), fallback)
 
 
-def place_on_curve(curve: Curve, ctrl: np.ndarray, lengths: np.ndarray,
+def place_on_curve(curve: SplineBasis, ctrl: np.ndarray, lengths: np.ndarray,
                    fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Joint positions (F,N,3) on the curve: joint 0 at its start, joint i+1
     at the first parameter past joint i with |c(u) - p_i| = lengths[:, i]
@@ -132,7 +132,7 @@ def _norm(a: np.ndarray) -> np.ndarray:
     return np.sqrt(_dot(a, a))
 
 
-def stretch_to_curve(curve: Curve, ctrl: np.ndarray, lengths: np.ndarray,
+def stretch_to_curve(curve: SplineBasis, ctrl: np.ndarray, lengths: np.ndarray,
                      fallback: np.ndarray, iterations: int = 12) -> np.ndarray:
     """place_on_curve with every bone scaled by one factor per frame, chosen
     so the end joint lands on the curve's end: secant steps on the factor from
@@ -175,7 +175,7 @@ def _first_beyond(Xc, p, L, k, candidates):
     return idx[rows[:, 0], np.argmax(beyond, axis=1)], beyond.any(axis=1)
 
 
-def _chord_root(curve: Curve, coef, p, L, lo, hi, u, active, iterations: int = 64):
+def _chord_root(curve: SplineBasis, coef, p, L, lo, hi, u, active, iterations: int = 64):
     """u in [lo, hi] with g(u) = |c(u) - p|^2 - L^2 = 0, g(lo) < 0 <= g(hi):
     Newton steps, bisection where a step leaves the bracket; frames stop
     once |g| <= 1e-13 L^2 (or when their bracket collapses)."""
@@ -235,7 +235,7 @@ class SplineIkOp(ChainOp):
     sources: one world matrix per CV node (mode nodes) or per influence
     (mode skin); none for a static curve."""
 
-    KIND = "ikSpline"
+    OPCODE = "ikSpline"
     knots: np.ndarray = None
     degree: int = 3
     samples: int = 64
@@ -244,6 +244,9 @@ class SplineIkOp(ChainOp):
     bind_inverse: np.ndarray = None  # (J,4,4) skin
     weights: np.ndarray = None  # (C,J) skin
 
+    def build_runtime(self) -> "SplineBasis":
+        return SplineBasis(self.knots, self.degree, self.samples)
+
     def run(self, env, ctx) -> None:
         src = Reader(env, self.inputs)
         chain = self.read_chain(src)
@@ -251,8 +254,7 @@ class SplineIkOp(ChainOp):
         blend = src.one()
         stretch = src.one() >= 0.5
         ctrl = self._ctrl(src)
-        if not hasattr(self, "_curve"):
-            self._curve = Curve(self.knots, self.degree, self.samples)
+        curve = self.state()
         fk_len = np.linalg.norm(np.diff(chain.P, axis=1), axis=-1)
         if not np.all(fk_len > 1e-10 * fk_len.max(axis=1, keepdims=True)):
             i = int(np.argmax(np.any(~(fk_len > 1e-10 * fk_len.max(axis=1, keepdims=True)), 0)))
@@ -261,12 +263,12 @@ class SplineIkOp(ChainOp):
                                 stretch.shape)[0]
         lengths = np.broadcast_to(fk_len, (F, fk_len.shape[1]))
         fallback = np.broadcast_to(_unit(chain.P[:, -1] - chain.P[:, -2], np.eye(3)[0]), (F, 3))
-        P_new = place_on_curve(self._curve, ctrl, lengths, fallback)[0]
+        P_new = place_on_curve(curve, ctrl, lengths, fallback)[0]
         stretch = np.broadcast_to(stretch, (F,))
         if stretch.any():
             some = np.flatnonzero(stretch)
             ctrl_f = np.broadcast_to(ctrl, (F,) + ctrl.shape[1:])
-            P_new[some] = stretch_to_curve(self._curve, ctrl_f[some], lengths[some],
+            P_new[some] = stretch_to_curve(curve, ctrl_f[some], lengths[some],
                                            fallback[some])
         Rw_new = spline_rotations(chain.P, chain.Rw, P_new, np.broadcast_to(roll, (F,)),
                                   np.broadcast_to(twist, (F,)))
