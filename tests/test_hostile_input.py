@@ -14,14 +14,24 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from helpers import rigc
 from rigc.compile.compiler import compile_file
 from rigc.errors import RigcError, SpecError
+from rigc.spec import loader as loader_module
 from rigc.spec.loader import MAX_FILE_BYTES, load_yaml_file, load_yaml_text
 
 HEADER = "rigc: 1\nname: bad\n"
 TRIANGLE = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"
+
+
+def _nested(levels: int) -> list:
+    """`levels` empty lists, each inside the next: what `[` * levels + `]` * levels is."""
+    value: list = []
+    for _ in range(levels - 1):
+        value = [value]
+    return value
 
 
 def fails(spec: Path, fragment: str, tmp_path: Path) -> None:
@@ -74,6 +84,61 @@ def test_very_deep_nesting_fails_without_crashing(style, text, tmp_path):
     spec = tmp_path / f"deep_{style}.yaml"
     spec.write_text(HEADER + text)
     fails(spec, "error: nesting deeper than 64 levels", tmp_path)
+
+
+LOADERS = {"libyaml": yaml.CSafeLoader, "pure_python": yaml.SafeLoader}
+
+
+@pytest.fixture(params=sorted(LOADERS))
+def yaml_loader(request, monkeypatch):
+    """Each loader-level test runs with libyaml and with PyYAML's pure-Python parser: which
+    one pip's PyYAML brings must not change what rigc says."""
+    monkeypatch.setattr(loader_module, "_Loader", LOADERS[request.param])
+    return request.param
+
+
+@pytest.mark.parametrize("text,mark", [
+    # (line, column) of the opener at level 65, counted by hand from the text
+    pytest.param("d: " + "[" * 100_000 + "]" * 100_000, (1, 4 + 64), id="flow_sequence"),
+    pytest.param("d: " + "{a: " * 100_000 + "1" + "}" * 100_000, (1, 4 + 4 * 64),
+                 id="flow_mapping"),
+    pytest.param("d: " + "[{a: " * 50_000 + "1" + "}]" * 50_000, (1, 4 + 5 * 32), id="mixed"),
+    pytest.param("d: " + "[ " * 100 + "]" * 100, (1, 4 + 2 * 64), id="spaced"),
+    pytest.param("d:\n" + " [\n" * 100 + " " + "]" * 100, (66, 2), id="one_per_line"),
+    pytest.param('{"d":' * 100 + "1" + "}" * 100, (1, 1 + 5 * 64), id="json"),
+    pytest.param("d: ['" + "]" * 70 + "', \"\\\"" + "]" * 70 + "\", " + "[" * 64,
+                 (1, 5 + 72 + 2 + 74 + 2 + 63), id="after_quoted_closers"),
+    pytest.param("# " + "]" * 70 + "\nd: [ # " + "}" * 70 + "\n" + "[" * 64, (3, 64),
+                 id="after_comment_closers"),
+    pytest.param("e: |\n  " + "]" * 70 + "\nd: [" + "[" * 64, (3, 5 + 63),
+                 id="after_block_scalar"),
+])
+def test_flow_nesting_limit_is_rigcs_own(text, mark, yaml_loader):
+    """rigc counts flow depth on the raw text, before either parser sees it."""
+    with pytest.raises(SpecError) as err:
+        load_yaml_text(text + "\n", "s.yaml")
+    assert err.value.message == "nesting deeper than 64 levels"
+    assert (err.value.mark.line, err.value.mark.col) == mark
+
+
+@pytest.mark.parametrize("text,data", [
+    ("d: '" + "[" * 100 + " it''s'\n", {"d": "[" * 100 + " it's"}),
+    ('d: "' + "{" * 100 + '\\" [["\n', {"d": "{" * 100 + '" [['}),
+    ("d: [it's, '" + "[" * 100 + "']\n", {"d": ["it's", "[" * 100]}),
+    ("d: 1  # " + "[" * 100 + "\n# " + "{" * 100 + "\n", {"d": 1}),
+    ("d: [1,  # " + "[" * 100 + "\n  2]\n", {"d": [1, 2]}),
+    ("d: x#" + "[" * 100 + "\n", {"d": "x#" + "[" * 100}),
+    ("d: x" + "[" * 100 + "\n", {"d": "x" + "[" * 100}),
+    ("d: x, " + "[, " * 100 + "\n", {"d": "x, " + "[, " * 99 + "[,"}),
+    ("d: |\n  " + "[" * 100 + "\n  {{{\ne: 1\n", {"d": "[" * 100 + "\n{{{\n", "e": 1}),
+    ("l:\n  - k: >-\n      " + "{" * 100 + "\n    j: 1\n",
+     {"l": [{"k": "{" * 100, "j": 1}]}),
+    ("d: " + "[" * 64 + "]" * 64 + "\n", {"d": _nested(64)}),
+], ids=["single_quoted", "double_quoted", "quoted_in_flow", "comments", "comment_in_flow",
+        "hash_in_plain", "plain_scalar", "plain_commas", "literal_block", "folded_in_list",
+        "64_levels"])
+def test_brackets_that_are_text_do_not_count(text, data, yaml_loader):
+    assert load_yaml_text(text, "s.yaml").data == data
 
 
 def test_oversized_file_is_refused_before_parsing(tmp_path):

@@ -3,8 +3,11 @@
 libyaml (fast, C) parses the text into events; we build plain Python data
 from them ourselves, in one pass and without recursion (PyYAML's composers
 recurse, the C one on the C stack: a deeply nested document kills the
-process), rejecting anchors/aliases (no alias bombs) and absurd nesting as
-soon as the parser reports them. On the way we reject duplicate keys, tags,
+process), rejecting anchors/aliases (no alias bombs) and absurd block nesting
+as soon as the parser reports them. Flow nesting (`[`, `{`) is counted on the raw
+text before parsing (rigc.spec.flow_depth: libyaml's look-ahead and its own depth
+limit would otherwise answer first, with a message that depends on PyYAML's
+version). On the way we reject duplicate keys, tags,
 control characters in strings, non-finite and absurdly large numbers, and
 remember where every value came from. Nothing is ever constructed from YAML
 tags.
@@ -29,6 +32,7 @@ from typing import Any
 import yaml
 
 from rigc.errors import Mark, SpecError
+from rigc.spec.flow_depth import check_flow_depth
 
 MAX_FILE_BYTES = 16 * 1024 * 1024  # a spec larger than this is certainly a mistake
 MAX_DEPTH = 64
@@ -188,6 +192,8 @@ def load_yaml_text(raw: bytes | str, name: str) -> Document:
         text = raw
     if not text.strip():
         raise SpecError("spec file is empty", Mark(name, 1, 1))
+    check_flow_depth(raw if isinstance(raw, bytes) else text.encode("utf-8", "replace"), name,
+                     MAX_DEPTH)
     doc = Document(file=name, text=text, data=None, value_marks=MarkTable(name),
                    key_marks=MarkTable(name))
     loader = _Loader(text)
