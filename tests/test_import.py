@@ -3,7 +3,10 @@ tests/gltf_reference.py); --anim layers rigc YAML, BVH and glTF clips."""
 
 from __future__ import annotations
 
+import hashlib
+import re
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,9 +18,19 @@ from rigc.api import animation_layer, load
 from rigc.errors import SpecError
 from rigc.io.gltf_import import import_gltf
 
-ASSETS = ROOT.parent / "shared" / "assets" / "gltf"
-pytestmark = pytest.mark.skipif(not ASSETS.exists(), reason="shared/assets/gltf not beside the repo")
+ASSETS = Path(__file__).parent / "data" / "gltf"  # the Khronos samples, with their README
 FPS = 24.0
+
+
+def test_sample_assets_match_their_checksums():
+    """The copies are the published samples, byte for byte (README: licences, SHA-256)."""
+    listed = dict((name, digest) for digest, name in
+                  re.findall(r"^ {4}([0-9a-f]{64})  (\S+)$", (ASSETS / "README.md").read_text(),
+                             re.MULTILINE))
+    assert sorted(listed) == sorted(p.name for p in ASSETS.glob("*.gltf"))
+    assert len(listed) == 4
+    for name, digest in listed.items():
+        assert hashlib.sha256((ASSETS / name).read_bytes()).hexdigest() == digest, name
 
 
 @lru_cache(maxsize=None)
