@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from rigc.kernels.blendshape import apply_shapes, delta_matrix
+from tools import require_module
 
-pytest.importorskip("numba")
+require_module("numba", "compile the fast blendshape kernel")
 from rigc.kernels.blendshape_fast import ShapeBlender  # noqa: E402
 
 

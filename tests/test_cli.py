@@ -1,7 +1,7 @@
 """The real `rigc` entry point on the shipped specs."""
 
 import json
-import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -99,15 +99,18 @@ def test_walk_cycle_repeats_with_offset():
         np.testing.assert_allclose(b - a, np.broadcast_to([0, 0, 140 * k], a.shape), atol=1e-9)
 
 
-def test_console_script_if_installed(tmp_path):
-    exe = shutil.which("rigc")
-    if exe is None:  # the module entry point is exercised by every other test
-        return
+def test_console_script_builds(tmp_path):
+    """`pip install` puts the `rigc` script beside this interpreter's (the test command
+    installs first); every other test runs the module entry point."""
     import subprocess
+    import sysconfig
 
+    exe = Path(sysconfig.get_path("scripts")) / "rigc"
+    assert exe.exists(), f"no console script at {exe}: pip install -e '.[test]' first"
     proc = subprocess.run([exe, "build", "specs/walk_cycle.yaml", "-o", tmp_path], cwd=ROOT,
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "walk_cycle.rigc").stat().st_size > 0
 
 
 @pytest.mark.parametrize("command", [("bake", "-o", "{f}/x.npz"), ("pose", "--frame", "3", "-o",

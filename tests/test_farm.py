@@ -9,9 +9,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from helpers import ROOT, rigc
+from tools import require_module
 
 SPEC = "specs/walk_cycle.yaml"
 
@@ -107,7 +107,7 @@ def test_process_pool_is_identical(tmp_path):
 
 
 def test_dask_local_cluster_survives_a_killed_worker(tmp_path):
-    distributed = pytest.importorskip("distributed")
+    distributed = require_module("distributed", "run a Dask local cluster")
     from rigc.api import load
     from rigc.io import farm
     from rigc.io.bake import bake

@@ -14,6 +14,7 @@ import pytest
 
 from gltf_reference import Gltf
 from helpers import ROOT, rigc, spec
+from tools import require_tool
 from rigc.api import load
 from rigc.io.gltf_export import export_gltf
 from rigc.io.rigview import rig_export
@@ -40,15 +41,8 @@ const v = require(process.argv[2]);
 @pytest.fixture(scope="session")
 def validate(tmp_path_factory):
     """validate(paths) -> [{file, errors, messages}] from the Khronos glTF validator."""
-    node, npm = shutil.which("node"), shutil.which("npm")
-    if node is None or npm is None:
-        pytest.skip("Node.js/npm not installed (the glTF validator runs on Node)")
-    root = subprocess.run([npm, "root", "-g"], capture_output=True, text=True,
-                          timeout=60).stdout.strip()
-    module = Path(root) / "gltf-validator"
-    if not (module / "package.json").exists():
-        pytest.fail(f"the Khronos glTF validator is not installed under {root}: run "
-                    "'npm install -g gltf-validator@2.0.0-dev.3.10' (as .ci/run does)")
+    module = require_tool("gltf-validator", "check rigc's glTF files against the glTF spec")
+    node = shutil.which("node")
     script = tmp_path_factory.mktemp("validator") / "validate.js"
     script.write_text(_VALIDATE_JS)
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from helpers import ROOT
+from tools import needs_tool
 from rigc.api import load
 from rigc.errors import SpecError
 from rigc.io import golden
@@ -16,7 +17,6 @@ from rigc.io.graph import program_dot, write_graph
 from rigc.io.render import camera_axes, contact_sheet
 
 ARM = ROOT / "specs" / "arm_fk.yaml"
-needs_dot = pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz not installed")
 
 
 def _png(path, min_bytes=5000) -> np.ndarray:
@@ -46,7 +46,7 @@ def test_dot_has_every_op_and_edge_coloured_by_kind():
     assert 0 < text.count(" -> ") <= reads
 
 
-@needs_dot
+@needs_tool("dot", "render the op graph as SVG and PNG")
 def test_graph_svg_and_png_through_graphviz(tmp_path):
     program = load(ROOT / "specs" / "walk_cycle.yaml")
     write_graph(program, tmp_path / "g.svg")

@@ -14,8 +14,9 @@ from scipy.spatial.transform import Rotation
 
 from rigc.kernels import skin_dq, skin_fast
 from rigc.kernels.skin_dq_fast import DualQuaternionSkinner, dq_rows, pivot_first
+from tools import require_module
 
-numba = pytest.importorskip("numba")
+numba = require_module("numba", "compile the fast dual-quaternion skinning kernel")
 
 TOL = 1.5e-4
 J = 10

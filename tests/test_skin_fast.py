@@ -15,8 +15,9 @@ from scipy.spatial.transform import Rotation
 
 from rigc.kernels import skin, skin_fast
 from rigc.kernels.skin_fast import LinearSkinner
+from tools import require_module
 
-numba = pytest.importorskip("numba")
+numba = require_module("numba", "compile the fast linear skinning kernel")
 
 TOL = 1e-4
 J = 12

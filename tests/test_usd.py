@@ -10,8 +10,9 @@ from helpers import ROOT, spec
 from rigc.api import load
 from rigc.io.rigview import rig_export
 from rigc.io.usd_export import export_usd
+from tools import require_module
 
-pxr = pytest.importorskip("pxr", reason="usd-core is part of rigc's interchange extra")
+pxr = require_module("pxr", "read back USD exports (usd-core, the interchange extra)")
 from pxr import Usd, UsdGeom, UsdSkel, Vt  # noqa: E402
 
 SPECS = sorted((ROOT / "specs").glob("*.yaml"))
