@@ -20,17 +20,28 @@ rolls differ by Δ is scaled by |(1 - t) + t·e^{iΔ}|, so its area ratio is
 (1 - t)^2 + t^2 + 2t(1 - t)·cos Δ, smallest at t = 1/2: cos²(Δ/2). Every
 rig below has a ring at each segment's midpoint, so the minimum over the
 rings is min over consecutive influences of cos²(Δ/2).
-Run with -s to print the table.
+test_table checks every cell of the table documented in TABLE_DOC against these measures.
 """
+
+import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from helpers import spec
+from helpers import ROOT, spec
 
 LENGTH, RADIUS, SIDES = 24.0, 3.0, 24
 ROLLS = (90.0, 170.0, 300.0)
 FRAMES = 301  # wrist.rotateX 0 -> 300 at 1° per frame
+TABLE_DOC = ROOT / "README.md"  # where the measured table is documented
+TABLE_ROWS = {  # the table's row labels -> the rigs below
+    "plain linear (elbow + wrist)": "linear",
+    "plain dual quaternion": "dq",
+    "three twist joints 0.9/0.5/0.2, twist node": "three",
+    "the course's rig (half-weighted X-only orient constraint + 3 expressions)": "course",
+    "six twist joints, twist node": "six",
+}
 
 
 def _rig(joints: list[tuple[str, float]], chain: list[str], rings: int, extra: str = "",
@@ -117,12 +128,35 @@ def measured(tmp_path_factory):
     return out
 
 
+def table_rows(doc: Path) -> tuple[list[str], dict[str, list[str]]]:
+    """The candy-wrapper table in `doc`: its header cells and, per row label, its cells."""
+    lines = doc.read_text().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("| rig | @90°"))
+    cells = [[c.strip() for c in line.strip().strip("|").split("|")]
+             for line in itertools.takewhile(lambda ln: ln.startswith("|"), lines[start:])]
+    header, rule, *rows = cells
+    assert all(set(c) <= set("-:") for c in rule)
+    return header, {row[0]: row[1:] for row in rows}
+
+
+def rounds_to(value: float, printed: str) -> bool:
+    """Whether `value` shows as `printed` at `printed`'s own number of decimals."""
+    decimals = len(printed.split(".")[1]) if "." in printed else 0
+    return f"{value:.{decimals}f}" == printed
+
+
 def test_table(measured):
-    lines = ["| rig | min area ratio @90° | @170° | @300° | max frame-to-frame jump (cm) |",
-             "|---|---|---|---|---|"]
-    for name, (at, jump, _) in measured.items():
-        lines.append(f"| {name} | " + " | ".join(f"{at[r]:.4f}" for r in ROLLS) + f" | {jump:.3f} |")
-    print("\n" + "\n".join(lines))
+    """Every cell of the documented table is what this module measures, at its precision."""
+    header, rows = table_rows(TABLE_DOC)
+    assert header == ["rig"] + [f"@{r:g}°" for r in ROLLS] + ["max jump (cm)"]
+    assert sorted(rows) == sorted(TABLE_ROWS), "the table's rigs changed: update TABLE_ROWS"
+    for label, cells in rows.items():
+        at, jump, _ = measured[TABLE_ROWS[label]]
+        for roll, printed in zip(ROLLS, cells):
+            assert rounds_to(at[roll], printed), (label, roll, at[roll], printed)
+        number, _, note = cells[-1].partition(" ")
+        assert rounds_to(jump, number), (label, jump, number)
+        assert (note == "(flips at 180°)") == (jump > RADIUS), (label, jump, note)
 
 
 @pytest.mark.parametrize("name", ["linear", "three", "six"])
