@@ -4,9 +4,12 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from helpers import ROOT
 
 
+@pytest.mark.slow  # 35-100 s on 2 cores: its own CI step (python3 -m pytest -q -m slow)
 def test_quick_benchmarks_run(tmp_path):
     out = tmp_path / "bench.json"
     proc = subprocess.run([sys.executable, "-m", "benchmarks", "--quick", "-o", str(out)],
