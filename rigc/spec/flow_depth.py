@@ -41,6 +41,7 @@ _HEADER_TAIL = re.compile(rb"[0-9+\-]*[ \t]*(?:#[^\n]*)?\r?(?:\n|\Z)")
 _SINGLE = re.compile(rb"'[^']*(?:''[^']*)*'")
 _DOUBLE = re.compile(rb'"[^"\\]*(?:\\[\s\S][^"\\]*)*"')
 _HEADER_LEAD = re.compile(rb"(?P<lead>[ \t]*(?:-[ \t]+)*)(?P<key>[^\n]*?[:?][ \t]+)?\Z")
+_CHUNK = 1 << 20  # bytes of text per round of numpy work
 _LOOKBACK = 256  # spaces looked through for what precedes a quote or bracket
 _NEWLINES = b"\r\n"
 _BLOCK_INDICATORS = b":?-"  # followed by a space, they start a block node
@@ -52,60 +53,100 @@ _LEXEMES = b"#'\"|>"  # may start a comment, a quoted or a block scalar
 def check_flow_depth(raw: bytes, name: str, limit: int) -> None:
     """Raise a located SpecError at the first `[`/`{` nested `limit + 1` deep in `raw`.
 
-    `raw` is the spec's UTF-8 text; `name` the file shown in the message.
+    `raw` is the spec's UTF-8 text; `name` the file shown in the message. Work arrays are
+    made per _CHUNK bytes, so memory stays near one byte per byte of text, whatever the text.
     """
     if raw.count(b"[") + raw.count(b"{") <= limit:  # cannot nest deeper: nothing to scan
         return
     codes = np.frombuffer(raw, dtype=np.uint8)
-    kind = np.zeros(256, dtype=np.uint8)  # one table lookup finds both kinds of byte
-    kind[list(b"[{]}")], kind[list(_LEXEMES)] = 1, 2
-    found = np.flatnonzero(kind[codes])
-    found_kind = kind[codes[found]]
-    brackets = found[found_kind == 1]
-    brackets = brackets[~_inside(brackets, _text_spans(raw, found[found_kind == 2]))]
-    steps = _steps(codes, brackets)
-    counted = steps != 0
-    brackets, steps = brackets[counted], steps[counted]
-    if brackets.size <= limit or _upper_bound(steps) <= limit:
+    text = _text_mask(raw, codes)
+    bound = _Bound()
+    for steps, _ in _bracket_steps(codes, text):
+        if bound.exceeds(steps, limit):
+            break
+    else:
         return
-    too_deep = _first_too_deep(steps.tolist(), limit)
-    if too_deep is not None:
-        raise SpecError(f"nesting deeper than {limit} levels",
-                        _mark(raw, int(brackets[too_deep]), name))
+    depth = 0  # past the bound: the exact walk, from the start
+    for steps, brackets in _bracket_steps(codes, text):
+        too_deep, depth = _first_too_deep(steps.tolist(), limit, depth)
+        if too_deep is not None:
+            raise SpecError(f"nesting deeper than {limit} levels",
+                            _mark(raw, int(brackets[too_deep]), name))
 
 
-def _text_spans(raw: bytes, lexemes: np.ndarray) -> np.ndarray:
-    """(S, 2) sorted [start, end) byte ranges of the quoted scalars, comments and block
-    scalars of `raw`, found left to right (a `#` inside quotes is no comment).
+def _chunks(codes: np.ndarray, chars: bytes):
+    """Per _CHUNK bytes of `codes`: the sorted offsets of the bytes that are in `chars`."""
+    for start in range(0, codes.size, _CHUNK):
+        yield start + np.flatnonzero(_one_of(codes[start:start + _CHUNK], chars))
 
-    `lexemes` are the sorted offsets of the bytes that may start one (_LEXEMES).
+
+def _bracket_steps(codes: np.ndarray, text: np.ndarray):
+    """Per chunk, (steps, offsets) of the brackets outside `text` that count (_steps)."""
+    for brackets in _chunks(codes, b"[{]}"):
+        brackets = brackets[~text[brackets]]
+        steps = _steps(codes, brackets)
+        counted = steps != 0
+        yield steps[counted], brackets[counted]
+
+
+class _Bound:
+    """The upper bound's walk (every opener counted, floored at 0) carried across chunks.
+
+    Counting more openers never lowers a walk floored at 0, so text whose bound stays
+    within the limit (every real spec) needs no exact walk.
     """
-    spans: list[tuple[int, int]] = []
+
+    def __init__(self) -> None:
+        self.walk, self.low = 0, 0  # the unfloored walk so far and its lowest value (<= 0)
+
+    def exceeds(self, steps: np.ndarray, limit: int) -> bool:
+        """Walk `steps` on; whether the floored walk went past `limit` in them."""
+        if not steps.size:
+            return False
+        walk = self.walk + np.cumsum(np.sign(steps), dtype=np.int64)
+        low = np.minimum(np.minimum.accumulate(walk), self.low)
+        deepest = int((walk - low).max())
+        self.walk, self.low = int(walk[-1]), int(low[-1])
+        return deepest > limit
+
+
+def _text_mask(raw: bytes, codes: np.ndarray) -> np.ndarray:
+    """(len(raw),) bool: True on the bytes of quoted scalars, comments and block scalars,
+    found left to right (a `#` inside quotes is no comment, a quote in a comment none)."""
+    text = np.zeros(codes.size, dtype=bool)
     pos = 0
-    for at in lexemes.tolist():
-        if at < pos:  # inside the span just found
-            continue
-        char, end = raw[at], None
-        if char == ord("#"):
-            if at == 0 or raw[at - 1] in b" \t\r\n":
-                end = raw.find(b"\n", at)
-                end = len(raw) if end < 0 else end
-        elif char in _QUOTES:
-            before, gap = _before(raw, at)
-            if (before in _NEWLINES or before in _FLOW_INDICATORS
-                    or (gap and before in _BLOCK_INDICATORS)
-                    or (before == ord(":") and raw[at - 2:at - 1] in (b"'", b'"'))):
-                quoted = (_SINGLE if char == ord("'") else _DOUBLE).match(raw, at)
-                end = quoted.end() if quoted else None  # unterminated: the parser says so
-        elif _HEADER_TAIL.match(raw, at + 1):
-            before, gap = _before(raw, at)
-            owner = _owner_indent(raw, at)
-            if owner is not None and (before in _NEWLINES or (gap and before in _BLOCK_INDICATORS)):
-                end = _block_end(raw, at, owner)
-        if end is not None:
-            spans.append((at, end))
-            pos = end
-    return np.array(spans, dtype=np.int64).reshape(-1, 2)
+    for lexemes in _chunks(codes, _LEXEMES):
+        for at in lexemes.tolist():
+            if at < pos:  # inside the text just found
+                continue
+            end = _text_end(raw, at)
+            if end is not None:
+                text[at:end] = True
+                pos = end
+    return text
+
+
+def _text_end(raw: bytes, at: int) -> int | None:
+    """Where the comment, quoted or block scalar starting at `at` ends; None if none does."""
+    char = raw[at]
+    if char == ord("#"):
+        if at == 0 or raw[at - 1] in b" \t\r\n":
+            end = raw.find(b"\n", at)
+            return len(raw) if end < 0 else end
+        return None
+    before, gap = _before(raw, at)
+    if char in _QUOTES:
+        if (before in _NEWLINES or before in _FLOW_INDICATORS
+                or (gap and before in _BLOCK_INDICATORS)
+                or (before == ord(":") and raw[at - 2:at - 1] in (b"'", b'"'))):
+            quoted = (_SINGLE if char == ord("'") else _DOUBLE).match(raw, at)
+            return quoted.end() if quoted else None  # unterminated: the parser says so
+        return None
+    if _HEADER_TAIL.match(raw, at + 1) and (before in _NEWLINES
+                                            or (gap and before in _BLOCK_INDICATORS)):
+        owner = _owner_indent(raw, at)
+        return None if owner is None else _block_end(raw, at, owner)
+    return None
 
 
 def _before(raw: bytes, at: int) -> tuple[int, int]:
@@ -142,14 +183,6 @@ def _block_end(raw: bytes, indicator: int, owner: int) -> int:
     return content.match(raw, indicator).end()
 
 
-def _inside(at: np.ndarray, spans: np.ndarray) -> np.ndarray:
-    """Whether each offset in `at` lies in one of the sorted, disjoint `spans`."""
-    if not spans.size:
-        return np.zeros(at.shape, dtype=bool)
-    k = np.searchsorted(spans[:, 0], at, side="right") - 1
-    return (k >= 0) & (at < spans[np.maximum(k, 0), 1])
-
-
 def _steps(codes: np.ndarray, brackets: np.ndarray) -> np.ndarray:
     """Per bracket: -1 a closer, +1 an opener at a block node's start, +2 an opener that
     opens only inside a flow collection (after `[`, `{`, `,`, a quoted key's `:`),
@@ -175,7 +208,7 @@ def _context(codes: np.ndarray, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     """(byte, spaces) before each offset in `at`, as _before, vectorised: each round
     looks one byte further back for the offsets still behind spaces."""
     before = np.full(at.shape, ord("\n"), dtype=np.uint8)
-    gap = np.zeros(at.shape, dtype=np.int64)
+    gap = np.zeros(at.shape, dtype=np.int16)
     todo = np.arange(at.size)
     for back in range(1, _LOOKBACK + 1):
         where = at[todo] - back
@@ -190,31 +223,21 @@ def _context(codes: np.ndarray, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return before, gap
 
 
-def _upper_bound(steps: np.ndarray) -> int:
-    """The deepest flow nesting if every opener opened a collection.
-
-    Counting more openers never lowers the walk floored at 0, so a spec whose bound is
-    within the limit (every real one) needs no exact pass.
-    """
-    walk = np.cumsum(np.sign(steps), dtype=np.int64)
-    return int((walk - np.minimum.accumulate(np.minimum(walk, 0))).max())
-
-
-def _first_too_deep(steps: list[int], limit: int) -> int | None:
-    """Index of the first opener reaching level limit + 1, walking `steps` in order.
+def _first_too_deep(steps: list[int], limit: int, depth: int) -> tuple[int | None, int]:
+    """(index of the first opener reaching level limit + 1 or None, depth after `steps`),
+    walking `steps` in order from `depth`.
 
     At depth 0 a closer is plain text, and so is an opener after `[`, `{` or `,`
     (`x[[0]]` in block context is one plain scalar).
     """
-    depth = 0
     for i, step in enumerate(steps):
         if step == 1 or (step == 2 and depth):
             depth += 1
             if depth > limit:
-                return i
+                return i, depth
         elif step == -1 and depth:
             depth -= 1
-    return None
+    return None, depth
 
 
 def _mark(raw: bytes, at: int, name: str) -> Mark:
