@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from helpers import ROOT, rigc
 from tools import require_module
@@ -106,6 +107,7 @@ def test_process_pool_is_identical(tmp_path):
     assert out.read_bytes() == reference(tmp_path)
 
 
+@pytest.mark.slow  # starting a Dask cluster and killing a worker: ~25 s on a loaded 2-core box
 def test_dask_local_cluster_survives_a_killed_worker(tmp_path):
     distributed = require_module("distributed", "run a Dask local cluster")
     from rigc.api import load
