@@ -34,7 +34,7 @@ from helpers import ROOT, spec
 LENGTH, RADIUS, SIDES = 24.0, 3.0, 24
 ROLLS = (90.0, 170.0, 300.0)
 FRAMES = 301  # wrist.rotateX 0 -> 300 at 1° per frame
-TABLE_DOC = ROOT / "README.md"  # where the measured table is documented
+TABLE_DOC = ROOT / "docs" / "guides" / "constraints.md"  # where the measured table lives
 TABLE_ROWS = {  # the table's row labels -> the rigs below
     "plain linear (elbow + wrist)": "linear",
     "plain dual quaternion": "dq",

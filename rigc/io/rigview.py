@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from rigc.errors import EvalError
-from rigc.evaluate.program import Program
+from rigc.evaluate.program import Program, check_finite
 from rigc.kernels.rotation import decompose_matrix, quat_from_matrix
 
 WORLD = ".worldMatrix"
@@ -69,6 +69,7 @@ class MeshExport:
     morph_names: list[str] = field(default_factory=list)
     morph_deltas: np.ndarray | None = None  # (T, V, 3)
     morph_weights: np.ndarray | None = None  # (F, T)
+    loss: str | None = None  # its line in RigExport.lossy: deformers a linear skin cannot carry
 
 
 @dataclass
@@ -105,6 +106,8 @@ class RigExport:
             if err > SHEAR_TOL * size:
                 self.lossy.append(f"node '{name}': its local matrix has shear (up to {err:.3g}), "
                                   "which TRS cannot store; the shear is dropped")
+            check_finite(t, f"local translation of '{name}'", self.frames)  # stored float32
+            check_finite(s, f"local scale of '{name}'", self.frames)
             out[name] = (t, continuous_quaternions(quat_from_matrix(rot)), s)
         return out
 
@@ -261,11 +264,12 @@ def _mesh(rig: RigExport, m, rest, stack, final, env, bake: bool, moving=None) -
                                for f in rig.frames]
             out.morph_deltas = residual
             out.morph_weights = np.eye(len(rig.frames))
-        rig.lossy.append(f"mesh '{m.name}': {what} baked into {len(rig.frames)} morph targets "
-                         f"(one per frame; exact at the exported frames, linear between them)")
+        out.loss = (f"mesh '{m.name}': {what} baked into {len(rig.frames)} morph targets "
+                    f"(one per frame; exact at the exported frames, linear between them)")
     else:
-        rig.lossy.append(f"mesh '{m.name}': {what} left out (up to {worst:.3g} {rig.units} "
-                         "from rigc's output; --bake-deformers bakes it into morph targets)")
+        out.loss = (f"mesh '{m.name}': {what} left out (up to {worst:.3g} {rig.units} "
+                    "from rigc's output; --bake-deformers bakes it into morph targets)")
+    rig.lossy.append(out.loss)
     return out
 
 

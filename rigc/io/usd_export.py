@@ -7,13 +7,19 @@ per frame (timeCodesPerSecond = fps, so frame f is at f / fps seconds):
         Skeleton (Skeleton: every transform node, paths parent/child,
                   bind = each influence's bind matrix, rest = first frame)
             Animation (SkelAnimation: local TRS per frame, blend-shape weights)
-        <mesh> (Mesh + SkelBindingAPI: joints, jointIndices/jointWeights,
-                identity geomBindTransform; BlendShapes as children; a mesh
-                without a skin instead has time-sampled points, rigc's output)
+        Geometry (Scope)
+            <mesh> (Mesh + SkelBindingAPI: joints, jointIndices/jointWeights,
+                    identity geomBindTransform; BlendShapes as children; a mesh
+                    without a skin instead has time-sampled points, rigc's output)
+
+The meshes have a scope of their own so that no mesh name can take the
+Skeleton's path (a mesh named `Skeleton` once replaced it).
 
 UsdSkel's own linear blend skinning of this stage reproduces rigc's output
-at every exported frame; SkelAnimation stores scales as half floats, so a rig
-with animated joint scale is exact only to about 1e-3 relative in the scale.
+at every exported frame; SkelAnimation stores scales as half floats (up to
+2^-11 relative), which the lossy report measures (rigc.io.usd_loss). A mesh
+without a skin is written as rigc's own points per time code, so nothing of
+its deformers is left out.
 """
 
 from __future__ import annotations
@@ -24,9 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
-from rigc.errors import Mark, SpecError
+from rigc.errors import EvalError, Mark, SpecError
 from rigc.io.atomic import atomic_write_bytes
 from rigc.io.rigview import RigExport
+from rigc.io.usd_loss import half_scale_loss
 
 METERS_PER_UNIT = {"cm": 0.01, "m": 1.0}
 
@@ -83,6 +90,9 @@ def build_stage(rig: RigExport):
         m[:3, 3] = t[0]
         rest.append(m)
     skel.CreateRestTransformsAttr(_matrices(np.array(rest)))
+    scale_loss = half_scale_loss(rig, trs)
+    if scale_loss is not None:
+        rig.lossy.append(scale_loss)
 
     anim = UsdSkel.Animation.Define(stage, f"/{rig.name}/Skeleton/Animation")
     anim.CreateJointsAttr(joints)
@@ -91,6 +101,7 @@ def build_stage(rig: RigExport):
     T = np.stack([trs[n][0] for n in rig.nodes], axis=1).astype(np.float32)
     Q = np.stack([trs[n][1] for n in rig.nodes], axis=1)
     S = np.stack([trs[n][2] for n in rig.nodes], axis=1).astype(np.float16)
+    _check_half(S, rig)
     for f, frame in enumerate(rig.frames):
         code = Usd.TimeCode(float(frame))
         t_attr.Set(Vt.Vec3fArray.FromNumpy(T[f]), code)
@@ -102,7 +113,10 @@ def build_stage(rig: RigExport):
 
     shape_names: list[str] = []
     shape_weights: list[np.ndarray] = []
+    UsdGeom.Scope.Define(stage, f"/{rig.name}/Geometry")
     for mesh in rig.meshes:
+        if mesh.skin is None and mesh.loss in rig.lossy:  # written as time-sampled points
+            rig.lossy.remove(mesh.loss)
         _mesh(stage, rig, mesh, skel, paths, shape_names, shape_weights)
     if shape_names:
         anim.CreateBlendShapesAttr(Vt.TokenArray(shape_names))
@@ -122,7 +136,7 @@ def _quat_matrix(q: np.ndarray) -> np.ndarray:
 def _mesh(stage, rig, mesh, skel, paths, shape_names, shape_weights) -> None:
     from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
-    geom = UsdGeom.Mesh.Define(stage, f"/{rig.name}/{mesh.name}")
+    geom = UsdGeom.Mesh.Define(stage, f"/{rig.name}/Geometry/{mesh.name}")
     geom.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(mesh.rest.astype(np.float32)))
     geom.CreateFaceVertexCountsAttr(Vt.IntArray([3] * len(mesh.faces)))
     geom.CreateFaceVertexIndicesAttr(Vt.IntArray(mesh.faces.reshape(-1).tolist()))
@@ -175,8 +189,11 @@ def export_usd(rig: RigExport, path: str | Path) -> None:
     if suffix == ".usda":
         atomic_write_bytes(path, stage.GetRootLayer().ExportToString().encode("utf-8"))
         return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
+    try:  # USD writes crates only to a named file: a hidden one beside the target
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
+    except OSError as exc:  # name the target, not the temporary
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
     os.close(fd)
     try:
         if not stage.GetRootLayer().Export(tmp, args={"format": "usdc"}):
@@ -184,3 +201,13 @@ def export_usd(rig: RigExport, path: str | Path) -> None:
         atomic_write_bytes(path, Path(tmp).read_bytes())
     finally:
         Path(tmp).unlink(missing_ok=True)
+
+
+def _check_half(scales: np.ndarray, rig) -> None:
+    """UsdSkel stores joint scales as half floats (|x| <= 65504): beyond is inf once stored.
+    `scales`: (F, J, 3) float16, joints in rig.nodes order."""
+    bad = ~np.isfinite(scales).all(axis=2)
+    if bad.any():
+        f, j = np.argwhere(bad)[0]
+        raise EvalError(f"scale of '{rig.nodes[j]}' is beyond half-float range (±65504, how "
+                        f"UsdSkel stores joint scales) at frame {rig.frames[f]:g}")
