@@ -374,8 +374,10 @@ for _command in COMMANDS:
     main.add_command(_command)
 
 from rigc.commands.schema import schema  # noqa: E402
+from rigc.commands.weights import weights  # noqa: E402
 
 main.add_command(schema)
+main.add_command(weights)
 
 if __name__ == "__main__":
     main()
