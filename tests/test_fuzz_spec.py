@@ -217,6 +217,7 @@ def compile_and_evaluate(path: Path) -> None:
         pass
 
 
+@pytest.mark.slow  # 300 mutated specs each: 8-16 s; CI's slow step runs it
 @SETTINGS
 @given(data=st.data())
 def test_mutated_specs_only_raise_rigc_errors(shipped, folder, data):
@@ -230,6 +231,7 @@ def test_mutated_specs_only_raise_rigc_errors(shipped, folder, data):
     compile_and_evaluate(path)
 
 
+@pytest.mark.slow  # 300 mutated specs each: 8-16 s; CI's slow step runs it
 @SETTINGS
 @given(data=st.data())
 def test_mutated_spec_text_only_raises_rigc_errors(shipped, folder, data):
