@@ -38,6 +38,7 @@ MODULES = (
     "rigc.nodes.muscle",
     "rigc.nodes.pose_readers",
     "rigc.nodes.sliding",
+    "rigc.nodes.dynamic_curves",
 )
 
 

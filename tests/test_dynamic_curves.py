@@ -1,0 +1,407 @@
+"""Dynamic curves: closed forms (pendulum, catenary), constraints, colliders, energy,
+attract, driven chains, attributes, determinism and caching, located errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from helpers import rigc, spec
+from rigc.errors import SpecError
+from rigc.evaluate import simulation
+from rigc.evaluate.simulation import SimulationCache
+from rigc.kernels import strands
+from rigc.ops.dynamic_curves import DynamicCurvesOp
+
+G = 980.0
+
+
+@pytest.fixture(autouse=True)
+def fresh_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("RIGC_CACHE_DIR", str(tmp_path / "cache"))
+    SimulationCache._memory.clear()
+
+
+def settings(frames, gravity=(0.0, -G, 0.0), stiffness=0.0, attract=0.0, damping=0.0,
+             drag=0.0, substeps=4, iterations=4):
+    return np.tile([*gravity, stiffness, attract, damping, drag, substeps, iterations],
+                   (frames, 1)).astype(np.float64)
+
+
+def still(rest, frames):
+    """rest (S, N, 3) held for `frames` frames, no colliders: the kernel's arguments."""
+    return (np.broadcast_to(rest, (frames,) + rest.shape), np.zeros((frames, 0, 3)),
+            np.zeros((frames, 0, 2, 3)))
+
+
+def kernel(rest, locked, spheres=(), capsules=()):
+    inv = np.ones(rest.shape[1])
+    inv[list(locked)] = 0.0
+    return strands.StrandKernel(np.linalg.norm(np.diff(rest, axis=1), axis=-1), inv,
+                                np.array(spheres, dtype=float), np.array(capsules, dtype=float))
+
+
+def step_frames(k, rest_frames, setting_rows, spheres, caps, fps=24.0):
+    """Advance one frame at a time: (positions (C, S, N, 3), velocities (C, S, N, 3))."""
+    state = k.initial(rest_frames[0], spheres[0], caps[0])
+    xs, vs = [], []
+    for f in range(len(rest_frames)):
+        x, state = k.advance(state, rest_frames[f:f + 1], setting_rows[f:f + 1],
+                             spheres[f:f + 1], caps[f:f + 1], fps)
+        xs.append(x[0])
+        vs.append(state["v"])
+    return np.array(xs), np.array(vs)
+
+
+# -- closed forms ---------------------------------------------------------------------
+def test_pendulum_period_is_two_pi_root_l_over_g(tmp_path):
+    """A single segment, base locked, no damping, 3 degrees: T = 2 pi sqrt(L / g) within 2 %
+    (the small-amplitude correction is 1 + theta^2 / 16 = 1.00017)."""
+    length, theta = 25.0, np.radians(3.0)
+    tip = [float(length * np.sin(theta)), float(100 - length * np.cos(theta)), 0.0]
+    p = spec(tmp_path, f"""
+        fps: 24
+        frames: "1:200"
+        dynamicCurves:
+          - {{name: pend, points: [[0, 100, 0], {tip}], substeps: 8}}
+        """)
+    frames = np.arange(1.0, 201.0)
+    x = p.evaluate_slots(frames, ["pend.curves"], {})["pend.curves"][:, 0, 1, 0]
+    up = np.flatnonzero((x[:-1] < 0) & (x[1:] >= 0))
+    crossing = frames[up] - x[up] / (x[up + 1] - x[up])  # linear between frames
+    period = np.diff(crossing).mean() / 24.0
+    expected = 2 * np.pi * np.sqrt(length / G)
+    assert len(up) >= 5
+    assert abs(period / expected - 1) < 0.02
+
+
+def v_chain(segments, span, length):
+    """A rest chain (1, segments+1, 3): ends at (0, 0, 0) and (span, 0, 0), the middle
+    point below, total length `length` (a V of two straight runs)."""
+    half = segments // 2
+    depth = np.sqrt((length / 2) ** 2 - (span / 2) ** 2)
+    a = np.linspace(0, 1, half + 1)[:, None] * np.array([span / 2, -depth, 0.0])
+    b = np.array([span / 2, -depth, 0.0]) + np.linspace(0, 1, segments - half + 1)[1:, None] * \
+        np.array([span / 2, depth, 0.0])
+    return np.concatenate([a, b])[None]
+
+
+def settle(k, rest, damping, frames=200):
+    """(positions at the last frame (S, N, 3), velocities there)."""
+    r, s, c = still(rest, frames)
+    state = k.initial(rest, s[0], c[0])
+    xs, state = k.advance(state, r, settings(frames, damping=damping), s, c, 24.0)
+    return xs[-1], state["v"]
+
+
+def test_hanging_chain_lies_on_the_catenary():
+    """24 segments, both ends at height 0, span 60, length 100, stiffness 0, damping 3:
+    settled (no point faster than 1e-6 x length per second), every point lies within
+    1 % of the length of the catenary y = a cosh((x - d/2) / a) + c through the ends,
+    with a solved from 2 a sinh(d / 2a) = L."""
+    span, length = 60.0, 100.0
+    rest = v_chain(24, span, length)
+    x, v = settle(kernel(rest, [0, 24]), rest, damping=5.0)
+    assert np.linalg.norm(v, axis=-1).max() < 1e-6 * length
+    x = x[0]
+    a = brentq(lambda a: 2 * a * np.sinh(span / (2 * a)) - length, 1.0, 1e4)
+    s = np.linspace(0, span, 20001)
+    curve = np.stack([s, a * np.cosh((s - span / 2) / a) - a * np.cosh(span / (2 * a)),
+                      np.zeros_like(s)], -1)
+    dist = np.linalg.norm(x[:, None] - curve[None], axis=-1).min(axis=1)
+    assert dist.max() < 0.01 * length
+    assert dist.max() > 0  # the chain moved off its V onto the curve
+    np.testing.assert_allclose(np.linalg.norm(np.diff(x, axis=0), axis=1), length / 24,
+                               rtol=1e-4)
+
+
+def test_base_lock_only_settles_straight_down():
+    span, length = 60.0, 100.0
+    rest = v_chain(24, span, length)
+    x, v = settle(kernel(rest, [0]), rest, damping=5.0)
+    x = x[0]
+    arc = np.r_[0, np.cumsum(np.full(24, length / 24))]
+    assert np.linalg.norm(v, axis=-1).max() < 1e-6 * length
+    np.testing.assert_allclose(x[:, 0], 0.0, atol=1e-3 * length)
+    np.testing.assert_allclose(x[:, 1], -arc, atol=1e-3 * length)
+
+
+def shake(frames, fps=24.0):
+    """A head-shake: the head turns about Y, +-60 degrees at 1.5 Hz, and bobs."""
+    t = np.arange(frames) / fps
+    angle = np.radians(60.0) * np.sin(2 * np.pi * 1.5 * t)
+    c, s = np.cos(angle), np.sin(angle)
+    rot = np.zeros((frames, 3, 3))
+    rot[:, 0, 0], rot[:, 0, 2], rot[:, 1, 1], rot[:, 2, 0], rot[:, 2, 2] = c, s, 1, -s, c
+    lift = 5.0 * np.sin(2 * np.pi * 3.0 * t)
+    return rot, lift
+
+
+def test_lengths_keep_their_rest_length_during_a_shake():
+    """16 points hanging off a shaken head, stiffness on, the default 4 iterations: every
+    segment keeps its rest length to 1e-4 relative at every frame."""
+    n, frames = 16, 96
+    rest0 = np.stack([np.full(n, 8.0), 150 - np.linspace(0, 30, n), np.zeros(n)], -1)
+    rot, lift = shake(frames)
+    rest = np.einsum("fij,nj->fni", rot, rest0)[:, None]
+    rest[..., 1] += lift[:, None, None]
+    k = kernel(rest[0], [0])
+    state = k.initial(rest[0], np.zeros((0, 3)), np.zeros((0, 2, 3)))
+    x, _ = k.advance(state, rest, settings(frames, stiffness=200.0, damping=1.0),
+                     np.zeros((frames, 0, 3)), np.zeros((frames, 0, 2, 3)), 24.0)
+    lengths = np.linalg.norm(np.diff(x, axis=2), axis=-1)
+    assert np.abs(x[:, 0, -1] - rest[:, 0, -1]).max() > 1.0  # it did swing
+    np.testing.assert_allclose(lengths, 2.0, rtol=1e-4)
+
+
+def test_no_point_inside_the_head_sphere_after_any_step():
+    """200 strands on a head that shakes them into itself: after every frame no free point
+    is inside the sphere by more than 1e-6 x its radius (locked roots are exempt)."""
+    rng = np.random.default_rng(3)
+    radius, frames, n = 10.0, 72, 8
+    up = rng.normal(size=(200, 3))
+    up[:, 1] = np.abs(up[:, 1]) + 0.3
+    up /= np.linalg.norm(up, axis=1, keepdims=True)
+    side = np.cross(up, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side, axis=1, keepdims=True)
+    # roots on the sphere, each strand a straight line tangent to it (so it falls onto it)
+    rest0 = up[:, None] * radius + np.linspace(0, 12, n)[None, :, None] * side[:, None]
+    rot, lift = shake(frames)
+    rest = np.einsum("fij,snj->fsni", rot, rest0)
+    rest[..., 1] += lift[:, None, None]
+    centres = np.zeros((frames, 1, 3))
+    centres[:, 0, 1] = lift
+    k = kernel(rest0, [0], spheres=[radius])
+    state = k.initial(rest[0], centres[0], np.zeros((0, 2, 3)))
+    x, _ = k.advance(state, rest, settings(frames, damping=0.5), centres,
+                     np.zeros((frames, 0, 2, 3)), 24.0)
+    dist = np.linalg.norm(x[:, :, 1:] - centres[:, :, None], axis=-1)
+    assert (dist < radius * 1.01).mean() > 0.2  # many strands lie on the head
+    assert dist.min() >= radius * (1 - 1e-6)
+
+
+def test_capsule_collider_keeps_points_out_and_the_collider_wins():
+    """A strand falling across a capsule (its base locked inside it: exempt): no free point
+    inside the radius at any frame, and the strand comes to lie on it."""
+    rest = np.stack([np.linspace(-5, 15, 21), np.full(21, 1.0), np.zeros(21)], -1)[None]
+    frames = 48
+    caps = np.zeros((frames, 1, 2, 3))
+    caps[:, 0, 0], caps[:, 0, 1] = [-3.0, 0.0, -20.0], [-3.0, 0.0, 20.0]
+    k = kernel(rest, [0], capsules=[4.0])
+    state = k.initial(rest, np.zeros((0, 3)), caps[0])
+    x, _ = k.advance(state, np.broadcast_to(rest, (frames,) + rest.shape),
+                     settings(frames, damping=1.0), np.zeros((frames, 0, 3)), caps, 24.0)
+    axis_dist = np.hypot(x[..., 0] + 3.0, x[..., 1])
+    assert axis_dist[1:, :, 1:].min() >= 4.0 * (1 - 1e-6)  # frame 0 is the rest shape
+    assert axis_dist[0, 0, 0] < 4.0  # the locked base inside stays put
+    assert np.isclose(axis_dist[1:, 0, 1:], 4.0, rtol=1e-9).sum() > 20  # it touches
+
+
+def test_energy_never_increases_with_damping():
+    """No driving motion, damping 0.5, bending stiffness 50: kinetic + gravity + bending
+    energy, frame to frame, never grows (beyond round-off)."""
+    n = 12
+    rest = np.stack([np.linspace(0, 22, n), np.zeros(n), np.zeros(n)], -1)[None]  # level
+    frames = 144
+    k = kernel(rest, [0])
+    xs, vs = step_frames(k, *(lambda r, s, c: (r, settings(frames, stiffness=50.0, damping=0.5),
+                                              s, c))(*still(rest, frames)))
+    e = np.array([strands.energy(x, v, rest, k.inv_mass, np.array([0.0, -G, 0.0]), 50.0)
+                  for x, v in zip(xs, vs)])
+    assert e[0] - e[-1] > 1e4  # it fell and swung
+    assert np.all(np.diff(e) <= 1e-9 * np.abs(e).max())
+
+
+# -- the node in a rig ----------------------------------------------------------------
+TAIL = """
+    fps: 24
+    frames: "1:72"
+    joints:
+      - {{name: hip, translate: [0, 100, 0]}}
+      - {{name: tail_1, parent: hip, translate: [0, 0, -6]}}
+      - {{name: tail_2, parent: tail_1, translate: [0, 0, -6]}}
+      - {{name: tail_3, parent: tail_2, translate: [0, 0, -6]}}
+      - {{name: tail_4, parent: tail_3, translate: [0, 0, -6]}}
+      - {{name: tail_5, parent: tail_4, translate: [0, 0, -6]}}
+    {dyn}
+    animation:
+      hip.rotateY: {{keys: [[1, 0], [12, 50], [24, -50], [36, 30], [48, 0]]}}
+      hip.translateY: {{keys: [[1, 100], [18, 108], [36, 100]]}}
+    {extra}
+"""
+CHAIN = "[tail_1, tail_2, tail_3, tail_4, tail_5]"
+
+
+def tail(tmp_path, settings_text="damping: 2, stiffness: 100", extra="", drive=True,
+         name="t.yaml"):
+    drive_text = f", drive: {CHAIN}" if drive else ""
+    dyn = f"dynamicCurves:\n      - {{name: tail_dyn, chain: {CHAIN}{drive_text}, " \
+          f"{settings_text}}}"
+    return spec(tmp_path, TAIL.format(dyn=dyn, extra=extra), name)
+
+
+def joint_positions(result):
+    return np.stack([result.matrices[f"tail_{i}"][:, :3, 3] for i in range(1, 6)], 1)
+
+
+def test_start_curve_attract_one_follows_the_animated_rest_exactly(tmp_path):
+    """attract 1: the driven chain's world matrices are the rig without dynamics, every
+    frame (to the float32 of the stored state)."""
+    frames = np.arange(1.0, 73.0)
+    plain = spec(tmp_path, TAIL.format(dyn="", extra=""), "plain.yaml").evaluate(frames)
+    followed = tail(tmp_path, "startCurveAttract: 1, damping: 0").evaluate(frames)
+    free = tail(tmp_path, "startCurveAttract: 0, damping: 0", name="free.yaml").evaluate(frames)
+    for j in range(1, 6):
+        np.testing.assert_allclose(followed.matrices[f"tail_{j}"],
+                                   plain.matrices[f"tail_{j}"], atol=2e-5)
+    assert np.abs(joint_positions(free) - joint_positions(plain)).max() > 1.0
+
+
+def test_driven_joints_sit_on_the_curve_and_before_the_start_are_the_rest(tmp_path):
+    frames = np.arange(-5.0, 73.0)
+    p = tail(tmp_path)
+    result = p.evaluate(frames)
+    curve = p.evaluate_slots(frames, ["tail_dyn.curves"], {})["tail_dyn.curves"][:, 0]
+    np.testing.assert_allclose(joint_positions(result), curve, atol=1e-4)
+    plain = spec(tmp_path, TAIL.format(dyn="", extra=""), "plain.yaml").evaluate(frames)
+    before = frames <= 1
+    np.testing.assert_allclose(joint_positions(result)[before],
+                               joint_positions(plain)[before], atol=1e-9)
+    assert np.abs(joint_positions(result) - joint_positions(plain)).max() > 1.0
+
+
+def test_driven_rolls_have_no_flips_through_full_turns(tmp_path):
+    """The hip spins 720 degrees about Y over 96 frames with the tail hanging off it:
+    every joint's world rotation changes smoothly (a flip would be a half turn)."""
+    p = spec(tmp_path, TAIL.format(
+        dyn=f"dynamicCurves:\n      - {{name: tail_dyn, chain: {CHAIN}, drive: {CHAIN}, "
+            "damping: 1}", extra="").replace(
+        "hip.rotateY: {keys: [[1, 0], [12, 50], [24, -50], [36, 30], [48, 0]]}",
+        "hip.rotateY: {keys: [[1, 0], [97, 720]], tangents: linear}"))
+    frames = np.arange(1.0, 97.0)
+    result = p.evaluate(frames)
+    for j in range(1, 5):
+        r = result.matrices[f"tail_{j}"][:, :3, :3]
+        rel = np.einsum("fji,fjk->fik", r[:-1], r[1:])
+        angle = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2,
+                                             -1, 1)))
+        assert angle.max() < 90.0, (j, angle.max())
+
+
+def test_an_expression_changing_a_setting_per_frame_changes_the_motion(tmp_path):
+    """Gravity switched off from frame 30 by an expression: identical motion before (the
+    simulation at frame N depends on frames <= N only), different after."""
+    frames = np.arange(1.0, 73.0)
+    constant = tail(tmp_path).evaluate(frames)
+    switched = tail(tmp_path, extra="expressions: |\n      tail_dyn.gravityY = frame < 30 ? "
+                    "-980 : 0;", name="expr.yaml").evaluate(frames)
+    a, b = joint_positions(constant), joint_positions(switched)
+    np.testing.assert_array_equal(a[frames < 30], b[frames < 30])
+    assert np.abs(a[frames > 40] - b[frames > 40]).max() > 1.0
+
+
+def test_substeps_is_an_attribute_too(tmp_path):
+    frames = np.arange(1.0, 40.0)
+    p = tail(tmp_path)
+    a = p.evaluate(frames)
+    b = p.evaluate(frames, {"tail_dyn.substeps": 1})
+    c = tail(tmp_path, "damping: 2, stiffness: 100, substeps: 1",
+             name="one.yaml").evaluate(frames)
+    assert np.abs(joint_positions(a) - joint_positions(b)).max() > 1e-3
+    np.testing.assert_array_equal(joint_positions(b), joint_positions(c))
+
+
+# -- determinism and caching --------------------------------------------------------------
+def test_same_bytes_every_run_and_whatever_the_chunking(tmp_path, monkeypatch):
+    frames = np.arange(1.0, 73.0)
+    first = joint_positions(tail(tmp_path).evaluate(frames))
+    SimulationCache._memory.clear()
+    again = joint_positions(tail(tmp_path).evaluate(frames))
+    assert first.tobytes() == again.tobytes()
+    SimulationCache._memory.clear()
+    monkeypatch.setenv("RIGC_CACHE_DIR", "")
+    monkeypatch.setattr(simulation, "CHUNK_FRAMES", 7)
+    chunked = joint_positions(tail(tmp_path).evaluate(frames))
+    assert first.tobytes() == chunked.tobytes()
+
+
+def test_resumed_from_a_checkpoint_equals_one_run(tmp_path, monkeypatch):
+    """A bake stopped after its first chunks (the process gone: memory cleared), then asked
+    for later frames, continues from the float64 checkpoint on disk: equal to one run."""
+    monkeypatch.setattr(simulation, "CHUNK_FRAMES", 10)
+    frames = np.arange(1.0, 73.0)
+    p = tail(tmp_path)
+    p.evaluate(frames[:25])  # simulates chunks 0..2
+    SimulationCache._memory.clear()
+    resumed = joint_positions(tail(tmp_path).evaluate(frames))
+    monkeypatch.setenv("RIGC_CACHE_DIR", "")
+    SimulationCache._memory.clear()
+    whole = joint_positions(tail(tmp_path).evaluate(frames))
+    assert resumed.tobytes() == whole.tobytes()
+
+
+def test_pose_equals_bake_through_the_cli(tmp_path, monkeypatch):
+    p = tail(tmp_path, "damping: 2, stiffness: 100, tube: {radius: 0.5, sides: 4}")
+    path = p.spec_file
+    rigc("bake", path, "--frames", "1:40", "-o", tmp_path / "b.npz", check=True)
+    monkeypatch.setenv("RIGC_CACHE_DIR", str(tmp_path / "other"))
+    rigc("pose", path, "--frame", 29, "-o", tmp_path / "p.npz", check=True)
+    with np.load(tmp_path / "p.npz") as posed, np.load(tmp_path / "b.npz") as baked:
+        keys = [k for k in posed.files if "tail_dyn_tube" in k]
+        assert keys
+        for k in keys:
+            np.testing.assert_array_equal(posed[k][0], baked[k][28])
+
+
+def test_compiled_program_round_trip(tmp_path, monkeypatch):
+    p = tail(tmp_path, extra="")
+    p.save(tmp_path / "t.rigc")
+    frames = np.array([1.0, 13.0, 20.5, 50.0])
+    a = p.evaluate(frames).matrices["tail_4"]
+    SimulationCache._memory.clear()
+    monkeypatch.setenv("RIGC_CACHE_DIR", str(tmp_path / "fresh"))
+    from rigc.api import load
+
+    b = load(tmp_path / "t.rigc").evaluate(frames).matrices["tail_4"]
+    assert a.tobytes() == b.tobytes()
+    assert any(isinstance(op, DynamicCurvesOp) for op in load(tmp_path / "t.rigc").ops)
+
+
+# -- bad input ----------------------------------------------------------------------------
+@pytest.mark.parametrize("dyn, message", [
+    ("{name: d, chain: [tail_1, tail_3]}", "'tail_3' is not a child of 'tail_1'"),  # CLI too
+    ("{name: d, points: [[0, 1, 0], [0, 1, 0], [0, 2, 0]]}", "zero-length segment points 0 -> 1"),
+    ("{name: d, chain: [tail_1, tail_2], colliders: [{sphere: {node: haed, radius: 2}}]}",
+     "unknown node 'haed' (did you mean 'head'?)"),
+    ("{name: d, on: {mesh: scalp, count: 20001, length: 3, segments: 4}}",
+     "less than or equal to 20000"),
+    ("{name: d, on: {mesh: scalp, count: 20, length: 3, segments: 129}}",
+     "less than or equal to 128"),
+    ("{name: d, chain: [tail_1, tail_2], substeps: 0}", "greater than or equal to 1"),
+    ("{name: d, chain: [tail_1, tail_2], colliders: [{capsule: {from: hip, to: head, "
+     "radius: -1}}]}", "greater than 0"),
+])
+def test_bad_specs_are_located_errors_exit_2(tmp_path, dyn, message):
+    body = f"""
+        fps: 24
+        joints:
+          - {{name: hip}}
+          - {{name: head, parent: hip, translate: [0, 10, 0]}}
+          - {{name: tail_1, parent: hip, translate: [0, 0, -6]}}
+          - {{name: tail_2, parent: tail_1, translate: [0, 0, -6]}}
+          - {{name: tail_3, parent: tail_2, translate: [0, 0, -6]}}
+        meshes:
+          - {{name: scalp, grid: {{size: [4, 4], divisions: [2, 2]}}}}
+        dynamicCurves:
+          - {dyn}
+        """
+    with pytest.raises(SpecError) as err:
+        spec(tmp_path, body)
+    assert message in err.value.message
+    assert err.value.mark is not None and err.value.mark.line == 14
+    if "tail_3" not in dyn:
+        return  # one case through the CLI is enough: the same error path for all
+    proc = rigc("build", tmp_path / "t.yaml", "-o", tmp_path / "t.rigc")
+    assert proc.returncode == 2, proc.stderr
+    assert "t.yaml:14:" in proc.stderr and "Traceback" not in proc.stderr
