@@ -405,3 +405,119 @@ def test_bad_specs_are_located_errors_exit_2(tmp_path, dyn, message):
     proc = rigc("build", tmp_path / "t.yaml", "-o", tmp_path / "t.rigc")
     assert proc.returncode == 2, proc.stderr
     assert "t.yaml:14:" in proc.stderr and "Traceback" not in proc.stderr
+
+
+# -- strands on a mesh, tubes, locators ----------------------------------------------
+SCALP = """
+    fps: 24
+    frames: "1:30"
+    joints:
+      - {{name: head, translate: [0, 150, 0]}}
+    meshes:
+      - {{name: scalp, grid: {{size: [10, 10], divisions: [4, 4], center: [0, 160, 0]}}}}
+    deformers:
+      - {{type: skinCluster, mesh: scalp, influences: [head]}}
+    dynamicCurves:
+      - {{name: hair, on: {{mesh: scalp, count: {count}, length: 6, segments: 6, seed: 7}},
+         damping: 1, tube: {{radius: 0.2, sides: 5}}}}
+    animation:
+      head.rotateZ: {{keys: [[1, 0], [10, 30], [20, -20]]}}
+      head.translateX: {{keys: [[1, 0], [15, 8]]}}
+"""
+
+
+def test_strand_roots_stick_to_the_deformed_mesh_and_grow_along_its_normal(tmp_path):
+    from rigc.kernels.flesh import closest_on_mesh
+
+    p = spec(tmp_path, SCALP.format(count=60))
+    frames = np.arange(1.0, 31.0)
+    result = p.evaluate(frames)
+    curves = p.evaluate_slots(frames, ["hair.curves"], {})["hair.curves"]
+    assert curves.shape == (30, 60, 7, 3)
+    faces = next(m.faces for m in p.meshes if m.name == "scalp")
+    for f in (0, 12, 29):
+        closest, _, _ = closest_on_mesh(curves[f, :, 0], result.meshes["scalp"][f], faces)
+        np.testing.assert_allclose(curves[f, :, 0], closest, atol=1e-4)
+    rest = curves[0]  # the grid lies in y = 160 with its normal +Y: strands stand up
+    np.testing.assert_allclose(rest[:, :, 1] - 160.0, np.broadcast_to(np.arange(7.0), (60, 7)),
+                               atol=1e-5)
+    assert np.abs(rest[:, 0, [0, 2]]).max() <= 5.0 + 1e-9  # roots on the 10 x 10 grid
+
+
+def test_roots_are_area_uniform():
+    """Two triangles of areas 1 and 2: a third of 4,000 roots on the small one (binomial
+    standard deviation sqrt(4000 * 1/3 * 2/3) = 29.8: 5 sigma is 149)."""
+    from rigc.nodes.dynamic_curves import _grow  # the sampling itself, without a rig
+
+    class Item:  # the fields _grow reads
+        on = type("On", (), {"mesh": "m", "count": 4000, "length": 1.0, "segments": 1,
+                             "seed": 5})()
+
+    class B:
+        meshes = {}
+
+        def mark(self, *a, **k):
+            return None
+
+        def mesh(self, name, mark):
+            return type("M", (), {"rest": np.array([[0, 0, 0], [1, 0, 0], [0, 2, 0],
+                                                    [3, 0, 0], [3, 2, 0]], dtype=float),
+                                  "faces": np.array([[0, 1, 2], [1, 3, 4]])})()
+
+    rest, fields = _grow(Item(), B())
+    small = int((fields["root_faces"][:, 0] == 0).sum())
+    assert abs(small - 4000 / 3) < 149
+    np.testing.assert_allclose(fields["root_bary"].sum(1), 1.0)
+    assert (fields["root_bary"] >= 0).all()
+
+
+def test_tube_rings_are_round_and_perpendicular(tmp_path):
+    p = spec(tmp_path, SCALP.format(count=5))
+    frames = np.arange(1.0, 31.0)
+    tube = p.evaluate(frames).meshes["hair_tube"]
+    curves = p.evaluate_slots(frames, ["hair.curves"], {})["hair.curves"]
+    rings = tube.reshape(30, 5, 7, 5, 3)
+    offset = rings - curves[:, :, :, None]
+    np.testing.assert_allclose(np.linalg.norm(offset, axis=-1), 0.2, rtol=1e-6)
+    tangent = np.gradient(curves, axis=2)
+    tangent /= np.linalg.norm(tangent, axis=-1, keepdims=True)
+    np.testing.assert_allclose(np.einsum("fsnki,fsni->fsnk", offset, tangent), 0.0, atol=1e-6)
+    faces = next(m.faces for m in p.meshes if m.name == "hair_tube")
+    assert faces.shape == (5 * 6 * 5 * 2, 3) and faces.max() == 5 * 7 * 5 - 1
+
+
+def test_locators_drive_a_spline_ik_curve(tmp_path):
+    """A strap of 5 points hangs off `arm`; its point locators are a spline IK's CVs
+    (degree 1: the curve is the simulated polyline), so the IK chain follows the
+    simulation."""
+    body = """
+        fps: 24
+        frames: "1:40"
+        joints:
+          - {name: arm, translate: [0, 100, 0]}
+          - {name: s_1, parent: arm, translate: [2, 0, 0]}
+          - {name: s_2, parent: s_1, translate: [4, 0, 0]}
+          - {name: s_3, parent: s_2, translate: [4, 0, 0]}
+          - {name: s_4, parent: s_3, translate: [4, 0, 0]}
+        dynamicCurves:
+          - {name: strap, points: [[2, 100, 0], [6, 100, 0], [10, 100, 0], [14, 100, 0],
+                                   [18, 100, 0]], parent: arm, locators: true, damping: 2}
+        ik:
+          - {type: spline, name: strap_ik, startJoint: s_1, endJoint: s_4,
+             curve: {cvs: [strap_point0, strap_point1, strap_point2, strap_point3,
+                           strap_point4], degree: 1}}
+        animation:
+          arm.rotateY: {keys: [[1, 0], [20, 60]]}
+        """
+    p = spec(tmp_path, body)
+    frames = np.arange(1.0, 41.0)
+    result = p.evaluate(frames)
+    curve = p.evaluate_slots(frames, ["strap.curves"], {})["strap.curves"][:, 0]
+    for i in range(5):
+        np.testing.assert_allclose(result.matrices[f"strap_point{i}"][:, :3, 3], curve[:, i],
+                                   atol=1e-9)
+    # degree 1 through points 4 apart and joints 4 apart from the first point: each joint
+    # sits on a curve point (the chord of each bone is one segment of the polyline)
+    joints = np.stack([result.matrices[f"s_{i}"][:, :3, 3] for i in range(1, 5)], 1)
+    np.testing.assert_allclose(joints, curve[:, :4], atol=1e-3)
+    assert curve[:, -1, 1].min() < 95.0  # the strap fell under gravity

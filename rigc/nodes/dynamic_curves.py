@@ -19,6 +19,7 @@
           - capsule: {from: neck, to: head, radius: 9}
         drive: [tail_1, tail_2, tail_3, tail_4]   # aim these joints along the curve
         tube: {radius: 0.1, sides: 4}             # a mesh <name>_tube, one tube per strand
+        locators: false             # true: transforms <name>_point0..N-1 at the curve's points
 
 Every curve of an entry has the same number of points. The rest shape is the
 curve as its source animates it: the joints' world positions (with `drive`, the
@@ -39,6 +40,12 @@ transported along the curve, no flips); the end joint keeps its FK local
 rotation. Without a base lock the start joint also moves onto the curve. The
 driven channels are ordinary attributes: downstream constraints, expressions,
 skin clusters and exports see them. A joint may have only one driver.
+
+`locators: true` (a `chain` or `points` set: one curve) adds a transform node per
+curve point, `<name>_point<i>`, whose world matrix is a translation to the
+simulated point: a spline IK handle's `curve: {cvs: [...]}` can name them, so the
+dynamic curve drives a spline-IK chain's curve (the course's shoulder). They may
+not have children (their world matrix is the simulation's).
 
 `on:` places `count` roots area-uniformly on the mesh's rest surface (numpy's
 PCG64 seeded by `seed`), each strand growing `length` along the surface normal in
@@ -121,6 +128,7 @@ class DynamicCurvesSpec(StrictModel):
     colliders: list[Collider] = []
     drive: list[Identifier] | None = None
     tube: TubeSpec | None = None
+    locators: bool = False
 
     @model_validator(mode="after")
     def _one_source(self):
@@ -130,6 +138,8 @@ class DynamicCurvesSpec(StrictModel):
                              + (f" (got {', '.join(given)})" if given else ""))
         if self.parent is not None and self.points is None:
             raise ValueError("'parent' is for 'points' curves")
+        if self.locators and self.on is not None:
+            raise ValueError("'locators' is for one curve ('chain' or 'points'), not 'on'")
         return self
 
 
@@ -149,6 +159,16 @@ def declare(item: DynamicCurvesSpec, b: Builder) -> None:
     if item.tube is not None:
         b.add_mesh(MeshRecord(name=f"{item.name}_tube", mark=b.mark(item, "tube"), rest=None,
                               faces=None, uvs=None))
+    for name in _point_names(item):
+        b.add_node(NodeInfo(name=name, kind="curvePoint", mark=b.mark(item, "locators"),
+                            attrs={}, is_transform=True, world_op=True))
+
+
+def _point_names(item) -> list[str]:
+    if not item.locators:
+        return []
+    count = len(item.chain if item.chain is not None else item.points)
+    return [f"{item.name}_point{i}" for i in range(count)]
 
 
 def _label(item) -> str:
@@ -160,7 +180,13 @@ def _move_start(item) -> bool:
 
 
 def drive(item: DynamicCurvesSpec, b: Builder) -> None:
-    """Claim the driven chain's channels (the IK handles' layout, rigc.nodes.ik_chain)."""
+    """Claim the driven chain's channels (the IK handles' layout, rigc.nodes.ik_chain);
+    the point nodes' rest world matrices (translations to the rest points)."""
+    if item.locators:
+        for name, point in zip(_point_names(item), _rest_points(item, b)[0]):
+            world = np.eye(4)
+            world[:3, 3] = point
+            b.rest_world[name] = world
     if item.drive is None:
         return
     mark = b.mark(item, "drive")
@@ -179,14 +205,21 @@ def _check_chain(item, b: Builder) -> None:
                             "parent-child chain of joints", b.mark(item, "chain", i))
 
 
+def _rest_points(item, b: Builder) -> np.ndarray:
+    """(1, N, 3) rest world positions of a chain or points curve."""
+    if item.chain is not None:
+        _check_chain(item, b)
+        return np.array([[b.rest_world[j][:3, 3] for j in item.chain]])
+    return np.array([item.points], dtype=np.float64)
+
+
 def lower(item: DynamicCurvesSpec, b: Builder) -> None:
     fields: dict = {}
     inputs: list[str] = []
     outputs: list[str] = []
     mode = "points"
     if item.chain is not None:
-        _check_chain(item, b)
-        rest = np.array([[b.rest_world[j][:3, 3] for j in item.chain]])
+        rest = _rest_points(item, b)
         mode = "fk" if item.drive is not None else "chain"
         if item.drive is not None:
             fields = chain_fields(b, list(item.chain), _move_start(item))
@@ -194,7 +227,7 @@ def lower(item: DynamicCurvesSpec, b: Builder) -> None:
         else:
             inputs = [b.world(j) for j in item.chain]
     elif item.points is not None:
-        rest = np.array([item.points], dtype=np.float64)
+        rest = _rest_points(item, b)
         if item.parent is not None:
             b.node(item.parent, b.mark(item, "parent"), transform=True)
             inputs = [b.world(item.parent)]
@@ -225,8 +258,10 @@ def lower(item: DynamicCurvesSpec, b: Builder) -> None:
     if item.pointLock in ("tip", "both"):
         inv_mass[-1] = 0.0
     curves = f"{item.name}.curves"
+    points = [b.world(n) for n in _point_names(item)]
     op = DynamicCurvesOp(
-        label=_label(item), inputs=tuple(inputs), outputs=tuple(outputs + [curves]),
+        label=_label(item), inputs=tuple(inputs), outputs=tuple(outputs + [curves] + points),
+        point_count=len(points),
         origin=b.origin(b.mark(item, "name")), start_frame=start_frame(item, b),
         substeps=item.substeps, mode=mode, drives=item.drive is not None, rest_points=rest,
         lengths=lengths, inv_mass=inv_mass,

@@ -20,7 +20,9 @@ class DynamicCurvesOp(SimulationOp, ChainOp):
     the mesh's points), then the 9 settings (strands.SETTINGS), then one world matrix per
     sphere and two (from, to) per capsule. outputs: with `drive`, the ChainOp outputs
     (rotate of joints[:-1], translate of joints[1:], or [0:] with move_start), then
-    `<name>.curves` (F, S, N, 3) world positions. Stored per frame: x (S, N, 3)."""
+    `<name>.curves` (F, S, N, 3) world positions, then with `locators` the world matrices
+    (F, 4, 4) of the N point nodes (a translation to each point of the one curve).
+    Stored per frame: x (S, N, 3)."""
 
     KIND = "dynamicCurves"
     mode: str = "chain"  # fk | chain | points | mesh
@@ -35,6 +37,7 @@ class DynamicCurvesOp(SimulationOp, ChainOp):
     sphere_offset: np.ndarray = None  # (Ks, 3) centre in its node's space
     sphere_radius: np.ndarray = None  # (Ks,)
     capsule_radius: np.ndarray = None  # (Kc,)
+    point_count: int = 0  # point nodes written after the curves slot
 
     def _kernel(self) -> strands.StrandKernel:
         cached = getattr(self, "_cached", None)
@@ -101,7 +104,12 @@ class DynamicCurvesOp(SimulationOp, ChainOp):
             P_new = np.broadcast_to(x[:, 0], P.shape)
             self.write(out, chain, aim_chain(P, Rw, P_new), P_new, np.ones(count),
                        np.zeros(count, dtype=bool))
-        out[self.outputs[-1]] = np.asarray(x, dtype=np.float64)
+        x = np.asarray(x, dtype=np.float64)
+        out[self.outputs[len(self.outputs) - 1 - self.point_count]] = x
+        for i, slot in enumerate(self.outputs[len(self.outputs) - self.point_count:]):
+            world = np.broadcast_to(np.eye(4), (len(x), 4, 4)).copy()
+            world[:, :3, 3] = x[:, 0, i]
+            out[slot] = world
         return out
 
 
