@@ -11,7 +11,7 @@ from helpers import rigc, spec
 from rigc.errors import SpecError
 from rigc.evaluate import simulation
 from rigc.evaluate.simulation import SimulationCache
-from rigc.kernels import strands
+from rigc.kernels import strands, strands_fast
 from rigc.ops.dynamic_curves import DynamicCurvesOp
 
 G = 980.0
@@ -521,3 +521,32 @@ def test_locators_drive_a_spline_ik_curve(tmp_path):
     joints = np.stack([result.matrices[f"s_{i}"][:, :3, 3] for i in range(1, 5)], 1)
     np.testing.assert_allclose(joints, curve[:, :4], atol=1e-3)
     assert curve[:, -1, 1].min() < 95.0  # the strap fell under gravity
+
+
+@pytest.mark.skipif(not strands_fast.numba_available(), reason="numba (rigc[fast]) not installed")
+def test_compiled_solver_agrees_with_the_numpy_reference():
+    """Bending, attraction, drag, a sphere and a capsule, a moving rest shape, two chunks:
+    the numba kernel and the reference agree to 1e-9 of the strands' size."""
+    s, n, c = 30, 10, 40
+    rest0 = np.zeros((s, n, 3))
+    rest0[:, :, 0] = np.arange(n) * 2.0
+    rest0[:, :, 2] = np.arange(s)[:, None] * 0.3
+    rest = np.broadcast_to(rest0, (c, s, n, 3)).copy()
+    rest[..., 1] += 5 * np.sin(np.linspace(0, 1.5, c))[:, None, None]
+    spheres = np.zeros((c, 1, 3))
+    spheres[:, 0] = [6, -4, 5]
+    caps = np.zeros((c, 1, 2, 3))
+    caps[:, 0, 0], caps[:, 0, 1] = [10, -6, -5], [10, -6, 20]
+    rows = np.tile([0, -980, 0, 30, 0.1, 1, 0.2, 4, 3], (c, 1)).astype(float)
+    out = {}
+    for fast in (False, True):
+        k = kernel(rest0, [0], spheres=[4.0], capsules=[2.5])
+        k.fast = fast
+        state = k.initial(rest[0], spheres[0], caps[0])
+        a, state = k.advance(state, rest[:17], rows[:17], spheres[:17], caps[:17], 24.0)
+        b, state = k.advance(state, rest[17:], rows[17:], spheres[17:], caps[17:], 24.0)
+        out[fast] = np.concatenate([a, b]), state
+    assert np.abs(out[False][0] - rest).max() > 1.0  # it moved
+    np.testing.assert_allclose(out[True][0], out[False][0], rtol=0, atol=1e-9 * 20)
+    for key in ("x", "v", "r", "spheres", "capsules"):
+        np.testing.assert_allclose(out[True][1][key], out[False][1][key], rtol=0, atol=1e-7)

@@ -35,8 +35,10 @@ position-based simulation of compliant constrained dynamics"):
      multipliers solve the tridiagonal J W J^T lambda = -C (diagonal
      w_i + w_{i+1}, off-diagonal -w_{i+1} n_i . n_{i+1}; W the inverse masses: 1
      free, 0 locked) by the Thomas algorithm, and p_j += w_j (n_{j-1} l_{j-1} -
-     n_j l_j). Newton converges quadratically: the default 4 iterations keep every
-     length to ~1e-9 relative when bending does not fight (1e-4 is the tested bound);
+     n_j l_j). Newton converges quadratically: the default 2 iterations keep every
+     length to ~1e-9 relative when bending does not fight (1e-4 is the tested bound
+     during a shake with bending); more iterations make bending stiffer (Gauss-Seidel
+     XPBD approaches the stiffness asked for as iterations grow);
 4. colliders (spheres, capsules), after the constraints, so a collider wins over a
    length (which recovers in the next substeps): a free point inside is moved to
    the surface along the line from the sphere centre (the closest point of the
@@ -67,14 +69,14 @@ STABILITY = 0.25
 @dataclass
 class StrandKernel:
     """lengths (S, N-1): rest segment lengths; inv_mass (N,): 1 free, 0 locked (the
-    same points of every strand); sphere_radius (Ks,), capsule_radius (Kc,)."""
+    same points of every strand); sphere_radius (Ks,), capsule_radius (Kc,); fast: the
+    compiled solver (rigc.kernels.strands_fast; None: when numba is there)."""
 
     lengths: np.ndarray
     inv_mass: np.ndarray
     sphere_radius: np.ndarray
     capsule_radius: np.ndarray
-
-    STATE = ("x", "v", "r")
+    fast: bool | None = None
 
     def stable_substeps(self, gravity: float, dt: float) -> int:
         """The fewest substeps (at most MAX_SUBSTEPS) with N |g| h^2 / L_min <= STABILITY.
@@ -106,37 +108,67 @@ class StrandKernel:
                 spheres: np.ndarray, capsules: np.ndarray, fps: float):
         """rest (C, S, N, 3), settings (C, 9) (SETTINGS), spheres (C, Ks, 3) centres,
         capsules (C, Kc, 2, 3) axis ends, at consecutive frames; the first call's first
-        frame is the start frame. Returns (positions (C, S, N, 3) float64, new state)."""
-        x = _inner(state["x"])
-        v = _inner(state["v"])
-        r_prev = _inner(state["r"])
-        sph_prev = np.asarray(state["spheres"], dtype=np.float64)
-        cap_prev = np.asarray(state["capsules"], dtype=np.float64)
+        frame is the start frame. Returns (positions (C, S, N, 3) float64, new state).
+        `fast` (None: strands_fast.wanted()) runs the compiled solver."""
+        from rigc.kernels import strands_fast
+
+        x = np.array(state["x"], dtype=np.float64)
+        v = np.array(state["v"], dtype=np.float64)
+        r_prev = np.array(state["r"], dtype=np.float64)
+        sph = np.array(state["spheres"], dtype=np.float64)
+        cap = np.array(state["capsules"], dtype=np.float64)
         started = bool(state["flags"][0])
+        consts = self.per_frame(settings, 1.0 / fps)
         w = np.asarray(self.inv_mass, dtype=np.float64)
-        lengths = np.ascontiguousarray(np.asarray(self.lengths, dtype=np.float64).T)  # (N-1, S)
-        out = np.empty((len(rest),) + x.shape[1:2] + x.shape[:1] + (3,))
+        lengths = np.ascontiguousarray(self.lengths, dtype=np.float64)
+        args = (x, v, r_prev, sph, cap, rest, consts, spheres,
+                np.asarray(self.sphere_radius, dtype=np.float64), capsules,
+                np.asarray(self.capsule_radius, dtype=np.float64), w, lengths, started)
+        fast = strands_fast.wanted() if self.fast is None else self.fast
+        out = strands_fast.advance(*args) if fast else self._advance(*args)
+        new = {"x": x, "v": v, "r": r_prev, "spheres": sph, "capsules": cap,
+               "flags": np.ones(1) if len(rest) or started else np.zeros(1)}
+        return out, new
+
+    def per_frame(self, settings: np.ndarray, dt: float) -> tuple:
+        """The per-frame constants both solvers use, from the (C, 9) settings rows:
+        (gravity (C, 3), stiffness, attraction per substep a_h, velocity kept per substep
+        relative to the rest shape and to still air, substeps (C,) int64 (raised to the
+        stability bound), iterations (C,) int64, substep length h)."""
+        rows = [clean(row) for row in settings]
+        g = np.ascontiguousarray(np.nan_to_num(np.asarray(settings, dtype=np.float64)[:, :3],
+                                               nan=0.0, posinf=0.0, neginf=0.0))
+        stiffness, attract, damping, drag = (np.array([r[k] for r in rows]) for k in range(4))
+        substeps = np.array([max(r[4], self.stable_substeps(float(np.linalg.norm(gk)), dt))
+                             for r, gk in zip(rows, g)], dtype=np.int64)
+        iterations = np.array([r[5] for r in rows], dtype=np.int64)
+        h = dt / substeps
+        a_h = np.where(attract >= 1.0, 1.0, 1.0 - (1.0 - attract) ** (1.0 / substeps))
+        return (g, stiffness, a_h, np.exp(-damping * h), np.exp(-drag * h), substeps,
+                iterations, h)
+
+    def _advance(self, x, v, r_prev, sph, cap, rest, consts, spheres, sphere_r, capsules,
+                 capsule_r, w, lengths, started) -> np.ndarray:
+        """The numpy reference of strands_fast.advance: the same contract, in place."""
+        out = np.empty(rest.shape)
+        xi, vi, ri = _inner(x), _inner(v), _inner(r_prev)
+        lengths = np.ascontiguousarray(lengths.T)  # (N-1, S)
         for k in range(len(rest)):
             r = _inner(rest[k])
             if started:
-                x, v = self._frame(x, v, r_prev, r, settings[k], sph_prev, spheres[k],
-                                   cap_prev, capsules[k], 1.0 / fps, w, lengths)
+                frame = [c[k] for c in consts]
+                xi, vi = self._frame(xi, vi, ri, r, frame, sph, spheres[k], cap, capsules[k],
+                                     w, lengths, sphere_r, capsule_r)
             started = True
-            out[k] = np.swapaxes(x, 0, 1)
-            r_prev, sph_prev, cap_prev = r, spheres[k], capsules[k]
-        new = {"x": np.swapaxes(x, 0, 1).copy(), "v": np.swapaxes(v, 0, 1).copy(),
-               "r": np.swapaxes(r_prev, 0, 1).copy(), "spheres": np.array(sph_prev),
-               "capsules": np.array(cap_prev), "flags": np.ones(1)}
-        return out, new
+            out[k] = np.swapaxes(xi, 0, 1)
+            ri = r
+            sph[:], cap[:] = spheres[k], capsules[k]
+        x[:], v[:], r_prev[:] = np.swapaxes(xi, 0, 1), np.swapaxes(vi, 0, 1), np.swapaxes(ri, 0, 1)
+        return out
 
-    def _frame(self, x, v, r0, r1, settings, s0, s1, c0, c1, dt, w, lengths):
-        g = np.asarray(settings[0:3], dtype=np.float64)
-        stiffness, attract, damping, drag, substeps, iterations = clean(settings)
-        substeps = max(substeps, self.stable_substeps(float(np.linalg.norm(g)), dt))
-        h = dt / substeps
-        keep_rel = np.exp(-damping * h)
-        keep_abs = np.exp(-drag * h)
-        a_h = 1.0 if attract >= 1.0 else 1.0 - (1.0 - attract) ** (1.0 / substeps)
+    @staticmethod
+    def _frame(x, v, r0, r1, frame, s0, s1, c0, c1, w, lengths, sphere_r, capsule_r):
+        g, stiffness, a_h, keep_rel, keep_abs, substeps, iterations, h = frame
         alpha = 1.0 / (stiffness * h * h) if stiffness > 0 else None
         locked = w == 0
         for j in range(1, substeps + 1):
@@ -156,8 +188,7 @@ class StrandKernel:
                 if alpha is not None and len(p) > 2:
                     _bend(p, r, w, alpha, lam)
                 _lengths(p, lengths, w)
-            _collide(p, locked, s0 + t1 * (s1 - s0), self.sphere_radius,
-                     c0 + t1 * (c1 - c0), self.capsule_radius)
+            _collide(p, locked, s0 + t1 * (s1 - s0), sphere_r, c0 + t1 * (c1 - c0), capsule_r)
             v = (p - x) / h
             x = p
         return x, v

@@ -12,7 +12,7 @@
         damping: 0                  # 1/s: decay rate of motion relative to the rest shape
         drag: 0                     # 1/s: decay rate of motion relative to still air
         substeps: 4
-        iterations: 4               # constraint iterations per substep
+        iterations: 2               # constraint iterations per substep
         startFrame: 1               # default: the spec's first frame
         colliders:
           - sphere: {node: head, radius: 12, offset: [0, 4, 0]}   # offset in node space
@@ -123,7 +123,7 @@ class DynamicCurvesSpec(StrictModel):
     damping: float = Field(0.0, ge=0, le=1e6)
     drag: float = Field(0.0, ge=0, le=1e6)
     substeps: int = Field(4, ge=1, le=strands.MAX_SUBSTEPS)
-    iterations: int = Field(4, ge=1, le=strands.MAX_ITERATIONS)
+    iterations: int = Field(2, ge=1, le=strands.MAX_ITERATIONS)
     startFrame: float | None = None
     colliders: list[Collider] = []
     drive: list[Identifier] | None = None

@@ -1,0 +1,169 @@
+"""The compiled (numba) dynamic-curves solver, imported only by rigc.kernels.strands_fast
+when it runs (so numba loads only then). Module-level functions: numba's cache
+(cache=True) keeps them across processes, which it does not reliably for closures.
+Semantics, layout and the order of arithmetic: rigc.kernels.strands (the reference)."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True, error_model="numpy")
+def thomas(off, diag, rhs, c, d):
+    m = len(diag)
+    c[0] = off[0] / diag[0] if m > 1 else 0.0
+    d[0] = rhs[0] / diag[0]
+    for i in range(1, m):
+        inv = 1.0 / (diag[i] - off[i - 1] * c[i - 1])
+        if i < m - 1:
+            c[i] = off[i] * inv
+        d[i] = (rhs[i] - off[i - 1] * d[i - 1]) * inv
+    for i in range(m - 2, -1, -1):
+        d[i] -= c[i] * d[i + 1]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def lengths_step(p, rest_len, w, n, ln, off, diag, rhs, c, lam):
+    m = len(rest_len)
+    for i in range(m):
+        dx = p[i + 1, 0] - p[i, 0]
+        dy = p[i + 1, 1] - p[i, 1]
+        dz = p[i + 1, 2] - p[i, 2]
+        ln[i] = np.sqrt(dx * dx + dy * dy + dz * dz)
+        inv = 1.0 / max(ln[i], 1e-300)
+        n[i, 0], n[i, 1], n[i, 2] = dx * inv, dy * inv, dz * inv
+    for i in range(m):
+        diag[i] = w[i] + w[i + 1]
+        rhs[i] = rest_len[i] - ln[i]
+        if diag[i] == 0.0:
+            diag[i] = 1.0
+            rhs[i] = 0.0
+    for i in range(m - 1):
+        off[i] = -w[i + 1] * (n[i, 0] * n[i + 1, 0] + n[i, 1] * n[i + 1, 1]
+                              + n[i, 2] * n[i + 1, 2])
+    thomas(off, diag, rhs, c, lam)
+    for i in range(m):
+        for k in range(3):
+            p[i, k] -= w[i] * (lam[i] * n[i, k])
+    for i in range(m):
+        for k in range(3):
+            p[i + 1, k] += w[i + 1] * (lam[i] * n[i, k])
+
+
+@numba.njit(cache=True, error_model="numpy")
+def bend(p, r, w, alpha, lam):
+    npts = len(p)
+    for colour in range(3):
+        for i in range(1 + colour, npts - 1, 3):
+            denom = w[i - 1] + 4.0 * w[i] + w[i + 1] + alpha
+            for k in range(3):
+                cc = (p[i - 1, k] - 2.0 * p[i, k] + p[i + 1, k]) - \
+                    (r[i - 1, k] - 2.0 * r[i, k] + r[i + 1, k])
+                dl = (-cc - alpha * lam[i, k]) / denom
+                lam[i, k] += dl
+                p[i - 1, k] += w[i - 1] * dl
+                p[i, k] -= 2.0 * w[i] * dl
+                p[i + 1, k] += w[i + 1] * dl
+
+
+@numba.njit(cache=True, error_model="numpy")
+def push_out(p, w, cx, cy, cz, radius, i):
+    dx, dy, dz = p[i, 0] - cx, p[i, 1] - cy, p[i, 2] - cz
+    dist = np.sqrt(dx * dx + dy * dy + dz * dz)
+    if dist < radius:
+        if dist > 0:
+            inv = 1.0 / max(dist, 1e-300)
+            p[i, 0], p[i, 1], p[i, 2] = cx + radius * (dx * inv), cy + radius * (dy * inv), \
+                cz + radius * (dz * inv)
+        else:
+            p[i, 0], p[i, 1], p[i, 2] = cx + radius * 0.0, cy + radius * 1.0, cz + radius * 0.0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def collide(p, w, centres, sphere_r, caps, capsule_r):
+    for k in range(len(sphere_r)):
+        for i in range(len(p)):
+            if w[i] != 0.0:
+                push_out(p, w, centres[k, 0], centres[k, 1], centres[k, 2], sphere_r[k], i)
+    for k in range(len(capsule_r)):
+        ax, ay, az = caps[k, 0, 0], caps[k, 0, 1], caps[k, 0, 2]
+        bx, by, bz = caps[k, 1, 0] - ax, caps[k, 1, 1] - ay, caps[k, 1, 2] - az
+        length2 = bx * bx + by * by + bz * bz
+        for i in range(len(p)):
+            if w[i] == 0.0:
+                continue
+            t = 0.0
+            if length2 > 0:
+                t = ((p[i, 0] - ax) * bx + (p[i, 1] - ay) * by + (p[i, 2] - az) * bz) / length2
+                t = min(max(t, 0.0), 1.0)
+            push_out(p, w, ax + t * bx, ay + t * by, az + t * bz, capsule_r[k], i)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def strand_frame(x, v, r0, r1, g, stiffness, a_h, keep_rel, keep_abs, substeps, iterations,
+                 h, s0, s1, sphere_r, c0, c1, capsule_r, w, rest_len, scratch, vectors,
+                 centres, caps):
+    npts = len(x)
+    p, r, lam_b, n = vectors[0], vectors[1], vectors[2], vectors[3]
+    ln, off, diag, rhs, c, lam = (scratch[0], scratch[1], scratch[2], scratch[3],
+                                  scratch[4], scratch[5])
+    alpha = 1.0 / (stiffness * h * h) if stiffness > 0 else 0.0
+    for j in range(1, substeps + 1):
+        t0, t1 = (j - 1) / substeps, j / substeps
+        for i in range(npts):
+            for k in range(3):
+                rp = r0[i, k] + t0 * (r1[i, k] - r0[i, k])
+                r[i, k] = r0[i, k] + t1 * (r1[i, k] - r0[i, k])
+                gv = (r[i, k] - rp) / h
+                vi = v[i, k] + h * g[k]
+                vi = gv + keep_rel * (vi - gv)
+                vi *= keep_abs
+                pi = x[i, k] + h * vi
+                if a_h > 0.0:
+                    pi += a_h * (r[i, k] - pi)
+                if w[i] == 0.0:
+                    pi = r[i, k]
+                p[i, k] = pi
+        lam_b[:] = 0.0
+        for _ in range(iterations):
+            if stiffness > 0 and npts > 2:
+                bend(p, r, w, alpha, lam_b)
+            lengths_step(p, rest_len, w, n, ln, off, diag, rhs, c, lam)
+        for kk in range(s0.shape[0]):
+            for q in range(3):
+                centres[kk, q] = s0[kk, q] + t1 * (s1[kk, q] - s0[kk, q])
+        for kk in range(c0.shape[0]):
+            for e in range(2):
+                for q in range(3):
+                    caps[kk, e, q] = c0[kk, e, q] + t1 * (c1[kk, e, q] - c0[kk, e, q])
+        collide(p, w, centres, sphere_r, caps, capsule_r)
+        for i in range(npts):
+            for k in range(3):
+                v[i, k] = (p[i, k] - x[i, k]) / h
+                x[i, k] = p[i, k]
+
+
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def advance(x, v, r_prev, s_all, c_all, rest, g, stiffness, a_h, keep_rel, keep_abs,
+            substeps, iterations, h, sphere_r, capsule_r, w, lengths, started, out):
+    count, frames, npts = x.shape[0], rest.shape[0], x.shape[1]
+    blocks = min(count, 64)
+    for b in numba.prange(blocks):
+        scratch = np.empty((6, max(npts - 1, 1)))  # per-segment work rows, reused
+        vectors = np.empty((4, npts, 3))  # p, r, bending multipliers, directions
+        centres = np.empty(s_all.shape[1:])
+        caps = np.empty(c_all.shape[1:])
+        for s in range(b * count // blocks, (b + 1) * count // blocks):
+            r0 = r_prev[s].copy()
+            going = started
+            for f in range(frames):
+                if going:
+                    strand_frame(x[s], v[s], r0, rest[f, s], g[f], stiffness[f], a_h[f],
+                                 keep_rel[f], keep_abs[f], substeps[f], iterations[f], h[f],
+                                 s_all[f], s_all[f + 1], sphere_r, c_all[f], c_all[f + 1],
+                                 capsule_r, w, lengths[s], scratch, vectors, centres, caps)
+                going = True
+                out[f, s] = x[s]
+                r0[:] = rest[f, s]
+            r_prev[s] = r0
