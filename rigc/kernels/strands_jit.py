@@ -70,7 +70,10 @@ def bend(p, r, w, alpha, lam):
 @numba.njit(cache=True, error_model="numpy")
 def push_out(p, w, cx, cy, cz, radius, i):
     dx, dy, dz = p[i, 0] - cx, p[i, 1] - cy, p[i, 2] - cz
-    dist = np.sqrt(dx * dx + dy * dy + dz * dz)
+    dist2 = dx * dx + dy * dy + dz * dz
+    if dist2 >= radius * radius:  # outside (the common case): no square root
+        return
+    dist = np.sqrt(dist2)
     if dist < radius:
         if dist > 0:
             inv = 1.0 / max(dist, 1e-300)
@@ -109,13 +112,14 @@ def strand_frame(x, v, r0, r1, g, stiffness, a_h, keep_rel, keep_abs, substeps, 
     ln, off, diag, rhs, c, lam = (scratch[0], scratch[1], scratch[2], scratch[3],
                                   scratch[4], scratch[5])
     alpha = 1.0 / (stiffness * h * h) if stiffness > 0 else 0.0
+    inv_h = 1.0 / h
     for j in range(1, substeps + 1):
         t0, t1 = (j - 1) / substeps, j / substeps
         for i in range(npts):
             for k in range(3):
                 rp = r0[i, k] + t0 * (r1[i, k] - r0[i, k])
                 r[i, k] = r0[i, k] + t1 * (r1[i, k] - r0[i, k])
-                gv = (r[i, k] - rp) / h
+                gv = (r[i, k] - rp) * inv_h
                 vi = v[i, k] + h * g[k]
                 vi = gv + keep_rel * (vi - gv)
                 vi *= keep_abs
@@ -140,7 +144,7 @@ def strand_frame(x, v, r0, r1, g, stiffness, a_h, keep_rel, keep_abs, substeps, 
         collide(p, w, centres, sphere_r, caps, capsule_r)
         for i in range(npts):
             for k in range(3):
-                v[i, k] = (p[i, k] - x[i, k]) / h
+                v[i, k] = (p[i, k] - x[i, k]) * inv_h
                 x[i, k] = p[i, k]
 
 
