@@ -29,7 +29,7 @@ class TubeSource(StrictModel):
 
 class CapsuleSource(StrictModel):
     radius: float = Field(gt=0)
-    length: float = Field(ge=0)
+    length: float = Field(gt=0)  # procedural.capsule needs a cylinder part
     axis: Literal["x", "y", "z"] = "x"
     center: Vec3 = (0.0, 0.0, 0.0)
     rings: int = Field(8, ge=1, le=256)
