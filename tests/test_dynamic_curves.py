@@ -550,3 +550,29 @@ def test_compiled_solver_agrees_with_the_numpy_reference():
     np.testing.assert_allclose(out[True][0], out[False][0], rtol=0, atol=1e-9 * 20)
     for key in ("x", "v", "r", "spheres", "capsules"):
         np.testing.assert_allclose(out[True][1][key], out[False][1][key], rtol=0, atol=1e-7)
+
+
+def test_point_locks_tip_and_none(tmp_path):
+    """tip: the tip follows its parent exactly and the base falls; none with a drive: the
+    whole chain falls and the start joint moves with the curve (its translate is driven)."""
+    frames = np.arange(1.0, 30.0)
+    p = spec(tmp_path, """
+        fps: 24
+        frames: "1:30"
+        joints: [{name: arm, translate: [0, 100, 0]}]
+        dynamicCurves:
+          - {name: strap, points: [[0, 100, 0], [5, 100, 0], [10, 100, 0]], parent: arm,
+             pointLock: tip, damping: 1}
+        animation:
+          arm.translateX: {keys: [[1, 0], [30, 20]]}
+        """, "tip.yaml")
+    curve = p.evaluate_slots(frames, ["strap.curves"], {})["strap.curves"][:, 0]
+    arm = p.evaluate(frames).matrices["arm"][:, :3, 3]
+    np.testing.assert_allclose(curve[:, 2], arm + [10.0, 0.0, 0.0], atol=1e-4)
+    assert curve[-1, 0, 1] < 95.0
+    free = tail(tmp_path, "pointLock: none", name="none.yaml")
+    result = free.evaluate(frames)
+    curve = free.evaluate_slots(frames, ["tail_dyn.curves"], {})["tail_dyn.curves"][:, 0]
+    np.testing.assert_allclose(joint_positions(result), curve, atol=1e-4)
+    drop = 0.5 * G * ((frames[-1] - 1) / 24.0) ** 2  # free fall of the whole chain
+    assert abs((curve[0, :, 1] - curve[-1, :, 1]).mean() - drop) < 0.02 * drop
