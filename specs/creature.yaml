@@ -14,6 +14,8 @@
 #   the blended skeleton.
 # * elbow correctives (parts/elbow_corrective.yaml): a bicep bulge per side,
 #   driven on by each elbow's bend.
+# * a tail (issue 21): eight joints behind the pelvis driven by a base-locked
+#   dynamic curve through them (kept out of the thighs by two capsules), skinned.
 # Per-vertex data, blend shapes, correctives, humanToBeast and jiggle cannot
 # be mirrored, so the jiggle and the beast blend live here at the top level
 # (on the unmirrored torso) and the elbow correctives are written per side.
@@ -43,6 +45,15 @@ joints:
   - {name: chest, parent: spine_5, translate: [4, 0, 0], jointOrient: [0, 0, -90]}  # world-aligned
   - {name: neck, parent: chest, translate: [0, 15, 0]}
   - {name: head, parent: neck, translate: [0, 12, 0]}
+  # the tail: X along each bone, back (-Z) and down
+  - {name: tail_1, parent: pelvis, translate: [0, 2, -10], jointOrient: [0, 70, -90]}
+  - {name: tail_2, parent: tail_1, translate: [6, 0, 0]}
+  - {name: tail_3, parent: tail_2, translate: [6, 0, 0]}
+  - {name: tail_4, parent: tail_3, translate: [6, 0, 0]}
+  - {name: tail_5, parent: tail_4, translate: [6, 0, 0]}
+  - {name: tail_6, parent: tail_5, translate: [6, 0, 0]}
+  - {name: tail_7, parent: tail_6, translate: [6, 0, 0]}
+  - {name: tail_8, parent: tail_7, translate: [6, 0, 0]}
 
 transforms:
   # the spine curve's control points, a straight line at rest (spine_1 at the start)
@@ -68,6 +79,9 @@ meshes:
     capsule: {radius: 11, length: 12, axis: x, center: [0, 96, 0], rings: 4, sides: 12}
   - name: head_skin
     capsule: {radius: 8, length: 6, axis: y, center: [0, 161, 1], rings: 4, sides: 12}
+  - name: tail_skin
+    tube: {along: [tail_1, tail_2, tail_3, tail_4, tail_5, tail_6, tail_7, tail_8],
+           radius: [4, 3.4, 2.9, 2.4, 2, 1.6, 1.2, 0.6], ringsPerSegment: 3, sides: 10}
 
 deformers:
   - type: humanToBeast
@@ -94,6 +108,22 @@ deformers:
     substeps: 2
   - {type: skinCluster, mesh: hips, influences: [pelvis]}
   - {type: skinCluster, mesh: head_skin, influences: [head]}
+  - type: skinCluster
+    mesh: tail_skin
+    influences: [tail_1, tail_2, tail_3, tail_4, tail_5, tail_6, tail_7, tail_8]
+    weights: {along: [tail_1, tail_2, tail_3, tail_4, tail_5, tail_6, tail_7, tail_8]}
+
+dynamicCurves:
+  - name: tail_dyn
+    chain: [tail_1, tail_2, tail_3, tail_4, tail_5, tail_6, tail_7, tail_8]
+    drive: [tail_1, tail_2, tail_3, tail_4, tail_5, tail_6, tail_7, tail_8]
+    stiffness: 400
+    startCurveAttract: 0.05
+    damping: 2
+    drag: 0.2
+    colliders:
+      - capsule: {from: hip_L, to: knee_L, radius: 8}
+      - capsule: {from: hip_R, to: knee_R, radius: 8}
 
 tests:
   golden: {frames: [1, 7, 13, 19, 37, 61], atol: 1.0e-4}
