@@ -94,7 +94,7 @@ def _case(text: str, frames: int) -> dict:
         spec = Path(tmp) / "bench.yaml"
         spec.write_text(text)
         old = os.environ.get("RIGC_CACHE_DIR")
-        os.environ["RIGC_CACHE_DIR"] = str(Path(tmp) / "cache")
+        os.environ["RIGC_CACHE_DIR"] = ""  # the warm-up leaves nothing on disk
         original = DynamicCurvesOp.step
         kernel_s, kernel_cpu = [], []
 
@@ -111,6 +111,7 @@ def _case(text: str, frames: int) -> dict:
             SimulationCache._memory.clear()
             program.evaluate([2.0])  # loads (or compiles) the solver: not part of the rate
             SimulationCache._memory.clear()
+            os.environ["RIGC_CACHE_DIR"] = str(Path(tmp) / "cache")
             DynamicCurvesOp.step = timed
             start, cpu = time.perf_counter(), time.process_time()
             result = program.evaluate([float(frames)])
