@@ -3,10 +3,11 @@
 Why: the reference is vectorised over strands but loops along each strand (the
 Thomas solve, the bending colours) in Python, hundreds of small numpy calls per
 substep: ~5 frames/s for 1,000 strands of 16 points. Here one compiled call runs
-a whole chunk of frames, strand by strand, each strand through all the chunk's
-frames (strands are independent, so neither this order nor the threads, which
-take blocks of strands, change a bit of the result), with the reference's
-arithmetic in the same order. The two agree to round-off (not
+a whole chunk of frames, threads taking blocks of strands, each strand through
+all the chunk's frames (strands are independent, so neither this order nor the
+threads change a bit of the result),
+with the reference's arithmetic in nearly the same order (a reciprocal
+multiplied where the reference divides, passes fused). The two agree to round-off (not
 bit-for-bit: numpy's reductions may associate differently);
 tests/test_dynamic_curves.py asserts 1e-9 of the strand's size.
 

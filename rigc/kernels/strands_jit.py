@@ -10,57 +10,52 @@ import numpy as np
 
 
 @numba.njit(cache=True, error_model="numpy")
-def thomas(off, diag, rhs, c, d):
-    m = len(diag)
-    c[0] = off[0] / diag[0] if m > 1 else 0.0
-    d[0] = rhs[0] / diag[0]
-    for i in range(1, m):
-        inv = 1.0 / (diag[i] - off[i - 1] * c[i - 1])
-        if i < m - 1:
-            c[i] = off[i] * inv
-        d[i] = (rhs[i] - off[i - 1] * d[i - 1]) * inv
-    for i in range(m - 2, -1, -1):
-        d[i] -= c[i] * d[i + 1]
-
-
-@numba.njit(cache=True, error_model="numpy")
-def lengths_step(p, rest_len, w, n, ln, off, diag, rhs, c, lam):
+def lengths_step(p, rest_len, w, n, c, d, inv):
+    """One Newton step of the lengths (the reference's _lengths and thomas), in one
+    forward pass (directions, the system's rows and the elimination, each row's
+    off-diagonal formed as soon as the next direction is known) and one backward pass
+    (back-substitution and the position updates, in the reference's order: a point's
+    update from its own segment, then from the one before)."""
     m = len(rest_len)
     for i in range(m):
         dx = p[i + 1, 0] - p[i, 0]
         dy = p[i + 1, 1] - p[i, 1]
         dz = p[i + 1, 2] - p[i, 2]
-        ln[i] = np.sqrt(dx * dx + dy * dy + dz * dz)
-        inv = 1.0 / max(ln[i], 1e-300)
-        n[i, 0], n[i, 1], n[i, 2] = dx * inv, dy * inv, dz * inv
-    for i in range(m):
-        diag[i] = w[i] + w[i + 1]
-        rhs[i] = rest_len[i] - ln[i]
-        if diag[i] == 0.0:
-            diag[i] = 1.0
-            rhs[i] = 0.0
-    for i in range(m - 1):
-        off[i] = -w[i + 1] * (n[i, 0] * n[i + 1, 0] + n[i, 1] * n[i + 1, 1]
-                              + n[i, 2] * n[i + 1, 2])
-    thomas(off, diag, rhs, c, lam)
-    for i in range(m):
+        ln = np.sqrt(dx * dx + dy * dy + dz * dz)
+        s = 1.0 / max(ln, 1e-300)
+        n[i, 0], n[i, 1], n[i, 2] = dx * s, dy * s, dz * s
+        diag = w[i] + w[i + 1]
+        rhs = rest_len[i] - ln
+        if diag == 0.0:
+            diag, rhs = 1.0, 0.0
+        if i > 0:
+            off = -w[i] * (n[i - 1, 0] * n[i, 0] + n[i - 1, 1] * n[i, 1]
+                           + n[i - 1, 2] * n[i, 2])
+            c[i - 1] = off * inv[i - 1]
+            inv[i] = 1.0 / (diag - off * c[i - 1])
+            d[i] = (rhs - off * d[i - 1]) * inv[i]
+        else:
+            inv[0] = 1.0 / diag
+            d[0] = rhs * inv[0]
+    for i in range(m - 1, -1, -1):
+        if i < m - 1:
+            d[i] -= c[i] * d[i + 1]
+        lam = d[i]
         for k in range(3):
-            p[i, k] -= w[i] * (lam[i] * n[i, k])
-    for i in range(m):
-        for k in range(3):
-            p[i + 1, k] += w[i + 1] * (lam[i] * n[i, k])
+            p[i, k] -= w[i] * (lam * n[i, k])
+            p[i + 1, k] += w[i + 1] * (lam * n[i, k])
 
 
 @numba.njit(cache=True, error_model="numpy")
-def bend(p, r, w, alpha, lam):
+def bend(p, rest_bend, inv_den, w, alpha, lam):
+    """One XPBD Gauss-Seidel pass of the reference's _bend; rest_bend (N, 3) holds the rest
+    shape's second differences and inv_den (N,) each constraint's 1 / denominator."""
     npts = len(p)
     for colour in range(3):
         for i in range(1 + colour, npts - 1, 3):
-            denom = w[i - 1] + 4.0 * w[i] + w[i + 1] + alpha
             for k in range(3):
-                cc = (p[i - 1, k] - 2.0 * p[i, k] + p[i + 1, k]) - \
-                    (r[i - 1, k] - 2.0 * r[i, k] + r[i + 1, k])
-                dl = (-cc - alpha * lam[i, k]) / denom
+                cc = (p[i - 1, k] - 2.0 * p[i, k] + p[i + 1, k]) - rest_bend[i, k]
+                dl = (-cc - alpha * lam[i, k]) * inv_den[i]
                 lam[i, k] += dl
                 p[i - 1, k] += w[i - 1] * dl
                 p[i, k] -= 2.0 * w[i] * dl
@@ -108,10 +103,13 @@ def strand_frame(x, v, r0, r1, g, stiffness, a_h, keep_rel, keep_abs, substeps, 
                  h, s0, s1, sphere_r, c0, c1, capsule_r, w, rest_len, scratch, vectors,
                  centres, caps):
     npts = len(x)
-    p, r, lam_b, n = vectors[0], vectors[1], vectors[2], vectors[3]
-    ln, off, diag, rhs, c, lam = (scratch[0], scratch[1], scratch[2], scratch[3],
-                                  scratch[4], scratch[5])
+    p, r, lam_b, n, rest_bend = vectors[0], vectors[1], vectors[2], vectors[3], vectors[4]
+    c, d, inv, inv_den = scratch[0], scratch[1], scratch[2], scratch[3]
     alpha = 1.0 / (stiffness * h * h) if stiffness > 0 else 0.0
+    bending = stiffness > 0 and npts > 2
+    if bending:
+        for i in range(1, npts - 1):
+            inv_den[i] = 1.0 / (w[i - 1] + 4.0 * w[i] + w[i + 1] + alpha)
     inv_h = 1.0 / h
     for j in range(1, substeps + 1):
         t0, t1 = (j - 1) / substeps, j / substeps
@@ -129,11 +127,15 @@ def strand_frame(x, v, r0, r1, g, stiffness, a_h, keep_rel, keep_abs, substeps, 
                 if w[i] == 0.0:
                     pi = r[i, k]
                 p[i, k] = pi
-        lam_b[:] = 0.0
+        if bending:
+            lam_b[:] = 0.0
+            for i in range(1, npts - 1):
+                for k in range(3):
+                    rest_bend[i, k] = r[i - 1, k] - 2.0 * r[i, k] + r[i + 1, k]
         for _ in range(iterations):
-            if stiffness > 0 and npts > 2:
-                bend(p, r, w, alpha, lam_b)
-            lengths_step(p, rest_len, w, n, ln, off, diag, rhs, c, lam)
+            if bending:
+                bend(p, rest_bend, inv_den, w, alpha, lam_b)
+            lengths_step(p, rest_len, w, n, c, d, inv)
         for kk in range(s0.shape[0]):
             for q in range(3):
                 centres[kk, q] = s0[kk, q] + t1 * (s1[kk, q] - s0[kk, q])
@@ -151,11 +153,15 @@ def strand_frame(x, v, r0, r1, g, stiffness, a_h, keep_rel, keep_abs, substeps, 
 @numba.njit(cache=True, error_model="numpy", parallel=True)
 def advance(x, v, r_prev, s_all, c_all, rest, g, stiffness, a_h, keep_rel, keep_abs,
             substeps, iterations, h, sphere_r, capsule_r, w, lengths, started, out):
+    """Threads take blocks of strands, each strand through all the chunk's frames: one
+    parallel region per chunk. (A region per frame instead, so the rest shapes stream in
+    order, measured 10x slower for one 8-joint tail on a busy machine: every region's
+    start waits for both threads.)"""
     count, frames, npts = x.shape[0], rest.shape[0], x.shape[1]
     blocks = min(count, 64)
     for b in numba.prange(blocks):
-        scratch = np.empty((6, max(npts - 1, 1)))  # per-segment work rows, reused
-        vectors = np.empty((4, npts, 3))  # p, r, bending multipliers, directions
+        scratch = np.empty((4, npts))  # per-segment / per-point work rows, reused
+        vectors = np.empty((5, npts, 3))  # p, r, bending multipliers, directions, rest bend
         centres = np.empty(s_all.shape[1:])
         caps = np.empty(c_all.shape[1:])
         for s in range(b * count // blocks, (b + 1) * count // blocks):
