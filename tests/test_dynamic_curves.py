@@ -96,7 +96,7 @@ def settle(k, rest, damping, frames=200):
 
 
 def test_hanging_chain_lies_on_the_catenary():
-    """24 segments, both ends at height 0, span 60, length 100, stiffness 0, damping 3:
+    """24 segments, both ends at height 0, span 60, length 100, stiffness 0, damping 5:
     settled (no point faster than 1e-6 x length per second), every point lies within
     1 % of the length of the catenary y = a cosh((x - d/2) / a) + c through the ends,
     with a solved from 2 a sinh(d / 2a) = L."""
@@ -205,8 +205,8 @@ def test_energy_never_increases_with_damping():
     rest = np.stack([np.linspace(0, 22, n), np.zeros(n), np.zeros(n)], -1)[None]  # level
     frames = 144
     k = kernel(rest, [0])
-    xs, vs = step_frames(k, *(lambda r, s, c: (r, settings(frames, stiffness=50.0, damping=0.5),
-                                              s, c))(*still(rest, frames)))
+    rests, spheres, caps = still(rest, frames)
+    xs, vs = step_frames(k, rests, settings(frames, stiffness=50.0, damping=0.5), spheres, caps)
     e = np.array([strands.energy(x, v, rest, k.inv_mass, np.array([0.0, -G, 0.0]), 50.0)
                   for x, v in zip(xs, vs)])
     assert e[0] - e[-1] > 1e4  # it fell and swung
