@@ -250,7 +250,7 @@ def test_error_inside_nested_instances_prints_definition_and_both_instantiations
     proc = rigc("build", top, "-o", tmp_path / "out")
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert proc.stderr.splitlines() == [
-        f"{top}:9:79: error: joints[0] (f1_L): unknown key 'rotat'",  # instances come first
+        f"{top}:9:79: error: joints[0] (f1_L): unknown key 'rotat' (did you mean 'rotate'?)",
         f"{top}:15:11: note: instantiated here",
         f"{top}:17:5: note: instantiated here",
     ]
@@ -457,6 +457,10 @@ def test_mirror_refusals_are_located(tmp_path):
     top.write_text(top.read_text().replace(", {name: centre}", "").replace(
         "joints:", 'meshes: [{name: "m${suffix}", file: m.obj}]\n      joints:'))
     assert "a mesh file cannot be mirrored yet" in error(top).message
+    top.write_text(top.read_text().replace('meshes: [{name: "m${suffix}", file: m.obj}]\n', "")
+                   .replace('{name: "j${suffix}"}', '{name: "j${suffix}", position: [1, 0, 0]}'))
+    e = error(top)
+    assert e.message.startswith("cannot mirror joint 'j_R': position is not mirrored yet")
 
 
 # -- --expand ---------------------------------------------------------------------

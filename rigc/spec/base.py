@@ -7,7 +7,9 @@ from typing import Annotated
 
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr
 
-_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+from rigc.bounds import MAX_FRAMES
+
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # always fullmatch: `$` would pass "b\n"
 
 
 class StrictModel(BaseModel):
@@ -18,27 +20,51 @@ class StrictModel(BaseModel):
 
 
 def _identifier(value: str) -> str:
-    if not _IDENT.match(value):
-        raise ValueError(f"'{value}' is not a valid name (letters, digits and '_', "
+    if not _IDENT.fullmatch(value):
+        raise ValueError(f"{value!r} is not a valid name (letters, digits and '_', "
                          "not starting with a digit)")
     return value
 
 
 def _address(value: str) -> str:
     parts = value.split(".")
-    if len(parts) != 2 or not all(_IDENT.match(p) for p in parts):
-        raise ValueError(f"'{value}' is not an attribute address 'node.attribute'")
+    if len(parts) != 2 or not all(_IDENT.fullmatch(p) for p in parts):
+        raise ValueError(f"{value!r} is not an attribute address 'node.attribute'")
     return value
 
 
-Identifier = Annotated[str, AfterValidator(_identifier)]
-AttrAddress = Annotated[str, AfterValidator(_address)]
+# The patterns are for the editor schema (rigc schema) only; the validators above decide.
+_NAME_PATTERN = _IDENT.pattern
+Identifier = Annotated[str, AfterValidator(_identifier),
+                       Field(json_schema_extra={"pattern": f"^{_NAME_PATTERN}$"})]
+AttrAddress = Annotated[str, AfterValidator(_address),
+                        Field(json_schema_extra={"pattern": f"^{_NAME_PATTERN}\\.{_NAME_PATTERN}$"})]
+
+_PATTERN = re.compile(r"[A-Za-z0-9_*?\[\]!-]+")
+
+
+def _name_pattern(value: str) -> str:
+    if any(c in value for c in "*?["):
+        if not _PATTERN.fullmatch(value):
+            raise ValueError(f"{value!r} is not a valid name pattern (name characters and the "
+                             "wildcards * ? [...])")
+        return value
+    return _identifier(value)
+
+
+# A node name, or an fnmatch pattern (`arm_*`, `twist_?`, `sh_[1-3]`) expanded by
+# Builder.expand_names to the nodes it matches
+NamePattern = Annotated[str, AfterValidator(_name_pattern),
+                        Field(json_schema_extra={"pattern": r"^[A-Za-z0-9_*?\[\]!-]+$"})]
+
+
 def _list_to_tuple(value):
     """YAML gives lists; strict pydantic wants tuples for fixed-size vectors."""
     return tuple(value) if isinstance(value, list) else value
 
 
 Vec3 = Annotated[tuple[float, float, float], BeforeValidator(_list_to_tuple)]
+Frame = Annotated[float, Field(ge=-MAX_FRAMES, le=MAX_FRAMES)]  # as frame ranges are bounded
 Vec2 = Annotated[tuple[float, float], BeforeValidator(_list_to_tuple)]
 Int2 = Annotated[tuple[int, int], BeforeValidator(_list_to_tuple)]
 PositiveInt = Annotated[int, Field(ge=1)]

@@ -1,6 +1,8 @@
-# expect: greater than 0
+# expect: meshes[0] (body).capsule.length: Input should be greater than 0
 rigc: 1
-name: capsule_zero_length
+name: bad
+joints:
+  - {name: root}
 meshes:
-  - name: ball
-    capsule: {radius: 10, length: 0}
+  - name: body
+    capsule: {radius: 1, length: 0}
