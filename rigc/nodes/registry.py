@@ -40,6 +40,7 @@ MODULES = (
     "rigc.nodes.muscle",
     "rigc.nodes.pose_readers",
     "rigc.nodes.sliding",
+    "rigc.nodes.dynamic_curves",
 )
 
 
