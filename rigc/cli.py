@@ -248,14 +248,22 @@ def _pose_targets(program, out: Path) -> list[Path]:
               help="Bake parts on an in-process Dask LocalCluster of N workers.")
 @click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
               help="Bake parts on a Dask distributed scheduler.")
+@click.option("--connect-timeout", type=click.FloatRange(min=0, min_open=True), default=10.0,
+              show_default=True, metavar="SECONDS",
+              help="Seconds to reach the --scheduler before failing (exit 2).")
 @click.option("--part-of", "part_of", default=None, type=click.Path(dir_okay=False),
               help="Farm job: write only the part for --frames into PART_OF.parts/.")
+@click.option("--kernels", type=click.Choice(["compiled", "reference"]), default=None,
+              help="Evaluation path of the whole bake, taken by every part (default: "
+                   "compiled for long bakes, judged on the whole bake; a --part-of job "
+                   "judges on the spec's frame range). Give every farm job the same one.")
 @ANIM_OPTION
 @_guard
 def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, scheduler,
-         part_of, anim) -> None:
+         connect_timeout, part_of, kernels, anim) -> None:
     """Evaluate a frame range of SPEC in parts and write an npz of meshes."""
     from rigc.io.bake import bake as run_bake
+    from rigc.io.bake import kernel_name, requested_kernels
     from rigc.io import farm
 
     if anim is not None and (workers or dask_local or scheduler or part_of):
@@ -279,10 +287,17 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
         except ImportError:
             raise SpecError("Dask is not installed: pip install 'rigc[dask]'",
                             Mark("bake")) from None
-        executor = farm.DaskExecutor(spec, scheduler=scheduler, local_workers=dask_local)
+        executor = farm.DaskExecutor(spec, scheduler=scheduler, local_workers=dask_local,
+                                     connect_timeout=connect_timeout)
     _warn_reach(program, frames, _overrides(sets))
     done = run_bake(program, frames, out, _overrides(sets), chunk=chunk, executor=executor,
-                    part_of=part_of is not None)
+                    part_of=part_of is not None,
+                    kernels=None if kernels is None else requested_kernels(kernels))
+    if done.other_path:
+        other = kernel_name(not done.kernels)
+        click.echo(f"note: {len(done.other_path)} parts made with the {other} kernels were "
+                   f"recomputed with the {kernel_name(done.kernels)} ones (one bake, one "
+                   "path: give every farm job the same --kernels)", err=True)
     if part_of:
         click.echo(f"wrote part {frames[0]:g}:{frames[-1]:g} of {out}")
     else:

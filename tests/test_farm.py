@@ -122,8 +122,8 @@ def test_dask_local_cluster_survives_a_killed_worker(tmp_path):
         executor.client = client
         killed = []
 
-        def killing(program, chunks, folder, overrides):
-            for item in executor(program, chunks, folder, overrides):
+        def killing(program, chunks, folder, overrides, kernels):
+            for item in executor(program, chunks, folder, overrides, kernels):
                 if not killed:  # kill one worker process as soon as work is flowing
                     pid = next(iter(client.run(os.getpid).values()))
                     os.kill(pid, signal.SIGKILL)

@@ -49,6 +49,7 @@ import numpy as np
 
 from rigc import __version__
 from rigc.cache_paths import code_hash
+from rigc.errors import Mark, SpecError
 from rigc.evaluate.program import Program
 from rigc.io.atomic import atomic_save_npz, atomic_write_text, commit_file
 from rigc.io.bake_lock import BakeLock
@@ -59,6 +60,7 @@ RIG_BYTES = 256 * 1024 * 1024  # the rig part's slots per pass
 MAX_RIG_FRAMES = 1000
 STREAM = "bake.npz.tmp"  # the output being filled, inside the parts folder
 JOURNAL_SECONDS = 1.0  # at most this much finished work is lost when a bake is killed
+COMPILED_WORK = 25_000_000  # vertex-frames from which a bake takes the compiled kernels
 
 
 def chunk_size(program: Program) -> int:
@@ -84,16 +86,18 @@ def parts_folder(out: Path) -> Path:
     return out.parent / (out.name + ".parts")
 
 
-def bake_key(program: Program, overrides: dict[str, float] | None) -> str:
+def bake_key(program: Program, overrides: dict[str, float] | None, kernels: bool) -> str:
     """What a part's or an interrupted output's values depend on, besides its frames: the
     spec hash (rigc's version and the bytes of the spec and of every file the compile read,
-    --anim included), units, fps, rigc's code, and the --set values, by the slot they set
+    --anim included), units, fps, rigc's code, the --set values, by the slot they set
     (so `wrist.tx` and `wrist.translateX` are one override; the last one given wins, as in
-    Program.evaluate). Raises the SpecError of an unknown --set attribute."""
+    Program.evaluate), and the evaluation path (`kernels`, kernel_choice: the compiled
+    kernels round differently from the reference). Raises the SpecError of an unknown --set
+    attribute."""
     slots = {program.resolve_override(k): float(v) for k, v in (overrides or {}).items()}
     raw = json.dumps({"rigc": __version__, "code": code_hash(), "spec": program.spec_hash,
                       "units": program.units, "fps": program.fps,
-                      "set": sorted(slots.items())})
+                      "set": sorted(slots.items()), "kernels": bool(kernels)})
     return hashlib.sha256(raw.encode()).hexdigest()
 
 
@@ -105,13 +109,17 @@ def part_path(folder: Path, frames: np.ndarray) -> Path:
 class BakePlan:
     """What a bake still has to do. `streamed` frames are already in the output being
     filled (an interrupted bake's); `done` are valid parts for later frames; `todo`
-    are the index ranges to evaluate, in chunks."""
+    are the index ranges to evaluate, in chunks; `other_path` are parts that would have
+    been valid but were made with the other evaluation path (recomputed: one bake, one
+    path)."""
 
     frames: np.ndarray
+    kernels: bool = False  # the bake's evaluation path (kernel_choice)
     streamed: int = 0
     stream_state: dict | None = None
     done: list[tuple[int, int, Path]] = field(default_factory=list)  # (start, stop, part)
     todo: list[tuple[int, int]] = field(default_factory=list)
+    other_path: list[Path] = field(default_factory=list)
 
     @property
     def resumed(self) -> int:
@@ -123,10 +131,11 @@ class BakePlan:
 
 
 def plan(frames: np.ndarray, folder: Path, chunk: int, members: list[Member],
-         key: str, kernels: bool | None) -> BakePlan:
+         key: str, kernels: bool, other_key: str | None = None) -> BakePlan:
     """Resume an interrupted bake's output, reuse valid parts after it; chunk the rest.
-    Only what was made with `key` (bake_key), and for the output `kernels`, counts."""
-    result = BakePlan(frames=frames)
+    Only what was made with `key` (bake_key), and for the output `kernels`, counts; parts
+    stamped `other_key` (the same bake on the other path) are listed in other_path."""
+    result = BakePlan(frames=frames, kernels=kernels)
     journal = _read_journal(folder, frames, members, key, kernels)
     if journal is not None:
         result.streamed, result.stream_state = journal["streamed"], journal["state"]
@@ -134,6 +143,8 @@ def plan(frames: np.ndarray, folder: Path, chunk: int, members: list[Member],
     covered[:result.streamed] = True
     for path in sorted(folder.glob("part_*.npz")) if folder.is_dir() else []:
         meta = read_part_meta(path)
+        if meta is not None and other_key is not None and meta.get("key") == other_key:
+            result.other_path.append(path)
         if meta is None or meta.get("key") != key:
             continue
         pf = meta["frames"]
@@ -184,14 +195,19 @@ def _evaluate(program: Program, frames: np.ndarray, overrides: dict[str, float] 
 
 
 def write_part(program: Program, frames: np.ndarray, folder: Path,
-               overrides: dict[str, float] | None) -> Path:
-    """Evaluate one chunk and write it atomically as a part file (a farm job's output),
-    stamped with its bake_key."""
-    key = bake_key(program, overrides)
-    pieces = [m for _, _, m in _evaluate(program, frames, overrides)]
+               overrides: dict[str, float] | None, kernels: bool) -> Path:
+    """Evaluate one chunk on the bake's evaluation path (`kernels`: True compiled, False
+    reference; kernel_choice) and write it atomically as a part file (a farm job's
+    output), stamped with its bake_key."""
+    from rigc.kernels import skin_fast
+
+    key = bake_key(program, overrides, kernels)
+    with skin_fast.preferring(kernels):
+        pieces = [m for _, _, m in _evaluate(program, frames, overrides)]
     arrays = {name: np.concatenate([p[name] for p in pieces]) for name in pieces[0]}
     arrays["frames"] = np.asarray(frames, dtype=np.float64)
-    meta = {"rigc": __version__, "spec_hash": program.spec_hash, "key": key}
+    meta = {"rigc": __version__, "spec_hash": program.spec_hash, "key": key,
+            "kernels": kernel_name(kernels)}
     arrays["__meta__"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     path = part_path(folder, frames)
     atomic_save_npz(path, arrays, durable=False)  # a cache: validated when read back
@@ -207,7 +223,7 @@ def _frames_key(frames: np.ndarray) -> str:
     return hashlib.sha256(np.ascontiguousarray(frames, dtype="<f8").tobytes()).hexdigest()
 
 
-def _write_journal(folder: Path, key: str, kernels: bool | None, frames: np.ndarray,
+def _write_journal(folder: Path, key: str, kernels: bool, frames: np.ndarray,
                    members: list[Member], streamed: int, state: dict, parts: list[Path]) -> None:
     """manifest.json: what is finished, rewritten (atomically, not fsync'ed) after each chunk."""
     data = {"rigc": __version__, "key": key, "kernels": kernels,
@@ -221,7 +237,7 @@ def _write_journal(folder: Path, key: str, kernels: bool | None, frames: np.ndar
 
 
 def _read_journal(folder: Path, frames: np.ndarray, members: list[Member], key: str,
-                  kernels: bool | None) -> dict | None:
+                  kernels: bool) -> dict | None:
     """The interrupted output's progress, if it belongs to this bake (same key, kernels,
     frames and layout) and its bytes check out."""
     try:
@@ -247,28 +263,37 @@ def _stream_intact(path: Path, members: list[Member], state: dict) -> bool:
 def bake(program: Program, frames: np.ndarray, out: str | Path,
          overrides: dict[str, float] | None = None, progress: bool | None = None,
          chunk: int | None = None, executor=None, part_of: bool = False,
-         durable: bool = True) -> BakePlan:
+         durable: bool = True, kernels: bool | None = None) -> BakePlan:
     """Bake `frames` to `out` (or, with part_of, write only this job's part).
 
+    `kernels` is the whole bake's evaluation path (True compiled, False reference), which
+    every part on every executor takes; None decides (kernel_choice) from the length of
+    the whole bake: `frames`, or for a farm job (part_of), which sees only its own part,
+    the spec's frame range, so that every job of a default bake agrees.
     `durable=False` skips the final fsync (benchmarks: it measures the disk, ~330 MB/s
     here, not rigc); the rename is atomic either way."""
     out = Path(out)
     frames = np.asarray(frames, dtype=np.float64)
     folder = parts_folder(out)
-    key = bake_key(program, overrides)  # an unknown --set fails here, before any file
+    if kernels is None:
+        first, last = program.frame_range
+        whole = int(np.floor(last - first + 1e-9)) + 1 if part_of else len(frames)
+        kernels = kernel_choice(program, whole)
+    key = bake_key(program, overrides, kernels)  # an unknown --set fails here, before any file
     if part_of:
         with _naming(out, folder):
             try:
-                write_part(program, frames, folder, overrides)
+                write_part(program, frames, folder, overrides, kernels)
             except BaseException:  # other jobs' parts stay; an empty folder need not
                 with suppress(OSError):
                     folder.rmdir()
                 raise
-        return BakePlan(frames=frames)
+        return BakePlan(frames=frames, kernels=kernels)
     with _naming(out, folder), BakeLock(folder, out):
         try:
-            the_plan = _bake_locked(program, frames, out, folder, key, overrides, progress,
-                                    chunk or rig_chunk_size(program), executor, durable)
+            the_plan = _bake_locked(program, frames, out, folder, (key, kernels), overrides,
+                                    progress, chunk or rig_chunk_size(program), executor,
+                                    durable)
         except KeyboardInterrupt:  # Ctrl-C: keep the folder, to resume
             raise
         except BaseException:  # a failed bake leaves nothing behind
@@ -289,20 +314,23 @@ def _remove(folder: Path) -> None:
     shutil.rmtree(aside, ignore_errors=True)
 
 
-def _bake_locked(program: Program, frames: np.ndarray, out: Path, folder: Path, key: str,
-                 overrides, progress, chunk: int, executor, durable: bool) -> BakePlan:
-    """Plan, evaluate (or collect parts), fill the output and rename it into place."""
+def _bake_locked(program: Program, frames: np.ndarray, out: Path, folder: Path,
+                 path: tuple[str, bool], overrides, progress, chunk: int, executor,
+                 durable: bool) -> BakePlan:
+    """Plan, evaluate (or collect parts), fill the output and rename it into place;
+    `path` is the bake's (bake_key, kernels)."""
     from rigc.kernels import skin_fast
 
-    kernels = _kernel_choice(program, len(frames))
+    key, kernels = path
     members = _members(program, frames)
-    the_plan = plan(frames, folder, chunk, members, key, kernels)
+    the_plan = plan(frames, folder, chunk, members, key, kernels,
+                    other_key=bake_key(program, overrides, not kernels))
     show = sys.stderr.isatty() if progress is None else progress
     with skin_fast.preferring(kernels), _progress(show, len(frames), program.name) as advance:
         advance(the_plan.resumed)
         if executor is not None and the_plan.todo:
             chunks = [frames[a:b] for a, b in the_plan.todo]
-            for path, count in executor(program, chunks, folder, overrides):
+            for path, count in executor(program, chunks, folder, overrides, kernels):
                 meta = read_part_meta(Path(path))
                 a = int(np.flatnonzero(frames == meta["frames"][0])[0])
                 the_plan.done.append((a, a + count, Path(path)))
@@ -440,16 +468,37 @@ class _Writer:
             self._raise()
 
 
-def _kernel_choice(program: Program, frames: int) -> bool | None:
-    """Long bakes amortise numba's start-up (~1 s): during the bake, use the compiled
-    skinning kernels (rigc.kernels.skin_fast) unless the user chose with RIGC_FAST
-    (skin_fast.DEFAULT; None lets each call choose by its size). The bake sets it with
-    skin_fast.preferring; afterwards the process's setting is what it was."""
+def kernel_choice(program: Program, frames: int) -> bool:
+    """The evaluation path of a whole bake of `frames` frames, decided once by whoever
+    plans it and passed to every part: True for the compiled kernels (rigc.kernels.
+    skin_fast and friends), False for the numpy reference. Never "let each call choose
+    by its size": the two round differently (~1e-6 m), so a chunk's length would show in
+    the bytes. RIGC_FAST (skin_fast.DEFAULT) wins; else long bakes, which amortise numba's
+    start-up (~1 s), take the compiled kernels: from COMPILED_WORK vertex-frames, or the
+    tests-only RIGC_BAKE_COMPILED_WORK. Without numba it is always the reference."""
     from rigc.kernels import skin_fast
 
-    work = frames * sum(m.vertex_count for m in program.meshes)
-    long_bake = skin_fast.DEFAULT is None and work >= 25_000_000
-    return True if long_bake else skin_fast.DEFAULT
+    if not skin_fast.numba_available():
+        return False
+    if skin_fast.DEFAULT is not None:
+        return skin_fast.DEFAULT
+    threshold = int(os.environ.get("RIGC_BAKE_COMPILED_WORK") or COMPILED_WORK)
+    return frames * sum(m.vertex_count for m in program.meshes) >= threshold
+
+
+def requested_kernels(name: str) -> bool:
+    """`--kernels compiled|reference` as kernel_choice's bool; compiled needs numba."""
+    from rigc.kernels import skin_fast
+
+    if name == "compiled" and not skin_fast.numba_available():
+        raise SpecError("--kernels compiled needs numba: pip install 'rigc[fast]'",
+                        Mark("--kernels"))
+    return name == "compiled"
+
+
+def kernel_name(kernels: bool) -> str:
+    """The evaluation path as `--kernels` spells it."""
+    return "compiled" if kernels else "reference"
 
 
 class _progress:
