@@ -1,0 +1,170 @@
+"""One bake, one result: the mesh arrays of a bake are byte-identical whatever the executor
+(one process, a process pool, a Dask LocalCluster, farm jobs plus assembly), the worker
+count or --chunk, because the evaluation path is decided once for the whole bake.
+
+The expected arrays come from a second method: the whole range evaluated in this process
+in one call (Program.evaluate, no chunks, no parts, no files) on the path the bake must
+take, cast to float32 as the bake's layout is."""
+
+import importlib.util
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers import ROOT, rigc_in_process
+from rigc.api import load
+from rigc.io.bake import read_part_meta
+from rigc.kernels import skin_fast
+
+pytest.importorskip("numba")  # the compiled path is what this file is about
+
+HAVE_DASK = importlib.util.find_spec("distributed") is not None
+BIG_FRAMES = (1, 60)
+BIG_VERTICES = 2 * 1640  # two 41-ring x 40-side tubes (see big_spec)
+
+
+def _run(*args, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    """The real CLI in a subprocess, independent of the caller's RIGC_FAST."""
+    environ = {k: v for k, v in os.environ.items() if k != "RIGC_FAST"}
+    environ.update(env or {})
+    proc = subprocess.run([sys.executable, "-m", "rigc.cli", *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=180, env=environ)
+    assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+@pytest.fixture(scope="module")
+def big_spec(tmp_path_factory) -> Path:
+    """The walk cycle with 1,640-vertex legs over 60 frames: 196,800 vertex-frames, large
+    enough for the compiled path once its threshold is lowered for the test."""
+    text = (ROOT / "specs/walk_cycle.yaml").read_text()
+    text = text.replace("ringsPerSegment: 6, sides: 10", "ringsPerSegment: 20, sides: 40")
+    text = text.replace('frames: "1:49"', 'frames: "%d:%d"' % BIG_FRAMES)
+    path = tmp_path_factory.mktemp("big") / "big_walk.yaml"
+    path.write_text(text.split("\ntests:")[0] + "\n")
+    return path
+
+
+def _expected(spec: Path, frames: np.ndarray, compiled: bool) -> dict[str, np.ndarray]:
+    program = load(spec)
+    with skin_fast.preferring(compiled):
+        result = program.evaluate(frames)
+    return {name: np.asarray(p, dtype=np.float32) for name, p in result.meshes.items()}
+
+
+def _assert_meshes_equal(path: Path, expected: dict[str, np.ndarray], how: str) -> None:
+    with np.load(path) as npz:
+        assert sorted(n for n in npz.files if n != "frames") == sorted(expected), how
+        for name, points in expected.items():
+            assert npz[name].dtype == np.float32, how
+            assert np.array_equal(npz[name], points), f"{how}: {name} differs"
+
+
+def _bakes(spec: Path, frame_range: str, chunks: list[str], tmp_path: Path,
+           extra: tuple[str, ...] = (), env: dict[str, str] | None = None) -> dict[str, Path]:
+    """The same bake on every executor: {how: output}."""
+    outs = {}
+    for how, args in [("single", ()), ("single --chunk 7", ("--chunk", "7")),
+                      ("--workers 2", ("--workers", "2", "--chunk", "20")),
+                      ("--dask-local 2", ("--dask-local", "2", "--chunk", "20"))]:
+        if "dask" in how and not HAVE_DASK:
+            continue
+        out = tmp_path / (how.replace(" ", "_").replace("-", "") + ".npz")
+        _run("bake", spec, "--frames", frame_range, "-o", out, *args, *extra, env=env)
+        outs[how] = out
+    farm = tmp_path / "farm.npz"
+    for part in chunks:
+        _run("bake", spec, "--frames", part, "--part-of", farm, *extra, env=env)
+    parts = sorted((tmp_path / "farm.npz.parts").glob("part_*.npz"))
+    assert len(parts) == len(chunks)
+    assembled = _run("bake", spec, "--frames", frame_range, "-o", farm, *extra, env=env)
+    assert "resumed from finished parts" in assembled.stdout, assembled.stdout
+    outs["--part-of + assembly"] = farm
+    return outs
+
+
+def test_compiled_path_forced_is_identical_on_every_executor(big_spec, tmp_path):
+    frames = np.arange(BIG_FRAMES[0], BIG_FRAMES[1] + 1, dtype=float)
+    expected = _expected(big_spec, frames, compiled=True)
+    reference = _expected(big_spec, frames, compiled=False)
+    # the two paths round differently (so agreeing on one is what makes the bytes equal),
+    # by a few float32 steps of these ~100 cm positions
+    assert not all(np.array_equal(expected[n], reference[n]) for n in expected)
+    assert all(np.allclose(expected[n], reference[n], atol=1e-3, rtol=0) for n in expected)
+    outs = _bakes(big_spec, "1:60", ["1:20", "21:40", "41:60"], tmp_path,
+                  extra=("--kernels", "compiled"))
+    for how, out in outs.items():
+        _assert_meshes_equal(out, expected, how)
+
+
+def test_automatic_choice_above_the_threshold_is_made_once(big_spec, tmp_path):
+    """The threshold is lowered (tests-only variable) to 100,000 vertex-frames: the whole
+    bake (196,800) is above it, each 20-frame part (65,600) below. Every executor, and farm
+    jobs without --kernels (which judge on the spec's 60 frames), take the compiled path."""
+    env = {"RIGC_BAKE_COMPILED_WORK": "100000"}
+    assert 20 * BIG_VERTICES < 100_000 <= 60 * BIG_VERTICES
+    frames = np.arange(BIG_FRAMES[0], BIG_FRAMES[1] + 1, dtype=float)
+    expected = _expected(big_spec, frames, compiled=True)
+    _run("bake", big_spec, "--frames", "1:20", "--part-of", tmp_path / "job.npz", env=env)
+    meta = read_part_meta(next((tmp_path / "job.npz.parts").glob("part_*.npz")))
+    assert meta["kernels"] == "compiled"
+    outs = _bakes(big_spec, "1:60", ["1:20", "21:40", "41:60"], tmp_path, env=env)
+    for how, out in outs.items():
+        _assert_meshes_equal(out, expected, how)
+
+
+def test_small_bake_is_identical_on_every_executor(tmp_path):
+    """walk_cycle's 2 x 62 vertices over 48 frames: far below the threshold, the reference
+    path everywhere."""
+    spec = ROOT / "specs/walk_cycle.yaml"
+    expected = _expected(spec, np.arange(1, 49, dtype=float), compiled=False)
+    outs = _bakes(spec, "1:48", ["1:20", "21:48"], tmp_path)
+    for how, out in outs.items():
+        _assert_meshes_equal(out, expected, how)
+
+
+def test_parts_made_on_the_other_path_are_recomputed(tmp_path):
+    spec = ROOT / "specs/walk_cycle.yaml"
+    out = tmp_path / "shot.npz"
+    _run("bake", spec, "--frames", "1:24", "--part-of", out, "--kernels", "reference")
+    proc = _run("bake", spec, "--frames", "1:24", "-o", out, "--kernels", "compiled")
+    assert "resumed" not in proc.stdout
+    assert "1 parts made with the reference kernels were recomputed with the compiled" \
+        in proc.stderr
+    _assert_meshes_equal(out, _expected(spec, np.arange(1, 25, dtype=float), compiled=True),
+                         "assembled on the compiled path")
+
+
+def test_kernels_compiled_without_numba_is_exit_2(tmp_path, monkeypatch):
+    monkeypatch.setattr(skin_fast, "numba_available", lambda: False)
+    code, err = rigc_in_process("bake", "specs/walk_cycle.yaml", "--frames", "1:4",
+                                "-o", tmp_path / "x.npz", "--kernels", "compiled")
+    assert code == 2
+    assert "--kernels compiled needs numba" in err
+    assert not list(tmp_path.iterdir())
+
+
+def test_unreachable_scheduler_is_exit_2_within_the_timeout(tmp_path):
+    pytest.importorskip("distributed")
+    with socket.socket() as probe:  # a port that was free a moment ago: nobody listens
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    environ = {k: v for k, v in os.environ.items() if k != "RIGC_FAST"}
+    start = time.monotonic()
+    proc = subprocess.run([sys.executable, "-m", "rigc.cli", "bake", "specs/walk_cycle.yaml",
+                           "--frames", "1:8", "-o", str(tmp_path / "x.npz"),
+                           "--scheduler", address, "--connect-timeout", "2"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=60, env=environ)
+    elapsed = time.monotonic() - start
+    assert proc.returncode == 2, proc.stderr
+    assert f"cannot reach the Dask scheduler at {address} within 2 s" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert elapsed < 2 + 15  # the timeout plus the start-up of Python, numpy and Dask
+    assert not list(tmp_path.iterdir())  # nothing left on disk
