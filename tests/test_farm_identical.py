@@ -9,8 +9,6 @@ take, cast to float32 as the bake's layout is."""
 import importlib.util
 import os
 import socket
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -27,16 +25,33 @@ pytest.importorskip("numba")  # the compiled path is what this file is about
 HAVE_DASK = importlib.util.find_spec("distributed") is not None
 BIG_FRAMES = (1, 60)
 BIG_VERTICES = 2 * 1640  # two 41-ring x 40-side tubes (see big_spec)
+EXECUTORS = {"single": (), "single --chunk 7": ("--chunk", "7"),
+             "--workers 2": ("--workers", "2", "--chunk", "20"),
+             "--dask-local 2": ("--dask-local", "2", "--chunk", "20")}
 
 
-def _run(*args, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
-    """The real CLI in a subprocess, independent of the caller's RIGC_FAST."""
-    environ = {k: v for k, v in os.environ.items() if k != "RIGC_FAST"}
-    environ.update(env or {})
-    proc = subprocess.run([sys.executable, "-m", "rigc.cli", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=180, env=environ)
-    assert proc.returncode == 0, proc.stderr
-    return proc
+@pytest.fixture(autouse=True)
+def _no_rigc_fast(monkeypatch):
+    """Independent of the caller's RIGC_FAST: the bake's own choice is under test."""
+    monkeypatch.delenv("RIGC_FAST", raising=False)
+    monkeypatch.setattr(skin_fast, "DEFAULT", None)
+
+
+def _run(*args):
+    """The CLI in this process (numba and numpy loaded once for the whole file; pool and
+    Dask workers are still separate processes): the click result, which must succeed."""
+    from click.testing import CliRunner
+
+    from rigc.cli import main
+
+    old = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        result = CliRunner().invoke(main, [str(a) for a in args])
+    finally:
+        os.chdir(old)
+    assert result.exit_code == 0, (result.stderr, result.exception)
+    return result
 
 
 @pytest.fixture(scope="module")
@@ -67,23 +82,22 @@ def _assert_meshes_equal(path: Path, expected: dict[str, np.ndarray], how: str) 
 
 
 def _bakes(spec: Path, frame_range: str, chunks: list[str], tmp_path: Path,
-           extra: tuple[str, ...] = (), env: dict[str, str] | None = None) -> dict[str, Path]:
-    """The same bake on every executor: {how: output}."""
+           extra: tuple[str, ...] = (), executors=tuple(EXECUTORS)) -> dict[str, Path]:
+    """The same bake on `executors` and as farm jobs (`chunks`) plus assembly:
+    {how: output}."""
     outs = {}
-    for how, args in [("single", ()), ("single --chunk 7", ("--chunk", "7")),
-                      ("--workers 2", ("--workers", "2", "--chunk", "20")),
-                      ("--dask-local 2", ("--dask-local", "2", "--chunk", "20"))]:
-        if "dask" in how and not HAVE_DASK:
+    for how, args in EXECUTORS.items():
+        if how not in executors or ("dask" in how and not HAVE_DASK):
             continue
         out = tmp_path / (how.replace(" ", "_").replace("-", "") + ".npz")
-        _run("bake", spec, "--frames", frame_range, "-o", out, *args, *extra, env=env)
+        _run("bake", spec, "--frames", frame_range, "-o", out, *args, *extra)
         outs[how] = out
     farm = tmp_path / "farm.npz"
     for part in chunks:
-        _run("bake", spec, "--frames", part, "--part-of", farm, *extra, env=env)
+        _run("bake", spec, "--frames", part, "--part-of", farm, *extra)
     parts = sorted((tmp_path / "farm.npz.parts").glob("part_*.npz"))
     assert len(parts) == len(chunks)
-    assembled = _run("bake", spec, "--frames", frame_range, "-o", farm, *extra, env=env)
+    assembled = _run("bake", spec, "--frames", frame_range, "-o", farm, *extra)
     assert "resumed from finished parts" in assembled.stdout, assembled.stdout
     outs["--part-of + assembly"] = farm
     return outs
@@ -103,18 +117,18 @@ def test_compiled_path_forced_is_identical_on_every_executor(big_spec, tmp_path)
         _assert_meshes_equal(out, expected, how)
 
 
-def test_automatic_choice_above_the_threshold_is_made_once(big_spec, tmp_path):
+def test_automatic_choice_above_the_threshold_is_made_once(big_spec, tmp_path, monkeypatch):
     """The threshold is lowered (tests-only variable) to 100,000 vertex-frames: the whole
     bake (196,800) is above it, each 20-frame part (65,600) below. Every executor, and farm
     jobs without --kernels (which judge on the spec's 60 frames), take the compiled path."""
-    env = {"RIGC_BAKE_COMPILED_WORK": "100000"}
+    monkeypatch.setenv("RIGC_BAKE_COMPILED_WORK", "100000")
     assert 20 * BIG_VERTICES < 100_000 <= 60 * BIG_VERTICES
     frames = np.arange(BIG_FRAMES[0], BIG_FRAMES[1] + 1, dtype=float)
     expected = _expected(big_spec, frames, compiled=True)
-    _run("bake", big_spec, "--frames", "1:20", "--part-of", tmp_path / "job.npz", env=env)
+    _run("bake", big_spec, "--frames", "1:20", "--part-of", tmp_path / "job.npz")
     meta = read_part_meta(next((tmp_path / "job.npz.parts").glob("part_*.npz")))
     assert meta["kernels"] == "compiled"
-    outs = _bakes(big_spec, "1:60", ["1:20", "21:40", "41:60"], tmp_path, env=env)
+    outs = _bakes(big_spec, "1:60", ["1:20", "21:40", "41:60"], tmp_path)
     for how, out in outs.items():
         _assert_meshes_equal(out, expected, how)
 
@@ -156,15 +170,40 @@ def test_unreachable_scheduler_is_exit_2_within_the_timeout(tmp_path):
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
     address = f"tcp://127.0.0.1:{port}"
-    environ = {k: v for k, v in os.environ.items() if k != "RIGC_FAST"}
     start = time.monotonic()
-    proc = subprocess.run([sys.executable, "-m", "rigc.cli", "bake", "specs/walk_cycle.yaml",
-                           "--frames", "1:8", "-o", str(tmp_path / "x.npz"),
-                           "--scheduler", address, "--connect-timeout", "2"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=60, env=environ)
+    code, err = rigc_in_process("bake", "specs/walk_cycle.yaml", "--frames", "1:8",
+                                "-o", tmp_path / "x.npz", "--scheduler", address,
+                                "--connect-timeout", "1.5")
     elapsed = time.monotonic() - start
-    assert proc.returncode == 2, proc.stderr
-    assert f"cannot reach the Dask scheduler at {address} within 2 s" in proc.stderr
-    assert "Traceback" not in proc.stderr
-    assert elapsed < 2 + 15  # the timeout plus the start-up of Python, numpy and Dask
+    assert code == 2, err
+    assert f"cannot reach the Dask scheduler at {address} within 1.5 s" in err
+    assert elapsed < 1.5 + 5  # the timeout, plus loading the spec and Dask
+    assert "Traceback" not in err
     assert not list(tmp_path.iterdir())  # nothing left on disk
+
+
+def test_automatic_choice_thresholds(tmp_path, monkeypatch):
+    """The whole bake's vertex-frames decide: compiled from 25,000,000 for linear skinning
+    (the first frame count reaching it is ceil(25e6 / V)), from 1,000,000 of
+    dual-quaternion skinning; RIGC_FAST (skin_fast.DEFAULT) overrides; no numba, no
+    compiled path."""
+    from rigc.io.bake import kernel_choice
+
+    linear = load(ROOT / "specs/walk_cycle.yaml")
+    vertices = sum(m.vertex_count for m in linear.meshes)
+    first = -(-25_000_000 // vertices)
+    assert (kernel_choice(linear, first - 1), kernel_choice(linear, first)) == (False, True)
+    text = (ROOT / "specs/walk_cycle.yaml").read_text().replace(
+        "influences: [hip_L, knee_L, ankle_L]}",
+        "influences: [hip_L, knee_L, ankle_L], method: dualQuaternion}")
+    (tmp_path / "dq.yaml").write_text(text)
+    dq = load(tmp_path / "dq.yaml")
+    dq_first = -(-1_000_000 // dq.meshes[0].vertex_count)  # leg_L is dual-quaternion
+    assert dq.meshes[0].name == "leg_L"
+    assert (kernel_choice(dq, dq_first - 1), kernel_choice(dq, dq_first)) == (False, True)
+    monkeypatch.setattr(skin_fast, "DEFAULT", False)
+    assert kernel_choice(linear, 10 * first) is False
+    monkeypatch.setattr(skin_fast, "DEFAULT", True)
+    assert kernel_choice(linear, 1) is True
+    monkeypatch.setattr(skin_fast, "numba_available", lambda: False)
+    assert kernel_choice(linear, 10 * first) is False

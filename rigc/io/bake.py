@@ -61,6 +61,7 @@ MAX_RIG_FRAMES = 1000
 STREAM = "bake.npz.tmp"  # the output being filled, inside the parts folder
 JOURNAL_SECONDS = 1.0  # at most this much finished work is lost when a bake is killed
 COMPILED_WORK = 25_000_000  # vertex-frames from which a bake takes the compiled kernels
+DQ_COMPILED_WORK = 1_000_000  # the same for dual-quaternion (and weight-blended) skinning
 
 
 def chunk_size(program: Program) -> int:
@@ -474,16 +475,21 @@ def kernel_choice(program: Program, frames: int) -> bool:
     skin_fast and friends), False for the numpy reference. Never "let each call choose
     by its size": the two round differently (~1e-6 m), so a chunk's length would show in
     the bytes. RIGC_FAST (skin_fast.DEFAULT) wins; else long bakes, which amortise numba's
-    start-up (~1 s), take the compiled kernels: from COMPILED_WORK vertex-frames, or the
-    tests-only RIGC_BAKE_COMPILED_WORK. Without numba it is always the reference."""
+    start-up (~1 s), take the compiled kernels: from COMPILED_WORK vertex-frames (or the
+    tests-only RIGC_BAKE_COMPILED_WORK), or DQ_COMPILED_WORK of dual-quaternion skinning,
+    whose reference is ~25x slower. Without numba it is always the reference."""
     from rigc.kernels import skin_fast
+    from rigc.ops.skin_cluster import SkinClusterOp
 
     if not skin_fast.numba_available():
         return False
     if skin_fast.DEFAULT is not None:
         return skin_fast.DEFAULT
     threshold = int(os.environ.get("RIGC_BAKE_COMPILED_WORK") or COMPILED_WORK)
-    return frames * sum(m.vertex_count for m in program.meshes) >= threshold
+    dq = sum(len(op.index) for op in program.ops
+             if isinstance(op, SkinClusterOp) and op.method != "linear")
+    return (frames * sum(m.vertex_count for m in program.meshes) >= threshold
+            or frames * dq >= DQ_COMPILED_WORK)
 
 
 def requested_kernels(name: str) -> bool:
