@@ -12,11 +12,18 @@ one task. Dask tasks are retried when a worker dies (`retries`).
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 import numpy as np
 
 _PROGRAMS: dict[str, object] = {}
+# A `dask worker` runs several tasks at once in threads, and the evaluation path is the
+# process-wide skin_fast.DEFAULT that write_part sets and restores around a part: two
+# parts interleaving would restore it under each other (and a part take the per-call
+# choice). One part at a time per process, until the path travels in the evaluation's
+# context instead (issue 23); the compiled kernels use every core themselves.
+_ONE_PART_AT_A_TIME = threading.Lock()
 
 
 def _program(spec: str):
@@ -34,9 +41,10 @@ def bake_parts_task(spec: str, chunks: list[list[float]], folder: str,
     parts."""
     from rigc.io.bake import write_part
 
-    program = _program(spec)
-    return [(str(write_part(program, np.asarray(c), Path(folder), overrides, kernels)),
-             len(c)) for c in chunks]
+    with _ONE_PART_AT_A_TIME:
+        program = _program(spec)
+        return [(str(write_part(program, np.asarray(c), Path(folder), overrides, kernels)),
+                 len(c)) for c in chunks]
 
 
 def _is_stateful(program) -> bool:
