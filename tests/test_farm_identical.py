@@ -207,3 +207,37 @@ def test_automatic_choice_thresholds(tmp_path, monkeypatch):
     assert kernel_choice(linear, 1) is True
     monkeypatch.setattr(skin_fast, "numba_available", lambda: False)
     assert kernel_choice(linear, 10 * first) is False
+
+
+def test_parts_in_threads_of_one_worker_keep_the_bake_path(big_spec, tmp_path, monkeypatch):
+    """A `dask worker` runs tasks in several threads of one process. Two tasks of 5-frame
+    parts (16,400 vertex-frames each: the per-call rule would take the reference) run at
+    once, on the compiled path: every part must be the compiled evaluation. A pause before
+    each part's evaluation lets the other thread finish a part meanwhile (which, without
+    one part at a time per process, restored the process's default under this one)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from rigc.io import bake as baking
+    from rigc.io.farm import bake_parts_task
+
+    evaluate = baking._evaluate
+
+    def paused(*args):
+        time.sleep(0.03)
+        yield from evaluate(*args)
+
+    monkeypatch.setattr(baking, "_evaluate", paused)
+
+    frames = np.arange(1, 61, dtype=float)
+    expected = _expected(big_spec, frames, compiled=True)
+    chunks = [frames[i:i + 5].tolist() for i in range(0, 60, 5)]
+    with ThreadPoolExecutor(2) as pool:
+        tasks = [pool.submit(bake_parts_task, str(big_spec), chunks[k::2], str(tmp_path),
+                             None, True) for k in range(2)]
+        written = [item for task in tasks for item in task.result()]
+    assert len(written) == 12
+    for path, count in written:
+        with np.load(path) as npz:
+            first = int(npz["frames"][0]) - 1
+            for name, points in expected.items():
+                assert np.array_equal(npz[name], points[first:first + count]), path
