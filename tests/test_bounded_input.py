@@ -384,13 +384,12 @@ def test_the_program_cache_drops_the_least_recently_used_entry(tmp_path, monkeyp
 def test_a_simulation_over_the_cap_keeps_nothing_on_disk_and_stays_right(tmp_path, monkeypatch):
     """RIGC_CACHE_MAX=1: no entry fits, so the checkpoints are removed and no longer written;
     the evaluation is still the golden one (golden/belly_jiggle, frame 31, atol 1e-4)."""
+    from helpers import forget_simulations
     from rigc.api import load
-    from rigc.evaluate.simulation import SimulationCache
 
     cache = tmp_path / "cache"
     monkeypatch.setenv("RIGC_CACHE_DIR", str(cache))
     monkeypatch.setenv("RIGC_CACHE_MAX", "1")
-    monkeypatch.setattr(SimulationCache, "_memory", {})
     program = load(ROOT / "specs" / "belly_jiggle.yaml")
     torso = program.evaluate([31.0]).meshes["torso"][0]
     with np.load(ROOT / "golden" / "belly_jiggle" / "meshes.npz") as gold:
@@ -398,6 +397,6 @@ def test_a_simulation_over_the_cap_keeps_nothing_on_disk_and_stays_right(tmp_pat
         np.testing.assert_allclose(torso, gold["torso"][frame], atol=1e-4)
     assert not any(p.is_file() for p in (cache / "sim").rglob("*")), list(cache.rglob("*"))
     monkeypatch.setenv("RIGC_CACHE_MAX", "2G")  # the control: with room, checkpoints stay
-    monkeypatch.setattr(SimulationCache, "_memory", {})
+    forget_simulations(program)  # its simulation runs again (from nothing on disk)
     program.evaluate([31.0])
     assert len(list((cache / "sim").rglob("chunk*.npz"))) == 1

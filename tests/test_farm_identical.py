@@ -34,7 +34,6 @@ EXECUTORS = {"single": (), "single --chunk 7": ("--chunk", "7"),
 def _no_rigc_fast(monkeypatch):
     """Independent of the caller's RIGC_FAST: the bake's own choice is under test."""
     monkeypatch.delenv("RIGC_FAST", raising=False)
-    monkeypatch.setattr(skin_fast, "DEFAULT", None)
 
 
 def _run(*args):
@@ -67,9 +66,7 @@ def big_spec(tmp_path_factory) -> Path:
 
 
 def _expected(spec: Path, frames: np.ndarray, compiled: bool) -> dict[str, np.ndarray]:
-    program = load(spec)
-    with skin_fast.preferring(compiled):
-        result = program.evaluate(frames)
+    result = load(spec).evaluate(frames, fast=compiled)
     return {name: np.asarray(p, dtype=np.float32) for name, p in result.meshes.items()}
 
 
@@ -185,8 +182,8 @@ def test_unreachable_scheduler_is_exit_2_within_the_timeout(tmp_path):
 def test_automatic_choice_thresholds(tmp_path, monkeypatch):
     """The whole bake's vertex-frames decide: compiled from 25,000,000 for linear skinning
     (the first frame count reaching it is ceil(25e6 / V)), from 1,000,000 of
-    dual-quaternion skinning; RIGC_FAST (skin_fast.DEFAULT) overrides; no numba, no
-    compiled path."""
+    dual-quaternion skinning; the caller's choice (--kernels, RIGC_FAST) overrides; no
+    numba, no compiled path."""
     from rigc.io.bake import kernel_choice
 
     linear = load(ROOT / "specs/walk_cycle.yaml")
@@ -201,20 +198,19 @@ def test_automatic_choice_thresholds(tmp_path, monkeypatch):
     dq_first = -(-1_000_000 // dq.meshes[0].vertex_count)  # leg_L is dual-quaternion
     assert dq.meshes[0].name == "leg_L"
     assert (kernel_choice(dq, dq_first - 1), kernel_choice(dq, dq_first)) == (False, True)
-    monkeypatch.setattr(skin_fast, "DEFAULT", False)
-    assert kernel_choice(linear, 10 * first) is False
-    monkeypatch.setattr(skin_fast, "DEFAULT", True)
-    assert kernel_choice(linear, 1) is True
+    assert kernel_choice(linear, 10 * first, fast=False) is False
+    assert kernel_choice(linear, 1, fast=True) is True
     monkeypatch.setattr(skin_fast, "numba_available", lambda: False)
     assert kernel_choice(linear, 10 * first) is False
+    assert kernel_choice(linear, 1, fast=True) is False
 
 
 def test_parts_in_threads_of_one_worker_keep_the_bake_path(big_spec, tmp_path, monkeypatch):
     """A `dask worker` runs tasks in several threads of one process. Two tasks of 5-frame
     parts (16,400 vertex-frames each: the per-call rule would take the reference) run at
     once, on the compiled path: every part must be the compiled evaluation. A pause before
-    each part's evaluation lets the other thread finish a part meanwhile (which, without
-    one part at a time per process, restored the process's default under this one)."""
+    each part's evaluation lets the other thread finish a part meanwhile (with the path a
+    process-wide setting that a part set and restored, this failed 2 runs in 3)."""
     from concurrent.futures import ThreadPoolExecutor
 
     from rigc.io import bake as baking

@@ -344,7 +344,6 @@ def test_an_interrupted_output_resumes_only_with_the_same_skinning_kernels(tmp_p
     from rigc.api import load
     from rigc.evaluate.program import Program
     from rigc.io.bake import bake
-    from rigc.kernels import skin_fast
 
     program = load(WALK)
     frames = np.arange(1, 101, dtype=float)
@@ -359,15 +358,12 @@ def test_an_interrupted_output_resumes_only_with_the_same_skinning_kernels(tmp_p
 
         with monkeypatch.context() as m:
             m.setattr(Program, "evaluate_chunks", until_frame_40)
-            m.setattr(skin_fast, "DEFAULT", fast)
             with pytest.raises(KeyboardInterrupt):
-                bake(program, frames, out, chunk=10)
+                bake(program, frames, out, chunk=10, fast=fast)
         assert _streamed(out.parent / (out.name + ".parts")) >= 10
 
     def finish(out: Path, fast: bool):
-        with monkeypatch.context() as m:
-            m.setattr(skin_fast, "DEFAULT", fast)
-            return bake(program, frames, out, chunk=10)
+        return bake(program, frames, out, chunk=10, fast=fast)
 
     same, other, fresh = tmp_path / "same.npz", tmp_path / "other.npz", tmp_path / "fresh.npz"
     interrupt(same, False)

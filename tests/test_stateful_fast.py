@@ -21,8 +21,6 @@ import pytest
 
 from helpers import ROOT
 from rigc.api import load
-from rigc.evaluate.simulation import SimulationCache
-from rigc.kernels import skin_fast
 
 pytest.importorskip("numba")
 
@@ -31,23 +29,19 @@ RELATIVE_TOL = 1e-6  # skin_fast: 1e-4 for points within ±100
 
 @pytest.fixture(autouse=True)
 def no_simulation_cache(monkeypatch):
-    """Each path simulates from scratch (the cache's key does not name the path)."""
+    """Each path simulates from scratch (the disk cache's key does not name the path)."""
     monkeypatch.setenv("RIGC_CACHE_DIR", "")
-    SimulationCache._memory.clear()
-    yield
-    SimulationCache._memory.clear()
 
 
 def both_paths(spec_path) -> tuple[dict, dict]:
-    """(reference meshes, compiled-kernel meshes) over the spec's frame range."""
-    program = load(spec_path)
-    a, b = program.frame_range
-    frames = np.arange(a, b + 1, dtype=np.float64)
+    """(reference meshes, compiled-kernel meshes) over the spec's frame range; a program
+    each, so neither reuses the other's simulation (it lives in the program's ops)."""
     out = []
     for fast in (False, True):
-        SimulationCache._memory.clear()
-        with skin_fast.preferring(fast):
-            out.append(program.evaluate(frames, matrices=False).meshes)
+        program = load(spec_path)
+        a, b = program.frame_range
+        frames = np.arange(a, b + 1, dtype=np.float64)
+        out.append(program.evaluate(frames, matrices=False, fast=fast).meshes)
     return out[0], out[1]
 
 
@@ -88,8 +82,7 @@ def test_fast_jiggle_moves_the_belly(tmp_path):
     program = load(ROOT / "specs" / "belly_jiggle.yaml")
     a, b = program.frame_range
     frames = np.arange(a, b + 1, dtype=np.float64)
-    with skin_fast.preferring(True):
-        still = program.evaluate(frames, {"belly_jiggle.envelope": 0.0}, matrices=False)
+    still = program.evaluate(frames, {"belly_jiggle.envelope": 0.0}, matrices=False, fast=True)
     offset_ref = reference["torso"] - still.meshes["torso"]
     offset_fast = fast["torso"] - still.meshes["torso"]
     assert np.abs(offset_ref).max() > 0.1  # cm: the belly moves

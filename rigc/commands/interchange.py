@@ -6,27 +6,15 @@ usd-core, bvhio, matplotlib) is imported only by the command that needs it.
 
 from __future__ import annotations
 
-import functools
 from pathlib import Path
 
 import click
 
+from rigc.commands.guard import guard
 from rigc.errors import Mark, SpecError
 
 EXPORT_FORMATS = {".glb": "gltf", ".gltf": "gltf", ".usda": "usd", ".usdc": "usd", ".usd": "usd",
                   ".mdd": "mdd", ".obj": "obj", ".ply": "ply"}
-
-
-def _guarded(fn):
-    """rigc.cli's error guard, looked up when the command runs (no import cycle)."""
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        from rigc.cli import _guard
-
-        return _guard(fn)(*args, **kwargs)
-
-    return wrapper
 
 
 def _frames(text: str | None, program):
@@ -74,7 +62,7 @@ def _refuse_clobbering(spec: str, program, outputs) -> None:
               help="Frames to export (default: the spec's range).")
 @click.option("--bake-deformers", is_flag=True,
               help="glTF/USD: bake what a linear skin cannot carry into per-frame morph targets.")
-@_guarded
+@guard
 def export(spec: str, output: str, fmt: str | None, frame_range: str | None,
            bake_deformers: bool) -> None:
     """Export SPEC's evaluated animation to glTF, USD, MDD or a mesh sequence."""
@@ -155,7 +143,7 @@ def _export_files(program, frames, out: Path, fmt: str) -> list[tuple[str, Path]
               help="Also key every whole frame (sampled as glTF does, slerp for rotations).")
 @click.option("--allow-outside", is_flag=True,
               help="Read buffers named by absolute URIs or outside the glTF's folder.")
-@_guarded
+@guard
 def import_(source: str, output: str, clip: str | None, fps: float, resample: bool,
             allow_outside: bool) -> None:
     """Turn a skinned, animated glTF (.gltf/.glb) into a rigc spec."""
@@ -174,7 +162,7 @@ def import_(source: str, output: str, clip: str | None, fps: float, resample: bo
 @click.command("graph")
 @click.argument("spec", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", default=None, help=".dot, .svg or .png (default out/<stem>.dot).")
-@_guarded
+@guard
 def graph(spec: str, output: str | None) -> None:
     """Draw SPEC's evaluation DAG (ops coloured by kind)."""
     from rigc.io.graph import graph_files, write_graph
@@ -198,7 +186,7 @@ def graph(spec: str, output: str | None) -> None:
 @click.option("--size", default=None, metavar="W,H", help="Picture size in pixels.")
 @click.option("--skeleton", is_flag=True, help="Draw each node's bone to its parent over the "
               "meshes.")
-@_guarded
+@guard
 def render(spec: str, frame_list: str | None, camera: str, output: str | None,
            hide: tuple[str, ...], size: str | None, skeleton: bool) -> None:
     """A contact sheet (PNG) of SPEC's meshes posed at several frames."""

@@ -12,13 +12,13 @@ from pathlib import Path
 
 import click
 
-from rigc.commands.interchange import _guarded
+from rigc.commands.guard import guard
 
 
 def schema_text(part: bool) -> str:
     """The spec (or part-file) schema as the JSON text rigc writes and ships."""
+    from rigc.compile.spec_model import spec_model
     from rigc.editor.json_schema import source_schemas
-    from rigc.spec.schema import spec_model
 
     spec, part_file = source_schemas(spec_model()[0])
     return json.dumps(part_file if part else spec, indent=1, ensure_ascii=False) + "\n"
@@ -29,7 +29,7 @@ def schema_text(part: bool) -> str:
               help="Write the schema here (default: print it).")
 @click.option("--part", is_flag=True,
               help="The schema of a part file a spec includes (no header) instead of a spec's.")
-@_guarded
+@guard
 def schema(output: str | None, part: bool) -> None:
     """Write the JSON Schema (draft 2020-12) of the spec source format, for editors.
 

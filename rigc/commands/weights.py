@@ -15,13 +15,9 @@ from pathlib import Path
 import click
 import numpy as np
 
+from rigc import slots
+from rigc.commands.guard import guard
 from rigc.errors import Mark, SpecError
-
-
-def _guarded(fn):
-    from rigc.commands.interchange import _guarded as guard
-
-    return guard(fn)
 
 
 @click.group("weights")
@@ -34,7 +30,7 @@ def weights() -> None:
 @click.option("--deformer", required=True, help="The skin cluster's name (default "
               "<mesh>_skinCluster).")
 @click.option("-o", "--output", required=True, help="File: .xml (deformerWeights) or .npz.")
-@_guarded
+@guard
 def export_weights(spec: str, deformer: str, output: str) -> None:
     """Write the weights SPEC's skin cluster DEFORMER skins with."""
     from rigc.api import load
@@ -59,17 +55,16 @@ def skin_weights(program, deformer: str):
     """The named skin cluster's weights as a DeformerWeights (points: the mesh as built)."""
     from rigc.io.deformer_weights import DeformerWeights
 
-    skins = {op.label.removeprefix("skinCluster "): op for op in program.ops
-             if op.KIND == "skinCluster"}
+    skins = {d.name: (m.name, program.ops[d.op]) for m in program.rig.meshes
+             for d in m.deformers if d.kind == "skinCluster"}
     if deformer not in skins:
         close = difflib.get_close_matches(deformer, list(skins), n=1)
         hint = f" (did you mean '{close[0]}'?)" if close else \
             f" (it has {', '.join(sorted(skins)) or 'none'})"
         raise SpecError(f"the spec has no skin cluster '{deformer}'{hint}", Mark("--deformer"))
-    op = skins[deformer]
+    mesh, op = skins[deformer]
     node_of = {slot: name for name, slot in program.transforms.items()}
-    mesh = op.inputs[0].partition(".points@")[0]
-    rest = f"{mesh}.points@0"  # the mesh as built, before any deformer (Builder.points_slot)
+    rest = slots.points(mesh, 0)  # the mesh as built, before any deformer
     points = None
     if any(rest in o.outputs for o in program.ops):
         frame = np.array([program.frame_range[0]])

@@ -19,6 +19,7 @@ import fnmatch
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from rigc import slots
 from rigc.errors import Mark, SpecError
 from rigc.evaluate.ops import Op
 from rigc.spec.loader import Document
@@ -32,7 +33,7 @@ class AttrDef:
     animatable: bool = True
     minimum: float | None = None
     maximum: float | None = None
-    kind: str = "float"  # float | int | bool | enum
+    value_type: str = "float"  # float | int | bool | enum
 
 
 @dataclass(slots=True)
@@ -145,18 +146,19 @@ class Builder:
             close = difflib.get_close_matches(attr, names, n=1)
             hint = f" (did you mean '{info.aliases.get(close[0], close[0])}'?)" if close else ""
             raise SpecError(f"node '{node}' has no attribute '{attr}'{hint}", mark)
-        return f"{node}.{long}"
+        return slots.attribute(node, long)
 
     def attr_address(self, address: str, mark: Mark) -> str:
         node, _, attr = address.partition(".")
         return self.attr(node, attr, mark)
 
     def attr_def(self, slot: str) -> AttrDef:
-        node, attr = slot.split(".")
-        return self.nodes[node].attrs[attr]
+        """The definition of the attribute a slot ('node.attr' or 'node.attr@base') names."""
+        record = slots.Slot.parse(slot)
+        return self.nodes[record.node].attrs[record.attribute]
 
     def world(self, node: str) -> str:
-        return f"{node}.worldMatrix"
+        return slots.world(node)
 
     # -- drivers -----------------------------------------------------------
     def drive(self, slot: str, label: str, mark: Mark, blends: bool) -> None:
@@ -172,7 +174,7 @@ class Builder:
     def base(self, slot: str) -> str:
         """The slot holding the attribute's base value (for blending drivers)."""
         d = self.drivers.get(slot)
-        return f"{slot}@base" if d is not None and d.blends else slot
+        return slots.base(slot) if d is not None and d.blends else slot
 
     # -- ops and meshes ----------------------------------------------------
     def emit(self, op: Op) -> Op:
@@ -197,12 +199,7 @@ class Builder:
 
     def points_slot(self, mesh: str) -> str:
         """The slot holding the mesh's points after the deformers stacked so far."""
-        return self.stage_slot(mesh, self.meshes[mesh].deformers)
-
-    @staticmethod
-    def stage_slot(mesh: str, stage: int) -> str:
-        """The slot of the mesh's points after its first `stage` deformers."""
-        return f"{mesh}.points@{stage}"
+        return slots.points(mesh, self.meshes[mesh].deformers)
 
     def push_deformer(self, mesh: str, node: str) -> tuple[str, str]:
         """Reserve the next stage of a mesh's deformer stack for the deformer node `node`:

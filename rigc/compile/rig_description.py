@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rigc import slots
 from rigc.compile.builder import Builder, NodeInfo
 from rigc.compile.hierarchy import CHANNELS
 from rigc.evaluate.ops import Op
@@ -57,7 +58,7 @@ def skeleton(b: Builder) -> Skeleton:
         world_slots=[b.world(n.name) for n in nodes],
         attr_owner=np.repeat(np.arange(len(nodes), dtype=np.int64),
                              [len(n.attrs) for n in nodes]),
-        attr_names=[name for n in nodes for name in n.attrs], attr_kinds=[a.kind for a in attrs],
+        attr_names=[name for n in nodes for name in n.attrs], attr_kinds=[a.value_type for a in attrs],
         # float64 arrays take a missing limit (None) as NaN
         attr_values=np.array([[a.default for a in attrs], [a.minimum for a in attrs],
                               [a.maximum for a in attrs]], dtype=np.float64).T.reshape(-1, 3))
@@ -65,17 +66,17 @@ def skeleton(b: Builder) -> Skeleton:
 
 def describe(b: Builder, ops: list[Op]) -> Rig:
     """The rig description of the scheduled, fused `ops`."""
-    stages = {b.stage_slot(name, k) for name, rec in b.meshes.items()
+    stages = {slots.points(name, k) for name, rec in b.meshes.items()
               for k in range(rec.deformers + 1)}
     writer = {s: i for i, op in enumerate(ops) for s in op.outputs if s in stages}
     meshes = []
     for name, rec in b.meshes.items():
-        stages = [b.stage_slot(name, k) for k in range(rec.deformers + 1)]
+        stages = [slots.points(name, k) for k in range(rec.deformers + 1)]
         deformers = []
         for slot, node in zip(stages[1:], rec.stack):
             op = ops[writer[slot]]
             envelope = f"{node}.envelope" if "envelope" in b.nodes[node].attrs else None
-            deformers.append(Deformer(kind=op.KIND, name=node, op=writer[slot],
+            deformers.append(Deformer(kind=op.OPCODE, name=node, op=writer[slot],
                                       inputs=tuple(op.inputs), envelope=envelope,
                                       export=op.export_mode()))
         meshes.append(MeshRig(name=name, source=writer[stages[0]], deformers=deformers))

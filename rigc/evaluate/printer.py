@@ -43,7 +43,7 @@ def op_line(i: int, op) -> str:
     params = ", ".join(f"{f.name}={_value(getattr(op, f.name))}" for f in dataclasses.fields(op)
                        if f.name not in _SLOTS and getattr(op, f.name) is not None)
     file, line, col = op.origin
-    return (f"op{i} {op.KIND}[{params}] ({', '.join(op.inputs)}) -> ({', '.join(op.outputs)})"
+    return (f"op{i} {op.OPCODE}[{params}] ({', '.join(op.inputs)}) -> ({', '.join(op.outputs)})"
             f"  # {op.label} @ {file}:{line}:{col}")
 
 

@@ -54,6 +54,7 @@ from rigc.evaluate.program import Program
 from rigc.io.atomic import atomic_save_npz, atomic_write_text, commit_file
 from rigc.io.bake_lock import BakeLock
 from rigc.io.npz_stream import Member, NpzStream
+from rigc.slots import is_world, mesh_stage
 
 CHUNK_BYTES = 64 * 1024 * 1024  # float64 evaluation buffer per mesh sub-chunk
 RIG_BYTES = 256 * 1024 * 1024  # the rig part's slots per pass
@@ -76,11 +77,17 @@ def rig_chunk_size(program: Program) -> int:
     mesh 24 a vertex), up to MAX_RIG_FRAMES, and never fewer than a mesh sub-chunk."""
     rig, _, _ = program.stages()
     sizes = {m.name: m.vertex_count for m in program.meshes}
-    per_frame = sum(128 if s.endswith("worldMatrix") else
-                    24 * sizes.get(s.partition(".points@")[0], 0) if ".points@" in s else 8
-                    for op in rig for s in op.outputs)
+    per_frame = sum(_bytes_per_frame(s, sizes) for op in rig for s in op.outputs)
     frames = min(MAX_RIG_FRAMES, RIG_BYTES // max(1, per_frame))
     return int(max(chunk_size(program), frames))
+
+
+def _bytes_per_frame(key: str, sizes: dict[str, int]) -> int:
+    """A rig slot's bytes per frame: a world matrix 128, a mesh's points 24 a vertex, else 8."""
+    staged = mesh_stage(key)
+    if staged is not None:
+        return 24 * sizes.get(staged[0], 0)
+    return 128 if is_world(key) else 8
 
 
 def parts_folder(out: Path) -> Path:
@@ -189,9 +196,11 @@ def _read_part(path: Path, names: list[str]) -> dict[str, np.ndarray] | None:
         return None
 
 
-def _evaluate(program: Program, frames: np.ndarray, overrides: dict[str, float] | None):
+def _evaluate(program: Program, frames: np.ndarray, overrides: dict[str, float] | None,
+              fast: bool | None):
     """Yield (start, stop, float32 meshes) of `frames`, in mesh sub-chunks."""
-    for a, b, meshes in program.evaluate_chunks(frames, overrides, chunk_size(program)):
+    for a, b, meshes in program.evaluate_chunks(frames, overrides, chunk_size(program),
+                                                fast=fast):
         yield a, b, {name: np.asarray(p, dtype=np.float32) for name, p in meshes.items()}
 
 
@@ -200,11 +209,8 @@ def write_part(program: Program, frames: np.ndarray, folder: Path,
     """Evaluate one chunk on the bake's evaluation path (`kernels`: True compiled, False
     reference; kernel_choice) and write it atomically as a part file (a farm job's
     output), stamped with its bake_key."""
-    from rigc.kernels import skin_fast
-
     key = bake_key(program, overrides, kernels)
-    with skin_fast.preferring(kernels):
-        pieces = [m for _, _, m in _evaluate(program, frames, overrides)]
+    pieces = [m for _, _, m in _evaluate(program, frames, overrides, kernels)]
     arrays = {name: np.concatenate([p[name] for p in pieces]) for name in pieces[0]}
     arrays["frames"] = np.asarray(frames, dtype=np.float64)
     meta = {"rigc": __version__, "spec_hash": program.spec_hash, "key": key,
@@ -264,22 +270,20 @@ def _stream_intact(path: Path, members: list[Member], state: dict) -> bool:
 def bake(program: Program, frames: np.ndarray, out: str | Path,
          overrides: dict[str, float] | None = None, progress: bool | None = None,
          chunk: int | None = None, executor=None, part_of: bool = False,
-         durable: bool = True, kernels: bool | None = None) -> BakePlan:
+         durable: bool = True, fast: bool | None = None) -> BakePlan:
     """Bake `frames` to `out` (or, with part_of, write only this job's part).
 
-    `kernels` is the whole bake's evaluation path (True compiled, False reference), which
-    every part on every executor takes; None decides (kernel_choice) from the length of
-    the whole bake: `frames`, or for a farm job (part_of), which sees only its own part,
-    the spec's frame range, so that every job of a default bake agrees.
-    `durable=False` skips the final fsync (benchmarks: it measures the disk, ~330 MB/s
-    here, not rigc); the rename is atomic either way."""
+    The bake's evaluation path is decided once (kernel_choice) and every part on every
+    executor takes it: `fast` True/False is the caller's choice (--kernels, RIGC_FAST);
+    None decides by the length of the whole bake: `frames`, or for a farm job (part_of),
+    which sees only its own part, the spec's frame range, so that every job of a default
+    bake agrees. `durable=False` skips the final fsync (benchmarks: it measures the disk,
+    ~330 MB/s here, not rigc); the rename is atomic either way."""
     out = Path(out)
     frames = np.asarray(frames, dtype=np.float64)
     folder = parts_folder(out)
-    if kernels is None:
-        first, last = program.frame_range
-        whole = int(np.floor(last - first + 1e-9)) + 1 if part_of else len(frames)
-        kernels = kernel_choice(program, whole)
+    kernels = kernel_choice(program, len(_whole_frames(program)) if part_of else len(frames),
+                            fast)
     key = bake_key(program, overrides, kernels)  # an unknown --set fails here, before any file
     if part_of:
         with _naming(out, folder):
@@ -292,9 +296,9 @@ def bake(program: Program, frames: np.ndarray, out: str | Path,
         return BakePlan(frames=frames, kernels=kernels)
     with _naming(out, folder), BakeLock(folder, out):
         try:
-            the_plan = _bake_locked(program, frames, out, folder, (key, kernels), overrides,
-                                    progress, chunk or rig_chunk_size(program), executor,
-                                    durable)
+            the_plan = _bake_locked(program, frames, out, folder, key, overrides, progress,
+                                    chunk or rig_chunk_size(program), executor, durable,
+                                    kernels)
         except KeyboardInterrupt:  # Ctrl-C: keep the folder, to resume
             raise
         except BaseException:  # a failed bake leaves nothing behind
@@ -315,19 +319,16 @@ def _remove(folder: Path) -> None:
     shutil.rmtree(aside, ignore_errors=True)
 
 
-def _bake_locked(program: Program, frames: np.ndarray, out: Path, folder: Path,
-                 path: tuple[str, bool], overrides, progress, chunk: int, executor,
-                 durable: bool) -> BakePlan:
+def _bake_locked(program: Program, frames: np.ndarray, out: Path, folder: Path, key: str,
+                 overrides, progress, chunk: int, executor, durable: bool,
+                 kernels: bool) -> BakePlan:
     """Plan, evaluate (or collect parts), fill the output and rename it into place;
-    `path` is the bake's (bake_key, kernels)."""
-    from rigc.kernels import skin_fast
-
-    key, kernels = path
+    `kernels`: the bake's evaluation path (kernel_choice)."""
     members = _members(program, frames)
     the_plan = plan(frames, folder, chunk, members, key, kernels,
                     other_key=bake_key(program, overrides, not kernels))
     show = sys.stderr.isatty() if progress is None else progress
-    with skin_fast.preferring(kernels), _progress(show, len(frames), program.name) as advance:
+    with _progress(show, len(frames), program.name) as advance:
         advance(the_plan.resumed)
         if executor is not None and the_plan.todo:
             chunks = [frames[a:b] for a, b in the_plan.todo]
@@ -338,7 +339,7 @@ def _bake_locked(program: Program, frames: np.ndarray, out: Path, folder: Path,
                 advance(count)
             the_plan.todo = []
         _fill(program, the_plan, folder, members, overrides, advance, durable,
-              lambda *done: _write_journal(folder, key, kernels, *done))
+              lambda *done: _write_journal(folder, key, kernels, *done), kernels)
     commit_file(folder / STREAM, out, durable)
     return the_plan
 
@@ -359,9 +360,11 @@ def _naming(out: Path, folder: Path):
 
 
 def _fill(program: Program, the_plan: BakePlan, folder: Path, members: list[Member],
-          overrides: dict[str, float] | None, advance, durable: bool, journal) -> None:
+          overrides: dict[str, float] | None, advance, durable: bool, journal,
+          fast: bool | None) -> None:
     """Write every span after the streamed prefix into the output, in frame order;
-    `journal(frames, members, streamed, state, parts)` records the progress.
+    `journal(frames, members, streamed, state, parts)` records the progress; `fast`: the
+    bake's kernel option.
 
     A writer thread does the writes, CRCs and journal (zlib and pwrite release
     the GIL) while this thread evaluates the next chunk; at most one chunk
@@ -380,7 +383,7 @@ def _fill(program: Program, the_plan: BakePlan, folder: Path, members: list[Memb
                 if arrays is not None:
                     writer.put(arrays, b)
                     continue
-                for start, stop, arrays in _evaluate(program, frames[a:b], overrides):
+                for start, stop, arrays in _evaluate(program, frames[a:b], overrides, fast):
                     writer.put(arrays, a + stop)
                     if part is None:
                         advance(stop - start)
@@ -469,22 +472,24 @@ class _Writer:
             self._raise()
 
 
-def kernel_choice(program: Program, frames: int) -> bool:
+def kernel_choice(program: Program, frames: int, fast: bool | None = None) -> bool:
     """The evaluation path of a whole bake of `frames` frames, decided once by whoever
     plans it and passed to every part: True for the compiled kernels (rigc.kernels.
     skin_fast and friends), False for the numpy reference. Never "let each call choose
-    by its size": the two round differently (~1e-6 m), so a chunk's length would show in
-    the bytes. RIGC_FAST (skin_fast.DEFAULT) wins; else long bakes, which amortise numba's
-    start-up (~1 s), take the compiled kernels: from COMPILED_WORK vertex-frames (or the
-    tests-only RIGC_BAKE_COMPILED_WORK), or DQ_COMPILED_WORK of dual-quaternion skinning,
-    whose reference is ~25x slower. Without numba it is always the reference."""
+    by its size" (None): the two round differently (~1e-6 m), so a chunk's length would
+    show in the bytes. The caller's `fast` (--kernels, RIGC_FAST through the CLI) wins;
+    else long bakes, which amortise numba's start-up (~1 s), take the compiled kernels:
+    from COMPILED_WORK vertex-frames (or the tests-only RIGC_BAKE_COMPILED_WORK), or
+    DQ_COMPILED_WORK of dual-quaternion skinning, whose reference is ~25x slower. Without
+    numba it is always the reference. It is also in bake_key and the journal: a bake
+    reuses only parts and output made on its own path."""
     from rigc.kernels import skin_fast
     from rigc.ops.skin_cluster import SkinClusterOp
 
     if not skin_fast.numba_available():
         return False
-    if skin_fast.DEFAULT is not None:
-        return skin_fast.DEFAULT
+    if fast is not None:
+        return bool(fast)
     threshold = int(os.environ.get("RIGC_BAKE_COMPILED_WORK") or COMPILED_WORK)
     dq = sum(len(op.index) for op in program.ops
              if isinstance(op, SkinClusterOp) and op.method != "linear")
@@ -492,8 +497,15 @@ def kernel_choice(program: Program, frames: int) -> bool:
             or frames * dq >= DQ_COMPILED_WORK)
 
 
+def _whole_frames(program: Program) -> np.ndarray:
+    """The spec's frame range, both ends included (what a farm job, which sees only its own
+    part, judges the whole bake by)."""
+    first, last = program.frame_range
+    return np.arange(first, last + 1e-9, 1.0)
+
+
 def requested_kernels(name: str) -> bool:
-    """`--kernels compiled|reference` as kernel_choice's bool; compiled needs numba."""
+    """`--kernels compiled|reference` as kernel_choice's `fast`; compiled needs numba."""
     from rigc.kernels import skin_fast
 
     if name == "compiled" and not skin_fast.numba_available():

@@ -12,39 +12,30 @@ one task. Dask tasks are retried when a worker dies (`retries`).
 
 from __future__ import annotations
 
-import threading
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-_PROGRAMS: dict[str, object] = {}
-# A `dask worker` runs several tasks at once in threads, and the evaluation path is the
-# process-wide skin_fast.DEFAULT that write_part sets and restores around a part: two
-# parts interleaving would restore it under each other (and a part take the per-call
-# choice). One part at a time per process, until the path travels in the evaluation's
-# context instead (issue 23); the compiled kernels use every core themselves.
-_ONE_PART_AT_A_TIME = threading.Lock()
 
-
+@lru_cache(maxsize=4)
 def _program(spec: str):
-    """Per-process cache: a worker compiles each spec once."""
-    if spec not in _PROGRAMS:
-        from rigc.api import load
+    """A worker compiles each spec once (bounded: a long-lived Dask worker serves a few
+    jobs at a time, and an old job's program is dropped, not kept for the process's life)."""
+    from rigc.compile.compiler import program_from_path
 
-        _PROGRAMS[spec] = load(spec)
-    return _PROGRAMS[spec]
+    return program_from_path(spec)
 
 
 def bake_parts_task(spec: str, chunks: list[list[float]], folder: str,
                     overrides: dict[str, float] | None, kernels: bool) -> list[tuple[str, int]]:
-    """One task: evaluate chunks in order, on the bake's path `kernels`, and write their
-    parts."""
+    """One task: evaluate chunks in order, on the bake's path `kernels` (decided once by
+    the coordinating process: rigc.io.bake.kernel_choice), and write their parts."""
     from rigc.io.bake import write_part
 
-    with _ONE_PART_AT_A_TIME:
-        program = _program(spec)
-        return [(str(write_part(program, np.asarray(c), Path(folder), overrides, kernels)),
-                 len(c)) for c in chunks]
+    program = _program(spec)
+    return [(str(write_part(program, np.asarray(c), Path(folder), overrides, kernels)),
+             len(c)) for c in chunks]
 
 
 def _is_stateful(program) -> bool:

@@ -180,7 +180,7 @@ def _skin(op, env, node_of: dict[str, str]) -> tuple[SkinBinding, bool]:
 def _describe(op) -> str:
     if hasattr(op, "influence_slots"):
         return f"{op.method} skinning ({op.label})"
-    return f"{op.label} ({op.KIND})"
+    return f"{op.label} ({op.OPCODE})"
 
 
 def _mesh(rig: RigExport, m, rest, stack, final, env, bake: bool, moving, node_of) -> MeshExport:

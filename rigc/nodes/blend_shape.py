@@ -29,9 +29,10 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BeforeValidator, Field, model_validator
 
+from rigc import slots
 from rigc.compile.builder import AttrDef, Builder, MeshRecord, NodeInfo
 from rigc.errors import Mark, SpecError
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.ops.blend_shape import BlendShapeOp
 from rigc.spec.base import Identifier, StrictModel, _list_to_tuple
 
@@ -87,9 +88,9 @@ class BlendShapeSpec(StrictModel):
 
 def check_bind_space(b: Builder, mesh: str, what: str, mark: Mark) -> None:
     """A bind-space deformer must come before every skin cluster on its mesh."""
-    stages = {f"{mesh}.points@{k}" for k in range(1, b.meshes[mesh].deformers + 1)}
+    stages = {slots.points(mesh, k) for k in range(1, b.meshes[mesh].deformers + 1)}
     for op in b.ops:
-        if op.KIND == "skinCluster" and stages & set(op.outputs):
+        if op.OPCODE == "skinCluster" and stages & set(op.outputs):
             raise SpecError(f"{what} comes after {op.label} on mesh '{mesh}'; it deforms the "
                             "bind-space mesh, so list it before the skin cluster", mark)
 
@@ -231,5 +232,5 @@ def lower(item: BlendShapeSpec, b: Builder) -> None:
                         vertex_count=len(mesh.rest), target_names=[t.name for t in item.targets]))
 
 
-KINDS = [Kind(section="deformers", model=BlendShapeSpec, type="blendShape", declare=declare,
+KINDS = [NodeKind(section="deformers", model=BlendShapeSpec, type="blendShape", declare=declare,
               lower=lower)]

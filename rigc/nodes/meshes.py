@@ -9,7 +9,7 @@ from pydantic import Field, model_validator
 
 from rigc.compile.builder import Builder, MeshRecord
 from rigc.errors import SpecError
-from rigc.nodes.registry import Kind
+from rigc.nodes.registry import NodeKind
 from rigc.ops.meshes import MeshSourceOp
 from rigc.spec.base import Identifier, Int2, NamePattern, StrictModel, Vec2, Vec3
 
@@ -161,4 +161,4 @@ def _check_grid(item: MeshSpec, b: Builder) -> None:
                         f"(got {list(g.divisions)})", b.mark(item, "grid", "divisions"))
 
 
-KINDS = [Kind(section="meshes", model=MeshSpec, declare=declare, lower=lower)]
+KINDS = [NodeKind(section="meshes", model=MeshSpec, declare=declare, lower=lower)]

@@ -14,7 +14,7 @@ from rigc.evaluate.ops import Op
 class ConeReaderOp(Op):
     """inputs: the node's world matrix [, the space's]; outputs: angle (degrees), weight."""
 
-    KIND = "coneReader"
+    OPCODE = "coneReader"
     axis: int = 0
     target: np.ndarray = None  # (3,) unit, in the space's frame
     cone: float = 90.0  # degrees
@@ -44,7 +44,7 @@ def interpolator(centres, values, kernel: str, epsilon: float, smoothing: float)
 class RbfOp(Op):
     """inputs: the driver attributes; outputs: the driven ones."""
 
-    KIND = "rbfDriver"
+    OPCODE = "rbfDriver"
     centres: np.ndarray = None  # (P, D)
     values: np.ndarray = None  # (P, M)
     kernel: str = "thin_plate_spline"
@@ -52,12 +52,12 @@ class RbfOp(Op):
     smoothing: float = 0.0
     clip: list = None  # [low, high] or None
 
+    def build_runtime(self):
+        return interpolator(self.centres, self.values, self.kernel, self.epsilon, self.smoothing)
+
     def run(self, env, ctx) -> None:
-        if not hasattr(self, "_rbf"):
-            self._rbf = interpolator(self.centres, self.values, self.kernel, self.epsilon,
-                                      self.smoothing)
         x = np.stack(np.broadcast_arrays(*[np.atleast_1d(env[s]) for s in self.inputs]), axis=-1)
-        y = self._rbf(x)
+        y = self.state()(x)
         if self.clip is not None:
             y = np.clip(y, *self.clip)
         for k, slot in enumerate(self.outputs):

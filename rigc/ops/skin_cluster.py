@@ -16,7 +16,7 @@ class SkinClusterOp(Op):
     """inputs: points, envelope, one world matrix per influence, then the per-frame bind
     matrices of the influences listed in `dynamic_bind` (published by human-to-beast)."""
 
-    KIND = "skinCluster"
+    OPCODE = "skinCluster"
     bind_inverse: np.ndarray = None  # (J,4,4)
     dynamic_bind: np.ndarray = None  # (D,) influences whose bind comes from an input slot
     index: np.ndarray = None  # (V,K)
@@ -67,9 +67,9 @@ class SkinClusterOp(Op):
         worlds = np.stack(np.broadcast_arrays(*[env[s] for s in self.inputs[2:2 + joints]]), axis=1)
         mats = worlds @ self._bind_inverse(env)  # (F,J,4,4)
         if self.method == "dualQuaternion":
-            out = self._dual_quaternion(points, mats)
+            out = self._dual_quaternion(points, mats, ctx.fast)
         else:
-            out = self._linear(points, mats)
+            out = self._linear(points, mats, ctx.fast)
         if self.method == "weightBlended":
             out = self._blend_dq(out, points, mats)
         if np.all(envelope == 1.0):
@@ -108,20 +108,23 @@ class SkinClusterOp(Op):
         out[:, some] = skin_dq.skin_weight_blended(linear[:, some], dq, self.blend[some])
         return out
 
-    def _dual_quaternion(self, points: np.ndarray, mats: np.ndarray) -> np.ndarray:
-        """Reference DQS, or the compiled fast path on big batches (skin_dq_fast)."""
-        from rigc.kernels import skin_dq_fast
+    def build_runtime(self):
+        """The skinner of the op's method: it keeps the weight tables (and, per bind
+        points, the operators) that every call reuses."""
+        if self.method == "dualQuaternion":
+            from rigc.kernels import skin_dq_fast
 
-        if getattr(self, "_dq_skinner", None) is None:
-            self._dq_skinner = skin_dq_fast.DualQuaternionSkinner(
-                self.index, self.weight, None, len(self.bind_inverse))
-        return self._dq_skinner.skin(mats, points)
-
-    def _linear(self, points: np.ndarray, mats: np.ndarray) -> np.ndarray:
-        """Reference sparse products, or the compiled fast path on big batches (skin_fast)."""
+            return skin_dq_fast.DualQuaternionSkinner(self.index, self.weight, None,
+                                                      len(self.bind_inverse))
         from rigc.kernels import skin_fast
 
-        if getattr(self, "_skinner", None) is None:
-            self._skinner = skin_fast.LinearSkinner(self.index, self.weight, None,
-                                                    len(self.bind_inverse), dtype=None)
-        return self._skinner.skin(mats, points)
+        return skin_fast.LinearSkinner(self.index, self.weight, None, len(self.bind_inverse),
+                                       dtype=None)
+
+    def _dual_quaternion(self, points: np.ndarray, mats: np.ndarray, fast) -> np.ndarray:
+        """Reference DQS, or the compiled fast path on big batches (skin_dq_fast)."""
+        return self.state().skin(mats, points, fast=fast)
+
+    def _linear(self, points: np.ndarray, mats: np.ndarray, fast) -> np.ndarray:
+        """Reference sparse products, or the compiled fast path on big batches (skin_fast)."""
+        return self.state().skin(mats, points, fast=fast)
