@@ -34,11 +34,34 @@ def _names(requirements: list[str]) -> set[str]:
     return out
 
 
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
 def _imports() -> tuple[set[str], set[str]]:
-    """(top-level packages imported at module level, those imported only in functions)."""
+    """(top-level packages imported at module level, those imported only in functions).
+
+    A rigc module that rigc itself imports only inside functions (a lazily loaded kernel
+    module such as rigc.kernels.strands_jit, whose numba decorators need numba at its
+    module level so that numba's disk cache keeps them) runs its module-level imports only
+    when that function runs: they count as imports inside functions."""
+    trees = {_module_name(p): ast.parse(p.read_text(), str(p)) for p in (ROOT / "rigc").rglob("*.py")}
+    eager_rigc, lazy_rigc = set(), set()
+    for tree in trees.values():
+        module_level = {id(n) for n in tree.body}
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            (eager_rigc if id(node) in module_level else lazy_rigc).update(
+                n for n in names if n.split(".")[0] == "rigc")
+    lazy_modules = (lazy_rigc - eager_rigc) & set(trees)
     top, inner = set(), set()
-    for path in (ROOT / "rigc").rglob("*.py"):
-        tree = ast.parse(path.read_text(), str(path))
+    for name, tree in trees.items():
         module_level = {id(n) for n in tree.body}
         for node in ast.walk(tree):
             if isinstance(node, ast.Import):
@@ -47,12 +70,20 @@ def _imports() -> tuple[set[str], set[str]]:
                 names = [node.module]
             else:
                 continue
-            for name in names:
-                root = name.split(".")[0]
+            for imported in names:
+                root = imported.split(".")[0]
                 if root == "rigc" or root in sys.stdlib_module_names or root == "__future__":
                     continue
-                (top if id(node) in module_level else inner).add(root)
+                eager = id(node) in module_level and name not in lazy_modules
+                (top if eager else inner).add(root)
     return top, inner - top
+
+
+def test_a_lazily_imported_kernel_module_counts_as_optional():
+    """rigc.kernels.strands_jit imports numba at module level, and only
+    rigc.kernels.strands_fast imports it, inside a function: numba stays optional."""
+    top, inner = _imports()
+    assert "numba" in inner and "numba" not in top
 
 
 def _distributions(imports: set[str]) -> dict[str, set[str]]:

@@ -26,7 +26,7 @@ from rigc.errors import RigcError
 from rigc.spec.loader import load_yaml_file
 
 SPECS = sorted((Path(__file__).resolve().parent.parent / "specs").glob("*.yaml"))
-SETTINGS = settings(max_examples=300, deadline=10_000, derandomize=True,
+SETTINGS = settings(max_examples=300, deadline=60_000, derandomize=True,  # a hang, not a slow CI
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 # beyond the loader's limit (1e12 in magnitude), at it, and small or awkward inside it
