@@ -51,6 +51,7 @@ LAYER_OF = {
     "rigc.io.atomic": "foundation",
     "rigc.io.meshio": "foundation",
     "rigc.io.npzdata": "foundation",
+    "rigc.io.curve_file": "foundation",
     "rigc.io.deformer_weights": "foundation",
     # kernels
     "rigc.kernels": "kernels",

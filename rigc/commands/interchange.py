@@ -143,17 +143,21 @@ def _export_files(program, frames, out: Path, fmt: str) -> list[tuple[str, Path]
               help="Also key every whole frame (sampled as glTF does, slerp for rotations).")
 @click.option("--allow-outside", is_flag=True,
               help="Read buffers named by absolute URIs or outside the glTF's folder.")
+@click.option("--anim-file/--inline-anim", "anim_file", default=None,
+              help="Put the clip's keys in a curve file beside the spec (<stem>.anim.npz) or "
+              "inline in it (default: inline up to 20,000 keys, else the file).")
 @guard
 def import_(source: str, output: str, clip: str | None, fps: float, resample: bool,
-            allow_outside: bool) -> None:
+            allow_outside: bool, anim_file: bool | None) -> None:
     """Turn a skinned, animated glTF (.gltf/.glb) into a rigc spec."""
     from rigc.io.gltf_import import import_gltf
 
     if Path(source).suffix.lower() not in (".gltf", ".glb"):
         raise SpecError(f"'{source}': rigc imports glTF (.gltf, .glb); for BVH motion use "
                         "'--anim FILE.bvh' on pose/bake", Mark(source))
+    anim_keys = {None: "auto", True: "file", False: "inline"}[anim_file]
     report = import_gltf(source, output, clip=clip, fps=fps, resample=resample,
-                         allow_outside=allow_outside)
+                         allow_outside=allow_outside, anim_keys=anim_keys)
     for note in report.notes:
         click.echo(f"note: {note}", err=True)
     click.echo("wrote " + ", ".join(str(f) for f in report.files))

@@ -48,12 +48,17 @@ import numpy as np
 from rigc.errors import Mark, SpecError
 from rigc.io.atomic import atomic_save_npz, atomic_write_text
 from rigc.io.clobber import refuse_clobbering
+from rigc.io.curve_file import SUFFIX as CURVE_FILE_SUFFIX
+from rigc.io.curve_file import save_curves
 from rigc.io.rotation_keys import euler_keys, node_rotation
 from rigc.kernels.rotation import (decompose_matrix, euler_to_matrix, matrix_to_euler,
                                    quat_normalize, quat_slerp, quat_to_matrix)
 from rigc.regular_files import open_regular, read_regular
+from rigc.spec.loader import MAX_FILE_BYTES
 
 MAX_GLTF_BYTES = 2 << 30  # a glTF/GLB file, and each buffer it names
+INLINE_MAX_KEYS = 20_000  # a clip's keys written inline (about 600 KB of YAML); more: a curve file
+ANIM_KEYS = ("auto", "file", "inline")
 _DTYPES = {5120: "i1", 5121: "u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 _NORM = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
@@ -315,8 +320,8 @@ def sample(times: np.ndarray, values: np.ndarray, interp: str, path: str,
 
 def channel_curves(times, values, interp: str, path: str, fps: float, resample: bool,
                    orient: np.ndarray, after: np.ndarray, order: str, unit: float,
-                   notes: list[str], label: str) -> dict[str, dict]:
-    """One glTF channel -> rigc curves {attribute: {keys, tangents}}.
+                   notes: list[str], label: str) -> dict[str, tuple[np.ndarray, str]]:
+    """One glTF channel -> rigc curves {attribute: ((K, 2) keys [frame, value], tangents)}.
 
     Rotation: rotate = Euler(orient⁻¹ · Q · after⁻¹) (orient = joint orient,
     after = rotate axis); translation scaled by `unit` (metres -> rig units).
@@ -350,11 +355,8 @@ def channel_curves(times, values, interp: str, path: str, fps: float, resample: 
     else:
         channels = vals
     frames = key_times * fps
-    out = {}
-    for axis, attr in enumerate(_CHANNELS[path]):
-        out[attr] = {"keys": [[float(f), float(v)] for f, v in zip(frames, channels[:, axis])],
-                     "tangents": tangent}
-    return out
+    return {attr: (np.column_stack([frames, channels[:, axis]]), tangent)
+            for axis, attr in enumerate(_CHANNELS[path])}
 
 
 def _report_midpoints(q, euler_deg, orient, after, order, notes, label) -> None:
@@ -415,9 +417,13 @@ def _clean(v: np.ndarray) -> list[float]:
 
 
 def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps: float = 24.0,
-                resample: bool = False, allow_outside: bool = False) -> ImportReport:
-    """Write a rigc spec (plus OBJ and weights npz per mesh) for a skinned glTF
-    (`allow_outside`: read buffers that lie outside the glTF's folder)."""
+                resample: bool = False, allow_outside: bool = False,
+                anim_keys: str = "auto") -> ImportReport:
+    """Write a rigc spec (plus OBJ and weights npz per mesh, and a curve file for a long
+    clip) for a skinned glTF (`allow_outside`: read buffers that lie outside the glTF's
+    folder; `anim_keys`: "auto", "file" or "inline", where the clip's keys go)."""
+    if anim_keys not in ANIM_KEYS:
+        raise ValueError(f"anim_keys must be one of {ANIM_KEYS}, got {anim_keys!r}")
     g = GltfFile(path, allow_outside=allow_outside)
     out = Path(out)
     if out.suffix not in (".yaml", ".yml"):
@@ -502,8 +508,11 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
               "units": "m", "fps": float(fps)}
     if frames:
         header["frames"] = frames
-    text = _spec_text(header, {"joints": joints, "transforms": transforms, "meshes": meshes,
-                               "deformers": deformers, "animation": animation})
+    sections = {"joints": joints, "transforms": transforms, "meshes": meshes,
+                "deformers": deformers}
+    text, anim_write = _spec_with_animation(header, sections, animation, anim_keys,
+                                            out.parent / f"{stem}{CURVE_FILE_SUFFIX}")
+    writes += anim_write
     refuse_clobbering([("-o", out)] + [(f"-o ({what})", f) for f, what, _ in writes],
                       [("the glTF it imports", g.path)]
                       + [(f"a buffer file the glTF reads ({f.name})", f) for f in g.files[1:]])
@@ -514,6 +523,33 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     notes[:0] = g.notes
     report.files.insert(0, out)
     return report
+
+
+def _spec_with_animation(header: dict, sections: dict, animation: dict, anim_keys: str,
+                         anim_file: Path) -> tuple[str, list]:
+    """(spec text, [(curve file, what, write it)] or []) with the clip's keys inline or in
+    `anim_file`: inline up to INLINE_MAX_KEYS keys unless `anim_keys` forces either.
+
+    Refuses (before anything is written) a spec larger than rigc reads back."""
+    total = sum(len(keys) for keys, _ in animation.values())
+    inline = anim_keys == "inline" or (anim_keys == "auto" and total <= INLINE_MAX_KEYS)
+    if inline or not animation:
+        entries = {a: {"keys": keys.tolist(), "tangents": t} for a, (keys, t) in animation.items()}
+        writes = []
+    else:
+        entries = {a: {"file": anim_file.name, "curve": a, "tangents": t}
+                   for a, (_, t) in animation.items()}
+        arrays = {a: keys for a, (keys, _) in animation.items()}
+        writes = [(anim_file, "animation curves", partial(save_curves, anim_file, arrays))]
+    text = _spec_text(header, {**sections, "animation": entries})
+    size = len(text.encode("utf-8"))
+    if size > MAX_FILE_BYTES:
+        hint = ("; import without --inline-anim to put the keys in a curve file"
+                if inline and animation else " even with the animation in a curve file")
+        raise SpecError(f"the imported spec would be {size} bytes, more than the "
+                        f"{MAX_FILE_BYTES} bytes rigc reads{hint}; nothing was written",
+                        Mark("-o"))
+    return text, writes
 
 
 def _rigc_extra(node, key: str):
@@ -640,7 +676,8 @@ def clip_layer(path: str | Path, clip: str | None = None):
                 c = channel_curves(times, values, interp, p, b.spec.fps, False,
                                    node_rotation(node, "jointOrient"),
                                    node_rotation(node, "rotateAxis"), node.rotate_order, unit, notes, f"'{name}' {p}")
-                found += [(f"{name}.{a}", CurveSpec.model_validate(v), mark) for a, v in c.items()]
+                found += [(f"{name}.{a}", CurveSpec(keys=keys.tolist(), tangents=tangent), mark)
+                          for a, (keys, tangent) in c.items()]
         layer.notes[:] = g.notes + notes + (
             [f"glTF nodes not in the rig (ignored): {', '.join(missing)}"] if missing else [])
         if not found:

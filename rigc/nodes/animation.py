@@ -4,6 +4,11 @@ Keys are (frame, value) or (frame, value, tangent); angles in degrees, as
 every rotation in a spec. Curves become base values of their attributes.
 `tangents: cyclic` is auto tangents whose end keys see across the loop
 (`cyclicTangents: true` does that for any tangent rule; see rigc.kernels.curve).
+
+A curve's keys may instead live in a curve file beside the spec
+(`{file: walk.anim.npz, curve: hip.rotateX}`, rigc.io.curve_file), which is how
+long imported clips stay under the spec size limit; the entry keeps the curve's
+rules (tangents, infinity), so both forms build the same curve.
 """
 
 from __future__ import annotations
@@ -25,8 +30,9 @@ Infinity = Literal[INFINITIES]  # type: ignore[valid-type]
 Key = Annotated[tuple[float, float] | tuple[float, float, Tangent], BeforeValidator(_list_to_tuple)]
 
 
-class CurveSpec(StrictModel):
-    keys: list[Key] = Field(min_length=1)
+class CurveRules(StrictModel):
+    """How a curve runs through its keys and beyond them (inline or from a file)."""
+
     tangents: Tangent | Literal["cyclic"] = "auto"  # cyclic: auto, ends across the loop
     cyclicTangents: bool = False
     infinity: Infinity | None = None  # shorthand for both pre and post
@@ -34,12 +40,30 @@ class CurveSpec(StrictModel):
     postInfinity: Infinity = "constant"
 
 
-def curve_from_spec(c: CurveSpec, mark):
-    """Build the kernel curve, relocating its errors to the spec."""
-    times = [k[0] for k in c.keys]
-    values = [k[1] for k in c.keys]
+class CurveSpec(CurveRules):
+    """A curve with its keys in the spec: `keys: [[frame, value(, tangent)], ...]`."""
+
+    keys: list[Key] = Field(min_length=1)
+
+
+class CurveFileSpec(CurveRules):
+    """A curve whose keys are the (K, 2) array `curve` of the curve file `file`
+    (relative to the spec, inside its folder; see rigc.io.curve_file)."""
+
+    file: str
+    curve: str
+
+
+def curve_from_spec(c: CurveRules, mark, keys=None):
+    """Build the kernel curve, relocating its errors to the spec; `keys` is the
+    (K, 2) array of a CurveFileSpec's keys (a CurveSpec carries its own)."""
     rule = "auto" if c.tangents == "cyclic" else c.tangents
-    tangents = [k[2] if len(k) == 3 else rule for k in c.keys]
+    if keys is None:
+        times = [k[0] for k in c.keys]
+        values = [k[1] for k in c.keys]
+        tangents = [k[2] if len(k) == 3 else rule for k in c.keys]
+    else:
+        times, values, tangents = keys[:, 0], keys[:, 1], rule
     pre = c.infinity or c.preInfinity
     post = c.infinity or c.postInfinity
     cyclic = c.cyclicTangents or c.tangents == "cyclic"
@@ -49,14 +73,38 @@ def curve_from_spec(c: CurveSpec, mark):
         raise SpecError(exc.message, mark) from None
 
 
-def drive(curves: dict[str, CurveSpec], b: Builder) -> None:
+def drive(curves: dict[str, CurveSpec | CurveFileSpec], b: Builder) -> None:
+    from_files = _file_keys(curves, b)
     for address, c in curves.items():
         path = ("animation", address)
         slot = b.attr_address(address, b.doc.mark(path, key=True))
         if not b.attr_def(slot).animatable:
             raise SpecError(f"'{address}' is not animatable", b.doc.mark(path, key=True))
-        b.animated[slot] = (curve_from_spec(c, b.doc.mark(path + ("keys",))),
-                            b.doc.mark(path, key=True))
+        if isinstance(c, CurveFileSpec):
+            curve = curve_from_spec(c, b.doc.mark(path + ("curve",)), from_files[address])
+        else:
+            curve = curve_from_spec(c, b.doc.mark(path + ("keys",)))
+        b.animated[slot] = (curve, b.doc.mark(path, key=True))
+
+
+def _file_keys(curves: dict[str, CurveSpec | CurveFileSpec], b: Builder) -> dict:
+    """{address: (K, 2) keys} of the file curves, each curve file opened once (and
+    counted in the spec hash through b.resolve_file)."""
+    from rigc.io.curve_file import read_curves
+
+    by_file: dict[str, dict[str, str]] = {}
+    for address, c in curves.items():
+        if isinstance(c, CurveFileSpec):
+            by_file.setdefault(c.file, {})[address] = c.curve
+    out = {}
+    for name, entries in by_file.items():
+        first = next(iter(entries))
+        file_mark = b.doc.mark(("animation", first, "file"))
+        wanted = {curve: b.doc.mark(("animation", address, "curve"))
+                  for address, curve in entries.items()}
+        keys = read_curves(b.resolve_file(name, file_mark), name, wanted, file_mark)
+        out.update({address: keys[curve] for address, curve in entries.items()})
+    return out
 
 
 @dataclass
@@ -110,5 +158,6 @@ def yaml_layer(path: str | Path) -> AnimationLayer:
     return AnimationLayer(source=Path(path), curves=lambda b: found)
 
 
-SECTIONS = [Section(name="animation", annotation=dict[AttrAddress, CurveSpec], default=dict,
+SECTIONS = [Section(name="animation", annotation=dict[AttrAddress, CurveSpec | CurveFileSpec],
+                    default=dict,
                     drive=drive)]
