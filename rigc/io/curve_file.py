@@ -52,5 +52,8 @@ def read_curves(path: Path, shown: str, wanted: Mapping[str, Mark],
 
 def save_curves(path: str | Path, curves: Mapping[str, np.ndarray]) -> None:
     """Write {curve name: (K, 2) keys} atomically as a curve file (float64)."""
-    atomic_save_npz(path, {name: np.asarray(keys, dtype=np.float64).reshape(-1, 2)
-                           for name, keys in curves.items()})
+    arrays = {name: np.asarray(keys, dtype=np.float64) for name, keys in curves.items()}
+    bad = [name for name, keys in arrays.items() if keys.ndim != 2 or keys.shape[1] != 2]
+    if bad:
+        raise ValueError(f"curve '{bad[0]}' has shape {arrays[bad[0]].shape}, not (K, 2)")
+    atomic_save_npz(path, arrays)

@@ -81,7 +81,11 @@ def drive(curves: dict[str, CurveSpec | CurveFileSpec], b: Builder) -> None:
         if not b.attr_def(slot).animatable:
             raise SpecError(f"'{address}' is not animatable", b.doc.mark(path, key=True))
         if isinstance(c, CurveFileSpec):
-            curve = curve_from_spec(c, b.doc.mark(path + ("curve",)), from_files[address])
+            mark = b.doc.mark(path + ("curve",))
+            try:
+                curve = curve_from_spec(c, mark, from_files[address])
+            except SpecError as exc:
+                raise SpecError(f"curve '{c.curve}' in '{c.file}': {exc.message}", mark) from None
         else:
             curve = curve_from_spec(c, b.doc.mark(path + ("keys",)))
         b.animated[slot] = (curve, b.doc.mark(path, key=True))
