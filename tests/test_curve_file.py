@@ -258,3 +258,30 @@ def test_curve_file_errors_are_located_at_the_entry(tmp_path, setup, message, co
     col = lines[line - 1].index(f"{column_of}:") + len(column_of) + 3  # 1-based, at the value
     assert f"t.yaml:{line}:{col}: error:" in err, err
     assert message in err, err
+
+
+def test_an_import_larger_than_rigc_reads_is_refused_with_nothing_written(tmp_path,
+                                                                          monkeypatch):
+    import rigc.io.gltf_import as gi
+
+    monkeypatch.setattr(gi, "MAX_FILE_BYTES", 2000)  # RiggedSimple's spec is ~5 KB even so
+    with pytest.raises(SpecError, match="the imported spec would be [0-9]+ bytes, more than "
+                       "the 2000 bytes rigc reads even with the animation in a curve file"):
+        import_gltf(ASSETS / "RiggedSimple.gltf", tmp_path / "s.yaml", anim_keys="file")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("order", ["xyz", "yzx", "zxy", "xzy", "zyx", "yxz"])
+def test_euler_keys_in_one_pass_equal_the_keys_solved_one_by_one(order):
+    from scipy.spatial.transform import Rotation
+
+    from rigc.io.rotation_keys import _euler_keys_one_by_one, euler_keys
+
+    rng = np.random.default_rng(3)
+    rough = Rotation.random(400, random_state=rng).as_matrix()  # both solutions get taken
+    spin = np.linspace(0, 30 * np.pi, 400)  # many whole turns to unwrap
+    turning = Rotation.from_euler("xyz", np.column_stack([spin, 0.4 * np.sin(spin),
+                                                          0.5 * spin])).as_matrix()
+    for mats in (rough, turning):
+        assert np.array_equal(euler_keys(mats, order), _euler_keys_one_by_one(mats, order))
+    assert np.abs(np.diff(euler_keys(turning, order), axis=0)).max() < 90.0  # unwrapped

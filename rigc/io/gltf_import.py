@@ -59,6 +59,7 @@ from rigc.spec.loader import MAX_FILE_BYTES
 MAX_GLTF_BYTES = 2 << 30  # a glTF/GLB file, and each buffer it names
 INLINE_MAX_KEYS = 20_000  # a clip's keys written inline (about 600 KB of YAML); more: a curve file
 ANIM_KEYS = ("auto", "file", "inline")
+_MIN_KEY_BYTES = 10  # the shortest inline key: "[0.0, 0.0]"
 _DTYPES = {5120: "i1", 5121: "u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 _NORM = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
@@ -533,6 +534,10 @@ def _spec_with_animation(header: dict, sections: dict, animation: dict, anim_key
     Refuses (before anything is written) a spec larger than rigc reads back."""
     total = sum(len(keys) for keys, _ in animation.values())
     inline = anim_keys == "inline" or (anim_keys == "auto" and total <= INLINE_MAX_KEYS)
+    if inline and total * _MIN_KEY_BYTES > MAX_FILE_BYTES:  # refused without writing it out
+        raise SpecError(f"the clip's {total} keys inline would make the spec more than the "
+                        f"{MAX_FILE_BYTES} bytes rigc reads; import without --inline-anim to "
+                        "put the keys in a curve file; nothing was written", Mark("--inline-anim"))
     if inline or not animation:
         entries = {a: {"keys": keys.tolist(), "tangents": t} for a, (keys, t) in animation.items()}
         writes = []

@@ -203,8 +203,13 @@ def _check_infinity(mode: object, side: str) -> None:
 
 
 def _tangent_kinds(tangents: str | Sequence[str], k: int) -> np.ndarray:
-    """Index into TANGENTS per key."""
-    names = [tangents] * k if isinstance(tangents, str) else list(tangents)
+    """Index into TANGENTS per key (one rule for all keys: checked once, not per key)."""
+    if isinstance(tangents, str):
+        if tangents not in TANGENTS:
+            raise SpecError(f"unknown tangent type {tangents!r}; expected one of "
+                            f"{', '.join(TANGENTS)}")
+        return np.full(k, TANGENTS.index(tangents), dtype=np.int64)
+    names = list(tangents)
     if len(names) != k:
         raise SpecError(f"curve has {k} keys but {len(names)} tangent types")
     for i, name in enumerate(names):
