@@ -47,6 +47,7 @@ nav:
       - IK: guides/ik.md
       - Muscles, shapes and correctives: guides/shapes.md
       - Flesh: guides/flesh.md
+      - Dynamic curves: guides/dynamic-curves.md
       - Components and mirroring: guides/components.md
       - Interchange: guides/interchange.md
       - Farm bakes: guides/farm.md

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from helpers import ROOT, rigc
+from tools import require_module
 
 SPEC = "specs/walk_cycle.yaml"
 
@@ -106,8 +107,9 @@ def test_process_pool_is_identical(tmp_path):
     assert out.read_bytes() == reference(tmp_path)
 
 
+@pytest.mark.slow  # starting a Dask cluster and killing a worker: ~25 s on a loaded 2-core box
 def test_dask_local_cluster_survives_a_killed_worker(tmp_path):
-    distributed = pytest.importorskip("distributed")
+    distributed = require_module("distributed", "run a Dask local cluster")
     from rigc.api import load
     from rigc.io import farm
     from rigc.io.bake import bake

@@ -21,8 +21,9 @@ import pytest
 
 from helpers import ROOT
 from rigc.api import load
+from tools import require_module
 
-pytest.importorskip("numba")
+require_module("numba", "run the stateful deformers with the compiled skinning path")
 
 RELATIVE_TOL = 1e-6  # skin_fast: 1e-4 for points within ±100
 

@@ -11,8 +11,9 @@ from helpers import ROOT, spec
 from rigc.api import load
 from rigc.io.rigview import rig_export
 from rigc.io.usd_export import export_usd
+from tools import require_module
 
-pytest.importorskip("pxr", reason="usd-core is part of rigc's interchange extra")
+require_module("pxr", "read back USD exports (usd-core, the interchange extra)")
 from pxr import Usd, UsdGeom, UsdSkel  # noqa: E402
 from test_usd import usdskel_points  # noqa: E402
 
