@@ -22,8 +22,7 @@ from rigc.io.curve_file import save_curves
 from rigc.io.gltf_import import INLINE_MAX_KEYS, import_gltf
 from rigc.spec.loader import MAX_FILE_BYTES
 
-ROOT = Path(__file__).resolve().parents[1]
-ASSETS = ROOT.parent / "shared" / "assets" / "gltf"
+ASSETS = Path(__file__).parent / "data" / "gltf"  # the Khronos samples
 FPS = 32.0  # key times k/32 s are exact in float32, so keys land on whole frames
 
 
