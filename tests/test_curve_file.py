@@ -123,6 +123,7 @@ def long_clip(tmp_path_factory) -> Path:
     return glb
 
 
+@pytest.mark.slow  # about 18 s: the import, the bake and the reference at 2,000,000 keys
 def test_a_10000_frame_200_joint_import_bakes_as_the_gltf_moves(long_clip):
     folder = long_clip.parent
     res = rigc("import", long_clip, "-o", folder / "long.yaml", "--fps", FPS, cwd=folder)
@@ -150,6 +151,7 @@ def test_a_10000_frame_200_joint_import_bakes_as_the_gltf_moves(long_clip):
         assert np.abs(exact[k] - expect).max() < 1e-6  # float32 keys through 200 joints
 
 
+@pytest.mark.slow  # about 6 s: converting the 2,000,000 keys before refusing
 def test_forcing_a_too_long_clip_inline_is_refused_before_anything_is_written(long_clip,
                                                                                tmp_path):
     res = rigc("import", long_clip, "-o", tmp_path / "big.yaml", "--fps", FPS, "--inline-anim",
@@ -268,6 +270,18 @@ def test_an_import_larger_than_rigc_reads_is_refused_with_nothing_written(tmp_pa
                        "the 2000 bytes rigc reads even with the animation in a curve file"):
         import_gltf(ASSETS / "RiggedSimple.gltf", tmp_path / "s.yaml", anim_keys="file")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_forced_inline_clip_too_large_to_read_back_is_refused(tmp_path, monkeypatch):
+    import rigc.io.gltf_import as gi
+
+    monkeypatch.setattr(gi, "MAX_FILE_BYTES", 10_000)  # its 450 keys inline are ~18 KB
+    with pytest.raises(SpecError, match="the imported spec would be [0-9]+ bytes, more than "
+                       "the 10000 bytes rigc reads; import without --inline-anim"):
+        import_gltf(ASSETS / "RiggedSimple.gltf", tmp_path / "s.yaml", anim_keys="inline")
+    assert list(tmp_path.iterdir()) == []
+    import_gltf(ASSETS / "RiggedSimple.gltf", tmp_path / "s.yaml", anim_keys="file")
+    assert len((tmp_path / "s.yaml").read_bytes()) <= 10_000
 
 
 @pytest.mark.parametrize("order", ["xyz", "yzx", "zxy", "xzy", "zyx", "yxz"])
