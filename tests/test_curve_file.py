@@ -19,7 +19,7 @@ from gltf_reference import Gltf
 from rigc.compile.compiler import compile_file as compile_spec
 from rigc.errors import SpecError
 from rigc.io.curve_file import save_curves
-from rigc.io.gltf_import import INLINE_MAX_KEYS, import_gltf
+from rigc.io.gltf_import import import_gltf
 from rigc.spec.loader import MAX_FILE_BYTES
 
 ASSETS = Path(__file__).parent / "data" / "gltf"  # the Khronos samples
@@ -192,7 +192,16 @@ def test_a_small_clip_goes_inline_by_default_and_a_long_one_to_a_file(tmp_path):
     assert [p.name for p in report.files] == ["s.yaml", "s.Cylinder.obj",
                                               "s.Cylinder.weights.npz"]
     assert "keys:" in (tmp_path / "s.yaml").read_text()
-    assert INLINE_MAX_KEYS == 20_000
+
+
+@pytest.mark.parametrize("limit, in_file", [(450, False), (449, True)])
+def test_the_inline_limit_counts_the_clips_keys(tmp_path, monkeypatch, limit, in_file):
+    import rigc.io.gltf_import as gi
+
+    monkeypatch.setattr(gi, "INLINE_MAX_KEYS", limit)  # RiggedSimple: 9 curves, 450 keys
+    import_gltf(ASSETS / "RiggedSimple.gltf", tmp_path / "s.yaml")
+    assert (tmp_path / "s.anim.npz").exists() == in_file
+    assert ("keys:" in (tmp_path / "s.yaml").read_text()) != in_file
 
 
 # -- errors, located in the spec -----------------------------------------------------------
