@@ -16,6 +16,7 @@ import click
 
 from rigc.commands.guard import guard as _guard
 from rigc.errors import SpecError, Mark
+from rigc.io.clobber import refuse_program_clobbering
 
 
 def _overrides(values: tuple[str, ...]) -> dict[str, float]:
@@ -78,16 +79,6 @@ def _fast_option() -> bool | None:
     return None if value == "" else value not in ("0", "false", "no", "off")
 
 
-def _refuse_clobbering(spec: str, program, outputs, anim: str | None = None,
-                       folders=()) -> None:
-    """Exit 2 before anything is written if an output is an input or another output
-    (rigc.io.clobber); `outputs` are (option, path) pairs, None paths skipped."""
-    from rigc.io.clobber import program_inputs, refuse_clobbering
-
-    refuse_clobbering([(o, p) for o, p in outputs if p is not None],
-                      program_inputs(spec, program, anim), folders)
-
-
 def _warn_reach(program, frames, overrides: dict[str, float], err: bool = True) -> None:
     """One warning per IK handle out of reach at `frames` (build: in its summary, on
     stdout; pose and bake: on stderr)."""
@@ -146,7 +137,7 @@ def build(spec: str, out_dir: str, expand: bool, print_program: bool) -> None:
     _warn_reach(program, _frames(None, program), {}, err=False)
     target = Path(out_dir) / (Path(spec).stem + ".rigc")
     if Path(spec).suffix != ".rigc":
-        _refuse_clobbering(spec, program, [("-o", target)])
+        refuse_program_clobbering(spec, program, [("-o", target)])
         from rigc.spec.loader import collector_paused
 
         with collector_paused():  # compiling left a huge heap; saving frees next to nothing
@@ -175,8 +166,8 @@ def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
     overrides = _overrides(sets)
     out = Path(output or Path("out") / (Path(spec).stem + ".obj"))
     targets = _pose_targets(program, out)
-    _refuse_clobbering(spec, program, [("-o", t) for t in targets] + [("--joints", joints_out)],
-                       anim)
+    refuse_program_clobbering(spec, program,
+                              [("-o", t) for t in targets] + [("--joints", joints_out)], anim)
     program.check_frames([frame], Mark("--frame"))
     result = program.evaluate([frame], overrides, fast=_fast_option())
     _warn_reach(program, [frame], overrides)
@@ -289,9 +280,9 @@ def _refuse_bake_clobbering(spec: str, program, anim, out: Path, frames, part_of
 
     folder = parts_folder(out)
     if part_of:
-        _refuse_clobbering(spec, program, [("--part-of", part_path(folder, frames))], anim)
+        refuse_program_clobbering(spec, program, [("--part-of", part_path(folder, frames))], anim)
     else:
-        _refuse_clobbering(spec, program, [("-o", out)], anim, folders=[("-o", folder)])
+        refuse_program_clobbering(spec, program, [("-o", out)], anim, folders=[("-o", folder)])
 
 
 @main.group()

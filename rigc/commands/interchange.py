@@ -12,6 +12,7 @@ import click
 
 from rigc.commands.guard import guard
 from rigc.errors import Mark, SpecError
+from rigc.io.clobber import refuse_program_clobbering
 
 EXPORT_FORMATS = {".glb": "gltf", ".gltf": "gltf", ".usda": "usd", ".usdc": "usd", ".usd": "usd",
                   ".mdd": "mdd", ".obj": "obj", ".ply": "ply"}
@@ -44,14 +45,6 @@ def _load(spec: str):
     return load(spec)
 
 
-def _refuse_clobbering(spec: str, program, outputs) -> None:
-    """Exit 2 before anything is written if one of `outputs` ((option, path) pairs) is a
-    file the command reads or another of its outputs (rigc.io.clobber)."""
-    from rigc.io.clobber import program_inputs, refuse_clobbering
-
-    refuse_clobbering(outputs, program_inputs(spec, program))
-
-
 @click.command("export")
 @click.argument("spec", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True,
@@ -74,7 +67,7 @@ def export(spec: str, output: str, fmt: str | None, frame_range: str | None,
     program = _load(spec)
     frames = _frames(frame_range, program)
     out = _export_path(out, fmt)
-    _refuse_clobbering(spec, program, _export_files(program, frames, out, fmt))
+    refuse_program_clobbering(spec, program, _export_files(program, frames, out, fmt))
     program.check_frames(frames, Mark("--frames"))
     written: list[Path]
     lossy: list[str] = []
@@ -173,7 +166,7 @@ def graph(spec: str, output: str | None) -> None:
 
     program = _load(spec)
     out = Path(output or Path("out") / (Path(spec).stem + ".dot"))
-    _refuse_clobbering(spec, program, [("-o", f) for f in graph_files(out)])
+    refuse_program_clobbering(spec, program, [("-o", f) for f in graph_files(out)])
     written = write_graph(program, out)
     click.echo(f"wrote {', '.join(str(w) for w in written)} ({len(program.ops)} ops)")
 
@@ -209,7 +202,7 @@ def render(spec: str, frame_list: str | None, camera: str, output: str | None,
         raise SpecError(f"{len(frames)} frames is too many panels for one sheet (at most 64)",
                         Mark("--frames"))
     out = Path(output or Path("out") / (Path(spec).stem + ".sheet.png"))
-    _refuse_clobbering(spec, program, [("-o", out)])
+    refuse_program_clobbering(spec, program, [("-o", out)])
     contact_sheet(program, frames, out, camera=camera, hide=hide, size=pixels,
                   skeleton=skeleton)
     click.echo(f"wrote {out} ({len(frames)} frames)")

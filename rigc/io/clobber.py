@@ -76,6 +76,15 @@ def refuse_clobbering(outputs: Sequence[Named], inputs: Iterable[Named] = (),
                                 Mark(f"{option} {os.fspath(folder)}"))
 
 
+def refuse_program_clobbering(spec, program, outputs, anim: str | None = None,
+                              folders: Sequence[Named] = ()) -> None:
+    """refuse_clobbering for a command that evaluates `program`: its inputs are the spec,
+    every file the compile read and `anim`; `outputs` are (option, path) pairs, None paths
+    (an option not given) skipped."""
+    refuse_clobbering([(o, p) for o, p in outputs if p is not None],
+                      program_inputs(spec, program, anim), folders)
+
+
 def _identities(path: Path) -> set[object]:
     """The names under which `path` is one file: absolute, real, and (dev, inode) if it exists."""
     keys: set[object] = {os.path.abspath(path), os.path.realpath(path)}
