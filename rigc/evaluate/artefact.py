@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from rigc.errors import Mark, SpecError
+from rigc.io.npzdata import read_member
 
 MAX_BYTES = 4 << 30  # the largest program rigc reads
 
@@ -56,37 +57,16 @@ def read_arrays(path: str | Path, limit: int = MAX_BYTES) -> dict[str, np.ndarra
             for m in members:
                 if m.compress_type != zipfile.ZIP_STORED or not m.filename.endswith(".npy"):
                     raise refuse(f"member '{m.filename}' is not a stored .npy array")
-                with z.open(m) as fh:
-                    arrays[m.filename[:-4]] = _read_npy(fh, m.file_size, m.filename, refuse)
+                try:
+                    arrays[m.filename[:-4]] = read_member(z, m)
+                except ValueError as exc:  # the header does not fit the member, or no array
+                    raise refuse(str(exc)) from None
     except SpecError:
         raise
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, zipfile.LargeZipFile,
             NotImplementedError) as exc:
         raise refuse(f"{type(exc).__name__}: {exc}") from None
     return arrays
-
-
-def _read_npy(fh, size: int, name: str, refuse) -> np.ndarray:
-    """One .npy member, after checking its header against the member's size."""
-    fmt = np.lib.format
-    version = fmt.read_magic(fh)
-    if version == (1, 0):
-        shape, fortran, dtype = fmt.read_array_header_1_0(fh)
-    elif version == (2, 0):
-        shape, fortran, dtype = fmt.read_array_header_2_0(fh)
-    else:
-        raise refuse(f"member '{name}' has .npy version {version}")
-    if dtype.hasobject:
-        raise refuse(f"member '{name}' holds Python objects")
-    count = int(np.prod(shape, dtype=object))
-    if count * dtype.itemsize > size:
-        raise refuse(f"member '{name}' claims shape {shape} of {dtype}, more than it holds")
-    array = np.empty(count, dtype=dtype)  # writable, as np.load gives it
-    if count and fh.readinto(memoryview(array).cast("B")) != count * dtype.itemsize:
-        raise refuse(f"member '{name}' is truncated")
-    if fortran:
-        return array.reshape(shape[::-1]).T
-    return array.reshape(shape)
 
 
 def check_program(program) -> str | None:

@@ -50,7 +50,7 @@ def read_npz(path: Path, shown: str, required: tuple[str, ...], mark: Mark,
                     raise SpecError(f"'{shown}': its arrays {', '.join(keys)} inflate to "
                                     f"{total} bytes; rigc reads at most {MAX_NPZ_BYTES} bytes "
                                     "of arrays from one file", mark)
-                arrays = {k: _read_member(zf, members[k], shown, mark) for k in keys}
+                arrays = {k: _member(zf, members[k], shown, mark) for k in keys}
     except FileNotFoundError:
         raise SpecError(f"file '{shown}' not found", mark) from None
     except IsADirectoryError:
@@ -71,19 +71,33 @@ def read_npz(path: Path, shown: str, required: tuple[str, ...], mark: Mark,
     return out
 
 
-def _read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, shown: str,
-                 mark: Mark) -> np.ndarray:
-    """One member's array, after checking that its header's shape fits in the member."""
-    key = info.filename[:-4]
+def read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray:
+    """One .npy member of an open zip, its header checked before anything is allocated:
+    a known format version, no Python objects, and a shape whose bytes fit in the member
+    (a header claiming 10^12 values would otherwise be allocated first and found short
+    after). The array is read straight into its own buffer. ValueError says what is wrong.
+    Shared by user data files (read_npz) and compiled programs (rigc.evaluate.artefact)."""
+    key = info.filename.removesuffix(".npy")
     with zf.open(info) as member:
         version = npy.read_magic(member)
         if version not in _HEADERS:
             raise ValueError(f"array '{key}' has an unknown .npy format version {version}")
-        shape, _, dtype = _HEADERS[version](member)
-        claimed = int(np.prod(shape, dtype=object)) * dtype.itemsize
-        room = info.file_size - member.tell()
-    if claimed > room:
-        raise SpecError(f"'{shown}': array '{key}' claims shape {tuple(shape)} ({claimed} "
-                        f"bytes) but its file member holds {room} bytes", mark)
-    with zf.open(info) as member:
-        return npy.read_array(member, allow_pickle=False)
+        shape, fortran, dtype = _HEADERS[version](member)
+        if dtype.hasobject:
+            raise ValueError(f"array '{key}' holds Python objects")
+        count = int(np.prod(shape, dtype=object))
+        claimed, room = count * dtype.itemsize, info.file_size - member.tell()
+        if claimed > room:
+            raise ValueError(f"array '{key}' claims shape {tuple(shape)} ({claimed} bytes) but "
+                             f"its file member holds {room} bytes")
+        array = np.empty(count, dtype=dtype)  # writable, as np.load gives it
+        if claimed and member.readinto(memoryview(array).cast("B")) != claimed:
+            raise ValueError(f"array '{key}' is truncated")
+    return array.reshape(shape[::-1]).T if fortran else array.reshape(shape)
+
+
+def _member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, shown: str, mark: Mark) -> np.ndarray:
+    try:
+        return read_member(zf, info)
+    except ValueError as exc:
+        raise SpecError(f"'{shown}': {exc}", mark) from None
