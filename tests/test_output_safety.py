@@ -337,29 +337,37 @@ def test_a_bake_killed_and_rerun_with_another_set_does_not_mix_runs(tmp_path):
             np.testing.assert_allclose(moved[leg], rest[leg] + [-5.0, 0, 0], atol=1e-4)
 
 
+def _interrupted_at_frame_40(monkeypatch, run) -> None:
+    """run() a bake that Ctrl-C stops once frame 40 is reached: the same path as a real
+    one (KeyboardInterrupt out of the evaluation)."""
+    from rigc.evaluate.program import Program
+
+    real = Program.evaluate_chunks
+
+    def until_frame_40(self, f, *args, **kwargs):
+        if f[0] > 40:
+            raise KeyboardInterrupt
+        yield from real(self, f, *args, **kwargs)
+
+    with monkeypatch.context() as m:
+        m.setattr(Program, "evaluate_chunks", until_frame_40)
+        with pytest.raises(KeyboardInterrupt):
+            run()
+
+
 def test_an_interrupted_output_resumes_only_with_the_same_skinning_kernels(tmp_path,
                                                                             monkeypatch):
     """The compiled (float32) and reference skinning kernels differ in the last bits, so an
     output begun with one is finished with the other only by starting over."""
     from rigc.api import load
-    from rigc.evaluate.program import Program
     from rigc.io.bake import bake
 
     program = load(WALK)
     frames = np.arange(1, 101, dtype=float)
-    real = Program.evaluate_chunks
 
     def interrupt(out: Path, fast: bool) -> None:
-        """Ctrl-C once frame 40 is reached: the same path as a real one (KeyboardInterrupt)."""
-        def until_frame_40(self, f, *args, **kwargs):
-            if f[0] > 40:
-                raise KeyboardInterrupt
-            yield from real(self, f, *args, **kwargs)
-
-        with monkeypatch.context() as m:
-            m.setattr(Program, "evaluate_chunks", until_frame_40)
-            with pytest.raises(KeyboardInterrupt):
-                bake(program, frames, out, chunk=10, fast=fast)
+        _interrupted_at_frame_40(monkeypatch, lambda: bake(program, frames, out, chunk=10,
+                                                           fast=fast))
         assert _streamed(out.parent / (out.name + ".parts")) >= 10
 
     def finish(out: Path, fast: bool):
@@ -379,7 +387,6 @@ def test_an_interrupted_output_is_not_resumed_after_the_anim_file_changed(tmp_pa
                                                                            monkeypatch):
     """Same --anim path, other content: the key holds the file's bytes, not its name."""
     from rigc.api import load
-    from rigc.evaluate.program import Program
     from rigc.io.bake import bake
 
     anim, out = tmp_path / "move.yaml", tmp_path / "shot.npz"
@@ -390,17 +397,7 @@ def test_an_interrupted_output_is_not_resumed_after_the_anim_file_changed(tmp_pa
                         f"{{keys: [[1, 0], [101, {distance}]], tangents: linear}}\n")
         return load(WALK, anim=anim)
 
-    real = Program.evaluate_chunks
-
-    def until_frame_40(self, f, *args, **kwargs):
-        if f[0] > 40:
-            raise KeyboardInterrupt
-        yield from real(self, f, *args, **kwargs)
-
-    with monkeypatch.context() as m:
-        m.setattr(Program, "evaluate_chunks", until_frame_40)
-        with pytest.raises(KeyboardInterrupt):
-            bake(layer(10.0), frames, out, chunk=10)
+    _interrupted_at_frame_40(monkeypatch, lambda: bake(layer(10.0), frames, out, chunk=10))
     assert _streamed(tmp_path / "shot.npz.parts") >= 10
     assert bake(layer(20.0), frames, out, chunk=10).resumed == 0
     plain = tmp_path / "plain.npz"
