@@ -84,7 +84,7 @@ def read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray:
             raise ValueError(f"array '{key}' has an unknown .npy format version {version}")
         shape, fortran, dtype = _HEADERS[version](member)
         if dtype.hasobject:
-            raise ValueError(f"array '{key}' holds Python objects")
+            raise ValueError(f"array '{key}' holds Python objects (rigc never loads pickles)")
         count = int(np.prod(shape, dtype=object))
         claimed, room = count * dtype.itemsize, info.file_size - member.tell()
         if claimed > room:

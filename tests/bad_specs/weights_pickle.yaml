@@ -1,4 +1,4 @@
-# expect: error: 'weights_pickle.npz' is not a readable npz file (Object arrays cannot be loaded when allow_pickle=False)
+# expect: error: 'weights_pickle.npz': array 'weights' holds Python objects (rigc never loads pickles)
 rigc: 1
 name: bad
 joints:
