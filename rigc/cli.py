@@ -16,30 +16,8 @@ import click
 
 from rigc.commands.guard import guard as _guard
 from rigc.errors import SpecError, Mark
+from rigc.commands.options import parse_sets as _overrides
 from rigc.io.clobber import refuse_program_clobbering
-
-
-def _overrides(values: tuple[str, ...]) -> dict[str, float]:
-    """--set values: numbers within the spec's own limit on numbers (the attribute's min/max
-    are the program's to check: Program.resolve_overrides)."""
-    from rigc.spec.loader import MAX_NUMBER
-
-    out = {}
-    for item in values:
-        address, sep, value = item.partition("=")
-        if not sep:
-            raise SpecError(f"--set expects node.attribute=value, got '{item}'", Mark("--set"))
-        try:
-            number = float(value)
-        except ValueError:
-            raise SpecError(f"--set {address}: '{value}' is not a number", Mark("--set")) from None
-        if number != number or number in (float("inf"), float("-inf")):
-            raise SpecError(f"--set {address}: value must be finite", Mark("--set"))
-        if abs(number) > MAX_NUMBER:
-            raise SpecError(f"--set {address}={value}: numbers are limited to {MAX_NUMBER:g} in "
-                            "magnitude (as in specs)", Mark("--set"))
-        out[address.strip()] = number
-    return out
 
 
 def _frames(text: str | None, program) -> "np.ndarray":
@@ -367,8 +345,11 @@ for _command in COMMANDS:
 from rigc.commands.schema import schema  # noqa: E402
 from rigc.commands.weights import weights  # noqa: E402
 
+from rigc.commands.view import view  # noqa: E402
+
 main.add_command(schema)
 main.add_command(weights)
+main.add_command(view)
 
 if __name__ == "__main__":
     main()

@@ -15,6 +15,30 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+@dataclass(frozen=True)
+class GuidePoint:
+    """A point a viewer guide passes through, in world space at each frame: either a point
+    `offset` (3,) in the local space of the node whose (F, 4, 4) world matrix is in slot
+    `world`, or the world position held in three scalar slots `xyz` (e.g. a pole vector)."""
+
+    world: str | None = None
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    xyz: tuple[str, str, str] | None = None
+
+
+@dataclass(frozen=True)
+class Guide:
+    """A shape a viewer draws for an op that is neither a mesh nor a transform node: a pole
+    vector's line to its chain's middle joint ("pole", "line", 2 points), a collider
+    ("collider", "sphere": 1 point + radius; "capsule": 2 points + radius). Spec units."""
+
+    kind: str  # pole | collider
+    shape: str  # line | sphere | capsule
+    points: tuple[GuidePoint, ...]
+    radius: float = 0.0
+    label: str = ""  # the op it comes from, for the viewer's picking panel
+
+
 @dataclass
 class EvalContext:
     """Per-evaluation inputs: the frame batch, user overrides and evaluation options."""
@@ -85,6 +109,15 @@ class Op:
         "baked" (per-frame morph targets, or left out). An op kind that a format can carry
         says so by overriding this; exporters ask, never compare kind names."""
         return "morphTargets" if hasattr(self, "morph_targets") else "baked"
+
+    # a mesh source op's layer in the viewer (rigc.view): "mesh", or "muscle" for the
+    # surfaces a muscle op lofts; the viewer toggles each layer
+    VIEW_LAYER: ClassVar[str] = "mesh"
+
+    def guides(self) -> list[Guide]:
+        """What a viewer draws for this op besides meshes and nodes (pole lines, colliders),
+        placed by slots the op reads; an op kind with such shapes overrides this."""
+        return []
 
     @staticmethod
     def from_record(rec: dict[str, Any], arrays,

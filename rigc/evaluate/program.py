@@ -61,6 +61,7 @@ class Result:
     frames: np.ndarray
     meshes: dict[str, np.ndarray]  # name -> (F, V, 3)
     matrices: dict[str, np.ndarray]  # transform node -> (F, 4, 4) world matrix
+    slots: dict[str, np.ndarray] = field(default_factory=dict)  # evaluate(slots=): (F, ...)
 
 
 @dataclass
@@ -145,14 +146,16 @@ class Program:
                             f"{MAX_FRAMES} frames", mark)
 
     def evaluate(self, frames, overrides: dict[str, float] | None = None,
-                 meshes: bool = True, matrices: bool = True, fast: bool | None = None) -> Result:
+                 meshes: bool = True, matrices: bool = True, fast: bool | None = None,
+                 slots: tuple[str, ...] = ()) -> Result:
         """Evaluate a batch of frames in one pass over the ops (`matrices=False`: a bake
         wants only the meshes, so the world matrices are neither gathered nor checked).
-        `fast`: the compiled skinning kernels (EvalContext.fast; None: by each call's size)."""
+        `fast`: the compiled skinning kernels (EvalContext.fast; None: by each call's size).
+        `slots`: further slots to return in Result.slots, each broadcast to (F, ...) (the
+        viewer's guides read pole vectors this way)."""
         frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
         self.check_frames(frames, Mark("frames"))
-        slots = self.resolve_overrides(overrides)
-        env = self._run(self.ops, frames, slots, fast=fast)
+        env = self._run(self.ops, frames, self.resolve_overrides(overrides), fast=fast)
         count = len(frames)
         out_meshes = {}
         if meshes:
@@ -164,7 +167,8 @@ class Program:
                   for n, s in (self.transforms.items() if matrices else ())}
         for name, mat in worlds.items():
             check_finite(mat, f"world matrix of '{name}'", frames)
-        return Result(frames=frames, meshes=out_meshes, matrices=worlds)
+        extra = {s: np.broadcast_to(env[s], (count, *np.shape(env[s])[1:])) for s in slots}
+        return Result(frames=frames, meshes=out_meshes, matrices=worlds, slots=extra)
 
     def evaluate_slots(self, frames: np.ndarray, slots, overrides: dict[str, float],
                        fast: bool | None = None) -> dict:

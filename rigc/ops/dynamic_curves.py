@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rigc.evaluate.ops import Op
+from rigc.evaluate.ops import Guide, GuidePoint, Op
 from rigc.evaluate.simulation import SimulationOp
 from rigc.kernels import strand_tube, strands
 from rigc.ops.ik_chain import ChainOp, Reader
@@ -49,6 +49,22 @@ class DynamicCurvesOp(SimulationOp, ChainOp):
                 np.asarray(self.sphere_radius, dtype=np.float64).reshape(-1),
                 np.asarray(self.capsule_radius, dtype=np.float64).reshape(-1))
         return kernels["strands"]
+
+    def guides(self) -> list[Guide]:
+        """The colliders: a sphere at its offset in its node's space, a capsule between
+        its two nodes' origins (the last Ks + 2 Kc inputs are those world matrices)."""
+        ks, kc = len(self.sphere_radius), len(self.capsule_radius)
+        slots = self.inputs[len(self.inputs) - ks - 2 * kc:]
+        offsets = np.asarray(self.sphere_offset, dtype=np.float64).reshape(ks, 3)
+        out = [Guide("collider", "sphere", (GuidePoint(world=slots[k],
+                                                       offset=tuple(map(float, offsets[k]))),),
+                     float(np.reshape(self.sphere_radius, -1)[k]), self.label)
+               for k in range(ks)]
+        for k in range(kc):
+            a, b = slots[ks + 2 * k], slots[ks + 2 * k + 1]
+            out.append(Guide("collider", "capsule", (GuidePoint(world=a), GuidePoint(world=b)),
+                             float(np.reshape(self.capsule_radius, -1)[k]), self.label))
+        return out
 
     # -- reading the inputs ------------------------------------------------
     def _read(self, inputs: dict):

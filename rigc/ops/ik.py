@@ -6,9 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rigc.evaluate.ops import Op
+from rigc.evaluate.ops import Guide, GuidePoint, Op
 from rigc.kernels.ik import solve_rotate_plane
 from rigc.ops.ik_chain import ChainOp, Reader
+from rigc.slots import world
 
 
 @dataclass
@@ -75,3 +76,13 @@ class RotatePlaneOp(ChainOp):
             Rw_new = np.where(stretch[:, None, None, None], r1, r0)
             P_new = np.where(stretch[:, None, None], p1, p0)
         self.write(env, chain, Rw_new, P_new, blend, stretch)
+
+    def guides(self) -> list[Guide]:
+        """The pole (a world position, its three input slots) and a line to the chain's
+        middle joint, whose world matrix is the (F, 4, 4) slot `<joint>.worldMatrix`."""
+        if not self.has_pole:
+            return []
+        pole = self.inputs[-7:-4]  # ..., handle world, poleVectorX/Y/Z, twist, ikBlend, ...
+        middle = self.joints[len(self.joints) // 2]
+        return [Guide("pole", "line", (GuidePoint(xyz=tuple(pole)),
+                                       GuidePoint(world=world(middle))), label=self.label)]

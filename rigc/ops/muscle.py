@@ -16,6 +16,7 @@ class MuscleOp(Op):
     outputs: mesh points, worldMatrix, length, volume, bulge, stretch."""
 
     OPCODE = "muscle"
+    VIEW_LAYER = "muscle"
     local: np.ndarray = None  # (N,S,3) section points in their section's frame
     mu: np.ndarray = None  # (U,N) sections -> rings
     half: np.ndarray = None  # (N,) sections -> the centre curve at u = 0.5
