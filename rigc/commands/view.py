@@ -75,5 +75,8 @@ def view(spec, port, no_browser, sets, static, output, frame_range, max_size) ->
 
             webbrowser.open(url)
 
-    serve(session, sock, on_ready=ready)
+    try:
+        serve(session, sock, on_ready=ready)
+    except KeyboardInterrupt:  # uvicorn shut down gracefully, then re-raised the Ctrl-C
+        pass
     click.echo("stopped")

@@ -34,7 +34,7 @@ MAX_BYTES = 200 * 10**6
 def write_report(spec: str | Path, out: str | Path, frame_range: str | None = None,
                  overrides: dict[str, float] | None = None, max_bytes: int = MAX_BYTES) -> int:
     """Write the report of `spec` to `out`; returns the number of frames in it."""
-    from rigc.api import load
+    from rigc.compile.compiler import program_from_path as load
     from rigc.io.atomic import atomic_write_text
     from rigc.io.clobber import refuse_program_clobbering
     from rigc.spec.schema import parse_frame_range

@@ -72,7 +72,7 @@ class Session:
         """Recompile the spec. Returns whether the program changed; a spec error is raised
         when `strict` (start-up: `rigc view` of a broken spec is exit 2), else kept in
         `error` with the last good program left in place."""
-        from rigc.api import load
+        from rigc.compile.compiler import program_from_path as load
 
         try:
             program = load(self.spec)
