@@ -99,15 +99,23 @@ class Viewer {
       this.renderer.setSize(w, h);
       this.camera.aspect = w / h;
       this.camera.updateProjectionMatrix();
+      this.dirty = true;
     };
     window.addEventListener("resize", resize);
     resize();
+    // draw on demand (a change of frame, camera, visibility): an idle page costs nothing;
+    // `continuous` (the fps benchmark) draws every animation frame
     this.frameTimes = [];
+    this.dirty = true;
+    this.continuous = false;
+    this.controls.addEventListener("change", () => { this.dirty = true; });
     const loop = (t) => {
       this.tick(t);
-      this.controls.update();
-      this.renderer.render(this.scene3, this.camera);
-      this.frameTimes.push(t);
+      if (this.dirty || this.continuous) {
+        this.dirty = false;
+        this.renderer.render(this.scene3, this.camera);
+        this.frameTimes.push(t);
+      }
       while (this.frameTimes.length && t - this.frameTimes[0] > 1000) this.frameTimes.shift();
       requestAnimationFrame(loop);
     };
@@ -247,6 +255,7 @@ class Viewer {
   toggle(kind, on) {
     this.visible[kind] = on;
     if (this.layers[kind]) this.layers[kind].visible = on;
+    this.dirty = true;
   }
 
   // -- frames --------------------------------------------------------------------
@@ -295,6 +304,7 @@ class Viewer {
 
   apply(block) {
     this.shown = block;
+    this.shownVersion = this.version; // what the test hook reports: the rig on screen
     const L = this.s.layout;
     this.s.meshes.forEach((m, k) => {
       const attr = this.meshes[m.name].geometry.attributes.position;
@@ -324,6 +334,7 @@ class Viewer {
     });
     this.guideShapes.forEach(([p, ball]) => ball.position.fromArray(gp(p)));
     this.showPick();
+    this.dirty = true;
   }
 
   // -- time ----------------------------------------------------------------------
@@ -364,6 +375,8 @@ class Viewer {
     this.camera.near = d / 1000;
     this.camera.far = d * 100;
     this.camera.updateProjectionMatrix();
+    this.controls.update();
+    this.dirty = true;
   }
 
   frameSelection() {
@@ -374,6 +387,8 @@ class Viewer {
       .setLength(this.size * 0.4);
     this.controls.target.copy(p);
     this.camera.position.copy(p).add(offset);
+    this.controls.update();
+    this.dirty = true;
   }
 
   // -- picking ---------------------------------------------------------------------
@@ -543,10 +558,16 @@ async function main() {
   // the test hook: tests read the page's own geometry through page.evaluate
   window.rigcView = {
     ready: false,
-    version: () => v.version,
+    version: () => v.shownVersion,
     frame: () => v.frame,
     error: () => v.error,
-    fps: () => v.frameTimes.length,
+    // drawing rate: draw every animation frame for `ms`, then count the frames of the last second
+    fps: async (ms = 1500) => {
+      v.continuous = true;
+      await new Promise((r) => setTimeout(r, ms));
+      v.continuous = false;
+      return v.frameTimes.length;
+    },
     meshes: () => v.s.meshes.map((m) => m.name),
     positions: (name) => Array.from(v.meshes[name].geometry.attributes.position.array),
     worldMatrix: (name) => v.matrixRows(v.s.layout.worlds + 16 * v.s.nodes.findIndex((n) => n.name === name)),
