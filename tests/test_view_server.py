@@ -270,7 +270,7 @@ def test_frames_the_page_has_seen_are_not_evaluated_again(monkeypatch):
                         real(p, plan, frames, sets))
     _, first = session.frames({}, [1, 2, 3])
     _, again = session.frames({}, [3, 2, 4])
-    assert calls == [[1.0, 2.0, 3.0], [4.0]]
+    assert calls == [[2.0, 3.0], [4.0]]  # frame 1, the first on screen, came with the compile
     np.testing.assert_array_equal(again[:2], first[[2, 1]])
     session.frames({"elbow.rotateY": 30}, [1])
     assert calls[-1] == [1.0]  # other --set values: other blocks

@@ -147,8 +147,9 @@ def channels(program: Program, frame: float) -> list[dict]:
               if address.split(".", 1)[1] not in REST]
     custom = {a for a, _ in wanted if a.split(".", 1)[1] not in TRS}
     bases = [info.base_slot for _, info in wanted if info.base_slot]
-    env = program.evaluate([frame], slots=tuple(dict.fromkeys(bases)), meshes=False,
-                           matrices=False).slots if bases else {}
+    # only the ops these base values depend on (curves, mostly): not the whole rig
+    env = program.evaluate_slots(np.array([float(frame)]), list(dict.fromkeys(bases)),
+                                 {}) if bases else {}
     out = []
     for address, info in sorted(wanted, key=lambda w: w[0] not in custom):
         value = float(np.reshape(env[info.base_slot], -1)[0]) if info.base_slot else None

@@ -45,6 +45,8 @@ def bind(port: int = 0) -> socket.socket:
     """A listening TCP socket on the loopback address (port 0: a free one)."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    # small replies at once (accepted sockets inherit it): no 40 ms delayed-ACK stall
+    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
     try:
         sock.bind((LOOPBACK, port))
     except OSError as exc:

@@ -65,6 +65,7 @@ class Session:
         self.error: str | None = None
         self.cache = FrameCache()
         self.lock = threading.Lock()
+        self.last_frame: float | None = None  # the first frame of the last request
         self.reload(strict=True)
 
     # -- compiling ---------------------------------------------------------------
@@ -79,7 +80,10 @@ class Session:
             program.resolve_overrides(self.base_sets)  # --set given on the command line
             plan = scenes.plan(program)
             scene = scenes.scene(program, plan, self.version + 1)
-            first = scenes.frame_blocks(program, plan, [program.frame_range[0]], self.base_sets)
+            # the frame on screen (the last one asked for), evaluated with the compile: the
+            # page's first request after a reload is then a cache hit
+            shown = program.frame_range[0] if self.last_frame is None else self.last_frame
+            first = scenes.frame_blocks(program, plan, [shown], self.base_sets)
             scene["size"] = scenes.rig_size(first[0], plan)
         except RigcError as exc:
             if strict:
@@ -91,6 +95,8 @@ class Session:
             self.version += 1
             self.error = None
             self.scene["baseSets"] = self.base_sets
+            self.cache.put((self.version, tuple(sorted(self.base_sets.items())), float(shown)),
+                           first[0])
         return True
 
     def watched(self) -> set[Path]:
@@ -128,6 +134,7 @@ class Session:
         reused, the missing frames evaluated in one batch."""
         with self.lock:
             values, frames = self.checked_request(sets, frames)
+            self.last_frame = float(frames[0])
             key = (self.version, tuple(sorted(values.items())))
             blocks = [self.cache.get((*key, float(f))) for f in frames]
             missing = sorted({float(f) for f, b in zip(frames, blocks) if b is None})

@@ -82,7 +82,7 @@ class Viewer {
 
   initRenderer() {
     const el = $("viewport");
-    this.renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+    this.renderer = new THREE.WebGLRenderer({ antialias: false });
     this.renderer.setPixelRatio(window.devicePixelRatio);
     el.appendChild(this.renderer.domElement);
     this.camera = new THREE.PerspectiveCamera(40, 1, 0.01, 1e6);
@@ -163,8 +163,10 @@ class Viewer {
       const g = new THREE.BufferGeometry();
       g.setAttribute("position", new THREE.BufferAttribute(new Float32Array(3 * m.vertexCount), 3));
       g.setIndex(new THREE.BufferAttribute(faces, 1));
-      const mat = new THREE.MeshStandardMaterial({ color: COLOURS[m.layer] || COLOURS.mesh,
-        flatShading: true, side: THREE.DoubleSide, roughness: 0.8,
+      // Lambert with flat shading: the normals come from the triangles on the GPU, so the
+      // page computes none (and it draws fast under software WebGL)
+      const mat = new THREE.MeshLambertMaterial({ color: COLOURS[m.layer] || COLOURS.mesh,
+        flatShading: true, side: THREE.DoubleSide,
         transparent: m.layer === "muscle", opacity: m.layer === "muscle" ? 0.7 : 1 });
       const mesh = new THREE.Mesh(g, mat);
       mesh.frustumCulled = false;
@@ -310,7 +312,6 @@ class Viewer {
       const attr = this.meshes[m.name].geometry.attributes.position;
       attr.array.set(block.subarray(L.meshOffsets[k], L.meshOffsets[k] + 3 * m.vertexCount));
       attr.needsUpdate = true;
-      this.meshes[m.name].geometry.computeBoundingSphere();
     });
     const at = (i) => L.worlds + 16 * i + 12; // a world matrix's translation column
     const bone = this.bones.geometry.attributes.position;
@@ -359,7 +360,10 @@ class Viewer {
   // -- camera ----------------------------------------------------------------------
   bounds() {
     const box = new THREE.Box3();
-    Object.values(this.meshes || {}).forEach((m) => box.expandByObject(m));
+    Object.values(this.meshes || {}).forEach((m) => {
+      m.geometry.computeBoundingBox(); // on demand: the frames do not keep it current
+      box.expandByObject(m);
+    });
     if (this.points) box.expandByObject(this.points);
     return box;
   }
