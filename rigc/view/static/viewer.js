@@ -372,7 +372,8 @@ class Viewer {
     const box = this.bounds();
     const c = box.isEmpty() ? new THREE.Vector3() : box.getCenter(new THREE.Vector3());
     const extent = box.isEmpty() ? 0 : box.getSize(new THREE.Vector3()).length();
-    const d = 1.3 * Math.max(extent, this.size || 1);
+    const fit = 2 * Math.tan(THREE.MathUtils.degToRad(this.camera.fov / 2));
+    const d = (1.5 * Math.max(extent, this.size || 1)) / fit; // the whole rig in view
     const dir = { front: [0, 0, 1], side: [1, 0, 0], top: [0, 1, 0.0001] }[which];
     this.camera.position.set(c.x + d * dir[0], c.y + d * dir[1], c.z + d * dir[2]);
     this.controls.target.copy(c);
