@@ -296,12 +296,20 @@ class Viewer {
     if (block) this.apply(block);
   }
 
-  prefetch() {
-    // the spec's whole range, in the background, so scrubbing and playing hit the cache
-    const [a, b] = this.s.range, frames = [];
+  async prefetch() {
+    // the spec's whole range, in the background, so scrubbing and playing hit the cache;
+    // in chunks of 16 frames, so a reload or a slider (a new cache key) is not kept
+    // waiting behind a long batch, and a prefetch of an outdated rig stops
+    const [a, b] = this.s.range, frames = [], key = this.key("");
     const limit = Math.max(1, Math.floor(64e6 / (4 * this.s.layout.stride)));
     for (let f = a; f <= b + 1e-9 && frames.length < limit; f += 1) frames.push(f);
-    this.blocks(frames).catch((e) => this.showError(String(e.message || e)));
+    try {
+      for (let k = 0; k < frames.length && this.key("") === key; k += 16) {
+        await this.blocks(frames.slice(k, k + 16));
+      }
+    } catch (e) {
+      this.showError(String(e.message || e));
+    }
   }
 
   apply(block) {
