@@ -119,9 +119,13 @@ def test_every_shipped_spec_draws_rigcs_pose(browser, name, tmp_path):
         (ARTEFACTS / f"{name}.png").write_bytes(png)
         variance, bone = bone_pixels(png)
         assert variance > 100, f"screenshot of {name} is blank (variance {variance:.1f})"
+        page("() => window.rigcView.toggle('joint', false)")  # the skeleton overlay off
+        page.page.wait_for_timeout(100)
+        without = bone_pixels(page.page.screenshot())[1]
         has_bones = any(n["kind"] == "joint" and n["parent"] >= 0
                         for n in running.session.scene["nodes"])
-        assert (bone > 30) == has_bones, f"{bone} bone-coloured pixels"
+        assert (bone - without > 30) == has_bones, f"{bone} bone-coloured pixels, {without} " \
+                                                   "without the skeleton"
         assert page.errors == []
     finally:
         page.close()

@@ -204,6 +204,7 @@ class Viewer {
     s.nodes.forEach((n, i) => {
       if (n.kind === "joint") return;
       const axes = new THREE.AxesHelper(size * 0.04);
+      axes.setColors(0xff4040, 0x40ff40, 0x4080ff); // plain RGB: nothing bone-coloured
       axes.matrixAutoUpdate = false;
       layer(n.kind).add(axes);
       this.markers.push([i, axes]);
@@ -235,7 +236,7 @@ class Viewer {
     const step = Math.pow(10, Math.floor(Math.log10(size / 2)));
     const grid = new THREE.GridHelper(step * 20, 20, 0x556070, 0x3a4048);
     layer("grid").add(grid);
-    layer("grid").add(new THREE.AxesHelper(step * 2));
+    layer("grid").add(new THREE.AxesHelper(step * 2).setColors(0xff4040, 0x40ff40, 0x4080ff));
     this.buildKinds();
   }
 
