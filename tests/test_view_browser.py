@@ -160,6 +160,35 @@ def test_a_slider_is_a_live_set(browser, tmp_path):
         running.stop()
 
 
+def test_the_timeline_keys_field_and_play(browser):
+    """Arrow keys step one frame, the frame field takes 12.5, play advances at the fps;
+    clicking a joint picks it (its name, parent and its channels' sliders)."""
+    running = served(ROOT / "specs" / "walk_cycle.yaml")
+    page = Page(browser, running.origin + "/")
+    try:
+        page.page.locator("canvas").click(position={"x": 5, "y": 5})
+        page.page.keyboard.press("ArrowRight")
+        _wait(page, "window.rigcView.frame() === 2", 3)
+        page.page.keyboard.press("ArrowLeft")
+        _wait(page, "window.rigcView.frame() === 1", 3)
+        page.page.fill("#frame-field", "12.5")
+        page.page.press("#frame-field", "Enter")
+        _wait(page, "window.rigcView.frame() === 12.5", 3)
+        assert page.page.locator("#frame-label").inner_text() == "12.5"
+        page.page.click("#play")
+        _wait(page, "window.rigcView.frame() >= 16", 5)
+        page.page.click("#play")
+        x, y = page("() => window.rigcView.screen('knee_L')")
+        page.page.mouse.click(x, y)  # picking: a click on the joint's point
+        text = page("() => window.rigcView.pickText()")
+        assert text.startswith("knee_L (joint)\nparent: hip_L"), text
+        assert page.page.locator('input[type=range][data-address="knee_L.rotateZ"]').count()
+        assert page.errors == []
+    finally:
+        page.close()
+        running.stop()
+
+
 def _wait(page: Page, condition: str, seconds: float) -> float:
     start = time.time()
     page.page.wait_for_function(condition, timeout=seconds * 1000)

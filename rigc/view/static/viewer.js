@@ -589,6 +589,14 @@ async function main() {
     setAttribute: (address, value) => v.setAttribute(address, value),
     select: (name) => v.select(v.s.nodes.findIndex((n) => n.name === name)),
     pickText: () => $("pick").textContent,
+    // where node `name` is drawn, in page pixels (for clicking it in tests)
+    screen: (name) => {
+      const i = v.s.nodes.findIndex((n) => n.name === name);
+      const p = new THREE.Vector3().fromArray(v.shown, v.s.layout.worlds + 16 * i + 12)
+        .project(v.camera);
+      const r = v.renderer.domElement.getBoundingClientRect();
+      return [r.left + ((p.x + 1) / 2) * r.width, r.top + ((1 - p.y) / 2) * r.height];
+    },
     setText: () => v.setText(),
     toggle: (kind, on) => v.toggle(kind, on),
     view: (which) => v.view(which),
