@@ -249,6 +249,8 @@ def test_the_static_report_works_offline_and_matches_the_bake(browser, tmp_path)
                     size = np.ptp(expected, axis=0).max()
                     np.testing.assert_allclose(page.positions(mesh), expected,
                                                atol=1e-5 * size, err_msg=f"{mesh} at {frame}")
+        page("() => window.rigcView.setFrame(12.6)")  # a report holds the baked frames only
+        assert page("window.rigcView.frame()") == 13
         assert "static report" in page.page.locator("#title").inner_text()
         assert page.errors == []
     finally:

@@ -43,6 +43,7 @@ function staticSource(embedded) {
   let blocks = null;
   return {
     live: false,
+    snap: (f) => embedded.frames[nearest(embedded.frames, f)], // only baked frames exist
     async scene() { return embedded.scene; },
     async frames(version, sets, frames) {
       if (blocks === null) blocks = new Float32Array(await inflate(embedded.data, embedded.compressed));
@@ -284,6 +285,7 @@ class Viewer {
   async setFrame(f) {
     f = Number(f);
     if (!Number.isFinite(f)) return;
+    if (this.source.snap) f = this.source.snap(f);
     this.frame = f;
     this.updateTimeline();
     try {
