@@ -366,9 +366,11 @@ for _command in COMMANDS:
 
 from rigc.commands.schema import schema  # noqa: E402
 from rigc.commands.weights import weights  # noqa: E402
+from rigc.commands.match import match  # noqa: E402
 
 main.add_command(schema)
 main.add_command(weights)
+main.add_command(match)
 
 if __name__ == "__main__":
     main()

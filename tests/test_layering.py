@@ -111,6 +111,7 @@ LAYER_OF = {
     "rigc.ops.ik": "ops",
     "rigc.ops.ik_chain": "ops",
     "rigc.ops.ik_spline": "ops",
+    "rigc.ops.space_switch": "ops",
     "rigc.ops.jiggle": "ops",
     "rigc.ops.dynamic_curves": "ops",
     "rigc.ops.meshes": "ops",
@@ -153,6 +154,7 @@ LAYER_OF = {
     "rigc.nodes.sliding": "kinds",
     "rigc.nodes.transforms": "kinds",
     "rigc.nodes.twist": "kinds",
+    "rigc.nodes.space_switch": "kinds",
     # compile
     "rigc.compile.compiler": "compile",
     "rigc.compile.rig_description": "compile",
@@ -180,6 +182,9 @@ LAYER_OF = {
     "rigc.io.sequence": "io",
     "rigc.io.usd_export": "io",
     "rigc.io.usd_loss": "io",
+    "rigc.io.match": "io",
+    "rigc.io.match_layer": "io",
+    "rigc.io.space_match": "io",
     "rigc.editor": "io",
     "rigc.editor.json_schema": "io",
     "rigc.editor.reference": "io",
@@ -190,6 +195,7 @@ LAYER_OF = {
     "rigc.commands.interchange": "commands",
     "rigc.commands.schema": "commands",
     "rigc.commands.weights": "commands",
+    "rigc.commands.match": "commands",
     "rigc.cli": "cli",
 }
 

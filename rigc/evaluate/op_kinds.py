@@ -32,6 +32,7 @@ OP_MODULES: dict[str, str] = {
     "scaleConstraint": "rigc.ops.constraints",
     "skinCluster": "rigc.ops.skin_cluster",
     "skinSliding": "rigc.ops.sliding",
+    "spaceSwitchWeights": "rigc.ops.space_switch",
     "strandTube": "rigc.ops.dynamic_curves",
     "transform": "rigc.ops.transforms",
     "transformBatch": "rigc.ops.transforms",

@@ -33,6 +33,7 @@ MODULES = (
     "rigc.nodes.twist",
     "rigc.nodes.ik",
     "rigc.nodes.ik_spline",
+    "rigc.nodes.space_switch",
     "rigc.nodes.jiggle",
     "rigc.nodes.blend_shape",
     "rigc.nodes.corrective",
