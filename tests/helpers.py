@@ -51,6 +51,13 @@ def rigc_within(seconds: float, *args, cwd=None, preexec_fn=None) -> subprocess.
 def rigc_in_process(*args, cwd=None) -> tuple[int, str]:
     """The CLI in-process (a second of imports saved per call): (exit code, stderr); a
     traceback that escapes the CLI's guard fails the test."""
+    result = rigc_result(*args, cwd=cwd)
+    return result.exit_code, result.stderr
+
+
+def rigc_result(*args, cwd=None):
+    """The CLI in-process: click's Result (exit_code, stdout, stderr); a traceback that
+    escapes the CLI's guard fails the test."""
     import os
 
     from click.testing import CliRunner
@@ -65,4 +72,4 @@ def rigc_in_process(*args, cwd=None) -> tuple[int, str]:
         os.chdir(old)
     if result.exception is not None and not isinstance(result.exception, SystemExit):
         raise result.exception
-    return result.exit_code, result.stderr
+    return result

@@ -77,7 +77,7 @@ def match(spec, frame, frame_range, chain, space, to, output, anim) -> None:
     program = load(spec, anim=layer)
     refuse_program_clobbering(spec, program, [("-o", output)], anim)
     frames = _frames(frame, frame_range, program)
-    curves, _ = rig_curves(spec, program, anim)
+    curves, layered = rig_curves(spec, program, anim)
     at = f"frame {frames[0]:g}" if len(frames) == 1 else f"frames {frames[0]:g}:{frames[-1]:g}"
     if chain is not None:
         done, check = _chain(program, chain, to, frames, curves)
@@ -85,7 +85,8 @@ def match(spec, frame, frame_range, chain, space, to, output, anim) -> None:
     else:
         done, check = _space(program, space, to, frames, curves)
         what = f"{space} to space {to} at {at}"
-    write_layer(output, curves, f"rigc match: {what}")
+    kept = layered | set(done.addresses)  # the spec's other curves stay the spec's
+    write_layer(output, {a: c for a, c in curves.items() if a in kept}, f"rigc match: {what}")
     keys = len(done.addresses)
     click.echo(f"wrote {output}: {what}, {keys} attribute{'s' * (keys != 1)} keyed")
     if done.note:

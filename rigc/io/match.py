@@ -7,8 +7,9 @@ keyed on the joints as their FK values, in each joint's rotate order and on the 
 branch nearest the FK channels (the IK op's own decomposition). The IK solvers re-aim
 the FK chain by the smallest change, so an FK chain already in the IK pose is their
 fixed point and flipping ikBlend then changes nothing: exactly for one- and two-bone
-chains, to FABRIK's ~1e-11 for longer ones. Spline IK's `roll` and `twist` turn the
-chain relative to its FK joints, so they are keyed to 0 there (the FK keys carry them).
+chains, to FABRIK's ~1e-11 for longer ones. A spline's `roll` and `twist`, and a
+single-chain handle's `twist`, turn the chain relative to its FK joints (no pole fixes
+the plane), so those are keyed to 0 there: the FK keys carry the turn.
 
 To IK (the FK side is the pose at ikBlend 0), rotate-plane and single-chain handles:
 * the handle's translate, so its world position is the FK end joint's (for a soft
@@ -111,18 +112,26 @@ def to_fk(program, op: ChainOp, frames: np.ndarray, curves: dict) -> Keyed:
     for slot in rotate + [s for s in translate if np.any(env[s] != env[bases[s]])]:
         set_keys(curves, slot, frames, env[slot])
         done.addresses.append(slot)
-    if isinstance(op, SplineIkOp):
-        turns = [f"{handle}.roll", f"{handle}.twist"]
-        now = _values(program, frames, turns, {})
-        for slot in turns:
-            if np.any(now[slot] != 0.0):
-                keyable(program, slot, Mark("--chain"))
-                set_keys(curves, slot, frames, np.zeros(len(frames)))
-                done.addresses.append(slot)
-        done.note = "spline IK turns its joints by roll and twist relative to the FK chain, " \
-                    "so they are keyed to 0 where the FK keys now carry them"
+    relative = _relative_turns(op)
+    now = _values(program, frames, relative, {})
+    for slot in [s for s in relative if np.any(now[s] != 0.0)]:
+        keyable(program, slot, Mark("--chain"))
+        set_keys(curves, slot, frames, np.zeros(len(frames)))
+        done.addresses.append(slot)
+        done.note = f"{' and '.join(a.split('.')[1] for a in relative)} turn the chain " \
+                    "relative to its FK joints here, so they are keyed to 0 where the FK " \
+                    "keys now carry them"
     done.tolerance = EXACT * done.length
     return done
+
+
+def _relative_turns(op: ChainOp) -> list[str]:
+    """The handle attributes that turn the chain relative to its FK pose: a spline's roll
+    and twist, a pole-less handle's twist (it rolls the FK plane)."""
+    handle = op.label.rsplit(" ", 1)[-1]
+    if isinstance(op, SplineIkOp):
+        return [f"{handle}.roll", f"{handle}.twist"]
+    return [] if op.has_pole else [f"{handle}.twist"]
 
 
 def to_ik(program, op: ChainOp, frames: np.ndarray, curves: dict) -> Keyed:

@@ -9,7 +9,7 @@ unchanged: applied in place of that file, it changes the rig only through the ne
 keys. Setting a key is what an animator's "set key" does: a key already at that frame
 (within 1e-9) gets the new value, others are inserted in frame order, and the curve's
 tangent rules and infinities are kept, so the curve still passes through all its old
-keys.
+keys. The spec's curves that get no key stay out of the layer (the spec has them).
 
 Curves are plain data in the layer's YAML shape: {address: {"keys": [[frame, value
 (, tangent)], ...], <rules>}}, addresses canonical (`node.longAttribute`).
