@@ -61,7 +61,13 @@ def _frames(frame: float | None, frame_range: str | None, program) -> np.ndarray
 @guard
 def match(spec, frame, frame_range, chain, space, to, output, anim) -> None:
     """Write the keys that make an IK/FK switch (--chain) or a space switch (--space) of
-    SPEC seamless at --frame N (or over --frames A:B), as an animation layer."""
+    SPEC seamless at --frame N (or at every frame of --frames A:B), as an animation layer
+    to use with --anim.
+
+    The layer is then checked on the rig with it applied and the residual printed: exit 1
+    (the layer is still written) when it is above the match's tolerance, 1e-6 x the chain
+    length for IK/FK (1e-3 for --to ik of longer and spline chains, which cannot reproduce
+    every FK pose), 1e-9 (relative) for a space switch."""
     from rigc.api import animation_layer, load
     from rigc.io.clobber import refuse_program_clobbering
     from rigc.io.match_layer import rig_curves, write_layer
