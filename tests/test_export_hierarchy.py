@@ -28,7 +28,7 @@ M_PER_UNIT = {"cm": 0.01, "m": 1.0}
 
 def spec_parents(path) -> dict[str, str | None]:
     """Every transform node's parent as the spec writes it (joints, transforms, IK handles,
-    muscle sections and muscles), read from its YAML with includes and components expanded
+    muscle sections and muscles, space switches' groups and world locators), read from its YAML with includes and components expanded
     (`rigc build --expand`), not from the compiled program."""
     from rigc.spec.components import expanded_yaml
 
@@ -43,6 +43,11 @@ def spec_parents(path) -> dict[str, str | None]:
         out[item["name"]] = None
         for s in item.get("sections") or []:
             out[s["name"]] = s.get("parent")
+    for item in doc.get("spaceSwitch") or []:  # a group between the node and its parent
+        group = f"{item['node']}_spaceSwitch"
+        out[group], out[item["node"]] = out[item["node"]], group
+        if "world" in item["spaces"]:
+            out[f"{group}_world"] = None
     return out
 
 
