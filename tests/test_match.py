@@ -276,3 +276,62 @@ def test_a_driven_ikblend_has_nothing_to_flip(tmp_path):
     assert result.exit_code == 2
     assert "'h.ikBlend' is driven by" in result.stderr
     assert "there is no ikBlend to flip" in result.stderr
+
+
+def test_stretched_chain_keys_its_translates(tmp_path):
+    """A stretching two-bone handle beyond reach: the IK lengthens the bones, so to FK also
+    keys the translate channels the handle writes, and the flip is still seamless."""
+    rng = np.random.default_rng(21)
+    spec = chain_spec(rng, 2, "rotatePlane", "node")
+    spec["ik"][0]["stretch"] = True
+    reach = sum(j["translate"][0] for j in spec["joints"][1:])
+    direction = rng.normal(size=(len(FRAMES), 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    target = np.array([0.0, 100.0, 0.0]) + direction * rng.uniform(1.2, 1.5, (6, 1)) * reach
+    for k, c in enumerate("XYZ"):
+        spec["animation"][f"h.translate{c}"] = _keys(target[:, k])
+    path = write(tmp_path, spec)
+    result, out = match(tmp_path, path, "fk")
+    assert result.exit_code == 0, result.stderr
+    layer = yaml.safe_load(out.read_text())["animation"]
+    assert {"j1.translateX", "j2.translateX"} <= set(layer)
+    after = load(path, anim=out)
+    frames = np.arange(1.0, 7.0)
+    ends = after.evaluate(frames, {"h.ikBlend": 0.0}, meshes=False).matrices["j2"][:, :3, 3]
+    np.testing.assert_allclose(ends, target, atol=1e-6 * reach)  # FK now reaches the handle
+    assert flip_change(after, frames, reach) <= 1e-6 * reach * 1.5
+
+
+def test_curves_from_a_curve_file_come_back_inline(tmp_path):
+    from rigc.io.curve_file import save_curves
+
+    rng = np.random.default_rng(22)
+    spec = chain_spec(rng, 2, "rotatePlane", "node")
+    keys = np.array(spec["animation"].pop("j0.rotateZ")["keys"])
+    save_curves(tmp_path / "fk.anim.npz", {"z": keys})
+    spec["animation"]["j0.rotateZ"] = {"file": "fk.anim.npz", "curve": "z",
+                                       "tangents": "linear"}
+    path = write(tmp_path, spec)
+    out = tmp_path / "one.yaml"
+    result = rigc_result("match", path, "--frame", "2.5", "--chain", "h", "--to", "ik",
+                         "-o", out)
+    assert result.exit_code == 0, result.stderr
+    assert "j0.rotateZ" not in yaml.safe_load(out.read_text())["animation"]  # not keyed
+    result = rigc_result("match", path, "--frame", "2.5", "--chain", "h", "--to", "fk",
+                         "-o", out)
+    assert result.exit_code == 0, result.stderr
+    curve = yaml.safe_load(out.read_text())["animation"]["j0.rotateZ"]
+    assert curve["tangents"] == "linear" and "file" not in curve
+    assert [k for k in curve["keys"] if k[0] != 2.5] == keys.tolist()
+
+
+def test_an_anim_clip_that_is_not_yaml_is_refused(tmp_path):
+    path = write(tmp_path, chain_spec(np.random.default_rng(23), 2, "rotatePlane", None))
+    clip = tmp_path / "clip.bvh"
+    clip.write_text("HIERARCHY\nROOT j0\n{\n OFFSET 0 100 0\n CHANNELS 3 Zrotation Xrotation "
+                    "Yrotation\n End Site\n {\n  OFFSET 1 0 0\n }\n}\nMOTION\nFrames: 1\n"
+                    "Frame Time: 0.041667\n0 0 0\n")
+    result = rigc_result("match", path, "--frame", "2", "--chain", "h", "--to", "fk",
+                         "-o", tmp_path / "o.yaml", "--anim", clip)
+    assert result.exit_code == 2, result.stderr
+    assert "--anim: error: rigc match carries an --anim layer" in result.stderr

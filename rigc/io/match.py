@@ -7,7 +7,9 @@ keyed on the joints as their FK values, in each joint's rotate order and on the 
 branch nearest the FK channels (the IK op's own decomposition). The IK solvers re-aim
 the FK chain by the smallest change, so an FK chain already in the IK pose is their
 fixed point and flipping ikBlend then changes nothing: exactly for one- and two-bone
-chains, to FABRIK's ~1e-11 for longer ones. A spline's `roll` and `twist`, and a
+chains, to FABRIK's ~1e-11 for longer ones. A rotate-plane chain solved straight (out
+of reach) is keyed bent by 1e-8 radians towards its pole, so that its FK pose has the
+IK plane (a straight FK chain has none: the solver would take joint 0's axes). A spline's `roll` and `twist`, and a
 single-chain handle's `twist`, turn the chain relative to its FK joints (no pole fixes
 the plane), so those are keyed to 0 there: the FK keys carry the turn.
 
@@ -40,12 +42,13 @@ import numpy as np
 from rigc.errors import Mark, SpecError
 from rigc.io.match_layer import set_keys
 from rigc.kernels.channels import world_translation_to_channels
-from rigc.kernels.rotation import orthonormalize
+from rigc.kernels.rotation import orthonormalize, quat_from_axis_angle, quat_to_matrix
 from rigc.ops.ik import PoleVectorOp, RotatePlaneOp
 from rigc.ops.ik_chain import ChainOp
 from rigc.ops.ik_spline import SplineIkOp
 
 EXACT = 1e-6  # residual tolerance of an exact match, x chain length
+BEND = 1e-8  # radians: how far to FK bends a straight IK chain (see _bent_channels)
 APPROXIMATE = 1e-3  # of a chain kind that cannot reproduce every pose, x chain length
 CHANNELS = {v: tuple(f"{v}{a}" for a in "XYZ") for v in ("translate", "rotate")}
 
@@ -108,6 +111,8 @@ def to_fk(program, op: ChainOp, frames: np.ndarray, curves: dict) -> Keyed:
     bases = {s: program.attributes[s].base_slot for s in translate}
     env = _values(program, frames, list(op.outputs) + list(bases.values()),
                   {f"{handle}.ikBlend": 1.0})
+    if isinstance(op, RotatePlaneOp) and op.has_pole and len(op.joints) >= 3:
+        env.update(_bent_channels(program, op, frames))
     done = Keyed(length=chain_length(program, op, frames))
     for slot in rotate + [s for s in translate if np.any(env[s] != env[bases[s]])]:
         set_keys(curves, slot, frames, env[slot])
@@ -123,6 +128,38 @@ def to_fk(program, op: ChainOp, frames: np.ndarray, curves: dict) -> Keyed:
                     "keys now carry them"
     done.tolerance = EXACT * done.length
     return done
+
+
+def _bent_channels(program, op: RotatePlaneOp, frames: np.ndarray) -> dict[str, np.ndarray]:
+    """The IK channels at ikBlend 1, where the solved chain is straight (out of reach, or
+    folded) with its start joint turned by BEND about the IK plane's normal, so the knee
+    leaves the start -> end line on the plane's bend side by ~BEND x the bone's length.
+
+    A straight FK chain has no plane of its own (the solver then takes one from joint 0's
+    axes), so an FK chain keyed exactly straight would be rolled by the next IK solve;
+    bent by BEND, it defines the IK plane and the solve takes it back exactly onto the IK
+    pose. The FK pose differs from the IK one by BEND x the chain length at most."""
+    handle = op.label.rsplit(" ", 1)[-1]
+    over = program.resolve_overrides({f"{handle}.ikBlend": 1.0})
+    env = dict(program.evaluate_slots(frames, list(op.inputs), over))
+    chain, Rw, P, _, stretch = op.solved(env)
+    start, count = P[:, 0], len(frames)
+    axis = P[:, -1] - start
+    axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+    rel = P[:, 1:-1] - start[:, None]
+    bend = (rel - np.sum(rel * axis[:, None], axis=-1, keepdims=True) * axis[:, None]).sum(1)
+    reach = np.linalg.norm(np.diff(P, axis=1), axis=-1).sum(axis=1)
+    with np.errstate(all="ignore"):
+        normal = op.plane_normal(env, P)
+    straight = (np.linalg.norm(bend, axis=-1) <= 1e-9 * reach) & np.isfinite(normal).all(-1)
+    if straight.any():
+        turn = quat_to_matrix(quat_from_axis_angle(np.where(straight[:, None], normal, axis),
+                                                   np.full(count, -BEND)))
+        Rw = Rw.copy()
+        Rw[straight, 0] = turn[straight] @ Rw[straight, 0]
+    out: dict[str, np.ndarray] = {}
+    op.write(out, chain, Rw, P, np.ones(count), stretch)
+    return {s: np.broadcast_to(v, frames.shape).astype(np.float64) for s, v in out.items()}
 
 
 def _relative_turns(op: ChainOp) -> list[str]:

@@ -57,6 +57,11 @@ class RotatePlaneOp(ChainOp):
         return np.where(stretch | (np.asarray(blend) <= 0.0), 0.0, short)
 
     def run(self, env, ctx) -> None:
+        self.write(env, *self.solved(env))
+
+    def solved(self, env):
+        """(chain, Rw_new (F,N,3,3), P_new (F,N,3), ikBlend (F,), stretch (F,) bool): the
+        IK pose of this op's inputs in `env`, before `write` blends it with FK."""
         chain, target, pole, twist, blend, stretch, soft = self._read(env)
 
         def solve(flag: bool):
@@ -74,4 +79,19 @@ class RotatePlaneOp(ChainOp):
             (r0, p0), (r1, p1) = solve(False), solve(True)
             Rw_new = np.where(stretch[:, None, None, None], r1, r0)
             P_new = np.where(stretch[:, None, None], p1, p0)
-        self.write(env, chain, Rw_new, P_new, blend, stretch)
+        return chain, Rw_new, P_new, blend, stretch
+
+    def plane_normal(self, env, P_new: np.ndarray) -> np.ndarray:
+        """(F,3) the normal of the plane the solve put the chain in, (bend side) x
+        (start -> end), from the pole and twist in `env` (has_pole; the pole not on the
+        start -> end line): what fixes the roll of a chain solved straight."""
+        _, _, pole, twist, _, _, _ = self._read(env)
+        s = P_new[:, 0]
+        d = P_new[:, -1] - s
+        d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+        p = pole - s
+        p = p - np.sum(p * d, axis=-1, keepdims=True) * d
+        p = p / np.linalg.norm(p, axis=-1, keepdims=True)
+        c, sn = np.cos(twist)[..., None], np.sin(twist)[..., None]
+        u = p * c + np.cross(d, p) * sn  # Rodrigues (p is perpendicular to d)
+        return np.cross(u, d)
