@@ -335,3 +335,17 @@ def test_an_anim_clip_that_is_not_yaml_is_refused(tmp_path):
                          "-o", tmp_path / "o.yaml", "--anim", clip)
     assert result.exit_code == 2, result.stderr
     assert "--anim: error: rigc match carries an --anim layer" in result.stderr
+
+
+def test_a_driven_pole_cannot_be_keyed(tmp_path):
+    spec = chain_spec(np.random.default_rng(24), 2, "rotatePlane", "node")
+    for c in "XYZ":
+        spec["animation"].pop(f"pole.translate{c}")
+    spec["transforms"].append({"name": "anchor", "type": "locator", "translate": [5, 90, 40]})
+    spec["constraints"] = [{"type": "point", "driven": "pole", "targets": ["anchor"]}]
+    path = write(tmp_path, spec)
+    result = rigc_result("match", path, "--frame", "2", "--chain", "h", "--to", "ik",
+                         "-o", tmp_path / "o.yaml")
+    assert result.exit_code == 2
+    assert "'pole.translateX' is driven by pointConstraint pole_pointConstraint" in result.stderr
+    assert not (tmp_path / "o.yaml").exists()

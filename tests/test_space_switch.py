@@ -10,7 +10,7 @@ import pytest
 import yaml
 from scipy.spatial.transform import Rotation
 
-from helpers import rigc_result, spec
+from helpers import ROOT, rigc_result, spec
 from rigc.api import load
 from rigc.errors import SpecError
 
@@ -158,7 +158,7 @@ def test_range_keeps_the_hand_where_it_was(rig, tmp_path):
 def test_shipped_spec_switches_without_a_pop():
     """specs/space_switch.yaml steps chest -> head at 30 with keys rigc match wrote: the hand's
     world matrix at 30 equals the one the chest space gives it there."""
-    program = load("specs/space_switch.yaml")
+    program = load(ROOT / "specs" / "space_switch.yaml")
     at_30 = program.evaluate([30.0], meshes=False).matrices["hand_ctrl"][0]
     hold = {f"hand_ctrl.{c}": v for c, v in zip(
         ("translateX", "translateY", "translateZ", "rotateX", "rotateY", "rotateZ"),
