@@ -1,4 +1,6 @@
-"""`python -m benchmarks [--quick] [-o results.json]`: every benchmark, one table.
+"""`python -m benchmarks [NAME ...] [--quick] [-o results.json]`: the benchmarks, one table.
+
+NAME picks suites (`skin` or `bench_skin`); none runs every suite.
 
 Benchmarks are measurements, not tests: nothing here asserts a time. CI runs
 `--quick` once to prove the suite works.
@@ -28,7 +30,7 @@ def main(argv: list[str]) -> int:
     quick = "--quick" in argv
     out = Path(argv[argv.index("-o") + 1]) if "-o" in argv else Path("out/benchmarks.json")
     results = {"machine": machine(), "quick": quick, "suites": {}}
-    for name in SUITES:
+    for name in _chosen(argv):
         if not (Path(__file__).parent / f"{name}.py").exists():
             continue
         module = importlib.import_module(f"benchmarks.{name}")
@@ -40,6 +42,18 @@ def main(argv: list[str]) -> int:
     atomic_write_text(out, json.dumps(results, indent=1, default=float) + "\n")
     print(f"wrote {out}")
     return 0
+
+
+def _chosen(argv: list[str]) -> list[str]:
+    """The suites named on the command line (flags and -o's value skipped), else all."""
+    skip = {argv.index("-o") + 1} if "-o" in argv else set()
+    names = [a if a.startswith("bench_") else f"bench_{a}"
+             for i, a in enumerate(argv) if not a.startswith("-") and i not in skip]
+    unknown = [n for n in names if n not in SUITES]
+    if unknown:
+        raise SystemExit(f"unknown benchmark {', '.join(unknown)}; choose from "
+                         f"{', '.join(s.removeprefix('bench_') for s in SUITES)}")
+    return names or SUITES
 
 
 def _table(results: dict) -> None:
