@@ -52,14 +52,18 @@ def load(path: str | Path, anim=None, cached: bool = False) -> Program:
 
         layer = animation_layer(anim) if isinstance(anim, (str, Path)) else anim
         return compile_file(path, extra_animation=layer)
-    from rigc.compile.compiler import program_from_path
-
     if not cached or path.suffix not in (".yaml", ".yml"):
+        from rigc.compile.compiler import program_from_path
+
         return program_from_path(path)  # a .rigc is loaded, never cached again
     from rigc.io import program_cache
 
     program = program_cache.lookup(path)
     if program is None:
+        # the compiler (pydantic spec models, node kinds) is imported only on a miss: a
+        # cached `rigc pose` never pays for it (issue 22's pose latency)
+        from rigc.compile.compiler import program_from_path
+
         program = program_from_path(path)
         program_cache.store(path, program)
     return program

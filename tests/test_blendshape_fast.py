@@ -1,9 +1,10 @@
-"""The compiled blend-shape kernel against the sparse-product reference."""
+"""The compiled blend-shape kernel against the numpy reference, and the reference against
+a dense sum written out by hand."""
 
 import numpy as np
 import pytest
 
-from rigc.kernels.blendshape import apply_shapes, delta_matrix
+from rigc.kernels.blendshape import apply_shapes, merged_shapes
 from tools import require_module
 
 require_module("numba", "compile the fast blendshape kernel")
@@ -28,7 +29,7 @@ def test_matches_the_sparse_product(point_frames):
     points = rng.uniform(-100, 100, (point_frames, 600, 3))
     coeffs = rng.uniform(-1.5, 1.5, (9, 12))
     coeffs[:, 3] = 0.0  # an inactive shape
-    expected = apply_shapes(points, coeffs, delta_matrix(index, delta, ptr, 600))
+    expected = apply_shapes(points, coeffs, merged_shapes(index, delta, ptr))
     out = ShapeBlender(index, delta, ptr, 600).apply(points, coeffs)
     assert out.dtype == np.float32 and out.shape == (9, 600, 3)
     np.testing.assert_allclose(out, expected, rtol=0, atol=1e-4)
@@ -54,6 +55,23 @@ def test_a_rig_baked_with_compiled_kernels_matches_the_reference():
     program = load(spec)
     fast = program.evaluate(frames, fast=True).meshes["arm_skin"]
     tables = next(op for op in program.ops if op.OPCODE == "blendShape").state()
-    assert "blender" in vars(tables) and "matrix" not in vars(tables)  # only the compiled path ran
+    assert "blender" in vars(tables) and "shapes" not in vars(tables)  # only the compiled path ran
     assert fast.dtype == np.float32
     np.testing.assert_allclose(fast, reference, rtol=0, atol=1e-4)
+
+
+def test_the_reference_equals_a_dense_sum_with_repeated_vertices():
+    rng = np.random.default_rng(7)
+    index, delta, ptr = _shapes(rng, 50, 4)
+    index = np.concatenate([index, [3, 3]])  # shape 3 names vertex 3 twice more: summed
+    delta = np.concatenate([delta, [[1.0, 0, 0], [0, 2.0, 0]]])
+    ptr = np.concatenate([ptr[:-1], [ptr[-1] + 2]])
+    dense = np.zeros((4, 50, 3))
+    for s in range(4):
+        for k in range(ptr[s], ptr[s + 1]):
+            dense[s, index[k]] += delta[k]
+    points = rng.normal(size=(1, 50, 3))
+    coeffs = rng.uniform(-1, 1, (6, 4))
+    expected = points + np.einsum("fs,svc->fvc", coeffs, dense)
+    np.testing.assert_allclose(apply_shapes(points, coeffs, merged_shapes(index, delta, ptr)),
+                               expected, rtol=0, atol=1e-12)

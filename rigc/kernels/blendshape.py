@@ -1,22 +1,17 @@
-"""Blend shapes: weighted sums of sparse bind-space deltas, one sparse product per batch.
+"""Blend shapes: weighted sums of sparse bind-space deltas, shape by shape over a batch.
 
 A *shape* is one sparse delta field (a target, or one inbetween of a
 target). A target with shapes at weights w_1 < ... < w_n (one of them is
 usually 1.0) contributes, at weight w, the piecewise-linear interpolation
 through (0, 0) and (w_i, shape_i), extrapolated past both ends by the end
 segments, as Maya does; a plain target (one shape at 1.0) contributes w·delta
-for any w. So every frame's deltas are coeffs (F, S) @ deltas (S, 3V): one
-sparse (3V × S) product for the whole batch.
+for any w. So every frame's deltas are coeffs (F, S) @ deltas (S, 3V): a
+sum of S scaled sparse fields, added shape by shape for the whole batch.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
-
-if TYPE_CHECKING:
-    from scipy import sparse
 
 
 def inbetween_coefficients(weight: np.ndarray, knots: np.ndarray) -> np.ndarray:
@@ -34,28 +29,32 @@ def inbetween_coefficients(weight: np.ndarray, knots: np.ndarray) -> np.ndarray:
     return np.delete(basis, zero, axis=1)
 
 
-def delta_matrix(index: np.ndarray, delta: np.ndarray, ptr: np.ndarray,
-                 vertices: int) -> sparse.csr_matrix:
-    """Sparse (3V × S) matrix of S shapes stored CSR-like: shape s owns
-    index[ptr[s]:ptr[s+1]] (vertex numbers) and delta[...] (their (3,) deltas)."""
-    shapes = len(ptr) - 1
-    cols = np.repeat(np.arange(shapes), np.diff(ptr))
-    rows = (np.asarray(index, dtype=np.int64)[:, None] * 3 + np.arange(3)).reshape(-1)
-    from scipy import sparse  # lazily: ~0.2 s to import, more than a pose's evaluation
+def merged_shapes(index: np.ndarray, delta: np.ndarray,
+                  ptr: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per shape, (vertices (n,), deltas (n, 3) float64) with repeated vertices of a shape
+    summed into one entry, from shapes stored CSR-like: shape s owns index[ptr[s]:ptr[s+1]]
+    (vertex numbers) and delta[...] (their (3,) deltas)."""
+    index = np.asarray(index, dtype=np.int64)
+    delta = np.asarray(delta, dtype=np.float64)
+    shapes = []
+    for a, b in zip(ptr[:-1], ptr[1:]):
+        vertices, slot = np.unique(index[a:b], return_inverse=True)
+        summed = np.zeros((len(vertices), 3))
+        np.add.at(summed, slot, delta[a:b])
+        shapes.append((vertices, summed))
+    return shapes
 
-    m = sparse.coo_matrix((np.asarray(delta, dtype=np.float64).reshape(-1),
-                           (rows, np.repeat(cols, 3))), shape=(3 * vertices, shapes))
-    return m.tocsr()
 
-
-def apply_shapes(points: np.ndarray, coeffs: np.ndarray, matrix) -> np.ndarray:
-    """points (F|1, V, 3) + coeffs (F, S) @ shapes -> (F, V, 3); shapes whose
-    coefficient is zero on every frame of the batch are skipped."""
-    active = np.flatnonzero(np.any(coeffs != 0.0, axis=0))
-    if len(active) == 0:
-        return points
-    if len(active) < coeffs.shape[1]:
-        matrix, coeffs = matrix[:, active], coeffs[:, active]
-    moved = matrix @ np.ascontiguousarray(coeffs.T)  # (3V, F)
-    f = coeffs.shape[0]
-    return points + moved.T.reshape(f, -1, 3)
+def apply_shapes(points: np.ndarray, coeffs: np.ndarray,
+                 shapes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """points (F|1, V, 3) + sum_s coeffs[:, s] * shape_s -> (F, V, 3) float64, shape by
+    shape in order (so a frame's result does not depend on the batch it came in: a pose
+    equals the bake's frame); shapes whose coefficient is zero on every frame of the batch
+    are skipped. Plain numpy: no scipy.sparse, whose import (~0.2 s) cost more than a
+    pose's evaluation."""
+    frames = coeffs.shape[0]
+    out = np.array(np.broadcast_to(points, (frames,) + points.shape[1:]), dtype=np.float64)
+    for s in np.flatnonzero(np.any(coeffs != 0.0, axis=0)):
+        vertices, delta = shapes[s]
+        out[:, vertices] += coeffs[:, s, None, None] * delta
+    return out

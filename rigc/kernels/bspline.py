@@ -69,10 +69,7 @@ class BSpline:
         """Design matrix (U, C) of the nu-th derivative of the basis functions
         at parameters u (U,), clipped to the domain [knots[p], knots[-p-1]]."""
         u = np.clip(np.asarray(u, dtype=float), self.knots[self.degree], self.knots[-self.degree - 1])
-        import scipy.interpolate  # lazily: it costs ~0.3 s to import
-
-        spl = scipy.interpolate.BSpline(self.knots, np.eye(self.n_ctrl), self.degree)
-        return spl(u, nu)
+        return basis_matrix(np.asarray(self.knots, dtype=float), self.degree, u, nu)
 
     def evaluate(self, ctrl, u) -> np.ndarray:
         """Curve points (..., U, 3) at u (U,) for control points (..., C, 3)."""
@@ -103,3 +100,39 @@ def interpolating_bspline(points, degree: int = 3, params=None) -> tuple[BSpline
         raise ValueError(f"params must be ({pts.shape[-2]},), got {u.shape}")
     spline = BSpline(averaged_knots(u, degree), _degree(u.size, degree))
     return spline, interpolation_matrix(u, degree) @ pts
+
+
+def basis_matrix(knots: np.ndarray, degree: int, u: np.ndarray, nu: int = 0) -> np.ndarray:
+    """(U, C) values of the nu-th derivative of the C = len(knots) - degree - 1 B-spline
+    basis functions at u (U,) inside the domain [knots[degree], knots[-degree-1]].
+
+    Cox-de Boor's recursion (The NURBS Book, eq. 2.5) on whole columns, vectorised over
+    u, with the derivative recursion N'(i,k) = k/(t[i+k]-t[i]) N(i,k-1) - k/(t[i+k+1]-
+    t[i+1]) N(i+1,k-1) (eq. 2.7) and 0/0 = 0 at repeated knots. The span of u is the
+    half-open [t[j], t[j+1]) clamped to the domain, so the domain's right end belongs to
+    the last span, as scipy's BSpline evaluates it. Plain numpy because a rig evaluates
+    bases at load (spline IK, lofts): importing scipy.interpolate for them cost a cached
+    `rigc pose` of the creature ~0.4 s."""
+    t = np.asarray(knots, dtype=np.float64)
+    u = np.asarray(u, dtype=np.float64)
+    count = t.size - degree - 1
+    if nu > degree:
+        return np.zeros((u.size, count))
+    span = np.clip(np.searchsorted(t, u, side="right") - 1, degree, count - 1)
+    values = np.zeros((u.size, t.size - 1))
+    values[np.arange(u.size), span] = 1.0  # degree 0
+    for k in range(1, degree + 1):
+        left, right = _ratio(t[k:-1] - t[:-k - 1]), _ratio(t[k + 1:] - t[1:-k])
+        if k > degree - nu:  # a derivative step
+            values = k * (values[:, :-1] * left - values[:, 1:] * right)
+        else:
+            values = ((u[:, None] - t[:-k - 1]) * left * values[:, :-1]
+                      + (t[k + 1:] - u[:, None]) * right * values[:, 1:])
+    return values
+
+
+def _ratio(denominator: np.ndarray) -> np.ndarray:
+    """1/denominator, 0 where the knots repeat (the recursion's 0/0 = 0)."""
+    out = np.zeros_like(denominator)
+    np.divide(1.0, denominator, out=out, where=denominator > 0)
+    return out

@@ -73,7 +73,7 @@ class BlendShapeOp(Op):
         shapes = len(self.knots)
         deltas = np.zeros((shapes, self.vertex_count, 3))
         np.add.at(deltas, (np.repeat(np.arange(shapes), np.diff(self.ptr)), self.index),
-                  self.delta)  # summed, as the sparse matrix run() uses sums repeats
+                  self.delta)  # summed, as run() sums a shape's repeated vertices
         names = []
         for t, name in enumerate(self.target_names):
             a, b = self.target_ptr[t], self.target_ptr[t + 1]
@@ -88,11 +88,11 @@ class BlendShapeOp(Op):
         if skin_fast.use_fast(self.vertex_count, max(frames, len(points)), ctx.fast):
             env[self.outputs[0]] = tables.blender.apply(points, coeffs)  # float32, one pass
             return
-        env[self.outputs[0]] = bs.apply_shapes(points, coeffs, tables.matrix)
+        env[self.outputs[0]] = bs.apply_shapes(points, coeffs, tables.shapes)
 
 
 class ShapeTables:
-    """A blend-shape op's runtime state: the reference's sparse delta matrix and the
+    """A blend-shape op's runtime state: the reference's merged shapes and the
     compiled kernel's tables, each built by the first call that takes its path (a pose
     never builds the compiled one, a long bake never the reference's)."""
 
@@ -100,9 +100,9 @@ class ShapeTables:
         self.op = op
 
     @cached_property
-    def matrix(self):
+    def shapes(self):
         op = self.op
-        return bs.delta_matrix(op.index, op.delta, op.ptr, op.vertex_count)
+        return bs.merged_shapes(op.index, op.delta, op.ptr)
 
     @cached_property
     def blender(self):

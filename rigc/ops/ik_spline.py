@@ -1,5 +1,5 @@
 """The spline IK op and its curve math (pure numpy; ctrl (F|1, C, 3)); spec and
-semantics: rigc.nodes.ik_spline. scipy.interpolate is imported lazily (~0.3 s)."""
+semantics: rigc.nodes.ik_spline."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rigc.kernels.bspline import BSpline
 from rigc.kernels.rotation import quat_multiply, quat_normalize, quat_to_matrix
 from rigc.ops.ik_chain import ChainOp, Reader
 
@@ -21,10 +22,7 @@ class SplineBasis:
 
     def __init__(self, knots: np.ndarray, degree: int, samples: int):
         knots = np.asarray(knots, dtype=np.float64)
-        count = knots.size - degree - 1
-        import scipy.interpolate  # lazily: it costs ~0.3 s to import
-
-        spline = scipy.interpolate.BSpline(knots, np.eye(count), degree)
+        spline = BSpline(knots, degree).basis
         self.degree = degree
         self.lo, self.hi = knots[degree], knots[-degree - 1]
         self.u = np.linspace(self.lo, self.hi, samples)
@@ -32,12 +30,12 @@ class SplineBasis:
         breaks = np.unique(knots[degree:-degree])
         self.starts = breaks[:-1]
         # c(u) = sum_m coef[j, m] (u - starts[j])^m on span j: Taylor terms at the span start
-        self.power = np.stack([spline(self.starts, nu=m) / np.prod(np.arange(1, m + 1))
+        self.power = np.stack([spline(self.starts, m) / np.prod(np.arange(1, m + 1))
                                for m in range(degree + 1)], axis=1)  # (J, p+1, C)
         x, w = np.polynomial.legendre.leggauss(8)
         half = np.diff(breaks)[:, None] / 2
         nodes = (breaks[:-1, None] + half * (x + 1)).ravel()
-        self.arc_basis, self.arc_weights = spline(nodes, nu=1), (half * w).ravel()
+        self.arc_basis, self.arc_weights = spline(nodes, 1), (half * w).ravel()
 
     def coefficients(self, ctrl: np.ndarray) -> np.ndarray:
         """(F, J, p+1, 3) power-basis coefficients of control points (F, C, 3)."""
