@@ -60,3 +60,31 @@ def test_every_op_module_imports_no_compiler():
     assert "rigc.ops.skin_cluster" in modules and "rigc.ops.transforms" in modules
     assert not [m for m in modules if m.split(".")[0] == "pydantic"
                 or m.startswith(("rigc.nodes", "rigc.compile", "rigc.spec"))]
+
+
+CLI_POSE = """
+import sys
+from rigc.cli import main
+try:
+    main(sys.argv[1:])
+except SystemExit as done:
+    assert not done.code, done.code
+print(" ".join(sorted(sys.modules)))
+"""
+
+
+@pytest.mark.parametrize("spec", ["arm_fk", "creature"])
+def test_a_cached_rigc_pose_imports_neither_compiler_scipy_nor_numba(spec, tmp_path):
+    """`rigc pose` of an unchanged spec (issue 22's pose latency): the program and the
+    simulation come from the cache, and the reference path needs only numpy."""
+    env = dict(os.environ, RIGC_CACHE_DIR=str(tmp_path / "cache"), RIGC_FAST="0")
+    argv = ["pose", str(ROOT / "specs" / f"{spec}.yaml"), "--frame", "5",
+            "-o", str(tmp_path / "pose.npz")]
+    for attempt in ("compiles and caches", "reuses"):
+        done = subprocess.run([sys.executable, "-c", CLI_POSE, *argv], capture_output=True,
+                              text=True, cwd=ROOT, env=env, timeout=120)
+        assert done.returncode == 0, (attempt, done.stderr)
+    modules = set(done.stdout.split())
+    assert "rigc.evaluate.program" in modules
+    assert not [m for m in modules if m.split(".")[0] in ("pydantic", "scipy", "numba")
+                or m.startswith(("rigc.compile", "rigc.nodes", "rigc.spec.base"))]
