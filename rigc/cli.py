@@ -22,7 +22,7 @@ from rigc.io.clobber import refuse_program_clobbering
 def _overrides(values: tuple[str, ...]) -> dict[str, float]:
     """--set values: numbers within the spec's own limit on numbers (the attribute's min/max
     are the program's to check: Program.resolve_overrides)."""
-    from rigc.spec.loader import MAX_NUMBER
+    from rigc.bounds import MAX_NUMBER
 
     out = {}
     for item in values:

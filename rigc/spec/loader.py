@@ -31,13 +31,13 @@ from typing import Any
 
 import yaml
 
+from rigc.bounds import MAX_NUMBER
 from rigc.errors import Mark, SpecError
 from rigc.regular_files import open_regular
 from rigc.spec.flow_depth import check_flow_depth
 
 MAX_FILE_BYTES = 16 * 1024 * 1024  # a spec larger than this is certainly a mistake
 MAX_DEPTH = 64
-MAX_NUMBER = 1e12  # no rig needs more (1e12 cm is 1e7 km); far below where products overflow
 _Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 _scalars = yaml.constructor.SafeConstructor()
 
