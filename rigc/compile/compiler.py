@@ -22,6 +22,7 @@ from rigc.ops.sources import AttributeSourcesOp
 from rigc.spec.components import expand_document
 from rigc.spec.loader import collector_paused, load_yaml_file
 from rigc.spec.schema import parse_frame_range
+from rigc import slots
 
 
 def compile_file(path: str | Path, extra_animation=None) -> Program:
@@ -130,7 +131,7 @@ def _sources_op(b: Builder) -> AttributeSourcesOp:
     drivers, animated = b.drivers, b.animated
     for node in b.nodes.values():
         for attr, adef in node.attrs.items():
-            slot = f"{node.name}.{attr}"
+            slot = slots.attribute(node.name, attr)
             d = drivers.get(slot)
             if d is not None and not d.blends:
                 continue
@@ -160,7 +161,7 @@ def _program(spec, b: Builder, ops, path: Path) -> Program:
     for node in b.nodes.values():
         aliases.update(node.aliases)
         for attr in node.attrs:
-            slot = f"{node.name}.{attr}"
+            slot = slots.attribute(node.name, attr)
             d = drivers.get(slot)
             low, high = node.attrs[attr].minimum, node.attrs[attr].maximum
             if d is None:  # an undriven attribute is its own base slot

@@ -75,7 +75,7 @@ def describe(b: Builder, ops: list[Op]) -> Rig:
         deformers = []
         for slot, node in zip(stages[1:], rec.stack):
             op = ops[writer[slot]]
-            envelope = f"{node}.envelope" if "envelope" in b.nodes[node].attrs else None
+            envelope = slots.attribute(node, "envelope") if "envelope" in b.nodes[node].attrs else None
             deformers.append(Deformer(kind=op.OPCODE, name=node, op=writer[slot],
                                       inputs=tuple(op.inputs), envelope=envelope,
                                       export=op.export_mode()))

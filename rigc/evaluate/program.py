@@ -26,7 +26,7 @@ from rigc.errors import EvalError, Mark, SpecError
 from rigc.evaluate.ops import EvalContext, Op, op_classes
 from rigc.evaluate.rig import Rig
 from rigc.kernels.skin_fast import evaluation_choice
-from rigc.slots import mesh_stage
+from rigc.slots import attribute, mesh_stage
 
 FORMAT_VERSION = 2
 SMALL_MESH = 2000  # vertices: meshes up to this size are evaluated with the rig part
@@ -90,11 +90,11 @@ class Program:
             raise SpecError(f"--set expects node.attribute=value, got '{address}'", Mark("--set"))
         node, attr = address.split(".")
         attr = self.aliases.get(attr, attr)
-        info = self.attributes.get(f"{node}.{attr}")
+        info = self.attributes.get(attribute(node, attr))
         if info is None:
             import difflib
 
-            close = difflib.get_close_matches(f"{node}.{attr}", self.attributes, n=1)
+            close = difflib.get_close_matches(attribute(node, attr), self.attributes, n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
             raise SpecError(f"unknown attribute '{address}'{hint}", Mark("--set"))
         if info.base_slot is None:
@@ -109,7 +109,7 @@ class Program:
         for address, value in (overrides or {}).items():
             slot = self.resolve_override(address)
             node, attr = address.split(".")
-            info = self.attributes[f"{node}.{self.aliases.get(attr, attr)}"]
+            info = self.attributes[attribute(node, self.aliases.get(attr, attr))]
             low, high = info.minimum, info.maximum
             if (low is not None and value < low) or (high is not None and value > high):
                 bounds = f"[{'-inf' if low is None else f'{low:g}'}, " \

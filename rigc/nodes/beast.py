@@ -39,6 +39,7 @@ from rigc.nodes.registry import NodeKind
 from rigc.ops.beast import BeastSkeletonOp
 from rigc.ops.blend_shape import BlendShapeOp
 from rigc.spec.base import Identifier, StrictModel, Vec3
+from rigc import slots
 
 
 class BeastJoint(StrictModel):
@@ -104,12 +105,12 @@ def drive(item: HumanToBeastSpec, b: Builder) -> None:
         for vec in ("translate", "jointOrient"):
             if getattr(given, vec) is not None:
                 for c in CHANNELS[vec]:
-                    b.drive(f"{joint}.{c}", label, mark, blends=True)
+                    b.drive(slots.attribute(joint, c), label, mark, blends=True)
     for node in _affected(b, list(item.joints)):
         if node in published:
             raise SpecError(f"'{node}' is re-proportioned twice (its bind matrix is already "
                             "blended by another humanToBeast)", b.mark(item, "joints"))
-        published[node] = f"{node}.bindMatrix"
+        published[node] = slots.attribute(node, "bindMatrix")
 
 
 def lower(item: HumanToBeastSpec, b: Builder) -> None:
@@ -119,7 +120,7 @@ def lower(item: HumanToBeastSpec, b: Builder) -> None:
                             b.mark(item, "beastMesh"))
     index, delta = sparse_rows(shape - mesh.rest)
     src, dst = b.push_deformer(item.mesh, item.name)
-    inputs = (f"{item.name}.blend", f"{item.name}.envelope")
+    inputs = (slots.attribute(item.name, "blend"), slots.attribute(item.name, "envelope"))
     b.emit(BlendShapeOp(label=f"humanToBeast {item.name} (mesh)", inputs=(src, *inputs),
                         outputs=(dst,), origin=b.origin(b.mark(item, "type")),
                         index=index.astype(np.int64), delta=delta,
@@ -154,11 +155,11 @@ def _lower_skeleton(item: HumanToBeastSpec, b: Builder, inputs: tuple[str, str])
         blend_jo.append(o is not None)
         for vec, on in (("translate", t is not None), ("jointOrient", o is not None)):
             if on:
-                channel_slots += [f"{name}.{c}" for c in CHANNELS[vec]]
-                base_slots += [b.base(f"{name}.{c}") for c in CHANNELS[vec]]
+                channel_slots += [slots.attribute(name, c) for c in CHANNELS[vec]]
+                base_slots += [b.base(slots.attribute(name, c)) for c in CHANNELS[vec]]
     b.emit(BeastSkeletonOp(label=f"humanToBeast {item.name} (skeleton)",
                            inputs=(*inputs, *base_slots),
-                           outputs=(*channel_slots, *[f"{n}.bindMatrix" for n in nodes]),
+                           outputs=(*channel_slots, *[slots.attribute(n, "bindMatrix") for n in nodes]),
                            origin=b.origin(b.mark(item, "type")),
                            parent=np.array(parent, dtype=np.int64), fixed_parent=np.array(fixed),
                            rest=np.array(rest, dtype=np.float64),

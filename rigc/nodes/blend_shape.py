@@ -224,8 +224,8 @@ def lower(item: BlendShapeSpec, b: Builder) -> None:
         target_ptr.append(len(knots))
     index, delta, ptr = pack(shapes)
     src, dst = b.push_deformer(item.mesh, name)
-    weights = [f"{name}.{t.name}" for t in item.targets]
-    b.emit(BlendShapeOp(label=f"blendShape {name}", inputs=(src, f"{name}.envelope", *weights),
+    weights = [slots.attribute(name, t.name) for t in item.targets]
+    b.emit(BlendShapeOp(label=f"blendShape {name}", inputs=(src, slots.attribute(name, "envelope"), *weights),
                         outputs=(dst,), origin=b.origin(b.mark(item, "type")), index=index,
                         delta=delta, ptr=ptr, knots=np.array(knots, dtype=np.float64),
                         target_ptr=np.array(target_ptr, dtype=np.int64),

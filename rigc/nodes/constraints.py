@@ -52,6 +52,7 @@ from rigc.ops.constraints import (AimConstraintOp, OrientConstraintOp, ParentCon
                                   PointConstraintOp, ScaleConstraintOp, channels_world_rotation,
                                   nonzero)
 from rigc.spec.base import Identifier, StrictModel, Vec3
+from rigc import slots
 
 Axis = Literal["x", "y", "z"]
 
@@ -172,14 +173,14 @@ def drive(item: ConstraintSpec, b: Builder) -> None:
                what="worldUpObject")
     for vec in _WRITES[item.type]:
         for i in _mask(item):
-            b.drive(f"{item.driven}.{CHANNELS[vec][i]}", label, b.mark(item, "driven"),
+            b.drive(slots.attribute(item.driven, CHANNELS[vec][i]), label, b.mark(item, "driven"),
                     blends=True)
 
 
 # -- lowering ------------------------------------------------------------------
 
 def _slots(driven: str, vec: str) -> list[str]:
-    return [f"{driven}.{c}" for c in CHANNELS[vec]]
+    return [slots.attribute(driven, c) for c in CHANNELS[vec]]
 
 
 def _read(b: Builder, driven: str, vec: str) -> list[str]:
@@ -188,10 +189,10 @@ def _read(b: Builder, driven: str, vec: str) -> list[str]:
 
 
 def _rotation_inputs(b: Builder, info: NodeInfo) -> list[str]:
-    slots = _read(b, info.name, "rotate")
+    read = _read(b, info.name, "rotate")
     if "jointOrientX" in info.attrs:
-        slots += _slots(info.name, "jointOrient")
-    return slots + _slots(info.name, "rotateAxis")
+        read += _slots(info.name, "jointOrient")
+    return read + _slots(info.name, "rotateAxis")
 
 
 def _static(info: NodeInfo, vec: str) -> np.ndarray:
@@ -224,8 +225,8 @@ def lower(item: ConstraintSpec, b: Builder) -> None:
     rest = b.rest_world[item.driven]
     parent_rest = b.rest_world[info.parent] if info.parent is not None else None
     target_rest = np.array([b.rest_world[t] for t in targets])
-    inputs = [b.world(t) for t in targets] + [f"{name}.w{i}" for i in range(len(targets))]
-    inputs.append(f"{name}.blend")
+    inputs = [b.world(t) for t in targets] + [slots.attribute(name, f"w{i}") for i in range(len(targets))]
+    inputs.append(slots.attribute(name, "blend"))
     if info.parent is not None:
         inputs.append(b.world(info.parent))
     outputs = [s for vec in _WRITES[item.type] for i, s in enumerate(_slots(item.driven, vec))
@@ -290,7 +291,7 @@ def _scale_op(item: ScaleSpec, b: Builder, info: NodeInfo, inputs, common, targe
 
 
 def _aim_op(item: AimSpec, b: Builder, info: NodeInfo, inputs, common, rotation, target_rest):
-    translate = [f"{item.driven}.{c}" for c in CHANNELS["translate"]]
+    translate = [slots.attribute(item.driven, c) for c in CHANNELS["translate"]]
     inputs = inputs + translate + _rotation_inputs(b, info)
     if item.worldUpObject is not None:
         inputs.append(b.world(item.worldUpObject))

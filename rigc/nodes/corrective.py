@@ -149,8 +149,8 @@ def lower(item: CorrectiveSpec, b: Builder) -> None:
     count = len(item.targets)
     index, delta, ptr = pack([(np.zeros(0, np.int64), np.zeros((0, 3)))] * count)
     src, dst = b.push_deformer(item.mesh, name)
-    weights = [f"{name}.{t.name}" for t in item.targets]
-    op = b.emit(BlendShapeOp(label=f"corrective {name}", inputs=(src, f"{name}.envelope", *weights),
+    weights = [slots.attribute(name, t.name) for t in item.targets]
+    op = b.emit(BlendShapeOp(label=f"corrective {name}", inputs=(src, slots.attribute(name, "envelope"), *weights),
                              outputs=(dst,), origin=b.origin(b.mark(item, "type")), index=index,
                              delta=delta, ptr=ptr, knots=np.ones(count),
                              target_ptr=np.arange(count + 1, dtype=np.int64),
@@ -256,9 +256,9 @@ def finalize(item: CorrectiveSpec, b: Builder, program) -> None:
     count = len(item.targets)
     env, ctx = evaluate_poses(program, b, pending.poses, skin)
     weights = np.empty((count, count))
-    envelope = np.broadcast_to(env[f"{name}.envelope"], (count,))
+    envelope = np.broadcast_to(env[slots.attribute(name, "envelope")], (count,))
     for j, t in enumerate(item.targets):
-        weights[:, j] = np.broadcast_to(env[f"{name}.{t.name}"], (count,)) * envelope
+        weights[:, j] = np.broadcast_to(env[slots.attribute(name, t.name)], (count,)) * envelope
     _check_weights(weights, item, b)
     skinned, a = skin_affine(skin, env, ctx, count)
     residual = np.zeros_like(skinned)

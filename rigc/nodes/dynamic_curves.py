@@ -68,6 +68,7 @@ from rigc.nodes.jiggle import start_frame
 from rigc.nodes.registry import NodeKind
 from rigc.ops.dynamic_curves import DynamicCurvesOp, StrandTubeOp, root_frames
 from rigc.spec.base import Identifier, StrictModel, Vec3
+from rigc import slots
 
 MAX_STRANDS = 20_000
 MAX_SEGMENTS = 128
@@ -247,7 +248,7 @@ def lower(item: DynamicCurvesSpec, b: Builder) -> None:
                 else f"points {i} -> {i + 1}" + (f" of strand {s}" if mode == "mesh" else ""))
         raise SpecError(f"dynamic curves '{item.name}': zero-length segment {what}",
                         b.mark(item, where, int(i)) if where != "on" else b.mark(item, where))
-    inputs += [f"{item.name}.{k}" for k in strands.SETTINGS]
+    inputs += [slots.attribute(item.name, k) for k in strands.SETTINGS]
     inputs += _collider_inputs(item, b)
     spheres = [c.sphere for c in item.colliders if c.sphere is not None]
     capsules = [c.capsule for c in item.colliders if c.capsule is not None]
@@ -257,7 +258,7 @@ def lower(item: DynamicCurvesSpec, b: Builder) -> None:
         inv_mass[0] = 0.0
     if item.pointLock in ("tip", "both"):
         inv_mass[-1] = 0.0
-    curves = f"{item.name}.curves"
+    curves = slots.attribute(item.name, "curves")
     points = [b.world(n) for n in _point_names(item)]
     op = DynamicCurvesOp(
         label=_label(item), inputs=tuple(inputs), outputs=tuple(outputs + [curves] + points),

@@ -47,6 +47,7 @@ from rigc.nodes.ik_chain import (HandleSpec, chain_fields, claim_chain, declare_
 from rigc.nodes.registry import NodeKind
 from rigc.ops.ik import PoleVectorOp, RotatePlaneOp
 from rigc.spec.base import Identifier, Vec3
+from rigc import slots
 
 POLE = ("poleVectorX", "poleVectorY", "poleVectorZ")
 
@@ -87,7 +88,7 @@ def drive(item: SingleChainSpec | RotatePlaneSpec, b: Builder) -> None:
             mark = b.mark(item, "poleVector")
             b.node(item.poleVector, mark, transform=True, what="pole vector node")
             for attr in POLE:
-                b.drive(f"{item.name}.{attr}", f"the poleVectorConstraint of '{item.name}' "
+                b.drive(slots.attribute(item.name, attr), f"the poleVectorConstraint of '{item.name}' "
                         f"(to '{item.poleVector}')", mark, blends=False)
         elif item.poleVector is None:
             for attr, value in zip(POLE, rest_pole(b, chain)):
@@ -124,13 +125,13 @@ def lower(item: SingleChainSpec | RotatePlaneSpec, b: Builder) -> None:
     inputs = fields.pop("inputs") + [b.world(item.name)]
     has_pole = isinstance(item, RotatePlaneSpec)
     if has_pole:
-        inputs += [f"{item.name}.{a}" for a in POLE]
+        inputs += [slots.attribute(item.name, a) for a in POLE]
         if isinstance(item.poleVector, str):
             b.emit(PoleVectorOp(label=f"poleVectorConstraint {item.name}",
                                 inputs=(b.world(item.poleVector),),
-                                outputs=tuple(f"{item.name}.{a}" for a in POLE),
+                                outputs=tuple(slots.attribute(item.name, a) for a in POLE),
                                 origin=b.origin(b.mark(item, "poleVector"))))
-    inputs += [f"{item.name}.{a}" for a in ("twist", "ikBlend", "stretch", "soft")]
+    inputs += [slots.attribute(item.name, a) for a in ("twist", "ikBlend", "stretch", "soft")]
     b.emit(RotatePlaneOp(label=f"{item.type} IK {item.name}", inputs=tuple(inputs),
                          outputs=tuple(fields.pop("outputs")),
                          origin=b.origin(b.mark(item, "name")), has_pole=has_pole, **fields))

@@ -32,6 +32,7 @@ from rigc.errors import Mark, SpecError
 from rigc.kernels.channels import world_translation_to_channels
 from rigc.kernels.ik import check_bone_lengths
 from rigc.spec.base import Identifier, StrictModel, Vec3
+from rigc import slots
 
 
 class HandleSpec(StrictModel):
@@ -111,10 +112,10 @@ def place_handle(item: HandleSpec, b: Builder, chain: list[str]) -> None:
 def claim_chain(b: Builder, chain: list[str], label: str, mark: Mark, move_start: bool) -> None:
     for name in chain[:-1]:
         for c in CHANNELS["rotate"]:
-            b.drive(f"{name}.{c}", label, mark, blends=True)
+            b.drive(slots.attribute(name, c), label, mark, blends=True)
     for name in chain[0 if move_start else 1:]:
         for c in CHANNELS["translate"]:
-            b.drive(f"{name}.{c}", label, mark, blends=True)
+            b.drive(slots.attribute(name, c), label, mark, blends=True)
 
 
 def chain_fields(b: Builder, chain: list[str], move_start: bool) -> dict:
@@ -123,12 +124,12 @@ def chain_fields(b: Builder, chain: list[str], move_start: bool) -> dict:
     inputs = [b.world(first.parent)] if first.parent is not None else []
     for name in chain:
         for vec in ("translate", "rotate", "scale", "rotateAxis", "jointOrient"):
-            inputs += [b.base(f"{name}.{c}") for c in CHANNELS[vec]]
+            inputs += [b.base(slots.attribute(name, c)) for c in CHANNELS[vec]]
     ssc = [b.nodes[n].segment_scale_compensate and b.nodes[n].parent is not None for n in chain]
     if ssc[0]:
-        inputs += [f"{first.parent}.{c}" for c in CHANNELS["scale"]]
-    outputs = [f"{n}.{c}" for n in chain[:-1] for c in CHANNELS["rotate"]]
-    outputs += [f"{n}.{c}" for n in chain[0 if move_start else 1:] for c in CHANNELS["translate"]]
+        inputs += [slots.attribute(first.parent, c) for c in CHANNELS["scale"]]
+    outputs = [slots.attribute(n, c) for n in chain[:-1] for c in CHANNELS["rotate"]]
+    outputs += [slots.attribute(n, c) for n in chain[0 if move_start else 1:] for c in CHANNELS["translate"]]
     return dict(inputs=inputs, outputs=outputs, joints=list(chain), has_parent=first.parent
                 is not None, rotate_orders=[b.nodes[n].rotate_order for n in chain], ssc=ssc,
                 move_start=move_start)

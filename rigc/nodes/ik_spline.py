@@ -58,6 +58,7 @@ from rigc.nodes.registry import NodeKind
 from rigc.nodes.skin_cluster import AutoWeights, ChainWeights, InlineWeights
 from rigc.ops.ik_spline import SplineIkOp
 from rigc.spec.base import Identifier, NamePattern, StrictModel, Vec3
+from rigc import slots
 
 
 class CurveSkin(StrictModel):
@@ -197,7 +198,7 @@ def _segment(b: Builder, joint: str) -> tuple[np.ndarray, np.ndarray]:
 def lower(item: SplineSpec, b: Builder) -> None:
     chain = b.state[f"ik:{item.name}"]
     fields = chain_fields(b, chain, move_start=True)
-    inputs = fields.pop("inputs") + [f"{item.name}.{a}" for a in
+    inputs = fields.pop("inputs") + [slots.attribute(item.name, a) for a in
                                      ("roll", "twist", "ikBlend", "stretch")]
     knots, degree, ctrl = _rest_curve(item, b, chain)
     curve = dict(knots=knots, degree=int(degree), ctrl_rest=ctrl, mode="static",

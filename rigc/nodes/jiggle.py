@@ -46,6 +46,7 @@ from rigc.nodes.registry import NodeKind
 from rigc.ops.jiggle import JiggleOp
 from rigc.spec.base import Frame, Identifier, StrictModel, Vec3, _list_to_tuple
 from rigc.spec.schema import parse_frame_range
+from rigc import slots
 
 Pair = Annotated[tuple[int, float], BeforeValidator(_list_to_tuple)]
 
@@ -175,7 +176,7 @@ def lower(item: JiggleSpec, b: Builder) -> None:
         rest_volume = float(flesh.enclosed_volume(rest, faces))
     src, dst = b.push_deformer(item.mesh, name)
     gravity = np.zeros(3) if item.gravity is None else np.array(item.gravity, dtype=np.float64)
-    b.emit(JiggleOp(label=f"jiggle {name}", inputs=(src, f"{name}.envelope"), outputs=(dst,),
+    b.emit(JiggleOp(label=f"jiggle {name}", inputs=(src, slots.attribute(name, "envelope")), outputs=(dst,),
                     origin=b.origin(b.mark(item, "type")), start_frame=start_frame(item, b),
                     substeps=item.substeps, region=region, weights=weights,
                     u_limit=limit[region] / weights, stiffness=float(item.stiffness),

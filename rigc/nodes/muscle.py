@@ -118,7 +118,7 @@ def declare(item: MuscleSpec, b: Builder) -> None:
 def drive(item: MuscleSpec, b: Builder) -> None:
     label = f"muscle {item.name}"
     for a in OUTPUTS:
-        b.drive(f"{item.name}.{a}", label, b.mark(item, "name"), blends=False)
+        b.drive(slots.attribute(item.name, a), label, b.mark(item, "name"), blends=False)
     b.state.setdefault("muscles", {})[item.name] = _build(item, b)
 
 
@@ -179,7 +179,7 @@ def lower(item: MuscleSpec, b: Builder) -> None:
     op.inputs = tuple([b.world(n) for n in names]
                       + [slots.attribute(n, c) for n in names for c in CHANNELS["scale"]])
     op.outputs = (slots.points(_mesh_name(item), 0), b.world(item.name),
-                  *[f"{item.name}.{a}" for a in OUTPUTS])
+                  *[slots.attribute(item.name, a) for a in OUTPUTS])
     b.emit(op)
 
 

@@ -40,6 +40,7 @@ from rigc.errors import SpecError
 from rigc.nodes.registry import NodeKind
 from rigc.ops.pose_readers import ConeReaderOp, RbfOp, interpolator
 from rigc.spec.base import AttrAddress, Identifier, StrictModel, Vec2, Vec3
+from rigc import slots
 
 KERNELS = ("linear", "thin_plate_spline", "cubic", "quintic", "multiquadric",
            "inverse_multiquadric", "inverse_quadratic", "gaussian")
@@ -93,7 +94,7 @@ def declare_cone(item: ConeSpec, b: Builder) -> None:
 
 def drive_cone(item: ConeSpec, b: Builder) -> None:
     for a in ("angle", "weight"):
-        b.drive(f"{item.name}.{a}", f"cone reader {item.name}", b.mark(item, "name"), blends=False)
+        b.drive(slots.attribute(item.name, a), f"cone reader {item.name}", b.mark(item, "name"), blends=False)
 
 
 def lower_cone(item: ConeSpec, b: Builder) -> None:
@@ -113,7 +114,7 @@ def lower_cone(item: ConeSpec, b: Builder) -> None:
         raise SpecError("the cone's target direction is zero", b.mark(item, "target"))
     b.emit(ConeReaderOp(label=f"cone reader {item.name}",
                         inputs=(b.world(item.node),) + ((b.world(space),) if space else ()),
-                        outputs=(f"{item.name}.angle", f"{item.name}.weight"),
+                        outputs=(slots.attribute(item.name, "angle"), slots.attribute(item.name, "weight")),
                         origin=b.origin(b.mark(item, "name")), axis=axis, target=target / norm,
                         cone=float(item.angle), smooth=item.falloff == "smooth"))
 

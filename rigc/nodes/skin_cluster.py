@@ -21,6 +21,7 @@ from rigc.kernels import weights as wk
 from rigc.nodes.registry import NodeKind
 from rigc.ops.skin_cluster import SkinClusterOp
 from rigc.spec.base import Identifier, NamePattern, StrictModel, _list_to_tuple
+from rigc import slots
 
 Pair = Annotated[tuple[int, float], BeforeValidator(_list_to_tuple)]
 Row4 = Annotated[tuple[float, float, float, float], BeforeValidator(_list_to_tuple)]
@@ -116,7 +117,7 @@ def lower(item: SkinClusterSpec, b: Builder) -> None:
     dynamic = [i for i, n in enumerate(infl)
                if n in published and not (item.bindPose and n in item.bindPose)]
     binds = [published[infl[i]] for i in dynamic]
-    b.emit(SkinClusterOp(label=f"skinCluster {name}", inputs=(src, f"{name}.envelope",
+    b.emit(SkinClusterOp(label=f"skinCluster {name}", inputs=(src, slots.attribute(name, "envelope"),
                                                                 *[b.world(n) for n in infl],
                                                                 *binds),
                          outputs=(dst,), origin=b.origin(b.mark(item, "type")),

@@ -42,6 +42,7 @@ from rigc.nodes.jiggle import VertexMap, _name, declare, region_weights, start_f
 from rigc.nodes.registry import NodeKind
 from rigc.ops.sliding import BoneProxyOp, SlidingOp
 from rigc.spec.base import Frame, Identifier, StrictModel
+from rigc import slots
 
 
 class BoneSurface(StrictModel):
@@ -80,7 +81,7 @@ def lower(item: SlidingSpec, b: Builder) -> None:
     if len(faces) == 0:
         raise SpecError("the sliding surface has no triangles", b.mark(item, "surface"))
     src, dst = b.push_deformer(item.mesh, name)
-    b.emit(SlidingOp(label=f"skinSliding {name}", inputs=(src, f"{name}.envelope", slot),
+    b.emit(SlidingOp(label=f"skinSliding {name}", inputs=(src, slots.attribute(name, "envelope"), slot),
                      outputs=(dst,), origin=b.origin(b.mark(item, "type")),
                      start_frame=start_frame(item, b), substeps=item.substeps, region=region,
                      weights=weights, faces=faces, relax_time=float(item.relaxTime),
@@ -115,7 +116,7 @@ def _bone_surface(item: SlidingSpec, b: Builder, name: str) -> tuple[str, np.nda
                         b.mark(item, "surface"))
     cap = procedural.capsule(s.radius, length, "x", s.rings, s.sides, s.capRings,
                              center=(length / 2, 0.0, 0.0))
-    slot = f"{name}.surface"
+    slot = slots.attribute(name, "surface")
     b.emit(BoneProxyOp(label=f"skinSliding {name} proxy", inputs=(b.world(s.bone), b.world(end)),
                        outputs=(slot,), origin=b.origin(b.mark(item, "surface")),
                        local=cap.vertices, rest_length=length))

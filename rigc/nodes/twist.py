@@ -39,6 +39,7 @@ from rigc.kernels.rotation import euler_to_matrix
 from rigc.nodes.registry import NodeKind
 from rigc.ops.twist import TwistOp
 from rigc.spec.base import Identifier, StrictModel
+from rigc import slots
 
 
 class TwistSpec(StrictModel):
@@ -82,7 +83,7 @@ def drive(item: TwistSpec, b: Builder) -> None:
     if driver.world_op:
         raise SpecError(f"'{item.driver}' is a {driver.kind}, placed by its own kind; it has no "
                         "rotate channels to read a twist from", b.mark(item, "driver"))
-    b.drive(f"{item.name}.twist", label, b.mark(item, "name"), blends=False)
+    b.drive(slots.attribute(item.name, "twist"), label, b.mark(item, "name"), blends=False)
     seen: set[str] = set()
     for i, joint in enumerate(item.joints):
         mark = b.mark(item, "joints", i)
@@ -93,7 +94,7 @@ def drive(item: TwistSpec, b: Builder) -> None:
         if joint in seen:
             raise SpecError(f"twist joint '{joint}' is listed twice", mark)
         seen.add(joint)
-        b.drive(f"{joint}.{_channel(item)}", label, mark, blends=False)
+        b.drive(slots.attribute(joint, _channel(item)), label, mark, blends=False)
 
 
 def lower(item: TwistSpec, b: Builder) -> None:
@@ -103,8 +104,8 @@ def lower(item: TwistSpec, b: Builder) -> None:
     if item.reference == "rest":
         rest = np.array([info.attrs[c].default for c in CHANNELS["rotate"]])
         reference, rest_channel = euler_to_matrix(np.radians(rest), info.rotate_order), rest[axis]
-    inputs = [f"{item.driver}.{c}" for c in CHANNELS["rotate"] + CHANNELS["rotateAxis"]]
-    outputs = [f"{item.name}.twist"] + [f"{j}.{_channel(item)}" for j in item.joints]
+    inputs = [slots.attribute(item.driver, c) for c in CHANNELS["rotate"] + CHANNELS["rotateAxis"]]
+    outputs = [slots.attribute(item.name, "twist")] + [slots.attribute(j, _channel(item)) for j in item.joints]
     b.emit(TwistOp(label=f"twist {item.name}", inputs=tuple(inputs), outputs=tuple(outputs),
                    origin=b.origin(b.mark(item, "name")), rotate_order=info.rotate_order,
                    axis=axis, reference=reference, rest_channel=float(rest_channel),
