@@ -61,6 +61,7 @@ LAYER_OF = {
     "rigc.kernels.channels": "kernels",
     "rigc.kernels.constraint": "kernels",
     "rigc.kernels.curve": "kernels",
+    "rigc.kernels.quat_curve": "kernels",
     "rigc.kernels.curve_bank": "kernels",
     "rigc.kernels.flesh": "kernels",
     "rigc.kernels.ik": "kernels",
@@ -119,6 +120,7 @@ LAYER_OF = {
     "rigc.ops.skin_cluster": "ops",
     "rigc.ops.sliding": "ops",
     "rigc.ops.sources": "ops",
+    "rigc.ops.quaternion_curves": "ops",
     "rigc.ops.transforms": "ops",
     "rigc.ops.twist": "ops",
     # program

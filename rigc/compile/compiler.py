@@ -17,6 +17,8 @@ from rigc.errors import Mark, SpecError
 from rigc.evaluate.program import (PROGRAM_SUFFIX, AttributeInfo, MeshOutput, Program,
                                    spec_hash_of)
 from rigc.kernels.curve import curve_to_arrays
+from rigc.nodes.animation import (check_rotation_writers, rotation_curve_slots,
+                                  rotation_curves_op)
 from rigc.nodes.joint_orient import place_and_orient
 from rigc.ops.sources import AttributeSourcesOp
 from rigc.spec.components import expand_document
@@ -101,7 +103,11 @@ def _compile(path: Path, extra_animation=None) -> Program:
         apply_layer(extra_animation, b)
     _check_rest_pose(b)
     _check_replaced_animation(b)
-    b.emit(_sources_op(b))
+    check_rotation_writers(b)
+    b.emit(_sources_op(b, rotation_curve_slots(b)))
+    rotations = rotation_curves_op(b)
+    if rotations is not None:
+        b.emit(rotations)
     emit_transform_ops(b, order)
     run("lower")
     program = _program(spec, b, fuse(schedule(b.ops)), path)
@@ -125,14 +131,15 @@ def _check_replaced_animation(b: Builder) -> None:
                             "value, so remove one of them", d.mark)
 
 
-def _sources_op(b: Builder) -> AttributeSourcesOp:
+def _sources_op(b: Builder, elsewhere: set[str]) -> AttributeSourcesOp:
+    """Every attribute's base value but those of `elsewhere` (quaternion-curve channels)."""
     const_slots, const_values, curve_slots, curves = [], [], [], []
     drivers, animated = b.drivers, b.animated
     for node in b.nodes.values():
         for attr, adef in node.attrs.items():
             slot = f"{node.name}.{attr}"
             d = drivers.get(slot)
-            if d is not None and not d.blends:
+            if (d is not None and not d.blends) or slot in elsewhere:
                 continue
             out = slot if d is None else b.base(slot)
             if slot in animated:

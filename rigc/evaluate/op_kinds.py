@@ -28,6 +28,7 @@ OP_MODULES: dict[str, str] = {
     "parentConstraint": "rigc.ops.constraints",
     "pointConstraint": "rigc.ops.constraints",
     "poleVectorConstraint": "rigc.ops.ik",
+    "quaternionCurves": "rigc.ops.quaternion_curves",
     "rbfDriver": "rigc.ops.pose_readers",
     "scaleConstraint": "rigc.ops.constraints",
     "skinCluster": "rigc.ops.skin_cluster",

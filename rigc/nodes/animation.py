@@ -9,6 +9,15 @@ A curve's keys may instead live in a curve file beside the spec
 (`{file: walk.anim.npz, curve: hip.rotateX}`, rigc.io.curve_file), which is how
 long imported clips stay under the spec size limit; the entry keeps the curve's
 rules (tangents, infinity), so both forms build the same curve.
+
+A node with `rotateInterpolation: quaternion` has its rotation animated as one
+quaternion curve on `node.rotate` (rigc.kernels.quat_curve): keys
+`[frame, [x, y, z, w]]` or `[frame, [rx, ry, rz]]` (degrees in the node's
+rotateOrder), `interpolation: linear | step | cubicSpline` (cubicSpline keys add
+`[in tangent], [out tangent]` in quaternion components per frame). The curve is the
+rotation's base value, as Euler curves are their channels': constraints and IK that
+take the whole rotation blend with it; a driver or curve on one of its rotate
+channels alone is a compile error naming both (check_rotation_writers).
 """
 
 from __future__ import annotations
@@ -17,13 +26,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Callable, Literal
 
+import numpy as np
 from pydantic import BeforeValidator, Field
 
 from rigc.compile.builder import Builder
 from rigc.errors import Mark, SpecError
 from rigc.kernels.curve import INFINITIES, TANGENTS, build_curve
+from rigc.kernels.quat_curve import (INTERPOLATIONS, QUAT_INFINITIES, build_quat_curve,
+                                     quat_curve_to_arrays)
+from rigc.kernels.rotation import euler_to_matrix, quat_from_matrix
 from rigc.nodes.registry import Section
-from rigc.spec.base import AttrAddress, StrictModel, _list_to_tuple
+from rigc.nodes.transforms import QUATERNION_NODES
+from rigc.ops.quaternion_curves import QuaternionCurvesOp
+from rigc.spec.base import CHANNELS, AttrAddress, StrictModel, Vec3, _list_to_tuple
 
 Tangent = Literal[TANGENTS]  # type: ignore[valid-type]
 Infinity = Literal[INFINITIES]  # type: ignore[valid-type]
@@ -54,6 +69,41 @@ class CurveFileSpec(CurveRules):
     curve: str
 
 
+Vec4 = Annotated[tuple[float, float, float, float], BeforeValidator(_list_to_tuple)]
+QuatKey = Annotated[tuple[float, Vec4 | Vec3] | tuple[float, Vec4, Vec4, Vec4],
+                    BeforeValidator(_list_to_tuple)]
+QuatInfinity = Literal[QUAT_INFINITIES]  # type: ignore[valid-type]
+
+
+class QuatCurveRules(StrictModel):
+    """How a quaternion rotation curve runs through its keys and beyond them."""
+
+    interpolation: Literal[INTERPOLATIONS] = "linear"  # type: ignore[valid-type]
+    infinity: QuatInfinity | None = None  # shorthand for both pre and post
+    preInfinity: QuatInfinity = "constant"
+    postInfinity: QuatInfinity = "constant"
+
+
+class QuatCurveSpec(QuatCurveRules):
+    """`node.rotate` of a node with rotateInterpolation: quaternion, keys in the spec:
+    [frame, [x, y, z, w]] or [frame, [rx, ry, rz]] (degrees in the node's rotateOrder);
+    cubicSpline: [frame, [x, y, z, w], [in tangent], [out tangent]] (per frame)."""
+
+    keys: list[QuatKey] = Field(min_length=1)
+
+
+class QuatCurveFileSpec(QuatCurveRules):
+    """A quaternion curve whose keys are the array `curve` of the curve file `file`:
+    (K, 5) rows [frame, x, y, z, w], (K, 4) [frame, rx, ry, rz] in degrees, or for
+    cubicSpline (K, 13) [frame, x, y, z, w, 4 in-tangent, 4 out-tangent components]."""
+
+    file: str
+    quaternionCurve: str
+
+
+QUAT_COLUMNS = (5, 4, 13)  # the row widths a quaternion curve file array may have
+
+
 def curve_from_spec(c: CurveRules, mark, keys=None):
     """Build the kernel curve, relocating its errors to the spec; `keys` is the
     (K, 2) array of a CurveFileSpec's keys (a CurveSpec carries its own)."""
@@ -73,10 +123,85 @@ def curve_from_spec(c: CurveRules, mark, keys=None):
         raise SpecError(exc.message, mark) from None
 
 
-def drive(curves: dict[str, CurveSpec | CurveFileSpec], b: Builder) -> None:
+def quat_curve_from_spec(c: QuatCurveRules, node: str, b: Builder, mark, keys=None):
+    """The kernel quaternion curve of `node.rotate`; `keys` is a QuatCurveFileSpec's array
+    (see its docstring), a QuatCurveSpec carries its own. Errors relocated to `mark`."""
+    order = b.nodes[node].rotate_order
+    cubic = c.interpolation == "cubicSpline"
+    if keys is None:
+        rows = c.keys
+        times = [k[0] for k in rows]
+        widths = {len(k[1]) for k in rows}
+        lengths = {len(k) for k in rows}
+        if lengths != {4 if cubic else 2}:
+            raise SpecError(f"{c.interpolation} keys are [frame, rotation]"
+                            + (" with [in tangent], [out tangent] after it" if cubic else
+                               " (tangents are for interpolation: cubicSpline)"), mark)
+        values = [list(k[1]) for k in rows]
+        tangents = (np.array([k[2] for k in rows]), np.array([k[3] for k in rows])) \
+            if cubic else (None, None)
+    else:
+        times, values = keys[:, 0], keys[:, 1:5] if keys.shape[1] != 4 else keys[:, 1:4]
+        widths = {values.shape[1]}
+        if cubic != (keys.shape[1] == 13):
+            raise SpecError(f"a {c.interpolation} curve's file array has rows of "
+                            f"{13 if cubic else '4 or 5'} numbers, not {keys.shape[1]}", mark)
+        tangents = (keys[:, 5:9], keys[:, 9:13]) if cubic else (None, None)
+    if len(widths) != 1:
+        raise SpecError("give every key of a rotation curve in one form: all [x, y, z, w] "
+                        "quaternions or all [rx, ry, rz] Euler degrees", mark)
+    quats = np.asarray(values, dtype=np.float64)
+    if quats.shape[1] == 3:
+        if cubic:
+            raise SpecError("cubicSpline keys give the rotation as a quaternion "
+                            "[x, y, z, w] (their tangents are quaternion components)", mark)
+        quats = quat_from_matrix(euler_to_matrix(np.radians(quats), order))
+    try:
+        return build_quat_curve(times, quats, c.interpolation, *tangents,
+                                c.infinity or c.preInfinity, c.infinity or c.postInfinity)
+    except SpecError as exc:
+        raise SpecError(exc.message, mark) from None
+
+
+def _rotation_node(address: str, b: Builder, mark) -> str:
+    """The node whose whole rotation `address` (`node.rotate`) animates, checked."""
+    node, _, attr = address.partition(".")
+    info = b.node(node, mark)
+    if attr != "rotate":
+        raise SpecError(f"'{address}' has quaternion keys; a quaternion curve animates a "
+                        f"node's whole rotation: write it as '{node}.rotate'", mark)
+    if node not in b.state.get(QUATERNION_NODES, {}) or not info.is_transform:
+        raise SpecError(f"'{address}' is a quaternion rotation curve, but '{node}' has "
+                        "rotateInterpolation: euler; give it rotateInterpolation: quaternion "
+                        "(or key rotateX, rotateY and rotateZ as separate curves)", mark)
+    return node
+
+
+ROTATION_CURVES = "rotate:curves"  # b.state key: {node: (QuatCurve, mark)}
+
+
+def set_rotation_curve(b: Builder, node: str, curve, mark) -> None:
+    b.state.setdefault(ROTATION_CURVES, {})[node] = (curve, mark)
+
+
+def drive(curves: dict, b: Builder) -> None:
     from_files = _file_keys(curves, b)
     for address, c in curves.items():
         path = ("animation", address)
+        if isinstance(c, QuatCurveRules):
+            key_mark = b.doc.mark(path, key=True)
+            node = _rotation_node(address, b, key_mark)
+            if isinstance(c, QuatCurveFileSpec):
+                mark = b.doc.mark(path + ("quaternionCurve",))
+                try:
+                    curve = quat_curve_from_spec(c, node, b, mark, from_files[address])
+                except SpecError as exc:
+                    raise SpecError(f"curve '{c.quaternionCurve}' in '{c.file}': "
+                                    f"{exc.message}", mark) from None
+            else:
+                curve = quat_curve_from_spec(c, node, b, b.doc.mark(path + ("keys",)))
+            set_rotation_curve(b, node, curve, key_mark)
+            continue
         slot = b.attr_address(address, b.doc.mark(path, key=True))
         if not b.attr_def(slot).animatable:
             raise SpecError(f"'{address}' is not animatable", b.doc.mark(path, key=True))
@@ -96,19 +221,76 @@ def _file_keys(curves: dict[str, CurveSpec | CurveFileSpec], b: Builder) -> dict
     counted in the spec hash through b.resolve_file)."""
     from rigc.io.curve_file import read_curves
 
-    by_file: dict[str, dict[str, str]] = {}
+    by_file: dict[str, dict[str, tuple[str, str]]] = {}
     for address, c in curves.items():
         if isinstance(c, CurveFileSpec):
-            by_file.setdefault(c.file, {})[address] = c.curve
+            by_file.setdefault(c.file, {})[address] = (c.curve, "curve")
+        elif isinstance(c, QuatCurveFileSpec):
+            by_file.setdefault(c.file, {})[address] = (c.quaternionCurve, "quaternionCurve")
     out = {}
     for name, entries in by_file.items():
         first = next(iter(entries))
         file_mark = b.doc.mark(("animation", first, "file"))
-        wanted = {curve: b.doc.mark(("animation", address, "curve"))
-                  for address, curve in entries.items()}
-        keys = read_curves(b.resolve_file(name, file_mark), name, wanted, file_mark)
-        out.update({address: keys[curve] for address, curve in entries.items()})
+        wanted = {curve: b.doc.mark(("animation", address, field))
+                  for address, (curve, field) in entries.items()}
+        widths = {curve: QUAT_COLUMNS for curve, field in entries.values()
+                  if field == "quaternionCurve"}
+        keys = read_curves(b.resolve_file(name, file_mark), name, wanted, file_mark, widths)
+        out.update({address: keys[curve] for address, (curve, _) in entries.items()})
     return out
+
+
+def rotation_curve_slots(b: Builder) -> set[str]:
+    """The rotate channels whose base values QuaternionCurvesOp writes (not attributeSources)."""
+    return {f"{node}.{c}" for node in b.state.get(ROTATION_CURVES, {})
+            for c in CHANNELS["rotate"]}
+
+
+def rotation_curves_op(b: Builder) -> QuaternionCurvesOp | None:
+    """The op writing every quaternion-animated node's rotate channels (their base slots
+    when a constraint or IK blends over the rotation); None if the rig has none."""
+    curves = b.state.get(ROTATION_CURVES, {})
+    if not curves:
+        return None
+    outputs = tuple(b.base(f"{node}.{c}") for node in curves for c in CHANNELS["rotate"])
+    return QuaternionCurvesOp(label=f"quaternion rotation curves ({len(curves)} nodes)",
+                              inputs=(), outputs=outputs, origin=(b.doc.file, 1, 1),
+                              curves=[quat_curve_to_arrays(c) for c, _ in curves.values()],
+                              rotate_orders=[b.nodes[n].rotate_order for n in curves])
+
+
+def check_rotation_writers(b: Builder) -> None:
+    """The one-driver rule for a node whose rotation is one quaternion: its base value is
+    its quaternion curve (or its static rotate); a driver may take the whole rotation
+    only (one blending driver on all three rotate channels: a constraint, IK) and blends
+    with that base value as with Euler curves. A curve, --anim curve or driver on some of
+    its channels is an error naming both."""
+    curves = b.state.get(ROTATION_CURVES, {})
+    for node, where in b.state.get(QUATERNION_NODES, {}).items():
+        what = f"'{node}' has rotateInterpolation: quaternion (line {where.line}): its " \
+               "rotation is one quaternion"
+        chans = [f"{node}.{c}" for c in CHANNELS["rotate"]]
+        for slot in chans:
+            if slot in b.animated:
+                raise SpecError(f"'{slot}' is animated as a curve of its own, but {what}; "
+                                f"animate '{node}.rotate' with quaternion or Euler keys "
+                                "instead", b.animated[slot][1])
+        drivers = [b.drivers.get(s) for s in chans]
+        given = [d for d in drivers if d is not None]
+        if not given:
+            continue
+        first = given[0]
+        same = all(d is not None and d.label == first.label and d.mark == first.mark
+                   for d in drivers)
+        if not same or not first.blends:
+            slot = chans[[d is not None for d in drivers].index(True)]
+            how = "takes the whole rotation" if same else "writes only some of its channels"
+            raise SpecError(f"{first.label} writes '{slot}', but {what}; a driver may only "
+                            "blend over the whole rotation (a constraint or IK on all three "
+                            f"rotate channels), and this one {how}"
+                            + (" replacing the quaternion curve" if same and node in curves
+                               else "") + "; or give the node rotateInterpolation: euler",
+                            first.mark)
 
 
 @dataclass
@@ -129,6 +311,10 @@ class AnimationLayer:
 def apply_layer(layer: AnimationLayer, b: Builder) -> None:
     b.files.append(Path(layer.source).resolve())
     for address, c, mark in layer.curves(b):
+        if isinstance(c, QuatCurveSpec):
+            node = _rotation_node(address, b, mark)
+            set_rotation_curve(b, node, quat_curve_from_spec(c, node, b, mark), mark)
+            continue
         slot = b.attr_address(address, mark)
         if not b.attr_def(slot).animatable:
             raise SpecError(f"'{address}' is not animatable", mark)
@@ -162,6 +348,21 @@ def yaml_layer(path: str | Path) -> AnimationLayer:
     return AnimationLayer(source=Path(path), curves=lambda b: found)
 
 
-SECTIONS = [Section(name="animation", annotation=dict[AttrAddress, CurveSpec | CurveFileSpec],
+def refuse_channel_overrides(section, b: Builder, program) -> None:
+    """`--set` of one rotate channel of a quaternion node is refused, naming both: the
+    channels are read-only views of one rotation (Program.resolve_override words it)."""
+    from rigc.evaluate.program import AttributeInfo
+
+    for node, where in b.state.get(QUATERNION_NODES, {}).items():
+        label = (f"the rotation of '{node}', one quaternion (rotateInterpolation: quaternion, "
+                 f"line {where.line}), whose channels can be read but not set one by one")
+        for c in CHANNELS["rotate"]:
+            info = program.attributes[f"{node}.{c}"]
+            program.attributes[f"{node}.{c}"] = AttributeInfo(None, label, info.minimum,
+                                                              info.maximum)
+
+
+SECTIONS = [Section(name="animation", annotation=dict[AttrAddress, CurveSpec | CurveFileSpec
+                                                      | QuatCurveSpec | QuatCurveFileSpec],
                     default=dict,
-                    drive=drive)]
+                    drive=drive, finalize=refuse_channel_overrides)]

@@ -16,6 +16,8 @@ Axis = Literal["x", "y", "z", "-x", "-y", "-z"]
 
 RotateOrder = Literal[ROTATE_ORDERS]  # type: ignore[valid-type]
 
+QUATERNION_NODES = "rotate:quaternion"  # b.state key: {node: mark of its rotateInterpolation}
+
 
 class CustomAttribute(StrictModel):
     """A user attribute (e.g. ikBlend, fkIk, bulge): animatable and drivable."""
@@ -36,6 +38,9 @@ class TransformBase(StrictModel):
     scale: Vec3 = (1.0, 1.0, 1.0)
     rotateAxis: Vec3 = (0.0, 0.0, 0.0)
     rotateOrder: RotateOrder = "xyz"
+    # quaternion: the rotation is one value, animated by one quaternion curve on
+    # `node.rotate` (rigc.nodes.animation); its rotate channels may only be read
+    rotateInterpolation: Literal["euler", "quaternion"] = "euler"
     attributes: list[CustomAttribute] = Field(default_factory=list)
 
 
@@ -96,6 +101,8 @@ def _declare(item: TransformBase, b: Builder, kind: str, vectors: dict) -> None:
     if item.parent is not None:
         info.extra_marks["parent"] = b.mark(item, "parent")
     b.add_node(info)
+    if item.rotateInterpolation == "quaternion":
+        b.state.setdefault(QUATERNION_NODES, {})[item.name] = b.mark(item, "rotateInterpolation")
 
 
 def declare_joint(item: JointSpec, b: Builder) -> None:
