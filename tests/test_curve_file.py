@@ -194,11 +194,12 @@ def test_a_small_clip_goes_inline_by_default_and_a_long_one_to_a_file(tmp_path):
     assert "keys:" in (tmp_path / "s.yaml").read_text()
 
 
-@pytest.mark.parametrize("limit, in_file", [(450, False), (449, True)])
+@pytest.mark.parametrize("limit, in_file", [(350, False), (349, True)])
 def test_the_inline_limit_counts_the_clips_keys(tmp_path, monkeypatch, limit, in_file):
     import rigc.io.gltf_import as gi
 
-    monkeypatch.setattr(gi, "INLINE_MAX_KEYS", limit)  # RiggedSimple: 9 curves, 450 keys
+    # RiggedSimple: 7 curves (its rotation is one quaternion curve) of 50 keys each
+    monkeypatch.setattr(gi, "INLINE_MAX_KEYS", limit)
     import_gltf(ASSETS / "RiggedSimple.gltf", tmp_path / "s.yaml")
     assert (tmp_path / "s.anim.npz").exists() == in_file
     assert ("keys:" in (tmp_path / "s.yaml").read_text()) != in_file
@@ -274,9 +275,9 @@ def test_an_import_larger_than_rigc_reads_is_refused_with_nothing_written(tmp_pa
                                                                           monkeypatch):
     import rigc.io.gltf_import as gi
 
-    monkeypatch.setattr(gi, "MAX_FILE_BYTES", 2000)  # RiggedSimple's spec is ~5 KB even so
+    monkeypatch.setattr(gi, "MAX_FILE_BYTES", 1500)  # RiggedSimple's spec is ~2 KB even so
     with pytest.raises(SpecError, match="the imported spec would be [0-9]+ bytes, more than "
-                       "the 2000 bytes rigc reads even with the animation in a curve file"):
+                       "the 1500 bytes rigc reads even with the animation in a curve file"):
         import_gltf(ASSETS / "RiggedSimple.gltf", tmp_path / "s.yaml", anim_keys="file")
     assert list(tmp_path.iterdir()) == []
 

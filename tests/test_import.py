@@ -81,8 +81,8 @@ def test_resampling_is_exact_at_every_frame_between_keys_too(imported):
     g = reference("RiggedFigure")
     frames = np.array([5.0, 15.0, 23.0])  # keys are at 0 and 1.25 s only
     assert worst_error(load(report.spec), g, frames / FPS) < 1e-5
-    plain = load(imported("RiggedFigure").spec)
-    assert worst_error(plain, g, frames / FPS) > 1e-4  # Euler lerp differs from slerp
+    plain = load(imported("RiggedFigure").spec)  # quaternion curves: exact between keys
+    assert worst_error(plain, g, np.array([5.3, 15.5, 22.75]) / FPS) < 1e-5
 
 
 def test_fox_is_read_tolerating_its_byte_strides_and_any_clip(imported, tmp_path):

@@ -15,14 +15,15 @@ Mapping (exact at every key time):
   `bindPose`, so rigc skins exactly as glTF does. The skinned node's own
   transform is ignored, as the glTF spec says.
 - One clip (the first, or `clip`) becomes keys: key time t → frame t · fps
-  (fractional where it falls between frames), linear tangents (`step` for
-  STEP). Rotation keys are normalised first (hand-rounded files such as
-  SimpleSkin's are not unit length) and their Euler angles unwrapped key to
-  key (each solution nearest the previous key's). Between keys glTF slerps
-  while rigc interpolates Euler angles linearly: they agree at key times;
-  the largest difference at segment midpoints is reported, and
-  `resample=True` adds a key at every whole frame (CUBICSPLINE channels are
-  always resampled so, exact at every sample).
+  (fractional where it falls between frames). A rotation channel becomes one
+  quaternion curve (the node gets `rotateInterpolation: quaternion`) with the
+  sampler's interpolation (LINEAR slerp, STEP, CUBICSPLINE with its tangents
+  per frame), so it is exact at any time, between keys included; its keys are
+  normalised first (hand-rounded files such as SimpleSkin's are not unit
+  length; the notes say so). Translations and scales are linear (`step` for
+  STEP) curves; a CUBICSPLINE one is keyed at every whole frame and key time
+  (exact there). `resample=True` keys rotations so too, as Euler curves
+  unwrapped key to key (each solution nearest the previous key's).
 - Units: glTF is in metres; the spec says `units: m` and keeps the numbers.
 
 Tolerated with a note: byteStride on buffer views of non-vertex data (Fox's
@@ -52,6 +53,7 @@ from rigc.io.curve_file import SUFFIX as CURVE_FILE_SUFFIX
 from rigc.io.curve_file import save_curves
 from rigc.io.rotation_keys import euler_keys, node_rotation
 from rigc.kernels.rotation import (decompose_matrix, euler_to_matrix, matrix_to_euler,
+                                   quat_conjugate, quat_from_matrix, quat_multiply,
                                    quat_normalize, quat_slerp, quat_to_matrix)
 from rigc.regular_files import open_regular, read_regular
 from rigc.spec.loader import MAX_FILE_BYTES
@@ -321,13 +323,25 @@ def sample(times: np.ndarray, values: np.ndarray, interp: str, path: str,
 
 def channel_curves(times, values, interp: str, path: str, fps: float, resample: bool,
                    orient: np.ndarray, after: np.ndarray, order: str, unit: float,
-                   notes: list[str], label: str) -> dict[str, tuple[np.ndarray, str]]:
-    """One glTF channel -> rigc curves {attribute: ((K, 2) keys [frame, value], tangents)}.
+                   notes: list[str], label: str,
+                   quaternion: bool = True) -> dict[str, tuple[np.ndarray, dict]]:
+    """One glTF channel -> rigc curves {attribute: (keys, rules)}.
 
-    Rotation: rotate = Euler(orient⁻¹ · Q · after⁻¹) (orient = joint orient,
-    after = rotate axis); translation scaled by `unit` (metres -> rig units).
+    Rotation (if `quaternion`, unless `resample`): one quaternion curve on `rotate`, keys (K, 5) rows
+    [frame, x, y, z, w] or (K, 13) for CUBICSPLINE (plus in and out tangents per
+    frame), rules {"interpolation": linear | step | cubicSpline}: rotate =
+    orient⁻¹ · Q · after⁻¹ (orient = joint orient, after = rotate axis), which
+    commutes with slerp and with the normalised Hermite, so the curve is exact at
+    any time. Otherwise scalar curves, keys (K, 2) [frame, value], rules
+    {"tangents": ...}: rotations as Euler angles in `order`, unwrapped key to key
+    (exact at key times only: rigc interpolates the angles, glTF slerps);
+    translation scaled by `unit` (metres -> rig units); `resample` (and any other
+    CUBICSPLINE channel) keys every whole frame and every key time.
     """
     cubic = interp == "CUBICSPLINE"
+    if path == "rotation" and quaternion and not resample:
+        return {"rotate": _rotation_curve(times, values, interp, fps, orient, after, notes,
+                                          label)}
     if resample or cubic:
         whole = np.arange(math.ceil(times[0] * fps - 1e-9), math.floor(times[-1] * fps + 1e-9) + 1)
         at = np.union1d(times, whole / fps)
@@ -339,38 +353,41 @@ def channel_curves(times, values, interp: str, path: str, fps: float, resample: 
         vals, key_times = values, times
         tangent = "step" if interp == "STEP" else "linear"
     if path == "rotation":
-        raw = vals
-        if not (resample or cubic):
-            norms = np.linalg.norm(raw, axis=1)
-            off = float(np.max(np.abs(norms - 1.0)))
-            if off > 1e-6:
-                notes.append(f"{label}: rotation keys normalised (up to {off:.2g} from unit "
-                             "length)")
-        q = quat_normalize(raw)
+        q = quat_normalize(vals)
         mats = orient.T @ quat_to_matrix(q) @ after.T
         channels = euler_keys(mats, order)
-        if tangent == "linear" and len(q) > 1:
-            _report_midpoints(q, channels, orient, after, order, notes, label)
     elif path == "translation":
         channels = vals * unit
     else:
         channels = vals
     frames = key_times * fps
-    return {attr: (np.column_stack([frames, channels[:, axis]]), tangent)
+    return {attr: (np.column_stack([frames, channels[:, axis]]), {"tangents": tangent})
             for axis, attr in enumerate(_CHANNELS[path])}
 
 
-def _report_midpoints(q, euler_deg, orient, after, order, notes, label) -> None:
-    """Largest angle between glTF's slerp and rigc's Euler lerp at segment midpoints."""
-    mid_q = quat_slerp(q[:-1], q[1:], np.full(len(q) - 1, 0.5))
-    mid_e = np.radians((euler_deg[:-1] + euler_deg[1:]) / 2)
-    rigc = orient @ euler_to_matrix(mid_e, order) @ after
-    gltf = quat_to_matrix(mid_q)
-    cos = np.clip((np.trace(np.swapaxes(rigc, -1, -2) @ gltf, axis1=-2, axis2=-1) - 1) / 2, -1, 1)
-    worst = float(np.degrees(np.max(np.arccos(cos))))
-    if worst > 1e-3:
-        notes.append(f"{label}: between keys rigc's Euler interpolation differs from glTF's slerp "
-                     f"by up to {worst:.3g}° (exact at key times; --resample keys every frame)")
+_INTERPOLATION = {"LINEAR": "linear", "STEP": "step", "CUBICSPLINE": "cubicSpline"}
+
+
+def _rotation_curve(times, values, interp: str, fps: float, orient: np.ndarray,
+                    after: np.ndarray, notes: list[str], label: str) -> tuple[np.ndarray, dict]:
+    """A glTF rotation channel as one quaternion curve's keys (see channel_curves)."""
+    cubic = interp == "CUBICSPLINE"
+    raw = values[1::3] if cubic else values
+    norms = np.linalg.norm(raw, axis=1)
+    off = float(np.max(np.abs(norms - 1.0)))
+    if off > 1e-6:
+        notes.append(f"{label}: rotation keys normalised (|q| was {norms.min():.6g} to "
+                     f"{norms.max():.6g})")
+    left = quat_conjugate(quat_from_matrix(orient))
+    right = quat_conjugate(quat_from_matrix(after))
+
+    def through(q):  # orient⁻¹ · q · after⁻¹, linear in q's components
+        return quat_multiply(quat_multiply(left, q), right)
+
+    columns = [times[:, None] * fps, through(quat_normalize(raw))]
+    if cubic:
+        columns += [through(values[0::3]) / fps, through(values[2::3]) / fps]
+    return np.hstack(columns), {"interpolation": _INTERPOLATION[interp]}
 
 
 # -- the spec ------------------------------------------------------------------------
@@ -478,7 +495,7 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
         meshes += m
         deformers += d
         writes += w
-    animation, frames = {}, None
+    animation, frames, rotating = {}, None, set()
     k = g.clip(clip)
     if k is not None:
         channels = g.channels(k)
@@ -495,12 +512,18 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
                                         orients[n], np.eye(3), "xyz", 1.0, notes, label)
                 for attr, c in curves.items():
                     animation[f"{g.names[n]}.{attr}"] = c
+                if "rotate" in curves:
+                    rotating.add(n)
         if animation:
             frames = f"{math.floor(lo * fps + 1e-4)}:{math.ceil(hi * fps - 1e-4)}"
         name = g.doc.animations[k].name
         notes.append(f"clip {k}" + (f" '{name}'" if name else "") + f" imported at {fps:g} fps"
                      + (f" ({len(g.doc.animations)} clips in the file)"
                         if len(g.doc.animations) > 1 else ""))
+    rotating_names = {g.names[n] for n in rotating}
+    for entry in joints + transforms:
+        if entry["name"] in rotating_names:
+            entry["rotateInterpolation"] = "quaternion"
     skipped = [w for w, hit in (("materials/textures", g.doc.materials or g.doc.images),
                                 ("cameras", g.doc.cameras)) if hit]
     if skipped:
@@ -539,11 +562,13 @@ def _spec_with_animation(header: dict, sections: dict, animation: dict, anim_key
                         f"{MAX_FILE_BYTES} bytes rigc reads; import without --inline-anim to "
                         "put the keys in a curve file; nothing was written", Mark("--inline-anim"))
     if inline or not animation:
-        entries = {a: {"keys": keys.tolist(), "tangents": t} for a, (keys, t) in animation.items()}
+        entries = {a: {"keys": _inline_keys(keys), **rules}
+                   for a, (keys, rules) in animation.items()}
         writes = []
     else:
-        entries = {a: {"file": anim_file.name, "curve": a, "tangents": t}
-                   for a, (_, t) in animation.items()}
+        entries = {a: {"file": anim_file.name,
+                       ("curve" if keys.shape[1] == 2 else "quaternionCurve"): a, **rules}
+                   for a, (keys, rules) in animation.items()}
         arrays = {a: keys for a, (keys, _) in animation.items()}
         writes = [(anim_file, "animation curves", partial(save_curves, anim_file, arrays))]
     text = _spec_text(header, {**sections, "animation": entries})
@@ -555,6 +580,15 @@ def _spec_with_animation(header: dict, sections: dict, animation: dict, anim_key
                         f"{MAX_FILE_BYTES} bytes rigc reads{hint}; nothing was written",
                         Mark("-o"))
     return text, writes
+
+
+def _inline_keys(keys: np.ndarray) -> list:
+    """A curve's key rows as the spec writes them: [frame, value] for a scalar curve,
+    [frame, [x, y, z, w]] (CUBICSPLINE: and [in], [out] tangents) for a rotation."""
+    if keys.shape[1] == 2:
+        return keys.tolist()
+    rows = keys.tolist()
+    return [[r[0]] + [r[i:i + 4] for i in range(1, len(r), 4)] for r in rows]
 
 
 def _rigc_extra(node, key: str):
@@ -653,11 +687,13 @@ def clip_layer(path: str | Path, clip: str | None = None):
     """An AnimationLayer: a glTF clip's channels onto the rig's nodes of the same names.
 
     A node's glTF local rotation Q(t) maps to rotate = JO⁻¹ · Q · RA⁻¹ in the
-    node's rotate order (exact at key times, as for import), translations
+    node's rotate order (exact at key times; exact at any time on a node with
+    rotateInterpolation: quaternion, which gets one quaternion curve), translations
     are converted from metres to the rig's units, scales kept. Names are
     matched after the import's clean-up (e.g. 'Bone.001' -> 'Bone_001').
     """
-    from rigc.nodes.animation import AnimationLayer, CurveSpec
+    from rigc.nodes.animation import AnimationLayer
+    from rigc.nodes.transforms import QUATERNION_NODES
 
     g = GltfFile(path)
     k = g.clip(clip)
@@ -677,12 +713,14 @@ def clip_layer(path: str | Path, clip: str | None = None):
             if node is None or not node.is_transform:
                 missing.append(name)
                 continue
+            quaternion = name in b.state.get(QUATERNION_NODES, {})
             for p, (times, values, interp) in paths.items():
                 c = channel_curves(times, values, interp, p, b.spec.fps, False,
                                    node_rotation(node, "jointOrient"),
-                                   node_rotation(node, "rotateAxis"), node.rotate_order, unit, notes, f"'{name}' {p}")
-                found += [(f"{name}.{a}", CurveSpec(keys=keys.tolist(), tangents=tangent), mark)
-                          for a, (keys, tangent) in c.items()]
+                                   node_rotation(node, "rotateAxis"), node.rotate_order, unit,
+                                   notes, f"'{name}' {p}", quaternion=quaternion)
+                found += [(f"{name}.{a}", _layer_curve(keys, rules), mark)
+                          for a, (keys, rules) in c.items()]
         layer.notes[:] = g.notes + notes + (
             [f"glTF nodes not in the rig (ignored): {', '.join(missing)}"] if missing else [])
         if not found:
@@ -691,3 +729,12 @@ def clip_layer(path: str | Path, clip: str | None = None):
 
     layer.curves = curves
     return layer
+
+
+def _layer_curve(keys: np.ndarray, rules: dict):
+    """A curve of channel_curves as the spec model an animation layer carries."""
+    from rigc.nodes.animation import CurveSpec, QuatCurveSpec
+
+    if keys.shape[1] == 2:
+        return CurveSpec(keys=keys.tolist(), **rules)
+    return QuatCurveSpec(keys=_inline_keys(keys), **rules)
