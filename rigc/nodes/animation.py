@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Annotated, Callable, Literal
 
 import numpy as np
-from pydantic import BeforeValidator, Field
+from pydantic import BeforeValidator, Discriminator, Field, Tag
 
 from rigc.compile.builder import Builder
 from rigc.errors import Mark, SpecError
@@ -362,7 +362,29 @@ def refuse_channel_overrides(section, b: Builder, program) -> None:
                                                               info.maximum)
 
 
-SECTIONS = [Section(name="animation", annotation=dict[AttrAddress, CurveSpec | CurveFileSpec
-                                                      | QuatCurveSpec | QuatCurveFileSpec],
+def _entry_form(value) -> str:
+    """Which of the four entry forms an `animation:` entry is, so a mistake in one is
+    reported against that form alone: a rotation curve has `quaternionCurve:`,
+    `interpolation:` or keys whose values are lists."""
+    if not isinstance(value, dict):
+        return {CurveSpec: "curve", CurveFileSpec: "curveFile", QuatCurveSpec: "rotation",
+                QuatCurveFileSpec: "rotationFile"}.get(type(value), "curve")
+    if "quaternionCurve" in value:
+        return "rotationFile"
+    if "file" in value:
+        return "curveFile"
+    keys = value.get("keys")
+    first = keys[0] if isinstance(keys, list) and keys else None
+    listed = isinstance(first, list) and len(first) > 1 and isinstance(first[1], list)
+    return "rotation" if listed or "interpolation" in value else "curve"
+
+
+AnimationEntry = Annotated[Annotated[CurveSpec, Tag("curve")]
+                           | Annotated[CurveFileSpec, Tag("curveFile")]
+                           | Annotated[QuatCurveSpec, Tag("rotation")]
+                           | Annotated[QuatCurveFileSpec, Tag("rotationFile")],
+                           Discriminator(_entry_form)]
+
+SECTIONS = [Section(name="animation", annotation=dict[AttrAddress, AnimationEntry],
                     default=dict,
                     drive=drive, finalize=refuse_channel_overrides)]
