@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rigc import slots
 from rigc.errors import Mark, SpecError
 from rigc.io.match_layer import set_keys
 from rigc.kernels.channels import world_translation_to_channels
@@ -73,7 +74,7 @@ def handle_op(program, handle: str) -> ChainOp:
         known = ", ".join(sorted(ops)) or "none"
         hint = f" (did you mean '{close[0]}'?)" if close else f" (IK handles: {known})"
         raise SpecError(f"unknown IK handle '{handle}'{hint}", Mark("--chain"))
-    blend = program.attributes[f"{handle}.ikBlend"]
+    blend = program.attributes[slots.attribute(handle, "ikBlend")]
     if blend.base_slot is None:
         raise SpecError(f"'{handle}.ikBlend' is driven by {blend.driver}: there is no ikBlend "
                         "to flip, so nothing to match", Mark("--chain"))
@@ -83,7 +84,7 @@ def handle_op(program, handle: str) -> ChainOp:
 def chain_length(program, op: ChainOp, frames: np.ndarray) -> float:
     """The chain's longest length over `frames` at ikBlend 0 (its FK bones)."""
     handle = op.label.rsplit(" ", 1)[-1]
-    worlds = program.evaluate(frames, {f"{handle}.ikBlend": 0.0}, meshes=False).matrices
+    worlds = program.evaluate(frames, {slots.attribute(handle, "ikBlend"): 0.0}, meshes=False).matrices
     P = np.stack([worlds[j][:, :3, 3] for j in op.joints], axis=1)
     return float(np.linalg.norm(np.diff(P, axis=1), axis=-1).sum(axis=1).max())
 
@@ -98,19 +99,19 @@ def keyable(program, address: str, mark: Mark) -> None:
                         "be its value; rigc match keys only attributes nothing drives", mark)
 
 
-def _values(program, frames: np.ndarray, slots, overrides: dict) -> dict[str, np.ndarray]:
-    env = program.evaluate_slots(frames, list(slots), program.resolve_overrides(overrides))
-    return {s: np.broadcast_to(env[s], frames.shape).astype(np.float64) for s in slots}
+def _values(program, frames: np.ndarray, wanted, overrides: dict) -> dict[str, np.ndarray]:
+    env = program.evaluate_slots(frames, list(wanted), program.resolve_overrides(overrides))
+    return {s: np.broadcast_to(env[s], frames.shape).astype(np.float64) for s in wanted}
 
 
 def to_fk(program, op: ChainOp, frames: np.ndarray, curves: dict) -> Keyed:
     """Key the FK side of `op`'s chain with its IK pose at `frames` (into `curves`)."""
     handle = op.label.rsplit(" ", 1)[-1]
-    rotate = [s for s in op.outputs if ".rotate" in s]
-    translate = [s for s in op.outputs if ".translate" in s]
+    rotate = [s for s in op.outputs if slots.Slot.parse(s).attribute.startswith("rotate")]
+    translate = [s for s in op.outputs if s not in rotate]
     bases = {s: program.attributes[s].base_slot for s in translate}
     env = _values(program, frames, list(op.outputs) + list(bases.values()),
-                  {f"{handle}.ikBlend": 1.0})
+                  {slots.attribute(handle, "ikBlend"): 1.0})
     if isinstance(op, RotatePlaneOp) and op.has_pole and len(op.joints) >= 3:
         env.update(_bent_channels(program, op, frames))
     done = Keyed(length=chain_length(program, op, frames))
@@ -140,7 +141,7 @@ def _bent_channels(program, op: RotatePlaneOp, frames: np.ndarray) -> dict[str, 
     bent by BEND, it defines the IK plane and the solve takes it back exactly onto the IK
     pose. The FK pose differs from the IK one by BEND x the chain length at most."""
     handle = op.label.rsplit(" ", 1)[-1]
-    over = program.resolve_overrides({f"{handle}.ikBlend": 1.0})
+    over = program.resolve_overrides({slots.attribute(handle, "ikBlend"): 1.0})
     env = dict(program.evaluate_slots(frames, list(op.inputs), over))
     chain, Rw, P, _, stretch = op.solved(env)
     start, count = P[:, 0], len(frames)
@@ -167,8 +168,8 @@ def _relative_turns(op: ChainOp) -> list[str]:
     and twist, a pole-less handle's twist (it rolls the FK plane)."""
     handle = op.label.rsplit(" ", 1)[-1]
     if isinstance(op, SplineIkOp):
-        return [f"{handle}.roll", f"{handle}.twist"]
-    return [] if op.has_pole else [f"{handle}.twist"]
+        return [slots.attribute(handle, "roll"), slots.attribute(handle, "twist")]
+    return [] if op.has_pole else [slots.attribute(handle, "twist")]
 
 
 def to_ik(program, op: ChainOp, frames: np.ndarray, curves: dict) -> Keyed:
@@ -181,23 +182,24 @@ def to_ik(program, op: ChainOp, frames: np.ndarray, curves: dict) -> Keyed:
                           "to key: no keys are set, the residual is the IK and FK poses' "
                           "difference")
     mark = Mark("--chain")
-    worlds = program.evaluate(frames, {f"{handle}.ikBlend": 0.0}, meshes=False).matrices
+    worlds = program.evaluate(frames, {slots.attribute(handle, "ikBlend"): 0.0}, meshes=False).matrices
     M = np.stack([worlds[j] for j in op.joints], axis=1)  # (F, N, 4, 4)
     P, R = M[..., :3, 3], orthonormalize(M[..., :3, :3])
-    attrs = _values(program, frames, [f"{handle}.soft", f"{handle}.stretch"], {})
-    target = _target(P, attrs[f"{handle}.soft"], attrs[f"{handle}.stretch"] >= 0.5)
+    soft, stretch = slots.attribute(handle, "soft"), slots.attribute(handle, "stretch")
+    attrs = _values(program, frames, [soft, stretch], {})
+    target = _target(P, attrs[soft], attrs[stretch] >= 0.5)
     parents = _parent_worlds(program, worlds)
-    keys = {f"{handle}.{c}": v for c, v in zip(
+    keys = {slots.attribute(handle, c): v for c, v in zip(
         CHANNELS["translate"], world_translation_to_channels(target, parents[handle]).T)}
     if isinstance(op, RotatePlaneOp) and op.has_pole:
         pole = pole_position(P, R)
         node = _pole_node(program, handle)
         if node is None:
-            keys.update({f"{handle}.poleVector{a}": v for a, v in zip("XYZ", pole.T)})
+            keys.update({slots.attribute(handle, f"poleVector{a}"): v for a, v in zip("XYZ", pole.T)})
         else:
             local = world_translation_to_channels(pole, parents[node])
-            keys.update({f"{node}.{c}": v for c, v in zip(CHANNELS["translate"], local.T)})
-    keys[f"{handle}.twist"] = np.zeros(len(frames))
+            keys.update({slots.attribute(node, c): v for c, v in zip(CHANNELS["translate"], local.T)})
+    keys[slots.attribute(handle, "twist")] = np.zeros(len(frames))
     done = Keyed(length=length)
     for address, values in keys.items():
         keyable(program, address, mark)
@@ -269,16 +271,16 @@ def _parent_worlds(program, worlds: dict) -> dict:
 def _pole_node(program, handle: str) -> str | None:
     """The node a `poleVector: node` handle follows (None: the pole is its attributes)."""
     for op in program.ops:
-        if isinstance(op, PoleVectorOp) and op.outputs[0] == f"{handle}.poleVectorX":
-            return op.inputs[0].rsplit(".", 1)[0]
+        if isinstance(op, PoleVectorOp) and op.outputs[0] == slots.attribute(handle, "poleVectorX"):
+            return slots.Slot.parse(op.inputs[0]).node
     return None
 
 
 def flip_residual(program, handle: str, frames: np.ndarray, length: float) -> float:
     """The largest change of a world matrix when `handle`.ikBlend flips 1 -> 0 at `frames`
     (as a distance, see the module docstring)."""
-    on = program.evaluate(frames, {f"{handle}.ikBlend": 1.0}, meshes=False).matrices
-    off = program.evaluate(frames, {f"{handle}.ikBlend": 0.0}, meshes=False).matrices
+    on = program.evaluate(frames, {slots.attribute(handle, "ikBlend"): 1.0}, meshes=False).matrices
+    off = program.evaluate(frames, {slots.attribute(handle, "ikBlend"): 0.0}, meshes=False).matrices
     return matrix_change(on, off, length)
 
 

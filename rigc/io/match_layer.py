@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from rigc import slots
 from rigc.errors import Mark, SpecError
 from rigc.io.atomic import atomic_write_text
 
@@ -31,7 +32,7 @@ SAME_FRAME = 1e-9  # keys closer than this (frames) are one key
 def canonical(program, address: str, mark: Mark) -> str:
     """`node.attr` with the attribute's long name, checked to exist in `program`."""
     node, _, attr = address.partition(".")
-    slot = f"{node}.{program.aliases.get(attr, attr)}"
+    slot = slots.attribute(node, program.aliases.get(attr, attr))
     if slot not in program.attributes:
         raise SpecError(f"unknown attribute '{address}'", mark)
     return slot

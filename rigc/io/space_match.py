@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rigc import slots
 from rigc.errors import Mark, SpecError
 from rigc.io.match import CHANNELS, Keyed, keyable
 from rigc.io.match_layer import set_keys
@@ -56,11 +57,11 @@ def to_space(program, op: SpaceWeightsOp, space: str, frames: np.ndarray,
              curves: dict) -> tuple[Keyed, float]:
     """Key `op.node` into `space` at `frames` (into `curves`); also returns how far the
     node would jump at the first frame if only the enum were switched (spec units)."""
-    node, attribute = op.node, op.inputs[0].rsplit(".", 1)[1]
+    node = op.node
     j = space_index(op, space)
     mark = Mark("--space")
-    enum = f"{node}.{attribute}"
-    channels = [f"{node}.{c}" for vec in ("translate", "rotate") for c in CHANNELS[vec]]
+    enum = op.inputs[0]  # node.attribute, the enum
+    channels = [slots.attribute(node, c) for vec in ("translate", "rotate") for c in CHANNELS[vec]]
     for address in [enum] + channels:
         keyable(program, address, mark)
     hold = np.array([hold_frame(frames)])
@@ -83,18 +84,18 @@ def to_space(program, op: SpaceWeightsOp, space: str, frames: np.ndarray,
     return done, jump
 
 
-def _state(program, op, frames: np.ndarray, slots: list[str], overrides: dict) -> dict:
+def _state(program, op, frames: np.ndarray, wanted: list[str], overrides: dict) -> dict:
     """The node's world matrices, channel values and rotation setup at `frames`."""
     node = op.node
-    extra = [f"{node}.rotateAxis{a}" for a in "XYZ"]
+    extra = [slots.attribute(node, f"rotateAxis{a}") for a in "XYZ"]
     sk = program.rig.skeleton
     i = sk.index()[node]
-    joint = f"{node}.jointOrientX" in program.attributes
+    joint = slots.attribute(node, "jointOrientX") in program.attributes
     if joint:
-        extra += [f"{node}.jointOrient{a}" for a in "XYZ"]
-    env = program.evaluate_slots(frames, [program.transforms[node]] + slots + extra,
+        extra += [slots.attribute(node, f"jointOrient{a}") for a in "XYZ"]
+    env = program.evaluate_slots(frames, [program.transforms[node]] + wanted + extra,
                                  program.resolve_overrides(overrides))
-    out = {s: np.broadcast_to(env[s], frames.shape).astype(np.float64) for s in slots + extra}
+    out = {s: np.broadcast_to(env[s], frames.shape).astype(np.float64) for s in wanted + extra}
     out["world"] = np.broadcast_to(env[program.transforms[node]], frames.shape + (4, 4))
     out["rotateAxis"] = np.stack([out[s][1:] for s in extra[:3]], axis=-1)
     out["jointOrient"] = np.stack([out[s][1:] for s in extra[3:]], axis=-1) if joint else None

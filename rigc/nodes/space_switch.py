@@ -35,6 +35,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field, model_validator
 
+from rigc import slots
 from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.compile.hierarchy import CHANNELS, transform_attrs
 from rigc.errors import SpecError
@@ -128,9 +129,9 @@ def drive(item: SpaceSwitchSpec, b: Builder) -> None:
     group = group_name(item)
     for vec in ("translate", "rotate"):
         for c in CHANNELS[vec]:
-            b.drive(f"{group}.{c}", label, b.mark(item, "node"), blends=True)
+            b.drive(slots.attribute(group, c), label, b.mark(item, "node"), blends=True)
     for i in range(len(item.spaces)):
-        b.drive(f"{group}.w{i}", f"{label} (its '{item.attribute}' enum)",
+        b.drive(slots.attribute(group, f"w{i}"), f"{label} (its '{item.attribute}' enum)",
                 b.mark(item, "attribute"), blends=False)
 
 
@@ -139,10 +140,10 @@ def lower(item: SpaceSwitchSpec, b: Builder) -> None:
     info = b.nodes[group]
     targets = _targets(item)
     count = len(targets)
-    weights = [f"{group}.w{i}" for i in range(count)]
+    weights = [slots.attribute(group, f"w{i}") for i in range(count)]
     origin = b.origin(b.mark(item, "node"))
     b.emit(SpaceWeightsOp(label=f"spaceSwitch {item.node} weights",
-                          inputs=(f"{item.node}.{item.attribute}",), outputs=tuple(weights),
+                          inputs=(slots.attribute(item.node, item.attribute),), outputs=tuple(weights),
                           origin=origin, node=item.node, group=group, spaces=list(item.spaces)))
     target_rest = np.array([b.rest_world[t] for t in targets])
     linear = target_rest[:, :3, :3]
@@ -158,12 +159,12 @@ def lower(item: SpaceSwitchSpec, b: Builder) -> None:
         parent_rest = b.rest_world[info.parent]
         frame[:3, :3] = orthonormalize(parent_rest[:3, :3])
         frame[:3, 3] = parent_rest[:3, 3]
-    inputs = [b.world(t) for t in targets] + weights + [f"{group}.blend"]
+    inputs = [b.world(t) for t in targets] + weights + [slots.attribute(group, "blend")]
     if info.parent is not None:
         inputs.append(b.world(info.parent))
-    channels = [b.base(f"{group}.{c}") for vec in ("translate", "rotate") for c in CHANNELS[vec]]
-    inputs += channels + [f"{group}.{c}" for c in CHANNELS["rotateAxis"]]
-    outputs = [f"{group}.{c}" for vec in ("translate", "rotate") for c in CHANNELS[vec]]
+    channels = [b.base(slots.attribute(group, c)) for vec in ("translate", "rotate") for c in CHANNELS[vec]]
+    inputs += channels + [slots.attribute(group, c) for c in CHANNELS["rotateAxis"]]
+    outputs = [slots.attribute(group, c) for vec in ("translate", "rotate") for c in CHANNELS[vec]]
     b.emit(ParentConstraintOp(label=f"spaceSwitch {item.node}", inputs=tuple(inputs),
                               outputs=tuple(outputs), origin=origin, n_targets=count,
                               has_parent=info.parent is not None, axes=[0, 1, 2],
