@@ -349,3 +349,22 @@ def test_a_driven_pole_cannot_be_keyed(tmp_path):
     assert result.exit_code == 2
     assert "'pole.translateX' is driven by pointConstraint pole_pointConstraint" in result.stderr
     assert not (tmp_path / "o.yaml").exists()
+
+
+def test_a_quaternion_rotation_curve_is_not_keyed(tmp_path):
+    spec = chain_spec(np.random.default_rng(25), 2, "rotatePlane", None)
+    spec["joints"][1]["rotateInterpolation"] = "quaternion"
+    for c in "XYZ":
+        spec["animation"].pop(f"j1.rotate{c}")
+    spec["animation"]["j1.rotate"] = {"keys": [[1, [0, 0, 0]], [6, [40, 10, -20]]]}
+    path = write(tmp_path, spec)
+    load(path)  # a valid rig
+    result = rigc_result("match", path, "--frame", "2", "--chain", "h", "--to", "fk",
+                         "-o", tmp_path / "o.yaml")
+    assert result.exit_code == 2, result.stderr
+    assert "'j1' is animated by a quaternion rotation curve" in result.stderr
+    assert not (tmp_path / "o.yaml").exists()
+    # to IK keys only the handle: the quaternion curve stays the spec's
+    result = rigc_result("match", path, "--frame", "2", "--chain", "h", "--to", "ik",
+                         "-o", tmp_path / "o.yaml")
+    assert result.exit_code == 0, result.stderr

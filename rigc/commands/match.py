@@ -70,7 +70,7 @@ def match(spec, frame, frame_range, chain, space, to, output, anim) -> None:
     every FK pose), 1e-9 (relative) for a space switch."""
     from rigc.api import animation_layer, load
     from rigc.io.clobber import refuse_program_clobbering
-    from rigc.io.match_layer import rig_curves, write_layer
+    from rigc.io.match_layer import refuse_quaternion_keys, rig_curves, write_layer
 
     if (chain is None) == (space is None):
         raise SpecError("give one of --chain HANDLE or --space NODE", Mark("--chain"))
@@ -83,7 +83,7 @@ def match(spec, frame, frame_range, chain, space, to, output, anim) -> None:
     program = load(spec, anim=layer)
     refuse_program_clobbering(spec, program, [("-o", output)], anim)
     frames = _frames(frame, frame_range, program)
-    curves, layered = rig_curves(spec, program, anim)
+    curves, layered, quaternion = rig_curves(spec, program, anim)
     at = f"frame {frames[0]:g}" if len(frames) == 1 else f"frames {frames[0]:g}:{frames[-1]:g}"
     if chain is not None:
         done, check = _chain(program, chain, to, frames, curves)
@@ -91,6 +91,7 @@ def match(spec, frame, frame_range, chain, space, to, output, anim) -> None:
     else:
         done, check = _space(program, space, to, frames, curves)
         what = f"{space} to space {to} at {at}"
+    refuse_quaternion_keys(done.addresses, quaternion, Mark("--chain" if chain else "--space"))
     kept = layered | set(done.addresses)  # the spec's other curves stay the spec's
     write_layer(output, {a: c for a, c in curves.items() if a in kept}, f"rigc match: {what}")
     keys = len(done.addresses)

@@ -38,18 +38,25 @@ def canonical(program, address: str, mark: Mark) -> str:
     return slot
 
 
-def rig_curves(spec: str | Path, program, anim: str | Path | None) -> tuple[dict, set[str]]:
+def rig_curves(spec: str | Path, program,
+               anim: str | Path | None) -> tuple[dict, set[str], set[str]]:
     """({address: curve} of the spec's animation, replaced by the `--anim` file's curves,
-    the addresses the `--anim` file names). Curves from curve files come back inline."""
+    the addresses the `--anim` file names, the nodes whose rotation is a quaternion curve).
+    Curves from curve files come back inline; quaternion curves stay the spec's (a layer
+    holds Euler curves only)."""
     from rigc.compile.spec_model import validate
+    from rigc.nodes.animation import QuatCurveFileSpec, QuatCurveSpec
     from rigc.spec.components import expand_document
     from rigc.spec.loader import load_yaml_file
 
     spec = Path(spec)
     doc = expand_document(load_yaml_file(spec), spec)
     parsed = validate(doc)
-    curves = {}
+    curves, quaternion = {}, set()
     for address, c in parsed.animation.items():
+        if isinstance(c, QuatCurveSpec | QuatCurveFileSpec):
+            quaternion.add(address.partition(".")[0])
+            continue
         mark = doc.mark(("animation", address), key=True)
         curves[canonical(program, address, mark)] = _plain(c, spec.parent, mark)
     layered: set[str] = set()
@@ -57,7 +64,18 @@ def rig_curves(spec: str | Path, program, anim: str | Path | None) -> tuple[dict
         curves_in = _anim_curves(program, anim)
         curves.update(curves_in)
         layered = set(curves_in)
-    return curves, layered
+    return curves, layered, quaternion
+
+
+def refuse_quaternion_keys(keyed: list[str], quaternion: set[str], mark: Mark) -> None:
+    """A located error if a key would go on a rotate channel of a node whose rotation is
+    one quaternion curve (its channels have no curves of their own)."""
+    for address in keyed:
+        slot = slots.Slot.parse(address)
+        if slot.node in quaternion and slot.attribute.startswith("rotate"):
+            raise SpecError(f"'{slot.node}' is animated by a quaternion rotation curve "
+                            "(rotateInterpolation: quaternion); rigc match keys Euler rotate "
+                            f"channels, so it cannot key '{address}'", mark)
 
 
 def _anim_curves(program, anim: str | Path) -> dict:
