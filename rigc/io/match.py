@@ -64,9 +64,14 @@ class Keyed:
     note: str = ""
 
 
+def handle_name(op: ChainOp) -> str:
+    """The IK handle an IK op solves for (its label is '<kind> IK <handle>')."""
+    return op.label.rsplit(" ", 1)[-1]
+
+
 def handle_op(program, handle: str) -> ChainOp:
     """The IK op of the handle named `handle` (a located error naming the handles)."""
-    ops = {op.label.rsplit(" ", 1)[-1]: op for op in program.ops if isinstance(op, ChainOp)}
+    ops = {handle_name(op): op for op in program.ops if isinstance(op, ChainOp)}
     if handle not in ops:
         import difflib
 
@@ -83,7 +88,7 @@ def handle_op(program, handle: str) -> ChainOp:
 
 def chain_length(program, op: ChainOp, frames: np.ndarray) -> float:
     """The chain's longest length over `frames` at ikBlend 0 (its FK bones)."""
-    handle = op.label.rsplit(" ", 1)[-1]
+    handle = handle_name(op)
     worlds = program.evaluate(frames, {slots.attribute(handle, "ikBlend"): 0.0}, meshes=False).matrices
     P = np.stack([worlds[j][:, :3, 3] for j in op.joints], axis=1)
     return float(np.linalg.norm(np.diff(P, axis=1), axis=-1).sum(axis=1).max())
@@ -106,7 +111,7 @@ def _values(program, frames: np.ndarray, wanted, overrides: dict) -> dict[str, n
 
 def to_fk(program, op: ChainOp, frames: np.ndarray, curves: dict) -> Keyed:
     """Key the FK side of `op`'s chain with its IK pose at `frames` (into `curves`)."""
-    handle = op.label.rsplit(" ", 1)[-1]
+    handle = handle_name(op)
     rotate = [s for s in op.outputs if slots.Slot.parse(s).attribute.startswith("rotate")]
     translate = [s for s in op.outputs if s not in rotate]
     bases = {s: program.attributes[s].base_slot for s in translate}
@@ -140,7 +145,7 @@ def _bent_channels(program, op: RotatePlaneOp, frames: np.ndarray) -> dict[str, 
     axes), so an FK chain keyed exactly straight would be rolled by the next IK solve;
     bent by BEND, it defines the IK plane and the solve takes it back exactly onto the IK
     pose. The FK pose differs from the IK one by BEND x the chain length at most."""
-    handle = op.label.rsplit(" ", 1)[-1]
+    handle = handle_name(op)
     over = program.resolve_overrides({slots.attribute(handle, "ikBlend"): 1.0})
     env = dict(program.evaluate_slots(frames, list(op.inputs), over))
     chain, Rw, P, _, stretch = op.solved(env)
@@ -166,7 +171,7 @@ def _bent_channels(program, op: RotatePlaneOp, frames: np.ndarray) -> dict[str, 
 def _relative_turns(op: ChainOp) -> list[str]:
     """The handle attributes that turn the chain relative to its FK pose: a spline's roll
     and twist, a pole-less handle's twist (it rolls the FK plane)."""
-    handle = op.label.rsplit(" ", 1)[-1]
+    handle = handle_name(op)
     if isinstance(op, SplineIkOp):
         return [slots.attribute(handle, "roll"), slots.attribute(handle, "twist")]
     return [] if op.has_pole else [slots.attribute(handle, "twist")]
@@ -174,7 +179,7 @@ def _relative_turns(op: ChainOp) -> list[str]:
 
 def to_ik(program, op: ChainOp, frames: np.ndarray, curves: dict) -> Keyed:
     """Key the handle (translate, pole, twist) of `op` to reproduce its FK pose at `frames`."""
-    handle = op.label.rsplit(" ", 1)[-1]
+    handle = handle_name(op)
     length = chain_length(program, op, frames)
     if isinstance(op, SplineIkOp):
         return Keyed(tolerance=APPROXIMATE * length, length=length,
