@@ -28,8 +28,8 @@ Mapping (exact at every key time):
 
 Tolerated with a note: byteStride on buffer views of non-vertex data (Fox's
 inverse-bind matrices and animation samplers; invalid glTF, but readable).
-Not imported (noted): morph targets, normals, materials and textures,
-cameras, nodes outside the skeletons.
+Not imported (noted): morph targets, meshes without a skin, normals, materials
+and textures, cameras, nodes outside the skeletons.
 """
 
 from __future__ import annotations
@@ -489,6 +489,9 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     stem = out.stem
     if not skinned:
         notes.append("no skinned mesh: imported the skeleton and its animation only")
+    rigid = [g.names[i] for i, n in enumerate(g.doc.nodes) if n.mesh is not None and n.skin is None]
+    if rigid:
+        notes.append(f"meshes without a skin not imported: {', '.join(rigid)}")
     meshes, deformers, writes = [], [], []
     for i in skinned:
         m, d, w = _mesh(g, i, out.parent, stem, notes)
