@@ -168,3 +168,22 @@ def test_an_imported_file_is_exact_at_fractional_frames_between_keys(tmp_path):
     worst = max(float(np.abs(g.skinned_points(node, t, run)[0] - result.meshes["fox"][k]).max())
                 for k, t in enumerate(times))
     assert worst < REL_TOL * size_of(g)
+
+
+def test_a_glTF_clip_layered_onto_quaternion_nodes_is_exact_between_keys(tmp_path):
+    """`--anim clip.gltf` onto a rig whose joints have rotateInterpolation: quaternion
+    gives each one quaternion curve, so the layer too matches the glTF rules between keys
+    (RiggedFigure's keys are 0 s and 1.25 s apart)."""
+    path = ASSETS / "RiggedFigure.gltf"
+    report = import_gltf(path, tmp_path / "fig.yaml")
+    text = report.spec.read_text()
+    bare = tmp_path / "bare.yaml"
+    bare.write_text(text[:text.index("\nanimation:")] + "\n")
+    layered = load(bare, anim=path)
+    times = np.array([0.2, 0.61, 1.1])
+    result = layered.evaluate(times * FPS).meshes["Proxy"]
+    g = Gltf(path)
+    node = g.skinned_nodes()[0]
+    worst = max(float(np.abs(g.skinned_points(node, t, 0)[0] - result[k]).max())
+                for k, t in enumerate(times))
+    assert worst < REL_TOL * size_of(g)

@@ -240,3 +240,32 @@ def test_set_of_one_channel_is_refused_naming_the_quaternion(tmp_path):
 def test_a_rotation_curve_on_a_plain_euler_address_is_refused(tmp_path):
     with pytest.raises(SpecError, match="write it as 'j.rotate'"):
         one_joint(tmp_path, "j.rotateX: {keys: [[0, [0, 0, 0, 1]]]}")
+
+
+def test_ik_with_an_fk_switch_blends_over_quaternion_curves_as_over_euler_curves(tmp_path):
+    """specs/leg_ikfk.yaml with ikBlend 0.5 at frame 26, once as shipped and once with its
+    FK keys as quaternion curves (the same rotations at the keys): IK and the ikBlend
+    switch read the curve as the joints' base value, so at the key frames the two bake
+    the same."""
+    from helpers import ROOT
+    from rigc.api import load
+
+    shipped = (ROOT / "specs" / "leg_ikfk.yaml").read_text()
+    half = shipped.replace("[22, 0], [30, 0]", "[22, 0.5], [30, 0.5]")
+    text = half
+    for joint, angle in (("hip", -50), ("knee", 70)):
+        text = text.replace(f"{{name: {joint}, ", f"{{name: {joint}, rotateInterpolation: "
+                                                  "quaternion, ")
+        text = text.replace(f"{joint}.rotateZ: {{keys: [[1, 0], [26, {angle}], [48, 0]]}}",
+                            f"{joint}.rotate: {{keys: [[1, [0, 0, 0]], [26, [0, 0, {angle}]], "
+                            "[48, [0, 0, 0]]]}")
+    assert half != shipped and text.count("rotateInterpolation") == 2
+    assert text.count(".rotate:") == 2
+    (tmp_path / "euler.yaml").write_text(half)
+    (tmp_path / "quaternion.yaml").write_text(text)
+    frames = [1.0, 26.0, 48.0]
+    want = load(tmp_path / "euler.yaml").evaluate(frames).meshes["leg_skin"]
+    got = load(tmp_path / "quaternion.yaml").evaluate(frames).meshes["leg_skin"]
+    assert np.abs(got - want).max() < 1e-9
+    fk_only = load(ROOT / "specs" / "leg_ikfk.yaml").evaluate([26.0]).meshes["leg_skin"]
+    assert np.abs(got[1] - fk_only[0]).max() > 1.0  # ikBlend 0.5, not 0, moves the leg (cm)
