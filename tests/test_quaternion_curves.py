@@ -269,3 +269,20 @@ def test_ik_with_an_fk_switch_blends_over_quaternion_curves_as_over_euler_curves
     assert np.abs(got - want).max() < 1e-9
     fk_only = load(ROOT / "specs" / "leg_ikfk.yaml").evaluate([26.0]).meshes["leg_skin"]
     assert np.abs(got[1] - fk_only[0]).max() > 1.0  # ikBlend 0.5, not 0, moves the leg (cm)
+
+
+def test_an_animation_file_layers_a_quaternion_curve_onto_the_rig(tmp_path):
+    """`--anim layer.yaml` with a `j.rotate` quaternion curve replaces the rig's own (here
+    a constant identity) and gives the rotation the same curve inline gives."""
+    from rigc.api import load
+
+    curve = f"j.rotate: {{keys: [[0, [0, 0, 0, 1]], [24, {HALF_TURN_ABOUT_XY}]]}}"
+    (tmp_path / "layer.yaml").write_text(f"rigc: 1\nanimation:\n  {curve}\n")
+    (tmp_path / "rig").mkdir()
+    (tmp_path / "inline").mkdir()
+    still = one_joint(tmp_path / "rig", "j.rotate: {keys: [[0, [0, 0, 0, 1]]]}")
+    inline = one_joint(tmp_path / "inline", curve)
+    layered = load(tmp_path / "rig" / "t.yaml", anim=tmp_path / "layer.yaml")
+    frames = [3.0, 12.0, 20.5]
+    assert np.abs(rotation_at(still, frames) - np.eye(3)).max() == 0.0
+    assert np.array_equal(rotation_at(layered, frames), rotation_at(inline, frames))

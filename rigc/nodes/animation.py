@@ -322,11 +322,13 @@ def apply_layer(layer: AnimationLayer, b: Builder) -> None:
 
 
 class AnimationFile(StrictModel):
-    """rigc's own animation file: `rigc: 1` and an `animation:` section of curves."""
+    """rigc's own animation file: `rigc: 1` and an `animation:` section of inline curves
+    (scalar curves, and quaternion curves on `node.rotate` for nodes of the rig with
+    rotateInterpolation: quaternion)."""
 
     rigc: Literal[1]
     description: str | None = None
-    animation: dict[AttrAddress, CurveSpec]
+    animation: dict[AttrAddress, "InlineEntry"]
 
 
 def yaml_layer(path: str | Path) -> AnimationLayer:
@@ -384,6 +386,11 @@ AnimationEntry = Annotated[Annotated[CurveSpec, Tag("curve")]
                            | Annotated[QuatCurveSpec, Tag("rotation")]
                            | Annotated[QuatCurveFileSpec, Tag("rotationFile")],
                            Discriminator(_entry_form)]
+
+InlineEntry = Annotated[Annotated[CurveSpec, Tag("curve")]
+                        | Annotated[QuatCurveSpec, Tag("rotation")],
+                        Discriminator(_entry_form)]
+AnimationFile.model_rebuild()
 
 SECTIONS = [Section(name="animation", annotation=dict[AttrAddress, AnimationEntry],
                     default=dict,
