@@ -133,8 +133,8 @@ def _export_files(program, frames, out: Path, fmt: str) -> list[tuple[str, Path]
 @click.option("--fps", type=float, default=24.0, show_default=True,
               help="Frames per second: a key at t seconds lands on frame t * fps.")
 @click.option("--resample", is_flag=True,
-              help="Rotations as Euler curves keyed at every whole frame and key time "
-              "(sampled as glTF does), for tools that want Euler channels. Without it each "
+              help="Key every whole frame and key time (sampled as glTF does), rotations "
+              "as Euler curves, for tools that want Euler channels. Without it each "
               "animated rotation is one quaternion curve (rotateInterpolation: quaternion), "
               "exact at any time.")
 @click.option("--allow-outside", is_flag=True,
