@@ -100,6 +100,12 @@ def test_euler_keys_are_degrees_in_the_rotate_order_and_slerp_too(tmp_path, orde
     assert np.abs(rotation_at(program, frames) - want).max() < 1e-12
 
 
+def test_quaternion_and_euler_keys_mix_in_one_curve(tmp_path):
+    mixed = one_joint(tmp_path, "j.rotate: {keys: [[0, [0, 0, 0, 1]], [24, [0, 0, 90]]]}")
+    want = Slerp([0.0, 24.0], Rotation.from_euler("z", [[0], [90]], degrees=True))([6.0])
+    assert np.abs(rotation_at(mixed, [6.0]) - want.as_matrix()).max() < 1e-12
+
+
 def test_cycle_infinity_repeats_the_keyed_range(tmp_path):
     keys = [[0.0, [0, 0, 0, 1]], [12.0, HALF_TURN_ABOUT_XY], [24.0, [0, 0, 0, 1]]]
     program = one_joint(tmp_path, f"j.rotate: {{keys: {keys}, infinity: cycle}}")
@@ -213,8 +219,6 @@ CURVE = "  j.rotate: {keys: [[0, [0, 0, 0, 1]], [24, [0.5, 0.5, 0, 0.70710678118
      ["cubicSpline keys are [frame, rotation] with [in tangent], [out tangent]"]),
     (JOINT + "animation:\n  j.rotate: {keys: [[0, [0, 0, 0, 0]]]}\n",
      ["key 0's quaternion is zero"]),
-    (JOINT + "animation:\n  j.rotate: {keys: [[0, [0, 0, 0, 1]], [3, [0, 0, 1]]]}\n",
-     ["all [x, y, z, w] quaternions or all [rx, ry, rz] Euler degrees"]),
     (JOINT + "animation:\n  j.rotate: {keys: [[0, [0, 0, 1, 1, 1]]]}\n",
      ["animation.j.rotate.keys[0]"]),
 ])

@@ -131,31 +131,30 @@ def quat_curve_from_spec(c: QuatCurveRules, node: str, b: Builder, mark, keys=No
     if keys is None:
         rows = c.keys
         times = [k[0] for k in rows]
-        widths = {len(k[1]) for k in rows}
-        lengths = {len(k) for k in rows}
-        if lengths != {4 if cubic else 2}:
+        if {len(k) for k in rows} != {4 if cubic else 2}:
             raise SpecError(f"{c.interpolation} keys are [frame, rotation]"
                             + (" with [in tangent], [out tangent] after it" if cubic else
                                " (tangents are for interpolation: cubicSpline)"), mark)
-        values = [list(k[1]) for k in rows]
+        values = [k[1] for k in rows]
         tangents = (np.array([k[2] for k in rows]), np.array([k[3] for k in rows])) \
             if cubic else (None, None)
     else:
-        times, values = keys[:, 0], keys[:, 1:5] if keys.shape[1] != 4 else keys[:, 1:4]
-        widths = {values.shape[1]}
+        times = keys[:, 0]
+        values = keys[:, 1:4] if keys.shape[1] == 4 else keys[:, 1:5]
         if cubic != (keys.shape[1] == 13):
             raise SpecError(f"a {c.interpolation} curve's file array has rows of "
                             f"{13 if cubic else '4 or 5'} numbers, not {keys.shape[1]}", mark)
         tangents = (keys[:, 5:9], keys[:, 9:13]) if cubic else (None, None)
-    if len(widths) != 1:
-        raise SpecError("give every key of a rotation curve in one form: all [x, y, z, w] "
-                        "quaternions or all [rx, ry, rz] Euler degrees", mark)
-    quats = np.asarray(values, dtype=np.float64)
-    if quats.shape[1] == 3:
-        if cubic:
-            raise SpecError("cubicSpline keys give the rotation as a quaternion "
-                            "[x, y, z, w] (their tangents are quaternion components)", mark)
-        quats = quat_from_matrix(euler_to_matrix(np.radians(quats), order))
+    euler = np.array([len(v) == 3 for v in values], dtype=bool)
+    if cubic and euler.any():
+        raise SpecError("cubicSpline keys give the rotation as a quaternion "
+                        "[x, y, z, w] (their tangents are quaternion components)", mark)
+    quats = np.zeros((len(values), 4))
+    if (~euler).any():
+        quats[~euler] = [v for v, e in zip(values, euler) if not e]
+    if euler.any():
+        degrees = np.array([v for v, e in zip(values, euler) if e], dtype=np.float64)
+        quats[euler] = quat_from_matrix(euler_to_matrix(np.radians(degrees), order))
     try:
         return build_quat_curve(times, quats, c.interpolation, *tangents,
                                 c.infinity or c.preInfinity, c.infinity or c.postInfinity)
