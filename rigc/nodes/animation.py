@@ -364,31 +364,33 @@ def refuse_channel_overrides(section, b: Builder, program) -> None:
 
 
 def _entry_form(value) -> str:
-    """Which of the four entry forms an `animation:` entry is, so a mistake in one is
+    """Which of the four entry forms an `animation:` entry is (the model's name, which is
+    how error locations and key suggestions name a union's branch), so a mistake in one is
     reported against that form alone: a rotation curve has `quaternionCurve:`,
     `interpolation:` or keys whose values are lists."""
     if not isinstance(value, dict):
-        return {CurveSpec: "curve", CurveFileSpec: "curveFile", QuatCurveSpec: "rotation",
-                QuatCurveFileSpec: "rotationFile"}.get(type(value), "curve")
+        return type(value).__name__
     if "quaternionCurve" in value:
-        return "rotationFile"
+        return QuatCurveFileSpec.__name__
     if "file" in value:
-        return "curveFile"
+        return CurveFileSpec.__name__
     keys = value.get("keys")
     first = keys[0] if isinstance(keys, list) and keys else None
     listed = isinstance(first, list) and len(first) > 1 and isinstance(first[1], list)
-    return "rotation" if listed or "interpolation" in value else "curve"
+    return QuatCurveSpec.__name__ if listed or "interpolation" in value else CurveSpec.__name__
 
 
-AnimationEntry = Annotated[Annotated[CurveSpec, Tag("curve")]
-                           | Annotated[CurveFileSpec, Tag("curveFile")]
-                           | Annotated[QuatCurveSpec, Tag("rotation")]
-                           | Annotated[QuatCurveFileSpec, Tag("rotationFile")],
-                           Discriminator(_entry_form)]
+def _tagged(*models) -> object:
+    """The union of `models`, each tagged by its name, told apart by _entry_form."""
+    branches = [Annotated[m, Tag(m.__name__)] for m in models]
+    union = branches[0]
+    for branch in branches[1:]:
+        union = union | branch
+    return Annotated[union, Discriminator(_entry_form)]
 
-InlineEntry = Annotated[Annotated[CurveSpec, Tag("curve")]
-                        | Annotated[QuatCurveSpec, Tag("rotation")],
-                        Discriminator(_entry_form)]
+
+AnimationEntry = _tagged(CurveSpec, CurveFileSpec, QuatCurveSpec, QuatCurveFileSpec)
+InlineEntry = _tagged(CurveSpec, QuatCurveSpec)
 AnimationFile.model_rebuild()
 
 SECTIONS = [Section(name="animation", annotation=dict[AttrAddress, AnimationEntry],
