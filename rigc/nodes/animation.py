@@ -29,6 +29,7 @@ from typing import Annotated, Callable, Literal
 import numpy as np
 from pydantic import BeforeValidator, Discriminator, Field, Tag
 
+from rigc import slots
 from rigc.compile.builder import Builder
 from rigc.errors import Mark, SpecError
 from rigc.kernels.curve import INFINITIES, TANGENTS, build_curve
@@ -241,7 +242,7 @@ def _file_keys(curves: dict[str, CurveSpec | CurveFileSpec], b: Builder) -> dict
 
 def rotation_curve_slots(b: Builder) -> set[str]:
     """The rotate channels whose base values QuaternionCurvesOp writes (not attributeSources)."""
-    return {f"{node}.{c}" for node in b.state.get(ROTATION_CURVES, {})
+    return {slots.attribute(node, c) for node in b.state.get(ROTATION_CURVES, {})
             for c in CHANNELS["rotate"]}
 
 
@@ -251,7 +252,8 @@ def rotation_curves_op(b: Builder) -> QuaternionCurvesOp | None:
     curves = b.state.get(ROTATION_CURVES, {})
     if not curves:
         return None
-    outputs = tuple(b.base(f"{node}.{c}") for node in curves for c in CHANNELS["rotate"])
+    outputs = tuple(b.base(slots.attribute(node, c)) for node in curves
+                    for c in CHANNELS["rotate"])
     return QuaternionCurvesOp(label=f"quaternion rotation curves ({len(curves)} nodes)",
                               inputs=(), outputs=outputs, origin=(b.doc.file, 1, 1),
                               curves=[quat_curve_to_arrays(c) for c, _ in curves.values()],
@@ -268,7 +270,7 @@ def check_rotation_writers(b: Builder) -> None:
     for node, where in b.state.get(QUATERNION_NODES, {}).items():
         what = f"'{node}' has rotateInterpolation: quaternion (line {where.line}): its " \
                "rotation is one quaternion"
-        chans = [f"{node}.{c}" for c in CHANNELS["rotate"]]
+        chans = [slots.attribute(node, c) for c in CHANNELS["rotate"]]
         for slot in chans:
             if slot in b.animated:
                 raise SpecError(f"'{slot}' is animated as a curve of its own, but {what}; "
@@ -358,9 +360,9 @@ def refuse_channel_overrides(section, b: Builder, program) -> None:
         label = (f"the rotation of '{node}', one quaternion (rotateInterpolation: quaternion, "
                  f"line {where.line}), whose channels can be read but not set one by one")
         for c in CHANNELS["rotate"]:
-            info = program.attributes[f"{node}.{c}"]
-            program.attributes[f"{node}.{c}"] = AttributeInfo(None, label, info.minimum,
-                                                              info.maximum)
+            slot = slots.attribute(node, c)
+            info = program.attributes[slot]
+            program.attributes[slot] = AttributeInfo(None, label, info.minimum, info.maximum)
 
 
 def _entry_form(value) -> str:
