@@ -67,8 +67,9 @@ def test_unnormalised_key_quaternions_are_normalised_and_the_notes_say_so(tmp_pa
 # -- generated files ----------------------------------------------------------------------
 
 def _chain_gltf(path: Path, interpolation: str, seed: int) -> None:
-    """A 3-joint chain with random rest and key rotations, a translated root and a
-    16-vertex skinned mesh, written from the glTF spec (not from rigc's exporter)."""
+    """A 3-joint chain with random rest and key rotations, a translated root (with the
+    same interpolation), a scaled middle joint and a 16-vertex skinned mesh, written from
+    the glTF spec (not from rigc's exporter)."""
     rng = np.random.default_rng(seed)
     blob = bytearray()
     views, accessors = [], []
@@ -135,7 +136,12 @@ def _chain_gltf(path: Path, interpolation: str, seed: int) -> None:
             values = quats
         animate(j, "rotation", values, times, interpolation)
     times = np.linspace(0, 2, 5)
-    animate(0, "translation", rng.normal(0, 0.5, (5, 3)), times,
+    moves = rng.normal(0, 0.5, (5, 3))
+    if interpolation == "CUBICSPLINE":
+        moves = np.stack([rng.normal(0, 1, (5, 3)), moves, rng.normal(0, 1, (5, 3))],
+                         axis=1).reshape(-1, 3)
+    animate(0, "translation", moves, times, interpolation)
+    animate(1, "scale", 1 + rng.uniform(-0.3, 0.3, (5, 3)), times,
             "STEP" if interpolation == "STEP" else "LINEAR")
     doc = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0, 3]}],
            "nodes": nodes, "meshes": [{"primitives": [prim]}],
@@ -187,3 +193,29 @@ def test_a_glTF_clip_layered_onto_quaternion_nodes_is_exact_between_keys(tmp_pat
     worst = max(float(np.abs(g.skinned_points(node, t, 0)[0] - result[k]).max())
                 for k, t in enumerate(times))
     assert worst < REL_TOL * size_of(g)
+
+
+def test_keys_with_slopes_are_the_hermite_of_those_slopes(tmp_path):
+    """`[frame, value, inSlope, outSlope]` (how a CUBICSPLINE translation imports): the
+    segment is h00 v0 + h10 d out0 + h01 v1 + h11 d in1, d in frames; inline and from a
+    (K, 4) curve file alike."""
+    from helpers import spec
+    from rigc.io.curve_file import save_curves
+
+    keys = np.array([[0.0, 1.0, 9.0, 0.5], [10.0, -2.0, 0.25, -0.75], [16.0, 3.0, 1.0, 7.0]])
+    save_curves(tmp_path / "a.anim.npz", {"x": keys})
+    body = "joints:\n  - {name: j}\nanimation:\n  j.translateX: %s\n"
+    inline = spec(tmp_path, body % f"{{keys: {keys.tolist()}}}", "inline.yaml")
+    filed = spec(tmp_path, body % "{file: a.anim.npz, curve: x}", "filed.yaml")
+    frames = np.array([0.0, 2.5, 7.0, 10.0, 13.0, 16.0])
+    want = []
+    for f in frames:
+        i = min(int(np.searchsorted(keys[:, 0], f, side="right")) - 1, 1)
+        (t0, v0, _, out0), (t1, v1, in1, _) = keys[i], keys[i + 1]
+        d = t1 - t0
+        u = (f - t0) / d
+        want.append((2 * u**3 - 3 * u**2 + 1) * v0 + (u**3 - 2 * u**2 + u) * d * out0
+                    + (-2 * u**3 + 3 * u**2) * v1 + (u**3 - u**2) * d * in1)
+    for program in (inline, filed):
+        got = program.evaluate(frames).matrices["j"][:, 0, 3]
+        assert np.abs(got - want).max() < 1e-12

@@ -10,7 +10,9 @@ reads. The keys then live in an npz that an `animation:` entry names:
 Format: one array per curve, named by the curve, of shape (K, 2) float64, the
 columns being a key's frame and value: exactly the inline `keys` list as an array,
 so the same numbers reach `build_curve` and the bake is bit-identical to the inline
-form. The curve's rules (tangents, infinity) stay readable in the spec entry.
+form. The curve's rules (tangents, infinity) stay readable in the spec entry. A (K, 4)
+array adds each key's in and out slope (value per frame), as an inline key
+`[frame, value, inSlope, outSlope]` does (an imported glTF CUBICSPLINE channel).
 
 A quaternion rotation curve (a node with `rotateInterpolation: quaternion`) is an
 array whose rows are [frame, x, y, z, w] (K, 5), [frame, rx, ry, rz] in degrees
@@ -56,7 +58,8 @@ def read_curves(path: Path, shown: str, wanted: Mapping[str, Mark],
                             "the npz's array names)", mark)
         allowed = widths.get(name, (2,))
         if keys.ndim != 2 or keys.shape[1] not in allowed or keys.shape[0] < 1:
-            what = ("(keys, 2): each row a key's frame and value" if allowed == (2,) else
+            what = ("(keys, 2): each row a key's frame and value (or (keys, 4) with its in "
+                    "and out slope)" if 2 in allowed else
                     "(keys, 5) [frame, x, y, z, w], (keys, 4) [frame, rx, ry, rz] or for "
                     "cubicSpline (keys, 13)")
             raise SpecError(f"curve '{name}' in '{shown}' has shape {keys.shape}; a curve is "

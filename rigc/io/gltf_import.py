@@ -21,9 +21,10 @@ Mapping (exact at every key time):
   per frame), so it is exact at any time, between keys included; its keys are
   normalised first (hand-rounded files such as SimpleSkin's are not unit
   length; the notes say so). Translations and scales are linear (`step` for
-  STEP) curves; a CUBICSPLINE one is keyed at every whole frame and key time
-  (exact there). `resample=True` keys rotations so too, as Euler curves
-  unwrapped key to key (each solution nearest the previous key's).
+  STEP) curves, a CUBICSPLINE one with each key's slopes (the glTF tangents per
+  frame), exact at any time too. `resample=True` keys every channel at every
+  whole frame and key time instead, rotations as Euler curves unwrapped key to
+  key (each solution nearest the previous key's).
 - Units: glTF is in metres; the spec says `units: m` and keeps the numbers.
 
 Tolerated with a note: byteStride on buffer views of non-vertex data (Fox's
@@ -332,16 +333,25 @@ def channel_curves(times, values, interp: str, path: str, fps: float, resample: 
     frame), rules {"interpolation": linear | step | cubicSpline}: rotate =
     orient⁻¹ · Q · after⁻¹ (orient = joint orient, after = rotate axis), which
     commutes with slerp and with the normalised Hermite, so the curve is exact at
-    any time. Otherwise scalar curves, keys (K, 2) [frame, value], rules
-    {"tangents": ...}: rotations as Euler angles in `order`, unwrapped key to key
-    (exact at key times only: rigc interpolates the angles, glTF slerps);
-    translation scaled by `unit` (metres -> rig units); `resample` (and any other
-    CUBICSPLINE channel) keys every whole frame and every key time.
+    any time. Otherwise scalar curves, keys (K, 2) [frame, value] or, for a
+    CUBICSPLINE translation or scale, (K, 4) [frame, value, in slope, out slope] (the
+    glTF tangents per frame: the same Hermite, exact at any time), rules
+    {"tangents": ...}; rotations as Euler angles in `order`, unwrapped key to key
+    (exact at key times only: rigc interpolates the angles, glTF slerps); translation
+    scaled by `unit` (metres -> rig units). `resample` (and an Euler CUBICSPLINE
+    rotation) keys every whole frame and every key time.
     """
     cubic = interp == "CUBICSPLINE"
     if path == "rotation" and quaternion and not resample:
         return {"rotate": _rotation_curve(times, values, interp, fps, orient, after, notes,
                                           label)}
+    if cubic and path != "rotation" and not resample:
+        scale = unit if path == "translation" else 1.0
+        frames = times * fps
+        parts = [values[1::3] * scale, values[0::3] * scale / fps, values[2::3] * scale / fps]
+        return {attr: (np.column_stack([frames] + [p[:, axis] for p in parts]),
+                       {"tangents": "linear"})
+                for axis, attr in enumerate(_CHANNELS[path])}
     if resample or cubic:
         whole = np.arange(math.ceil(times[0] * fps - 1e-9), math.floor(times[-1] * fps + 1e-9) + 1)
         at = np.union1d(times, whole / fps)
@@ -565,12 +575,12 @@ def _spec_with_animation(header: dict, sections: dict, animation: dict, anim_key
                         f"{MAX_FILE_BYTES} bytes rigc reads; import without --inline-anim to "
                         "put the keys in a curve file; nothing was written", Mark("--inline-anim"))
     if inline or not animation:
-        entries = {a: {"keys": _inline_keys(keys), **rules}
+        entries = {a: {"keys": _inline_keys(keys, rules), **rules}
                    for a, (keys, rules) in animation.items()}
         writes = []
     else:
         entries = {a: {"file": anim_file.name,
-                       ("curve" if keys.shape[1] == 2 else "quaternionCurve"): a, **rules}
+                       ("curve" if "tangents" in rules else "quaternionCurve"): a, **rules}
                    for a, (keys, rules) in animation.items()}
         arrays = {a: keys for a, (keys, _) in animation.items()}
         writes = [(anim_file, "animation curves", partial(save_curves, anim_file, arrays))]
@@ -585,10 +595,11 @@ def _spec_with_animation(header: dict, sections: dict, animation: dict, anim_key
     return text, writes
 
 
-def _inline_keys(keys: np.ndarray) -> list:
-    """A curve's key rows as the spec writes them: [frame, value] for a scalar curve,
-    [frame, [x, y, z, w]] (CUBICSPLINE: and [in], [out] tangents) for a rotation."""
-    if keys.shape[1] == 2:
+def _inline_keys(keys: np.ndarray, rules: dict) -> list:
+    """A curve's key rows as the spec writes them: [frame, value(, in, out slope)] for a
+    scalar curve (rules with "tangents"), [frame, [x, y, z, w]] (CUBICSPLINE: and [in],
+    [out] tangents) for a rotation."""
+    if "tangents" in rules:
         return keys.tolist()
     rows = keys.tolist()
     return [[r[0]] + [r[i:i + 4] for i in range(1, len(r), 4)] for r in rows]
@@ -738,6 +749,6 @@ def _layer_curve(keys: np.ndarray, rules: dict):
     """A curve of channel_curves as the spec model an animation layer carries."""
     from rigc.nodes.animation import CurveSpec, QuatCurveSpec
 
-    if keys.shape[1] == 2:
+    if "tangents" in rules:
         return CurveSpec(keys=keys.tolist(), **rules)
-    return QuatCurveSpec(keys=_inline_keys(keys), **rules)
+    return QuatCurveSpec(keys=_inline_keys(keys, rules), **rules)

@@ -99,6 +99,27 @@ def build_curve(
     return _freeze(t, v, in_s, out_s, step, pre_infinity, post_infinity)
 
 
+def with_slopes(curve: Curve, keys, in_slopes, out_slopes) -> Curve:
+    """`curve` with the given in- and out-slopes (value per frame) at the key indices `keys`
+    in place of the ones its tangent rules gave: keys whose tangents a file states, e.g. a
+    glTF CUBICSPLINE sampler's (its tangents per second divided by the fps). The segment
+    from key i is then the cubic Hermite of values[i], out_slopes[i], values[i+1] and
+    in_slopes[i+1], as before; such keys are not steps. Raises SpecError for a
+    non-finite slope."""
+    keys = np.asarray(keys, dtype=np.int64)
+    in_given = _float_keys(in_slopes, "in-slopes") if keys.size else np.zeros(0)
+    out_given = _float_keys(out_slopes, "out-slopes") if keys.size else np.zeros(0)
+    if in_given.shape != keys.shape or out_given.shape != keys.shape:
+        raise SpecError(f"{keys.size} keys with slopes but {in_given.size} in-slopes and "
+                        f"{out_given.size} out-slopes")
+    _check_finite(in_given, "in-slope")
+    _check_finite(out_given, "out-slope")
+    in_s, out_s, step = (np.array(a) for a in (curve.in_slopes, curve.out_slopes, curve.step))
+    in_s[keys], out_s[keys], step[keys] = in_given, out_given, False
+    return _freeze(curve.times, curve.values, in_s, out_s, step, curve.pre_infinity,
+                   curve.post_infinity)
+
+
 def evaluate_curve(curve: Curve, frames: np.ndarray) -> np.ndarray:
     """Curve value at each frame: (F,) -> (F,) float64 (any shape is kept).
 

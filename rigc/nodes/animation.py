@@ -32,7 +32,7 @@ from pydantic import BeforeValidator, Discriminator, Field, Tag
 from rigc import slots
 from rigc.compile.builder import Builder
 from rigc.errors import Mark, SpecError
-from rigc.kernels.curve import INFINITIES, TANGENTS, build_curve
+from rigc.kernels.curve import INFINITIES, TANGENTS, build_curve, with_slopes
 from rigc.kernels.quat_curve import (INTERPOLATIONS, QUAT_INFINITIES, build_quat_curve,
                                      quat_curve_to_arrays)
 from rigc.kernels.rotation import euler_to_matrix, quat_from_matrix
@@ -43,7 +43,10 @@ from rigc.spec.base import CHANNELS, AttrAddress, StrictModel, Vec3, _list_to_tu
 
 Tangent = Literal[TANGENTS]  # type: ignore[valid-type]
 Infinity = Literal[INFINITIES]  # type: ignore[valid-type]
-Key = Annotated[tuple[float, float] | tuple[float, float, Tangent], BeforeValidator(_list_to_tuple)]
+# [frame, value], [frame, value, tangent rule] or [frame, value, in slope, out slope]
+# (slopes in value per frame: a key whose tangents a file states, e.g. glTF CUBICSPLINE)
+Key = Annotated[tuple[float, float] | tuple[float, float, Tangent]
+                | tuple[float, float, float, float], BeforeValidator(_list_to_tuple)]
 
 
 class CurveRules(StrictModel):
@@ -57,14 +60,16 @@ class CurveRules(StrictModel):
 
 
 class CurveSpec(CurveRules):
-    """A curve with its keys in the spec: `keys: [[frame, value(, tangent)], ...]`."""
+    """A curve with its keys in the spec: `keys: [[frame, value(, tangent)], ...]`; a key
+    `[frame, value, inSlope, outSlope]` gives its own slopes (value per frame)."""
 
     keys: list[Key] = Field(min_length=1)
 
 
 class CurveFileSpec(CurveRules):
     """A curve whose keys are the (K, 2) array `curve` of the curve file `file`
-    (relative to the spec, inside its folder; see rigc.io.curve_file)."""
+    (relative to the spec, inside its folder; see rigc.io.curve_file), or (K, 4) with
+    each key's in and out slope."""
 
     file: str
     curve: str
@@ -113,13 +118,18 @@ def curve_from_spec(c: CurveRules, mark, keys=None):
         times = [k[0] for k in c.keys]
         values = [k[1] for k in c.keys]
         tangents = [k[2] if len(k) == 3 else rule for k in c.keys]
+        sloped = [i for i, k in enumerate(c.keys) if len(k) == 4]
+        slopes = [[c.keys[i][2] for i in sloped], [c.keys[i][3] for i in sloped]]
     else:
         times, values, tangents = keys[:, 0], keys[:, 1], rule
+        sloped = list(range(len(keys))) if keys.shape[1] == 4 else []
+        slopes = [keys[:, 2], keys[:, 3]] if sloped else [[], []]
     pre = c.infinity or c.preInfinity
     post = c.infinity or c.postInfinity
     cyclic = c.cyclicTangents or c.tangents == "cyclic"
     try:
-        return build_curve(times, values, tangents, pre, post, cyclic)
+        curve = build_curve(times, values, tangents, pre, post, cyclic)
+        return with_slopes(curve, sloped, *slopes) if sloped else curve
     except SpecError as exc:
         raise SpecError(exc.message, mark) from None
 
@@ -233,8 +243,8 @@ def _file_keys(curves: dict[str, CurveSpec | CurveFileSpec], b: Builder) -> dict
         file_mark = b.doc.mark(("animation", first, "file"))
         wanted = {curve: b.doc.mark(("animation", address, field))
                   for address, (curve, field) in entries.items()}
-        widths = {curve: QUAT_COLUMNS for curve, field in entries.values()
-                  if field == "quaternionCurve"}
+        widths = {curve: QUAT_COLUMNS if field == "quaternionCurve" else (2, 4)
+                  for curve, field in entries.values()}
         keys = read_curves(b.resolve_file(name, file_mark), name, wanted, file_mark, widths)
         out.update({address: keys[curve] for address, (curve, _) in entries.items()})
     return out
