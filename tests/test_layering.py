@@ -168,6 +168,7 @@ LAYER_OF = {
     "rigc.io.bake_lock": "run",
     # io
     "rigc.io.bvh": "io",
+    "rigc.io.bvh_values": "io",
     "rigc.io.gltf_export": "io",
     "rigc.io.gltf_import": "io",
     "rigc.io.golden": "io",

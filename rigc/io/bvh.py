@@ -27,8 +27,9 @@ import numpy as np
 
 from rigc.bounds import MAX_FRAMES
 from rigc.errors import Mark, SpecError
+from rigc.io.bvh_values import read_values
 from rigc.io.rotation_keys import euler_keys, node_rotation
-from rigc.kernels.rotation import orthonormalize, quat_to_matrix
+from rigc.kernels.rotation import orthonormalize
 from rigc.regular_files import read_regular
 
 MAX_BVH_BYTES = 512 << 20  # ~100,000 frames of a 100-joint capture: beyond, bvhio runs out of memory
@@ -45,10 +46,10 @@ class Motion:
     has_position: list[bool]
 
 
-def _check_frame_count(path: str | Path, where: Mark) -> None:
+def _check_frame_count(path: str | Path, where: Mark) -> bytes:
     """Before bvhio reads it: a regular file of at most MAX_BVH_BYTES whose `Frames:` count
     is at most MAX_FRAMES and no more than the motion lines it holds (bvhio reads the count
-    it is told, and waits forever at the end of a file that claims more)."""
+    it is told, and waits forever at the end of a file that claims more). Returns its bytes."""
     try:
         text = read_regular(path, MAX_BVH_BYTES, "BVH file")
     except OSError as exc:
@@ -58,11 +59,11 @@ def _check_frame_count(path: str | Path, where: Mark) -> None:
     count = next((ln.split(b":", 1)[1].strip() for ln in lines
                   if ln.strip().startswith(b"Frames:")), None) if sep else None
     if count is None:
-        return  # no motion section: bvhio's own error says so
+        return text  # no motion section: bvhio's own error says so
     try:
         claimed = int(count)
     except ValueError:
-        return  # bvhio's own error names the line
+        return text  # bvhio's own error names the line
     held = sum(1 for ln in lines if ln.strip()) - 2  # minus "Frames:" and "Frame Time:"
     if claimed > MAX_FRAMES:
         raise SpecError(f"'{path}' claims {claimed} frames; rigc reads at most {MAX_FRAMES}",
@@ -70,6 +71,7 @@ def _check_frame_count(path: str | Path, where: Mark) -> None:
     if claimed > held:
         raise SpecError(f"'{path}' claims {claimed} frames but holds {max(held, 0)} lines of "
                         "motion", where)
+    return text
 
 
 def read_bvh(path: str | Path) -> Motion:
@@ -83,7 +85,7 @@ def read_bvh(path: str | Path) -> Motion:
     where = Mark(str(path))
     if not Path(path).exists():
         raise SpecError(f"BVH file '{path}' not found", where)
-    _check_frame_count(path, where)
+    text = _check_frame_count(path, where)
     try:
         data = bvhio.readAsBvh(str(path))
     except (SyntaxError, ValueError, IndexError, TypeError, OSError) as exc:
@@ -99,19 +101,16 @@ def read_bvh(path: str | Path) -> Motion:
     if frames < 1 or data.FrameTime <= 0:
         raise SpecError(f"'{path}' has no motion (frames {frames}, frame time {data.FrameTime})",
                         where)
-    quats = np.array([[[k.Rotation.x, k.Rotation.y, k.Rotation.z, k.Rotation.w]
-                       for k in j.Keyframes] for j, _, _ in layout], dtype=np.float64)
-    pos = np.array([[[k.Position.x, k.Position.y, k.Position.z] for k in j.Keyframes]
-                    for j, _, _ in layout], dtype=np.float64)
-    if quats.shape[:2] != (len(layout), frames):
+    try:
+        values = read_values(text.decode("utf-8", "replace"), frames)
+    except (ValueError, IndexError) as exc:
+        raise SpecError(f"'{path}': the motion data does not match the hierarchy ({exc})",
+                        where) from None
+    if values.names != names or values.rotations.shape[0] != frames:
         raise SpecError(f"'{path}': the motion data does not match the hierarchy", where)
-    return Motion(names=names, parents=parents,
-                  offsets=np.array([[j.Offset.x, j.Offset.y, j.Offset.z] for j, _, _ in layout]),
-                  frame_time=float(data.FrameTime),
-                  rotations=quat_to_matrix(quats.transpose(1, 0, 2)),
-                  positions=pos.transpose(1, 0, 2),
-                  has_position=[any(c.endswith("position") for c in j.Channels)
-                                for j, _, _ in layout])
+    return Motion(names=names, parents=parents, offsets=values.offsets,
+                  frame_time=float(data.FrameTime), rotations=values.rotations,
+                  positions=values.positions, has_position=values.has_position)
 
 
 def world_rotations(m: Motion) -> np.ndarray:
