@@ -167,3 +167,30 @@ class Gltf:
             hom = np.concatenate([p, np.ones((len(p), 1))], axis=1)
             out.append(np.einsum("vij,vj->vi", total, hom)[:, :3])
         return out
+
+
+class SparseGltf(Gltf):
+    """Gltf that also reads sparse accessors (glTF 2.0, 3.6.2.3 "Sparse Accessors"): the
+    base values come from the accessor's bufferView, or are zeros when it has none, and
+    `sparse.count` elements, at the positions `sparse.indices` lists, are replaced by
+    `sparse.values` (tightly packed, the accessor's component type and width)."""
+
+    def _read(self, i: int) -> np.ndarray:
+        a = self.doc.accessors[i]
+        width = _WIDTH[a.type]
+        if a.bufferView is None:
+            out = np.zeros((a.count, width))
+        else:
+            out = super()._read(i)
+        if a.sparse is None:
+            return out
+        s = a.sparse
+        iv, vv = self.doc.bufferViews[s.indices.bufferView], self.doc.bufferViews[s.values.bufferView]
+        at = np.frombuffer(self.buffers[iv.buffer], _DTYPES[s.indices.componentType], s.count,
+                           (iv.byteOffset or 0) + (s.indices.byteOffset or 0))
+        values = np.frombuffer(self.buffers[vv.buffer], _DTYPES[a.componentType], s.count * width,
+                               (vv.byteOffset or 0) + (s.values.byteOffset or 0))
+        out = out.copy()
+        for k, row in enumerate(at):
+            out[int(row)] = values[k * width:(k + 1) * width]
+        return out

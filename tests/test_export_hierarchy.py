@@ -121,12 +121,10 @@ def test_import_of_the_export_gives_back_hierarchy_worlds_and_bake(path, round_t
     skinned = {m.name for m in rig.meshes if m.skin is not None}
     assert set(back.meshes) == skinned  # the import reads skinned meshes
     g = Gltf(out)
-    morphed = {m.name for m in rig.meshes if m.morph_names}
-    for name, points in back.meshes.items():
-        if name in lossy | morphed:
+    for name, points in back.meshes.items():  # morph targets are imported (gltf_morph_import)
+        if name in lossy:  # what the file holds: the glTF rules on it
             node = next(i for i, n in enumerate(g.doc.nodes) if n.name == name and n.mesh is not None)
-            want = np.array([g.skinned_points(node, f / program.fps, 0, morphs=False)[0]
-                             for f in check])
+            want = np.array([g.skinned_points(node, f / program.fps, 0)[0] for f in check])
         else:
             want = original.meshes[name] * u
         assert np.abs(points - want).max() < tol, name

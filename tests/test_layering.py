@@ -171,6 +171,7 @@ LAYER_OF = {
     "rigc.io.bvh_values": "io",
     "rigc.io.gltf_export": "io",
     "rigc.io.gltf_import": "io",
+    "rigc.io.gltf_morph_import": "io",
     "rigc.io.golden": "io",
     "rigc.io.graph": "io",
     "rigc.io.mdd": "io",

@@ -27,8 +27,9 @@ Mapping (exact at every key time):
 
 Tolerated with a note: byteStride on buffer views of non-vertex data (Fox's
 inverse-bind matrices and animation samplers; invalid glTF, but readable).
-Not imported (noted): morph targets, normals, materials and textures,
-cameras, nodes outside the skeletons.
+Morph targets become blend shapes before the skin cluster, their weights
+curves (rigc.io.gltf_morph_import). Not imported (noted): normals,
+materials and textures, cameras, nodes outside the skeletons.
 """
 
 from __future__ import annotations
@@ -50,6 +51,7 @@ from rigc.io.atomic import atomic_save_npz, atomic_write_text
 from rigc.io.clobber import refuse_clobbering
 from rigc.io.curve_file import SUFFIX as CURVE_FILE_SUFFIX
 from rigc.io.curve_file import save_curves
+from rigc.io.gltf_morph_import import morph_deformer, weight_curves
 from rigc.io.rotation_keys import euler_keys, node_rotation
 from rigc.kernels.rotation import (decompose_matrix, euler_to_matrix, matrix_to_euler,
                                    quat_normalize, quat_slerp, quat_to_matrix)
@@ -261,9 +263,7 @@ class GltfFile:
         out: dict[int, dict] = {}
         for ch in anim.channels:
             if ch.target.node is None or ch.target.path not in _CHANNELS:
-                if ch.target.path == "weights":
-                    self.notes.append("morph-target weight animation not imported")
-                continue
+                continue  # weights: rigc.io.gltf_morph_import
             smp = anim.samplers[ch.sampler]
             what = f"animation channel {ch.target.path} of '{self.names[ch.target.node]}'"
             times = self.accessor(smp.input, what)[:, 0]
@@ -472,12 +472,13 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     stem = out.stem
     if not skinned:
         notes.append("no skinned mesh: imported the skeleton and its animation only")
-    meshes, deformers, writes = [], [], []
+    meshes, deformers, writes, morphed = [], [], [], {}
     for i in skinned:
         m, d, w = _mesh(g, i, out.parent, stem, notes)
         meshes += m
         deformers += d
         writes += w
+        morphed[i] = [x for x in d if x["type"] == "blendShape"]
     animation, frames = {}, None
     k = g.clip(clip)
     if k is not None:
@@ -495,6 +496,9 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
                                         orients[n], np.eye(3), "xyz", 1.0, notes, label)
                 for attr, c in curves.items():
                     animation[f"{g.names[n]}.{attr}"] = c
+        weights, (first, last) = weight_curves(g, k, fps, morphed, sample, notes)
+        animation.update(weights)
+        lo, hi = min(lo, first), max(hi, last)
         if animation:
             frames = f"{math.floor(lo * fps + 1e-4)}:{math.ceil(hi * fps - 1e-4)}"
         name = g.doc.animations[k].name
@@ -630,14 +634,15 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
         off = float(np.max(np.abs(sums - 1.0)))
         if off > 1e-6:
             notes.append(f"{what}: weights renormalised (sums were up to {off:.2g} from 1)")
-        if prim.targets:
-            notes.append(f"{what}: {len(prim.targets)} morph targets not imported")
         obj = folder / f"{stem}.{name}.obj"
         npz = folder / f"{stem}.{name}.weights.npz"
         files += [(obj, "mesh", partial(write_mesh, obj, pos, faces, uvs)),
                   (npz, "weights", partial(atomic_save_npz, npz, {"weights": dense}))]
         used = int(max(1, (dense > 0).sum(axis=1).max()))
         meshes.append({"name": name, "file": obj.name})
+        morph, morph_files = morph_deformer(g, node, prim, name, count, folder, stem, notes)
+        deformers += morph  # before the skin cluster: glTF morphs in bind space
+        files += morph_files
         deformers.append({"type": "skinCluster", "mesh": name, "influences": names,
                           "weights": {"file": npz.name}, "maxInfluences": min(16, used),
                           "bindPose": {nm: [_clean(r) for r in m] for nm, m in zip(names, bind)}})

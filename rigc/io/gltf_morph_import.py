@@ -1,0 +1,172 @@
+"""glTF morph targets -> a rigc blendShape deformer per primitive, with weight curves.
+
+glTF's skinned, morphed vertex is  p' = Σ_j w_j · J_j · (p + Σ_t m_t · d_t)
+(morph first, in bind space, then skin), which is rigc's blendShape listed
+before the skinCluster on the mesh: each target `d_t` (its POSITION
+accessor, sparse or not) becomes a target of the deformer
+`<mesh>_blendShape`, named after `mesh.extras.targetNames` where the file
+has them (rigc's exporter and Blender write them), else `target<k>`.
+
+- Static weights: the node's `weights`, else the mesh's, else 0.
+- Animated weights (a channel with path `weights` on the mesh's node) are
+  one curve per target, `<mesh>_blendShape.<target>`: STEP keys with step
+  tangents and LINEAR keys with linear tangents (exact at any time, as glTF
+  interpolates weights linearly), CUBICSPLINE sampled at its key times and
+  every whole frame with linear tangents (exact there; rigc's curves have no
+  explicit Hermite slopes).
+- Deltas are written inline as sparse rows [vertex, dx, dy, dz] while they
+  are few (INLINE_DELTA_ROWS over a mesh's targets), else to one npz per
+  target beside the spec (`index` (K,) + `delta` (K, 3)), read back under the
+  spec's containment and size rules (rigc.io.npzdata).
+- Only POSITION is imported; NORMAL and TANGENT targets are noted.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from rigc.errors import Mark, SpecError
+from rigc.io.atomic import atomic_save_npz
+
+INLINE_DELTA_ROWS = 2_000  # a mesh's non-zero delta rows written inline (~100 KB of YAML)
+_NOT_NAME = re.compile(r"[^A-Za-z0-9_]")
+
+
+def deformer_name(mesh: str) -> str:
+    return f"{mesh}_blendShape"
+
+
+def target_names(g, node: int, count: int) -> list[str]:
+    """Names of a mesh's `count` targets: extras.targetNames (cleaned, unique) or target<k>."""
+    mesh = g.doc.meshes[g.doc.nodes[node].mesh]
+    extras = mesh.extras if isinstance(mesh.extras, dict) else {}
+    given = extras.get("targetNames")
+    if not (isinstance(given, list) and len(given) == count
+            and all(isinstance(n, str) and n for n in given)):
+        given = [f"target{k}" for k in range(count)]
+    names: list[str] = []
+    for n in given:  # rigc identifiers, unique, and not the deformer's own `envelope`
+        base = _NOT_NAME.sub("_", n)
+        base = f"t_{base}" if base[0].isdigit() or base == "envelope" else base
+        name, k = base, 1
+        while name in names:
+            k += 1
+            name = f"{base}_{k}"
+        names.append(name)
+    return names
+
+
+def default_weights(g, node: int, count: int) -> np.ndarray:
+    """(T,) the static morph weights: the node's, else the mesh's, else zeros."""
+    n = g.doc.nodes[node]
+    given = getattr(n, "weights", None)  # pygltflib's Node has no field for them (yet)
+    if given is None:
+        given = g.doc.meshes[n.mesh].weights
+    out = np.zeros(count)
+    if given is not None:
+        w = np.asarray(given, dtype=np.float64).reshape(-1)[:count]
+        out[:len(w)] = w
+    if not np.isfinite(out).all():
+        raise SpecError(f"'{g.path}': node '{g.names[node]}' has non-finite morph weights",
+                        Mark(str(g.path)))
+    return out
+
+
+def morph_deformer(g, node: int, prim, mesh: str, count: int, folder: Path, stem: str,
+                   notes: list[str]) -> tuple[list[dict], list]:
+    """([blendShape entry] or [], [(file, what, write it)]) for one primitive's targets;
+    `count`: the primitive's vertex count."""
+    if not prim.targets:
+        return [], []
+    what = f"mesh '{mesh}'"
+    names = target_names(g, node, len(prim.targets))
+    weights = default_weights(g, node, len(prim.targets))
+    shapes, others = [], set()
+    for k, target in enumerate(prim.targets):
+        target = target if isinstance(target, dict) else vars(target)
+        others |= {a for a, v in target.items() if v is not None and a != "POSITION"}
+        if target.get("POSITION") is None:
+            shapes.append((np.zeros(0, np.int64), np.zeros((0, 3))))
+            continue
+        delta = g.accessor(target["POSITION"], f"{what} morph target {k} POSITION", vertex=True)
+        if delta.shape != (count, 3):
+            raise SpecError(f"'{g.path}': {what} morph target {k} has {len(delta)} positions; "
+                            f"the mesh has {count} vertices", Mark(str(g.path)))
+        keep = np.flatnonzero(np.any(delta != 0.0, axis=1))
+        shapes.append((keep, delta[keep]))
+    if others:
+        notes.append(f"{what}: morph target attributes {', '.join(sorted(others))} not imported "
+                     "(rigc recomputes nothing from them; POSITION is)")
+    name = deformer_name(mesh)
+    inline = sum(len(i) for i, _ in shapes) <= INLINE_DELTA_ROWS
+    targets, writes = [], []
+    for t, (index, delta) in zip(names, shapes):
+        entry: dict = {"name": t}
+        if inline:  # a target with no rows still needs a source: one zero row
+            entry["deltas"] = [[int(i)] + [float(x) + 0.0 for x in d]
+                               for i, d in zip(index, delta)] or [[0, 0.0, 0.0, 0.0]]
+        else:
+            npz = folder / f"{stem}.{mesh}.{t}.delta.npz"
+            writes.append((npz, f"morph target '{t}'",
+                           partial(atomic_save_npz, npz, {"index": index, "delta": delta})))
+            entry["deltas"] = {"file": npz.name}
+        targets.append(entry)
+    for entry, w in zip(targets, weights):
+        if w != 0.0:
+            entry["weight"] = float(w)
+    notes.append(f"{what}: {len(targets)} morph targets imported as blendShape '{name}'")
+    return [{"type": "blendShape", "name": name, "mesh": mesh, "targets": targets}], writes
+
+
+def weight_curves(g, clip: int, fps: float, morphed: dict[int, list[dict]], sample,
+                  notes: list[str]) -> tuple[dict, tuple[float, float]]:
+    """({'<deformer>.<target>': ((K, 2) keys, tangents)}, (first, last key time in s)) for
+    the clip's `weights` channels; `morphed`: glTF node -> its blendShape entries;
+    `sample`: the glTF sampler (rigc.io.gltf_import.sample, passed in by the importer so
+    this module does not import its caller)."""
+    anim = g.doc.animations[clip]
+    out: dict[str, tuple[np.ndarray, str]] = {}
+    lo, hi = math.inf, -math.inf
+    for ch in anim.channels:
+        node = ch.target.node
+        if ch.target.path != "weights" or node is None:
+            continue
+        if not morphed.get(node):
+            notes.append(f"morph weight animation of '{g.names[node]}' not imported (its mesh "
+                         "has no imported morph targets)")
+            continue
+        smp = anim.samplers[ch.sampler]
+        interp = smp.interpolation or "LINEAR"
+        what = f"animation channel weights of '{g.names[node]}'"
+        times = g.accessor(smp.input, what)[:, 0]
+        flat = g.accessor(smp.output, what)[:, 0]
+        count = len(morphed[node][0]["targets"])
+        rows = len(times) * (3 if interp == "CUBICSPLINE" else 1)
+        if len(times) == 0 or np.any(np.diff(times) <= 0):
+            raise SpecError(f"'{g.path}': {what}: key times must increase", Mark(str(g.path)))
+        if flat.size != rows * count:
+            raise SpecError(f"'{g.path}': {what} has {flat.size} values; {len(times)} keys of "
+                            f"{count} targets need {rows * count}", Mark(str(g.path)))
+        values = flat.reshape(rows, count)
+        if interp == "CUBICSPLINE":
+            whole = np.arange(math.ceil(times[0] * fps - 1e-9),
+                              math.floor(times[-1] * fps + 1e-9) + 1) / fps
+            at = np.union1d(times, whole)
+            at = at[np.concatenate([[True], np.diff(at) > 1e-9])]
+            keys, key_times, tangent = sample(times, values, interp, "weights", at), at, "linear"
+            notes.append(f"{what}: CUBICSPLINE weights keyed at every whole frame (exact there, "
+                         "linear between)")
+        else:
+            keys, key_times = values, times
+            tangent = "step" if interp == "STEP" else "linear"
+        lo, hi = min(lo, times[0]), max(hi, times[-1])
+        for entry in morphed[node]:
+            for k, target in enumerate(entry["targets"]):
+                out[f"{entry['name']}.{target['name']}"] = (
+                    np.column_stack([key_times * fps, keys[:, k]]), tangent)
+    return out, (lo, hi)
