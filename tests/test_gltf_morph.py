@@ -164,12 +164,12 @@ def test_blendshape_comes_before_the_skin_with_named_targets_and_default_weights
 
 
 def test_many_delta_rows_go_to_npz_files_beside_the_spec(tmp_path, monkeypatch):
-    from rigc.io import gltf_morph_import
+    from rigc.io import shape_entries
 
     src = tmp_path / "morph.glb"
     morph_fixture(src, "LINEAR")
     inline = load(import_gltf(src, tmp_path / "inline.yaml").spec)
-    monkeypatch.setattr(gltf_morph_import, "INLINE_DELTA_ROWS", 0)
+    monkeypatch.setattr(shape_entries, "INLINE_DELTA_ROWS", 0)
     report = import_gltf(src, tmp_path / "files.yaml")
     assert {f.name for f in report.files if f.name.endswith(".delta.npz")} == {
         f"files.body.{t}.delta.npz" for t in ("smile", "brow_L", "jaw")}

@@ -172,6 +172,8 @@ LAYER_OF = {
     "rigc.io.gltf_export": "io",
     "rigc.io.gltf_import": "io",
     "rigc.io.gltf_morph_import": "io",
+    "rigc.io.shape_entries": "io",
+    "rigc.io.usd_import": "io",
     "rigc.io.golden": "io",
     "rigc.io.graph": "io",
     "rigc.io.mdd": "io",

@@ -129,28 +129,45 @@ def _export_files(program, frames, out: Path, fmt: str) -> list[tuple[str, Path]
 @click.argument("source", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, help="Spec to write (.yaml); mesh and weights "
               "files go beside it.")
-@click.option("--clip", default=None, help="Animation to import by name (default: the first).")
-@click.option("--fps", type=float, default=24.0, show_default=True,
-              help="Frames per second: a key at t seconds lands on frame t * fps.")
+@click.option("--clip", default=None, help="glTF: the animation to import by name (default: "
+              "the first).")
+@click.option("--fps", type=float, default=None,
+              help="Frames per second: a key at t seconds lands on frame t * fps (default: 24 "
+              "for glTF; for USD the stage's timeCodesPerSecond, so frames are time codes).")
 @click.option("--resample", is_flag=True,
-              help="Also key every whole frame (sampled as glTF does, slerp for rotations).")
+              help="glTF: also key every whole frame (sampled as glTF does, slerp for "
+              "rotations).")
 @click.option("--allow-outside", is_flag=True,
-              help="Read buffers named by absolute URIs or outside the glTF's folder.")
+              help="Read buffers (glTF) or layers (USD) named by absolute paths or outside the "
+              "file's folder.")
 @click.option("--anim-file/--inline-anim", "anim_file", default=None,
               help="Put the clip's keys in a curve file beside the spec (<stem>.anim.npz) or "
               "inline in it (default: inline up to 20,000 keys, else the file).")
 @guard
-def import_(source: str, output: str, clip: str | None, fps: float, resample: bool,
+def import_(source: str, output: str, clip: str | None, fps: float | None, resample: bool,
             allow_outside: bool, anim_file: bool | None) -> None:
-    """Turn a skinned, animated glTF (.gltf/.glb) into a rigc spec."""
-    from rigc.io.gltf_import import import_gltf
-
-    if Path(source).suffix.lower() not in (".gltf", ".glb"):
-        raise SpecError(f"'{source}': rigc imports glTF (.gltf, .glb); for BVH motion use "
-                        "'--anim FILE.bvh' on pose/bake", Mark(source))
+    """Turn a skinned, animated glTF (.gltf/.glb) or UsdSkel scene (.usda/.usdc/.usd) into a
+    rigc spec."""
+    suffix = Path(source).suffix.lower()
     anim_keys = {None: "auto", True: "file", False: "inline"}[anim_file]
-    report = import_gltf(source, output, clip=clip, fps=fps, resample=resample,
-                         allow_outside=allow_outside, anim_keys=anim_keys)
+    if suffix in (".usda", ".usdc", ".usd"):
+        from rigc.io.usd_import import import_usd
+
+        for flag, given in (("--clip", clip is not None), ("--resample", resample)):
+            if given:
+                raise SpecError(f"{flag} is for glTF files; a USD stage has one animation, "
+                                "keyed at its time samples", Mark(flag))
+        report = import_usd(source, output, fps=fps, allow_outside=allow_outside,
+                            anim_keys=anim_keys)
+    elif suffix in (".gltf", ".glb"):
+        from rigc.io.gltf_import import import_gltf
+
+        report = import_gltf(source, output, clip=clip, fps=24.0 if fps is None else fps,
+                             resample=resample, allow_outside=allow_outside,
+                             anim_keys=anim_keys)
+    else:
+        raise SpecError(f"'{source}': rigc imports glTF (.gltf, .glb) and USD (.usda, .usdc, "
+                        ".usd); for BVH motion use '--anim FILE.bvh' on pose/bake", Mark(source))
     for note in report.notes:
         click.echo(f"note: {note}", err=True)
     click.echo("wrote " + ", ".join(str(f) for f in report.files))

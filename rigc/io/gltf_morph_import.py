@@ -14,10 +14,8 @@ has them (rigc's exporter and Blender write them), else `target<k>`.
   interpolates weights linearly), CUBICSPLINE sampled at its key times and
   every whole frame with linear tangents (exact there; rigc's curves have no
   explicit Hermite slopes).
-- Deltas are written inline as sparse rows [vertex, dx, dy, dz] while they
-  are few (INLINE_DELTA_ROWS over a mesh's targets), else to one npz per
-  target beside the spec (`index` (K,) + `delta` (K, 3)), read back under the
-  spec's containment and size rules (rigc.io.npzdata).
+- Deltas are written inline while they are few, else to one npz per target
+  beside the spec (rigc.io.shape_entries).
 - Only POSITION is imported; NORMAL and TANGENT targets are noted.
 """
 
@@ -25,15 +23,13 @@ from __future__ import annotations
 
 import math
 import re
-from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from rigc.errors import Mark, SpecError
-from rigc.io.atomic import atomic_save_npz
+from rigc.io.shape_entries import Target, target_entries
 
-INLINE_DELTA_ROWS = 2_000  # a mesh's non-zero delta rows written inline (~100 KB of YAML)
 _NOT_NAME = re.compile(r"[^A-Za-z0-9_]")
 
 
@@ -91,34 +87,20 @@ def morph_deformer(g, node: int, prim, mesh: str, count: int, folder: Path, stem
         target = target if isinstance(target, dict) else vars(target)
         others |= {a for a, v in target.items() if v is not None and a != "POSITION"}
         if target.get("POSITION") is None:
-            shapes.append((np.zeros(0, np.int64), np.zeros((0, 3))))
+            shapes.append(np.zeros((count, 3)))
             continue
         delta = g.accessor(target["POSITION"], f"{what} morph target {k} POSITION", vertex=True)
         if delta.shape != (count, 3):
             raise SpecError(f"'{g.path}': {what} morph target {k} has {len(delta)} positions; "
                             f"the mesh has {count} vertices", Mark(str(g.path)))
-        keep = np.flatnonzero(np.any(delta != 0.0, axis=1))
-        shapes.append((keep, delta[keep]))
+        shapes.append(delta)
     if others:
         notes.append(f"{what}: morph target attributes {', '.join(sorted(others))} not imported "
                      "(rigc recomputes nothing from them; POSITION is)")
     name = deformer_name(mesh)
-    inline = sum(len(i) for i, _ in shapes) <= INLINE_DELTA_ROWS
-    targets, writes = [], []
-    for t, (index, delta) in zip(names, shapes):
-        entry: dict = {"name": t}
-        if inline:  # a target with no rows still needs a source: one zero row
-            entry["deltas"] = [[int(i)] + [float(x) + 0.0 for x in d]
-                               for i, d in zip(index, delta)] or [[0, 0.0, 0.0, 0.0]]
-        else:
-            npz = folder / f"{stem}.{mesh}.{t}.delta.npz"
-            writes.append((npz, f"morph target '{t}'",
-                           partial(atomic_save_npz, npz, {"index": index, "delta": delta})))
-            entry["deltas"] = {"file": npz.name}
-        targets.append(entry)
-    for entry, w in zip(targets, weights):
-        if w != 0.0:
-            entry["weight"] = float(w)
+    targets, writes = target_entries(
+        [Target(name=t, delta=d, weight=float(w)) for t, d, w in zip(names, shapes, weights)],
+        mesh, folder, stem)
     notes.append(f"{what}: {len(targets)} morph targets imported as blendShape '{name}'")
     return [{"type": "blendShape", "name": name, "mesh": mesh, "targets": targets}], writes
 
