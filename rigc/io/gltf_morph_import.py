@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from rigc.errors import Mark, SpecError
-from rigc.io.shape_entries import Target, target_entries
+from rigc.io.shape_entries import ShapeTarget, target_entries
 
 _NOT_NAME = re.compile(r"[^A-Za-z0-9_]")
 
@@ -99,7 +99,7 @@ def morph_deformer(g, node: int, prim, mesh: str, count: int, folder: Path, stem
                      "(rigc recomputes nothing from them; POSITION is)")
     name = deformer_name(mesh)
     targets, writes = target_entries(
-        [Target(name=t, delta=d, weight=float(w)) for t, d, w in zip(names, shapes, weights)],
+        [ShapeTarget(name=t, delta=d, weight=float(w)) for t, d, w in zip(names, shapes, weights)],
         mesh, folder, stem)
     notes.append(f"{what}: {len(targets)} morph targets imported as blendShape '{name}'")
     return [{"type": "blendShape", "name": name, "mesh": mesh, "targets": targets}], writes

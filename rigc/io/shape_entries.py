@@ -22,7 +22,7 @@ INLINE_DELTA_ROWS = 2_000  # a mesh's non-zero delta rows written inline (~100 K
 
 
 @dataclass
-class Target:
+class ShapeTarget:
     """One target: its shape at weight 1 (`delta`: (V, 3) dense, or None when it only has
     inbetweens), its static weight and its inbetweens [(weight, (V, 3) delta)]."""
 
@@ -32,7 +32,7 @@ class Target:
     inbetweens: list[tuple[float, np.ndarray]] = field(default_factory=list)
 
 
-def target_entries(targets: list[Target], mesh: str, folder: Path,
+def target_entries(targets: list[ShapeTarget], mesh: str, folder: Path,
                    stem: str) -> tuple[list[dict], list]:
     """(blendShape `targets:` entries, [(file, what, write it)]) for one mesh's targets."""
     shapes = [d for t in targets for d in [t.delta] + [d for _, d in t.inbetweens]

@@ -52,7 +52,7 @@ from rigc.io.curve_file import SUFFIX as CURVE_FILE_SUFFIX
 from rigc.io.gltf_import import (ANIM_KEYS, MAX_GLTF_BYTES, ImportReport, _clean,
                                  _spec_name, _spec_with_animation, _unique_names,
                                  channel_curves)
-from rigc.io.shape_entries import Target, target_entries
+from rigc.io.shape_entries import ShapeTarget, target_entries
 from rigc.kernels.rotation import decompose_matrix, euler_to_matrix, matrix_to_euler
 
 MAX_USD_BYTES = MAX_GLTF_BYTES  # a USD file, and each layer it composes
@@ -375,7 +375,7 @@ def _blend_shapes(target, prim, mesh, count, linear, folder, stem, path, notes):
         inbetweens = sorted((float(ib.GetWeight()), dense(ib.GetOffsets(), f"inbetween "
                                                           f"{ib.GetAttr().GetName()}"))
                             for ib in shape.GetInbetweens())
-        targets.append(Target(name=name, delta=dense(shape.GetOffsetsAttr().Get(), "offsets"),
+        targets.append(ShapeTarget(name=name, delta=dense(shape.GetOffsetsAttr().Get(), "offsets"),
                               inbetweens=inbetweens))
         if any(ib.GetNormalOffsets() for ib in shape.GetInbetweens()) or \
                 shape.GetNormalOffsetsAttr().HasAuthoredValue():
