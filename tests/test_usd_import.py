@@ -1,6 +1,6 @@
 """USD import: rigc's bake of an imported UsdSkel scene equals UsdSkel's own skinning of
 the same file (blend shapes, then linear blend skinning; tests/test_usd.usdskel_points) at
-every time sample, to 1e-5 × the model's size.
+every time sample and between them, to 1e-5 × the model's size.
 
 Fixtures are made here with pxr: a random joint tree with rest and bind transforms that
 differ, a SkelAnimation of random translations, rotations and scales at uneven time codes,
@@ -51,7 +51,8 @@ def trs(rng, spread: float) -> np.ndarray:
 
 
 def make_stage(path, seed: int = 0, up: str = "Y", mpu: float = 1.0,
-               skel_xform: np.ndarray | None = None, shapes: bool = True) -> Usd.Stage:
+               skel_xform: np.ndarray | None = None, shapes: bool = True,
+               scales: bool = True) -> Usd.Stage:
     rng = np.random.default_rng(seed)
     stage = Usd.Stage.CreateNew(str(path))
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if up == "Z" else UsdGeom.Tokens.y)
@@ -83,7 +84,8 @@ def make_stage(path, seed: int = 0, up: str = "Y", mpu: float = 1.0,
         quats = [rng.normal(size=4) for _ in anim_joints]
         r_attr.Set(Vt.QuatfArray([Gf.Quatf(*(q / np.linalg.norm(q)).tolist()) for q in quats]),
                    code)
-        s_attr.Set(Vt.Vec3hArray([Gf.Vec3h(*rng.uniform(0.7, 1.4, 3).tolist())
+        s_attr.Set(Vt.Vec3hArray([Gf.Vec3h(*(rng.uniform(0.7, 1.4, 3) if scales
+                                               else np.ones(3)).tolist())
                                   for _ in anim_joints]), code)
     UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets(
         [anim.GetPath()])
@@ -142,22 +144,37 @@ def size_of(points: dict[str, np.ndarray]) -> float:
     return float(np.linalg.norm(np.ptp(allp, axis=0)))
 
 
-def check_against_usdskel(src, out, to_world=np.eye(4), unit: float = 1.0):
+BETWEEN = np.concatenate([(CODES[:-1] + CODES[1:]) / 2, [0.3, 3.1, 6.9]])
+HALF_SCALE_RELATIVE = 2.0 ** -11  # USD interpolates half3 scales in half precision
+MAX_SCALE = 1.4  # make_stage's largest animated scale
+
+
+def check_against_usdskel(src, out, to_world=np.eye(4), unit: float = 1.0,
+                          scales: bool = True):
+    """Import `src`; its bake equals UsdSkel's at every time sample to 1e-5 × size, and
+    between them (USD lerps translations, scales and weights and slerps rotations; so does
+    the import) to that plus, where joints scale, HALF_SCALE_TOLERANCE: USD rounds an
+    interpolated scale to a half float (2^-11 relative), rigc does not."""
     report = import_usd(src, out)
     program = load(report.spec)
-    want = usdskel_points(src, CODES)
-    got = program.evaluate(CODES).meshes
+    times = np.concatenate([CODES, BETWEEN])
+    want = usdskel_points(src, times)
+    got = program.evaluate(times).meshes
     assert set(got) == set(want) == {"body", "hat"}
-    tol = 1e-5 * size_of(want) * unit
+    size = size_of(want) * unit
+    half_scale_tolerance = HALF_SCALE_RELATIVE * MAX_SCALE * size if scales else 0.0
     for name, pts in want.items():
         world = (pts * unit) @ to_world[:3, :3].T + to_world[:3, 3] * unit
-        assert np.abs(got[name] - world).max() <= tol, name
+        err = np.abs(got[name] - world).max(axis=(1, 2))
+        assert err[:len(CODES)].max() <= 1e-5 * size, name
+        assert err[len(CODES):].max() <= 1e-5 * size + half_scale_tolerance, name
     return report, program
 
 
-def test_import_equals_usdskel_skinning_at_every_time_sample(tmp_path):
-    make_stage(tmp_path / "char.usda")
-    report, program = check_against_usdskel(tmp_path / "char.usda", tmp_path / "char.yaml")
+def test_import_equals_usdskel_skinning_at_and_between_time_samples(tmp_path):
+    make_stage(tmp_path / "char.usda", scales=False)
+    report, program = check_against_usdskel(tmp_path / "char.usda", tmp_path / "char.yaml",
+                                            scales=False)
     assert any("rigid" in n for n in report.notes)
     names = program.rig.skeleton.names
     assert set(names) >= {"hip", "spine", "neck", "legL", "footL"}

@@ -107,12 +107,12 @@ def morph_deformer(g, node: int, prim, mesh: str, count: int, folder: Path, stem
 
 def weight_curves(g, clip: int, fps: float, morphed: dict[int, list[dict]], sample,
                   notes: list[str]) -> tuple[dict, tuple[float, float]]:
-    """({'<deformer>.<target>': ((K, 2) keys, tangents)}, (first, last key time in s)) for
+    """({'<deformer>.<target>': ((K, 2) keys, {"tangents": ...})}, (first, last key time in s)) for
     the clip's `weights` channels; `morphed`: glTF node -> its blendShape entries;
     `sample`: the glTF sampler (rigc.io.gltf_import.sample, passed in by the importer so
     this module does not import its caller)."""
     anim = g.doc.animations[clip]
-    out: dict[str, tuple[np.ndarray, str]] = {}
+    out: dict[str, tuple[np.ndarray, dict]] = {}
     lo, hi = math.inf, -math.inf
     for ch in anim.channels:
         node = ch.target.node
@@ -150,5 +150,5 @@ def weight_curves(g, clip: int, fps: float, morphed: dict[int, list[dict]], samp
         for entry in morphed[node]:
             for k, target in enumerate(entry["targets"]):
                 out[f"{entry['name']}.{target['name']}"] = (
-                    np.column_stack([key_times * fps, keys[:, k]]), tangent)
+                    np.column_stack([key_times * fps, keys[:, k]]), {"tangents": tangent})
     return out, (lo, hi)

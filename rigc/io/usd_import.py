@@ -9,9 +9,11 @@ Mapping (exact at every time sample; rigc.io.usd_export writes the reverse):
 - The SkelAnimation: translations, rotations and scales keyed at every joint
   time sample (time code c -> frame c · fps / timeCodesPerSecond; fps
   defaults to the stage's timeCodesPerSecond, so frames are time codes),
-  linear between them as UsdSkel interpolates translations and scales; the
-  rotation keys are the glTF importer's (rigc.io.gltf_import.channel_curves:
-  R = JO⁻¹ · Q(t)). Joints the animation does not name keep their rest.
+  linear between them as USD interpolates vectors; rotations as one
+  quaternion curve per joint (`rotateInterpolation: quaternion`, slerp, as
+  USD interpolates quaternions), through the glTF importer's
+  rigc.io.gltf_import.channel_curves (R = JO⁻¹ · Q(t)), so the rig is exact
+  between time samples too. Joints the animation does not name keep their rest.
 - Each skinned Mesh (jointIndices/jointWeights of any elementSize, vertex
   or constant interpolation, its own joint order or the skeleton's): an OBJ
   of its points taken to skeleton space by geomBindTransform, the weights
@@ -212,6 +214,9 @@ def import_usd(path: str | Path, out: str | Path, fps: float | None = None,
                          + (" (its points are time-sampled, a cache)" if sampled else ""))
     animation, span = _animation(query.GetAnimQuery(), joints, names, orients, shape_curves,
                                  tcps, fps, k, notes)
+    for entry in entries:
+        if f"{entry['name']}.rotate" in animation:
+            entry["rotateInterpolation"] = "quaternion"
     header = {"source": path.name, "rigc": 1, "name": _spec_name(stem), "units": units,
               "fps": fps}
     if span is not None:
@@ -388,7 +393,9 @@ def _blend_shapes(target, prim, mesh, count, linear, folder, stem, path, notes):
 
 
 def _animation(anim, joints, names, orients, shape_curves, tcps, fps, k, notes):
-    """({address: (keys, tangents)}, (first, last frame) or None) of the SkelAnimation."""
+    """({address: (keys, rules)}, (first, last frame) or None) of the SkelAnimation; a
+    joint's rotations are one quaternion curve on its `rotate` (slerp between samples,
+    as USD interpolates quaternions)."""
     from pxr import Usd
 
     animation: dict = {}
@@ -434,7 +441,7 @@ def _animation(anim, joints, names, orients, shape_curves, tcps, fps, k, notes):
             for target, token in pairs:
                 if token in tokens:
                     keys = np.column_stack([frames, weights[:, tokens.index(token)]])
-                    animation[f"{deformer}.{target}"] = (keys, "linear")
+                    animation[f"{deformer}.{target}"] = (keys, {"tangents": "linear"})
         lo, hi = min(lo, frames[0]), max(hi, frames[-1])
     elif shape_curves and tokens:
         w = np.array(anim.ComputeBlendShapeWeights(Usd.TimeCode.Default()), dtype=np.float64)
@@ -442,5 +449,5 @@ def _animation(anim, joints, names, orients, shape_curves, tcps, fps, k, notes):
             for target, token in pairs:
                 if token in tokens and len(w) == len(tokens):
                     animation[f"{deformer}.{target}"] = (
-                        np.array([[0.0, w[tokens.index(token)]]]), "linear")
+                        np.array([[0.0, w[tokens.index(token)]]]), {"tangents": "linear"})
     return animation, (lo, hi) if lo <= hi else None
