@@ -176,6 +176,7 @@ def test_import_equals_usdskel_skinning_at_and_between_time_samples(tmp_path):
     report, program = check_against_usdskel(tmp_path / "char.usda", tmp_path / "char.yaml",
                                             scales=False)
     assert any("rigid" in n for n in report.notes)
+    assert not any("half float" in n for n in report.notes)
     names = program.rig.skeleton.names
     assert set(names) >= {"hip", "spine", "neck", "legL", "footL"}
 
@@ -183,7 +184,8 @@ def test_import_equals_usdskel_skinning_at_and_between_time_samples(tmp_path):
 @pytest.mark.parametrize("seed", [1, 2])
 def test_import_is_exact_for_other_random_scenes_in_crate_files(seed, tmp_path):
     make_stage(tmp_path / "char.usdc", seed=seed)
-    check_against_usdskel(tmp_path / "char.usdc", tmp_path / "char.yaml")
+    report, _ = check_against_usdskel(tmp_path / "char.usdc", tmp_path / "char.yaml")
+    assert any("half float" in n for n in report.notes)
 
 
 def test_z_up_centimetres_and_a_transformed_skeleton(tmp_path):
@@ -250,3 +252,13 @@ def test_cli_imports_usd_and_refuses_glTF_only_options(tmp_path):
     res = CliRunner().invoke(main, ["import", str(tmp_path / "bad.usda"), "-o",
                                     str(tmp_path / "y.yaml")])
     assert res.exit_code == 2 and "not a readable USD" in res.output, res.output
+
+
+def test_dual_quaternion_skinning_maps_to_rigcs_and_agrees(tmp_path):
+    stage = make_stage(tmp_path / "dq.usda", seed=5)
+    for path in ("/Char/body", "/Char/hat"):
+        UsdSkel.BindingAPI(stage.GetPrimAtPath(path)).CreateSkinningMethodAttr().Set(
+            "dualQuaternion")
+    stage.GetRootLayer().Save()
+    report, _ = check_against_usdskel(tmp_path / "dq.usda", tmp_path / "dq.yaml")
+    assert report.spec.read_text().count("method: dualQuaternion") == 2

@@ -1,7 +1,9 @@
 """USD round trip: every shipped spec exported to USD (deformers that are not linear skinning
 baked into blend shapes) and imported back bakes as the original does at every exported
 frame, to 1e-5 × the mesh's size, plus, where joints scale, what SkelAnimation's half-float
-scales cost (HALF_SCALE_TOLERANCE; the export's lossy report names that loss)."""
+scales cost (HALF_SCALE_TOLERANCE; the export's lossy report names that loss). The
+import also equals UsdSkel's own skinning of the exported file to 1e-5 × size (both
+read the same half floats)."""
 
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ pxr = require_module("pxr", "read USD files (usd-core, the interchange extra)")
 
 from rigc.io.usd_export import export_usd  # noqa: E402
 from rigc.io.usd_import import import_usd  # noqa: E402
+from test_usd import usdskel_points  # noqa: E402
 
 SLOW = {"creature", "beast_sliding"}  # 8-15 s each: run with -m slow
 SPECS = [pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if p.stem in SLOW else [])
@@ -52,9 +55,11 @@ def test_usd_export_then_import_bakes_as_the_original(spec_path, tmp_path):
     assert set(back) == skinned
     unskinned = set(original) - skinned  # written as time-sampled points: noted, not imported
     assert all(any(f"/{n} not imported" in note for note in report.notes) for n in unskinned)
+    usdskel = usdskel_points(out, frames)  # the oracle: UsdSkel's own skinning of the file
     for name in skinned:
         size = float(np.linalg.norm(np.ptp(original[name][0], axis=0)))
         tol = RELATIVE * size + HALF_SCALE_TOLERANCE(rig, size)
         assert np.abs(back[name] - original[name]).max() <= tol, name
+        assert np.abs(back[name] - usdskel[name]).max() <= RELATIVE * size, name
     if HALF_SCALE_TOLERANCE(rig, 1.0):
         assert any("half floats" in line for line in rig.lossy)

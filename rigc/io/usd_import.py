@@ -413,6 +413,7 @@ def _animation(anim, joints, names, orients, shape_curves, tcps, fps, k, notes):
         codes = np.zeros(1)
     if order and comps[0] and len(comps[0][0]) == len(order):
         seconds = codes / tcps
+        scaled = False
         for a, joint in enumerate(order):
             if joint not in index_of:
                 continue
@@ -420,11 +421,16 @@ def _animation(anim, joints, names, orients, shape_curves, tcps, fps, k, notes):
             t = np.array([[float(x) for x in c[0][a]] for c in comps])
             q = np.array([[*c[1][a].GetImaginary(), c[1][a].GetReal()] for c in comps])
             s = np.array([[float(x) for x in c[2][a]] for c in comps])
+            scaled = scaled or len(s) > 1 and bool(np.any(s != s[0]))
             for p, values in (("translation", t), ("rotation", q), ("scale", s)):
                 curves = channel_curves(seconds, values, "LINEAR", p, fps, False, orients[j],
                                         np.eye(3), "xyz", k, notes, f"'{names[j]}' {p}")
                 for attr, c in curves.items():
                     animation[f"{names[j]}.{attr}"] = c
+        if scaled:
+            notes.append("animated joint scales are half floats in USD: between time samples "
+                         "USD rounds the interpolated scale to a half float (up to 2^-11 "
+                         "relative), rigc interpolates them in float64")
         if len(times) > 1 or times[0] != Usd.TimeCode.Default():
             lo, hi = codes[0] * fps / tcps, codes[-1] * fps / tcps
         skipped = [j for j in order if j not in index_of]
