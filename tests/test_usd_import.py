@@ -262,3 +262,15 @@ def test_dual_quaternion_skinning_maps_to_rigcs_and_agrees(tmp_path):
     stage.GetRootLayer().Save()
     report, _ = check_against_usdskel(tmp_path / "dq.usda", tmp_path / "dq.yaml")
     assert report.spec.read_text().count("method: dualQuaternion") == 2
+
+
+def test_an_endless_device_as_file_or_layer_is_refused_before_usd_reads_it(tmp_path):
+    (tmp_path / "zero.usda").symlink_to("/dev/zero")
+    with pytest.raises(SpecError, match="is not a regular file"):
+        import_usd(tmp_path / "zero.usda", tmp_path / "a.yaml")
+    (tmp_path / "dev.usda").symlink_to("/dev/zero")
+    top = Sdf.Layer.CreateNew(str(tmp_path / "top.usda"))
+    top.subLayerPaths.append("./dev.usda")
+    top.Save()
+    with pytest.raises(SpecError, match="layer './dev.usda'.*is not a regular file"):
+        import_usd(tmp_path / "top.usda", tmp_path / "b.yaml")

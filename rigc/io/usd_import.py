@@ -58,7 +58,6 @@ from rigc.io.shape_entries import ShapeTarget, target_entries
 from rigc.kernels.rotation import decompose_matrix, euler_to_matrix, matrix_to_euler
 
 MAX_USD_BYTES = MAX_GLTF_BYTES  # a USD file, and each layer it composes
-SUFFIXES = (".usda", ".usdc", ".usd")
 Z_UP = np.array([[1.0, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]])  # (x,y,z)->(x,z,-y)
 
 
@@ -98,12 +97,12 @@ def open_stage(path: Path, allow_outside: bool = False):
             if layer is None:
                 raise SpecError(f"'{file}' is not a readable USD layer", where)
             for asset in layer.GetCompositionAssetDependencies():
+                _checked_file(file.parent / asset, where, f"layer '{asset}'")
                 dep = (file.parent / asset).resolve()
                 if not allow_outside and root not in dep.parents:
                     raise SpecError(f"'{path}': layer '{asset}' (composed by '{file.name}') "
                                     "lies outside the USD file's folder (rigc import "
                                     "--allow-outside reads it anyway)", where)
-                _checked_file(dep, where, f"layer '{asset}'")
                 todo.append(dep)
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as exc:
