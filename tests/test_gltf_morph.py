@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pygltflib as g
 import pytest
+from click.testing import CliRunner
 
 from gltf_reference import SparseGltf
 from rigc.api import load
@@ -220,3 +221,29 @@ def test_a_rigc_glb_with_morph_targets_imports_the_same_targets(tmp_path):
     size = 2.0
     np.testing.assert_allclose(back.evaluate(frames).meshes["bar"],
                                program.evaluate(frames).meshes["bar"], atol=1e-5 * size)
+
+
+def test_a_clip_layer_says_it_leaves_morph_weights_out(tmp_path):
+    from rigc.api import animation_layer
+
+    src = tmp_path / "morph.glb"
+    morph_fixture(src, "LINEAR")
+    report = import_gltf(src, tmp_path / "morph.yaml")
+    layer = animation_layer(src)
+    load(report.spec, anim=layer)
+    assert any("weight animation of 'body' not layered" in n for n in layer.notes)
+
+
+def test_a_target_with_the_wrong_vertex_count_is_a_clear_error(tmp_path):
+    from rigc.cli import main
+
+    src = tmp_path / "morph.gltf"
+    morph_fixture(tmp_path / "morph.glb", "LINEAR")
+    doc = g.GLTF2().load(str(tmp_path / "morph.glb"))
+    doc.accessors[doc.meshes[0].primitives[0].targets[0]["POSITION"]].count = 5
+    doc.convert_buffers(g.BufferFormat.DATAURI)
+    doc.save(str(src))
+    res = CliRunner().invoke(main, ["import", str(src), "-o", str(tmp_path / "x.yaml")])
+    assert res.exit_code == 2
+    assert "mesh 'body' morph target 0 has 5 positions; the mesh has 12 vertices" in res.output
+    assert not (tmp_path / "x.yaml").exists()

@@ -705,6 +705,9 @@ def clip_layer(path: str | Path, clip: str | None = None):
     if k is None:
         raise SpecError(f"'{path}' has no animation", Mark(str(path)))
     channels = g.channels(k)
+    morph_notes = [f"morph-target weight animation of '{g.names[ch.target.node]}' not layered"
+                   for ch in g.doc.animations[k].channels
+                   if ch.target.path == "weights" and ch.target.node is not None]
     layer = AnimationLayer(source=Path(path), curves=lambda b: [])
 
     def curves(b):
@@ -726,7 +729,7 @@ def clip_layer(path: str | Path, clip: str | None = None):
                                    notes, f"'{name}' {p}", quaternion=quaternion)
                 found += [(f"{name}.{a}", _layer_curve(keys, rules), mark)
                           for a, (keys, rules) in c.items()]
-        layer.notes[:] = g.notes + notes + (
+        layer.notes[:] = g.notes + notes + morph_notes + (
             [f"glTF nodes not in the rig (ignored): {', '.join(missing)}"] if missing else [])
         if not found:
             raise SpecError(f"no animated node of '{path}' is a node of the rig", mark)
