@@ -274,3 +274,19 @@ def test_an_endless_device_as_file_or_layer_is_refused_before_usd_reads_it(tmp_p
     top.Save()
     with pytest.raises(SpecError, match="layer './dev.usda'.*is not a regular file"):
         import_usd(tmp_path / "top.usda", tmp_path / "b.yaml")
+
+
+def test_an_animation_without_time_samples_poses_the_rig_at_every_time(tmp_path):
+    stage = make_stage(tmp_path / "still.usda", seed=6, shapes=False)
+    anim = UsdSkel.Animation(stage.GetPrimAtPath("/Char/Skel/Anim"))
+    for attr in (anim.GetTranslationsAttr(), anim.GetRotationsAttr(), anim.GetScalesAttr()):
+        value = attr.Get(Usd.TimeCode(2.5))
+        attr.Clear()
+        attr.Set(value)  # a default value only
+    stage.GetRootLayer().Save()
+    program = load(import_usd(tmp_path / "still.usda", tmp_path / "still.yaml").spec)
+    times = np.array([0.0, 3.0])
+    want = usdskel_points(tmp_path / "still.usda", times)
+    got = program.evaluate(times).meshes
+    for name, pts in want.items():
+        assert np.abs(got[name] - pts).max() <= 1e-5 * size_of(want), name

@@ -412,16 +412,16 @@ def _animation(anim, joints, names, orients, shape_curves, tcps, fps, k, notes):
         codes = np.zeros(1)
     if order and comps[0] and len(comps[0][0]) == len(order):
         seconds = codes / tcps
-        scaled = False
+        # (F, A, 3|4|3) in the animation's joint order; numpy reads Quatf as (x, y, z, w)
+        T, Q, S = (np.stack([np.array(c[i], dtype=np.float64) for c in comps])
+                   for i in range(3))
+        scaled = bool(len(S) > 1 and np.any(S != S[:1]))
         for a, joint in enumerate(order):
             if joint not in index_of:
                 continue
             j = index_of[joint]
-            t = np.array([[float(x) for x in c[0][a]] for c in comps])
-            q = np.array([[*c[1][a].GetImaginary(), c[1][a].GetReal()] for c in comps])
-            s = np.array([[float(x) for x in c[2][a]] for c in comps])
-            scaled = scaled or len(s) > 1 and bool(np.any(s != s[0]))
-            for p, values in (("translation", t), ("rotation", q), ("scale", s)):
+            for p, values in (("translation", T[:, a]), ("rotation", Q[:, a]),
+                              ("scale", S[:, a])):
                 curves = channel_curves(seconds, values, "LINEAR", p, fps, False, orients[j],
                                         np.eye(3), "xyz", k, notes, f"'{names[j]}' {p}")
                 for attr, c in curves.items():
