@@ -176,6 +176,8 @@ LAYER_OF = {
     "rigc.io.gltf_morph_import": "io",
     "rigc.io.shape_entries": "io",
     "rigc.io.usd_import": "io",
+    "rigc.io.usd_skin_import": "io",
+    "rigc.io.usd_stage": "io",
     "rigc.io.golden": "io",
     "rigc.io.graph": "io",
     "rigc.io.mdd": "io",

@@ -29,7 +29,8 @@ Mapping (exact at every time sample; rigc.io.usd_export writes the reverse):
   skeleton's local-to-world, so rigc's world is UsdSkel's skeleton space
   taken to the world, Y up.
 
-Refused (exit 2, naming the prim): no Skeleton, several Skeletons, a
+Refused (exit 2, naming the prim; rigc.io.usd_stage, rigc.io.usd_skin_import): no
+Skeleton, several Skeletons, a
 skinned prim that is not a Mesh, a vertex without weight, a Skeleton's
 transform with shear. A layer the file composes (sublayer, reference,
 payload) must lie inside the file's folder unless `allow_outside`.
@@ -40,104 +41,22 @@ time-sampled points), normals and normal offsets, materials.
 from __future__ import annotations
 
 import math
-import os
-import stat
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 
 from rigc.errors import Mark, SpecError
-from rigc.io.atomic import atomic_save_npz, atomic_write_text
+from rigc.io.atomic import atomic_write_text
 from rigc.io.clobber import refuse_clobbering
 from rigc.io.curve_file import SUFFIX as CURVE_FILE_SUFFIX
-from rigc.io.gltf_import import (ANIM_KEYS, MAX_GLTF_BYTES, ImportReport, _clean,
-                                 _spec_name, _spec_with_animation, _unique_names,
-                                 channel_curves)
-from rigc.io.shape_entries import ShapeTarget, target_entries
+from rigc.io.gltf_import import (ANIM_KEYS, ImportReport, _clean, _spec_name,
+                                 _spec_with_animation, _unique_names, channel_curves)
+from rigc.io.usd_skin_import import mesh_name, skinned_mesh
+from rigc.io.usd_stage import find_skeleton, np44, open_stage, scaled
 from rigc.kernels.rotation import decompose_matrix, euler_to_matrix, matrix_to_euler
 
-MAX_USD_BYTES = MAX_GLTF_BYTES  # a USD file, and each layer it composes
 Z_UP = np.array([[1.0, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]])  # (x,y,z)->(x,z,-y)
-
-
-def _np44(m) -> np.ndarray:
-    """Gf.Matrix4d (row vectors) -> (4, 4) column-vector matrix."""
-    return np.array(m, dtype=np.float64).reshape(4, 4).T
-
-
-def _checked_file(path: Path, where: Mark, what: str) -> None:
-    try:
-        st = os.stat(path)
-    except OSError:
-        raise SpecError(f"{what} '{path}' not found", where) from None
-    if not stat.S_ISREG(st.st_mode):
-        raise SpecError(f"{what} '{path}' is not a regular file", where)
-    if st.st_size > MAX_USD_BYTES:
-        raise SpecError(f"{what} '{path}' is {st.st_size} bytes; rigc reads at most "
-                        f"{MAX_USD_BYTES}", where)
-
-
-def open_stage(path: Path, allow_outside: bool = False):
-    """Usd.Stage of `path`, after checking every layer it composes is a regular file inside
-    its folder (unless `allow_outside`), layer by layer before USD composes them."""
-    from pxr import Sdf, Tf, Usd
-
-    where = Mark(str(path))
-    _checked_file(path, where, "USD file")
-    root = path.parent.resolve()
-    todo, seen = [path.resolve()], set()
-    try:
-        while todo:
-            file = todo.pop()
-            if file in seen:
-                continue
-            seen.add(file)
-            layer = Sdf.Layer.FindOrOpen(str(file))
-            if layer is None:
-                raise SpecError(f"'{file}' is not a readable USD layer", where)
-            for asset in layer.GetCompositionAssetDependencies():
-                _checked_file(file.parent / asset, where, f"layer '{asset}'")
-                dep = (file.parent / asset).resolve()
-                if not allow_outside and root not in dep.parents:
-                    raise SpecError(f"'{path}': layer '{asset}' (composed by '{file.name}') "
-                                    "lies outside the USD file's folder (rigc import "
-                                    "--allow-outside reads it anyway)", where)
-                todo.append(dep)
-        stage = Usd.Stage.Open(str(path))
-    except Tf.ErrorException as exc:
-        raise SpecError(f"'{path}' is not a readable USD file ({str(exc).strip()})",
-                        where) from None
-    if stage is None:
-        raise SpecError(f"'{path}' is not a readable USD file", where)
-    return stage
-
-
-def _skeleton(stage, where: Mark):
-    from pxr import Usd, UsdGeom, UsdSkel
-
-    skels = [p for p in stage.Traverse(Usd.TraverseInstanceProxies()) if p.IsA(UsdSkel.Skeleton)]
-    if not skels:
-        raise SpecError(f"'{where.file}' has no UsdSkel Skeleton prim", where)
-    if len(skels) > 1:
-        paths = ", ".join(str(p.GetPath()) for p in skels)
-        raise SpecError(f"'{where.file}' has {len(skels)} Skeletons ({paths}); rigc imports "
-                        "one skeleton per spec", where)
-    for prim in stage.Traverse(Usd.TraverseInstanceProxies()):
-        if prim.HasAPI(UsdSkel.BindingAPI) and not prim.IsA(UsdGeom.Mesh) \
-                and not prim.IsA(UsdSkel.Skeleton) and UsdSkel.BindingAPI(prim) \
-                .GetJointIndicesAttr().HasAuthoredValue():
-            raise SpecError(f"'{where.file}': prim {prim.GetPath()} is a skinned "
-                            f"{prim.GetTypeName() or 'typeless prim'}; rigc imports skinned "
-                            "Meshes only", where)
-    return UsdSkel.Skeleton(skels[0])
-
-
-def _scaled(m: np.ndarray, k: float) -> np.ndarray:
-    """A (..., 4, 4) affine matrix with its translation scaled by k (a change of units)."""
-    out = np.array(m, dtype=np.float64)
-    out[..., :3, 3] *= k
-    return out
 
 
 def import_usd(path: str | Path, out: str | Path, fps: float | None = None,
@@ -155,7 +74,7 @@ def import_usd(path: str | Path, out: str | Path, fps: float | None = None,
         raise SpecError("--fps must be positive", Mark("--fps"))
     where = Mark(str(path))
     stage = open_stage(path, allow_outside)
-    skel = _skeleton(stage, where)
+    skel = find_skeleton(stage, where)
     tcps = float(stage.GetTimeCodesPerSecond())
     fps = float(fps or tcps)
     mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
@@ -180,13 +99,13 @@ def import_usd(path: str | Path, out: str | Path, fps: float | None = None,
     up = Z_UP if z_up else np.eye(4)
     if z_up:
         notes.append("upAxis Z: the rig is turned to rigc's Y up under 'usdRoot'")
-    top = _scaled(up @ _np44(UsdGeom.Xformable(skel).ComputeLocalToWorldTransform(
+    top = scaled(up @ np44(UsdGeom.Xformable(skel).ComputeLocalToWorldTransform(
         Usd.TimeCode.EarliestTime())), k)
-    rest = np.array([_np44(m) for m in query.ComputeJointLocalTransforms(
+    rest = np.array([np44(m) for m in query.ComputeJointLocalTransforms(
         Usd.TimeCode.Default(), atRest=True)]).reshape(-1, 4, 4)
-    bind = _scaled(top @ np.array([_np44(m) for m in query.GetJointWorldBindTransforms()])
+    bind = scaled(top @ np.array([np44(m) for m in query.GetJointWorldBindTransforms()])
                    .reshape(-1, 4, 4), k)
-    entries, orients, transforms = _joint_entries(names, parents, _scaled(rest, k), path)
+    entries, orients, transforms = _joint_entries(names, parents, scaled(rest, k), path)
     wrapper = not np.allclose(top, np.eye(4), atol=1e-12)
     if wrapper:
         t, rot, s = _trs(top, f"Skeleton {skel.GetPath()}'s transform", path)
@@ -199,7 +118,7 @@ def import_usd(path: str | Path, out: str | Path, fps: float | None = None,
     meshes, deformers, writes, shape_curves = [], [], [], []
     for binding in cache.ComputeSkelBindings(skel_root, Usd.TraverseInstanceProxies()):
         for target in binding.GetSkinningTargets():
-            m, d, w, c = _mesh(target, names, joints, bind, top, k, out.parent, stem, path,
+            m, d, w, c = skinned_mesh(target, names, joints, bind, top, k, out.parent, stem, path,
                                notes)
             meshes += m
             deformers += d
@@ -207,7 +126,7 @@ def import_usd(path: str | Path, out: str | Path, fps: float | None = None,
             shape_curves += c
     skinned = {m["name"] for m in meshes}
     for prim in stage.Traverse(Usd.TraverseInstanceProxies()):
-        if prim.IsA(UsdGeom.Mesh) and _mesh_name(prim) not in skinned:
+        if prim.IsA(UsdGeom.Mesh) and mesh_name(prim) not in skinned:
             sampled = UsdGeom.Mesh(prim).GetPointsAttr().GetNumTimeSamples() > 0
             notes.append(f"mesh {prim.GetPath()} not imported: it has no skin"
                          + (" (its points are time-sampled, a cache)" if sampled else ""))
@@ -258,137 +177,6 @@ def _joint_entries(names, parents, rest, path):
         entries.append(entry)
         orients.append(euler_to_matrix(np.radians(euler), "xyz"))
     return entries, np.array(orients), []
-
-
-def _mesh_name(prim) -> str:
-    return _unique_names([SimpleNamespace(name=prim.GetName())])[0]
-
-
-def _mesh(target, names, joints, bind, top, k, folder, stem, path, notes):
-    """(mesh entries, deformer entries, writes, [(deformer, [(target, anim token)])]) for one
-    skinning target; nothing is written until the import has checked every file."""
-    from functools import partial
-
-    from pxr import UsdGeom, UsdSkel
-
-    from rigc.io.meshio import write_mesh
-
-    prim = target.GetPrim()
-    where = Mark(str(path))
-    name = _mesh_name(prim)
-    geom = UsdGeom.Mesh(prim)
-    points = np.array(geom.GetPointsAttr().Get(), dtype=np.float64).reshape(-1, 3)
-    count = len(points)
-    g = top @ _scaled(_np44(target.GetGeomBindTransform()), k)
-    rest = points * k @ g[:3, :3].T + g[:3, 3]
-    faces = _triangles(geom, prim, path)
-    order = target.GetJointOrder()
-    local = [str(j) for j in order] if order else joints
-    index_of = {j: i for i, j in enumerate(joints)}
-    missing = [j for j in local if j not in index_of]
-    if missing:
-        raise SpecError(f"'{path}': mesh {prim.GetPath()} names joints the Skeleton does not "
-                        f"have: {', '.join(missing[:5])}", where)
-    influences = [names[index_of[j]] for j in local]
-    found = target.ComputeVaryingJointInfluences(count)
-    if not found:
-        raise SpecError(f"'{path}': mesh {prim.GetPath()} has no readable jointIndices/"
-                        "jointWeights", where)
-    idx = np.array(found[0], dtype=np.int64).reshape(count, -1)
-    wts = np.array(found[1], dtype=np.float64).reshape(count, -1)
-    if idx.size and (idx.min() < 0 or idx.max() >= len(local)):
-        raise SpecError(f"'{path}': mesh {prim.GetPath()} has a joint index out of range", where)
-    dense = np.zeros((count, len(local)))
-    np.add.at(dense, (np.repeat(np.arange(count), idx.shape[1]), idx.reshape(-1)), wts.reshape(-1))
-    sums = dense.sum(axis=1)
-    if np.any(sums <= 0):
-        raise SpecError(f"'{path}': {int((sums <= 0).sum())} of {count} vertices of mesh "
-                        f"{prim.GetPath()} have no skin weight", where)
-    if float(np.max(np.abs(sums - 1.0))) > 1e-6:
-        notes.append(f"mesh {prim.GetPath()}: weights renormalised (sums were up to "
-                     f"{float(np.max(np.abs(sums - 1.0))):.2g} from 1)")
-    if target.IsRigidlyDeformed():
-        notes.append(f"mesh {prim.GetPath()}: constant (rigid) joint influences given to "
-                     "every vertex")
-    obj = folder / f"{stem}.{name}.obj"
-    npz = folder / f"{stem}.{name}.weights.npz"
-    writes = [(obj, "mesh", partial(write_mesh, obj, rest, faces, None)),
-              (npz, "weights", partial(atomic_save_npz, npz, {"weights": dense}))]
-    used = int(max(1, (dense > 0).sum(axis=1).max()))
-    skin = {"type": "skinCluster", "mesh": name, "influences": influences,
-            "weights": {"file": npz.name}, "maxInfluences": min(16, used),
-            "bindPose": {n: [_clean(r) for r in bind[index_of[j]]]
-                         for n, j in zip(influences, local)}}
-    if str(target.GetSkinningMethod()) == "dualQuaternion":
-        skin["method"] = "dualQuaternion"
-    if used > 16:
-        notes.append(f"mesh {prim.GetPath()}: vertices with {used} influences kept to rigc's "
-                     "16 strongest")
-    shapes, curves, shape_writes = _blend_shapes(target, prim, name, count, g[:3, :3] * k,
-                                                 folder, stem, path, notes)
-    return [{"name": name, "file": obj.name}], shapes + [skin], writes + shape_writes, curves
-
-
-def _triangles(geom, prim, path) -> np.ndarray:
-    """(F, 3) faces: polygons fanned from their first vertex (points unchanged)."""
-    counts = np.array(geom.GetFaceVertexCountsAttr().Get() or [], dtype=np.int64)
-    flat = np.array(geom.GetFaceVertexIndicesAttr().Get() or [], dtype=np.int64)
-    if counts.sum() != len(flat) or np.any(counts < 3):
-        raise SpecError(f"'{path}': mesh {prim.GetPath()} has inconsistent faceVertexCounts "
-                        "and faceVertexIndices", Mark(str(path)))
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    tris = [[flat[s], flat[s + i], flat[s + i + 1]] for s, n in zip(starts, counts)
-            for i in range(1, n - 1)]
-    return np.array(tris, dtype=np.int64).reshape(-1, 3)
-
-
-def _blend_shapes(target, prim, mesh, count, linear, folder, stem, path, notes):
-    """([blendShape entry] or [], [(deformer, [(target name, anim token)])], writes) for a
-    mesh's BlendShapes; `linear` (3, 3) takes mesh-space offsets to the rig's space."""
-    from pxr import UsdSkel
-
-    if not target.HasBlendShapes():
-        return [], [], []
-    binding = UsdSkel.BindingAPI(prim)
-    tokens = [str(t) for t in binding.GetBlendShapesAttr().Get()]
-    paths = binding.GetBlendShapeTargetsRel().GetTargets()
-    if len(tokens) != len(paths):
-        raise SpecError(f"'{path}': mesh {prim.GetPath()} has {len(tokens)} skel:blendShapes but "
-                        f"{len(paths)} blend-shape targets", Mark(str(path)))
-    names = _unique_names([SimpleNamespace(name=t) for t in tokens])
-    names = [n if n != "envelope" else "envelope_" for n in names]
-    targets = []
-    for name, shape_path in zip(names, paths):
-        shape = UsdSkel.BlendShape(prim.GetStage().GetPrimAtPath(shape_path))
-        if not shape:
-            raise SpecError(f"'{path}': blend-shape target {shape_path} of mesh "
-                            f"{prim.GetPath()} is not a BlendShape", Mark(str(path)))
-        rows = shape.GetPointIndicesAttr().Get()
-
-        def dense(offsets, what):
-            off = np.array(offsets, dtype=np.float64).reshape(-1, 3) @ linear.T
-            at = np.arange(count) if rows is None or len(rows) == 0 else \
-                np.array(rows, dtype=np.int64)
-            if len(at) != len(off) or (len(at) and (at.min() < 0 or at.max() >= count)):
-                raise SpecError(f"'{path}': {what} of {shape_path} do not fit its pointIndices "
-                                f"and mesh {prim.GetPath()}'s {count} points", Mark(str(path)))
-            out = np.zeros((count, 3))
-            out[at] = off
-            return out
-
-        inbetweens = sorted((float(ib.GetWeight()), dense(ib.GetOffsets(), f"inbetween "
-                                                          f"{ib.GetAttr().GetName()}"))
-                            for ib in shape.GetInbetweens())
-        targets.append(ShapeTarget(name=name, delta=dense(shape.GetOffsetsAttr().Get(), "offsets"),
-                              inbetweens=inbetweens))
-        if any(ib.GetNormalOffsets() for ib in shape.GetInbetweens()) or \
-                shape.GetNormalOffsetsAttr().HasAuthoredValue():
-            notes.append(f"{shape_path}: normal offsets not imported (rigc has no normals)")
-    deformer = f"{mesh}_blendShape"
-    entries, writes = target_entries(targets, mesh, folder, stem)
-    curves = [(deformer, list(zip(names, tokens)))]
-    return [{"type": "blendShape", "name": deformer, "mesh": mesh, "targets": entries}], \
-        curves, writes
 
 
 def _animation(anim, joints, names, orients, shape_curves, tcps, fps, k, notes):
