@@ -29,10 +29,9 @@ Mapping (exact at every time sample; rigc.io.usd_export writes the reverse):
   skeleton's local-to-world, so rigc's world is UsdSkel's skeleton space
   taken to the world, Y up.
 
-Refused (exit 2, naming the prim; rigc.io.usd_stage, rigc.io.usd_skin_import): no
-Skeleton, several Skeletons, a
-skinned prim that is not a Mesh, a vertex without weight, a Skeleton's
-transform with shear. A layer the file composes (sublayer, reference,
+Refused (exit 2, naming the prim; rigc.io.usd_stage, rigc.io.usd_skin_import):
+no Skeleton, several Skeletons, a skinned prim that is not a Mesh, a vertex
+without weight, a Skeleton's transform with shear. A layer the file composes (sublayer, reference,
 payload) must lie inside the file's folder unless `allow_outside`.
 Not imported (noted): unskinned meshes (rigc's own export writes them as
 time-sampled points), normals and normal offsets, materials.
