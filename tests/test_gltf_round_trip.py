@@ -37,9 +37,9 @@ def test_export_import_bake_reproduces_the_spec_and_the_glTF_rules(path, tmp_pat
     out = tmp_path / f"{path.stem}.gltf"
     export_gltf(rig_export(program, frames, bake_deformers=True), out)
     report = import_gltf(out, tmp_path / "back.yaml", fps=program.fps)
-    pending = [n for n in report.notes if "morph" in n or "without a skin" in n]
-    if pending:  # the glTF half of issue 18 that imports morph targets is another branch's
-        pytest.skip(f"the export needs glTF morph-target import: {pending[0]}")
+    pending = [n for n in report.notes if "without a skin" in n]
+    if pending:  # rigid (unskinned) meshes are not imported yet
+        pytest.skip(f"the export has meshes the importer leaves out: {pending[0]}")
     assert "rotateInterpolation: quaternion" in report.spec.read_text()
     back = load(report.spec)
     unit = METRES[program.units]
@@ -57,5 +57,5 @@ def test_export_import_bake_reproduces_the_spec_and_the_glTF_rules(path, tmp_pat
     for node in g.skinned_nodes():
         name = g.doc.nodes[node].name
         for k, f in enumerate(middles):
-            want = g.skinned_points(node, f / program.fps, 0, morphs=False)[0]
+            want = g.skinned_points(node, f / program.fps, 0)[0]
             assert np.abs(between[name][k] - want).max() < REL_TOL * size, (name, f)

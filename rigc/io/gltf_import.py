@@ -29,8 +29,9 @@ Mapping (exact at every key time):
 
 Tolerated with a note: byteStride on buffer views of non-vertex data (Fox's
 inverse-bind matrices and animation samplers; invalid glTF, but readable).
-Not imported (noted): morph targets, meshes without a skin, normals, materials
-and textures, cameras, nodes outside the skeletons.
+Morph targets become blend shapes before the skin cluster, their weights
+curves (rigc.io.gltf_morph_import). Not imported (noted): meshes without a
+skin, normals, materials and textures, cameras, nodes outside the skeletons.
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ from rigc.io.atomic import atomic_save_npz, atomic_write_text
 from rigc.io.clobber import refuse_clobbering
 from rigc.io.curve_file import SUFFIX as CURVE_FILE_SUFFIX
 from rigc.io.curve_file import save_curves
+from rigc.io.gltf_morph_import import morph_deformer, weight_curves
 from rigc.io.rotation_keys import euler_keys, node_rotation
 from rigc.kernels.rotation import (decompose_matrix, euler_to_matrix, matrix_to_euler,
                                    quat_conjugate, quat_from_matrix, quat_multiply,
@@ -264,9 +266,7 @@ class GltfFile:
         out: dict[int, dict] = {}
         for ch in anim.channels:
             if ch.target.node is None or ch.target.path not in _CHANNELS:
-                if ch.target.path == "weights":
-                    self.notes.append("morph-target weight animation not imported")
-                continue
+                continue  # weights: rigc.io.gltf_morph_import
             smp = anim.samplers[ch.sampler]
             what = f"animation channel {ch.target.path} of '{self.names[ch.target.node]}'"
             times = self.accessor(smp.input, what)[:, 0]
@@ -502,12 +502,13 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     rigid = [g.names[i] for i, n in enumerate(g.doc.nodes) if n.mesh is not None and n.skin is None]
     if rigid:
         notes.append(f"meshes without a skin not imported: {', '.join(rigid)}")
-    meshes, deformers, writes = [], [], []
+    meshes, deformers, writes, morphed = [], [], [], {}
     for i in skinned:
         m, d, w = _mesh(g, i, out.parent, stem, notes)
         meshes += m
         deformers += d
         writes += w
+        morphed[i] = [x for x in d if x["type"] == "blendShape"]
     animation, frames, rotating = {}, None, set()
     k = g.clip(clip)
     if k is not None:
@@ -527,6 +528,9 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
                     animation[f"{g.names[n]}.{attr}"] = c
                 if "rotate" in curves:
                     rotating.add(n)
+        weights, (first, last) = weight_curves(g, k, fps, morphed, sample, notes)
+        animation.update(weights)
+        lo, hi = min(lo, first), max(hi, last)
         if animation:
             frames = f"{math.floor(lo * fps + 1e-4)}:{math.ceil(hi * fps - 1e-4)}"
         name = g.doc.animations[k].name
@@ -678,14 +682,15 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
         off = float(np.max(np.abs(sums - 1.0)))
         if off > 1e-6:
             notes.append(f"{what}: weights renormalised (sums were up to {off:.2g} from 1)")
-        if prim.targets:
-            notes.append(f"{what}: {len(prim.targets)} morph targets not imported")
         obj = folder / f"{stem}.{name}.obj"
         npz = folder / f"{stem}.{name}.weights.npz"
         files += [(obj, "mesh", partial(write_mesh, obj, pos, faces, uvs)),
                   (npz, "weights", partial(atomic_save_npz, npz, {"weights": dense}))]
         used = int(max(1, (dense > 0).sum(axis=1).max()))
         meshes.append({"name": name, "file": obj.name})
+        morph, morph_files = morph_deformer(g, node, prim, name, count, folder, stem, notes)
+        deformers += morph  # before the skin cluster: glTF morphs in bind space
+        files += morph_files
         deformers.append({"type": "skinCluster", "mesh": name, "influences": names,
                           "weights": {"file": npz.name}, "maxInfluences": min(16, used),
                           "bindPose": {nm: [_clean(r) for r in m] for nm, m in zip(names, bind)}})
@@ -714,6 +719,9 @@ def clip_layer(path: str | Path, clip: str | None = None):
     if k is None:
         raise SpecError(f"'{path}' has no animation", Mark(str(path)))
     channels = g.channels(k)
+    morph_notes = [f"morph-target weight animation of '{g.names[ch.target.node]}' not layered"
+                   for ch in g.doc.animations[k].channels
+                   if ch.target.path == "weights" and ch.target.node is not None]
     layer = AnimationLayer(source=Path(path), curves=lambda b: [])
 
     def curves(b):
@@ -735,7 +743,7 @@ def clip_layer(path: str | Path, clip: str | None = None):
                                    notes, f"'{name}' {p}", quaternion=quaternion)
                 found += [(f"{name}.{a}", _layer_curve(keys, rules), mark)
                           for a, (keys, rules) in c.items()]
-        layer.notes[:] = g.notes + notes + (
+        layer.notes[:] = g.notes + notes + morph_notes + (
             [f"glTF nodes not in the rig (ignored): {', '.join(missing)}"] if missing else [])
         if not found:
             raise SpecError(f"no animated node of '{path}' is a node of the rig", mark)
