@@ -100,6 +100,12 @@ def test_euler_keys_are_degrees_in_the_rotate_order_and_slerp_too(tmp_path, orde
     assert np.abs(rotation_at(program, frames) - want).max() < 1e-12
 
 
+def test_quaternion_and_euler_keys_mix_in_one_curve(tmp_path):
+    mixed = one_joint(tmp_path, "j.rotate: {keys: [[0, [0, 0, 0, 1]], [24, [0, 0, 90]]]}")
+    want = Slerp([0.0, 24.0], Rotation.from_euler("z", [[0], [90]], degrees=True))([6.0])
+    assert np.abs(rotation_at(mixed, [6.0]) - want.as_matrix()).max() < 1e-12
+
+
 def test_cycle_infinity_repeats_the_keyed_range(tmp_path):
     keys = [[0.0, [0, 0, 0, 1]], [12.0, HALF_TURN_ABOUT_XY], [24.0, [0, 0, 0, 1]]]
     program = one_joint(tmp_path, f"j.rotate: {{keys: {keys}, infinity: cycle}}")
@@ -213,8 +219,6 @@ CURVE = "  j.rotate: {keys: [[0, [0, 0, 0, 1]], [24, [0.5, 0.5, 0, 0.70710678118
      ["cubicSpline keys are [frame, rotation] with [in tangent], [out tangent]"]),
     (JOINT + "animation:\n  j.rotate: {keys: [[0, [0, 0, 0, 0]]]}\n",
      ["key 0's quaternion is zero"]),
-    (JOINT + "animation:\n  j.rotate: {keys: [[0, [0, 0, 0, 1]], [3, [0, 0, 1]]]}\n",
-     ["all [x, y, z, w] quaternions or all [rx, ry, rz] Euler degrees"]),
     (JOINT + "animation:\n  j.rotate: {keys: [[0, [0, 0, 1, 1, 1]]]}\n",
      ["animation.j.rotate.keys[0]"]),
 ])
@@ -240,3 +244,49 @@ def test_set_of_one_channel_is_refused_naming_the_quaternion(tmp_path):
 def test_a_rotation_curve_on_a_plain_euler_address_is_refused(tmp_path):
     with pytest.raises(SpecError, match="write it as 'j.rotate'"):
         one_joint(tmp_path, "j.rotateX: {keys: [[0, [0, 0, 0, 1]]]}")
+
+
+def test_ik_with_an_fk_switch_blends_over_quaternion_curves_as_over_euler_curves(tmp_path):
+    """specs/leg_ikfk.yaml with ikBlend 0.5 at frame 26, once as shipped and once with its
+    FK keys as quaternion curves (the same rotations at the keys): IK and the ikBlend
+    switch read the curve as the joints' base value, so at the key frames the two bake
+    the same."""
+    from helpers import ROOT
+    from rigc.api import load
+
+    shipped = (ROOT / "specs" / "leg_ikfk.yaml").read_text()
+    half = shipped.replace("[22, 0], [30, 0]", "[22, 0.5], [30, 0.5]")
+    text = half
+    for joint, angle in (("hip", -50), ("knee", 70)):
+        text = text.replace(f"{{name: {joint}, ", f"{{name: {joint}, rotateInterpolation: "
+                                                  "quaternion, ")
+        text = text.replace(f"{joint}.rotateZ: {{keys: [[1, 0], [26, {angle}], [48, 0]]}}",
+                            f"{joint}.rotate: {{keys: [[1, [0, 0, 0]], [26, [0, 0, {angle}]], "
+                            "[48, [0, 0, 0]]]}")
+    assert half != shipped and text.count("rotateInterpolation") == 2
+    assert text.count(".rotate:") == 2
+    (tmp_path / "euler.yaml").write_text(half)
+    (tmp_path / "quaternion.yaml").write_text(text)
+    frames = [1.0, 26.0, 48.0]
+    want = load(tmp_path / "euler.yaml").evaluate(frames).meshes["leg_skin"]
+    got = load(tmp_path / "quaternion.yaml").evaluate(frames).meshes["leg_skin"]
+    assert np.abs(got - want).max() < 1e-9
+    fk_only = load(ROOT / "specs" / "leg_ikfk.yaml").evaluate([26.0]).meshes["leg_skin"]
+    assert np.abs(got[1] - fk_only[0]).max() > 1.0  # ikBlend 0.5, not 0, moves the leg (cm)
+
+
+def test_an_animation_file_layers_a_quaternion_curve_onto_the_rig(tmp_path):
+    """`--anim layer.yaml` with a `j.rotate` quaternion curve replaces the rig's own (here
+    a constant identity) and gives the rotation the same curve inline gives."""
+    from rigc.api import load
+
+    curve = f"j.rotate: {{keys: [[0, [0, 0, 0, 1]], [24, {HALF_TURN_ABOUT_XY}]]}}"
+    (tmp_path / "layer.yaml").write_text(f"rigc: 1\nanimation:\n  {curve}\n")
+    (tmp_path / "rig").mkdir()
+    (tmp_path / "inline").mkdir()
+    still = one_joint(tmp_path / "rig", "j.rotate: {keys: [[0, [0, 0, 0, 1]]]}")
+    inline = one_joint(tmp_path / "inline", curve)
+    layered = load(tmp_path / "rig" / "t.yaml", anim=tmp_path / "layer.yaml")
+    frames = [3.0, 12.0, 20.5]
+    assert np.abs(rotation_at(still, frames) - np.eye(3)).max() == 0.0
+    assert np.array_equal(rotation_at(layered, frames), rotation_at(inline, frames))

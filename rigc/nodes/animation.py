@@ -29,9 +29,10 @@ from typing import Annotated, Callable, Literal
 import numpy as np
 from pydantic import BeforeValidator, Discriminator, Field, Tag
 
+from rigc import slots
 from rigc.compile.builder import Builder
 from rigc.errors import Mark, SpecError
-from rigc.kernels.curve import INFINITIES, TANGENTS, build_curve
+from rigc.kernels.curve import INFINITIES, TANGENTS, build_curve, with_slopes
 from rigc.kernels.quat_curve import (INTERPOLATIONS, QUAT_INFINITIES, build_quat_curve,
                                      quat_curve_to_arrays)
 from rigc.kernels.rotation import euler_to_matrix, quat_from_matrix
@@ -42,7 +43,10 @@ from rigc.spec.base import CHANNELS, AttrAddress, StrictModel, Vec3, _list_to_tu
 
 Tangent = Literal[TANGENTS]  # type: ignore[valid-type]
 Infinity = Literal[INFINITIES]  # type: ignore[valid-type]
-Key = Annotated[tuple[float, float] | tuple[float, float, Tangent], BeforeValidator(_list_to_tuple)]
+# [frame, value], [frame, value, tangent rule] or [frame, value, in slope, out slope]
+# (slopes in value per frame: a key whose tangents a file states, e.g. glTF CUBICSPLINE)
+Key = Annotated[tuple[float, float] | tuple[float, float, Tangent]
+                | tuple[float, float, float, float], BeforeValidator(_list_to_tuple)]
 
 
 class CurveRules(StrictModel):
@@ -56,14 +60,16 @@ class CurveRules(StrictModel):
 
 
 class CurveSpec(CurveRules):
-    """A curve with its keys in the spec: `keys: [[frame, value(, tangent)], ...]`."""
+    """A curve with its keys in the spec: `keys: [[frame, value(, tangent)], ...]`; a key
+    `[frame, value, inSlope, outSlope]` gives its own slopes (value per frame)."""
 
     keys: list[Key] = Field(min_length=1)
 
 
 class CurveFileSpec(CurveRules):
     """A curve whose keys are the (K, 2) array `curve` of the curve file `file`
-    (relative to the spec, inside its folder; see rigc.io.curve_file)."""
+    (relative to the spec, inside its folder; see rigc.io.curve_file), or (K, 4) with
+    each key's in and out slope."""
 
     file: str
     curve: str
@@ -112,13 +118,18 @@ def curve_from_spec(c: CurveRules, mark, keys=None):
         times = [k[0] for k in c.keys]
         values = [k[1] for k in c.keys]
         tangents = [k[2] if len(k) == 3 else rule for k in c.keys]
+        sloped = [i for i, k in enumerate(c.keys) if len(k) == 4]
+        slopes = [[c.keys[i][2] for i in sloped], [c.keys[i][3] for i in sloped]]
     else:
         times, values, tangents = keys[:, 0], keys[:, 1], rule
+        sloped = list(range(len(keys))) if keys.shape[1] == 4 else []
+        slopes = [keys[:, 2], keys[:, 3]] if sloped else [[], []]
     pre = c.infinity or c.preInfinity
     post = c.infinity or c.postInfinity
     cyclic = c.cyclicTangents or c.tangents == "cyclic"
     try:
-        return build_curve(times, values, tangents, pre, post, cyclic)
+        curve = build_curve(times, values, tangents, pre, post, cyclic)
+        return with_slopes(curve, sloped, *slopes) if sloped else curve
     except SpecError as exc:
         raise SpecError(exc.message, mark) from None
 
@@ -131,31 +142,30 @@ def quat_curve_from_spec(c: QuatCurveRules, node: str, b: Builder, mark, keys=No
     if keys is None:
         rows = c.keys
         times = [k[0] for k in rows]
-        widths = {len(k[1]) for k in rows}
-        lengths = {len(k) for k in rows}
-        if lengths != {4 if cubic else 2}:
+        if {len(k) for k in rows} != {4 if cubic else 2}:
             raise SpecError(f"{c.interpolation} keys are [frame, rotation]"
                             + (" with [in tangent], [out tangent] after it" if cubic else
                                " (tangents are for interpolation: cubicSpline)"), mark)
-        values = [list(k[1]) for k in rows]
+        values = [k[1] for k in rows]
         tangents = (np.array([k[2] for k in rows]), np.array([k[3] for k in rows])) \
             if cubic else (None, None)
     else:
-        times, values = keys[:, 0], keys[:, 1:5] if keys.shape[1] != 4 else keys[:, 1:4]
-        widths = {values.shape[1]}
+        times = keys[:, 0]
+        values = keys[:, 1:4] if keys.shape[1] == 4 else keys[:, 1:5]
         if cubic != (keys.shape[1] == 13):
             raise SpecError(f"a {c.interpolation} curve's file array has rows of "
                             f"{13 if cubic else '4 or 5'} numbers, not {keys.shape[1]}", mark)
         tangents = (keys[:, 5:9], keys[:, 9:13]) if cubic else (None, None)
-    if len(widths) != 1:
-        raise SpecError("give every key of a rotation curve in one form: all [x, y, z, w] "
-                        "quaternions or all [rx, ry, rz] Euler degrees", mark)
-    quats = np.asarray(values, dtype=np.float64)
-    if quats.shape[1] == 3:
-        if cubic:
-            raise SpecError("cubicSpline keys give the rotation as a quaternion "
-                            "[x, y, z, w] (their tangents are quaternion components)", mark)
-        quats = quat_from_matrix(euler_to_matrix(np.radians(quats), order))
+    euler = np.array([len(v) == 3 for v in values], dtype=bool)
+    if cubic and euler.any():
+        raise SpecError("cubicSpline keys give the rotation as a quaternion "
+                        "[x, y, z, w] (their tangents are quaternion components)", mark)
+    quats = np.zeros((len(values), 4))
+    if (~euler).any():
+        quats[~euler] = [v for v, e in zip(values, euler) if not e]
+    if euler.any():
+        degrees = np.array([v for v, e in zip(values, euler) if e], dtype=np.float64)
+        quats[euler] = quat_from_matrix(euler_to_matrix(np.radians(degrees), order))
     try:
         return build_quat_curve(times, quats, c.interpolation, *tangents,
                                 c.infinity or c.preInfinity, c.infinity or c.postInfinity)
@@ -233,8 +243,8 @@ def _file_keys(curves: dict[str, CurveSpec | CurveFileSpec], b: Builder) -> dict
         file_mark = b.doc.mark(("animation", first, "file"))
         wanted = {curve: b.doc.mark(("animation", address, field))
                   for address, (curve, field) in entries.items()}
-        widths = {curve: QUAT_COLUMNS for curve, field in entries.values()
-                  if field == "quaternionCurve"}
+        widths = {curve: QUAT_COLUMNS if field == "quaternionCurve" else (2, 4)
+                  for curve, field in entries.values()}
         keys = read_curves(b.resolve_file(name, file_mark), name, wanted, file_mark, widths)
         out.update({address: keys[curve] for address, (curve, _) in entries.items()})
     return out
@@ -242,7 +252,7 @@ def _file_keys(curves: dict[str, CurveSpec | CurveFileSpec], b: Builder) -> dict
 
 def rotation_curve_slots(b: Builder) -> set[str]:
     """The rotate channels whose base values QuaternionCurvesOp writes (not attributeSources)."""
-    return {f"{node}.{c}" for node in b.state.get(ROTATION_CURVES, {})
+    return {slots.attribute(node, c) for node in b.state.get(ROTATION_CURVES, {})
             for c in CHANNELS["rotate"]}
 
 
@@ -252,7 +262,8 @@ def rotation_curves_op(b: Builder) -> QuaternionCurvesOp | None:
     curves = b.state.get(ROTATION_CURVES, {})
     if not curves:
         return None
-    outputs = tuple(b.base(f"{node}.{c}") for node in curves for c in CHANNELS["rotate"])
+    outputs = tuple(b.base(slots.attribute(node, c)) for node in curves
+                    for c in CHANNELS["rotate"])
     return QuaternionCurvesOp(label=f"quaternion rotation curves ({len(curves)} nodes)",
                               inputs=(), outputs=outputs, origin=(b.doc.file, 1, 1),
                               curves=[quat_curve_to_arrays(c) for c, _ in curves.values()],
@@ -269,7 +280,7 @@ def check_rotation_writers(b: Builder) -> None:
     for node, where in b.state.get(QUATERNION_NODES, {}).items():
         what = f"'{node}' has rotateInterpolation: quaternion (line {where.line}): its " \
                "rotation is one quaternion"
-        chans = [f"{node}.{c}" for c in CHANNELS["rotate"]]
+        chans = [slots.attribute(node, c) for c in CHANNELS["rotate"]]
         for slot in chans:
             if slot in b.animated:
                 raise SpecError(f"'{slot}' is animated as a curve of its own, but {what}; "
@@ -322,11 +333,13 @@ def apply_layer(layer: AnimationLayer, b: Builder) -> None:
 
 
 class AnimationFile(StrictModel):
-    """rigc's own animation file: `rigc: 1` and an `animation:` section of curves."""
+    """rigc's own animation file: `rigc: 1` and an `animation:` section of inline curves
+    (scalar curves, and quaternion curves on `node.rotate` for nodes of the rig with
+    rotateInterpolation: quaternion)."""
 
     rigc: Literal[1]
     description: str | None = None
-    animation: dict[AttrAddress, CurveSpec]
+    animation: dict[AttrAddress, "InlineEntry"]
 
 
 def yaml_layer(path: str | Path) -> AnimationLayer:
@@ -357,33 +370,40 @@ def refuse_channel_overrides(section, b: Builder, program) -> None:
         label = (f"the rotation of '{node}', one quaternion (rotateInterpolation: quaternion, "
                  f"line {where.line}), whose channels can be read but not set one by one")
         for c in CHANNELS["rotate"]:
-            info = program.attributes[f"{node}.{c}"]
-            program.attributes[f"{node}.{c}"] = AttributeInfo(None, label, info.minimum,
-                                                              info.maximum)
+            slot = slots.attribute(node, c)
+            info = program.attributes[slot]
+            program.attributes[slot] = AttributeInfo(None, label, info.minimum, info.maximum)
 
 
 def _entry_form(value) -> str:
-    """Which of the four entry forms an `animation:` entry is, so a mistake in one is
+    """Which of the four entry forms an `animation:` entry is (the model's name, which is
+    how error locations and key suggestions name a union's branch), so a mistake in one is
     reported against that form alone: a rotation curve has `quaternionCurve:`,
     `interpolation:` or keys whose values are lists."""
     if not isinstance(value, dict):
-        return {CurveSpec: "curve", CurveFileSpec: "curveFile", QuatCurveSpec: "rotation",
-                QuatCurveFileSpec: "rotationFile"}.get(type(value), "curve")
+        return type(value).__name__
     if "quaternionCurve" in value:
-        return "rotationFile"
+        return QuatCurveFileSpec.__name__
     if "file" in value:
-        return "curveFile"
+        return CurveFileSpec.__name__
     keys = value.get("keys")
     first = keys[0] if isinstance(keys, list) and keys else None
     listed = isinstance(first, list) and len(first) > 1 and isinstance(first[1], list)
-    return "rotation" if listed or "interpolation" in value else "curve"
+    return QuatCurveSpec.__name__ if listed or "interpolation" in value else CurveSpec.__name__
 
 
-AnimationEntry = Annotated[Annotated[CurveSpec, Tag("curve")]
-                           | Annotated[CurveFileSpec, Tag("curveFile")]
-                           | Annotated[QuatCurveSpec, Tag("rotation")]
-                           | Annotated[QuatCurveFileSpec, Tag("rotationFile")],
-                           Discriminator(_entry_form)]
+def _tagged(*models) -> object:
+    """The union of `models`, each tagged by its name, told apart by _entry_form."""
+    branches = [Annotated[m, Tag(m.__name__)] for m in models]
+    union = branches[0]
+    for branch in branches[1:]:
+        union = union | branch
+    return Annotated[union, Discriminator(_entry_form)]
+
+
+AnimationEntry = _tagged(CurveSpec, CurveFileSpec, QuatCurveSpec, QuatCurveFileSpec)
+InlineEntry = _tagged(CurveSpec, QuatCurveSpec)
+AnimationFile.model_rebuild()
 
 SECTIONS = [Section(name="animation", annotation=dict[AttrAddress, AnimationEntry],
                     default=dict,
