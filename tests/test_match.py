@@ -368,3 +368,19 @@ def test_a_quaternion_rotation_curve_is_not_keyed(tmp_path):
     result = rigc_result("match", path, "--frame", "2", "--chain", "h", "--to", "ik",
                          "-o", tmp_path / "o.yaml")
     assert result.exit_code == 0, result.stderr
+
+
+def test_quaternion_curves_of_the_anim_layer_are_carried(tmp_path):
+    spec = chain_spec(np.random.default_rng(26), 2, "rotatePlane", None)
+    spec["joints"][2]["rotateInterpolation"] = "quaternion"
+    path = write(tmp_path, spec)
+    anim = tmp_path / "in.yaml"
+    turn = {"keys": [[1, [0.0, 0.0, 0.0, 1.0]], [6, [0.0, 0.0, 0.6, 0.8]]]}
+    anim.write_text(yaml.safe_dump({"rigc": 1, "animation": {"j2.rotate": turn}}))
+    result, out = match(tmp_path, path, "fk", "--anim", anim)
+    assert result.exit_code == 0, result.stderr
+    assert yaml.safe_load(out.read_text())["animation"]["j2.rotate"] == turn
+    frames = np.arange(1.0, 7.0)
+    before = load(path, anim=anim).evaluate(frames, meshes=False).matrices["j2"]
+    after = load(path, anim=out).evaluate(frames, {"h.ikBlend": 0.0}, meshes=False)
+    np.testing.assert_allclose(after.matrices["j2"], before, atol=1e-9 * 100)

@@ -61,9 +61,10 @@ def rig_curves(spec: str | Path, program,
         curves[canonical(program, address, mark)] = _plain(c, spec.parent, mark)
     layered: set[str] = set()
     if anim is not None:
-        curves_in = _anim_curves(program, anim)
+        curves_in, turned = _anim_curves(program, anim)
         curves.update(curves_in)
         layered = set(curves_in)
+        quaternion |= turned
     return curves, layered, quaternion
 
 
@@ -78,30 +79,41 @@ def refuse_quaternion_keys(keyed: list[str], quaternion: set[str], mark: Mark) -
                             f"channels, so it cannot key '{address}'", mark)
 
 
-def _anim_curves(program, anim: str | Path) -> dict:
-    """The curves of an animation YAML file (the only --anim format a layer can carry)."""
-    from rigc.nodes.animation import yaml_layer
+def _anim_curves(program, anim: str | Path) -> tuple[dict, set[str]]:
+    """The curves of an animation YAML file (the only --anim format a layer can carry),
+    and the nodes whose `node.rotate` quaternion curve it holds (carried as they are)."""
+    from rigc.nodes.animation import QuatCurveSpec, yaml_layer
 
     if Path(anim).suffix.lower() not in (".yaml", ".yml"):
         raise SpecError(f"rigc match carries an --anim layer into the one it writes, so it "
                         f"must be an animation YAML file, not '{anim}' (import a clip with "
                         "`rigc import` first)", Mark("--anim"))
-    layer = yaml_layer(anim)
-    return {canonical(program, a, mark): _plain(c, None, mark)
-            for a, c, mark in layer.curves(None)}
+    curves, turned = {}, set()
+    for address, c, mark in yaml_layer(anim).curves(None):
+        if isinstance(c, QuatCurveSpec):
+            turned.add(address.partition(".")[0])
+            curves[address] = _plain(c, None, mark)
+        else:
+            curves[canonical(program, address, mark)] = _plain(c, None, mark)
+    return curves, turned
 
 
 def _plain(c, folder: Path | None, mark: Mark) -> dict:
     """A CurveSpec / CurveFileSpec as the layer's plain data (keys inline)."""
     out = c.model_dump(exclude_defaults=True, exclude={"keys", "file", "curve"})
     if getattr(c, "file", None) is None:
-        out["keys"] = [list(k) for k in c.keys]
+        out["keys"] = [_lists(k) for k in c.keys]
     else:
         from rigc.io.curve_file import read_curves
 
         keys = read_curves(folder / c.file, c.file, {c.curve: mark}, mark)[c.curve]
         out["keys"] = [[float(t), float(v)] for t, v in keys]
     return out
+
+
+def _lists(value):
+    """Tuples (a key, a quaternion in a key) as lists, for the YAML writer."""
+    return [_lists(v) for v in value] if isinstance(value, tuple | list) else value
 
 
 def set_keys(curves: dict, address: str, frames: np.ndarray, values: np.ndarray,
@@ -125,7 +137,9 @@ def write_layer(path: str | Path, curves: dict, description: str) -> None:
     """Write the layer as rigc's animation YAML (floats as Python reprs: they read back
     bit for bit)."""
     for address, c in curves.items():
-        if not np.isfinite(np.array([k[:2] for k in c["keys"]], dtype=float)).all():
+        numbers = [x for k in c["keys"] for x in np.ravel(np.array(k[:2], dtype=object))
+                   if not isinstance(x, str)]
+        if not all(np.isfinite(np.asarray(x, dtype=float)).all() for x in numbers):
             raise SpecError(f"a key of '{address}' is not finite", Mark("-o"))
     data = {"rigc": 1, "description": description, "animation": curves}
     atomic_write_text(path, yaml.safe_dump(data, sort_keys=False, default_flow_style=None,
