@@ -387,10 +387,12 @@ def test_hostile_input_is_rejected_quickly(text):
         if node not in ("o", "a"):
             raise SpecError(f"unknown node '{node}'", mark)
         return f"{node}.{attr}"
-    start = time.perf_counter()
+    # CPU time of this thread, not wall time: a guard against super-linear parsing that a
+    # loaded machine (other processes on the cores) does not trip
+    start = time.thread_time()
     with pytest.raises(SpecError):
         compile_block(text, source_map, strict, strict)
-    assert time.perf_counter() - start < 1.0
+    assert time.thread_time() - start < 1.0
 
 
 def test_python_attribute_names_are_only_names():
