@@ -12,7 +12,9 @@ through Playwright when it is installed, else the browser cases are skipped and 
 * new_frame_ms: a fractional frame nobody has asked for (evaluated by rigc, one frame):
   the HTTP round trip, median;
 * edit_to_page_s: a copy of specs/ in a temporary folder; from the save of creature.yaml
-  (a joint moved) to the page showing the recompiled rig (its version changes), median;
+  (a line appended: a full recompile) to the page showing the recompiled rig (its version
+  changes), median; each save waits 2 s after the last, as a rigger's saves do, so the
+  page's background prefetch of the previous compile is not competing for the CPU;
 * fps_50k: drawing rate of a 224 x 224 grid (50,176 vertices) skinned to one joint,
   drawing every animation frame for 2 s, idle and while playing (new positions each
   frame). SwiftShader (software WebGL) in headless Chromium: a GPU draws far faster.
@@ -166,6 +168,7 @@ def edit_to_page(quick: bool, browser) -> dict:
         times = []
         try:
             for k in range(1 if quick else 3):
+                page.wait_for_timeout(2000)  # the page's prefetch of the last compile is done
                 version = page.evaluate("window.rigcView.version()")
                 marker = f"\n# edit {k}\n"  # a real recompile: the spec's hash changes
                 start = time.perf_counter()
