@@ -378,3 +378,23 @@ def test_a_report_over_the_cap_is_refused_saying_how_many_frames_fit(tmp_path):
 def test_write_report_refuses_a_non_html_output(tmp_path):
     with pytest.raises(SpecError, match="must end in .html"):
         write_report(SPECS / "arm_fk.yaml", tmp_path / "x.obj")
+
+
+def test_command_line_sets_apply_under_the_pages_own():
+    """`rigc view --set wrist.rotateX=90`: every block has it unless the page sets the same
+    channel itself; the scene tells the page (baseSets)."""
+    spec = SPECS / "arm_wrist_twist.yaml"
+    session = Session(spec, {"wrist.rotateX": 90.0})
+    assert session.scene["baseSets"] == {"wrist.rotateX": 90.0}
+    twist = session.program.rig.skeleton.index()["twist_1"]
+    lay = session.plan.layout
+
+    def world(block):
+        return block[lay.worlds + 16 * twist:lay.worlds + 16 * twist + 16].reshape(4, 4).T
+
+    for page_sets, value in (({}, 90.0), ({"wrist.rotateX": -30.0}, -30.0)):
+        block = session.frames(page_sets, [1])[1][0]
+        truth = load(spec).evaluate([1], {"wrist.rotateX": value}).matrices["twist_1"][0]
+        np.testing.assert_allclose(world(block), truth, atol=1e-4)
+    with pytest.raises(SpecError, match="outside|unknown"):
+        Session(spec, {"wrist.nothing": 1.0})

@@ -131,6 +131,7 @@ class Viewer {
   async load(keepCamera) {
     const s = await this.source.scene();
     this.s = s;
+    this.baseSets = s.baseSets || {}; // `rigc view --set ...`: the server applies them
     this.version = s.version;
     this.cache.clear();
     for (const k of Object.keys(this.sets)) {
@@ -464,7 +465,7 @@ class Viewer {
       label.textContent = `${c.address} — driven by ${c.driver}`;
       return row;
     }
-    const value = c.address in this.sets ? this.sets[c.address] : c.value;
+    const value = this.sets[c.address] ?? this.baseSets[c.address] ?? c.value;
     const span = (c.attr.startsWith("rotate") ? 180 : c.attr.startsWith("scale") ? 2
       : c.attr.startsWith("translate") ? this.size / 2 : Math.max(1, Math.abs(c.value)));
     const lo = c.min ?? c.value - span, hi = c.max ?? c.value + span;
@@ -498,7 +499,8 @@ class Viewer {
     let v = Number(value);
     if (c.min !== null) v = Math.max(c.min, v);
     if (c.max !== null) v = Math.min(c.max, v);
-    if (Math.abs(v - c.value) < 1e-12) delete this.sets[address]; else this.sets[address] = v;
+    const back = Math.abs(v - c.value) < 1e-12 && !(address in this.baseSets);
+    if (back) delete this.sets[address]; else this.sets[address] = v;
     this.updateSetText();
     await this.setFrame(this.frame);
     clearTimeout(this.prefetchTimer);
@@ -506,8 +508,9 @@ class Viewer {
   }
 
   setText() {
-    return Object.keys(this.sets).sort()
-      .map((k) => `--set ${k}=${Number(this.sets[k].toPrecision(8))}`).join(" ");
+    const all = { ...this.baseSets, ...this.sets };
+    return Object.keys(all).sort()
+      .map((k) => `--set ${k}=${Number(all[k].toPrecision(8))}`).join(" ");
   }
 
   updateSetText() { $("set-text").value = this.setText(); }
