@@ -398,3 +398,17 @@ def test_command_line_sets_apply_under_the_pages_own():
         np.testing.assert_allclose(world(block), truth, atol=1e-4)
     with pytest.raises(SpecError, match="outside|unknown"):
         Session(spec, {"wrist.nothing": 1.0})
+
+
+def test_the_vendored_three_js_is_the_pinned_release_unchanged():
+    """rigc/view/static/vendor/VERSION.txt names the release and the files' sha256."""
+    import hashlib
+
+    vendor = ROOT / "rigc" / "view" / "static" / "vendor"
+    note = (vendor / "VERSION.txt").read_text()
+    assert "three 0.170.0" in note and "const REVISION = '170';" in (
+        vendor / "three.module.js").read_text()
+    for name in ("three.module.js", "OrbitControls.js"):
+        digest = hashlib.sha256((vendor / name).read_bytes()).hexdigest()
+        assert f"{digest}  {name}" in note
+    assert "MIT License" in (vendor / "LICENSE").read_text()
