@@ -51,6 +51,7 @@ nav:
       - Components and mirroring: guides/components.md
       - Interchange: guides/interchange.md
       - Farm bakes: guides/farm.md
+      - The viewer: guides/viewer.md
       - Golden tests in CI: guides/golden.md
       - Editor schema: guides/editor.md
   - Reference:
