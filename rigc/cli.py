@@ -135,6 +135,8 @@ def build(spec: str, out_dir: str, expand: bool, print_program: bool) -> None:
                f"{s['meshes']} meshes, {s['vertices']} vertices, {s['deformers']} deformers, "
                f"{s['ops']} ops; frames {a:g}:{b:g} at {program.fps:g} fps")
     _warn_reach(program, _frames(None, program), {}, err=False)
+    for line in s.get("warnings", []):
+        click.echo(line)
     target = Path(out_dir) / (Path(spec).stem + ".rigc")
     if Path(spec).suffix != ".rigc":
         refuse_program_clobbering(spec, program, [("-o", target)])
@@ -147,7 +149,12 @@ def build(spec: str, out_dir: str, expand: bool, print_program: bool) -> None:
 
 @main.command()
 @click.argument("spec", type=click.Path(dir_okay=False))
-@click.option("--frame", type=float, required=True, help="Frame to evaluate (fractional ok).")
+@click.option("--frame", type=float, default=None,
+              help="Frame to evaluate (fractional ok); required unless --at-pose.")
+@click.option("--at-pose", "at_pose", default=None, metavar="DEFORMER.TARGET",
+              help="Write the mesh to sculpt a corrective target on: its pose applied, every "
+                   "other attribute at rest, that corrective off (at the first frame unless "
+                   "--frame); its sculpt file need not exist yet.")
 @SET_OPTION
 @click.option("-o", "--output", default=None,
               help="Mesh file: .obj, .ply or .npz (default out/<stem>.obj).")
@@ -156,14 +163,22 @@ def build(spec: str, out_dir: str, expand: bool, print_program: bool) -> None:
                    "parents before children.")
 @ANIM_OPTION
 @_guard
-def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
+def pose(spec: str, frame: float | None, at_pose: str | None, sets, output, joints_out,
+         anim) -> None:
     """Evaluate one frame of SPEC and write its meshes."""
     import numpy as np
 
     from rigc.io.atomic import atomic_save_npz, atomic_write_text
 
-    program = _load(spec, anim, cached=True)
     overrides = _overrides(sets)
+    if at_pose is None:
+        if frame is None:
+            raise SpecError("pose needs --frame (or --at-pose)", Mark("--frame"))
+        program = _load(spec, anim, cached=True)
+    else:
+        from rigc.commands.sculpt_pose import sculpt_pose
+
+        program, overrides, frame = sculpt_pose(spec, at_pose, anim, frame, overrides)
     out = Path(output or Path("out") / (Path(spec).stem + ".obj"))
     targets = _pose_targets(program, out)
     refuse_program_clobbering(spec, program,

@@ -189,6 +189,7 @@ LAYER_OF = {
     "rigc.commands.guard": "commands",
     "rigc.commands.interchange": "commands",
     "rigc.commands.schema": "commands",
+    "rigc.commands.sculpt_pose": "commands",
     "rigc.commands.weights": "commands",
     "rigc.cli": "cli",
 }

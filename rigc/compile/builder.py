@@ -74,7 +74,7 @@ class MeshRecord:
 
 
 class Builder:
-    def __init__(self, spec, doc: Document, base_dir: Path):
+    def __init__(self, spec, doc: Document, base_dir: Path, draft_sculpts: bool = False):
         self.spec = spec
         self.doc = doc
         self.base_dir = base_dir
@@ -87,8 +87,16 @@ class Builder:
         self.files: list[Path] = []  # every file the spec references (for hashes and caches)
         self.rest_world: dict[str, object] = {}  # node -> (4,4) rest world matrix (filled by transforms)
         self.state: dict[str, object] = {}  # per-kind scratch carried from drive to lower
+        self.warnings: list[str] = []  # located `file:line:col: warning: ...` lines (build prints)
+        # `rigc pose --at-pose`: a corrective sculpt that does not exist yet is a warning (its
+        # target gets zero deltas) instead of an error, so its sculpt pose can be written
+        self.draft_sculpts = draft_sculpts
 
     # -- locations -------------------------------------------------------
+    def warn(self, message: str, mark: Mark) -> None:
+        """Record a located warning: the compile goes on (program.summary["warnings"])."""
+        self.warnings.append(f"{mark}: warning: {message}")
+
     def mark(self, item, *sub, key: bool = False) -> Mark:
         """Mark of a spec model item (or of one of its fields)."""
         # item._path, read without pydantic's __getattr__ fallback (a few µs, twice per node)

@@ -24,18 +24,20 @@ from rigc.spec.loader import collector_paused, load_yaml_file
 from rigc.spec.schema import parse_frame_range
 
 
-def compile_file(path: str | Path, extra_animation=None) -> Program:
+def compile_file(path: str | Path, extra_animation=None, draft_sculpts: bool = False) -> Program:
     """Compile a spec; every problem with it is a SpecError.
 
     `extra_animation`: an AnimationLayer (`--anim`) whose curves replace the
     spec's own on the attributes they name (applied after the drive phase).
+    `draft_sculpts`: a corrective sculpt file that does not exist yet gives its target
+    zero deltas and a located warning (`rigc pose --at-pose`), not an error.
 
     numpy's floating-point warnings are silenced (they would reach the user's
     terminal before the error): what matters is checked explicitly instead,
     e.g. every rest-pose matrix must be finite.
     """
     with np.errstate(all="ignore"), collector_paused():
-        return _compile(Path(path), extra_animation)
+        return _compile(Path(path), extra_animation, draft_sculpts)
 
 
 def program_from_path(path: str | Path) -> Program:
@@ -64,11 +66,11 @@ def _check_program_file(path: Path) -> None:
         raise SpecError(f"cannot read '{path}': {exc.strerror or exc}", Mark(str(path))) from None
 
 
-def _compile(path: Path, extra_animation=None) -> Program:
+def _compile(path: Path, extra_animation=None, draft_sculpts: bool = False) -> Program:
     doc = expand_document(load_yaml_file(path), path)
     spec = validate(doc)
     _, kinds, sections = spec_model()
-    b = Builder(spec, doc, path.parent)
+    b = Builder(spec, doc, path.parent, draft_sculpts=draft_sculpts)
     b.files.append(path.resolve())
     b.files += getattr(doc, "includes", [])  # included spec files count for the spec hash
 
@@ -106,6 +108,8 @@ def _compile(path: Path, extra_animation=None) -> Program:
     run("lower")
     program = _program(spec, b, fuse(schedule(b.ops)), path)
     run("finalize", program)
+    if b.warnings:
+        program.summary["warnings"] = list(b.warnings)
     return program
 
 

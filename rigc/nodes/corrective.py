@@ -49,6 +49,17 @@ floating point) make the solve give every target a ~1e-13 share of every
 other sculpt: each target would store the union of all sculpts' vertices.
 Poses are evaluated at the first frame of the spec's range (it matters only
 to expressions reading `frame` or `time`).
+
+The sculpt workflow: `program.summary["sculpt_poses"][corrective][target]` holds
+the {node.attr: value} of each sculpt pose (every animated attribute at its
+static value, then the pose), which `rigc pose --at-pose` sets, with the
+corrective's envelope at 0, to write the mesh to sculpt on; compiled with
+`draft_sculpts` (Builder), a sculpt file that does not exist yet is a located
+warning and its target has no deltas. A sculpt file that moves a vertex farther
+than SCULPT_REACH (0.1) × the mesh's size (its bind-space bounding-box diagonal)
+from the skinned mesh at its pose is a located build warning: a corrective is a
+small fix, so it was most likely sculpted at another pose. A sculpt with the
+wrong vertex count is an error.
 """
 
 from __future__ import annotations
@@ -71,6 +82,7 @@ from rigc.spec.base import AttrAddress, Identifier, StrictModel
 
 RCOND = 1e-3  # singular values below RCOND × the largest are dropped (see module docstring)
 UNCHANGED = 1e-9  # offsets and deltas below UNCHANGED × bounding-box diagonal are none
+SCULPT_REACH = 0.1  # a sculpt moving a vertex farther than this × the mesh's size: a warning
 
 
 class CorrectiveTarget(StrictModel):
@@ -103,6 +115,7 @@ class _Pending:
     stage: int  # the op writes <mesh>.points@stage
     poses: list[dict[str, float]]  # base slot -> value
     sculpts: list[tuple]  # ("file", (V,3) points, None) | ("offsets", vertex numbers, (K,3))
+    marks: list  # each target's sculpt (or offsets) mark, for the sculpt check's warnings
 
 
 def _name(item: CorrectiveSpec) -> str:
@@ -132,14 +145,19 @@ def lower(item: CorrectiveSpec, b: Builder) -> None:
     name = _name(item)
     mesh = b.mesh(item.mesh, b.mark(item, "mesh"))
     check_bind_space(b, item.mesh, f"corrective '{name}'", b.mark(item, "type"))
-    poses, sculpts = [], []
+    poses, sculpts, marks = [], [], []
     for i, t in enumerate(item.targets):
         path = tuple(item._path) + ("targets", i)
         what = f"corrective '{name}' target '{t.name}'"
         poses.append(_pose(t, b, path))
-        if t.sculpt is not None:
-            sculpts.append(("file", read_shape_file(b, t.sculpt, mesh, what,
-                                                    b.doc.mark(path + ("sculpt",))), None))
+        marks.append(b.doc.mark(path + ("sculpt" if t.sculpt is not None else "offsets",)))
+        if t.sculpt is not None and b.draft_sculpts and not b.resolve_file(t.sculpt,
+                                                                           marks[-1]).exists():
+            b.warn(f"{what}: sculpt '{t.sculpt}' does not exist yet; the target has no deltas "
+                   "until it does", marks[-1])
+            sculpts.append(("offsets", np.zeros(0, np.int64), np.zeros((0, 3))))
+        elif t.sculpt is not None:
+            sculpts.append(("file", read_shape_file(b, t.sculpt, mesh, what, marks[-1]), None))
         elif isinstance(t.offsets, DeltasFile):
             sculpts.append(("offsets", *npz_deltas(t.offsets, len(mesh.rest), what, b,
                                                    b.doc.mark(path + ("offsets", "file")))))
@@ -156,7 +174,8 @@ def lower(item: CorrectiveSpec, b: Builder) -> None:
                              target_ptr=np.arange(count + 1, dtype=np.int64),
                              vertex_count=len(mesh.rest),
                              target_names=[t.name for t in item.targets]))
-    b.state.setdefault("correctives", {})[name] = _Pending(op, mesh.deformers, poses, sculpts)
+    b.state.setdefault("correctives", {})[name] = _Pending(op, mesh.deformers, poses, sculpts,
+                                                                  marks)
 
 
 def _skin_after(program, mesh: str, stage: int, label: str, mark):
@@ -268,7 +287,9 @@ def finalize(item: CorrectiveSpec, b: Builder, program) -> None:
         else:
             residual[i][data[0]] = data[1]
     rest = b.mesh(item.mesh, b.mark(item, "mesh")).rest
-    tol = UNCHANGED * float(np.linalg.norm(np.ptp(rest, axis=0)))  # meshes have vertices
+    size = float(np.linalg.norm(np.ptp(rest, axis=0)))  # meshes have vertices
+    tol = UNCHANGED * size
+    _check_sculpts(item, b, pending, residual, size)
     moved = np.linalg.norm(residual, axis=-1) > tol  # (T, V): what each sculpt moves
     pose, vertex = np.nonzero(moved)
     local = np.zeros_like(residual)
@@ -285,6 +306,35 @@ def finalize(item: CorrectiveSpec, b: Builder, program) -> None:
         "targets": {t.name: len(s[0]) for t, s in zip(item.targets, shapes)},
         "singular_vertices": len(np.unique(vertex[singular])),
     }
+    program.summary.setdefault("sculpt_poses", {})[name] = {
+        t.name: sculpt_pose(b, t) for t in item.targets}
+
+
+def sculpt_pose(b: Builder, target: CorrectiveTarget) -> dict[str, float]:
+    """{node.attr: value}: the values `rigc pose --at-pose` sets for this target, every
+    animated attribute at its static value, then the target's pose (as evaluate_poses)."""
+    out = {slot: float(b.attr_def(slot).default) for slot in b.animated}
+    out.update({address: float(value) for address, value in target.pose.items()})
+    return out
+
+
+def _check_sculpts(item: CorrectiveSpec, b: Builder, pending: _Pending, residual: np.ndarray,
+                   size: float) -> None:
+    """Warn about a sculpt file that moves a vertex farther than SCULPT_REACH × the mesh's
+    size (its bind-space bounding-box diagonal) from the skinned mesh at its pose: a fix is
+    small, so it was most likely sculpted at another pose. residual (T, V, 3)."""
+    for i, (kind, *_) in enumerate(pending.sculpts):
+        if kind != "file":
+            continue
+        reach = np.linalg.norm(residual[i], axis=1)
+        worst = int(np.argmax(reach))
+        if reach[worst] > SCULPT_REACH * size:
+            t = item.targets[i]
+            b.warn(f"corrective '{_name(item)}' target '{t.name}': sculpt '{t.sculpt}' moves "
+                   f"vertex {worst} by {reach[worst]:.4g} ({reach[worst] / size:.2f} × the "
+                   f"mesh's size {size:.4g}; more than {SCULPT_REACH:g} × is suspect): was it "
+                   f"sculpted at another pose? `rigc pose SPEC --at-pose "
+                   f"{_name(item)}.{t.name}` writes the mesh to sculpt on", pending.marks[i])
 
 
 def _check_weights(weights: np.ndarray, item: CorrectiveSpec, b: Builder) -> None:
