@@ -72,6 +72,7 @@ LAYER_OF = {
     "rigc.kernels.skin_dq_fast": "kernels",
     "rigc.kernels.skin_fast": "kernels",
     "rigc.kernels.strands": "kernels",
+    "rigc.kernels.symmetry": "kernels",
     "rigc.kernels.strands_fast": "kernels",
     "rigc.kernels.strands_jit": "kernels",
     "rigc.kernels.strand_tube": "kernels",
@@ -151,6 +152,7 @@ LAYER_OF = {
     "rigc.nodes.pose_readers": "kinds",
     "rigc.nodes.skin_cluster": "kinds",
     "rigc.nodes.sliding": "kinds",
+    "rigc.nodes.symmetry": "kinds",
     "rigc.nodes.transforms": "kinds",
     "rigc.nodes.twist": "kinds",
     # compile

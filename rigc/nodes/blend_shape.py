@@ -17,7 +17,9 @@
 
 Each target is an attribute `<node>.<target>` (animatable, drivable by
 expressions and driven keys; `weight:` sets its static value). Inbetweens
-interpolate piecewise linearly (rigc.kernels.blendshape). A blend shape is
+interpolate piecewise linearly (rigc.kernels.blendshape). `mirror: {mesh:
+other}` reads the targets for another mesh and reflects them through the vertex
+symmetry map (rigc.nodes.symmetry). A blend shape is
 applied in bind space: it must come before any skin cluster on its mesh; on
 one mesh, deformers apply in the order listed.
 """
@@ -33,6 +35,7 @@ from rigc import slots
 from rigc.compile.builder import AttrDef, Builder, MeshRecord, NodeInfo
 from rigc.errors import Mark, SpecError
 from rigc.nodes.registry import NodeKind
+from rigc.nodes.symmetry import VertexMirror, vertex_map
 from rigc.ops.blend_shape import BlendShapeOp
 from rigc.spec.base import Identifier, StrictModel, _list_to_tuple
 
@@ -82,6 +85,7 @@ class BlendShapeSpec(StrictModel):
     mesh: Identifier
     targets: list[TargetSpec] = Field(min_length=1)
     envelope: float = 1.0
+    mirror: VertexMirror | None = None  # the targets are another mesh's, reflected
 
 
 # -- lowering helpers shared with correctives and human-to-beast ---------------
@@ -208,6 +212,7 @@ def lower(item: BlendShapeSpec, b: Builder) -> None:
     name = _name(item)
     mesh = b.mesh(item.mesh, b.mark(item, "mesh"))
     check_bind_space(b, item.mesh, f"blendShape '{name}'", b.mark(item, "type"))
+    vmap = vertex_map(b, item.mirror, mesh, b.mark(item, "mirror"))
     shapes, knots, target_ptr = [], [], [0]
     for i, t in enumerate(item.targets):
         path = tuple(item._path) + ("targets", i)
@@ -219,7 +224,7 @@ def lower(item: BlendShapeSpec, b: Builder) -> None:
         if len(set(weights)) != len(weights):
             raise SpecError(f"{what}: two shapes at the same weight", b.doc.mark(path))
         for w, src, p in sorted(entries, key=lambda e: e[0]):
-            shapes.append(shape_deltas(src, b, mesh, what, p))
+            shapes.append(vmap.sparse(*shape_deltas(src, b, vmap.source, what, p)))
             knots.append(w)
         target_ptr.append(len(knots))
     index, delta, ptr = pack(shapes)

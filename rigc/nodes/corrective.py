@@ -77,6 +77,7 @@ from rigc.evaluate.ops import EvalContext
 from rigc.nodes.blend_shape import (DeltasFile, SparseDelta, check_bind_space, declare_weights,
                                     inline_deltas, npz_deltas, pack, read_shape_file)
 from rigc.nodes.registry import NodeKind
+from rigc.nodes.symmetry import VertexMirror, vertex_map
 from rigc.ops.blend_shape import BlendShapeOp
 from rigc.spec.base import AttrAddress, Identifier, StrictModel
 
@@ -105,6 +106,7 @@ class CorrectiveSpec(StrictModel):
     mesh: Identifier
     targets: list[CorrectiveTarget] = Field(min_length=1)
     envelope: float = 1.0
+    mirror: VertexMirror | None = None  # the sculpts/offsets are another mesh's, reflected
 
 
 @dataclass
@@ -145,6 +147,8 @@ def lower(item: CorrectiveSpec, b: Builder) -> None:
     name = _name(item)
     mesh = b.mesh(item.mesh, b.mark(item, "mesh"))
     check_bind_space(b, item.mesh, f"corrective '{name}'", b.mark(item, "type"))
+    vmap = vertex_map(b, item.mirror, mesh, b.mark(item, "mirror"))
+    count = len(vmap.source.rest)  # the data's vertex numbers are the source mesh's
     poses, sculpts, marks = [], [], []
     for i, t in enumerate(item.targets):
         path = tuple(item._path) + ("targets", i)
@@ -157,13 +161,14 @@ def lower(item: CorrectiveSpec, b: Builder) -> None:
                    "until it does", marks[-1])
             sculpts.append(("offsets", np.zeros(0, np.int64), np.zeros((0, 3))))
         elif t.sculpt is not None:
-            sculpts.append(("file", read_shape_file(b, t.sculpt, mesh, what, marks[-1]), None))
+            points = read_shape_file(b, t.sculpt, vmap.source, what, marks[-1])
+            sculpts.append(("file", vmap.points(points), None))
         elif isinstance(t.offsets, DeltasFile):
-            sculpts.append(("offsets", *npz_deltas(t.offsets, len(mesh.rest), what, b,
-                                                   b.doc.mark(path + ("offsets", "file")))))
+            sculpts.append(("offsets", *vmap.sparse(*npz_deltas(
+                t.offsets, count, what, b, b.doc.mark(path + ("offsets", "file"))))))
         else:
-            sculpts.append(("offsets", *inline_deltas(t.offsets, len(mesh.rest), what, b,
-                                                      path + ("offsets",))))
+            sculpts.append(("offsets", *vmap.sparse(*inline_deltas(t.offsets, count, what, b,
+                                                                   path + ("offsets",)))))
     count = len(item.targets)
     index, delta, ptr = pack([(np.zeros(0, np.int64), np.zeros((0, 3)))] * count)
     src, dst = b.push_deformer(item.mesh, name)

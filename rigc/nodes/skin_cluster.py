@@ -6,6 +6,11 @@ between two influences of a vertex passes 180°), or weightBlended: per
 vertex (1 - b)·linear + b·dualQuaternion, with b from `blendWeights` (a
 number for every vertex, [[vertex, value], ...] with 0 elsewhere, or
 {file: x.npz} holding a (V,) array `blend`), values in [0, 1].
+
+`mirror: {mesh: other}`: the per-vertex weights (lists, npz or deformerWeights
+files, per-vertex blendWeights) are given for another mesh and carried through
+the vertex symmetry map (rigc.nodes.symmetry); auto and chain weights are
+computed on the mesh itself, so they need no map.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.errors import SpecError
 from rigc.kernels import weights as wk
 from rigc.nodes.registry import NodeKind
+from rigc.nodes.symmetry import VertexMap, VertexMirror, vertex_map
 from rigc.ops.skin_cluster import SkinClusterOp
 from rigc.spec.base import Identifier, NamePattern, StrictModel, _list_to_tuple
 
@@ -70,6 +76,7 @@ class SkinClusterSpec(StrictModel):
     maxInfluences: int = Field(4, ge=1, le=16)
     envelope: float = 1.0
     bindPose: dict[Identifier, Matrix4] | None = None  # world matrices at bind (default: rest)
+    mirror: VertexMirror | None = None  # per-vertex weights are another mesh's (symmetry map)
 
 
 def _name(item: SkinClusterSpec) -> str:
@@ -90,7 +97,10 @@ def lower(item: SkinClusterSpec, b: Builder) -> None:
         if name in infl:
             raise SpecError(f"influence '{name}' is listed twice", mark)
         infl.append(name)
-    dense = _dense_weights(item, b, mesh, infl)
+    per_vertex = isinstance(item.weights, (WeightsFile, dict)) or isinstance(
+        item.blendWeights, (list, BlendWeightsFile))
+    vmap = vertex_map(b, item.mirror if per_vertex else None, mesh, b.mark(item, "mirror"))
+    dense = _dense_weights(item, b, vmap, infl)
     missing = int((dense.sum(axis=1) <= 0).sum())
     if missing:
         raise SpecError(f"{missing} of {len(dense)} vertices of mesh '{item.mesh}' have no skin "
@@ -123,11 +133,12 @@ def lower(item: SkinClusterSpec, b: Builder) -> None:
                          bind_inverse=np.linalg.inv(bind),
                          dynamic_bind=np.array(dynamic, dtype=np.int64) if dynamic else None,
                          index=index, weight=weight,
-                         method=item.method, blend=_blend_weights(item, b, mesh)))
+                         method=item.method, blend=_blend_weights(item, b, vmap)))
 
 
-def _blend_weights(item: SkinClusterSpec, b: Builder, mesh) -> np.ndarray | None:
-    """(V,) weightBlended blend values, or None for the other methods."""
+def _blend_weights(item: SkinClusterSpec, b: Builder, vmap: VertexMap) -> np.ndarray | None:
+    """(V,) weightBlended blend values, or None for the other methods (given for
+    vmap.source's vertices, carried to the mesh's)."""
     given = item.blendWeights
     if item.method != "weightBlended":
         if given is not None:
@@ -138,7 +149,7 @@ def _blend_weights(item: SkinClusterSpec, b: Builder, mesh) -> np.ndarray | None
     if given is None:
         raise SpecError("method weightBlended needs blendWeights (0 = linear, 1 = dual "
                         "quaternion, per vertex)", mark)
-    count = len(mesh.rest)
+    count = len(vmap.source.rest)
     if isinstance(given, BlendWeightsFile):
         blend = _blend_file(given.file, b, mark, count)
     elif isinstance(given, float | int):
@@ -152,7 +163,7 @@ def _blend_weights(item: SkinClusterSpec, b: Builder, mesh) -> np.ndarray | None
             blend[vertex] = value
     if not np.isfinite(blend).all() or (blend < 0).any() or (blend > 1).any():
         raise SpecError("blendWeights must be between 0 and 1", mark)
-    return blend
+    return vmap.values(blend)
 
 
 def _blend_file(name: str, b: Builder, mark, count: int) -> np.ndarray:
@@ -165,8 +176,11 @@ def _blend_file(name: str, b: Builder, mark, count: int) -> np.ndarray:
     return blend
 
 
-def _dense_weights(item: SkinClusterSpec, b: Builder, mesh, infl: list[str]) -> np.ndarray:
-    """(V, influences) weights from the spec's rule, normalised later."""
+def _dense_weights(item: SkinClusterSpec, b: Builder, vmap: VertexMap,
+                   infl: list[str]) -> np.ndarray:
+    """(V, influences) weights from the spec's rule, normalised later; per-vertex data is
+    given for vmap.source's vertices and carried to the mesh's."""
+    mesh = b.meshes[item.mesh]
     points = mesh.rest
     w = item.weights
     mark = b.mark(item, "weights")
@@ -186,20 +200,29 @@ def _dense_weights(item: SkinClusterSpec, b: Builder, mesh, infl: list[str]) -> 
             raise SpecError("two consecutive chain joints are at the same place", mark)
         return wk.chain_weights_columns(points, chain, [infl.index(n) for n, _ in along],
                                         len(infl))
+    return vmap.values(_given_weights(item, b, len(vmap.source.rest), infl, vmap.rename))
+
+
+def _given_weights(item: SkinClusterSpec, b: Builder, count: int, infl: list[str],
+                   rename) -> np.ndarray:
+    """(count, influences) weights given per vertex: an npz, a deformerWeights file (its
+    influence names through `rename`) or lists."""
+    w = item.weights
+    mark = b.mark(item, "weights")
     if isinstance(w, WeightsFile) and w.file.lower().endswith(".xml"):
-        return _xml_weights(item, b, len(points), infl)
+        return _xml_weights(item, b, count, infl, rename)
     if isinstance(w, WeightsFile):
         from rigc.io.npzdata import read_npz
 
         path = b.resolve_file(w.file, b.mark(item, "weights", "file"))
         dense = read_npz(path, w.file, ("weights",), mark)["weights"] * 1.0
-        if dense.ndim != 2 or dense.shape != (len(points), len(infl)):
+        if dense.ndim != 2 or dense.shape != (count, len(infl)):
             raise SpecError(f"weights file '{w.file}' has shape {dense.shape}; mesh "
-                            f"'{item.mesh}' needs ({len(points)}, {len(infl)}) (vertices, "
+                            f"'{item.mesh}' needs ({count}, {len(infl)}) (vertices, "
                             "influences)", mark)
         _check_values(dense, mark)
         return dense
-    dense = np.zeros((len(points), len(infl)))
+    dense = np.zeros((count, len(infl)))
     for name, value in w.items():
         m = b.mark(item, "weights", name, key=True)
         if name not in infl:
@@ -209,15 +232,16 @@ def _dense_weights(item: SkinClusterSpec, b: Builder, mesh, infl: list[str]) -> 
             dense[:, col] = value
             continue
         for k, (vertex, weight) in enumerate(value):
-            if not 0 <= vertex < len(points):
+            if not 0 <= vertex < count:
                 raise SpecError(f"vertex {vertex} is out of range: mesh '{item.mesh}' has "
-                                f"{len(points)} vertices", b.mark(item, "weights", name, k))
+                                f"{count} vertices", b.mark(item, "weights", name, k))
             dense[vertex, col] = weight
     _check_values(dense, mark)
     return dense
 
 
-def _xml_weights(item: SkinClusterSpec, b: Builder, count: int, infl: list[str]) -> np.ndarray:
+def _xml_weights(item: SkinClusterSpec, b: Builder, count: int, infl: list[str],
+                 rename) -> np.ndarray:
     """(V, influences) from a deformerWeights file; its influences absent from it weigh 0."""
     import difflib
 
@@ -231,12 +255,13 @@ def _xml_weights(item: SkinClusterSpec, b: Builder, count: int, infl: list[str])
                         f"'{item.mesh}' of skin cluster '{_name(item)}' has {count}",
                         data.count_mark)
     dense = np.zeros((count, len(infl)))
-    for j, source in enumerate(data.influences):
+    for j, given in enumerate(data.influences):
+        source = rename(given)
         if source not in infl:
             close = difflib.get_close_matches(source, infl, n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
             raise SpecError(f"'{name}' weights '{source}', which is not an influence of skin "
-                            f"cluster '{_name(item)}'{hint}", data.marks[source])
+                            f"cluster '{_name(item)}'{hint}", data.marks[given])
         dense[:, infl.index(source)] = data.weights[:, j]
     return dense
 

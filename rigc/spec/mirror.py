@@ -32,9 +32,13 @@ rest pose; M̂ for a parent on the mirror plane, symmetric about it):
   points, negated: the lofted mesh is the mirror image vertex for vertex;
 * animation, driven keys: same values, except translate channels (negated
   under a mirrored parent, G's diagonal for roots), the channels above for
-  root transforms and IK twist; per-vertex data (weight lists and files,
-  jiggle maps), mesh files and joints' position/orient cannot be mirrored
-  yet (a located error);
+  root transforms and IK twist; corrective poses like animation values;
+* per-vertex data (skin weight lists and files, blendWeights, blend-shape
+  targets, corrective sculpts and offsets): the copy gets `mirror: {mesh:
+  <original mesh>, plane, replace}` and keeps the original's data, which
+  rigc.nodes.symmetry carries through the vertex symmetry map at lowering
+  (the meshes exist only then); jiggle maps, mesh files and joints'
+  position/orient cannot be mirrored yet (a located error);
 * names: every identifier and `node.attr` address (not file names or
   descriptions) and all expression text get the replace pairs (substring
   replacement, longest first, like Maya's search/replace). Expressions are
@@ -60,7 +64,7 @@ from rigc.spec.marked import Node, rewrite
 
 PLANES = {"yz": 0, "xz": 1, "xy": 2}
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)?")
-_KEEP_TEXT = ("file", "description")  # strings under these keys are not names
+_KEEP_TEXT = ("file", "sculpt", "description")  # strings under these keys are not names
 _N = np.diag([-1.0, -1.0, -1.0, 1.0])
 _SNAP = 1e-12
 
@@ -107,6 +111,7 @@ class _Mirror:
         self._worlds: dict[str, np.ndarray] = {}
         self._visiting: set[str] = set()
         self.nodes: dict[str, _Info] = {}
+        self.originals: dict[int, Node] = {}  # id of a copied deformer item -> its original
 
     # -- names -------------------------------------------------------------------
     def rename(self, text: str) -> str:
@@ -150,6 +155,8 @@ class _Mirror:
                                                  _items(c.get("sections")))):
                     name = _text(sc.get("name")) or f"{_text(c.get('name'))}_section{i}"
                     self.nodes[name] = _Info("transforms", sc, so)
+            for o, c in zip(_items(orig.get("deformers")), _items(new.get("deformers"))):
+                self.originals[id(c)] = o
         self.check_names(frags, copies)
         for info in list(self.nodes.values()):
             self.place(info)
@@ -453,8 +460,39 @@ def _per_vertex(node: Node | None, what: str) -> None:
     if node is None:
         return
     if node.is_list or (node.is_dict and "file" in node.value):
-        raise SpecError(f"{what}: per-vertex data cannot be mirrored yet (use auto or along "
-                        "weights in a mirrored component, or instantiate each side)", node.mark)
+        raise SpecError(f"{what}: per-vertex data cannot be mirrored yet (use a constant "
+                        "value in a mirrored component, or instantiate each side)", node.mark)
+
+
+def _has_per_vertex(node: Node | None) -> bool:
+    return node is not None and (node.is_list or (node.is_dict and "file" in node.value))
+
+
+def _vertex_mirror(m: _Mirror, item: Node) -> None:
+    """Point the copy's per-vertex data at the original's mesh, reflected: `mirror: {mesh,
+    plane, replace}` (rigc.nodes.symmetry carries it through the vertex symmetry map)."""
+    if item.get("mirror") is not None:
+        raise SpecError("this deformer's per-vertex data is mirrored already; a mirrored "
+                        "instance cannot mirror it again", item.key_mark("mirror"))
+    if not m.spec.keep:
+        raise SpecError("per-vertex data (weights, blend shapes, correctives) is mirrored from "
+                        "the original's mesh, so the original instance must be kept", item.mark)
+    source = _text(m.originals[id(item)].get("mesh"))
+    mark = item.mark
+    pairs = Node([Node([Node(a, mark), Node(b, mark)], mark) for a, b in m.spec.replace], mark)
+    item.value["mirror"] = Node({"mesh": Node(source, mark), "plane": Node(m.spec.plane, mark),
+                                 "replace": pairs}, mark,
+                                keys={"mesh": mark, "plane": mark, "replace": mark})
+    item.keys["mirror"] = mark
+
+
+def _corrective_pose(m: _Mirror, item: Node) -> None:
+    """A target's pose values mirror like animation values of the same attributes."""
+    for target in _items(item.get("targets")):
+        pose = target.get("pose")
+        if pose is not None and pose.is_dict:
+            for address, value in pose.value.items():
+                m.map_value(value, m.attr_rule(address, pose.key_mark(address)))
 
 
 def _deformers(m: _Mirror, section: Node) -> None:
@@ -462,17 +500,20 @@ def _deformers(m: _Mirror, section: Node) -> None:
         kind = _text(item.get("type"))
         if kind == "skinCluster":
             weights = item.get("weights")
-            if weights is not None and weights.is_dict and "file" in weights.value:
-                _per_vertex(weights, "skin weights")
-            elif weights is not None and weights.is_dict and not (
-                    {"auto", "power", "along"} & set(weights.value)):
-                for v in weights.value.values():
-                    _per_vertex(v, "skin weights")
-            _per_vertex(item.get("blendWeights"), "blendWeights")
+            listed = weights is not None and weights.is_dict and "file" not in weights.value \
+                and not ({"auto", "power", "along"} & set(weights.value)) and any(
+                    _has_per_vertex(v) for v in weights.value.values())
+            filed = weights is not None and weights.is_dict and "file" in weights.value
+            if listed or filed or _has_per_vertex(item.get("blendWeights")):
+                _vertex_mirror(m, item)
             bind = item.get("bindPose")
             for joint, matrix in (bind.value.items() if bind is not None and bind.is_dict else ()):
                 if joint in m.nodes:
                     _set_matrix(matrix, m.Mh @ _matrix(matrix) @ _N)
+        elif kind in ("blendShape", "corrective"):
+            _vertex_mirror(m, item)
+            if kind == "corrective":
+                _corrective_pose(m, item)
         elif kind == "jiggle":
             _per_vertex(item.get("weights"), "jiggle weights")
             _per_vertex(item.get("maxDisplacement"), "jiggle maxDisplacement")
