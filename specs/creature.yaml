@@ -12,17 +12,16 @@
 #   torso: beast.blend 0 (human) .. 1 (a broader, hunched torso, raised
 #   shoulders, the head forward), every skin under the chest rebinding to
 #   the blended skeleton.
-# * elbow correctives (parts/elbow_corrective.yaml): a bicep bulge per side,
-#   driven on by each elbow's bend.
+# * elbow correctives (parts/elbow_corrective.yaml): ONE corrective component,
+#   instanced on the left and mirrored: a bicep bulge sculpted at the left
+#   elbow bent 90° (creature_elbow_sculpt_L.ply), the right side's through the
+#   vertex symmetry map of the arm skins, driven on by each elbow's bend.
 # * a tail (issue 21): eight joints behind the pelvis driven by a base-locked
 #   dynamic curve through them (kept out of the thighs by two capsules), skinned.
-# Per-vertex data, blend shapes, correctives, humanToBeast and jiggle cannot
-# be mirrored, so the jiggle and the beast blend live here at the top level
-# (on the unmirrored torso) and the elbow correctives are written per side.
-# They are bind-space blend shapes, not `corrective` deformers: a corrective
-# in a rig with a jiggle does not build yet (an engine bug).
+# humanToBeast and jiggle maps cannot be mirrored, so the jiggle and the beast
+# blend live here at the top level (on the unmirrored torso).
 # `python tests/test_creature.py [--corrective]` regenerates the beast torso
-# (creature_beast_torso.obj) [and parts/elbow_corrective.yaml].
+# (creature_beast_torso.obj) [and the elbow sculpt, creature_elbow_sculpt_L.ply].
 rigc: 1
 name: creature
 units: cm
@@ -32,6 +31,7 @@ frames: "1:73"
 include: [parts/arm.yaml, parts/leg.yaml, parts/elbow_corrective.yaml, parts/walk.yaml]
 
 instances:
+  - {component: elbow_corrective, suffix: _L, mirror: {plane: yz, replace: [_L, _R]}}
   - {component: arm, suffix: _L, parent: chest, mirror: {plane: yz, replace: [_L, _R]}}
   - {component: leg, suffix: _L, parent: pelvis, mirror: {plane: yz, replace: [_L, _R]}}
 

@@ -40,14 +40,16 @@ def write_beast_torso(path: Path = BEAST) -> None:
 
 
 def copy_creature(folder: Path, walk: bool = True, corrective: bool = True) -> Path:
-    """A copy of the creature's files, optionally with the walk or the correctives emptied."""
-    for name in ("creature.yaml", BEAST.name):
+    """A copy of the creature's files, optionally with the walk or the correctives emptied
+    (the elbow sculpt once it exists)."""
+    for name in ("creature.yaml", BEAST.name) + ((SCULPT.name,) if SCULPT.exists() else ()):
         shutil.copy(SPECS / name, folder / name)
     shutil.copytree(SPECS / "parts", folder / "parts")
     if not walk:
         (folder / "parts" / "walk.yaml").write_text("animation: {}\n")
     if not corrective:
-        (folder / "parts" / "elbow_corrective.yaml").write_text("deformers: []\n")
+        (folder / "parts" / "elbow_corrective.yaml").write_text(
+            "components: {elbow_corrective: {body: {}}}\n")
     return folder / "creature.yaml"
 
 
@@ -66,31 +68,36 @@ def bulge_offsets(mesh: np.ndarray, shoulder: np.ndarray, elbow: np.ndarray) -> 
     return np.where(height[:, None] > 0.01, height[:, None] * radial, 0.0)
 
 
-def write_elbow_corrective(path: Path = SPECS / "parts" / "elbow_corrective.yaml") -> None:
-    """Per side by hand (blend shapes cannot be mirrored): deltas from the rest arms."""
+SCULPT = SPECS / "creature_elbow_sculpt_L.ply"
+SCULPT_POSE = {"elbow_L.rotateY": -90}  # parts/elbow_corrective.yaml's target pose
+
+
+def elbow_sculpt(at_pose, rest) -> np.ndarray:
+    """(V, 3) the left bicep bulge's sculpt: the arm skin at the sculpt pose (`at_pose`, a
+    Result of it: the elbow bent 90°, the corrective off) plus a radial bump on the upper
+    arm, laid out on the rest arm (`rest`, a Result): the bent forearm's vertices that come
+    near the bicep are not bumped, and the upper arm does not turn with the elbow."""
+    m = rest.matrices
+    bump = bulge_offsets(rest.meshes["arm_skin_L"][0].astype(float), m["arm_L"][0][:3, 3],
+                         m["elbow_L"][0][:3, 3])
+    return at_pose.meshes["arm_skin_L"][0].astype(float) + bump
+
+
+def write_elbow_sculpt(path: Path = SCULPT) -> None:
+    """The sculptor's step of the corrective workflow, done by a script: `rigc pose
+    --at-pose elbow_corrective_L.bicep_bulge` (the sculpt need not exist), plus the bump."""
+    from rigc.commands.sculpt_pose import sculpt_pose
+    from rigc.io.meshio import write_mesh
+
     import tempfile
     with tempfile.TemporaryDirectory() as tmp:
-        r = load(copy_creature(Path(tmp), walk=False, corrective=False)).evaluate([1.0])
-    lines = ["# The elbow correctives, one per side (blend shapes cannot be inside a mirrored",
-             "# instance): a bicep bulge, driven on by the elbow's bend (0 -> -90°). A bind-space",
-             "# blendShape, not a `corrective`: a corrective in a rig with a jiggle fails to",
-             "# build (an engine bug, reported). Included before the arm instances, so each",
-             "# sits before its arm's skin cluster. Written by tests/test_creature.py.",
-             "deformers:"]
-    keys = ["drivenKeys:"]
-    for side in ("_L", "_R"):
-        m = r.matrices
-        off = bulge_offsets(r.meshes[f"arm_skin{side}"][0].astype(float),
-                            m[f"arm{side}"][0][:3, 3], m[f"elbow{side}"][0][:3, 3])
-        rows = ", ".join(f"[{v}, {d[0]:.6f}, {d[1]:.6f}, {d[2]:.6f}]"
-                         for v, d in enumerate(off) if d.any())
-        lines += ["  - type: blendShape", f"    name: elbow_corrective{side}",
-                  f"    mesh: arm_skin{side}", "    targets:",
-                  f"      - name: bicep_bulge", f"        deltas: [{rows}]"]
-        keys += [f"  - driven: elbow_corrective{side}.bicep_bulge",
-                 f"    curves: [{{driver: elbow{side}.rotateY, keys: [[0, 0], [-90, 1]], "
-                 "tangents: linear}]"]
-    path.write_text("\n".join(lines + keys) + "\n")
+        spec = copy_creature(Path(tmp))
+        program, overrides, frame = sculpt_pose(str(spec), "elbow_corrective_L.bicep_bulge",
+                                                None, None, {})
+        result = program.evaluate([frame], overrides)
+        rest = program.evaluate([frame], {**overrides, "elbow_L.rotateY": 0})
+    faces = next(m.faces for m in program.meshes if m.name == "arm_skin_L")
+    write_mesh(path, elbow_sculpt(result, rest), faces)
 
 
 @pytest.fixture(scope="module")
@@ -194,24 +201,43 @@ def test_walk_cycle_repeats_with_the_forward_travel(creature):
                                    err_msg=mesh)
 
 
+def test_elbow_sculpt_file_is_the_generated_shape(rest_program):
+    """The shipped sculpt is the bump on the arm at the sculpt pose (walk removed: every
+    channel at its static value, as --at-pose holds them), the corrective off."""
+    from rigc.io.meshio import read_mesh
+    at_pose = rest_program.evaluate([1.0], {**SCULPT_POSE, "elbow_corrective_L.envelope": 0})
+    np.testing.assert_allclose(read_mesh(SCULPT).vertices,
+                               elbow_sculpt(at_pose, rest_program.evaluate([1.0])), rtol=0,
+                               atol=1e-9)
+
+
 def test_elbow_correctives_are_mirror_images_and_driven_by_the_elbow(tmp_path, rest_program):
+    from rigc.io.meshio import read_mesh
     plain = load(copy_creature(tmp_path, walk=False, corrective=False))
     bent = {"elbow_L.rotateY": -90, "elbow_R.rotateY": -90}
     with_, without = rest_program.evaluate([1.0], bent), plain.evaluate([1.0], bent)
+    # at its pose the left arm is its sculpt
+    np.testing.assert_allclose(with_.meshes["arm_skin_L"][0], read_mesh(SCULPT).vertices,
+                               rtol=0, atol=1e-9)
     bulge = {s: with_.meshes[f"arm_skin{s}"][0] - without.meshes[f"arm_skin{s}"][0]
              for s in ("_L", "_R")}
-    assert 0.8 < np.linalg.norm(bulge["_L"], axis=1).max() < 1.5  # BULGE, skinned
+    assert 0.8 < np.linalg.norm(bulge["_L"], axis=1).max() <= BULGE
     from scipy.spatial import cKDTree
-    rest_L = rest_program.evaluate([1.0]).meshes["arm_skin_L"][0]
-    _, match = cKDTree(rest_program.evaluate([1.0]).meshes["arm_skin_R"][0]).query(
-        rest_L * [-1, 1, 1])
-    np.testing.assert_allclose(bulge["_R"][match], bulge["_L"] * [-1, 1, 1], atol=1e-4)
+    rest = rest_program.evaluate([1.0])
+    _, match = cKDTree(rest.meshes["arm_skin_R"][0]).query(rest.meshes["arm_skin_L"][0] * [-1, 1, 1])
+    np.testing.assert_allclose(bulge["_R"][match], bulge["_L"] * [-1, 1, 1], rtol=0, atol=1e-9)
+    # half way the driven key gives half the bulge on both sides (one linear target)
+    half = {"elbow_L.rotateY": -45, "elbow_R.rotateY": -45}
+    off = {**half, "elbow_corrective_L.envelope": 0, "elbow_corrective_R.envelope": 0}
+    d = rest_program.evaluate([1.0], half).meshes["arm_skin_R"][0] - \
+        rest_program.evaluate([1.0], off).meshes["arm_skin_R"][0]
+    assert np.linalg.norm(d, axis=1).max() > 0.3
     # at rest the driven key holds it off
-    np.testing.assert_allclose(rest_program.evaluate([1.0]).meshes["arm_skin_L"],
-                               plain.evaluate([1.0]).meshes["arm_skin_L"], atol=0)
+    np.testing.assert_allclose(rest.meshes["arm_skin_L"], plain.evaluate([1.0]).meshes["arm_skin_L"],
+                               atol=0)
 
 
 if __name__ == "__main__":
     write_beast_torso()
     if sys.argv[1:] == ["--corrective"]:
-        write_elbow_corrective()
+        write_elbow_sculpt()
