@@ -183,9 +183,11 @@ def graph(spec: str, output: str | None) -> None:
 @click.option("--size", default=None, metavar="W,H", help="Picture size in pixels.")
 @click.option("--skeleton", is_flag=True, help="Draw each node's bone to its parent over the "
               "meshes.")
+@click.option("--handles", is_flag=True, help="Draw each IK handle (a green square) and its pole "
+              "(a magenta diamond, with a line to the chain's mid joint) over the meshes.")
 @guard
 def render(spec: str, frame_list: str | None, camera: str, output: str | None,
-           hide: tuple[str, ...], size: str | None, skeleton: bool) -> None:
+           hide: tuple[str, ...], size: str | None, skeleton: bool, handles: bool) -> None:
     """A contact sheet (PNG) of SPEC's meshes posed at several frames."""
     import numpy as np
 
@@ -204,7 +206,7 @@ def render(spec: str, frame_list: str | None, camera: str, output: str | None,
     out = Path(output or Path("out") / (Path(spec).stem + ".sheet.png"))
     refuse_program_clobbering(spec, program, [("-o", out)])
     contact_sheet(program, frames, out, camera=camera, hide=hide, size=pixels,
-                  skeleton=skeleton)
+                  skeleton=skeleton, handles=handles)
     click.echo(f"wrote {out} ({len(frames)} frames)")
 
 

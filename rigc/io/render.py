@@ -10,6 +10,7 @@ across panels.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,9 @@ from rigc.io.atomic import atomic_write_bytes
 CAMERAS = {"front": (0.0, 0.0), "side": (90.0, 0.0), "top": (0.0, 89.9),
            "three-quarter": (35.0, 20.0)}
 MESH_COLOURS = ("#9ab8d8", "#e3a87c", "#a7cf9a", "#d39ad3", "#d8d08a")
+HANDLE_COLOUR = "#00b050"  # an IK handle: a green square
+POLE_COLOUR = "#ff00ff"  # its pole: a magenta diamond
+POLE_LINE = "#7d3c98"  # from the pole to the chain's mid joint
 _DPI = 100
 
 
@@ -131,12 +135,59 @@ def bone_segments(program: Program, matrices: dict[str, np.ndarray], axes: np.nd
     return np.array(segments).reshape(-1, 2, 2)
 
 
+@dataclass(frozen=True)
+class HandleMarks:
+    """Where one IK handle's marks go, world positions over F frames."""
+
+    handle: np.ndarray  # (F, 3) the handle
+    pole: np.ndarray | None  # (F, 3) its pole (None: a single-chain handle has none)
+    mid: np.ndarray  # (F, 3) the chain's mid joint, joints[len // 2] (the end for one bone)
+
+
+def handle_marks(program: Program, frames: np.ndarray, matrices: dict) -> list[HandleMarks]:
+    """The rotate-plane and single-chain IK handles' marks at `frames` (`matrices`: the
+    evaluation's world matrices, (F, 4, 4) per node). The handle and pole slots are the
+    op's own answer (RotatePlaneOp.handle_slots); spline handles have no position."""
+    from rigc.ops.ik import RotatePlaneOp
+
+    ops = [op for op in program.ops if isinstance(op, RotatePlaneOp)]
+    if not ops:
+        return []
+    wanted = [s for op in ops for s in (op.handle_slots()[0], *op.handle_slots()[1])]
+    env = program.evaluate_slots(frames, wanted, {})
+    count = len(frames)
+    out = []
+    for op in ops:
+        handle, pole = op.handle_slots()
+        where = np.broadcast_to(env[handle], (count, 4, 4))[:, :3, 3]
+        pole_at = np.stack([np.broadcast_to(env[s], (count,)) for s in pole], axis=-1) \
+            if pole else None
+        out.append(HandleMarks(where, pole_at, matrices[op.joints[len(op.joints) // 2]][:, :3, 3]))
+    return out
+
+
+def _draw_handles(ax, marks: list[HandleMarks], axes: np.ndarray, k: int) -> None:
+    """Panel k's handle squares, pole diamonds and pole-to-mid-joint lines, over the meshes."""
+    from matplotlib.collections import LineCollection
+
+    for m in marks:
+        if m.pole is not None:
+            line = np.stack([m.pole[k], m.mid[k]]) @ axes.T
+            ax.add_collection(LineCollection([line[:, :2]], colors=POLE_LINE, linewidths=1.0,
+                                             zorder=4))
+            ax.plot(line[0, 0], line[0, 1], marker="D", markersize=7, color=POLE_COLOUR,
+                    linestyle="none", zorder=5)
+        x, y = (m.handle[k] @ axes.T)[:2]
+        ax.plot(x, y, marker="s", markersize=7, color=HANDLE_COLOUR, linestyle="none", zorder=5)
+
+
 def contact_sheet(program: Program, frames, path: str | Path, camera: str = "three-quarter",
                   width: float = 12.0, hide=(), size: tuple[int, int] | None = None,
-                  skeleton: bool = False) -> Path:
+                  skeleton: bool = False, handles: bool = False) -> Path:
     """A PNG with one panel per frame showing the rig's meshes posed: all but those the
     `hide` names or patterns match (a mesh keeps its colour), `size` (W, H) pixels, and,
-    with `skeleton`, a line from every node to its parent over the meshes."""
+    with `skeleton`, a line from every node to its parent over the meshes; with `handles`,
+    every IK handle and its pole (HandleMarks). The framing fits the shown meshes only."""
     from matplotlib.collections import LineCollection
 
     from matplotlib.colors import to_rgba
@@ -150,6 +201,7 @@ def contact_sheet(program: Program, frames, path: str | Path, camera: str = "thr
     shown = visible_meshes(program, hide)
     axes = _camera(camera)
     result = program.evaluate(frames)
+    marks = handle_marks(program, frames, result.matrices) if handles else []
     every = np.concatenate([result.meshes[program.meshes[i].name].reshape(-1, 3)
                             for i in shown])
     flat = every @ axes.T
@@ -163,6 +215,7 @@ def contact_sheet(program: Program, frames, path: str | Path, camera: str = "thr
         if skeleton:
             ax.add_collection(LineCollection(bone_segments(program, result.matrices, axes, k),
                                              colors="#c0392b", linewidths=1.5, zorder=3))
+        _draw_handles(ax, marks, axes, k)
         _frame_axes(ax, lo, hi)
         ax.set_title(f"frame {frames[k]:g}", fontsize=10)
     fig.suptitle(f"{program.name} ({camera})", fontsize=12)

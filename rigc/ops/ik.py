@@ -31,6 +31,14 @@ class RotatePlaneOp(ChainOp):
     OPCODE = "ikRotatePlane"
     has_pole: bool = True
 
+    def handle_slots(self) -> tuple[str, tuple[str, ...]]:
+        """(the handle's world-matrix slot, the pole's world X/Y/Z slots or () without a
+        pole): for pictures of the rig (rigc.io.render). After read_chain's inputs: the
+        parent world, five vectors per joint, the start parent's scale under ssc."""
+        start = int(self.has_parent) + 15 * len(self.joints) + (3 if self.ssc[0] else 0)
+        pole = tuple(self.inputs[start + 1:start + 4]) if self.has_pole else ()
+        return self.inputs[start], pole
+
     def _read(self, env):
         """(chain, target (F,3), pole (F,3) or None, twist rad, ikBlend, stretch bool, soft)."""
         src = Reader(env, self.inputs)
