@@ -116,11 +116,12 @@ def main() -> None:
 def build(spec: str, out_dir: str, expand: bool, print_program: bool) -> None:
     """Validate and compile SPEC; print a summary and write the compiled program."""
     if expand:
+        from rigc.nodes.mirroring import kind_mirror
         from rigc.spec.components import expanded_yaml
 
         if Path(spec).suffix not in (".yaml", ".yml"):
             raise SpecError(f"--expand needs a spec (.yaml), not '{spec}'", Mark("--expand"))
-        click.echo(expanded_yaml(spec), nl=False)
+        click.echo(expanded_yaml(spec, kind_mirror()), nl=False)
         return
     program = _load(spec)
     if print_program:

@@ -14,6 +14,7 @@ from scipy.spatial.transform import Rotation
 from helpers import rigc
 from rigc.api import load
 from rigc.errors import Mark, SpecError
+from rigc.nodes.mirroring import kind_mirror
 from rigc.spec.components import expand_document
 from rigc.spec.loader import load_yaml_file
 
@@ -26,7 +27,7 @@ def write(folder: Path, name: str, text: str) -> Path:
 
 
 def expanded(path: Path):
-    return expand_document(load_yaml_file(path), path)
+    return expand_document(load_yaml_file(path), path, kind_mirror())
 
 
 def error(path: Path) -> SpecError:

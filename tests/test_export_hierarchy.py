@@ -30,9 +30,10 @@ def spec_parents(path) -> dict[str, str | None]:
     """Every transform node's parent as the spec writes it (joints, transforms, IK handles,
     muscle sections and muscles), read from its YAML with includes and components expanded
     (`rigc build --expand`), not from the compiled program."""
+    from rigc.nodes.mirroring import kind_mirror
     from rigc.spec.components import expanded_yaml
 
-    doc = yaml.safe_load(expanded_yaml(path))
+    doc = yaml.safe_load(expanded_yaml(path, kind_mirror()))
     out = {}
     for section in ("joints", "transforms"):
         for item in doc.get(section) or []:

@@ -153,6 +153,7 @@ LAYER_OF = {
     "rigc.nodes.skin_cluster": "kinds",
     "rigc.nodes.sliding": "kinds",
     "rigc.nodes.symmetry": "kinds",
+    "rigc.nodes.mirroring": "kinds",
     "rigc.nodes.transforms": "kinds",
     "rigc.nodes.twist": "kinds",
     # compile

@@ -162,11 +162,13 @@ def test_at_the_sculpt_pose_both_sides_give_the_sculpt(mirrored):
 
 
 def test_the_mirror_pass_writes_the_source_mesh_and_mirrors_the_pose(tmp_path):
-    from rigc.spec.components import expanded_yaml
     import yaml
 
+    from rigc.nodes.mirroring import kind_mirror
+    from rigc.spec.components import expanded_yaml
+
     (tmp_path / "s.yaml").write_text(SPEC)
-    data = yaml.safe_load(expanded_yaml(tmp_path / "s.yaml"))
+    data = yaml.safe_load(expanded_yaml(tmp_path / "s.yaml", kind_mirror()))
     fix_R = next(d for d in data["deformers"] if d.get("name") == "fix_R")
     assert fix_R["mirror"] == {"mesh": "skin_L", "plane": "yz", "replace": [["_L", "_R"]]}
     assert fix_R["targets"][0]["pose"] == {"elbow_R.rotateY": -90}

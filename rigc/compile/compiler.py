@@ -18,6 +18,7 @@ from rigc.evaluate.program import (PROGRAM_SUFFIX, AttributeInfo, MeshOutput, Pr
                                    spec_hash_of)
 from rigc.kernels.curve import curve_to_arrays
 from rigc.nodes.joint_orient import place_and_orient
+from rigc.nodes.mirroring import kind_mirror
 from rigc.ops.sources import AttributeSourcesOp
 from rigc.spec.components import expand_document
 from rigc.spec.loader import collector_paused, load_yaml_file
@@ -67,7 +68,7 @@ def _check_program_file(path: Path) -> None:
 
 
 def _compile(path: Path, extra_animation=None, draft_sculpts: bool = False) -> Program:
-    doc = expand_document(load_yaml_file(path), path)
+    doc = expand_document(load_yaml_file(path), path, mirror_items=kind_mirror())
     spec = validate(doc)
     _, kinds, sections = spec_model()
     b = Builder(spec, doc, path.parent, draft_sculpts=draft_sculpts)

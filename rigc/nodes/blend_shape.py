@@ -35,7 +35,7 @@ from rigc import slots
 from rigc.compile.builder import AttrDef, Builder, MeshRecord, NodeInfo
 from rigc.errors import Mark, SpecError
 from rigc.nodes.registry import NodeKind
-from rigc.nodes.symmetry import VertexMirror, vertex_map
+from rigc.nodes.symmetry import VertexMirror, vertex_map, vertex_mirror
 from rigc.ops.blend_shape import BlendShapeOp
 from rigc.spec.base import Identifier, StrictModel, _list_to_tuple
 
@@ -237,5 +237,11 @@ def lower(item: BlendShapeSpec, b: Builder) -> None:
                         vertex_count=len(mesh.rest), target_names=[t.name for t in item.targets]))
 
 
+def mirror(it) -> BlendShapeSpec:
+    """A mirrored instance's copy: its targets stay the original's, reflected through the
+    vertex symmetry map (`mirror:`, rigc.nodes.symmetry)."""
+    return it.copy.model_copy(update={"mirror": vertex_mirror(it)})
+
+
 KINDS = [NodeKind(section="deformers", model=BlendShapeSpec, type="blendShape", declare=declare,
-              lower=lower)]
+              lower=lower, mirror=mirror)]

@@ -321,7 +321,32 @@ def _aim_op(item: AimSpec, b: Builder, info: NodeInfo, inputs, common, rotation,
                            world_up_vector=world_up)
 
 
+def mirror(it):
+    """A mirrored instance's copy. Names are all that change, except for an aim constraint
+    on a mirrored node: its aim and up vectors (the driven's frame, whose axes all reverse)
+    negate; a world up vector is reflected (M·v), or negated in a mirrored object's frame,
+    or conjugated into an unmirrored one's (Rᵀ·M·R·v at rest); the scene up (+Y) becomes
+    a vector when the plane flips Y."""
+    item, m = it.copy, it.mirror
+    if not isinstance(item, AimSpec) or not m.is_mirrored(item.driven):
+        return item
+    update = {"aimVector": tuple(-np.array(item.aimVector) + 0.0),
+              "upVector": tuple(-np.array(item.upVector) + 0.0)}
+    up = np.array(item.worldUpVector, dtype=np.float64)
+    if item.worldUpType == "scene" and m.n == 1:
+        update.update(worldUpType="vector", worldUpVector=tuple(m.reflect([0.0, 1.0, 0.0])))
+    elif item.worldUpType == "vector":
+        update["worldUpVector"] = tuple(m.reflect(up))
+    elif item.worldUpType == "objectRotation" and m.is_mirrored(item.worldUpObject):
+        update["worldUpVector"] = tuple(-up + 0.0)
+    elif item.worldUpType == "objectRotation":
+        R = m.world(item.worldUpObject)[:3, :3]
+        R = R / np.linalg.norm(R, axis=0)
+        update["worldUpVector"] = tuple(R.T @ m.M @ R @ up)
+    return item.model_copy(update=update)
+
+
 KINDS = [NodeKind(section="constraints", model=model, type=kind, declare=declare, drive=drive,
-              lower=lower)
+              lower=lower, mirror=mirror)
          for kind, model in (("orient", OrientSpec), ("point", PointSpec), ("parent", ParentSpec),
                              ("aim", AimSpec), ("scale", ScaleSpec))]

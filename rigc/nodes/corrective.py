@@ -77,7 +77,7 @@ from rigc.evaluate.ops import EvalContext
 from rigc.nodes.blend_shape import (DeltasFile, SparseDelta, check_bind_space, declare_weights,
                                     inline_deltas, npz_deltas, pack, read_shape_file)
 from rigc.nodes.registry import NodeKind
-from rigc.nodes.symmetry import VertexMirror, vertex_map
+from rigc.nodes.symmetry import VertexMirror, vertex_map, vertex_mirror
 from rigc.ops.blend_shape import BlendShapeOp
 from rigc.spec.base import AttrAddress, Identifier, StrictModel
 
@@ -355,5 +355,19 @@ def _check_weights(weights: np.ndarray, item: CorrectiveSpec, b: Builder) -> Non
                         b.mark(item, "targets"))
 
 
+def mirror(it) -> CorrectiveSpec:
+    """A mirrored instance's copy: sculpts and offsets stay the original's, reflected
+    through the vertex symmetry map (`mirror:`); each pose value mirrors like an animation
+    value of the same attribute (rigc.spec.mirror.InstanceMirror.attr_rule)."""
+    targets = []
+    for i, t in enumerate(it.copy.targets):
+        pose = {}
+        for address, value in t.pose.items():
+            s, o = it.mirror.attr_rule(address, it.mark("targets", i, "pose", address, key=True))
+            pose[address] = s * value + o
+        targets.append(t.model_copy(update={"pose": pose}) if t.pose else t)
+    return it.copy.model_copy(update={"mirror": vertex_mirror(it), "targets": targets})
+
+
 KINDS = [NodeKind(section="deformers", model=CorrectiveSpec, type="corrective", declare=declare,
-              lower=lower, finalize=finalize)]
+              lower=lower, finalize=finalize, mirror=mirror)]

@@ -185,5 +185,18 @@ def lower(item: JiggleSpec, b: Builder) -> None:
                     rest_volume=rest_volume))
 
 
+def mirror(it) -> JiggleSpec:
+    """A mirrored instance's copy: gravity reflected; a falloff map follows its renamed
+    node. Per-vertex maps cannot be mirrored yet (a located error)."""
+    for field in ("weights", "maxDisplacement"):
+        if isinstance(getattr(it.copy, field), (list, MapFile)):
+            raise SpecError(f"jiggle {field}: per-vertex data cannot be mirrored yet (use a "
+                            "constant value or a falloff in a mirrored component, or "
+                            "instantiate each side)", it.mark(field))
+    if it.copy.gravity is None:
+        return it.copy
+    return it.copy.model_copy(update={"gravity": tuple(it.mirror.reflect(it.copy.gravity))})
+
+
 KINDS = [NodeKind(section="deformers", model=JiggleSpec, type="jiggle", declare=declare,
-                  lower=lower)]
+                  lower=lower, mirror=mirror)]

@@ -161,4 +161,21 @@ def _check_grid(item: MeshSpec, b: Builder) -> None:
                         f"(got {list(g.divisions)})", b.mark(item, "grid", "divisions"))
 
 
-KINDS = [NodeKind(section="meshes", model=MeshSpec, declare=declare, lower=lower)]
+def mirror(it) -> MeshSpec:
+    """A mirrored instance's copy: a procedural mesh is rebuilt from the mirrored joints
+    (a tube needs nothing more), a capsule's or grid's centre is reflected. A mesh file
+    cannot be mirrored yet (a located error)."""
+    item = it.copy
+    if item.file is not None:
+        raise SpecError("a mesh file cannot be mirrored yet (give each side its own mesh, or "
+                        "use a procedural mesh in the component)", it.mark("file"))
+    for key in ("capsule", "grid"):
+        src = getattr(item, key)
+        if src is not None and "center" in src.model_fields_set:
+            moved = src.model_copy(update={"center": tuple(it.mirror.reflect(src.center))})
+            return item.model_copy(update={key: moved})
+    return item
+
+
+KINDS = [NodeKind(section="meshes", model=MeshSpec, declare=declare, lower=lower,
+                  mirror=mirror)]

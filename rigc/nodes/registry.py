@@ -14,6 +14,15 @@ phases, called by the compiler in registry order, items in spec order:
   needs the compiled rig itself (e.g. a corrective sculpted in pose space is
   inverted by evaluating the program at its sculpt pose); may update its own
   ops' arrays in place.
+
+And, outside the compile phases, when a mirrored component instance is expanded:
+
+* mirror(it: rigc.spec.mirror.MirrorItem) -> model — the mirrored copy of one item
+  (`it.copy`, already renamed) as the kind's typed model, e.g. reflected positions;
+  rigc.nodes.mirroring applies it. A section some of whose kinds have a hook is
+  mirrored only through them (a kind without one is a located error there); the
+  transform sections (joints, transforms, ik, muscles) and the attribute-value
+  sections (animation, drivenKeys) are still mirrored by rigc.spec.mirror itself.
 """
 
 from __future__ import annotations
@@ -55,6 +64,7 @@ class NodeKind:
     drive: Callable | None = None
     lower: Callable | None = None
     finalize: Callable | None = None
+    mirror: Callable | None = None  # (MirrorItem) -> the mirrored copy's model
 
 
 @dataclass(frozen=True)

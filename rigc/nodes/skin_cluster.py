@@ -24,7 +24,7 @@ from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.errors import SpecError
 from rigc.kernels import weights as wk
 from rigc.nodes.registry import NodeKind
-from rigc.nodes.symmetry import VertexMap, VertexMirror, vertex_map
+from rigc.nodes.symmetry import MirrorMap, VertexMirror, vertex_map, vertex_mirror
 from rigc.ops.skin_cluster import SkinClusterOp
 from rigc.spec.base import Identifier, NamePattern, StrictModel, _list_to_tuple
 
@@ -136,7 +136,7 @@ def lower(item: SkinClusterSpec, b: Builder) -> None:
                          method=item.method, blend=_blend_weights(item, b, vmap)))
 
 
-def _blend_weights(item: SkinClusterSpec, b: Builder, vmap: VertexMap) -> np.ndarray | None:
+def _blend_weights(item: SkinClusterSpec, b: Builder, vmap: MirrorMap) -> np.ndarray | None:
     """(V,) weightBlended blend values, or None for the other methods (given for
     vmap.source's vertices, carried to the mesh's)."""
     given = item.blendWeights
@@ -176,7 +176,7 @@ def _blend_file(name: str, b: Builder, mark, count: int) -> np.ndarray:
     return blend
 
 
-def _dense_weights(item: SkinClusterSpec, b: Builder, vmap: VertexMap,
+def _dense_weights(item: SkinClusterSpec, b: Builder, vmap: MirrorMap,
                    infl: list[str]) -> np.ndarray:
     """(V, influences) weights from the spec's rule, normalised later; per-vertex data is
     given for vmap.source's vertices and carried to the mesh's."""
@@ -282,5 +282,22 @@ def _segment(b: Builder, joint: str) -> tuple[np.ndarray, np.ndarray]:
     return start, start
 
 
+def mirror(it) -> SkinClusterSpec:
+    """A mirrored instance's copy (rigc.spec.mirror.MirrorItem): the bind pose of every
+    mirrored influence is M̂·W·N̂; per-vertex weights stay the original's, through
+    `mirror:` (auto and chain weights are computed on the mirrored mesh itself)."""
+    item, m = it.copy, it.mirror
+    update = {}
+    if item.bindPose is not None:
+        update["bindPose"] = {j: tuple(map(tuple, m.bind(w))) if m.is_mirrored(j) else w
+                              for j, w in item.bindPose.items()}
+    listed = isinstance(item.weights, dict) and any(isinstance(v, list)
+                                                     for v in item.weights.values())
+    if listed or isinstance(item.weights, WeightsFile) or isinstance(
+            item.blendWeights, (list, BlendWeightsFile)):
+        update["mirror"] = vertex_mirror(it)
+    return item.model_copy(update=update)
+
+
 KINDS = [NodeKind(section="deformers", model=SkinClusterSpec, type="skinCluster", declare=declare,
-              lower=lower)]
+              lower=lower, mirror=mirror)]

@@ -46,7 +46,7 @@ class VertexMirror(StrictModel):
 
 
 @dataclass(frozen=True)
-class VertexMap:
+class MirrorMap:
     """Carries per-vertex data given for `source` to the deformer's own mesh.
 
     partner (W,): the source vertex of each of the mesh's W vertices (None: no
@@ -83,10 +83,26 @@ class VertexMap:
         return re.sub("|".join(re.escape(a) for a, _ in pairs), lambda m: table[m.group()], name)
 
 
-def vertex_map(b: Builder, given: VertexMirror | None, mesh: MeshRecord, mark: Mark) -> VertexMap:
+def vertex_mirror(it) -> VertexMirror:
+    """The `mirror:` a mirrored instance's copy of a deformer with per-vertex data gets
+    (`it`: its rigc.spec.mirror.MirrorItem): the data stays the original's, for the
+    original's mesh, reflected across the instance's plane at lowering."""
+    if it.copy.mirror is not None:
+        raise SpecError("this deformer's per-vertex data is mirrored already; a mirrored "
+                        "instance cannot mirror it again", it.mark("mirror", key=True))
+    spec = it.mirror.spec
+    if not spec.keep:
+        raise SpecError("per-vertex data (weights, blend shapes, correctives) is mirrored from "
+                        "the original's mesh, so the original instance must be kept",
+                        it.node.mark)
+    return VertexMirror(mesh=it.original.mesh, plane=spec.plane,
+                        replace=[tuple(p) for p in spec.replace])
+
+
+def vertex_map(b: Builder, given: VertexMirror | None, mesh: MeshRecord, mark: Mark) -> MirrorMap:
     """The map for a deformer on `mesh` whose data is `given.mesh`'s (identity without)."""
     if given is None:
-        return VertexMap(mesh)
+        return MirrorMap(mesh)
     source = b.mesh(given.mesh, mark)
     if len(source.rest) != len(mesh.rest):
         raise SpecError(f"mirror: mesh '{given.mesh}' has {len(source.rest)} vertices and "
@@ -102,4 +118,4 @@ def vertex_map(b: Builder, given: VertexMirror | None, mesh: MeshRecord, mark: M
                         f"plane within {tol:.3g} (the worst, vertex {bad.vertex}, is "
                         f"{bad.worst:.3g} from the nearest): the rest meshes are not mirror "
                         "images (raise tolerance if they nearly are)", mark) from None
-    return VertexMap(source, partner, given.plane, tuple(given.replace))
+    return MirrorMap(source, partner, given.plane, tuple(given.replace))

@@ -98,16 +98,20 @@ def needs_expansion(doc: Document) -> bool:
                                        or "${" in doc.text or "forEach" in doc.text)
 
 
-def expand_document(doc: Document, spec_path: str | Path) -> Document:
-    """The spec with includes, instances and loops expanded (or `doc` itself if none)."""
+def expand_document(doc: Document, spec_path: str | Path, mirror_items=None) -> Document:
+    """The spec with includes, instances and loops expanded (or `doc` itself if none).
+
+    `mirror_items`: the node kinds' mirror hooks (rigc.nodes.mirroring.kind_mirror(); the
+    spec layer cannot import the kinds), needed by mirrored instances whose sections the
+    kinds mirror (rigc.spec.mirror.mirror_fragments)."""
     if not needs_expansion(doc):
         return doc
-    return _Expander(doc, Path(spec_path)).run()
+    return _Expander(doc, Path(spec_path), mirror_items).run()
 
 
-def expanded_yaml(spec_path: str | Path) -> str:
+def expanded_yaml(spec_path: str | Path, mirror_items=None) -> str:
     """The fully expanded spec as YAML text (what `rigc build --expand` prints)."""
-    doc = expand_document(load_yaml_file(spec_path), spec_path)
+    doc = expand_document(load_yaml_file(spec_path), spec_path, mirror_items)
     header = f"# {Path(spec_path).name}, expanded by rigc build --expand\n"
     return header + yaml.dump(doc.data, Dumper=_Dumper, sort_keys=False, allow_unicode=True,
                               width=100)
@@ -161,8 +165,9 @@ def _unknown_keys(node: Node, allowed, what: str) -> None:
 
 
 class _Expander:
-    def __init__(self, top: Document, spec_path: Path):
+    def __init__(self, top: Document, spec_path: Path, mirror_items=None):
         self.top = top
+        self.mirror_items = mirror_items
         self.root = spec_path.parent.resolve()
         self.top_path = spec_path.resolve()
         self.header_keys = _header_keys()
@@ -495,7 +500,7 @@ class _Expander:
             if isinstance(it, _Job):
                 inner = self.resolve(it.children)
                 it.children = inner
-                mirrored = mirror_fragments(inner, it.spec, self.index)
+                mirrored = mirror_fragments(inner, it.spec, self.index, self.mirror_items)
                 it.result = (inner if it.spec.keep else []) + mirrored
                 if self._index is not None:  # keep the index current, cheaply
                     if not it.spec.keep:

@@ -89,15 +89,53 @@ class _Info:
     twist: tuple[float, float] = (1.0, 0.0)
 
 
+SectionHook = Callable[[str, Node, "Node | None", "InstanceMirror"], bool]
+
+
 def mirror_fragments(frags: list[Node], spec: MirrorSpec,
-                     index: Callable[[], dict[str, tuple[str, Node]]]) -> list[Node]:
-    """Mirrored copies of an instance's expanded fragments (the originals are untouched)."""
-    return _Mirror(spec, index).run(frags)
+                     index: Callable[[], dict[str, tuple[str, Node]]],
+                     items: SectionHook | None = None) -> list[Node]:
+    """Mirrored copies of an instance's expanded fragments (the originals are untouched).
+
+    `items(section, copy, original, mirror)` mirrors a renamed section in place through
+    the node kinds' own hooks and says whether it did (rigc.nodes.mirroring: the spec
+    layer cannot import the kinds); the sections it leaves are mirrored here."""
+    return InstanceMirror(spec, index, items).run(frags)
 
 
-class _Mirror:
-    def __init__(self, spec: MirrorSpec, index):
+@dataclass(frozen=True)
+class MirrorItem:
+    """What a kind's mirror hook (NodeKind.mirror) gets for one item of a mirrored
+    instance: the renamed copy and the original as the kind's typed model, the mirror
+    (plane, reflection, rest worlds, attribute rules) and the copy's marks."""
+
+    copy: Any
+    original: Any
+    mirror: "InstanceMirror"
+    node: Node  # the copy as Nodes
+
+    def mark(self, *path, key: bool = False) -> Mark:
+        """Mark of a value in the copy (`key`: of the last dict key), or of the nearest
+        enclosing value that exists."""
+        node = self.node
+        for i, step in enumerate(path):
+            if node.is_dict and step in node.value:
+                if key and i == len(path) - 1:
+                    return node.key_mark(step)
+                node = node.value[step]
+            elif node.is_list and isinstance(step, int) and 0 <= step < len(node.value):
+                node = node.value[step]
+            else:
+                break
+        return node.mark
+
+
+class InstanceMirror:
+    """One mirrored instance: names, the mirrored transforms' local mirrors, rules."""
+
+    def __init__(self, spec: MirrorSpec, index, items: SectionHook | None = None):
         self.spec = spec
+        self.items = items
         self.n = PLANES[spec.plane]
         self.M = np.eye(3)
         self.M[self.n, self.n] = -1.0
@@ -111,7 +149,6 @@ class _Mirror:
         self._worlds: dict[str, np.ndarray] = {}
         self._visiting: set[str] = set()
         self.nodes: dict[str, _Info] = {}
-        self.originals: dict[int, Node] = {}  # id of a copied deformer item -> its original
 
     # -- names -------------------------------------------------------------------
     def rename(self, text: str) -> str:
@@ -155,13 +192,13 @@ class _Mirror:
                                                  _items(c.get("sections")))):
                     name = _text(sc.get("name")) or f"{_text(c.get('name'))}_section{i}"
                     self.nodes[name] = _Info("transforms", sc, so)
-            for o, c in zip(_items(orig.get("deformers")), _items(new.get("deformers"))):
-                self.originals[id(c)] = o
         self.check_names(frags, copies)
         for info in list(self.nodes.values()):
             self.place(info)
-        for f in copies:
+        for orig, f in zip(frags, copies):
             for section, node in f.value.items():
+                if self.items is not None and self.items(section, node, orig.get(section), self):
+                    continue
                 rule = _SECTIONS.get(section)
                 if rule is None:
                     raise SpecError(f"mirroring is not defined for '{section}' yet (mirror the "
@@ -255,6 +292,19 @@ class _Mirror:
             info.G, info.P = G, -G[:3, :3] + 0.0
         info.child = bool(np.array_equal(info.P, np.eye(3)) and not info.G[:3, 3].any())
 
+    # -- for the kinds' hooks ----------------------------------------------------------
+    def is_mirrored(self, name: str | None) -> bool:
+        """Is `name` a transform of this instance (renamed, mirrored)?"""
+        return name in self.nodes
+
+    def reflect(self, v) -> np.ndarray:
+        """A world position or direction (3,) reflected: M·v."""
+        return self.M @ np.asarray(v, dtype=np.float64)
+
+    def bind(self, matrix) -> np.ndarray:
+        """A mirrored node's world matrix at bind (4, 4): M̂·W·N̂."""
+        return self.Mh @ np.asarray(matrix, dtype=np.float64) @ _N
+
     # -- attribute values ----------------------------------------------------------
     def attr_rule(self, address: str, mark: Mark) -> tuple[float, float]:
         """(s, o): a mirrored value of this attribute is s * value + o."""
@@ -313,7 +363,7 @@ class _Mirror:
 
 # -- per-section rules (edit the renamed copy in place) ----------------------------
 
-def _joints(m: _Mirror, section: Node) -> None:
+def _joints(m: InstanceMirror, section: Node) -> None:
     from rigc.kernels.rotation import euler_to_matrix, matrix_to_euler
 
     for item in _items(section):
@@ -342,7 +392,7 @@ def _joints(m: _Mirror, section: Node) -> None:
                                     f"under the non-uniformly scaled '{parent}'", item.mark)
 
 
-def _transforms(m: _Mirror, section: Node) -> None:
+def _transforms(m: InstanceMirror, section: Node) -> None:
     from rigc.kernels.rotation import euler_to_matrix, matrix_to_euler
 
     for item in _items(section):
@@ -363,7 +413,7 @@ def _transforms(m: _Mirror, section: Node) -> None:
         _set_vec(item, "rotateAxis", np.degrees(matrix_to_euler(ra, "xyz")), angles=True)
 
 
-def _ik(m: _Mirror, section: Node) -> None:
+def _ik(m: InstanceMirror, section: Node) -> None:
     for item in _items(section):
         info = m.nodes.get(_text(item.get("name")))
         if info is None:
@@ -393,31 +443,7 @@ def _ik(m: _Mirror, section: Node) -> None:
         _set_scalar(item, "twist", _clean(info.twist[0] * value + info.twist[1]))
 
 
-def _constraints(m: _Mirror, section: Node) -> None:
-    for item in _items(section):
-        if _text(item.get("type")) != "aim" or _text(item.get("driven")) not in m.nodes:
-            continue
-        for key, default in (("aimVector", (1.0, 0.0, 0.0)), ("upVector", (0.0, 1.0, 0.0))):
-            _set_vec(item, key, -np.array(_vec(item, key, default)) + 0.0)
-        up_type = _text(item.get("worldUpType")) or "scene"
-        up = np.array(_vec(item, "worldUpVector", (0.0, 1.0, 0.0)))
-        if up_type == "scene":
-            if m.n == 1:
-                _set_scalar(item, "worldUpType", "vector")
-                _set_vec(item, "worldUpVector", m.M @ np.array([0.0, 1.0, 0.0]))
-        elif up_type == "vector":
-            _set_vec(item, "worldUpVector", m.M @ up)
-        elif up_type == "objectRotation":
-            obj = _text(item.get("worldUpObject"))
-            if obj in m.nodes:
-                _set_vec(item, "worldUpVector", -up + 0.0)
-            else:
-                R = m.world(obj)[:3, :3]
-                R = R / np.linalg.norm(R, axis=0)
-                _set_vec(item, "worldUpVector", R.T @ m.M @ R @ up)
-
-
-def _muscles(m: _Mirror, section: Node) -> None:
+def _muscles(m: InstanceMirror, section: Node) -> None:
     """Sections are transforms under mirrored joints; their curves lie in their frames.
 
     A mirrored frame reverses all three axes, so a section's points negate. A circle
@@ -456,86 +482,7 @@ def _muscles(m: _Mirror, section: Node) -> None:
                         c.value = _clean(-c.value)
 
 
-def _per_vertex(node: Node | None, what: str) -> None:
-    if node is None:
-        return
-    if node.is_list or (node.is_dict and "file" in node.value):
-        raise SpecError(f"{what}: per-vertex data cannot be mirrored yet (use a constant "
-                        "value in a mirrored component, or instantiate each side)", node.mark)
-
-
-def _has_per_vertex(node: Node | None) -> bool:
-    return node is not None and (node.is_list or (node.is_dict and "file" in node.value))
-
-
-def _vertex_mirror(m: _Mirror, item: Node) -> None:
-    """Point the copy's per-vertex data at the original's mesh, reflected: `mirror: {mesh,
-    plane, replace}` (rigc.nodes.symmetry carries it through the vertex symmetry map)."""
-    if item.get("mirror") is not None:
-        raise SpecError("this deformer's per-vertex data is mirrored already; a mirrored "
-                        "instance cannot mirror it again", item.key_mark("mirror"))
-    if not m.spec.keep:
-        raise SpecError("per-vertex data (weights, blend shapes, correctives) is mirrored from "
-                        "the original's mesh, so the original instance must be kept", item.mark)
-    source = _text(m.originals[id(item)].get("mesh"))
-    mark = item.mark
-    pairs = Node([Node([Node(a, mark), Node(b, mark)], mark) for a, b in m.spec.replace], mark)
-    item.value["mirror"] = Node({"mesh": Node(source, mark), "plane": Node(m.spec.plane, mark),
-                                 "replace": pairs}, mark,
-                                keys={"mesh": mark, "plane": mark, "replace": mark})
-    item.keys["mirror"] = mark
-
-
-def _corrective_pose(m: _Mirror, item: Node) -> None:
-    """A target's pose values mirror like animation values of the same attributes."""
-    for target in _items(item.get("targets")):
-        pose = target.get("pose")
-        if pose is not None and pose.is_dict:
-            for address, value in pose.value.items():
-                m.map_value(value, m.attr_rule(address, pose.key_mark(address)))
-
-
-def _deformers(m: _Mirror, section: Node) -> None:
-    for item in _items(section):
-        kind = _text(item.get("type"))
-        if kind == "skinCluster":
-            weights = item.get("weights")
-            listed = weights is not None and weights.is_dict and "file" not in weights.value \
-                and not ({"auto", "power", "along"} & set(weights.value)) and any(
-                    _has_per_vertex(v) for v in weights.value.values())
-            filed = weights is not None and weights.is_dict and "file" in weights.value
-            if listed or filed or _has_per_vertex(item.get("blendWeights")):
-                _vertex_mirror(m, item)
-            bind = item.get("bindPose")
-            for joint, matrix in (bind.value.items() if bind is not None and bind.is_dict else ()):
-                if joint in m.nodes:
-                    _set_matrix(matrix, m.Mh @ _matrix(matrix) @ _N)
-        elif kind in ("blendShape", "corrective"):
-            _vertex_mirror(m, item)
-            if kind == "corrective":
-                _corrective_pose(m, item)
-        elif kind == "jiggle":
-            _per_vertex(item.get("weights"), "jiggle weights")
-            _per_vertex(item.get("maxDisplacement"), "jiggle maxDisplacement")
-            m.point(item.get("gravity"))
-        else:
-            raise SpecError(f"mirroring is not defined for '{kind}' deformers yet",
-                            item.mark)
-
-
-def _meshes(m: _Mirror, section: Node) -> None:
-    for item in _items(section):
-        f = item.get("file")
-        if f is not None and f.value is not None:
-            raise SpecError("a mesh file cannot be mirrored yet (give each side its own mesh, or "
-                            "use a procedural mesh in the component)", f.mark)
-        for key in ("capsule", "grid"):
-            src = item.get(key)
-            if src is not None and src.is_dict:
-                m.point(src.get("center"))
-
-
-def _animation(m: _Mirror, section: Node) -> None:
+def _animation(m: InstanceMirror, section: Node) -> None:
     if not section.is_dict:
         return
     for address, curve in section.value.items():
@@ -546,7 +493,7 @@ def _animation(m: _Mirror, section: Node) -> None:
                 m.map_value(key.value[1], rule)
 
 
-def _driven_keys(m: _Mirror, section: Node) -> None:
+def _driven_keys(m: InstanceMirror, section: Node) -> None:
     for item in _items(section):
         driven = item.get("driven")
         ry = m.attr_rule(driven.value, driven.mark) if driven is not None and isinstance(
@@ -561,21 +508,75 @@ def _driven_keys(m: _Mirror, section: Node) -> None:
                     m.map_value(key.value[1], ry)
 
 
-def _names_only(m: _Mirror, section: Node) -> None:
+def _names_only(m: InstanceMirror, section: Node) -> None:
     """Sections whose values are names and local quantities: renaming is all."""
 
 
-_SECTIONS: dict[str, Callable[[_Mirror, Node], None]] = {
-    "joints": _joints, "transforms": _transforms, "ik": _ik, "constraints": _constraints,
-    "deformers": _deformers, "meshes": _meshes, "animation": _animation,
+_SECTIONS: dict[str, Callable[[InstanceMirror, Node], None]] = {
+    "joints": _joints, "transforms": _transforms, "ik": _ik, "animation": _animation,
     "drivenKeys": _driven_keys, "twist": _names_only, "expressions": _names_only,
     "muscles": _muscles,
 }
 
 
+# -- writing a kind's mirrored model back ------------------------------------------
+
+def write_back(node: Node, new: Any, old: Any) -> None:
+    """Write the plain values of a kind's mirrored model (`new`) into the copy's Nodes
+    where they differ from the unmirrored copy's (`old`), so every untouched value keeps
+    its mark, text and spelling; a changed number keeps an int spelling when it is whole,
+    and never becomes -0.0. Keys the hook dropped are removed, new ones added."""
+    if isinstance(new, dict) and node.is_dict:
+        before = old if isinstance(old, dict) else {}
+        for k in [k for k in node.value if k in before and k not in new]:
+            del node.value[k]
+        for k, v in new.items():
+            if k in node.value:
+                write_back(node.value[k], v, before.get(k, _ABSENT))
+            else:
+                node.value[k] = _fresh(v, node.mark)
+                node.keys = {**(node.keys or {}), k: node.mark}
+        return
+    if isinstance(new, (list, tuple)) and node.is_list and isinstance(old, (list, tuple)) \
+            and len(new) == len(old) == len(node.value):
+        for child, v, o in zip(node.value, new, old):
+            write_back(child, v, o)
+        return
+    if old is not _ABSENT and _same(new, old):
+        return
+    fresh = _fresh(new, node.mark)
+    if _is_num(new) and _is_num(node.value):
+        fresh.value = int(fresh.value) if isinstance(node.value, int) and float(
+            fresh.value).is_integer() else fresh.value
+    node.value, node.keys, node.text = fresh.value, fresh.keys, None
+
+
+_ABSENT = object()
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    return type(a) is type(b) and a == b or (_is_num(a) and _is_num(b) and a == b)
+
+
+def _fresh(value: Any, mark: Mark) -> Node:
+    """A computed plain value as Nodes at `mark` (tuples as lists, numbers cleaned)."""
+    if isinstance(value, dict):
+        return Node({k: _fresh(v, mark) for k, v in value.items()}, mark,
+                    keys={k: mark for k in value})
+    if isinstance(value, (list, tuple)):
+        return Node([_fresh(v, mark) for v in value], mark)
+    if _is_num(value):
+        return Node(_clean(value), mark)
+    return Node(value, mark)
+
+
 # -- small helpers -----------------------------------------------------------------
 
-def _translate(m: _Mirror, info: _Info) -> None:
+def _translate(m: InstanceMirror, info: _Info) -> None:
     t = np.array(_vec(info.item, "translate", 0.0))
     new = -t if info.child else info.G[:3, :3] @ t + info.G[:3, 3]
     _set_vec(info.item, "translate", new + 0.0)
@@ -640,20 +641,3 @@ def _set_scalar(item: Node, key: str, value) -> None:
     elif value not in (0, 0.0):
         item.value[key] = Node(value, item.mark)
         item.keys[key] = item.mark
-
-
-def _matrix(node: Node) -> np.ndarray:
-    try:
-        out = np.array([[c.value for c in row.value] for row in node.value], dtype=np.float64)
-    except (TypeError, ValueError, AttributeError):
-        out = None
-    if out is None or out.shape != (4, 4):
-        raise SpecError("a bind pose is a 4x4 matrix of numbers", node.mark)
-    return out
-
-
-def _set_matrix(node: Node, values: np.ndarray) -> None:
-    for row, vals in zip(node.value, values):
-        for c, v in zip(row.value, vals):
-            v = _clean(float(v))
-            c.value = int(v) if isinstance(c.value, int) and v.is_integer() else v

@@ -19,6 +19,7 @@ import atheris
 
 with atheris.instrument_imports():
     from rigc.errors import RigcError
+    from rigc.nodes.mirroring import kind_mirror
     from rigc.spec.components import expand_document
     from rigc.spec.loader import load_yaml_text
     from rigc.compile.spec_model import validate
@@ -29,7 +30,7 @@ SPEC_PATH = ROOT / "out" / "fuzz" / "fuzz.yaml"  # includes resolve beside it (a
 
 def test_one_input(data: bytes) -> None:
     try:
-        validate(expand_document(load_yaml_text(data, "fuzz.yaml"), SPEC_PATH))
+        validate(expand_document(load_yaml_text(data, "fuzz.yaml"), SPEC_PATH, kind_mirror()))
     except RigcError:
         pass
 
