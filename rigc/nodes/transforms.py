@@ -4,13 +4,16 @@ from __future__ import annotations
 
 from typing import Literal
 
+import numpy as np
 from pydantic import Field, model_validator
 
 from rigc.compile.builder import AttrDef, Builder, NodeInfo
 from rigc.compile.hierarchy import transform_attrs
 from rigc.errors import SpecError
+from rigc.kernels.rotation import euler_to_matrix, matrix_to_euler
 from rigc.nodes.registry import NodeKind
 from rigc.spec.base import ROTATE_ORDERS, Identifier, StrictModel, Vec3
+from rigc.spec.mirror import vector_update
 
 Axis = Literal["x", "y", "z", "-x", "-y", "-z"]
 
@@ -126,7 +129,58 @@ def declare_transform(item: TransformSpec, b: Builder) -> None:
 
 
 
+def mirror_joint(it) -> JointSpec:
+    """A mirrored instance's joint (rigc.spec.mirror.MirrorItem): under a mirrored parent
+    only translate negates; a root gets translate G·t and jointOrient P·JO (rotate,
+    rotateAxis and scale unchanged). position and orient are not mirrored yet."""
+    item, m = it.copy, it.mirror
+    if not m.is_mirrored(item.name):
+        return item
+    for key in ("position", "orient"):
+        if key in item.model_fields_set:
+            raise SpecError(f"cannot mirror joint '{item.name}': {key} is not mirrored yet "
+                            "(give it translate and jointOrient, or instantiate each side)",
+                            it.mark(key))
+    update = vector_update(item, "translate", m.translate(item.name, item.translate))
+    _, P, child = m.local_mirror(item.name)
+    if child:
+        return item.model_copy(update=update)
+    jo = euler_to_matrix(np.radians(np.array(item.jointOrient)), "xyz")
+    update |= vector_update(item, "jointOrient", np.degrees(matrix_to_euler(P @ jo, "xyz")),
+                            angles=True)
+    if not np.array_equal(np.abs(P), np.diag(np.abs(np.diag(P)))):
+        s = m.rest_scale(item.parent)
+        if s is not None and item.segmentScaleCompensate and \
+                np.abs(s - s[0]).max() > 1e-12 * abs(s[0]):
+            raise SpecError(f"cannot mirror root joint '{item.name}' under the non-uniformly "
+                            f"scaled '{item.parent}'", it.node.mark)
+    return item.model_copy(update=update)
+
+
+def mirror_transform(it) -> TransformSpec:
+    """A mirrored instance's locator or transform: translate as a joint's; a root's rotate
+    channels mirror ((rx, -ry, -rz) for YZ) and its rotateAxis becomes M·Rᵀ·M·P·R·RA."""
+    item, m = it.copy, it.mirror
+    if not m.is_mirrored(item.name):
+        return item
+    update = vector_update(item, "translate", m.translate(item.name, item.translate))
+    _, P, child = m.local_mirror(item.name)
+    if child:
+        return item.model_copy(update=update)
+    r = np.array(item.rotate, dtype=np.float64)
+    R = euler_to_matrix(np.radians(r), item.rotateOrder)
+    RA = euler_to_matrix(np.radians(np.array(item.rotateAxis)), "xyz")
+    mirrored = r.copy()
+    mirrored[[a for a in range(3) if a != m.n]] *= -1
+    update |= vector_update(item, "rotate", mirrored)
+    ra = m.M @ R.T @ m.M @ P @ R @ RA
+    update |= vector_update(item, "rotateAxis", np.degrees(matrix_to_euler(ra, "xyz")),
+                            angles=True)
+    return item.model_copy(update=update)
+
+
 KINDS = [
-    NodeKind(section="joints", model=JointSpec, declare=declare_joint),
-    NodeKind(section="transforms", model=TransformSpec, declare=declare_transform),
+    NodeKind(section="joints", model=JointSpec, declare=declare_joint, mirror=mirror_joint),
+    NodeKind(section="transforms", model=TransformSpec, declare=declare_transform,
+             mirror=mirror_transform),
 ]

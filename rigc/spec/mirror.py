@@ -305,6 +305,23 @@ class InstanceMirror:
         """A mirrored node's world matrix at bind (4, 4): M̂·W·N̂."""
         return self.Mh @ np.asarray(matrix, dtype=np.float64) @ _N
 
+    def local_mirror(self, name: str) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(G (4, 4), P (3, 3), under a mirrored parent) of a mirrored transform: its local
+        matrix mirrors as L' = G·L·N̂, P = -G's linear part (see the module docstring)."""
+        info = self.nodes[name]
+        return info.G, info.P, info.child
+
+    def translate(self, name: str, t) -> np.ndarray:
+        """A mirrored transform's translate: negated under a mirrored parent, else G·t."""
+        info = self.nodes[name]
+        t = np.asarray(t, dtype=np.float64)
+        return (-t if info.child else info.G[:3, :3] @ t + info.G[:3, 3]) + 0.0
+
+    def rest_scale(self, name: str | None) -> np.ndarray | None:
+        """The static scale of an expanded node (None if unknown)."""
+        entry = self.index().get(name) if name is not None else None
+        return None if entry is None else _vec(entry[1], "scale", 1.0)
+
     # -- attribute values ----------------------------------------------------------
     def attr_rule(self, address: str, mark: Mark) -> tuple[float, float]:
         """(s, o): a mirrored value of this attribute is s * value + o."""
@@ -362,56 +379,6 @@ class InstanceMirror:
 
 
 # -- per-section rules (edit the renamed copy in place) ----------------------------
-
-def _joints(m: InstanceMirror, section: Node) -> None:
-    from rigc.kernels.rotation import euler_to_matrix, matrix_to_euler
-
-    for item in _items(section):
-        info = m.nodes.get(_text(item.get("name")))
-        if info is None:
-            continue
-        for key in ("position", "orient"):
-            if item.get(key) is not None:
-                raise SpecError(f"cannot mirror joint '{_text(item.get('name'))}': {key} is not "
-                                "mirrored yet (give it translate and jointOrient, or "
-                                "instantiate each side)", item.value[key].mark)
-        _translate(m, info)
-        if info.child:
-            continue
-        P = info.P
-        jo = euler_to_matrix(np.radians(_vec(item, "jointOrient", 0.0)), "xyz")
-        _set_vec(item, "jointOrient", np.degrees(matrix_to_euler(P @ jo, "xyz")), angles=True)
-        if not np.array_equal(np.abs(P), np.diag(np.abs(np.diag(P)))):
-            parent = _text(item.get("parent"))
-            entry = m.index().get(parent) if parent else None
-            ssc = item.get("segmentScaleCompensate")
-            if entry is not None and (ssc is None or ssc.value is True):
-                s = _vec(entry[1], "scale", 1.0)
-                if np.abs(s - s[0]).max() > 1e-12 * abs(s[0]):
-                    raise SpecError(f"cannot mirror root joint '{info.item.value['name'].value}' "
-                                    f"under the non-uniformly scaled '{parent}'", item.mark)
-
-
-def _transforms(m: InstanceMirror, section: Node) -> None:
-    from rigc.kernels.rotation import euler_to_matrix, matrix_to_euler
-
-    for item in _items(section):
-        info = m.nodes.get(_text(item.get("name")))
-        if info is None:
-            continue
-        _translate(m, info)
-        if info.child:
-            continue
-        order = _text(item.get("rotateOrder")) or "xyz"
-        r = _vec(item, "rotate", 0.0)
-        R = euler_to_matrix(np.radians(r), order)
-        RA = euler_to_matrix(np.radians(_vec(item, "rotateAxis", 0.0)), "xyz")
-        mirrored = r.copy()
-        mirrored[[a for a in range(3) if a != m.n]] *= -1
-        _set_vec(item, "rotate", mirrored)
-        ra = m.M @ R.T @ m.M @ info.P @ R @ RA
-        _set_vec(item, "rotateAxis", np.degrees(matrix_to_euler(ra, "xyz")), angles=True)
-
 
 def _ik(m: InstanceMirror, section: Node) -> None:
     for item in _items(section):
@@ -513,13 +480,26 @@ def _names_only(m: InstanceMirror, section: Node) -> None:
 
 
 _SECTIONS: dict[str, Callable[[InstanceMirror, Node], None]] = {
-    "joints": _joints, "transforms": _transforms, "ik": _ik, "animation": _animation,
+    "ik": _ik, "animation": _animation,
     "drivenKeys": _driven_keys, "twist": _names_only, "expressions": _names_only,
     "muscles": _muscles,
 }
 
 
 # -- writing a kind's mirrored model back ------------------------------------------
+
+def vector_update(model, key: str, values, angles: bool = False) -> dict:
+    """{key: (x, y, z)} for a hook's model_copy(update=...): cleaned (no -0.0), angles
+    within 1e-11° of an integer snapped; {} when the model leaves `key` at its default and
+    the value is zero (the default already, so the expanded spec does not grow)."""
+    vals = [float(v) for v in values]
+    if angles:
+        vals = [float(round(v)) if abs(v - round(v)) < 1e-11 else v for v in vals]
+    vals = tuple(_clean(v) for v in vals)
+    if key not in model.model_fields_set and not any(vals):
+        return {}
+    return {key: vals}
+
 
 def write_back(node: Node, new: Any, old: Any) -> None:
     """Write the plain values of a kind's mirrored model (`new`) into the copy's Nodes
