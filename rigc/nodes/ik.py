@@ -46,6 +46,7 @@ from rigc.nodes.ik_chain import (HandleSpec, chain_fields, claim_chain, declare_
                                  place_handle, resolve_chain)
 from rigc.nodes.registry import NodeKind
 from rigc.ops.ik import PoleVectorOp, RotatePlaneOp
+from rigc.spec.mirror import vector_update
 from rigc.spec.base import Identifier, Vec3
 
 POLE = ("poleVectorX", "poleVectorY", "poleVectorZ")
@@ -136,5 +137,30 @@ def lower(item: SingleChainSpec | RotatePlaneSpec, b: Builder) -> None:
                          origin=b.origin(b.mark(item, "name")), has_pole=has_pole, **fields))
 
 
-KINDS = [NodeKind(section="ik", model=model, type=kind, declare=declare, drive=drive, lower=lower)
+def mirror(it) -> SingleChainSpec | RotatePlaneSpec:
+    """A mirrored instance's handle (rigc.spec.mirror.MirrorItem): translate as a
+    transform's, a pole position reflected; twist negates (it turns about start ->
+    handle, right hand), except a one-bone rotatePlane with a pole, whose roll aims the
+    joint's Y at the pole: 180 - twist (the mirrored joint's Y points away)."""
+    item, m = it.copy, it.mirror
+    if not m.is_mirrored(item.name):
+        return item
+    update = {}
+    if item.translate is not None:
+        update |= vector_update(item, "translate", m.translate(item.name, item.translate))
+    pole = getattr(item, "poleVector", None)
+    if isinstance(pole, tuple):
+        update["poleVector"] = tuple(m.reflect(pole) + 0.0)
+    one_bone = m.parent_of(item.endJoint) == item.startJoint
+    scale, offset = (-1.0, 180.0) if pole is not None and one_bone and \
+        item.type == "rotatePlane" else (-1.0, 0.0)
+    m.set_twist_rule(item.name, scale, offset)
+    twist = scale * item.twist + offset + 0.0
+    if "twist" in item.model_fields_set or twist != 0:
+        update["twist"] = twist
+    return item.model_copy(update=update)
+
+
+KINDS = [NodeKind(section="ik", model=model, type=kind, declare=declare, drive=drive, lower=lower,
+                  mirror=mirror)
          for kind, model in (("rotatePlane", RotatePlaneSpec), ("singleChain", SingleChainSpec))]

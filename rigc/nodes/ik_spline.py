@@ -218,5 +218,21 @@ def lower(item: SplineSpec, b: Builder) -> None:
                       origin=b.origin(b.mark(item, "name")), **fields, **curve))
 
 
+def mirror(it) -> SplineSpec:
+    """A mirrored instance's spline handle: translate as a transform's, curve points
+    reflected; roll and twist unchanged (they turn in the sense of each joint's X)."""
+    item, m = it.copy, it.mirror
+    if not m.is_mirrored(item.name):
+        return item
+    m.set_twist_rule(item.name, 1.0, 0.0)
+    update = {}
+    if item.translate is not None:
+        update |= vector_update(item, "translate", m.translate(item.name, item.translate))
+    if item.curve.points is not None:
+        points = [tuple(m.reflect(p) + 0.0) for p in item.curve.points]
+        update["curve"] = item.curve.model_copy(update={"points": points})
+    return item.model_copy(update=update)
+
+
 KINDS = [NodeKind(section="ik", model=SplineSpec, type="spline", declare=declare, drive=drive,
-              lower=lower)]
+              lower=lower, mirror=mirror)]

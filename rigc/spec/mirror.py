@@ -317,6 +317,19 @@ class InstanceMirror:
         t = np.asarray(t, dtype=np.float64)
         return (-t if info.child else info.G[:3, :3] @ t + info.G[:3, 3]) + 0.0
 
+    def parent_of(self, name: str | None) -> str | None:
+        """The parent an expanded node has (a mirrored one's renamed parent; None if
+        unknown)."""
+        if name in self.nodes:
+            return _text(self.nodes[name].item.get("parent"))
+        entry = self.index().get(name) if name is not None else None
+        return None if entry is None else _text(entry[1].get("parent"))
+
+    def set_twist_rule(self, handle: str, scale: float, offset: float) -> None:
+        """How the IK handle's twist values mirror (s · value + o), for its animation and
+        driven keys (attr_rule): the handle kind's hook knows it."""
+        self.nodes[handle].twist = (scale, offset)
+
     def rest_scale(self, name: str | None) -> np.ndarray | None:
         """The static scale of an expanded node (None if unknown)."""
         entry = self.index().get(name) if name is not None else None
@@ -379,36 +392,6 @@ class InstanceMirror:
 
 
 # -- per-section rules (edit the renamed copy in place) ----------------------------
-
-def _ik(m: InstanceMirror, section: Node) -> None:
-    for item in _items(section):
-        info = m.nodes.get(_text(item.get("name")))
-        if info is None:
-            continue
-        t = item.get("translate")
-        if t is not None and t.value is not None:
-            _translate(m, info)
-        kind = _text(item.get("type"))
-        if kind == "spline":
-            info.twist = (1.0, 0.0)
-            curve = item.get("curve")
-            for p in _lists(curve.get("points") if curve is not None and curve.is_dict else None):
-                m.point(p)
-            continue
-        pole = item.get("poleVector")
-        if pole is not None and pole.is_list:
-            m.point(pole)
-        end = _text(item.get("endJoint"))
-        end_item = m.nodes[end].item if end in m.nodes else (m.index().get(end) or (None, None))[1]
-        one_bone = end_item is not None and _text(end_item.get("parent")) == _text(
-            item.get("startJoint"))
-        has_pole = pole is not None and pole.value is not None
-        one_bone_pole = kind == "rotatePlane" and one_bone and has_pole
-        info.twist = (-1.0, 180.0) if one_bone_pole else (-1.0, 0.0)
-        twist = item.get("twist")
-        value = twist.value if twist is not None and _is_num(twist.value) else 0.0
-        _set_scalar(item, "twist", _clean(info.twist[0] * value + info.twist[1]))
-
 
 def _muscles(m: InstanceMirror, section: Node) -> None:
     """Sections are transforms under mirrored joints; their curves lie in their frames.
@@ -480,7 +463,7 @@ def _names_only(m: InstanceMirror, section: Node) -> None:
 
 
 _SECTIONS: dict[str, Callable[[InstanceMirror, Node], None]] = {
-    "ik": _ik, "animation": _animation,
+    "animation": _animation,
     "drivenKeys": _driven_keys, "twist": _names_only, "expressions": _names_only,
     "muscles": _muscles,
 }
