@@ -50,6 +50,7 @@ from rigc.nodes.registry import NodeKind
 from rigc.nodes.transforms import RotateOrder
 from rigc.ops.muscle import MuscleOp, evaluate_muscle
 from rigc.spec.base import Identifier, StrictModel, Vec3
+from rigc.spec.mirror import vector_update
 
 OUTPUTS = ("length", "volume", "bulge", "stretch")
 
@@ -183,4 +184,30 @@ def lower(item: MuscleSpec, b: Builder) -> None:
     b.emit(op)
 
 
-KINDS = [NodeKind(section="muscles", model=MuscleSpec, declare=declare, drive=drive, lower=lower)]
+def mirror(it) -> MuscleSpec:
+    """A mirrored instance's muscle: its sections are transforms under mirrored joints
+    (translate negates), and their curves lie in their frames. A mirrored frame reverses
+    all three axes, so a section's points negate; a circle becomes the explicit negated
+    points of its sampling (`tessellation.v` of them), so ring vertex j of the mirrored
+    loft is the mirror image of ring vertex j."""
+    item, m = it.copy, it.mirror
+    sections = []
+    for i, (sec, name) in enumerate(zip(item.sections, _section_names(item))):
+        if not m.is_mirrored(name) or not m.local_mirror(name)[2]:
+            raise SpecError("a muscle section can be mirrored only under a mirrored parent",
+                            it.mark("sections", i))
+        update = vector_update(sec, "translate", m.translate(name, sec.translate))
+        if sec.points is None:
+            circle = sec.circle or Circle()
+            ring = -loft.circle_points(float(circle.radius), item.tessellation.v,
+                                       circle.normal) + 0.0
+            update["points"] = [tuple(map(float, row)) for row in ring]
+        else:
+            update["points"] = [tuple(-np.array(p) + 0.0) for p in sec.points]
+        values = {k: getattr(sec, k) for k in sec.model_fields_set if k != "circle"} | update
+        sections.append(SectionSpec.model_construct(_fields_set=set(values), **values))
+    return item.model_copy(update={"sections": sections})
+
+
+KINDS = [NodeKind(section="muscles", model=MuscleSpec, declare=declare, drive=drive, lower=lower,
+                  mirror=mirror)]

@@ -393,45 +393,6 @@ class InstanceMirror:
 
 # -- per-section rules (edit the renamed copy in place) ----------------------------
 
-def _muscles(m: InstanceMirror, section: Node) -> None:
-    """Sections are transforms under mirrored joints; their curves lie in their frames.
-
-    A mirrored frame reverses all three axes, so a section's points negate. A circle
-    becomes the explicit negated points of its sampling (`tessellation.v` of them),
-    so ring vertex j of the mirrored loft is the mirror image of ring vertex j.
-    """
-    from rigc.kernels.loft import circle_points
-
-    for item in _items(section):
-        tess = item.get("tessellation")
-        count = tess.get("v") if tess is not None and tess.is_dict else None
-        count = count.value if count is not None and isinstance(count.value, int) else 16
-        for i, sec in enumerate(_items(item.get("sections"))):
-            info = m.nodes[_text(sec.get("name")) or f"{_text(item.get('name'))}_section{i}"]
-            if not info.child:
-                raise SpecError("a muscle section can be mirrored only under a mirrored parent",
-                                sec.mark)
-            _translate(m, info)
-            points = sec.get("points")
-            if points is None or points.value is None:
-                circle = sec.value.pop("circle", None)
-                spec = circle.value if circle is not None and circle.is_dict else {}
-                radius = spec["radius"].value if "radius" in spec else 1.0
-                normal = spec["normal"].value if "normal" in spec else "x"
-                if not _is_num(radius) or normal not in ("x", "y", "z") or count < 3:
-                    raise SpecError("cannot mirror this muscle section's circle", sec.mark)
-                ring = -circle_points(float(radius), count, normal) + 0.0
-                mark = circle.mark if circle is not None else sec.mark
-                sec.value["points"] = Node([Node([Node(float(v), mark) for v in row], mark)
-                                            for row in ring], mark)
-                sec.keys["points"] = sec.key_mark("circle")
-                continue
-            for p in _lists(points):
-                for c in p.value:
-                    if _is_num(c.value):
-                        c.value = _clean(-c.value)
-
-
 def _animation(m: InstanceMirror, section: Node) -> None:
     if not section.is_dict:
         return
@@ -465,7 +426,6 @@ def _names_only(m: InstanceMirror, section: Node) -> None:
 _SECTIONS: dict[str, Callable[[InstanceMirror, Node], None]] = {
     "animation": _animation,
     "drivenKeys": _driven_keys, "twist": _names_only, "expressions": _names_only,
-    "muscles": _muscles,
 }
 
 
