@@ -210,3 +210,29 @@ def test_meshes_that_are_not_mirror_images_are_a_located_error(tmp_path):
         "mirror: 9 of 9 vertices of mesh 'right' have no mirror partner on mesh 'left' across "
         "the yz plane within 0.001 (the worst, vertex ")
     assert "is 0.01 from the nearest" in info.value.message
+
+
+@pytest.mark.parametrize("deformer, message, line", [
+    ('{type: jiggle, mesh: "skin${suffix}", weights: [[0, 1.0]]}',
+     "jiggle weights: per-vertex data cannot be mirrored yet", 9),
+    ('{type: skinSliding, mesh: "skin${suffix}"}',
+     "mirroring is not defined for 'skinSliding' deformers yet", 9),
+])
+def test_kinds_without_a_mirror_are_located_errors(tmp_path, deformer, message, line):
+    """A kind's hook refuses what it cannot mirror; a kind without a hook is refused."""
+    (tmp_path / "s.yaml").write_text(textwrap.dedent(f"""\
+        rigc: 1
+        name: t
+        components:
+          c:
+            body:
+              joints: [{{name: "a${{suffix}}", translate: [2, 0, 0]}}, {{name: "b${{suffix}}", parent: "a${{suffix}}", translate: [3, 0, 0]}}]
+              meshes: [{{name: "skin${{suffix}}", tube: {{along: ["a${{suffix}}", "b${{suffix}}"], radius: 1, ringsPerSegment: 2, sides: 4}}}}]
+              deformers:
+                - {deformer}
+        instances: [{{component: c, suffix: _L, mirror: true}}]
+        """))
+    with pytest.raises(SpecError) as info:
+        load(tmp_path / "s.yaml")
+    assert info.value.message.startswith(message)
+    assert info.value.mark.line == line

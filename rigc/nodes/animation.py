@@ -162,6 +162,20 @@ def yaml_layer(path: str | Path) -> AnimationLayer:
     return AnimationLayer(source=Path(path), curves=lambda b: found)
 
 
+def mirror(it) -> dict:
+    """A mirrored instance's animation: each curve's values mirror by the attribute's rule
+    (rigc.spec.mirror.InstanceMirror.attr_rule: translate negated under a mirrored parent,
+    the mirrored root channels, IK twist); a curve file's keys are taken as they are."""
+    out = {}
+    for address, curve in it.copy.items():
+        s, o = it.mirror.attr_rule(address, it.mark(address, key=True))
+        if isinstance(curve, CurveSpec) and (s, o) != (1.0, 0.0):
+            curve = curve.model_copy(update={"keys": [(k[0], s * k[1] + o, *k[2:])
+                                                      for k in curve.keys]})
+        out[address] = curve
+    return out
+
+
 SECTIONS = [Section(name="animation", annotation=dict[AttrAddress, CurveSpec | CurveFileSpec],
                     default=dict,
-                    drive=drive)]
+                    drive=drive, mirror=mirror)]

@@ -51,4 +51,17 @@ def lower(item: DrivenKeysSpec, b: Builder) -> None:
                         outputs=(slot,), origin=b.origin(b.mark(item)), curves=curves))
 
 
-KINDS = [NodeKind(section="drivenKeys", model=DrivenKeysSpec, drive=drive, lower=lower)]
+def mirror(it) -> DrivenKeysSpec:
+    """A mirrored instance's driven keys: driver values mirror by the driver attribute's
+    rule, driven values by the driven one's (rigc.spec.mirror.InstanceMirror.attr_rule)."""
+    sy, oy = it.mirror.attr_rule(it.copy.driven, it.mark("driven"))
+    curves = []
+    for i, curve in enumerate(it.copy.curves):
+        sx, ox = it.mirror.attr_rule(curve.driver, it.mark("curves", i, "driver"))
+        keys = [(sx * k[0] + ox, sy * k[1] + oy, *k[2:]) for k in curve.keys]
+        curves.append(curve.model_copy(update={"keys": keys}))
+    return it.copy.model_copy(update={"curves": curves})
+
+
+KINDS = [NodeKind(section="drivenKeys", model=DrivenKeysSpec, drive=drive, lower=lower,
+                  mirror=mirror)]

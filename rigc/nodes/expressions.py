@@ -50,5 +50,12 @@ def lower(value, b: Builder) -> None:
                             statement=statement_to_record(st)))
 
 
+def mirror(it):
+    """A mirrored instance's expressions: renamed (names in the text, by the copy) and
+    otherwise unchanged: right for rotations; one that drives a translate channel needs
+    its sign flipped by hand."""
+    return it.copy
+
+
 SECTIONS = [Section(name="expressions", annotation=str | list[str] | None, default=lambda: None,
-                    drive=drive, lower=lower)]
+                    drive=drive, lower=lower, mirror=mirror)]

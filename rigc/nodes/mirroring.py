@@ -11,7 +11,7 @@ copy's Nodes (rigc.spec.mirror.write_back), so marks survive for later errors.
 
 from __future__ import annotations
 
-from pydantic import ValidationError
+from pydantic import TypeAdapter, ValidationError
 
 from rigc.errors import SpecError
 from rigc.nodes.registry import load
@@ -21,16 +21,18 @@ from rigc.spec.mirror import InstanceMirror, MirrorItem, write_back
 
 def kind_mirror():
     """The section hook for rigc.spec.components.expand_document(mirror_items=...)."""
-    kinds, _ = load()
+    kinds, sections = load()
     by_section: dict[str, dict] = {}
     for k in kinds:
         by_section.setdefault(k.section, {})[k.type] = k
-    hooked = {s: table for s, table in by_section.items()
-              if any(k.mirror is not None for k in table.values())}
+    whole = {s.name: s for s in sections if s.mirror is not None}
 
     def mirror_section(section: str, copy: Node, original: Node | None,
                        mirror: InstanceMirror) -> bool:
-        table = hooked.get(section)
+        if section in whole:
+            _mirror_whole(whole[section], copy, original, mirror)
+            return True
+        table = by_section.get(section)
         if table is None:
             return False
         if not copy.is_list or original is None or not original.is_list:
@@ -41,6 +43,19 @@ def kind_mirror():
         return True
 
     return mirror_section
+
+
+def _mirror_whole(section, node: Node, original: Node | None, mirror: InstanceMirror) -> None:
+    """A section of its own shape (animation:, expressions:) through its Section.mirror."""
+    adapter = TypeAdapter(section.annotation)
+    try:
+        copy = adapter.validate_python(plain(node))
+        source = adapter.validate_python(plain(original)) if original is not None else copy
+    except ValidationError:
+        return  # the compile's validation words it, located
+    mirrored = section.mirror(MirrorItem(copy, source, mirror, node))
+    write_back(node, adapter.dump_python(mirrored, exclude_unset=True, by_alias=True),
+               adapter.dump_python(copy, exclude_unset=True, by_alias=True))
 
 
 def _mirror_item(section: str, table: dict, node: Node, original: Node,

@@ -19,10 +19,8 @@ And, outside the compile phases, when a mirrored component instance is expanded:
 
 * mirror(it: rigc.spec.mirror.MirrorItem) -> model — the mirrored copy of one item
   (`it.copy`, already renamed) as the kind's typed model, e.g. reflected positions;
-  rigc.nodes.mirroring applies it. A section some of whose kinds have a hook is
-  mirrored only through them (a kind without one is a located error there); the
-  transform sections (joints, transforms, ik, muscles) and the attribute-value
-  sections (animation, drivenKeys) are still mirrored by rigc.spec.mirror itself.
+  a Section's hook gets and returns its whole (typed) value. rigc.nodes.mirroring
+  applies them; a kind or section without one cannot be mirrored (a located error).
 """
 
 from __future__ import annotations
@@ -76,6 +74,7 @@ class Section:
     drive: Callable | None = None
     lower: Callable | None = None
     finalize: Callable | None = None
+    mirror: Callable | None = None  # (MirrorItem of the whole section value) -> its mirror
 
 
 def load() -> tuple[list[NodeKind], list[Section]]:

@@ -111,4 +111,11 @@ def lower(item: TwistSpec, b: Builder) -> None:
                    multipliers=multipliers(item)))
 
 
-KINDS = [NodeKind(section="twist", model=TwistSpec, declare=declare, drive=drive, lower=lower)]
+def mirror(it) -> TwistSpec:
+    """A mirrored instance's twist node: renaming is all (its multipliers are fractions of
+    the driver's own roll, which mirrors as a rotation)."""
+    return it.copy
+
+
+KINDS = [NodeKind(section="twist", model=TwistSpec, declare=declare, drive=drive, lower=lower,
+                  mirror=mirror)]

@@ -7,7 +7,15 @@ by θ about a mirrored axis is the mirror image of the same rotation about
 the original: the *same* rotate values give the mirrored pose). Locally,
 L' = G · L · N̂ with G = N̂ when the parent is mirrored too, else
 G = W_p'^-1 · M̂ · W_p (p the original parent, p' the renamed one, at the
-rest pose; M̂ for a parent on the mirror plane, symmetric about it):
+rest pose; M̂ for a parent on the mirror plane, symmetric about it).
+
+This module renames the copy and computes every mirrored transform's G
+(InstanceMirror: the rest worlds, local_mirror, attr_rule for attribute
+values). What each kind does with them is the kind's own mirror hook
+(NodeKind.mirror / Section.mirror, in rigc/nodes/<kind>.py, applied on typed
+models by rigc.nodes.mirroring, which the expansion is handed since this layer
+cannot import the kinds); a section without a hook cannot be mirrored (a
+located error). The rules the hooks implement:
 
 * joint under a mirrored parent: rotate, jointOrient, rotateAxis, scale
   unchanged, translate negated (all three);
@@ -197,14 +205,10 @@ class InstanceMirror:
             self.place(info)
         for orig, f in zip(frags, copies):
             for section, node in f.value.items():
-                if self.items is not None and self.items(section, node, orig.get(section), self):
-                    continue
-                rule = _SECTIONS.get(section)
-                if rule is None:
+                if self.items is None or not self.items(section, node, orig.get(section), self):
                     raise SpecError(f"mirroring is not defined for '{section}' yet (mirror the "
                                     "instance without it, or instantiate each side)",
                                     f.key_mark(section))
-                rule(self, node)
         return copies
 
     def check_names(self, frags: list[Node], copies: list[Node]) -> None:
@@ -379,55 +383,7 @@ class InstanceMirror:
                         f"{info.section[:-1]} (its mirrored value is not a function of this channel "
                         "alone); animate a child of it instead", mark)
 
-    def map_value(self, node: Node, rule: tuple[float, float]) -> None:
-        if rule != (1.0, 0.0) and _is_num(node.value):
-            v = _clean(rule[0] * node.value + rule[1])
-            node.value = int(v) if isinstance(node.value, int) and v.is_integer() else v
-
-    def point(self, node: Node | None) -> None:
-        """A world position or direction [x, y, z]: M·v in place."""
-        if node is not None and node.is_list and len(node.value) == 3 and _is_num(
-                node.value[self.n].value):
-            node.value[self.n].value = _clean(-node.value[self.n].value)
-
-
 # -- per-section rules (edit the renamed copy in place) ----------------------------
-
-def _animation(m: InstanceMirror, section: Node) -> None:
-    if not section.is_dict:
-        return
-    for address, curve in section.value.items():
-        rule = m.attr_rule(address, section.key_mark(address))
-        keys = curve.get("keys") if curve.is_dict else None
-        for key in _lists(keys):
-            if len(key.value) >= 2:
-                m.map_value(key.value[1], rule)
-
-
-def _driven_keys(m: InstanceMirror, section: Node) -> None:
-    for item in _items(section):
-        driven = item.get("driven")
-        ry = m.attr_rule(driven.value, driven.mark) if driven is not None and isinstance(
-            driven.value, str) else (1.0, 0.0)
-        for curve in _items(item.get("curves")):
-            driver = curve.get("driver") if curve.is_dict else None
-            rx = m.attr_rule(driver.value, driver.mark) if driver is not None and isinstance(
-                driver.value, str) else (1.0, 0.0)
-            for key in _lists(curve.get("keys")):
-                if len(key.value) >= 2:
-                    m.map_value(key.value[0], rx)
-                    m.map_value(key.value[1], ry)
-
-
-def _names_only(m: InstanceMirror, section: Node) -> None:
-    """Sections whose values are names and local quantities: renaming is all."""
-
-
-_SECTIONS: dict[str, Callable[[InstanceMirror, Node], None]] = {
-    "animation": _animation,
-    "drivenKeys": _driven_keys, "twist": _names_only, "expressions": _names_only,
-}
-
 
 # -- writing a kind's mirrored model back ------------------------------------------
 
@@ -499,22 +455,10 @@ def _fresh(value: Any, mark: Mark) -> Node:
 
 # -- small helpers -----------------------------------------------------------------
 
-def _translate(m: InstanceMirror, info: _Info) -> None:
-    t = np.array(_vec(info.item, "translate", 0.0))
-    new = -t if info.child else info.G[:3, :3] @ t + info.G[:3, 3]
-    _set_vec(info.item, "translate", new + 0.0)
-
-
 def _items(node: Node | None) -> list[Node]:
     if node is None or not node.is_list:
         return []
     return [c for c in node.value if c.is_dict]
-
-
-def _lists(node: Node | None) -> list[Node]:
-    if node is None or not node.is_list:
-        return []
-    return [c for c in node.value if c.is_list]
 
 
 def _text(node: Node | None) -> str | None:
@@ -537,30 +481,3 @@ def _vec(item: Node, key: str, default) -> np.ndarray:
     if not (node.is_list and len(node.value) == 3 and all(_is_num(c.value) for c in node.value)):
         raise SpecError(f"'{key}' must be three numbers [x, y, z] to be mirrored", node.mark)
     return np.array([c.value for c in node.value], dtype=np.float64)
-
-
-def _set_vec(item: Node, key: str, values, angles: bool = False) -> None:
-    """Write [x, y, z] into the item, keeping marks; angles within 1e-11° of an integer snap."""
-    vals = [float(v) for v in values]
-    if angles:
-        vals = [float(round(v)) if abs(v - round(v)) < 1e-11 else v for v in vals]
-    vals = [_clean(v) for v in vals]
-    node = item.get(key)
-    if node is not None and node.is_list and len(node.value) == 3:
-        for c, v in zip(node.value, vals):
-            c.value = int(v) if isinstance(c.value, int) and v.is_integer() else v
-        return
-    if node is None and not any(vals) and key not in ("aimVector", "upVector"):
-        return  # the default already
-    mark = node.mark if node is not None else item.mark
-    item.value[key] = Node([Node(v, mark) for v in vals], mark)
-    item.keys[key] = item.key_mark(key)
-
-
-def _set_scalar(item: Node, key: str, value) -> None:
-    node = item.get(key)
-    if node is not None:
-        node.value = value
-    elif value not in (0, 0.0):
-        item.value[key] = Node(value, item.mark)
-        item.keys[key] = item.mark
