@@ -236,3 +236,39 @@ def test_kinds_without_a_mirror_are_located_errors(tmp_path, deformer, message, 
         load(tmp_path / "s.yaml")
     assert info.value.message.startswith(message)
     assert info.value.mark.line == line
+
+
+QUAT = """\
+rigc: 1
+name: q
+frames: "1:10"
+components:
+  c:
+    body:
+      joints:
+        - {name: "a${suffix}", translate: [2, 0, 0]}
+        - {name: "b${suffix}", parent: "a${suffix}", translate: [3, 0, 0], rotateInterpolation: quaternion}
+      transforms:
+        - {name: "ctl${suffix}", type: locator, translate: [4, 2, 0], rotateInterpolation: quaternion}
+      animation:
+        NODE.rotate: {keys: [[1, [0, 0, 0, 1]], [10, [0.5, 0.5, 0, 0.7071067811865476]]]}
+instances: [{component: c, suffix: _L, mirror: true}]
+"""
+
+
+def test_quaternion_curves_mirror_on_joints_and_are_refused_on_root_controls(tmp_path):
+    """A mirrored joint's rotation is the same rotation (Maya's behaviour mirror), so its
+    quaternion keys carry over; a root control's would need conjugating: refused."""
+    path = tmp_path / "q.yaml"
+    path.write_text(QUAT.replace("NODE", 'b${suffix}'))
+    r = load(path).evaluate([1.0, 5.0, 10.0])
+    for k in range(3):
+        local_L = np.linalg.inv(r.matrices["a_L"][k]) @ r.matrices["b_L"][k]
+        local_R = np.linalg.inv(r.matrices["a_R"][k]) @ r.matrices["b_R"][k]
+        np.testing.assert_allclose(local_R[:3, :3], local_L[:3, :3], rtol=0, atol=1e-12)
+    path.write_text(QUAT.replace("NODE", 'ctl${suffix}'))
+    with pytest.raises(SpecError) as info:
+        load(path)
+    assert info.value.message.startswith(
+        "cannot mirror the quaternion rotation curve 'ctl_R.rotate' of a mirrored root control")
+    assert info.value.mark.line == 13 and info.value.mark.via.line == 14  # the instance
