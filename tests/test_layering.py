@@ -113,6 +113,7 @@ LAYER_OF = {
     "rigc.ops.ik": "ops",
     "rigc.ops.ik_chain": "ops",
     "rigc.ops.ik_spline": "ops",
+    "rigc.ops.space_switch": "ops",
     "rigc.ops.jiggle": "ops",
     "rigc.ops.dynamic_curves": "ops",
     "rigc.ops.meshes": "ops",
@@ -158,6 +159,7 @@ LAYER_OF = {
     "rigc.nodes.mirroring": "kinds",
     "rigc.nodes.transforms": "kinds",
     "rigc.nodes.twist": "kinds",
+    "rigc.nodes.space_switch": "kinds",
     # compile
     "rigc.compile.compiler": "compile",
     "rigc.compile.rig_description": "compile",
@@ -173,8 +175,14 @@ LAYER_OF = {
     "rigc.io.bake_lock": "run",
     # io
     "rigc.io.bvh": "io",
+    "rigc.io.bvh_values": "io",
     "rigc.io.gltf_export": "io",
     "rigc.io.gltf_import": "io",
+    "rigc.io.gltf_morph_import": "io",
+    "rigc.io.shape_entries": "io",
+    "rigc.io.usd_import": "io",
+    "rigc.io.usd_skin_import": "io",
+    "rigc.io.usd_stage": "io",
     "rigc.io.golden": "io",
     "rigc.io.graph": "io",
     "rigc.io.mdd": "io",
@@ -185,6 +193,9 @@ LAYER_OF = {
     "rigc.io.sequence": "io",
     "rigc.io.usd_export": "io",
     "rigc.io.usd_loss": "io",
+    "rigc.io.match": "io",
+    "rigc.io.match_layer": "io",
+    "rigc.io.space_match": "io",
     "rigc.editor": "io",
     "rigc.editor.json_schema": "io",
     "rigc.editor.reference": "io",
@@ -196,6 +207,7 @@ LAYER_OF = {
     "rigc.commands.schema": "commands",
     "rigc.commands.sculpt_pose": "commands",
     "rigc.commands.weights": "commands",
+    "rigc.commands.match": "commands",
     "rigc.cli": "cli",
 }
 

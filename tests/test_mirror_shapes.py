@@ -272,3 +272,12 @@ def test_quaternion_curves_mirror_on_joints_and_are_refused_on_root_controls(tmp
     assert info.value.message.startswith(
         "cannot mirror the quaternion rotation curve 'ctl_R.rotate' of a mirrored root control")
     assert info.value.mark.line == 13 and info.value.mark.via.line == 14  # the instance
+
+
+def test_mirrored_keys_scale_their_stated_slopes():
+    """y -> s_y·y, x -> s_x·x: a stated slope dy/dx becomes (s_y / s_x)·dy/dx; a tangent
+    rule is a rule, not a number."""
+    from rigc.nodes.animation import mirror_key
+    assert mirror_key((3.0, 2.0, 0.5, -0.25), 1.0, 0.0, -1.0, 0.0) == (3.0, -2.0, -0.5, 0.25)
+    assert mirror_key((3.0, 2.0, 0.5, -0.25), -1.0, 0.0, -1.0, 0.0) == (-3.0, -2.0, 0.5, -0.25)
+    assert mirror_key((3.0, 2.0, "linear"), 1.0, 0.0, -1.0, 180.0) == (3.0, 178.0, "linear")

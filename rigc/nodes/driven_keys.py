@@ -16,7 +16,7 @@ from pydantic import Field
 
 from rigc.compile.builder import Builder
 from rigc.kernels.curve import curve_to_arrays
-from rigc.nodes.animation import CurveSpec, curve_from_spec
+from rigc.nodes.animation import CurveSpec, curve_from_spec, mirror_key
 from rigc.nodes.registry import NodeKind
 from rigc.ops.driven_keys import DrivenKeysOp
 from rigc.spec.base import AttrAddress, StrictModel
@@ -58,7 +58,7 @@ def mirror(it) -> DrivenKeysSpec:
     curves = []
     for i, curve in enumerate(it.copy.curves):
         sx, ox = it.mirror.attr_rule(curve.driver, it.mark("curves", i, "driver"))
-        keys = [(sx * k[0] + ox, sy * k[1] + oy, *k[2:]) for k in curve.keys]
+        keys = [mirror_key(k, sx, ox, sy, oy) for k in curve.keys]
         curves.append(curve.model_copy(update={"keys": keys}))
     return it.copy.model_copy(update={"curves": curves})
 
