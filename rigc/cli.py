@@ -224,30 +224,37 @@ def _pose_targets(program, out: Path) -> list[Path]:
               help="Evaluation path of the whole bake, taken by every part (default: "
                    "compiled for long bakes, judged on the whole bake; a --part-of job "
                    "judges on the spec's frame range). Give every farm job the same one.")
+@click.option("--assemble", is_flag=True,
+              help="Farm assembly: only stream the parts the --part-of jobs wrote (the "
+                   "chunks of --frames by --chunk) into the output; refuse (exit 2, naming "
+                   "them) missing parts and parts of another spec, other settings or "
+                   "another rigc. `rigc farm plan` writes this job.")
 @ANIM_OPTION
+@click.option("-q", "--quiet", is_flag=True,
+              help="No progress bar (as when piped); the summary line still ends on stderr.")
 @_guard
 def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, scheduler,
-         connect_timeout, part_of, kernels, anim) -> None:
-    """Evaluate a frame range of SPEC in parts and write an npz of meshes."""
-    from rigc.io.bake import bake as run_bake
-    from rigc.io.bake import kernel_name, requested_kernels
+         connect_timeout, part_of, kernels, assemble, anim, quiet) -> None:
+    """Evaluate a frame range of SPEC in parts and write an npz of meshes.
+
+    On a terminal a progress bar shows the frames done of the total, frames/s, the time
+    left and, for parallel bakes, the parts done; piped or with --quiet there is no bar.
+    Either way a one-line summary (frames, seconds, frames/s) ends on stderr."""
     from rigc.io import farm
+    from rigc.io.bake import bake_summary, kernel_name
 
     if anim is not None and (workers or dask_local or scheduler or part_of):
         raise SpecError("--anim works in-process only (workers reload the spec by path)",
                         Mark("--anim"))
-    program = _load(spec, anim, cached=True)
-    frames = _frames(frame_range, program)
-    program.check_frames(frames, Mark("--frames"))
-    out = Path(part_of or output or Path("out") / (Path(spec).stem + ".npz"))
-    if out.suffix != ".npz":
-        raise SpecError(f"bake output '{out}' must end in .npz", Mark("-o"))
-    _refuse_bake_clobbering(spec, program, anim, out, frames, part_of is not None)
     if sum(x is not None for x in (workers, dask_local, scheduler)) > 1:
         raise SpecError("choose one of --workers, --dask-local, --scheduler", Mark("bake"))
+    if assemble and (part_of or workers or dask_local or scheduler or chunk is None):
+        raise SpecError("--assemble takes the plan's --chunk, and no --part-of, --workers, "
+                        "--dask-local or --scheduler", Mark("--assemble"))
     executor = None
     if workers:
         executor = farm.ProcessPoolExecutor(spec, workers)
+        executor.start()  # the workers load the rig while this process plans
     elif dask_local or scheduler:
         try:
             import distributed  # noqa: F401
@@ -256,10 +263,13 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
                             Mark("bake")) from None
         executor = farm.DaskExecutor(spec, scheduler=scheduler, local_workers=dask_local,
                                      connect_timeout=connect_timeout)
-    _warn_reach(program, frames, _overrides(sets))
-    done = run_bake(program, frames, out, _overrides(sets), chunk=chunk, executor=executor,
-                    part_of=part_of is not None,
-                    fast=_fast_option() if kernels is None else requested_kernels(kernels))
+    try:
+        done, frames, out, seconds = _run_bake(spec, frame_range, sets, output, chunk,
+                                               executor, part_of, kernels, anim, quiet,
+                                               assemble)
+    finally:
+        if executor is not None:
+            executor.close()
     if done.other_path:
         other = kernel_name(not done.kernels)
         click.echo(f"note: {len(done.other_path)} parts made with the {other} kernels were "
@@ -271,6 +281,35 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
         reused = done.resumed
         note = f", {reused} resumed from finished parts" if reused else ""
         click.echo(f"wrote {out} ({len(frames)} frames{note})")
+    click.echo(bake_summary(len(frames), done.resumed, seconds), err=True)
+
+
+def _run_bake(spec, frame_range, sets, output, chunk, executor, part_of, kernels, anim,
+              quiet: bool, assemble: bool = False):
+    """Load, check and bake (the bake command's body): (plan, frames, output, seconds)."""
+    import time
+
+    from rigc.io.bake import bake as run_bake
+    from rigc.io.bake import kernel_choice, requested_kernels
+
+    start = time.monotonic()
+    program = _load(spec, anim, cached=True)
+    frames = _frames(frame_range, program)
+    program.check_frames(frames, Mark("--frames"))
+    out = Path(part_of or output or Path("out") / (Path(spec).stem + ".npz"))
+    if out.suffix != ".npz":
+        raise SpecError(f"bake output '{out}' must end in .npz", Mark("-o"))
+    _refuse_bake_clobbering(spec, program, anim, out, frames, part_of is not None)
+    fast = _fast_option() if kernels is None else requested_kernels(kernels)
+    if assemble:
+        from rigc.io.farm_plan import check_parts
+
+        check_parts(program, frames, chunk, out, _overrides(sets),
+                    kernel_choice(program, len(frames), fast))
+    _warn_reach(program, frames, _overrides(sets))
+    done = run_bake(program, frames, out, _overrides(sets), chunk=chunk, executor=executor,
+                    part_of=part_of is not None, progress=False if quiet else None, fast=fast)
+    return done, frames, out, time.monotonic() - start
 
 
 def _refuse_bake_clobbering(spec: str, program, anim, out: Path, frames, part_of: bool) -> None:
@@ -283,6 +322,51 @@ def _refuse_bake_clobbering(spec: str, program, anim, out: Path, frames, part_of
         refuse_program_clobbering(spec, program, [("--part-of", part_path(folder, frames))], anim)
     else:
         refuse_program_clobbering(spec, program, [("-o", out)], anim, folders=[("-o", folder)])
+
+
+@main.group()
+def farm() -> None:
+    """Farm bakes run by any scheduler (OpenCue, Deadline, Tractor, a shell loop)."""
+
+
+@farm.command("plan")
+@click.argument("spec", type=click.Path(dir_okay=False))
+@click.option("--frames", "frame_range", default=None, metavar="A:B",
+              help="Frames to bake, both ends included (default: the spec's range).")
+@click.option("--chunk", type=click.IntRange(min=1), required=True,
+              help="Frames per job (each writes one part).")
+@SET_OPTION
+@click.option("--kernels", type=click.Choice(["compiled", "reference"]), default=None,
+              help="Evaluation path of every job (default: decided once for the whole "
+                   "range, as a bake does, and written into every job).")
+@click.option("--bake-output", "bake_output", default=None, type=click.Path(dir_okay=False),
+              help="The bake's npz (default out/<stem>.npz); parts go to BAKE_OUTPUT.parts/.")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="The job list (.json).")
+@_guard
+def farm_plan(spec, frame_range, chunk, sets, kernels, bake_output, output) -> None:
+    """Write the job list of a farm bake of SPEC: one idempotent `rigc bake ... --part-of`
+    job per chunk and the assembly job after all of them, each with its full command line
+    (absolute paths, the same --kernels). Layout: docs/reference/outputs.md."""
+    from rigc.io.atomic import atomic_write_text
+    from rigc.io.bake import requested_kernels
+    from rigc.io.farm_plan import make_plan
+
+    program = _load(spec, cached=True)
+    frames = _frames(frame_range, program)
+    program.check_frames(frames, Mark("--frames"))
+    out = Path(bake_output or Path("out") / (Path(spec).stem + ".npz"))
+    if out.suffix != ".npz":
+        raise SpecError(f"bake output '{out}' must end in .npz", Mark("--bake-output"))
+    if Path(output).suffix != ".json":
+        raise SpecError(f"job list '{output}' must end in .json", Mark("-o"))
+    program.resolve_overrides(_overrides(sets))  # an unknown --set fails here, not in a job
+    refuse_program_clobbering(spec, program, [("-o", Path(output))])
+    plan = make_plan(program, spec, frames, chunk, out, sets,
+                     _fast_option() if kernels is None else requested_kernels(kernels))
+    atomic_write_text(output, json.dumps(plan, indent=1) + "\n")
+    click.echo(f"wrote {output} ({len(plan['jobs']) - 1} part jobs + assembly, "
+               f"{plan['kernels']} kernels)")
 
 
 @main.group()

@@ -124,14 +124,21 @@ def test_dask_local_cluster_survives_a_killed_worker(tmp_path):
         executor.client = client
         killed = []
 
-        def killing(program, chunks, folder, overrides, fast):
-            for item in executor(program, chunks, folder, overrides, fast):
-                if not killed:  # kill one worker process as soon as work is flowing
-                    pid = next(iter(client.run(os.getpid).values()))
-                    os.kill(pid, signal.SIGKILL)
-                    killed.append(pid)
-                yield item
+        class Killing:  # kills one worker process as soon as work is flowing
+            spec = executor.spec
 
+            def __call__(self, job, phases):
+                for item in executor(job, phases):
+                    if not killed:
+                        pid = next(iter(client.run(os.getpid).values()))
+                        os.kill(pid, signal.SIGKILL)
+                        killed.append(pid)
+                    yield item
+
+            def close(self):
+                executor.close()
+
+        killing = Killing()
         bake(program, np.arange(1, 241, dtype=float), out, chunk=4, executor=killing)
     finally:
         client.close()

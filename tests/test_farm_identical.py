@@ -206,34 +206,45 @@ def test_automatic_choice_thresholds(tmp_path, monkeypatch):
 
 
 def test_parts_in_threads_of_one_worker_keep_the_bake_path(big_spec, tmp_path, monkeypatch):
-    """A `dask worker` runs tasks in several threads of one process. Two tasks of 5-frame
-    parts (16,400 vertex-frames each: the per-call rule would take the reference) run at
-    once, on the compiled path: every part must be the compiled evaluation. A pause before
-    each part's evaluation lets the other thread finish a part meanwhile (with the path a
-    process-wide setting that a part set and restored, this failed 2 runs in 3)."""
+    """A `dask worker` runs tasks in several threads of one process, on one WorkerState.
+    Two threads run 5-frame spans (16,400 vertex-frames each: the per-call rule would take
+    the reference) at once, on the compiled path, writing straight into one output: every
+    span must be the compiled evaluation. A pause before each span's evaluation lets the
+    other thread finish one meanwhile (with the path a process-wide setting that a part
+    set and restored, this failed 2 runs in 3)."""
     from concurrent.futures import ThreadPoolExecutor
 
     from rigc.io import bake as baking
-    from rigc.io.farm import bake_parts_task
+    from rigc.io.bake_job import BakeJob
+    from rigc.io.farm_worker import WorkerState
+    from rigc.io.npz_stream import NpzStream
 
-    evaluate = baking._evaluate
+    evaluate = baking.evaluate_float32
 
     def paused(*args):
         time.sleep(0.03)
         yield from evaluate(*args)
 
-    monkeypatch.setattr(baking, "_evaluate", paused)
+    monkeypatch.setattr(baking, "evaluate_float32", paused)
 
     frames = np.arange(1, 61, dtype=float)
     expected = _expected(big_spec, frames, compiled=True)
-    chunks = [frames[i:i + 5].tolist() for i in range(0, 60, 5)]
+    program = load(big_spec)
+    members = baking._members(program, frames)
+    path = tmp_path / "bake.npz.tmp"
+    stream = NpzStream(path, members)
+    stream.write("frames", frames)
+    job = BakeJob(str(big_spec), program.spec_hash, str(path), tuple(members),
+                  tuple(frames.tolist()), (), True)
+    spans = [(i, i + 5) for i in range(0, 60, 5)]
+    state = WorkerState()
     with ThreadPoolExecutor(2) as pool:
-        tasks = [pool.submit(bake_parts_task, str(big_spec), chunks[k::2], str(tmp_path),
-                             None, True) for k in range(2)]
-        written = [item for task in tasks for item in task.result()]
-    assert len(written) == 12
-    for path, count in written:
-        with np.load(path) as npz:
-            first = int(npz["frames"][0]) - 1
-            for name, points in expected.items():
-                assert np.array_equal(npz[name], points[first:first + count]), path
+        tasks = [pool.submit(state.run, job, spans[k::2]) for k in range(2)]
+        written = {done.start: done for task in tasks for done in task.result()}
+    assert sorted(written) == [a for a, _ in spans]
+    for a, _ in spans:  # folded in frame order, as the coordinator does
+        for name, nbytes, crc in written[a].crcs:
+            stream.advance(name, nbytes, crc)
+    stream.finish(durable=False)
+    stream.close()
+    _assert_meshes_equal(path, expected, "two threads of one worker")

@@ -49,10 +49,12 @@ import numpy as np
 
 from rigc import __version__
 from rigc.cache_paths import code_hash
-from rigc.errors import Mark, SpecError
+from rigc.errors import Mark, RigcError, SpecError
 from rigc.evaluate.program import Program
 from rigc.io.atomic import atomic_save_npz, atomic_write_text, commit_file
+from rigc.io.bake_job import BakeJob, SpanDone, phases
 from rigc.io.bake_lock import BakeLock
+from rigc.io.bake_progress import BakeProgress
 from rigc.io.npz_stream import Member, NpzStream
 from rigc.slots import is_world, mesh_stage
 
@@ -94,18 +96,24 @@ def parts_folder(out: Path) -> Path:
     return out.parent / (out.name + ".parts")
 
 
-def bake_key(program: Program, overrides: dict[str, float] | None, kernels: bool) -> str:
-    """What a part's or an interrupted output's values depend on, besides its frames: the
-    spec hash (rigc's version and the bytes of the spec and of every file the compile read,
-    --anim included), units, fps, rigc's code, the --set values, by the slot they set
-    (so `wrist.tx` and `wrist.translateX` are one override; the last one given wins, as in
-    Program.evaluate), and the evaluation path (`kernels`, kernel_choice: the compiled
-    kernels round differently from the reference). Raises the SpecError of an unknown --set
-    attribute."""
+def settings_of(program: Program, overrides: dict[str, float] | None, kernels: bool) -> dict:
+    """What a part's or an interrupted output's values depend on, besides its frames
+    (JSON-ready; in each part's metadata, so an assembly can say which one differs): rigc's
+    version and code (a hash of its source), the spec hash (the bytes of the spec and of
+    every file the compile read, --anim included), units, fps, the --set values by the
+    slot they set (so `wrist.tx` and `wrist.translateX` are one override; the last one
+    given wins, as in Program.evaluate), and the evaluation path (kernel_choice: the
+    compiled kernels round differently from the reference). Raises the SpecError of an
+    unknown --set attribute."""
     slots = {program.resolve_override(k): float(v) for k, v in (overrides or {}).items()}
-    raw = json.dumps({"rigc": __version__, "code": code_hash(), "spec": program.spec_hash,
-                      "units": program.units, "fps": program.fps,
-                      "set": sorted(slots.items()), "kernels": bool(kernels)})
+    return {"rigc": __version__, "code": code_hash(), "spec_hash": program.spec_hash,
+            "units": program.units, "fps": program.fps,
+            "set": [[k, v] for k, v in sorted(slots.items())], "kernels": kernel_name(kernels)}
+
+
+def bake_key(program: Program, overrides: dict[str, float] | None, kernels: bool) -> str:
+    """One hash of settings_of: the key parts and an interrupted output are reused by."""
+    raw = json.dumps(settings_of(program, overrides, kernels), sort_keys=True)
     return hashlib.sha256(raw.encode()).hexdigest()
 
 
@@ -196,9 +204,10 @@ def _read_part(path: Path, names: list[str]) -> dict[str, np.ndarray] | None:
         return None
 
 
-def _evaluate(program: Program, frames: np.ndarray, overrides: dict[str, float] | None,
-              fast: bool | None):
-    """Yield (start, stop, float32 meshes) of `frames`, in mesh sub-chunks."""
+def evaluate_float32(program: Program, frames: np.ndarray,
+                     overrides: dict[str, float] | None, fast: bool | None):
+    """Yield (start, stop, float32 meshes) of `frames`, in mesh sub-chunks: the bake's
+    values (here, in a farm job and in every worker)."""
     for a, b, meshes in program.evaluate_chunks(frames, overrides, chunk_size(program),
                                                 fast=fast):
         yield a, b, {name: np.asarray(p, dtype=np.float32) for name, p in meshes.items()}
@@ -210,11 +219,11 @@ def write_part(program: Program, frames: np.ndarray, folder: Path,
     reference; kernel_choice) and write it atomically as a part file (a farm job's
     output), stamped with its bake_key."""
     key = bake_key(program, overrides, kernels)
-    pieces = [m for _, _, m in _evaluate(program, frames, overrides, kernels)]
+    pieces = [m for _, _, m in evaluate_float32(program, frames, overrides, kernels)]
     arrays = {name: np.concatenate([p[name] for p in pieces]) for name in pieces[0]}
     arrays["frames"] = np.asarray(frames, dtype=np.float64)
     meta = {"rigc": __version__, "spec_hash": program.spec_hash, "key": key,
-            "kernels": kernel_name(kernels)}
+            "kernels": kernel_name(kernels), "settings": settings_of(program, overrides, kernels)}
     arrays["__meta__"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
     path = part_path(folder, frames)
     atomic_save_npz(path, arrays, durable=False)  # a cache: validated when read back
@@ -328,18 +337,18 @@ def _bake_locked(program: Program, frames: np.ndarray, out: Path, folder: Path, 
     the_plan = plan(frames, folder, chunk, members, key, kernels,
                     other_key=bake_key(program, overrides, not kernels))
     show = sys.stderr.isatty() if progress is None else progress
-    with _progress(show, len(frames), program.name) as advance:
-        advance(the_plan.resumed)
-        if executor is not None and the_plan.todo:
-            chunks = [frames[a:b] for a, b in the_plan.todo]
-            for path, count in executor(program, chunks, folder, overrides, kernels):
-                meta = read_part_meta(Path(path))
-                a = int(np.flatnonzero(frames == meta["frames"][0])[0])
-                the_plan.done.append((a, a + count, Path(path)))
-                advance(count)
-            the_plan.todo = []
-        _fill(program, the_plan, folder, members, overrides, advance, durable,
-              lambda *done: _write_journal(folder, key, kernels, *done), kernels)
+    remote = None
+    if executor is not None and the_plan.todo:
+        remote = (executor, program, BakeJob(
+            spec=executor.spec, program_hash=program.spec_hash,
+            stream=str((folder / STREAM).resolve()), members=tuple(members),
+            frames=tuple(frames.tolist()),
+            overrides=tuple(sorted((overrides or {}).items())), kernels=kernels))
+    parts = len(the_plan.todo) if remote is not None else 0
+    with BakeProgress(show, len(frames), program.name, parts) as bar:
+        bar.resume(the_plan.resumed)
+        _fill(program, the_plan, folder, members, overrides, bar, durable,
+              lambda *done: _write_journal(folder, key, kernels, *done), kernels, remote)
     commit_file(folder / STREAM, out, durable)
     return the_plan
 
@@ -360,15 +369,18 @@ def _naming(out: Path, folder: Path):
 
 
 def _fill(program: Program, the_plan: BakePlan, folder: Path, members: list[Member],
-          overrides: dict[str, float] | None, advance, durable: bool, journal,
-          fast: bool | None) -> None:
+          overrides: dict[str, float] | None, bar: BakeProgress, durable: bool, journal,
+          fast: bool | None, remote=None) -> None:
     """Write every span after the streamed prefix into the output, in frame order;
     `journal(frames, members, streamed, state, parts)` records the progress; `fast`: the
-    bake's kernel option.
+    bake's kernel option; `remote`: (executor, BakeJob), whose workers evaluate the spans
+    to do and write them into the output themselves.
 
     A writer thread does the writes, CRCs and journal (zlib and pwrite release
     the GIL) while this thread evaluates the next chunk; at most one chunk
-    waits in between, so memory stays at two chunks.
+    waits in between, so memory stays at two chunks. Spans written by workers
+    are folded in (their CRCs chained, NpzStream.advance) in frame order too,
+    so the journal always describes a prefix of the output.
     """
     frames, names = the_plan.frames, [m.name for m in members[:-1]]
     folder.mkdir(parents=True, exist_ok=True)
@@ -377,19 +389,59 @@ def _fill(program: Program, the_plan: BakePlan, folder: Path, members: list[Memb
         if stream.written["frames"] == 0:
             stream.write("frames", frames)
         throttled = _Journal(lambda b: journal(frames, members, b, stream.state(), parts))
-        with _Writer(stream, names, throttled) as writer:
+        with _Writer(stream, names, throttled) as writer, \
+                _Remote(remote, the_plan.todo, bar) as workers:
             for a, b, part in the_plan.spans():
                 arrays = _read_part(part, names) if part is not None else None
                 if arrays is not None:
                     writer.put(arrays, b)
                     continue
-                for start, stop, arrays in _evaluate(program, frames[a:b], overrides, fast):
+                if part is None and workers is not None:
+                    writer.put(workers.wait(a), b)
+                    continue
+                for start, stop, arrays in evaluate_float32(program, frames[a:b], overrides,
+                                                            fast):
                     writer.put(arrays, a + stop)
                     if part is None:
-                        advance(stop - start)
+                        bar.advance(stop - start)
         stream.finish(durable)
 
 
+class _Remote:
+    """The spans an executor's workers evaluate: started on entry (every task submitted
+    at once), their SpanDone collected as they finish, in any order; `wait(start)` gives
+    the one starting at `start`. Progress counts from the workers advance the bar. Leaving
+    closes the executor (its processes or Dask client), also on an error."""
+
+    def __init__(self, remote, todo: list[tuple[int, int]], bar: BakeProgress):
+        self.remote, self.todo, self.bar = remote, todo, bar
+        self.finished: dict[int, SpanDone] = {}
+        self.events = None
+        self.counts = False  # whether progress arrives within spans (else per finished span)
+
+    def __enter__(self) -> _Remote | None:
+        if self.remote is None:
+            return None
+        executor, program, job = self.remote
+        self.events = executor(job, phases(program, self.todo))
+        return self
+
+    def wait(self, start: int) -> SpanDone:
+        while start not in self.finished:
+            event = next(self.events, None)
+            if event is None:
+                raise RigcError(f"the bake's workers never returned frame index {start}")
+            if isinstance(event, SpanDone):
+                self.finished[event.start] = event
+                self.bar.part_done(event.stop - event.start, counted=self.counts)
+            else:
+                self.counts = True  # this executor reports progress within spans
+                self.bar.advance(event)
+        return self.finished.pop(start)
+
+    def __exit__(self, *exc) -> None:
+        if self.events is not None:
+            self.events.close()
 class _Journal:
     """Rewrite the journal after the first chunk, then at most every JOURNAL_SECONDS:
     renames are not free (each commits the file system's journal)."""
@@ -435,13 +487,17 @@ class _Writer:
             if self.error is None:
                 try:
                     arrays, streamed = item
-                    for name in self.names:
-                        self.stream.write(name, arrays[name])
+                    if isinstance(arrays, SpanDone):  # a worker wrote it: chain its CRCs
+                        for name, nbytes, crc in arrays.crcs:
+                            self.stream.advance(name, nbytes, crc)
+                    else:
+                        for name in self.names:
+                            self.stream.write(name, arrays[name])
                     self.journal(streamed)
                 except BaseException as exc:  # handed to the evaluating thread
                     self.error = exc
 
-    def put(self, arrays: dict[str, np.ndarray], streamed: int) -> None:
+    def put(self, arrays: dict[str, np.ndarray] | SpanDone, streamed: int) -> None:
         self._raise()
         self.queue.put((arrays, streamed))
 
@@ -514,28 +570,15 @@ def requested_kernels(name: str) -> bool:
     return name == "compiled"
 
 
+def bake_summary(frames: int, resumed: int, seconds: float) -> str:
+    """The line a bake ends with on stderr: frames, seconds, and the rate of the frames
+    this run computed (resumed ones are not counted in it)."""
+    computed = frames - resumed
+    rate = computed / seconds if seconds > 0 else 0.0
+    note = f", {resumed} resumed" if resumed else ""
+    return f"baked {frames} frames in {seconds:.1f} s ({rate:,.0f} frames/s{note})"
+
+
 def kernel_name(kernels: bool) -> str:
     """The evaluation path as `--kernels` spells it."""
     return "compiled" if kernels else "reference"
-
-
-class _progress:
-    """A rich progress bar on a terminal; silent when piped."""
-
-    def __init__(self, show: bool, total: int, name: str):
-        self.show, self.total, self.name = show, total, name
-
-    def __enter__(self):
-        if not self.show:
-            return lambda n: None
-        from rich.progress import Progress
-
-        self._bar = Progress(transient=True)
-        self._bar.start()
-        task = self._bar.add_task(f"baking {self.name}", total=self.total)
-        return lambda n: self._bar.advance(task, n)
-
-    def __exit__(self, *exc):
-        if self.show:
-            self._bar.stop()
-        return False

@@ -1,74 +1,122 @@
-"""Executors that run a bake's chunks elsewhere: a local process pool or Dask.
+"""Executors that run a bake's spans elsewhere: a local process pool or Dask.
 
-Workers load the spec (or compiled program) themselves from its path — the
-farm shares a file system — and write their parts atomically; the
-coordinating process records them in the manifest and assembles. The
-coordinator decides the evaluation path once for the whole bake
-(rigc.io.bake.kernel_choice) and every task takes it, so a part's bytes do not
-depend on which worker, how many, or how long its chunk. Rigs with
-simulation ops are stateful over time, so all their chunks run in order as
-one task. Dask tasks are retried when a worker dies (`retries`).
+Workers load the rig themselves from its path — the farm shares a file system — once
+per process (WorkerState, keyed by program hash), and write their frames straight into
+the output the coordinating bake is filling (rigc.io.npz_stream.NpzRegions): through
+the scheduler travel only a BakeJob (paths, hashes, counts) and, back, each span's
+CRCs (SpanDone), never mesh arrays. The coordinator decides the evaluation path once
+for the whole bake (rigc.io.bake.kernel_choice) and every task takes it, so the bytes
+do not depend on which worker, how many, or how long a span. Local workers are pinned
+to their share of the cores (pin), so that workers x threads fits the machine.
+Rigs with simulation ops run in phases (rigc.io.bake_job.phases). Dask tasks are
+retried when a worker dies (`retries`); a task run twice writes the same bytes.
 """
 
 from __future__ import annotations
 
-from functools import lru_cache
+import queue
+from collections.abc import Iterator
 from pathlib import Path
 
-import numpy as np
+from rigc.errors import Mark, RigcError, SpecError
+from rigc.io.bake_job import BakeJob
+from rigc.io.farm_worker import WorkerState, pin, threads_for
 
 
-@lru_cache(maxsize=4)
-def _program(spec: str):
-    """A worker compiles each spec once (bounded: a long-lived Dask worker serves a few
-    jobs at a time, and an old job's program is dropped, not kept for the process's life)."""
-    from rigc.compile.compiler import program_from_path
 
-    return program_from_path(spec)
-
-
-def bake_parts_task(spec: str, chunks: list[list[float]], folder: str,
-                    overrides: dict[str, float] | None, kernels: bool) -> list[tuple[str, int]]:
-    """One task: evaluate chunks in order, on the bake's path `kernels` (decided once by
-    the coordinating process: rigc.io.bake.kernel_choice), and write their parts."""
-    from rigc.io.bake import write_part
-
-    program = _program(spec)
-    return [(str(write_part(program, np.asarray(c), Path(folder), overrides, kernels)),
-             len(c)) for c in chunks]
-
-
-def _is_stateful(program) -> bool:
-    from rigc.evaluate.simulation import SimulationOp
-
-    return any(isinstance(op, SimulationOp) for op in program.ops)
+def _pool_worker(slot: int, threads: int, spec: str, tasks, events) -> None:
+    """A pool process: pinned to its cores, it loads the rig at once (while the
+    coordinator still plans), then runs tasks until None; events get progress counts,
+    SpanDone results, ("done", None) per finished task, or the exception that stopped it."""
+    pin(slot, threads)
+    state = WorkerState()
+    state.preload(spec)
+    for item in iter(tasks.get, None):
+        job, task = item
+        try:
+            for span in state.run(job, task, events.put):
+                events.put(span)
+            events.put(("done", None))
+        except BaseException as exc:  # handed to the coordinator, which re-raises it
+            events.put(("error", _picklable(exc)))
+            return
 
 
-def _tasks(program, chunks) -> list[list[list[float]]]:
-    as_lists = [c.tolist() for c in chunks]
-    if _is_stateful(program):
-        return [as_lists] if as_lists else []
-    return [[c] for c in as_lists]
+def _picklable(exc: BaseException) -> BaseException:
+    import pickle
+
+    try:
+        pickle.loads(pickle.dumps(exc))
+        return exc
+    except Exception:
+        return RigcError(f"a bake worker failed: {type(exc).__name__}: {exc}")
 
 
 class ProcessPoolExecutor:
-    """`--workers N`: a local pool of processes."""
+    """`--workers N`: N local processes (spawned: no forked numpy/BLAS/numba state), each
+    pinned to its share of the cores, loading the rig once and serving tasks from a queue;
+    progress comes back per mesh sub-chunk. `start()` (the CLI calls it before loading the
+    spec itself) lets the workers load while the coordinator plans. A worker that dies
+    fails the bake (exit 3; its journal stays, to resume)."""
+
+    POLL = 0.5  # seconds between checks that the workers are alive
 
     def __init__(self, spec: str, workers: int):
-        self.spec, self.workers = spec, workers
+        self.spec, self.workers = spec_path(spec), workers
+        self.procs: list = []
+        self.tasks = self.events = None
 
-    def __call__(self, program, chunks, folder: Path, overrides, kernels: bool):
-        import concurrent.futures as cf
+    def start(self) -> None:
         import multiprocessing
 
-        ctx = multiprocessing.get_context("spawn")  # no forked numpy/BLAS state
-        with cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx) as pool:
-            futures = [pool.submit(bake_parts_task, self.spec, t, str(folder), overrides,
-                                   kernels)
-                       for t in _tasks(program, chunks)]
-            for fut in cf.as_completed(futures):
-                for path, count in fut.result():
-                    yield Path(path), count
+        if self.procs:
+            return
+        ctx = multiprocessing.get_context("spawn")
+        self.tasks, self.events = ctx.Queue(), ctx.Queue()
+        threads = threads_for(self.workers)
+        self.procs = [ctx.Process(target=_pool_worker, daemon=True,
+                                  args=(i, threads, self.spec, self.tasks, self.events),
+                                  name=f"rigc-bake-worker-{i}") for i in range(self.workers)]
+        for proc in self.procs:
+            proc.start()
+
+    def __call__(self, job: BakeJob, phases: list[list]) -> Iterator:
+        self.start()
+        try:
+            for phase in phases:
+                for task in phase:
+                    self.tasks.put((job, task))
+                left = len(phase)
+                while left:
+                    event = self._next(self.events, self.procs)
+                    if isinstance(event, tuple) and event[0] == "error":
+                        raise event[1]
+                    if isinstance(event, tuple):
+                        left -= 1
+                    else:
+                        yield event
+            for _ in self.procs:
+                self.tasks.put(None)
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        """Stop the workers (also a pool started for a bake that then had nothing to do)."""
+        for proc in self.procs:
+            if proc.is_alive():
+                proc.terminate()
+            proc.join()
+        self.procs = []
+
+    def _next(self, events, procs):
+        while True:
+            try:
+                return events.get(timeout=self.POLL)
+            except queue.Empty:
+                dead = [p for p in procs if p.exitcode not in (None, 0)]
+                if dead:
+                    raise RigcError(f"bake worker {dead[0].name} died (exit code "
+                                    f"{dead[0].exitcode})") from None
 
 
 CONNECT_TIMEOUT = 10.0  # seconds to reach a --scheduler before the bake fails (exit 2)
@@ -79,15 +127,16 @@ class DaskExecutor:
 
     def __init__(self, spec: str, scheduler: str | None = None, local_workers: int | None = None,
                  retries: int = 3, connect_timeout: float = CONNECT_TIMEOUT):
-        self.spec, self.scheduler, self.local_workers = spec, scheduler, local_workers
+        self.spec, self.scheduler, self.local_workers = spec_path(spec), scheduler, local_workers
         self.retries, self.connect_timeout = retries, connect_timeout
         self.client = None
+
+    def close(self) -> None:
+        """Nothing to stop: the client and cluster live only inside a bake's call."""
 
     def _connect(self):
         """A client of the scheduler, or the SpecError (exit 2) naming its address."""
         from distributed import Client
-
-        from rigc.errors import Mark, SpecError
 
         try:
             return Client(self.scheduler, timeout=self.connect_timeout)
@@ -95,7 +144,7 @@ class DaskExecutor:
             raise SpecError(f"cannot reach the Dask scheduler at {self.scheduler} within "
                             f"{self.connect_timeout:g} s ({exc})", Mark("--scheduler")) from None
 
-    def __call__(self, program, chunks, folder: Path, overrides, kernels: bool):
+    def __call__(self, job: BakeJob, phases: list[list]) -> Iterator:
         from distributed import Client, LocalCluster, as_completed
 
         cluster = None
@@ -108,15 +157,24 @@ class DaskExecutor:
                                    processes=True, dashboard_address=None)
             client = Client(cluster)
         try:
-            futures = [client.submit(bake_parts_task, str(Path(self.spec).resolve()), t,
-                                     str(folder.resolve()), overrides, kernels, pure=False,
-                                     retries=self.retries)
-                       for t in _tasks(program, chunks)]
-            for fut in as_completed(futures):
-                for path, count in fut.result():
-                    yield Path(path), count
+            from rigc.io.dask_worker import PLUGIN, RigcWorkerPlugin, dask_task
+
+            # a LocalCluster's workers share this machine: each gets its share of the cores
+            threads = None if self.scheduler or self.client is not None else \
+                threads_for(self.local_workers or 2)
+            client.register_plugin(RigcWorkerPlugin(threads), name=PLUGIN)
+            for phase in phases:
+                futures = [client.submit(dask_task, job, task, pure=False,
+                                         retries=self.retries) for task in phase]
+                for fut in as_completed(futures):
+                    yield from fut.result()
         finally:
             if self.client is None:
                 client.close()
                 if cluster is not None:
                     cluster.close()
+
+
+def spec_path(spec: str | Path) -> str:
+    """The rig's path as workers on other machines of a shared file system see it."""
+    return str(Path(spec).resolve())

@@ -27,9 +27,11 @@ from pathlib import Path
 import numpy as np
 
 try:  # zlib-ng's SIMD CRC-32 is ~3x zlib's (0.1 vs 0.3 ms per 50k-vertex frame here)
-    from zlib_ng.zlib_ng import crc32
+    from zlib_ng.zlib_ng import crc32, crc32_combine
 except ImportError:  # the same checksum, slower (`pip install 'rigc[fast]'`)
     from zlib import crc32
+
+    from rigc.io.crc_combine import crc32_combine
 
 _DOS_DATE = (0 << 9) | (1 << 5) | 1  # 1980-01-01
 _DOS_TIME = 0
@@ -88,15 +90,8 @@ class NpzStream:
         self.path = Path(path)
         self.members = {m.name: m for m in members}
         self._order = [m.name for m in members]
-        self._offset: dict[str, int] = {}  # where each member's local header starts
-        self._data: dict[str, int] = {}  # where its data starts
-        at = 0
-        for m in members:
-            self._offset[m.name] = at
-            at += len(_local_header(m, 0, 0)) + len(m.npy_header())
-            self._data[m.name] = at
-            at += m.data_bytes
-        self.size = at  # where the central directory starts
+        # where each member's local header and data start; where the central directory starts
+        self._offset, self._data, self.size = _layout(members)
         self.written = {n: 0 for n in self._order}
         self.crc = {n: crc32(self.members[n].npy_header()) for n in self._order}
         if state is not None:
@@ -122,6 +117,15 @@ class NpzStream:
                 view, at = view[n:], at + n
         self.crc[name] = crc32(data, self.crc[name])
         self.written[name] += data.nbytes
+
+    def advance(self, name: str, nbytes: int, crc: int) -> None:
+        """Count the next `nbytes` of member `name` as written by someone else (a farm
+        worker, NpzRegions.write_rows) whose CRC-32 of those bytes alone is `crc`."""
+        m = self.members[name]
+        if self.written[name] + nbytes > m.data_bytes:
+            raise ValueError(f"member {name!r}: more data than its shape {m.shape}")
+        self.crc[name] = crc32_combine(self.crc[name], crc, nbytes)
+        self.written[name] += nbytes
 
     def verify(self) -> bool:
         """Whether the bytes on disk match the CRCs of the `state` this writer resumed."""
@@ -177,6 +181,59 @@ class NpzStream:
             self._fd = -1
 
     def __enter__(self) -> NpzStream:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _layout(members: list[Member]) -> tuple[dict[str, int], dict[str, int], int]:
+    """({member: local header offset}, {member: data offset}, central directory offset):
+    fixed by the members' names, dtypes and shapes alone."""
+    offset, data, at = {}, {}, 0
+    for m in members:
+        offset[m.name] = at
+        at += len(_local_header(m, 0, 0)) + len(m.npy_header())
+        data[m.name] = at
+        at += m.data_bytes
+    return offset, data, at
+
+
+class NpzRegions:
+    """Rows of members written at their place in an NpzStream's file by another process
+    (a farm worker): the file must exist (the coordinating NpzStream made it); nothing is
+    truncated. Each write returns the CRC-32 of its bytes alone, which the coordinator
+    folds into its stream in frame order (NpzStream.advance)."""
+
+    def __init__(self, path: str | os.PathLike[str], members: list[Member]):
+        self.path = Path(path)
+        self.members = {m.name: m for m in members}
+        _, self._data, _ = _layout(members)
+        self._fd = os.open(self.path, os.O_RDWR)
+
+    def write_rows(self, name: str, row: int, array: np.ndarray, crc: int = 0) -> int:
+        """Write `array` as rows `row`, `row + len(array)`, ... of member `name`; returns
+        crc32 of its bytes continued from `crc` (0: these bytes alone)."""
+        m = self.members[name]
+        data = np.ascontiguousarray(array, dtype=np.dtype(m.dtype))
+        row_bytes = int(np.prod(m.shape[1:], dtype=np.int64)) * data.itemsize
+        if row * row_bytes + data.nbytes > m.data_bytes:
+            raise ValueError(f"member {name!r}: rows beyond its shape {m.shape}")
+        view, at = memoryview(data).cast("B"), self._data[name] + row * row_bytes
+        try:
+            while view:  # pwrite may write less than asked
+                n = os.pwrite(self._fd, view, at)
+                view, at = view[n:], at + n
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, str(self.path)) from None
+        return crc32(data, crc)
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+
+    def __enter__(self) -> NpzRegions:
         return self
 
     def __exit__(self, *exc) -> None:

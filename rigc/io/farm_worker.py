@@ -1,0 +1,125 @@
+"""A farm worker's side of a bake, whatever runs it (a pool process, a Dask worker):
+its loaded programs (WorkerState: once per process, by program hash, reused for every
+span) and its share of the cores (pin).
+
+A task writes its spans' frames straight into the output the coordinating bake is
+filling (rigc.io.npz_stream.NpzRegions) and answers with their CRCs (SpanDone).
+"""
+
+from __future__ import annotations
+
+import os
+from collections import OrderedDict
+from collections.abc import Callable
+
+import numpy as np
+
+from rigc.errors import Mark, SpecError
+from rigc.io.bake_job import SIMULATE, BakeJob, SpanDone
+
+PROGRAMS = 4  # programs a worker keeps (a long-lived Dask worker serves a few bakes)
+
+
+def cores() -> int:
+    """Cores this process may use (the affinity mask, not the machine's count)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def threads_for(workers: int) -> int:
+    """Compiled-kernel threads per worker process so that workers x threads <= cores."""
+    return max(1, cores() // max(1, workers))
+
+
+def pin(slot: int, threads: int) -> None:
+    """Run the calling thread, and the threads it starts later (the compiled skinning
+    kernels size their pool by this affinity: rigc.kernels.skin_fast.threads), on
+    `threads` of this process's cores, chosen by `slot` so that slots 0, 1, ... take
+    different cores: N workers x threads then never oversubscribe the machine."""
+    try:
+        mine = sorted(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux: the OS schedules the threads as it likes
+        return
+    if threads >= len(mine):
+        return
+    first = (slot * threads) % len(mine)
+    os.sched_setaffinity(0, {mine[(first + k) % len(mine)] for k in range(threads)})
+
+
+class WorkerState:
+    """One worker process's loaded programs, by program hash (the last PROGRAMS): a
+    worker loads a bake's rig (and prepares its ops' runtime state, compiled kernels
+    included) once, and reuses it for every span it runs."""
+
+    def __init__(self):
+        self.programs: OrderedDict = OrderedDict()
+
+    def preload(self, spec: str) -> None:
+        """Load the rig at `spec` ahead of its first task (a worker starting alongside the
+        coordinator); a rig that fails to load here fails in its first task, worded."""
+        try:
+            program = self._load(spec)
+        except Exception:  # noqa: BLE001 - reported by the task that needs it
+            return
+        self._keep(program)
+
+    @staticmethod
+    def _load(spec: str):
+        from rigc.io import program_cache
+
+        program = program_cache.lookup(spec) if spec.endswith((".yaml", ".yml")) else None
+        if program is None:
+            from rigc.compile.compiler import program_from_path
+
+            program = program_from_path(spec)
+        program.prepare()
+        return program
+
+    def _keep(self, program) -> None:
+        self.programs[program.spec_hash] = program
+        self.programs.move_to_end(program.spec_hash)
+        while len(self.programs) > PROGRAMS:
+            self.programs.popitem(last=False)
+
+    def program(self, job: BakeJob):
+        """The job's program; a SpecError if the rig at job.spec is no longer the one the
+        bake planned (edited mid-bake)."""
+        if job.program_hash in self.programs:
+            self.programs.move_to_end(job.program_hash)
+            return self.programs[job.program_hash]
+        program = self._load(job.spec)
+        if program.spec_hash != job.program_hash:
+            raise SpecError(f"'{job.spec}' (or a file it reads) changed after the bake "
+                            "started; rerun the bake", Mark(job.spec))
+        self._keep(program)
+        return program
+
+    def run(self, job: BakeJob, task, report: Callable[[int], None] | None = None
+            ) -> list[SpanDone]:
+        """Run one task (a list of spans, or SIMULATE): write each span's frames into the
+        output; `report(frames)` after each mesh sub-chunk (progress)."""
+        from rigc.io.bake import evaluate_float32
+        from rigc.io.npz_stream import NpzRegions
+
+        program = self.program(job)
+        frames = np.asarray(job.frames, dtype=np.float64)
+        overrides = dict(job.overrides) or None
+        if task == SIMULATE:  # fills the simulations' checkpoints up to the last frame
+            program.evaluate(frames[-1:], overrides, fast=job.kernels)
+            return []
+        done = []
+        with NpzRegions(job.stream, list(job.members)) as out:
+            for a, b in task:
+                crcs: dict[str, int] = {}
+                sizes: dict[str, int] = {}
+                for start, stop, meshes in evaluate_float32(program, frames[a:b], overrides,
+                                                            job.kernels):
+                    for name, points in meshes.items():
+                        crcs[name] = out.write_rows(name, a + start, points, crcs.get(name, 0))
+                        sizes[name] = sizes.get(name, 0) + points.nbytes
+                    if report is not None:
+                        report(stop - start)
+                done.append(SpanDone(a, b, tuple((n, sizes[n], crcs[n]) for n in crcs)))
+        return done
