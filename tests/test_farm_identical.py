@@ -248,3 +248,29 @@ def test_parts_in_threads_of_one_worker_keep_the_bake_path(big_spec, tmp_path, m
     stream.finish(durable=False)
     stream.close()
     _assert_meshes_equal(path, expected, "two threads of one worker")
+
+
+def test_stateful_rig_runs_spans_in_parallel_from_the_checkpoints(tmp_path):
+    """belly_jiggle's simulated torso over 1:120 (past the spec's 48: the simulation runs on)
+    with --chunk 30: one task simulates the whole range (its checkpoints in the disk cache),
+    then four spans run in parallel from them. Every executor, and farm jobs plus assembly,
+    give the whole range evaluated in one call, byte for byte."""
+    from rigc.io.bake_job import SIMULATE, phases
+
+    spec = ROOT / "specs/belly_jiggle.yaml"
+    program = load(spec)
+    assert phases(program, [(0, 30), (30, 60)]) == [[SIMULATE], [[(0, 30)], [(30, 60)]]]
+    expected = _expected(spec, np.arange(1, 121, dtype=float), compiled=False)
+    outs = _bakes(spec, "1:120", ["1:60", "61:120"], tmp_path,
+                  extra=("--kernels", "reference", "--chunk", "30"),
+                  executors=("single", "--workers 2", "--dask-local 2"))
+    for how, out in outs.items():
+        _assert_meshes_equal(out, expected, how)
+
+
+def test_stateful_rig_without_a_disk_cache_runs_in_one_task(monkeypatch):
+    from rigc.io.bake_job import phases
+
+    monkeypatch.setenv("RIGC_CACHE_DIR", "")
+    program = load(ROOT / "specs/belly_jiggle.yaml")
+    assert phases(program, [(0, 30), (30, 60)]) == [[[(0, 30), (30, 60)]]]
