@@ -1,4 +1,5 @@
-"""`python -m benchmarks [--quick] [-o results.json]`: every benchmark, one table.
+"""`python -m benchmarks [SUITE ...] [--quick] [-o results.json]`: every benchmark (or the
+named ones: `farm` is bench_farm), one table.
 
 Benchmarks are measurements, not tests: nothing here asserts a time. CI runs
 `--quick` once to prove the suite works.
@@ -14,7 +15,7 @@ import sys
 from pathlib import Path
 
 SUITES = ["bench_core", "bench_skin", "bench_expr", "bench_ik", "bench_ik_rig", "bench_shapes",
-          "bench_flesh", "bench_production", "bench_dyncurves"]
+          "bench_flesh", "bench_production", "bench_dyncurves", "bench_farm"]
 
 
 def machine() -> dict:
@@ -27,8 +28,11 @@ def machine() -> dict:
 def main(argv: list[str]) -> int:
     quick = "--quick" in argv
     out = Path(argv[argv.index("-o") + 1]) if "-o" in argv else Path("out/benchmarks.json")
+    # `python -m benchmarks farm skin`: only those suites (bench_farm, bench_skin)
+    chosen = [f"bench_{a}" for i, a in enumerate(argv)
+              if not a.startswith("-") and (i == 0 or argv[i - 1] != "-o")]
     results = {"machine": machine(), "quick": quick, "suites": {}}
-    for name in SUITES:
+    for name in chosen or SUITES:
         if not (Path(__file__).parent / f"{name}.py").exists():
             continue
         module = importlib.import_module(f"benchmarks.{name}")
