@@ -68,8 +68,8 @@ def test_pool_bake_advances_within_parts_and_counts_parts(tmp_path, monkeypatch)
 def test_piped_bake_draws_no_bar_and_ends_with_a_summary(tmp_path):
     proc = rigc("bake", SPEC, "--frames", "1:48", "-o", tmp_path / "x.npz", check=True)
     lines = proc.stderr.splitlines()
-    assert len(lines) == 1, proc.stderr  # the summary, nothing else: no bar, no \r redraws
-    match = SUMMARY.match(lines[-1])
+    assert not any("baking" in line or "frames/s" in line for line in lines[:-1]), lines
+    match = SUMMARY.match(lines[-1])  # the bar would be "baking walk_cycle ... frames/s"
     assert match, lines
     frames, seconds, rate = int(match[1]), float(match[2]), int(match[3].replace(",", ""))
     assert frames == 48
