@@ -28,7 +28,7 @@ M_PER_UNIT = {"cm": 0.01, "m": 1.0}
 
 def spec_parents(path) -> dict[str, str | None]:
     """Every transform node's parent as the spec writes it (joints, transforms, IK handles,
-    muscle sections and muscles), read from its YAML with includes and components expanded
+    muscle sections and muscles, space switches' groups and world locators), read from its YAML with includes and components expanded
     (`rigc build --expand`), not from the compiled program."""
     from rigc.spec.components import expanded_yaml
 
@@ -43,6 +43,11 @@ def spec_parents(path) -> dict[str, str | None]:
         out[item["name"]] = None
         for s in item.get("sections") or []:
             out[s["name"]] = s.get("parent")
+    for item in doc.get("spaceSwitch") or []:  # a group between the node and its parent
+        group = f"{item['node']}_spaceSwitch"
+        out[group], out[item["node"]] = out[item["node"]], group
+        if "world" in item["spaces"]:
+            out[f"{group}_world"] = None
     return out
 
 
@@ -121,12 +126,10 @@ def test_import_of_the_export_gives_back_hierarchy_worlds_and_bake(path, round_t
     skinned = {m.name for m in rig.meshes if m.skin is not None}
     assert set(back.meshes) == skinned  # the import reads skinned meshes
     g = Gltf(out)
-    morphed = {m.name for m in rig.meshes if m.morph_names}
-    for name, points in back.meshes.items():
-        if name in lossy | morphed:
+    for name, points in back.meshes.items():  # morph targets are imported (gltf_morph_import)
+        if name in lossy:  # what the file holds: the glTF rules on it
             node = next(i for i, n in enumerate(g.doc.nodes) if n.name == name and n.mesh is not None)
-            want = np.array([g.skinned_points(node, f / program.fps, 0, morphs=False)[0]
-                             for f in check])
+            want = np.array([g.skinned_points(node, f / program.fps, 0)[0] for f in check])
         else:
             want = original.meshes[name] * u
         assert np.abs(points - want).max() < tol, name

@@ -21,15 +21,17 @@ Mapping (exact at every key time):
   per frame), so it is exact at any time, between keys included; its keys are
   normalised first (hand-rounded files such as SimpleSkin's are not unit
   length; the notes say so). Translations and scales are linear (`step` for
-  STEP) curves; a CUBICSPLINE one is keyed at every whole frame and key time
-  (exact there). `resample=True` keys rotations so too, as Euler curves
-  unwrapped key to key (each solution nearest the previous key's).
+  STEP) curves, a CUBICSPLINE one with each key's slopes (the glTF tangents per
+  frame), exact at any time too. `resample=True` keys every channel at every
+  whole frame and key time instead, rotations as Euler curves unwrapped key to
+  key (each solution nearest the previous key's).
 - Units: glTF is in metres; the spec says `units: m` and keeps the numbers.
 
 Tolerated with a note: byteStride on buffer views of non-vertex data (Fox's
 inverse-bind matrices and animation samplers; invalid glTF, but readable).
-Not imported (noted): morph targets, normals, materials and textures,
-cameras, nodes outside the skeletons.
+Morph targets become blend shapes before the skin cluster, their weights
+curves (rigc.io.gltf_morph_import). Not imported (noted): meshes without a
+skin, normals, materials and textures, cameras, nodes outside the skeletons.
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ from rigc.io.atomic import atomic_save_npz, atomic_write_text
 from rigc.io.clobber import refuse_clobbering
 from rigc.io.curve_file import SUFFIX as CURVE_FILE_SUFFIX
 from rigc.io.curve_file import save_curves
+from rigc.io.gltf_morph_import import morph_deformer, weight_curves
 from rigc.io.rotation_keys import euler_keys, node_rotation
 from rigc.kernels.rotation import (decompose_matrix, euler_to_matrix, matrix_to_euler,
                                    quat_conjugate, quat_from_matrix, quat_multiply,
@@ -263,9 +266,7 @@ class GltfFile:
         out: dict[int, dict] = {}
         for ch in anim.channels:
             if ch.target.node is None or ch.target.path not in _CHANNELS:
-                if ch.target.path == "weights":
-                    self.notes.append("morph-target weight animation not imported")
-                continue
+                continue  # weights: rigc.io.gltf_morph_import
             smp = anim.samplers[ch.sampler]
             what = f"animation channel {ch.target.path} of '{self.names[ch.target.node]}'"
             times = self.accessor(smp.input, what)[:, 0]
@@ -332,16 +333,25 @@ def channel_curves(times, values, interp: str, path: str, fps: float, resample: 
     frame), rules {"interpolation": linear | step | cubicSpline}: rotate =
     orient⁻¹ · Q · after⁻¹ (orient = joint orient, after = rotate axis), which
     commutes with slerp and with the normalised Hermite, so the curve is exact at
-    any time. Otherwise scalar curves, keys (K, 2) [frame, value], rules
-    {"tangents": ...}: rotations as Euler angles in `order`, unwrapped key to key
-    (exact at key times only: rigc interpolates the angles, glTF slerps);
-    translation scaled by `unit` (metres -> rig units); `resample` (and any other
-    CUBICSPLINE channel) keys every whole frame and every key time.
+    any time. Otherwise scalar curves, keys (K, 2) [frame, value] or, for a
+    CUBICSPLINE translation or scale, (K, 4) [frame, value, in slope, out slope] (the
+    glTF tangents per frame: the same Hermite, exact at any time), rules
+    {"tangents": ...}; rotations as Euler angles in `order`, unwrapped key to key
+    (exact at key times only: rigc interpolates the angles, glTF slerps); translation
+    scaled by `unit` (metres -> rig units). `resample` (and an Euler CUBICSPLINE
+    rotation) keys every whole frame and every key time.
     """
     cubic = interp == "CUBICSPLINE"
     if path == "rotation" and quaternion and not resample:
         return {"rotate": _rotation_curve(times, values, interp, fps, orient, after, notes,
                                           label)}
+    if cubic and path != "rotation" and not resample:
+        scale = unit if path == "translation" else 1.0
+        frames = times * fps
+        parts = [values[1::3] * scale, values[0::3] * scale / fps, values[2::3] * scale / fps]
+        return {attr: (np.column_stack([frames] + [p[:, axis] for p in parts]),
+                       {"tangents": "linear"})
+                for axis, attr in enumerate(_CHANNELS[path])}
     if resample or cubic:
         whole = np.arange(math.ceil(times[0] * fps - 1e-9), math.floor(times[-1] * fps + 1e-9) + 1)
         at = np.union1d(times, whole / fps)
@@ -489,12 +499,16 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     stem = out.stem
     if not skinned:
         notes.append("no skinned mesh: imported the skeleton and its animation only")
-    meshes, deformers, writes = [], [], []
+    rigid = [g.names[i] for i, n in enumerate(g.doc.nodes) if n.mesh is not None and n.skin is None]
+    if rigid:
+        notes.append(f"meshes without a skin not imported: {', '.join(rigid)}")
+    meshes, deformers, writes, morphed = [], [], [], {}
     for i in skinned:
         m, d, w = _mesh(g, i, out.parent, stem, notes)
         meshes += m
         deformers += d
         writes += w
+        morphed[i] = [x for x in d if x["type"] == "blendShape"]
     animation, frames, rotating = {}, None, set()
     k = g.clip(clip)
     if k is not None:
@@ -514,6 +528,9 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
                     animation[f"{g.names[n]}.{attr}"] = c
                 if "rotate" in curves:
                     rotating.add(n)
+        weights, (first, last) = weight_curves(g, k, fps, morphed, sample, notes)
+        animation.update(weights)
+        lo, hi = min(lo, first), max(hi, last)
         if animation:
             frames = f"{math.floor(lo * fps + 1e-4)}:{math.ceil(hi * fps - 1e-4)}"
         name = g.doc.animations[k].name
@@ -562,12 +579,12 @@ def _spec_with_animation(header: dict, sections: dict, animation: dict, anim_key
                         f"{MAX_FILE_BYTES} bytes rigc reads; import without --inline-anim to "
                         "put the keys in a curve file; nothing was written", Mark("--inline-anim"))
     if inline or not animation:
-        entries = {a: {"keys": _inline_keys(keys), **rules}
+        entries = {a: {"keys": _inline_keys(keys, rules), **rules}
                    for a, (keys, rules) in animation.items()}
         writes = []
     else:
         entries = {a: {"file": anim_file.name,
-                       ("curve" if keys.shape[1] == 2 else "quaternionCurve"): a, **rules}
+                       ("curve" if "tangents" in rules else "quaternionCurve"): a, **rules}
                    for a, (keys, rules) in animation.items()}
         arrays = {a: keys for a, (keys, _) in animation.items()}
         writes = [(anim_file, "animation curves", partial(save_curves, anim_file, arrays))]
@@ -582,10 +599,11 @@ def _spec_with_animation(header: dict, sections: dict, animation: dict, anim_key
     return text, writes
 
 
-def _inline_keys(keys: np.ndarray) -> list:
-    """A curve's key rows as the spec writes them: [frame, value] for a scalar curve,
-    [frame, [x, y, z, w]] (CUBICSPLINE: and [in], [out] tangents) for a rotation."""
-    if keys.shape[1] == 2:
+def _inline_keys(keys: np.ndarray, rules: dict) -> list:
+    """A curve's key rows as the spec writes them: [frame, value(, in, out slope)] for a
+    scalar curve (rules with "tangents"), [frame, [x, y, z, w]] (CUBICSPLINE: and [in],
+    [out] tangents) for a rotation."""
+    if "tangents" in rules:
         return keys.tolist()
     rows = keys.tolist()
     return [[r[0]] + [r[i:i + 4] for i in range(1, len(r), 4)] for r in rows]
@@ -664,14 +682,15 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
         off = float(np.max(np.abs(sums - 1.0)))
         if off > 1e-6:
             notes.append(f"{what}: weights renormalised (sums were up to {off:.2g} from 1)")
-        if prim.targets:
-            notes.append(f"{what}: {len(prim.targets)} morph targets not imported")
         obj = folder / f"{stem}.{name}.obj"
         npz = folder / f"{stem}.{name}.weights.npz"
         files += [(obj, "mesh", partial(write_mesh, obj, pos, faces, uvs)),
                   (npz, "weights", partial(atomic_save_npz, npz, {"weights": dense}))]
         used = int(max(1, (dense > 0).sum(axis=1).max()))
         meshes.append({"name": name, "file": obj.name})
+        morph, morph_files = morph_deformer(g, node, prim, name, count, folder, stem, notes)
+        deformers += morph  # before the skin cluster: glTF morphs in bind space
+        files += morph_files
         deformers.append({"type": "skinCluster", "mesh": name, "influences": names,
                           "weights": {"file": npz.name}, "maxInfluences": min(16, used),
                           "bindPose": {nm: [_clean(r) for r in m] for nm, m in zip(names, bind)}})
@@ -700,6 +719,9 @@ def clip_layer(path: str | Path, clip: str | None = None):
     if k is None:
         raise SpecError(f"'{path}' has no animation", Mark(str(path)))
     channels = g.channels(k)
+    morph_notes = [f"morph-target weight animation of '{g.names[ch.target.node]}' not layered"
+                   for ch in g.doc.animations[k].channels
+                   if ch.target.path == "weights" and ch.target.node is not None]
     layer = AnimationLayer(source=Path(path), curves=lambda b: [])
 
     def curves(b):
@@ -721,7 +743,7 @@ def clip_layer(path: str | Path, clip: str | None = None):
                                    notes, f"'{name}' {p}", quaternion=quaternion)
                 found += [(f"{name}.{a}", _layer_curve(keys, rules), mark)
                           for a, (keys, rules) in c.items()]
-        layer.notes[:] = g.notes + notes + (
+        layer.notes[:] = g.notes + notes + morph_notes + (
             [f"glTF nodes not in the rig (ignored): {', '.join(missing)}"] if missing else [])
         if not found:
             raise SpecError(f"no animated node of '{path}' is a node of the rig", mark)
@@ -735,6 +757,6 @@ def _layer_curve(keys: np.ndarray, rules: dict):
     """A curve of channel_curves as the spec model an animation layer carries."""
     from rigc.nodes.animation import CurveSpec, QuatCurveSpec
 
-    if keys.shape[1] == 2:
+    if "tangents" in rules:
         return CurveSpec(keys=keys.tolist(), **rules)
-    return QuatCurveSpec(keys=_inline_keys(keys), **rules)
+    return QuatCurveSpec(keys=_inline_keys(keys, rules), **rules)
