@@ -145,3 +145,38 @@ def test_dask_local_cluster_survives_a_killed_worker(tmp_path):
         cluster.close()
     assert killed
     assert out.read_bytes() == reference(tmp_path, "1:240")
+
+
+def _pool_workers(pid: int) -> list[int]:
+    """The --workers processes a bake spawned (not multiprocessing's resource tracker)."""
+    children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    found = []
+    for child in map(int, children):
+        try:
+            cmdline = Path(f"/proc/{child}/cmdline").read_bytes()
+        except OSError:
+            continue
+        if b"spawn_main" in cmdline and b"resource_tracker" not in cmdline:
+            found.append(child)
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_a_dead_pool_worker_fails_the_bake_plainly(tmp_path):
+    out = tmp_path / "shot.npz"
+    rigc("bake", SPEC, "--frames", "1:5", "-o", out, check=True)
+    previous = out.read_bytes()
+    proc = subprocess.Popen([sys.executable, "-m", "rigc.cli", "bake", SPEC, "--frames",
+                             "1:6000", "--chunk", "10", "--workers", "2", "-o", str(out)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and _streamed(tmp_path / "shot.npz.parts") < 10:
+        time.sleep(0.01)
+    workers = _pool_workers(proc.pid)
+    assert proc.poll() is None and len(workers) == 2, "the bake must be killed part-way"
+    os.kill(workers[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1, err
+    assert "bake worker rigc-bake-worker-" in err and "died (exit code -9)" in err
+    assert "Traceback" not in err
+    assert out.read_bytes() == previous  # the previous output is untouched

@@ -57,7 +57,7 @@ class ProcessPoolExecutor:
     pinned to its share of the cores, loading the rig once and serving tasks from a queue;
     progress comes back per mesh sub-chunk. `start()` (the CLI calls it before loading the
     spec itself) lets the workers load while the coordinator plans. A worker that dies
-    fails the bake (exit 3; its journal stays, to resume)."""
+    fails the bake (exit 1, naming it)."""
 
     POLL = 0.5  # seconds between checks that the workers are alive
 
