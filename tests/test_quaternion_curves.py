@@ -290,3 +290,21 @@ def test_an_animation_file_layers_a_quaternion_curve_onto_the_rig(tmp_path):
     frames = [3.0, 12.0, 20.5]
     assert np.abs(rotation_at(still, frames) - np.eye(3)).max() == 0.0
     assert np.array_equal(rotation_at(layered, frames), rotation_at(inline, frames))
+
+
+def test_the_per_segment_slerp_equals_quat_slerp_frame_by_frame():
+    """The curve's slerp does each segment's angle once; rigc.kernels.rotation.quat_slerp
+    per frame is its reference, including opposite-sign and nearly equal keys (nlerp)."""
+    from rigc.kernels.quat_curve import build_quat_curve, evaluate_quat_curve
+    from rigc.kernels.rotation import quat_slerp
+
+    quats = Rotation.random(8, random_state=11).as_quat()
+    quats[3] = -quats[2]  # the same rotation: a zero-angle segment
+    quats[5] = quats[4] + 1e-12  # 4D angle below 1e-9 rad
+    quats[6] *= -1
+    times = np.cumsum(np.random.default_rng(2).uniform(0.5, 3, 8))
+    curve = build_quat_curve(times, quats)
+    frames = np.linspace(times[0], times[-1], 401)
+    k = np.clip(np.searchsorted(times, frames, side="right") - 1, 0, 6)
+    want = quat_slerp(curve.quats[k], curve.quats[k + 1], (frames - times[k]) / np.diff(times)[k])
+    assert np.abs(evaluate_quat_curve(curve, frames) - want).max() < 1e-15

@@ -8,8 +8,8 @@ imported clip is exact at any time, between keys included.
 Conventions (those of the glTF 2.0 spec's animation sampling, times in frames):
 - keys: times (K,) strictly increasing, quaternions (K, 4) (x, y, z, w), normalised
   when the curve is built (a zero quaternion is refused);
-- "linear": slerp between neighbouring keys along the shortest arc
-  (rigc.kernels.rotation.quat_slerp);
+- "linear": slerp between neighbouring keys along the shortest arc (the math of
+  rigc.kernels.rotation.quat_slerp, per segment);
 - "step": key i's rotation on [times[i], times[i+1]); key i+1's at times[i+1];
 - "cubicSpline": per segment the cubic Hermite of the components,
   p(s) = h00 q_i + h10 d b_i + h01 q_{i+1} + h11 d a_{i+1}  (d = segment length in
@@ -28,12 +28,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from rigc.errors import EvalError, SpecError
-from rigc.kernels.rotation import quat_normalize, quat_slerp
+from rigc.kernels.rotation import quat_normalize
 
 INTERPOLATIONS = ("linear", "step", "cubicSpline")
 QUAT_INFINITIES = ("constant", "cycle")
 _ARRAY_FIELDS = ("times", "quats", "in_tangents", "out_tangents")
 _TINY = 1e-12  # a key quaternion shorter than this has no direction
+_SLERP_EPS = 1e-9  # keys closer than this (4D angle, radians) are nlerped, as quat_slerp does
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,13 +121,28 @@ def evaluate_quat_curve(curve: QuatCurve, frames) -> np.ndarray:
     if curve.interpolation == "step":
         return np.where((s >= 1.0)[:, None], q[k + 1], q[k])
     if curve.interpolation == "linear":
-        return quat_slerp(q[k], q[k + 1], s)
+        return _slerp_segments(q, k, s)
     s2, s3 = s * s, s * s * s
     h00, h10 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s
     h01, h11 = -2 * s3 + 3 * s2, s3 - s2
     p = (h00[:, None] * q[k] + (h10 * d)[:, None] * curve.out_tangents[k]
          + h01[:, None] * q[k + 1] + (h11 * d)[:, None] * curve.in_tangents[k + 1])
     return quat_normalize(p)
+
+
+def _slerp_segments(q: np.ndarray, k: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Slerp from key k to key k+1 at fraction s (F,), the per-segment work done once per
+    segment instead of once per frame: rigc.kernels.rotation.quat_slerp's math (the next
+    key sign-aligned, the angle as 2·atan2(|a-b|, |a+b|), nlerp below 1e-9 rad)."""
+    a, b = q[:-1], q[1:]
+    b = np.where(np.sum(a * b, axis=1, keepdims=True) < 0.0, -b, b)
+    theta = 2.0 * np.arctan2(np.linalg.norm(a - b, axis=1), np.linalg.norm(a + b, axis=1))
+    close = theta < _SLERP_EPS
+    sin_theta = np.where(close, 1.0, np.sin(theta))
+    th, sn, near = theta[k], sin_theta[k], close[k]
+    wa = np.where(near, 1.0 - s, np.sin((1.0 - s) * th) / sn)
+    wb = np.where(near, s, np.sin(s * th) / sn)
+    return quat_normalize(wa[:, None] * a[k] + wb[:, None] * b[k])
 
 
 def quat_curve_to_arrays(curve: QuatCurve) -> dict[str, np.ndarray]:

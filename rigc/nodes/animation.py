@@ -264,7 +264,8 @@ def rotation_curves_op(b: Builder) -> QuaternionCurvesOp | None:
         return None
     outputs = tuple(b.base(slots.attribute(node, c)) for node in curves
                     for c in CHANNELS["rotate"])
-    return QuaternionCurvesOp(label=f"quaternion rotation curves ({len(curves)} nodes)",
+    count = f"{len(curves)} node" + ("s" if len(curves) != 1 else "")
+    return QuaternionCurvesOp(label=f"quaternion rotation curves ({count})",
                               inputs=(), outputs=outputs, origin=(b.doc.file, 1, 1),
                               curves=[quat_curve_to_arrays(c) for c, _ in curves.values()],
                               rotate_orders=[b.nodes[n].rotate_order for n in curves])
