@@ -328,9 +328,9 @@ def channel_curves(times, values, interp: str, path: str, fps: float, resample: 
                    quaternion: bool = True) -> dict[str, tuple[np.ndarray, dict]]:
     """One glTF channel -> rigc curves {attribute: (keys, rules)}.
 
-    Rotation (if `quaternion`, unless `resample`): one quaternion curve on `rotate`, keys (K, 5) rows
-    [frame, x, y, z, w] or (K, 13) for CUBICSPLINE (plus in and out tangents per
-    frame), rules {"interpolation": linear | step | cubicSpline}: rotate =
+    Rotation (if `quaternion`, unless `resample`): one quaternion curve on `rotate`,
+    keys (K, 5) rows [frame, x, y, z, w] or (K, 13) for CUBICSPLINE (plus in and out
+    tangents per frame), rules {"interpolation": linear | step | cubicSpline}: rotate =
     orient⁻¹ · Q · after⁻¹ (orient = joint orient, after = rotate axis), which
     commutes with slerp and with the normalised Hermite, so the curve is exact at
     any time. Otherwise scalar curves, keys (K, 2) [frame, value] or, for a
@@ -363,6 +363,7 @@ def channel_curves(times, values, interp: str, path: str, fps: float, resample: 
         vals, key_times = values, times
         tangent = "step" if interp == "STEP" else "linear"
     if path == "rotation":
+        _note_normalised(values[1::3] if cubic else values, notes, label)
         q = quat_normalize(vals)
         mats = orient.T @ quat_to_matrix(q) @ after.T
         channels = euler_keys(mats, order)
@@ -378,16 +379,21 @@ def channel_curves(times, values, interp: str, path: str, fps: float, resample: 
 _INTERPOLATION = {"LINEAR": "linear", "STEP": "step", "CUBICSPLINE": "cubicSpline"}
 
 
+def _note_normalised(keys: np.ndarray, notes: list[str], label: str) -> None:
+    """Say so when a channel's (K, 4) key quaternions are not unit length (they are
+    normalised before use)."""
+    norms = np.linalg.norm(keys, axis=1)
+    if float(np.max(np.abs(norms - 1.0))) > 1e-6:
+        notes.append(f"{label}: rotation keys normalised (|q| was {norms.min():.6g} to "
+                     f"{norms.max():.6g})")
+
+
 def _rotation_curve(times, values, interp: str, fps: float, orient: np.ndarray,
                     after: np.ndarray, notes: list[str], label: str) -> tuple[np.ndarray, dict]:
     """A glTF rotation channel as one quaternion curve's keys (see channel_curves)."""
     cubic = interp == "CUBICSPLINE"
     raw = values[1::3] if cubic else values
-    norms = np.linalg.norm(raw, axis=1)
-    off = float(np.max(np.abs(norms - 1.0)))
-    if off > 1e-6:
-        notes.append(f"{label}: rotation keys normalised (|q| was {norms.min():.6g} to "
-                     f"{norms.max():.6g})")
+    _note_normalised(raw, notes, label)
     left = quat_conjugate(quat_from_matrix(orient))
     right = quat_conjugate(quat_from_matrix(after))
 
@@ -499,7 +505,8 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     stem = out.stem
     if not skinned:
         notes.append("no skinned mesh: imported the skeleton and its animation only")
-    rigid = [g.names[i] for i, n in enumerate(g.doc.nodes) if n.mesh is not None and n.skin is None]
+    rigid = [g.names[i] for i, n in enumerate(g.doc.nodes)
+             if n.mesh is not None and n.skin is None]
     if rigid:
         notes.append(f"meshes without a skin not imported: {', '.join(rigid)}")
     meshes, deformers, writes = [], [], []
