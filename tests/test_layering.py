@@ -112,6 +112,7 @@ LAYER_OF = {
     "rigc.ops.ik": "ops",
     "rigc.ops.ik_chain": "ops",
     "rigc.ops.ik_spline": "ops",
+    "rigc.ops.space_switch": "ops",
     "rigc.ops.jiggle": "ops",
     "rigc.ops.dynamic_curves": "ops",
     "rigc.ops.meshes": "ops",
@@ -155,6 +156,7 @@ LAYER_OF = {
     "rigc.nodes.sliding": "kinds",
     "rigc.nodes.transforms": "kinds",
     "rigc.nodes.twist": "kinds",
+    "rigc.nodes.space_switch": "kinds",
     # compile
     "rigc.compile.compiler": "compile",
     "rigc.compile.rig_description": "compile",
@@ -170,8 +172,14 @@ LAYER_OF = {
     "rigc.io.bake_lock": "run",
     # io
     "rigc.io.bvh": "io",
+    "rigc.io.bvh_values": "io",
     "rigc.io.gltf_export": "io",
     "rigc.io.gltf_import": "io",
+    "rigc.io.gltf_morph_import": "io",
+    "rigc.io.shape_entries": "io",
+    "rigc.io.usd_import": "io",
+    "rigc.io.usd_skin_import": "io",
+    "rigc.io.usd_stage": "io",
     "rigc.io.golden": "io",
     "rigc.io.graph": "io",
     "rigc.io.mdd": "io",
@@ -182,6 +190,9 @@ LAYER_OF = {
     "rigc.io.sequence": "io",
     "rigc.io.usd_export": "io",
     "rigc.io.usd_loss": "io",
+    "rigc.io.match": "io",
+    "rigc.io.match_layer": "io",
+    "rigc.io.space_match": "io",
     "rigc.editor": "io",
     "rigc.editor.json_schema": "io",
     "rigc.editor.reference": "io",
@@ -192,6 +203,7 @@ LAYER_OF = {
     "rigc.commands.interchange": "commands",
     "rigc.commands.schema": "commands",
     "rigc.commands.weights": "commands",
+    "rigc.commands.match": "commands",
     "rigc.cli": "cli",
 }
 
