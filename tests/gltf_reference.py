@@ -140,6 +140,22 @@ class Gltf:
     def skinned_nodes(self) -> list[int]:
         return [i for i, n in enumerate(self.doc.nodes) if n.mesh is not None and n.skin is not None]
 
+    def rigid_points(self, node: int, t: float, animation: int | None) -> list[np.ndarray]:
+        """Per primitive (V, 3) world positions of a mesh without a skin at time t: its
+        morphed positions moved by its node's world matrix (glTF 2.0, 3.7.3)."""
+        mats, weights = self.locals_at(t, animation)
+        world = self.worlds(mats)[node]
+        mesh = self.doc.meshes[self.doc.nodes[node].mesh]
+        w_morph = weights.get(node, np.array(mesh.weights or [], dtype=np.float64))
+        out = []
+        for prim in mesh.primitives:
+            p = self.accessor(prim.attributes.POSITION)
+            for k, target in enumerate(prim.targets or []):
+                if k < len(w_morph):
+                    p = p + w_morph[k] * self.accessor(target["POSITION"])
+            out.append(p @ world[:3, :3].T + world[:3, 3])
+        return out
+
     def skinned_points(self, node: int, t: float, animation: int | None,
                        morphs: bool = True) -> list[np.ndarray]:
         """Per primitive (V, 3) world positions at time t (`morphs=False`: skin only)."""

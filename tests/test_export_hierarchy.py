@@ -123,13 +123,13 @@ def test_import_of_the_export_gives_back_hierarchy_worlds_and_bake(path, round_t
         np.testing.assert_allclose(back.matrices[name][..., :3, :3],
                                    original.matrices[name][..., :3, :3], atol=1e-5)
     lossy = {line.split("'")[1] for line in rig.lossy if line.startswith("mesh '")}
-    skinned = {m.name for m in rig.meshes if m.skin is not None}
-    assert set(back.meshes) == skinned  # the import reads skinned meshes
+    assert set(back.meshes) == {m.name for m in rig.meshes}  # skinned and rigid ones
     g = Gltf(out)
     for name, points in back.meshes.items():  # morph targets are imported (gltf_morph_import)
         if name in lossy:  # what the file holds: the glTF rules on it
             node = next(i for i, n in enumerate(g.doc.nodes) if n.name == name and n.mesh is not None)
-            want = np.array([g.skinned_points(node, f / program.fps, 0)[0] for f in check])
+            rule = g.skinned_points if g.doc.nodes[node].skin is not None else g.rigid_points
+            want = np.array([rule(node, f / program.fps, 0)[0] for f in check])
         else:
             want = original.meshes[name] * u
         assert np.abs(points - want).max() < tol, name

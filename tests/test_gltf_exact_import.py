@@ -66,7 +66,7 @@ def test_unnormalised_key_quaternions_are_normalised_and_the_notes_say_so(tmp_pa
 
 # -- generated files ----------------------------------------------------------------------
 
-def _chain_gltf(path: Path, interpolation: str, seed: int) -> None:
+def _chain_gltf(path: Path, interpolation: str, seed: int, rigid: bool = False) -> None:
     """A 3-joint chain with random rest and key rotations, a translated root (with the
     same interpolation), a scaled middle joint and a 16-vertex skinned mesh, written from
     the glTF spec (not from rigc's exporter)."""
@@ -114,6 +114,13 @@ def _chain_gltf(path: Path, interpolation: str, seed: int) -> None:
                            "JOINTS_0": add(joints, "VEC4", 5123),
                            "WEIGHTS_0": add(weights, "VEC4")},
             "indices": add(faces, "SCALAR", 5123)}
+    meshes = [{"primitives": [prim]}]
+    if rigid:  # a mesh without a skin on a child of the last joint: moved by its node
+        nodes[2]["children"] = [4]
+        nodes.append({"name": "prop", "mesh": 1, "translation": [0.3, 0.5, -0.2],
+                      "rotation": Rotation.random(random_state=seed).as_quat().tolist()})
+        corners = np.array([[0.0, 0.0, 0.0], [0.4, 0.0, 0.0], [0.0, 0.3, 0.1]])
+        meshes.append({"primitives": [{"attributes": {"POSITION": add(corners, "VEC3")}}]})
     samplers, channels = [], []
 
     def animate(node: int, path_name: str, values: np.ndarray, times: np.ndarray,
@@ -144,7 +151,7 @@ def _chain_gltf(path: Path, interpolation: str, seed: int) -> None:
     animate(1, "scale", 1 + rng.uniform(-0.3, 0.3, (5, 3)), times,
             "STEP" if interpolation == "STEP" else "LINEAR")
     doc = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0, 3]}],
-           "nodes": nodes, "meshes": [{"primitives": [prim]}],
+           "nodes": nodes, "meshes": meshes,
            "skins": [{"joints": [0, 1, 2], "inverseBindMatrices": add(ibm, "MAT4")}],
            "animations": [{"samplers": samplers, "channels": channels}],
            "accessors": accessors, "bufferViews": views,
@@ -219,3 +226,20 @@ def test_keys_with_slopes_are_the_hermite_of_those_slopes(tmp_path):
     for program in (inline, filed):
         got = program.evaluate(frames).matrices["j"][:, 0, 3]
         assert np.abs(got - want).max() < 1e-12
+
+
+def test_a_mesh_without_a_skin_follows_its_node_between_keys(tmp_path):
+    """glTF moves an unskinned mesh by its node's world matrix: imported as a skin cluster
+    of that one node (kept as 'prop_transform'), it matches the reference at keys and
+    midpoints (the skinned mesh too)."""
+    path = tmp_path / "chain.gltf"
+    _chain_gltf(path, "LINEAR", 3, rigid=True)
+    report = import_gltf(path, tmp_path / "chain.yaml")
+    assert any("'prop' on 'prop_transform'" in n for n in report.notes), report.notes
+    g = Gltf(path)
+    times = key_times_and_midpoints(g, 0)
+    result = load(report.spec).evaluate(times * FPS).meshes["prop"]
+    worst = max(float(np.abs(result[k] - g.rigid_points(4, t, 0)[0]).max())
+                for k, t in enumerate(times))
+    assert worst < REL_TOL * size_of(g)
+    assert worst_relative_error(path, tmp_path / "again.yaml", 0, None) < REL_TOL

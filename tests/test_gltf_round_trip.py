@@ -37,9 +37,6 @@ def test_export_import_bake_reproduces_the_spec_and_the_glTF_rules(path, tmp_pat
     out = tmp_path / f"{path.stem}.gltf"
     export_gltf(rig_export(program, frames, bake_deformers=True), out)
     report = import_gltf(out, tmp_path / "back.yaml", fps=program.fps)
-    pending = [n for n in report.notes if "without a skin" in n]
-    if pending:  # rigid (unskinned) meshes are not imported yet
-        pytest.skip(f"the export has meshes the importer leaves out: {pending[0]}")
     assert "rotateInterpolation: quaternion" in report.spec.read_text()
     back = load(report.spec)
     unit = METRES[program.units]

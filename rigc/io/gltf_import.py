@@ -30,8 +30,13 @@ Mapping (exact at every key time):
 Tolerated with a note: byteStride on buffer views of non-vertex data (Fox's
 inverse-bind matrices and animation samplers; invalid glTF, but readable).
 Morph targets become blend shapes before the skin cluster, their weights
-curves (rigc.io.gltf_morph_import). Not imported (noted): meshes without a
-skin, normals, materials and textures, cameras, nodes outside the skeletons.
+curves (rigc.io.gltf_morph_import). A mesh without a skin follows its node, kept
+as a transform named `<mesh>_transform`: a skin cluster of that one influence
+with an identity bind pose, as glTF moves it by the node's world matrix (noted);
+one whose node never moves from identity (rigc's export of a baked mesh) is a
+plain mesh.
+Not imported (noted): normals, materials and textures, cameras, nodes outside
+the skeletons.
 """
 
 from __future__ import annotations
@@ -472,7 +477,19 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     joint_set = {j for i in skinned for j in g.doc.skins[g.doc.nodes[i].skin].joints}
     kinds = {i: _rigc_extra(n, "rigcKind") for i, n in enumerate(g.doc.nodes)}
     joint_set |= {i for i, k in kinds.items() if k == "joint"}
-    keep = joint_set | {i for i, k in kinds.items() if isinstance(k, str)}
+    clip_index = g.clip(clip)
+    channels = g.channels(clip_index) if clip_index is not None else {}
+    rigid = [i for i, n in enumerate(g.doc.nodes) if n.mesh is not None and n.skin is None]
+    mesh_names = {i: g.names[i] for i in skinned + rigid}
+    # a rigid mesh whose node and ancestors never move from identity (rigc's own export of
+    # a baked or computed mesh) is a plain mesh; any other follows its node, which stays,
+    # renamed so that the mesh keeps its name
+    moving = [i for i in rigid if any(a in channels or not _identity(g.rest(a))
+                                      for a in [i] + g.ancestors(i))]
+    taken = set(g.names)
+    for i in moving:
+        g.names[i] = _unused(f"{g.names[i]}_transform", taken)
+    keep = joint_set | set(moving) | {i for i, k in kinds.items() if isinstance(k, str)}
     for j in list(keep):
         keep.update(g.ancestors(j))
     wrappers = {i for i in keep if _rigc_extra(g.doc.nodes[i], "rigcRoot") is True
@@ -505,21 +522,19 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     stem = out.stem
     if not skinned:
         notes.append("no skinned mesh: imported the skeleton and its animation only")
-    rigid = [g.names[i] for i, n in enumerate(g.doc.nodes)
-             if n.mesh is not None and n.skin is None]
-    if rigid:
-        notes.append(f"meshes without a skin not imported: {', '.join(rigid)}")
+    if moving:
+        notes.append("rigid meshes follow their node, as a skin cluster of one influence: "
+                     + ", ".join(f"'{mesh_names[i]}' on '{g.names[i]}'" for i in moving))
     meshes, deformers, writes, morphed = [], [], [], {}
-    for i in skinned:
-        m, d, w = _mesh(g, i, out.parent, stem, notes)
+    for i in skinned + rigid:
+        m, d, w = _mesh(g, i, out.parent, stem, notes, mesh_names[i], i in skinned + moving)
         meshes += m
         deformers += d
         writes += w
         morphed[i] = [x for x in d if x["type"] == "blendShape"]
     animation, frames, rotating = {}, None, set()
-    k = g.clip(clip)
+    k = clip_index
     if k is not None:
-        channels = g.channels(k)
         ignored = sorted(g.names[n] for n in channels if n not in keep)
         if ignored:
             notes.append(f"animation of nodes outside the skeleton not imported: "
@@ -616,6 +631,16 @@ def _inline_keys(keys: np.ndarray, rules: dict) -> list:
     return [[r[0]] + [r[i:i + 4] for i in range(1, len(r), 4)] for r in rows]
 
 
+def _unused(name: str, taken: set[str]) -> str:
+    """`name`, or `name_2`, `name_3`, ... : the first not in `taken` (which it joins)."""
+    out, k = name, 1
+    while out in taken:
+        k += 1
+        out = f"{name}_{k}"
+    taken.add(out)
+    return out
+
+
 def _rigc_extra(node, key: str):
     """A value rigc's own exporter wrote in a node's extras (None for other files)."""
     extras = node.extras if isinstance(node.extras, dict) else {}
@@ -633,24 +658,32 @@ def _spec_name(stem: str) -> str:
     return name if not name[0].isdigit() else f"n_{name}"
 
 
-def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
-    """(mesh entries, skinCluster entries, (file, what, write it)) for one skinned node:
-    nothing is written until the import has checked every file it will write."""
+def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str], mesh: str,
+          bound: bool = True):
+    """(mesh entries, deformer entries, (file, what, write it)) for one mesh node named
+    `mesh`: nothing is written until the import has checked every file it will write.
+
+    A node without a skin moves its mesh by its own world matrix (glTF): that is a skin
+    cluster of one influence, the node, with an identity bind pose; `bound=False` (a node
+    that never moves from identity) gives the mesh no skin cluster at all."""
     from rigc.io.meshio import write_mesh
 
     n = g.doc.nodes[node]
-    skin = g.doc.skins[n.skin]
-    names = [g.names[j] for j in skin.joints]
-    if skin.inverseBindMatrices is not None:
-        ibm = g.accessor(skin.inverseBindMatrices, "inverse bind matrices")
-        ibm = ibm.reshape(-1, 4, 4).transpose(0, 2, 1)
+    if n.skin is None:
+        names, ibm = [g.names[node]], np.eye(4)[None]
     else:
-        ibm = np.repeat(np.eye(4)[None], len(names), axis=0)
+        skin = g.doc.skins[n.skin]
+        names = [g.names[j] for j in skin.joints]
+        if skin.inverseBindMatrices is not None:
+            ibm = g.accessor(skin.inverseBindMatrices, "inverse bind matrices")
+            ibm = ibm.reshape(-1, 4, 4).transpose(0, 2, 1)
+        else:
+            ibm = np.repeat(np.eye(4)[None], len(names), axis=0)
     bind = np.linalg.inv(ibm)
     prims = g.doc.meshes[n.mesh].primitives
     meshes, deformers, files = [], [], []
     for p, prim in enumerate(prims):
-        name = g.names[node] if len(prims) == 1 else f"{g.names[node]}_{p}"
+        name = mesh if len(prims) == 1 else f"{mesh}_{p}"
         what = f"mesh '{name}'"
         if (prim.mode if prim.mode is not None else 4) != 4:
             raise SpecError(f"'{g.path}': {what} is not a triangle list (mode {prim.mode}); "
@@ -666,8 +699,10 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
             uv = g.accessor(prim.attributes.TEXCOORD_0, f"{what} TEXCOORD_0", vertex=True)
             uvs = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])
         dense = np.zeros((count, len(names)))
+        if n.skin is None:
+            dense[:] = 1.0
         s = 0
-        while getattr(prim.attributes, f"JOINTS_{s}", None) is not None:
+        while n.skin is not None and getattr(prim.attributes, f"JOINTS_{s}", None) is not None:
             j = g.accessor(getattr(prim.attributes, f"JOINTS_{s}"), f"{what} JOINTS_{s}",
                            vertex=True)
             w = g.accessor(getattr(prim.attributes, f"WEIGHTS_{s}"), f"{what} WEIGHTS_{s}",
@@ -679,7 +714,7 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
             np.add.at(dense, (np.repeat(np.arange(count), j.shape[1]), j.reshape(-1)),
                       w.reshape(-1))
             s += 1
-        if s == 0:
+        if s == 0 and n.skin is not None:
             raise SpecError(f"'{g.path}': {what} has no JOINTS_0/WEIGHTS_0", Mark(str(g.path)))
         sums = dense.sum(axis=1)
         empty = int((sums <= 0).sum())
@@ -691,13 +726,16 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
             notes.append(f"{what}: weights renormalised (sums were up to {off:.2g} from 1)")
         obj = folder / f"{stem}.{name}.obj"
         npz = folder / f"{stem}.{name}.weights.npz"
-        files += [(obj, "mesh", partial(write_mesh, obj, pos, faces, uvs)),
-                  (npz, "weights", partial(atomic_save_npz, npz, {"weights": dense}))]
+        files.append((obj, "mesh", partial(write_mesh, obj, pos, faces, uvs)))
+        if bound:
+            files.append((npz, "weights", partial(atomic_save_npz, npz, {"weights": dense})))
         used = int(max(1, (dense > 0).sum(axis=1).max()))
         meshes.append({"name": name, "file": obj.name})
         morph, morph_files = morph_deformer(g, node, prim, name, count, folder, stem, notes)
         deformers += morph  # before the skin cluster: glTF morphs in bind space
         files += morph_files
+        if not bound:
+            continue
         deformers.append({"type": "skinCluster", "mesh": name, "influences": names,
                           "weights": {"file": npz.name}, "maxInfluences": min(16, used),
                           "bindPose": {nm: [_clean(r) for r in m] for nm, m in zip(names, bind)}})
