@@ -58,7 +58,7 @@ from rigc.io.atomic import atomic_save_npz, atomic_write_text
 from rigc.io.clobber import refuse_clobbering
 from rigc.io.curve_file import SUFFIX as CURVE_FILE_SUFFIX
 from rigc.io.curve_file import save_curves
-from rigc.io.gltf_morph_import import morph_deformer, weight_curves
+from rigc.io.gltf_morph_import import morph_deformer, unused_name, weight_curves
 from rigc.io.rotation_keys import euler_keys, node_rotation
 from rigc.kernels.rotation import (decompose_matrix, euler_to_matrix, matrix_to_euler,
                                    quat_conjugate, quat_from_matrix, quat_multiply,
@@ -290,12 +290,7 @@ def _unique_names(nodes) -> list[str]:
         base = _NAME.sub("_", n.name) if n.name else f"node{i}"
         if not base or base[0].isdigit():
             base = f"n_{base}"
-        name, k = base, 1
-        while name in taken:
-            k += 1
-            name = f"{base}_{k}"
-        taken.add(name)
-        out.append(name)
+        out.append(unused_name(base, taken))
     return out
 
 
@@ -488,7 +483,7 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
                                       for a in [i] + g.ancestors(i))]
     taken = set(g.names)
     for i in moving:
-        g.names[i] = _unused(f"{g.names[i]}_transform", taken)
+        g.names[i] = unused_name(f"{g.names[i]}_transform", taken)
     keep = joint_set | set(moving) | {i for i, k in kinds.items() if isinstance(k, str)}
     for j in list(keep):
         keep.update(g.ancestors(j))
@@ -629,16 +624,6 @@ def _inline_keys(keys: np.ndarray, rules: dict) -> list:
         return keys.tolist()
     rows = keys.tolist()
     return [[r[0]] + [r[i:i + 4] for i in range(1, len(r), 4)] for r in rows]
-
-
-def _unused(name: str, taken: set[str]) -> str:
-    """`name`, or `name_2`, `name_3`, ... : the first not in `taken` (which it joins)."""
-    out, k = name, 1
-    while out in taken:
-        k += 1
-        out = f"{name}_{k}"
-    taken.add(out)
-    return out
 
 
 def _rigc_extra(node, key: str):

@@ -46,15 +46,22 @@ def target_names(g, node: int, count: int) -> list[str]:
             and all(isinstance(n, str) and n for n in given)):
         given = [f"target{k}" for k in range(count)]
     names: list[str] = []
+    taken: set[str] = set()
     for n in given:  # rigc identifiers, unique, and not the deformer's own `envelope`
         base = _NOT_NAME.sub("_", n)
         base = f"t_{base}" if base[0].isdigit() or base == "envelope" else base
-        name, k = base, 1
-        while name in names:
-            k += 1
-            name = f"{base}_{k}"
-        names.append(name)
+        names.append(unused_name(base, taken))
     return names
+
+
+def unused_name(name: str, taken: set[str]) -> str:
+    """`name`, or `name_2`, `name_3`, ...: the first not in `taken` (which it joins)."""
+    out, k = name, 1
+    while out in taken:
+        k += 1
+        out = f"{name}_{k}"
+    taken.add(out)
+    return out
 
 
 def default_weights(g, node: int, count: int) -> np.ndarray:
