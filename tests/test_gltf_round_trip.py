@@ -51,8 +51,10 @@ def test_export_import_bake_reproduces_the_spec_and_the_glTF_rules(path, tmp_pat
     g = Gltf(out)
     middles = (frames[:-1] + frames[1:]) / 2
     between = back.evaluate(middles).meshes
-    for node in g.skinned_nodes():
-        name = g.doc.nodes[node].name
+    for node, n in enumerate(g.doc.nodes):
+        if n.mesh is None:
+            continue
+        rule = g.skinned_points if n.skin is not None else g.rigid_points
         for k, f in enumerate(middles):
-            want = g.skinned_points(node, f / program.fps, 0)[0]
-            assert np.abs(between[name][k] - want).max() < REL_TOL * size, (name, f)
+            want = rule(node, f / program.fps, 0)[0]
+            assert np.abs(between[n.name][k] - want).max() < REL_TOL * size, (n.name, f)
