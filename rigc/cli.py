@@ -16,30 +16,8 @@ import click
 
 from rigc.commands.guard import guard as _guard
 from rigc.errors import SpecError, Mark
+from rigc.commands.options import parse_sets as _overrides
 from rigc.io.clobber import refuse_program_clobbering
-
-
-def _overrides(values: tuple[str, ...]) -> dict[str, float]:
-    """--set values: numbers within the spec's own limit on numbers (the attribute's min/max
-    are the program's to check: Program.resolve_overrides)."""
-    from rigc.bounds import MAX_NUMBER
-
-    out = {}
-    for item in values:
-        address, sep, value = item.partition("=")
-        if not sep:
-            raise SpecError(f"--set expects node.attribute=value, got '{item}'", Mark("--set"))
-        try:
-            number = float(value)
-        except ValueError:
-            raise SpecError(f"--set {address}: '{value}' is not a number", Mark("--set")) from None
-        if number != number or number in (float("inf"), float("-inf")):
-            raise SpecError(f"--set {address}: value must be finite", Mark("--set"))
-        if abs(number) > MAX_NUMBER:
-            raise SpecError(f"--set {address}={value}: numbers are limited to {MAX_NUMBER:g} in "
-                            "magnitude (as in specs)", Mark("--set"))
-        out[address.strip()] = number
-    return out
 
 
 def _frames(text: str | None, program) -> "np.ndarray":
@@ -116,11 +94,12 @@ def main() -> None:
 def build(spec: str, out_dir: str, expand: bool, print_program: bool) -> None:
     """Validate and compile SPEC; print a summary and write the compiled program."""
     if expand:
+        from rigc.nodes.mirroring import kind_mirror
         from rigc.spec.components import expanded_yaml
 
         if Path(spec).suffix not in (".yaml", ".yml"):
             raise SpecError(f"--expand needs a spec (.yaml), not '{spec}'", Mark("--expand"))
-        click.echo(expanded_yaml(spec), nl=False)
+        click.echo(expanded_yaml(spec, kind_mirror()), nl=False)
         return
     program = _load(spec)
     if print_program:
@@ -135,6 +114,8 @@ def build(spec: str, out_dir: str, expand: bool, print_program: bool) -> None:
                f"{s['meshes']} meshes, {s['vertices']} vertices, {s['deformers']} deformers, "
                f"{s['ops']} ops; frames {a:g}:{b:g} at {program.fps:g} fps")
     _warn_reach(program, _frames(None, program), {}, err=False)
+    for line in s.get("warnings", []):
+        click.echo(line)
     target = Path(out_dir) / (Path(spec).stem + ".rigc")
     if Path(spec).suffix != ".rigc":
         refuse_program_clobbering(spec, program, [("-o", target)])
@@ -147,7 +128,12 @@ def build(spec: str, out_dir: str, expand: bool, print_program: bool) -> None:
 
 @main.command()
 @click.argument("spec", type=click.Path(dir_okay=False))
-@click.option("--frame", type=float, required=True, help="Frame to evaluate (fractional ok).")
+@click.option("--frame", type=float, default=None,
+              help="Frame to evaluate (fractional ok); required unless --at-pose.")
+@click.option("--at-pose", "at_pose", default=None, metavar="DEFORMER.TARGET",
+              help="Write the mesh to sculpt a corrective target on: its pose applied, every "
+                   "other attribute at rest, that corrective off (at the first frame unless "
+                   "--frame); its sculpt file need not exist yet.")
 @SET_OPTION
 @click.option("-o", "--output", default=None,
               help="Mesh file: .obj, .ply or .npz (default out/<stem>.obj).")
@@ -156,14 +142,22 @@ def build(spec: str, out_dir: str, expand: bool, print_program: bool) -> None:
                    "parents before children.")
 @ANIM_OPTION
 @_guard
-def pose(spec: str, frame: float, sets, output, joints_out, anim) -> None:
+def pose(spec: str, frame: float | None, at_pose: str | None, sets, output, joints_out,
+         anim) -> None:
     """Evaluate one frame of SPEC and write its meshes."""
     import numpy as np
 
     from rigc.io.atomic import atomic_save_npz, atomic_write_text
 
-    program = _load(spec, anim, cached=True)
     overrides = _overrides(sets)
+    if at_pose is None:
+        if frame is None:
+            raise SpecError("pose needs --frame (or --at-pose)", Mark("--frame"))
+        program = _load(spec, anim, cached=True)
+    else:
+        from rigc.commands.sculpt_pose import sculpt_pose
+
+        program, overrides, frame = sculpt_pose(spec, at_pose, anim, frame, overrides)
     out = Path(output or Path("out") / (Path(spec).stem + ".obj"))
     targets = _pose_targets(program, out)
     refuse_program_clobbering(spec, program,
@@ -368,9 +362,12 @@ from rigc.commands.schema import schema  # noqa: E402
 from rigc.commands.weights import weights  # noqa: E402
 from rigc.commands.match import match  # noqa: E402
 
+from rigc.commands.view import view  # noqa: E402
+
 main.add_command(schema)
 main.add_command(weights)
 main.add_command(match)
+main.add_command(view)
 
 if __name__ == "__main__":
     main()

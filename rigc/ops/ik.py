@@ -6,9 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rigc.evaluate.ops import Op
+from rigc.evaluate.ops import Guide, GuidePoint, Op
 from rigc.kernels.ik import solve_rotate_plane
 from rigc.ops.ik_chain import ChainOp, Reader
+from rigc.slots import world
 
 
 @dataclass
@@ -30,6 +31,14 @@ class RotatePlaneOp(ChainOp):
 
     OPCODE = "ikRotatePlane"
     has_pole: bool = True
+
+    def handle_slots(self) -> tuple[str, tuple[str, ...]]:
+        """(the handle's world-matrix slot, the pole's world X/Y/Z slots or () without a
+        pole): for pictures of the rig (rigc.io.render). After read_chain's inputs: the
+        parent world, five vectors per joint, the start parent's scale under ssc."""
+        start = int(self.has_parent) + 15 * len(self.joints) + (3 if self.ssc[0] else 0)
+        pole = tuple(self.inputs[start + 1:start + 4]) if self.has_pole else ()
+        return self.inputs[start], pole
 
     def _read(self, env):
         """(chain, target (F,3), pole (F,3) or None, twist rad, ikBlend, stretch bool, soft)."""
@@ -95,3 +104,13 @@ class RotatePlaneOp(ChainOp):
         c, sn = np.cos(twist)[..., None], np.sin(twist)[..., None]
         u = p * c + np.cross(d, p) * sn  # Rodrigues (p is perpendicular to d)
         return np.cross(u, d)
+
+    def guides(self) -> list[Guide]:
+        """The pole (a world position, its three input slots) and a line to the chain's
+        middle joint, whose world matrix is the (F, 4, 4) slot `<joint>.worldMatrix`."""
+        if not self.has_pole:
+            return []
+        pole = self.inputs[-7:-4]  # ..., handle world, poleVectorX/Y/Z, twist, ikBlend, ...
+        middle = self.joints[len(self.joints) // 2]
+        return [Guide("pole", "line", (GuidePoint(xyz=tuple(pole)),
+                                       GuidePoint(world=world(middle))), label=self.label)]
