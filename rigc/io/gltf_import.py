@@ -30,8 +30,13 @@ Mapping (exact at every key time):
 Tolerated with a note: byteStride on buffer views of non-vertex data (Fox's
 inverse-bind matrices and animation samplers; invalid glTF, but readable).
 Morph targets become blend shapes before the skin cluster, their weights
-curves (rigc.io.gltf_morph_import). Not imported (noted): meshes without a
-skin, normals, materials and textures, cameras, nodes outside the skeletons.
+curves (rigc.io.gltf_morph_import). A mesh without a skin follows its node, kept
+as a transform named `<mesh>_transform`: a skin cluster of that one influence
+with an identity bind pose, as glTF moves it by the node's world matrix (noted);
+one whose node never moves from identity (rigc's export of a baked mesh) is a
+plain mesh.
+Not imported (noted): normals, materials and textures, cameras, nodes outside
+the skeletons.
 """
 
 from __future__ import annotations
@@ -53,7 +58,7 @@ from rigc.io.atomic import atomic_save_npz, atomic_write_text
 from rigc.io.clobber import refuse_clobbering
 from rigc.io.curve_file import SUFFIX as CURVE_FILE_SUFFIX
 from rigc.io.curve_file import save_curves
-from rigc.io.gltf_morph_import import morph_deformer, weight_curves
+from rigc.io.gltf_morph_import import morph_deformer, unused_name, weight_curves
 from rigc.io.rotation_keys import euler_keys, node_rotation
 from rigc.kernels.rotation import (decompose_matrix, euler_to_matrix, matrix_to_euler,
                                    quat_conjugate, quat_from_matrix, quat_multiply,
@@ -285,12 +290,7 @@ def _unique_names(nodes) -> list[str]:
         base = _NAME.sub("_", n.name) if n.name else f"node{i}"
         if not base or base[0].isdigit():
             base = f"n_{base}"
-        name, k = base, 1
-        while name in taken:
-            k += 1
-            name = f"{base}_{k}"
-        taken.add(name)
-        out.append(name)
+        out.append(unused_name(base, taken))
     return out
 
 
@@ -328,9 +328,9 @@ def channel_curves(times, values, interp: str, path: str, fps: float, resample: 
                    quaternion: bool = True) -> dict[str, tuple[np.ndarray, dict]]:
     """One glTF channel -> rigc curves {attribute: (keys, rules)}.
 
-    Rotation (if `quaternion`, unless `resample`): one quaternion curve on `rotate`, keys (K, 5) rows
-    [frame, x, y, z, w] or (K, 13) for CUBICSPLINE (plus in and out tangents per
-    frame), rules {"interpolation": linear | step | cubicSpline}: rotate =
+    Rotation (if `quaternion`, unless `resample`): one quaternion curve on `rotate`,
+    keys (K, 5) rows [frame, x, y, z, w] or (K, 13) for CUBICSPLINE (plus in and out
+    tangents per frame), rules {"interpolation": linear | step | cubicSpline}: rotate =
     orient⁻¹ · Q · after⁻¹ (orient = joint orient, after = rotate axis), which
     commutes with slerp and with the normalised Hermite, so the curve is exact at
     any time. Otherwise scalar curves, keys (K, 2) [frame, value] or, for a
@@ -363,6 +363,7 @@ def channel_curves(times, values, interp: str, path: str, fps: float, resample: 
         vals, key_times = values, times
         tangent = "step" if interp == "STEP" else "linear"
     if path == "rotation":
+        _note_normalised(values[1::3] if cubic else values, notes, label)
         q = quat_normalize(vals)
         mats = orient.T @ quat_to_matrix(q) @ after.T
         channels = euler_keys(mats, order)
@@ -378,16 +379,21 @@ def channel_curves(times, values, interp: str, path: str, fps: float, resample: 
 _INTERPOLATION = {"LINEAR": "linear", "STEP": "step", "CUBICSPLINE": "cubicSpline"}
 
 
+def _note_normalised(keys: np.ndarray, notes: list[str], label: str) -> None:
+    """Say so when a channel's (K, 4) key quaternions are not unit length (they are
+    normalised before use)."""
+    norms = np.linalg.norm(keys, axis=1)
+    if float(np.max(np.abs(norms - 1.0))) > 1e-6:
+        notes.append(f"{label}: rotation keys normalised (|q| was {norms.min():.6g} to "
+                     f"{norms.max():.6g})")
+
+
 def _rotation_curve(times, values, interp: str, fps: float, orient: np.ndarray,
                     after: np.ndarray, notes: list[str], label: str) -> tuple[np.ndarray, dict]:
     """A glTF rotation channel as one quaternion curve's keys (see channel_curves)."""
     cubic = interp == "CUBICSPLINE"
     raw = values[1::3] if cubic else values
-    norms = np.linalg.norm(raw, axis=1)
-    off = float(np.max(np.abs(norms - 1.0)))
-    if off > 1e-6:
-        notes.append(f"{label}: rotation keys normalised (|q| was {norms.min():.6g} to "
-                     f"{norms.max():.6g})")
+    _note_normalised(raw, notes, label)
     left = quat_conjugate(quat_from_matrix(orient))
     right = quat_conjugate(quat_from_matrix(after))
 
@@ -466,7 +472,19 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     joint_set = {j for i in skinned for j in g.doc.skins[g.doc.nodes[i].skin].joints}
     kinds = {i: _rigc_extra(n, "rigcKind") for i, n in enumerate(g.doc.nodes)}
     joint_set |= {i for i, k in kinds.items() if k == "joint"}
-    keep = joint_set | {i for i, k in kinds.items() if isinstance(k, str)}
+    clip_index = g.clip(clip)
+    channels = g.channels(clip_index) if clip_index is not None else {}
+    rigid = [i for i, n in enumerate(g.doc.nodes) if n.mesh is not None and n.skin is None]
+    mesh_names = {i: g.names[i] for i in skinned + rigid}
+    # a rigid mesh whose node and ancestors never move from identity (rigc's own export of
+    # a baked or computed mesh) is a plain mesh; any other follows its node, which stays,
+    # renamed so that the mesh keeps its name
+    moving = [i for i in rigid if any(a in channels or not _identity(g.rest(a))
+                                      for a in [i] + g.ancestors(i))]
+    taken = set(g.names)
+    for i in moving:
+        g.names[i] = unused_name(f"{g.names[i]}_transform", taken)
+    keep = joint_set | set(moving) | {i for i, k in kinds.items() if isinstance(k, str)}
     for j in list(keep):
         keep.update(g.ancestors(j))
     wrappers = {i for i in keep if _rigc_extra(g.doc.nodes[i], "rigcRoot") is True
@@ -499,20 +517,19 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     stem = out.stem
     if not skinned:
         notes.append("no skinned mesh: imported the skeleton and its animation only")
-    rigid = [g.names[i] for i, n in enumerate(g.doc.nodes) if n.mesh is not None and n.skin is None]
-    if rigid:
-        notes.append(f"meshes without a skin not imported: {', '.join(rigid)}")
+    if moving:
+        notes.append("rigid meshes follow their node, as a skin cluster of one influence: "
+                     + ", ".join(f"'{mesh_names[i]}' on '{g.names[i]}'" for i in moving))
     meshes, deformers, writes, morphed = [], [], [], {}
-    for i in skinned:
-        m, d, w = _mesh(g, i, out.parent, stem, notes)
+    for i in skinned + rigid:
+        m, d, w = _mesh(g, i, out.parent, stem, notes, mesh_names[i], i in skinned + moving)
         meshes += m
         deformers += d
         writes += w
         morphed[i] = [x for x in d if x["type"] == "blendShape"]
     animation, frames, rotating = {}, None, set()
-    k = g.clip(clip)
+    k = clip_index
     if k is not None:
-        channels = g.channels(k)
         ignored = sorted(g.names[n] for n in channels if n not in keep)
         if ignored:
             notes.append(f"animation of nodes outside the skeleton not imported: "
@@ -626,24 +643,32 @@ def _spec_name(stem: str) -> str:
     return name if not name[0].isdigit() else f"n_{name}"
 
 
-def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
-    """(mesh entries, skinCluster entries, (file, what, write it)) for one skinned node:
-    nothing is written until the import has checked every file it will write."""
+def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str], mesh: str,
+          bound: bool = True):
+    """(mesh entries, deformer entries, (file, what, write it)) for one mesh node named
+    `mesh`: nothing is written until the import has checked every file it will write.
+
+    A node without a skin moves its mesh by its own world matrix (glTF): that is a skin
+    cluster of one influence, the node, with an identity bind pose; `bound=False` (a node
+    that never moves from identity) gives the mesh no skin cluster at all."""
     from rigc.io.meshio import write_mesh
 
     n = g.doc.nodes[node]
-    skin = g.doc.skins[n.skin]
-    names = [g.names[j] for j in skin.joints]
-    if skin.inverseBindMatrices is not None:
-        ibm = g.accessor(skin.inverseBindMatrices, "inverse bind matrices")
-        ibm = ibm.reshape(-1, 4, 4).transpose(0, 2, 1)
+    if n.skin is None:
+        names, ibm = [g.names[node]], np.eye(4)[None]
     else:
-        ibm = np.repeat(np.eye(4)[None], len(names), axis=0)
+        skin = g.doc.skins[n.skin]
+        names = [g.names[j] for j in skin.joints]
+        if skin.inverseBindMatrices is not None:
+            ibm = g.accessor(skin.inverseBindMatrices, "inverse bind matrices")
+            ibm = ibm.reshape(-1, 4, 4).transpose(0, 2, 1)
+        else:
+            ibm = np.repeat(np.eye(4)[None], len(names), axis=0)
     bind = np.linalg.inv(ibm)
     prims = g.doc.meshes[n.mesh].primitives
     meshes, deformers, files = [], [], []
     for p, prim in enumerate(prims):
-        name = g.names[node] if len(prims) == 1 else f"{g.names[node]}_{p}"
+        name = mesh if len(prims) == 1 else f"{mesh}_{p}"
         what = f"mesh '{name}'"
         if (prim.mode if prim.mode is not None else 4) != 4:
             raise SpecError(f"'{g.path}': {what} is not a triangle list (mode {prim.mode}); "
@@ -659,8 +684,10 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
             uv = g.accessor(prim.attributes.TEXCOORD_0, f"{what} TEXCOORD_0", vertex=True)
             uvs = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])
         dense = np.zeros((count, len(names)))
+        if n.skin is None:
+            dense[:] = 1.0
         s = 0
-        while getattr(prim.attributes, f"JOINTS_{s}", None) is not None:
+        while n.skin is not None and getattr(prim.attributes, f"JOINTS_{s}", None) is not None:
             j = g.accessor(getattr(prim.attributes, f"JOINTS_{s}"), f"{what} JOINTS_{s}",
                            vertex=True)
             w = g.accessor(getattr(prim.attributes, f"WEIGHTS_{s}"), f"{what} WEIGHTS_{s}",
@@ -672,7 +699,7 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
             np.add.at(dense, (np.repeat(np.arange(count), j.shape[1]), j.reshape(-1)),
                       w.reshape(-1))
             s += 1
-        if s == 0:
+        if s == 0 and n.skin is not None:
             raise SpecError(f"'{g.path}': {what} has no JOINTS_0/WEIGHTS_0", Mark(str(g.path)))
         sums = dense.sum(axis=1)
         empty = int((sums <= 0).sum())
@@ -684,13 +711,16 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str]):
             notes.append(f"{what}: weights renormalised (sums were up to {off:.2g} from 1)")
         obj = folder / f"{stem}.{name}.obj"
         npz = folder / f"{stem}.{name}.weights.npz"
-        files += [(obj, "mesh", partial(write_mesh, obj, pos, faces, uvs)),
-                  (npz, "weights", partial(atomic_save_npz, npz, {"weights": dense}))]
+        files.append((obj, "mesh", partial(write_mesh, obj, pos, faces, uvs)))
+        if bound:
+            files.append((npz, "weights", partial(atomic_save_npz, npz, {"weights": dense})))
         used = int(max(1, (dense > 0).sum(axis=1).max()))
         meshes.append({"name": name, "file": obj.name})
         morph, morph_files = morph_deformer(g, node, prim, name, count, folder, stem, notes)
         deformers += morph  # before the skin cluster: glTF morphs in bind space
         files += morph_files
+        if not bound:
+            continue
         deformers.append({"type": "skinCluster", "mesh": name, "influences": names,
                           "weights": {"file": npz.name}, "maxInfluences": min(16, used),
                           "bindPose": {nm: [_clean(r) for r in m] for nm, m in zip(names, bind)}})
