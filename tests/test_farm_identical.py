@@ -179,29 +179,21 @@ def test_unreachable_scheduler_is_exit_2_within_the_timeout(tmp_path):
     assert not list(tmp_path.iterdir())  # nothing left on disk
 
 
-def test_automatic_choice_thresholds(tmp_path, monkeypatch):
-    """The whole bake's vertex-frames decide: compiled from 25,000,000 for linear skinning
-    (the first frame count reaching it is ceil(25e6 / V)), from 1,000,000 of
-    dual-quaternion skinning; the caller's choice (--kernels, RIGC_FAST) overrides; no
+def test_automatic_choice_is_the_cost_model_and_overrides_win(monkeypatch):
+    """kernel_choice takes the cost model's answer (rigc.io.kernel_cost; its cases are in
+    tests/test_kernel_cost.py); the caller's choice (--kernels, RIGC_FAST) overrides; no
     numba, no compiled path."""
+    from rigc.io import kernel_cost
     from rigc.io.bake import kernel_choice
 
     linear = load(ROOT / "specs/walk_cycle.yaml")
-    vertices = sum(m.vertex_count for m in linear.meshes)
-    first = -(-25_000_000 // vertices)
-    assert (kernel_choice(linear, first - 1), kernel_choice(linear, first)) == (False, True)
-    text = (ROOT / "specs/walk_cycle.yaml").read_text().replace(
-        "influences: [hip_L, knee_L, ankle_L]}",
-        "influences: [hip_L, knee_L, ankle_L], method: dualQuaternion}")
-    (tmp_path / "dq.yaml").write_text(text)
-    dq = load(tmp_path / "dq.yaml")
-    dq_first = -(-1_000_000 // dq.meshes[0].vertex_count)  # leg_L is dual-quaternion
-    assert dq.meshes[0].name == "leg_L"
-    assert (kernel_choice(dq, dq_first - 1), kernel_choice(dq, dq_first)) == (False, True)
-    assert kernel_choice(linear, 10 * first, fast=False) is False
+    for frames in (1, 48, 10**6, 10**8):
+        assert kernel_choice(linear, frames) is kernel_cost.compiled_is_faster(linear, frames)
+    assert (kernel_choice(linear, 48), kernel_choice(linear, 10**8)) == (False, True)
+    assert kernel_choice(linear, 10**8, fast=False) is False
     assert kernel_choice(linear, 1, fast=True) is True
     monkeypatch.setattr(skin_fast, "numba_available", lambda: False)
-    assert kernel_choice(linear, 10 * first) is False
+    assert kernel_choice(linear, 10**8) is False
     assert kernel_choice(linear, 1, fast=True) is False
 
 

@@ -69,6 +69,8 @@ LAYER_OF = {
     "rigc.kernels.rotation": "kernels",
     "rigc.kernels.skin": "kernels",
     "rigc.kernels.skin_dq": "kernels",
+    "rigc.kernels.skin_csr32": "kernels",
+    "rigc.kernels.skin_threads": "kernels",
     "rigc.kernels.skin_dq_fast": "kernels",
     "rigc.kernels.skin_fast": "kernels",
     "rigc.kernels.strands": "kernels",
@@ -161,6 +163,7 @@ LAYER_OF = {
     "rigc.compile.spec_model": "compile",
     # run
     "rigc.io.bake": "run",
+    "rigc.io.kernel_cost": "run",
     "rigc.io.farm": "run",
     "rigc.io.npz_stream": "run",
     "rigc.io.program_cache": "run",

@@ -61,8 +61,6 @@ RIG_BYTES = 256 * 1024 * 1024  # the rig part's slots per pass
 MAX_RIG_FRAMES = 1000
 STREAM = "bake.npz.tmp"  # the output being filled, inside the parts folder
 JOURNAL_SECONDS = 1.0  # at most this much finished work is lost when a bake is killed
-COMPILED_WORK = 25_000_000  # vertex-frames from which a bake takes the compiled kernels
-DQ_COMPILED_WORK = 1_000_000  # the same for dual-quaternion (and weight-blended) skinning
 
 
 def chunk_size(program: Program) -> int:
@@ -475,26 +473,24 @@ class _Writer:
 def kernel_choice(program: Program, frames: int, fast: bool | None = None) -> bool:
     """The evaluation path of a whole bake of `frames` frames, decided once by whoever
     plans it and passed to every part: True for the compiled kernels (rigc.kernels.
-    skin_fast and friends), False for the numpy reference. Never "let each call choose
-    by its size" (None): the two round differently (~1e-6 m), so a chunk's length would
-    show in the bytes. The caller's `fast` (--kernels, RIGC_FAST through the CLI) wins;
-    else long bakes, which amortise numba's start-up (~1 s), take the compiled kernels:
-    from COMPILED_WORK vertex-frames (or the tests-only RIGC_BAKE_COMPILED_WORK), or
-    DQ_COMPILED_WORK of dual-quaternion skinning, whose reference is ~25x slower. Without
-    numba it is always the reference. It is also in bake_key and the journal: a bake
-    reuses only parts and output made on its own path."""
+    skin_fast and friends), False for the numpy path. Never "let each call choose by its
+    size" (None): the two round differently (~1e-6 m), so a chunk's length would show in
+    the bytes. The caller's `fast` (--kernels, RIGC_FAST through the CLI) wins; else the
+    cost model (rigc.io.kernel_cost) takes the compiled kernels when they are faster end
+    to end, numba's start-up included. The tests-only RIGC_BAKE_COMPILED_WORK (vertex-
+    frames) moves linear skinning's break-even there. Without numba it is always the
+    numpy path. It is also in bake_key and the journal: a bake reuses only parts and
+    output made on its own path."""
+    from rigc.io import kernel_cost
     from rigc.kernels import skin_fast
-    from rigc.ops.skin_cluster import SkinClusterOp
 
     if not skin_fast.numba_available():
         return False
     if fast is not None:
         return bool(fast)
-    threshold = int(os.environ.get("RIGC_BAKE_COMPILED_WORK") or COMPILED_WORK)
-    dq = sum(len(op.index) for op in program.ops
-             if isinstance(op, SkinClusterOp) and op.method != "linear")
-    return (frames * sum(m.vertex_count for m in program.meshes) >= threshold
-            or frames * dq >= DQ_COMPILED_WORK)
+    tests_only = os.environ.get("RIGC_BAKE_COMPILED_WORK")
+    startup = None if not tests_only else kernel_cost.linear_break_even(int(tests_only))
+    return kernel_cost.compiled_is_faster(program, frames, startup)
 
 
 def _whole_frames(program: Program) -> np.ndarray:

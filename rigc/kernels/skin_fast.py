@@ -40,15 +40,12 @@ asked to.
 from __future__ import annotations
 
 import importlib.util
-import os
 from functools import cache
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-if TYPE_CHECKING:
-    from concurrent.futures import ThreadPoolExecutor
+from rigc.kernels.skin_threads import run_parts, threads
 
 MIN_FRAMES = 8
 MIN_WORK = 1 << 24  # vertex-frames per call (≈ 0.3 s of reference LBS: pays for the start-up)
@@ -108,10 +105,12 @@ class LinearSkinner:
     tables are cached until different points arrive, or per-frame (F, V, 3),
     as skin.skin_dynamic. `points` may be None at construction if every call
     passes them. `fast`: None chooses by the call's size (use_fast), True needs
-    numba, False is the reference; skin(fast=) overrides it for one call. `dtype` None means "as
-    computed": float32 from the compiled kernels (whose arithmetic is float32,
-    so float64 would only double the bytes a bake moves), float64 from the
-    reference.
+    numba, False is the numpy path; skin(fast=) overrides it for one call. `dtype` None means
+    "as computed": float32 from the compiled kernels and from the numpy path's large
+    calls (skin_csr32, whose arithmetic is float32, so float64 would only double
+    the bytes a bake moves), float64 from small calls (skin.skin_gather) and per-frame
+    points (skin.skin_dynamic). `dtype` float64 keeps the float64 reference
+    (skin.skin_static) on the numpy path.
     """
 
     def __init__(self, index: ArrayLike, weight: ArrayLike, points: ArrayLike | None,
@@ -127,7 +126,7 @@ class LinearSkinner:
         self.dtype = None if dtype is None else np.dtype(dtype)
         self._weight32 = self.weight.astype(np.float32)
         self.points = None
-        self._bound = self._operator = self._csr = None
+        self._bound = self._operator = self._csr = self._blocked = None
         if points is not None:
             self._set_points(np.asarray(points, dtype=np.float64).reshape(-1, 3))
 
@@ -139,7 +138,7 @@ class LinearSkinner:
         if points.shape != (self.vertices, 3):
             raise ValueError(f"points {points.shape} do not match {self.vertices} vertices")
         self.points = points.copy()
-        self._bound = self._operator = None
+        self._bound = self._operator = self._blocked = None
 
     def skin(self, skin_matrices: ArrayLike, points: ArrayLike | None = None,
              out: np.ndarray | None = None, fast: bool | None = None) -> np.ndarray:
@@ -167,6 +166,13 @@ class LinearSkinner:
             if frames * self.vertices <= skin.GATHER_WORK:
                 return self._deliver(skin.skin_gather(self.index, self.weight, self.points,
                                                       mats), out)
+            if _or(self.dtype, np.float32) == np.float32:  # the numpy path's float32 blocks
+                if self._blocked is None:
+                    from rigc.kernels.skin_csr32 import BlockedOperator
+
+                    self._blocked = BlockedOperator(self.index, self.weight, self.joints,
+                                                    self.points)
+                return self._blocked.skin(mats, self._output(frames, out))
             if self._operator is None:
                 self._operator = skin.lbs_operator(self.index, self.weight, self.joints,
                                                    self.points)
@@ -223,33 +229,11 @@ def _or(dtype: np.dtype | None, default) -> np.dtype:
     return np.dtype(default) if dtype is None else dtype
 
 
-def threads() -> int:
-    """Worker threads: the CPUs this process may use."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-
-
-@cache
-def _pool(pid: int) -> ThreadPoolExecutor:
-    """A thread pool per process id: a forked child must not submit to its parent's threads."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    return ThreadPoolExecutor(threads(), thread_name_prefix="rigc-skin")
-
-
 def run_split(kernel, count: int, *args) -> None:
-    """kernel(*args, start, stop) over ranges of [0, count), on all cores (kernels release the GIL).
-
-    A few ranges per thread, so a thread that loses its core to another
-    process does not hold up the rest.
-    """
-    parts = 1 if count < 2 * VERTEX_BLOCK else min(4 * threads(), count // VERTEX_BLOCK)
-    if parts == 1:
-        kernel(*args, 0, count)
-        return
-    edges = np.linspace(0, count, parts + 1).astype(int)
-    for done in [_pool(os.getpid()).submit(kernel, *args, a, b)
-                 for a, b in zip(edges[:-1], edges[1:])]:
-        done.result()
+    """kernel(*args, start, stop) over ranges of [0, count) vertices, on all cores (kernels
+    release the GIL): ranges of at least VERTEX_BLOCK vertices."""
+    run_parts(kernel, count, *args, parts=1 if count < 2 * VERTEX_BLOCK
+              else min(4 * threads(), count // VERTEX_BLOCK))
 
 
 @cache

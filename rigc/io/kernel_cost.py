@@ -1,0 +1,105 @@
+"""Which evaluation path a bake takes: a cost model of both, end to end, start-up included.
+
+A bake runs on the numpy path (rigc.kernels.skin_csr32, skin, skin_dq, blendshape) or on
+the compiled kernels (skin_fast, skin_dq_fast, blendshape_fast). The compiled kernels are
+faster per frame but cost a start-up once per process: importing numba and loading the
+cached kernels. The numpy path's own start-up is importing scipy.sparse. This module
+estimates the seconds of each path for a whole bake,
+
+    seconds = start-up + frames × Σ_kind work_kind × seconds per unit of work,
+
+from the work the program's ops do per frame (vertices skinned linearly, vertices skinned
+by dual quaternions, blend-shape deltas) and picks the cheaper (rigc.io.bake.kernel_choice
+takes it; `--kernels` and RIGC_FAST override). Everything else a frame costs (the rig, the
+write) is the same on both paths and cancels.
+
+The constants are wall seconds measured on the reference machine (2 cores, AMD EPYC,
+benchmarks/bench_skin.py and bench_bake.py, December 2026; docs/internals/benchmarks.md):
+they only have to be right about which side of the break-even a bake falls. For the
+issue-22 rig (50k vertices, 4 influences, linear) the break-even is ≈ 70 M vertex-frames,
+≈ 1,400 frames: a shorter bake is faster on the numpy path, even counting the write.
+The choice depends on the program and the frame count only (not on what this process
+has imported already), so every farm job of a bake makes the same one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+# start-up, seconds per process
+NUMBA_STARTUP_S = 0.70  # `import numba` (0.45) + loading a bake's cached kernels (≈ 0.25)
+SCIPY_SPARSE_STARTUP_S = 0.35  # `import scipy.sparse`, which only the numpy path needs
+
+# seconds per unit of work per frame, on 2 cores
+NUMPY_LINEAR_S = 8e-9  # per vertex (skin_csr32, 4 influences)
+COMPILED_LINEAR_S = 3e-9
+NUMPY_DQ_S = 1.4e-6  # per vertex (skin_dq's float64 reference: SVDs, per-vertex temporaries)
+COMPILED_DQ_S = 1e-8
+NUMPY_SHAPE_S = 3.3e-9  # per blend-shape delta (a sparse product, then a transposed add)
+COMPILED_SHAPE_S = 1.8e-9
+
+
+@dataclass(frozen=True)
+class Work:
+    """What one frame of a program asks of the kernels that have a compiled path."""
+
+    linear: int = 0  # vertices skinned linearly (and weight-blended skins' linear pass)
+    dual_quaternion: int = 0  # vertices skinned by dual quaternions
+    shape_deltas: int = 0  # blend-shape deltas (vertex offsets of all targets)
+
+    def __bool__(self) -> bool:
+        return bool(self.linear or self.dual_quaternion or self.shape_deltas)
+
+
+@dataclass(frozen=True)
+class PathCosts:
+    """Estimated wall seconds of a whole bake on each path."""
+
+    numpy: float
+    compiled: float
+
+    @property
+    def compiled_is_faster(self) -> bool:
+        return self.compiled <= self.numpy
+
+
+def program_work(program) -> Work:
+    """Work per frame of `program`'s skin-cluster and blend-shape ops."""
+    from rigc.ops.blend_shape import BlendShapeOp
+    from rigc.ops.skin_cluster import SkinClusterOp
+
+    linear = dq = deltas = 0
+    for op in program.ops:
+        if isinstance(op, SkinClusterOp):
+            if op.method == "dualQuaternion":
+                dq += len(op.index)
+            else:  # weightBlended: its DQ part is the reference on both paths
+                linear += len(op.index)
+        elif isinstance(op, BlendShapeOp):
+            deltas += len(op.index)
+    return Work(linear, dq, deltas)
+
+
+def path_costs(work: Work, frames: int, startup_difference: float | None = None) -> PathCosts:
+    """Both paths' seconds for `frames` frames of `work`. `startup_difference` (seconds,
+    compiled minus numpy) replaces the measured one (tests of the choice only)."""
+    numpy = frames * (work.linear * NUMPY_LINEAR_S + work.dual_quaternion * NUMPY_DQ_S
+                      + work.shape_deltas * NUMPY_SHAPE_S)
+    compiled = frames * (work.linear * COMPILED_LINEAR_S + work.dual_quaternion * COMPILED_DQ_S
+                         + work.shape_deltas * COMPILED_SHAPE_S)
+    if startup_difference is None:
+        return PathCosts(SCIPY_SPARSE_STARTUP_S + numpy, NUMBA_STARTUP_S + compiled)
+    return PathCosts(numpy, startup_difference + compiled)
+
+
+def linear_break_even(vertex_frames: int) -> float:
+    """The start-up difference that puts the break-even of linear skinning at
+    `vertex_frames` (what the tests-only RIGC_BAKE_COMPILED_WORK sets)."""
+    return vertex_frames * (NUMPY_LINEAR_S - COMPILED_LINEAR_S)
+
+
+def compiled_is_faster(program, frames: int, startup_difference: float | None = None) -> bool:
+    """Whether a bake of `frames` frames of `program` is faster on the compiled kernels
+    (False when nothing in it has a compiled kernel)."""
+    work = program_work(program)
+    return bool(work) and path_costs(work, frames, startup_difference).compiled_is_faster

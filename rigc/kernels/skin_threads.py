@@ -1,0 +1,47 @@
+"""The skinning kernels' threads: a pool per process, and ranges of work spread over it.
+
+Why a module of its own: the compiled kernels (skin_fast, skin_dq_fast, blendshape_fast)
+and the numpy path's blocked products (skin_csr32) all release the GIL and split their
+vertices over the cores the same way; none of them needs the others to do it.
+"""
+
+from __future__ import annotations
+
+import os
+from functools import cache
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from concurrent.futures import ThreadPoolExecutor
+
+
+def threads() -> int:
+    """Worker threads: the CPUs this process may use."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+@cache
+def _pool(pid: int) -> ThreadPoolExecutor:
+    """A thread pool per process id: a forked child must not submit to its parent's threads."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    return ThreadPoolExecutor(threads(), thread_name_prefix="rigc-skin")
+
+
+def run_parts(kernel, count: int, *args, parts: int | None = None) -> None:
+    """kernel(*args, start, stop) over `parts` ranges of [0, count) (default: up to 4 per
+    thread) in this process's thread pool; the kernel must release the GIL to gain.
+
+    A few ranges per thread, so a thread that loses its core to another
+    process does not hold up the rest.
+    """
+    parts = min(count, 4 * threads()) if parts is None else parts
+    if parts <= 1:
+        kernel(*args, 0, count)
+        return
+    edges = np.linspace(0, count, parts + 1).astype(int)
+    for done in [_pool(os.getpid()).submit(kernel, *args, a, b)
+                 for a, b in zip(edges[:-1], edges[1:])]:
+        done.result()

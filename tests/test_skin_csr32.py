@@ -1,0 +1,107 @@
+"""rigc.kernels.skin_csr32 (the numpy path's float32 blocked LBS) against a written-out
+float64 Σ w·M·p on random rigs, and against the float64 reference on every shipped spec.
+
+Tolerance: float32 operator, matrices and accumulation; for points within ±100 and
+translations within ±50 the result stays within TOL = 1e-4 of float64.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from rigc.api import load
+from rigc.kernels import skin, skin_csr32
+from rigc.kernels.skin_csr32 import BlockedOperator
+from rigc.kernels.skin_fast import LinearSkinner
+
+TOL = 1e-4
+SPECS = sorted((Path(__file__).resolve().parent.parent / "specs").glob("*.yaml"))
+
+
+def random_rig(v, k, f, joints, seed=0, scale=False):
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-100, 100, (v, 3))
+    index = np.argsort(rng.random((v, joints)), axis=1)[:, :k]
+    weight = rng.uniform(0.05, 1.0, (v, k))
+    weight /= weight.sum(axis=1, keepdims=True)
+    mats = np.zeros((f, joints, 4, 4))
+    mats[..., :3, :3] = Rotation.random(f * joints, random_state=seed).as_matrix().reshape(
+        f, joints, 3, 3)
+    if scale:
+        mats[..., :3, :3] *= rng.uniform(0.5, 2.0, (f, joints, 1, 3))
+    mats[..., :3, 3] = rng.uniform(-50, 50, (f, joints, 3))
+    mats[..., 3, 3] = 1.0
+    return index, weight, points, mats
+
+
+def written_out(index, weight, points, mats):
+    """Σ_k w_k · M_{j_k} · [p, 1], vertex by vertex in a Python loop over influences."""
+    hom = np.concatenate([points, np.ones((len(points), 1))], axis=1)
+    out = np.zeros((len(mats), len(points), 3))
+    for k in range(index.shape[1]):
+        out += weight[None, :, k, None] * np.einsum("fvab,vb->fva", mats[:, index[:, k], :3], hom)
+    return out
+
+
+@pytest.mark.parametrize("v, k, f, joints", [(1, 1, 1, 1), (511, 4, 9, 7), (1300, 4, 70, 100),
+                                             (2049, 8, 33, 30), (700, 3, 200, 250)])
+def test_random_rigs_match_the_written_out_sum(v, k, f, joints):
+    index, weight, points, mats = random_rig(v, k, f, joints, seed=v)
+    out = np.full((f, v, 3), np.nan, np.float32)
+    BlockedOperator(index, weight, joints, points).skin(mats, out)
+    np.testing.assert_allclose(out, written_out(index, weight, points, mats), atol=TOL, rtol=0)
+
+
+def test_blocks_of_frames_and_vertices_cover_the_output_exactly(monkeypatch):
+    """Small blocks (3 vertex slices, 4 frame blocks, short last ones) write every value once."""
+    monkeypatch.setattr(skin_csr32, "ROWS", 40)
+    monkeypatch.setattr(skin_csr32, "TABLE_BYTES", 5 * 8 * 48)  # 8 frames of 5 joints
+    index, weight, points, mats = random_rig(101, 2, 29, 5, seed=3, scale=True)
+    weight = weight * 1.7  # used as given, not normalised
+    assert skin_csr32.frames_per_block(29, 5) == 8
+    out = np.full((29, 101, 3), np.nan, np.float32)
+    BlockedOperator(index, weight, 5, points).skin(mats, out)
+    np.testing.assert_allclose(out, written_out(index, weight, points, mats), atol=TOL, rtol=0)
+
+
+def test_the_skinner_takes_it_for_large_calls_of_computed_dtype(monkeypatch):
+    monkeypatch.setattr(skin, "GATHER_WORK", 0)
+    index, weight, points, mats = random_rig(300, 4, 12, 10, seed=5)
+    expected = written_out(index, weight, points, mats)
+    computed = LinearSkinner(index, weight, points, 10, dtype=None, fast=False).skin(mats)
+    f32 = LinearSkinner(index, weight, points, 10, dtype=np.float32, fast=False).skin(mats)
+    f64 = LinearSkinner(index, weight, points, 10, fast=False).skin(mats)
+    assert computed.dtype == f32.dtype == np.float32 and f64.dtype == np.float64
+    assert computed.flags.c_contiguous
+    np.testing.assert_allclose(computed, expected, atol=TOL, rtol=0)
+    np.testing.assert_array_equal(computed, f32)
+    np.testing.assert_allclose(f64, expected, atol=1e-9, rtol=0)  # the float64 reference
+
+
+def test_a_wrong_output_buffer_is_refused():
+    index, weight, points, mats = random_rig(10, 2, 3, 4)
+    op = BlockedOperator(index, weight, 4, points)
+    for bad in (np.empty((3, 10, 3)), np.empty((2, 10, 3), np.float32),
+                np.empty((3, 3, 10), np.float32).transpose(0, 2, 1)):
+        with pytest.raises(ValueError, match="C-contiguous"):
+            op.skin(mats, bad)
+
+
+@pytest.mark.parametrize("path", SPECS, ids=[p.stem for p in SPECS])
+def test_every_shipped_spec_matches_the_float64_reference(path, monkeypatch):
+    """Every call through the blocked float32 path (GATHER_WORK 0) against every call
+    through the float64 gather (the reference's sums), on the numpy path."""
+    program = load(path)
+    first, last = program.frame_range
+    frames = np.linspace(first, last, 7)
+    monkeypatch.setattr(skin, "GATHER_WORK", 1 << 40)
+    reference = program.evaluate(frames, fast=False).meshes
+    monkeypatch.setattr(skin, "GATHER_WORK", 0)
+    program = load(path)  # fresh runtime state (simulation caches, skinners)
+    blocked = program.evaluate(frames, fast=False).meshes
+    for name, ref in reference.items():
+        scale = max(1.0, float(np.abs(ref).max()))
+        np.testing.assert_allclose(blocked[name], ref, atol=2e-6 * scale, rtol=0,
+                                   err_msg=f"{path.stem}: {name}")
