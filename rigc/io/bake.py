@@ -505,7 +505,7 @@ def requested_kernels(name: str) -> bool:
     from rigc.kernels import skin_fast
 
     if name == "compiled" and not skin_fast.numba_available():
-        raise SpecError("--kernels compiled needs numba: pip install 'rigc[fast]'",
+        raise SpecError("--kernels compiled needs numba (a rigc dependency): pip install numba",
                         Mark("--kernels"))
     return name == "compiled"
 

@@ -28,7 +28,7 @@ import numpy as np
 
 try:  # zlib-ng's SIMD CRC-32 is ~3x zlib's (0.1 vs 0.3 ms per 50k-vertex frame here)
     from zlib_ng.zlib_ng import crc32
-except ImportError:  # the same checksum, slower (`pip install 'rigc[fast]'`)
+except ImportError:  # the same checksum, slower (zlib-ng is a dependency; a platform without it)
     from zlib import crc32
 
 _DOS_DATE = (0 << 9) | (1 << 5) | 1  # 1980-01-01
