@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 SUITES = ["bench_core", "bench_skin", "bench_expr", "bench_ik", "bench_ik_rig", "bench_shapes",
-          "bench_flesh", "bench_production", "bench_dyncurves"]
+          "bench_flesh", "bench_production", "bench_dyncurves", "bench_bake", "bench_scaling"]
 
 
 def machine() -> dict:
