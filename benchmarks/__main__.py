@@ -1,4 +1,5 @@
-"""`python -m benchmarks [--quick] [-o results.json]`: every benchmark, one table.
+"""`python -m benchmarks [--quick] [-o results.json] [NAME ...]`: every benchmark (or the
+suites named, e.g. `bench_bake`), one table.
 
 Benchmarks are measurements, not tests: nothing here asserts a time. CI runs
 `--quick` once to prove the suite works.
@@ -27,8 +28,14 @@ def machine() -> dict:
 def main(argv: list[str]) -> int:
     quick = "--quick" in argv
     out = Path(argv[argv.index("-o") + 1]) if "-o" in argv else Path("out/benchmarks.json")
+    skip = {argv.index("-o") + 1} if "-o" in argv else set()
+    chosen = [a for i, a in enumerate(argv) if i not in skip and not a.startswith("-")]
+    unknown = [a for a in chosen if a not in SUITES]
+    if unknown:
+        print(f"unknown benchmark {', '.join(unknown)}; one of {', '.join(SUITES)}")
+        return 2
     results = {"machine": machine(), "quick": quick, "suites": {}}
-    for name in SUITES:
+    for name in chosen or SUITES:
         if not (Path(__file__).parent / f"{name}.py").exists():
             continue
         module = importlib.import_module(f"benchmarks.{name}")

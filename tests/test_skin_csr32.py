@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from rigc.api import load
 from rigc.kernels import skin, skin_csr32
-from rigc.kernels.skin_csr32 import BlockedOperator
+from rigc.kernels.skin_csr32 import BlockedOperator, BlockedWeights
 from rigc.kernels.skin_fast import LinearSkinner
 
 TOL = 1e-4
@@ -80,13 +80,42 @@ def test_the_skinner_takes_it_for_large_calls_of_computed_dtype(monkeypatch):
     np.testing.assert_allclose(f64, expected, atol=1e-9, rtol=0)  # the float64 reference
 
 
+@pytest.mark.parametrize("v, k, f, joints, constant", [(1, 1, 1, 1, False), (300, 4, 70, 100, False),
+                                                       (257, 8, 9, 20, True), (129, 3, 41, 5, False)])
+def test_per_frame_points_match_the_written_out_sum(v, k, f, joints, constant):
+    index, weight, points, mats = random_rig(v, k, f, joints, seed=v + 1, scale=True)
+    moving = points + np.random.default_rng(v).normal(0.0, 3.0, (f, v, 3))
+    if constant:  # one set of matrices for every frame
+        mats = mats[:1]
+    expected = np.stack([written_out(index, weight, moving[i], mats[min(i, len(mats) - 1)][None])[0]
+                         for i in range(f)])
+    out = np.full((f, v, 3), np.nan, np.float32)
+    BlockedWeights(index, weight, joints).skin(mats, moving, out)
+    np.testing.assert_allclose(out, expected, atol=TOL, rtol=0)
+
+
+def test_the_skinner_takes_it_for_large_per_frame_calls(monkeypatch):
+    monkeypatch.setattr(skin, "GATHER_WORK", 0)
+    index, weight, points, mats = random_rig(200, 4, 10, 10, seed=8)
+    moving = (points + np.random.default_rng(8).normal(0.0, 3.0, (10, 200, 3))).astype(np.float32)
+    expected = np.stack([written_out(index, weight, moving[i].astype(float), mats[i:i + 1])[0]
+                         for i in range(10)])
+    computed = LinearSkinner(index, weight, None, 10, dtype=None, fast=False).skin(mats, moving)
+    f64 = LinearSkinner(index, weight, None, 10, fast=False).skin(mats, moving)
+    assert computed.dtype == np.float32 and f64.dtype == np.float64
+    np.testing.assert_allclose(computed, expected, atol=TOL, rtol=0)
+    np.testing.assert_allclose(f64, expected, atol=1e-9, rtol=0)
+
+
 def test_a_wrong_output_buffer_is_refused():
     index, weight, points, mats = random_rig(10, 2, 3, 4)
-    op = BlockedOperator(index, weight, 4, points)
+    op, weights = BlockedOperator(index, weight, 4, points), BlockedWeights(index, weight, 4)
     for bad in (np.empty((3, 10, 3)), np.empty((2, 10, 3), np.float32),
                 np.empty((3, 3, 10), np.float32).transpose(0, 2, 1)):
         with pytest.raises(ValueError, match="C-contiguous"):
             op.skin(mats, bad)
+        with pytest.raises(ValueError, match="C-contiguous"):
+            weights.skin(mats, np.zeros((3, 10, 3)), bad)
 
 
 @pytest.mark.parametrize("path", SPECS, ids=[p.stem for p in SPECS])

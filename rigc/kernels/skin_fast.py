@@ -108,9 +108,8 @@ class LinearSkinner:
     numba, False is the numpy path; skin(fast=) overrides it for one call. `dtype` None means
     "as computed": float32 from the compiled kernels and from the numpy path's large
     calls (skin_csr32, whose arithmetic is float32, so float64 would only double
-    the bytes a bake moves), float64 from small calls (skin.skin_gather) and per-frame
-    points (skin.skin_dynamic). `dtype` float64 keeps the float64 reference
-    (skin.skin_static) on the numpy path.
+    the bytes a bake moves), float64 from small calls (skin.skin_gather). `dtype` float64 keeps the float64 reference
+    (skin.skin_static, skin.skin_dynamic) on the numpy path.
     """
 
     def __init__(self, index: ArrayLike, weight: ArrayLike, points: ArrayLike | None,
@@ -127,6 +126,7 @@ class LinearSkinner:
         self._weight32 = self.weight.astype(np.float32)
         self.points = None
         self._bound = self._operator = self._csr = self._blocked = None
+        self._blocked_weights = None
         if points is not None:
             self._set_points(np.asarray(points, dtype=np.float64).reshape(-1, 3))
 
@@ -198,6 +198,12 @@ class LinearSkinner:
             if frames * self.vertices <= skin.GATHER_WORK:
                 return self._deliver(skin.skin_gather(self.index, self.weight, points, mats),
                                      out)
+            if _or(self.dtype, np.float32) == np.float32:  # the numpy path's float32 blocks
+                if self._blocked_weights is None:
+                    from rigc.kernels.skin_csr32 import BlockedWeights
+
+                    self._blocked_weights = BlockedWeights(self.index, self.weight, self.joints)
+                return self._blocked_weights.skin(mats, points, self._output(frames, out))
             if self._csr is None:
                 self._csr = skin.sparse_weights(self.index, self.weight, self.joints)
             return self._deliver(skin.skin_dynamic(self._csr, mats, points), out)
