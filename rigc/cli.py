@@ -222,8 +222,9 @@ def _pose_targets(program, out: Path) -> list[Path]:
               help="Farm job: write only the part for --frames into PART_OF.parts/.")
 @click.option("--kernels", type=click.Choice(["compiled", "reference"]), default=None,
               help="Evaluation path of the whole bake, taken by every part (default: "
-                   "compiled for long bakes, judged on the whole bake; a --part-of job "
-                   "judges on the spec's frame range). Give every farm job the same one.")
+                   "whichever is faster end to end, numba's start-up included, judged on "
+                   "the whole bake; a --part-of job judges on the spec's frame range). "
+                   "Give every farm job the same one.")
 @ANIM_OPTION
 @_guard
 def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, scheduler,
