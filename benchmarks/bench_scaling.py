@@ -5,9 +5,10 @@ stays flat (±20 %) from 100 to 100,000 frames; it is linear in vertices from 10
 the peak memory of a 10,000-frame bake of 50k vertices and of a 100,000-frame bake of
 ~2k vertices stays below 1 GiB. Measurements, never assertions.
 
-- frames: `rigc bake` processes of specs/walk_cycle.yaml with 1,640-vertex legs
-  (3,280 vertices; tests/test_farm_identical.py's big walk) over N frames, output to
-  /dev/shm; ms/frame = (t(N) − t(10 frames)) / (N − 10), best of the rounds; peak RSS
+- frames: `rigc bake --kernels reference` processes (one path throughout: the default
+  switches to the compiled kernels past ~21,000 frames of this mesh) of
+  specs/walk_cycle.yaml with 1,640-vertex legs (3,280 vertices; tests/test_farm_identical.py's
+  big walk) over N frames, output to /dev/shm; ms/frame = (t(N) − t(10 frames)) / (N − 10), best of the rounds; peak RSS
   of each process (os.wait4's ru_maxrss);
 - memory: the same for the issue-22 GLB rig (benchmarks/glb_rig.py, 50k vertices) over
   10,000 frames (its clip holds its last key past frame 479: the work per frame is the
@@ -55,15 +56,18 @@ def big_walk(folder: Path) -> Path:
     return path
 
 
-def bake_series(spec: Path, counts: list[int], rounds: int, first: int = 0) -> list[dict]:
-    """ms/frame and peak RSS of bakes of `counts` frames (from `first`), against 10 frames."""
+def bake_series(spec: Path, counts: list[int], rounds: int, first: int = 0,
+                kernels: str = "reference") -> list[dict]:
+    """ms/frame and peak RSS of bakes of `counts` frames (from `first`), against 10 frames,
+    all on one path (`kernels`: the default would switch to the compiled kernels once a bake
+    is long enough, which is not what a flatness test measures)."""
     best = {n: (np.inf, 0.0) for n in [10] + counts}
     out = SHM / f"rigc_bench_scaling_{os.getpid()}.npz"
     for _ in range(rounds):
         for n in best:
             out.unlink(missing_ok=True)
             wall, rss = rigc_process("bake", spec, "--frames", f"{first}:{first + n - 1}",
-                                     "-o", out)
+                                     "-o", out, "--kernels", kernels)
             out.unlink()
             best[n] = (min(best[n][0], wall), max(best[n][1], rss))
     return [{"frames": n, "seconds": best[n][0],
