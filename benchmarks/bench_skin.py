@@ -17,6 +17,7 @@ Paths:
 - lbs ref: skin.skin_static (scipy CSR, float64), the (F, V, 3) view it returns
 - lbs ref -> f32: the same made contiguous float32, as the bake stores it
 - lbs csr32: the scipy operator in float32 (view)
+- lbs csr32 blocked: the numpy path (skin_csr32: float32 blocks stored into (F, V, 3))
 - lbs fast f64 / f32: skin_fast.LinearSkinner, contiguous output of that dtype
 - dq ref: skin_dq.skin_dual_quaternion (timed on a few frames only: it is slow)
 - dq fast / dq fast f64: skin_dq_fast.DualQuaternionSkinner, float32 / float64 blend
@@ -94,14 +95,17 @@ def _rows(case: str, vertices: int, frames: int, times: dict, ref: np.ndarray | 
 
 def lbs_cases(vertices: int, influences: int, frames: int, repeats: int, fast: bool,
               shuffle: bool = False) -> list[dict]:
-    from rigc.kernels import skin, skin_fast
+    from rigc.kernels import skin, skin_csr32, skin_fast
 
     index, weight, points, mats = rig(vertices, influences, frames, shuffle=shuffle)
     operator = skin.lbs_operator(index, weight, JOINTS, points)
     op32, m32 = operator.astype(np.float32), mats.astype(np.float32)
+    blocked = skin_csr32.BlockedOperator(index, weight, JOINTS, points)
     paths = {"ref": lambda: skin.skin_static(operator, mats),
              "ref -> f32": lambda: np.asarray(skin.skin_static(operator, mats), np.float32),
-             "csr32": lambda: skin.skin_static(op32, m32)}
+             "csr32": lambda: skin.skin_static(op32, m32),
+             "csr32 blocked": lambda: blocked.skin(mats, np.empty((frames, vertices, 3),
+                                                                    np.float32))}
     if fast:
         f64 = skin_fast.LinearSkinner(index, weight, points, JOINTS, fast=True)
         f32 = skin_fast.LinearSkinner(index, weight, points, JOINTS, dtype=np.float32, fast=True)
