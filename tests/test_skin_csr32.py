@@ -107,6 +107,43 @@ def test_the_skinner_takes_it_for_large_per_frame_calls(monkeypatch):
     np.testing.assert_allclose(f64, expected, atol=1e-9, rtol=0)
 
 
+def test_small_calls_give_the_blocked_bits_without_scipy(monkeypatch):
+    """gather_static / gather_dynamic add the same float32 entries in scipy's CSR order:
+    identical results, repeated influences (summed by the sparse matrix) included, so a
+    bake's chunk sizes never show in its bytes."""
+    index, weight, points, mats = random_rig(700, 4, 6, 12, seed=19)
+    moving = points + np.random.default_rng(19).normal(0.0, 3.0, (6, 700, 3))
+    index[::5, 1] = index[::5, 0]
+    weight[::5, 1] = 0.3
+    blocked = BlockedOperator(index, weight, 12, points).skin(mats, np.empty((6, 700, 3),
+                                                                             np.float32))
+    np.testing.assert_array_equal(skin_csr32.gather_static(index, weight, points, mats), blocked)
+    blocked_moving = BlockedWeights(index, weight, 12).skin(mats, moving,
+                                                            np.empty((6, 700, 3), np.float32))
+    np.testing.assert_array_equal(skin_csr32.gather_dynamic(index, weight, moving, mats),
+                                  blocked_moving)
+    np.testing.assert_allclose(blocked, written_out(index, weight, points, mats), atol=TOL)
+    results = []
+    for limit in (1 << 30, 0):  # everything gathered, then everything in blocks
+        monkeypatch.setattr(skin, "GATHER_WORK", limit)
+        skinner = LinearSkinner(index, weight, points, 12, dtype=None, fast=False)
+        results.append((skinner.skin(mats), skinner.skin(mats, moving)))
+    for gathered, in_blocks in zip(*results):
+        assert gathered.dtype == np.float32
+        np.testing.assert_array_equal(gathered, in_blocks)
+
+
+def test_a_bake_on_the_numpy_path_does_not_depend_on_its_chunks(monkeypatch):
+    """Frames skinned in one call or in calls of 1 and 5 frames (some gathered, some in
+    blocks): the same bits."""
+    monkeypatch.setattr(skin, "GATHER_WORK", 3 * 400)
+    index, weight, points, mats = random_rig(400, 4, 11, 30, seed=4)
+    skinner = LinearSkinner(index, weight, points, 30, dtype=None, fast=False)
+    whole = skinner.skin(mats)
+    pieces = np.concatenate([skinner.skin(mats[a:b]) for a, b in ((0, 1), (1, 6), (6, 11))])
+    np.testing.assert_array_equal(pieces, whole)
+
+
 def test_a_wrong_output_buffer_is_refused():
     index, weight, points, mats = random_rig(10, 2, 3, 4)
     op, weights = BlockedOperator(index, weight, 4, points), BlockedWeights(index, weight, 4)
@@ -120,13 +157,17 @@ def test_a_wrong_output_buffer_is_refused():
 
 @pytest.mark.parametrize("path", SPECS, ids=[p.stem for p in SPECS])
 def test_every_shipped_spec_matches_the_float64_reference(path, monkeypatch):
-    """Every call through the blocked float32 path (GATHER_WORK 0) against every call
-    through the float64 gather (the reference's sums), on the numpy path."""
+    """The numpy path with every call through the blocked float32 path (GATHER_WORK 0)
+    against the same evaluation with skin_csr32's sums replaced by the reference's float64
+    ones (skin.skin_gather)."""
     program = load(path)
     first, last = program.frame_range
     frames = np.linspace(first, last, 7)
-    monkeypatch.setattr(skin, "GATHER_WORK", 1 << 40)
-    reference = program.evaluate(frames, fast=False).meshes
+    with monkeypatch.context() as patch:
+        patch.setattr(skin, "GATHER_WORK", 1 << 40)
+        patch.setattr(skin_csr32, "gather_static", skin.skin_gather)
+        patch.setattr(skin_csr32, "gather_dynamic", skin.skin_gather)
+        reference = program.evaluate(frames, fast=False).meshes
     monkeypatch.setattr(skin, "GATHER_WORK", 0)
     program = load(path)  # fresh runtime state (simulation caches, skinners)
     blocked = program.evaluate(frames, fast=False).meshes

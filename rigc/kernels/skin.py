@@ -59,7 +59,7 @@ def skin_dynamic(weights_csr, skin_matrices: np.ndarray, points: np.ndarray) -> 
 GATHER_WORK = 1 << 18  # vertex-frames up to which skin_gather is used (~25 MB temporaries)
 
 
-def _csr_rows(cols: np.ndarray, vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def csr_rows(cols: np.ndarray, vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per row, the entries scipy's CSR holds, in its order: sorted by column, a run of
     equal columns summed in order into its first entry (the others become 0.0, which
     adds nothing)."""
@@ -82,7 +82,7 @@ def skin_gather(index: np.ndarray, weight: np.ndarray, points: np.ndarray,
     (F|1,V,3) -> (F,V,3), bit for bit what skin_static / skin_dynamic give.
 
     The sparse products add one CSR entry after another into zeros; here the
-    same entries (_csr_rows) are added in the same order, each product rounded
+    same entries (csr_rows) are added in the same order, each product rounded
     before its sum, so the results are identical, not merely close (a rig whose
     output is sensitive to the last bit, e.g. skin sliding's closest points,
     must not change with the path a pose takes)."""
@@ -91,14 +91,14 @@ def skin_gather(index: np.ndarray, weight: np.ndarray, points: np.ndarray,
         pts = points.reshape(-1, 3)
         v, k = index.shape
         hom = np.concatenate([pts, np.ones((v, 1))], axis=1)
-        cols, vals = _csr_rows((index[:, :, None] * 4 + np.arange(4)).reshape(v, k * 4),
+        cols, vals = csr_rows((index[:, :, None] * 4 + np.arange(4)).reshape(v, k * 4),
                                (weight[:, :, None] * hom[:, None, :]).reshape(v, k * 4))
         m = skin_matrices[:, :, :3, :].transpose(1, 3, 0, 2)  # (J, 4, F, 3)
         out = np.zeros((v, f, 3))
         for p in range(cols.shape[1]):
             out += vals[:, p, None, None] * m[cols[:, p] // 4, cols[:, p] % 4]
         return out.transpose(1, 0, 2)
-    cols, vals = _csr_rows(index, weight)
+    cols, vals = csr_rows(index, weight)
     frames = max(f, len(points))
     mats = np.broadcast_to(skin_matrices[:, :, :3, :], (frames,) + skin_matrices.shape[1:2]
                            + (3, 4)).transpose(1, 0, 2, 3)  # (J, F, 3, 4)

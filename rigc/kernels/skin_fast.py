@@ -106,10 +106,12 @@ class LinearSkinner:
     as skin.skin_dynamic. `points` may be None at construction if every call
     passes them. `fast`: None chooses by the call's size (use_fast), True needs
     numba, False is the numpy path; skin(fast=) overrides it for one call. `dtype` None means
-    "as computed": float32 from the compiled kernels and from the numpy path's large
-    calls (skin_csr32, whose arithmetic is float32, so float64 would only double
-    the bytes a bake moves), float64 from small calls (skin.skin_gather). `dtype` float64 keeps the float64 reference
-    (skin.skin_static, skin.skin_dynamic) on the numpy path.
+    "as computed": float32 from the compiled kernels, from large calls on the numpy path
+    and, with fast False (a bake's decided numpy path), from every call (skin_csr32, whose
+    arithmetic is float32, so float64 would only double the bytes a bake moves; the same
+    bits whatever the call's size); float64 from small calls otherwise (skin.skin_gather:
+    a pose is exact). `dtype` float64 keeps the float64 reference (skin.skin_static,
+    skin.skin_dynamic) on the numpy path.
     """
 
     def __init__(self, index: ArrayLike, weight: ArrayLike, points: ArrayLike | None,
@@ -163,10 +165,15 @@ class LinearSkinner:
         if not use_fast(self.vertices, frames, fast):
             from rigc.kernels import skin
 
+            single = _or(self.dtype, np.float32) == np.float32  # skin_csr32's float32 sums
             if frames * self.vertices <= skin.GATHER_WORK:
-                return self._deliver(skin.skin_gather(self.index, self.weight, self.points,
-                                                      mats), out)
-            if _or(self.dtype, np.float32) == np.float32:  # the numpy path's float32 blocks
+                from rigc.kernels import skin_csr32
+
+                # a bake's numpy path (fast False) keeps float32 in every call, so its
+                # bytes do not depend on how it is cut into chunks; a pose (None) is exact
+                gather = skin_csr32.gather_static if single and fast is False else skin.skin_gather
+                return self._deliver(gather(self.index, self.weight, self.points, mats), out)
+            if single:
                 if self._blocked is None:
                     from rigc.kernels.skin_csr32 import BlockedOperator
 
@@ -195,10 +202,15 @@ class LinearSkinner:
         if not use_fast(self.vertices, frames, fast):
             from rigc.kernels import skin
 
+            single = _or(self.dtype, np.float32) == np.float32  # skin_csr32's float32 sums
             if frames * self.vertices <= skin.GATHER_WORK:
-                return self._deliver(skin.skin_gather(self.index, self.weight, points, mats),
-                                     out)
-            if _or(self.dtype, np.float32) == np.float32:  # the numpy path's float32 blocks
+                from rigc.kernels import skin_csr32
+
+                # a bake's numpy path (fast False) keeps float32 in every call, so its
+                # bytes do not depend on how it is cut into chunks; a pose (None) is exact
+                gather = skin_csr32.gather_dynamic if single and fast is False else skin.skin_gather
+                return self._deliver(gather(self.index, self.weight, points, mats), out)
+            if single:
                 if self._blocked_weights is None:
                     from rigc.kernels.skin_csr32 import BlockedWeights
 
@@ -215,10 +227,11 @@ class LinearSkinner:
         return out
 
     def _deliver(self, result: np.ndarray, out: np.ndarray | None) -> np.ndarray:
-        """A reference result as the fast path's: contiguous `dtype`, in `out` if given."""
+        """A numpy-path result as the fast path's: contiguous `dtype` (None: as computed), in
+        `out` if given."""
         if out is None:
-            return np.ascontiguousarray(result, dtype=_or(self.dtype, np.float64))
-        self._output(len(result), out, np.float64)[...] = result
+            return np.ascontiguousarray(result, dtype=_or(self.dtype, result.dtype))
+        self._output(len(result), out, result.dtype)[...] = result
         return out
 
     def _output(self, frames: int, out: np.ndarray | None, computed=np.float32) -> np.ndarray:
