@@ -32,10 +32,11 @@ def test_a_short_bake_of_the_issue_rig_takes_the_numpy_path_a_long_one_the_compi
 
 
 def test_start_up_counts_once_and_the_per_frame_costs_add_up():
-    work = Work(linear=1_000, dual_quaternion=200, shape_deltas=3_000)
+    work = Work(linear=20_000, linear_float64=1_000, dual_quaternion=200, shape_deltas=3_000)
     costs = path_costs(work, 10)
-    assert costs.numpy == pytest.approx(0.35 + 10 * (1_000 * 8e-9 + 200 * 1.4e-6 + 3_000 * 3.3e-9))
-    assert costs.compiled == pytest.approx(0.70 + 10 * (1_000 * 3e-9 + 200 * 1e-8
+    assert costs.numpy == pytest.approx(0.35 + 10 * (20_000 * 8e-9 + 1_000 * 30e-9
+                                                     + 200 * 1.4e-6 + 3_000 * 3.3e-9))
+    assert costs.compiled == pytest.approx(0.70 + 10 * (21_000 * 3e-9 + 200 * 1e-8
                                                        + 3_000 * 1.8e-9))
 
 
@@ -44,8 +45,9 @@ def test_dual_quaternions_pay_for_the_start_up_sooner():
     assert first == 126  # 0.35 s / (2,000 × 1.39 µs)
     assert not path_costs(Work(dual_quaternion=2_000), first - 1).compiled_is_faster
     assert path_costs(Work(dual_quaternion=2_000), first).compiled_is_faster
-    linear_first = break_even(2_000 * (kc.NUMPY_LINEAR_S - kc.COMPILED_LINEAR_S))
-    assert linear_first == 35_000 and not path_costs(Work(linear=2_000), first).compiled_is_faster
+    linear_first = break_even(2_000 * (kc.NUMPY_LINEAR_F64_S - kc.COMPILED_LINEAR_S))
+    assert linear_first == 6_482  # 0.35 s / (2,000 × 27 ns)
+    assert not path_costs(Work(linear_float64=2_000), first).compiled_is_faster
 
 
 def test_no_work_with_a_compiled_kernel_is_never_compiled(tmp_path):
@@ -61,7 +63,7 @@ def test_no_work_with_a_compiled_kernel_is_never_compiled(tmp_path):
 def test_program_work_counts_each_method(tmp_path):
     walk = load(ROOT / "specs/walk_cycle.yaml")
     vertices = sum(m.vertex_count for m in walk.meshes)
-    assert kc.program_work(walk) == Work(linear=vertices)
+    assert kc.program_work(walk) == Work(linear_float64=vertices)  # small: float64
     text = (ROOT / "specs/walk_cycle.yaml").read_text().replace(
         "influences: [hip_L, knee_L, ankle_L]}",
         "influences: [hip_L, knee_L, ankle_L], method: dualQuaternion}")
@@ -69,11 +71,11 @@ def test_program_work_counts_each_method(tmp_path):
     dq = load(tmp_path / "dq.yaml")
     leg = dq.meshes[0].vertex_count
     assert dq.meshes[0].name == "leg_L"
-    assert kc.program_work(dq) == Work(linear=vertices - leg, dual_quaternion=leg)
+    assert kc.program_work(dq) == Work(linear_float64=vertices - leg, dual_quaternion=leg)
     # walk_cycle's 48 frames: the numpy path; the same 124 vertices over a million frames
     # (and the DQ leg sooner) pay for numba
     dq_first = break_even(leg * (kc.NUMPY_DQ_S - kc.COMPILED_DQ_S)
-                          + (vertices - leg) * (kc.NUMPY_LINEAR_S - kc.COMPILED_LINEAR_S))
+                          + (vertices - leg) * (kc.NUMPY_LINEAR_F64_S - kc.COMPILED_LINEAR_S))
     assert kc.compiled_is_faster(walk, 48) is False
     assert (kc.compiled_is_faster(dq, dq_first - 1), kc.compiled_is_faster(dq, dq_first)) \
         == (False, True)
@@ -90,5 +92,14 @@ def test_blend_shape_deltas_are_counted(tmp_path):
 
 def test_the_tests_only_break_even_is_exact():
     startup = kc.linear_break_even(100_000)
-    assert not path_costs(Work(linear=1_000), 99, startup).compiled_is_faster
-    assert path_costs(Work(linear=1_000), 100, startup).compiled_is_faster
+    assert not path_costs(Work(linear_float64=1_000), 99, startup).compiled_is_faster
+    assert path_costs(Work(linear_float64=1_000), 100, startup).compiled_is_faster
+
+
+def test_a_large_mesh_counts_on_the_float32_path(tmp_path, monkeypatch):
+    from rigc.kernels import skin_csr32
+
+    walk = load(ROOT / "specs/walk_cycle.yaml")
+    vertices = sum(m.vertex_count for m in walk.meshes)
+    monkeypatch.setattr(skin_csr32, "FLOAT32_VERTICES", 62)  # each leg's 62 vertices
+    assert kc.program_work(walk) == Work(linear=vertices)

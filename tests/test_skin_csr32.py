@@ -66,7 +66,23 @@ def test_blocks_of_frames_and_vertices_cover_the_output_exactly(monkeypatch):
     np.testing.assert_allclose(out, written_out(index, weight, points, mats), atol=TOL, rtol=0)
 
 
-def test_the_skinner_takes_it_for_large_calls_of_computed_dtype(monkeypatch):
+@pytest.fixture
+def float32_meshes(monkeypatch):
+    """Every mesh on the float32 numpy path, however small."""
+    monkeypatch.setattr(skin_csr32, "FLOAT32_VERTICES", 0)
+
+
+def test_small_meshes_keep_the_exact_float64_sums(monkeypatch):
+    index, weight, points, mats = random_rig(300, 4, 12, 10, seed=5)
+    assert 300 < skin_csr32.FLOAT32_VERTICES
+    for gather in (1 << 30, 0):
+        monkeypatch.setattr(skin, "GATHER_WORK", gather)
+        out = LinearSkinner(index, weight, points, 10, dtype=None, fast=False).skin(mats)
+        assert out.dtype == np.float64
+        np.testing.assert_allclose(out, written_out(index, weight, points, mats), atol=1e-9)
+
+
+def test_the_skinner_takes_it_for_large_calls_of_computed_dtype(monkeypatch, float32_meshes):
     monkeypatch.setattr(skin, "GATHER_WORK", 0)
     index, weight, points, mats = random_rig(300, 4, 12, 10, seed=5)
     expected = written_out(index, weight, points, mats)
@@ -94,7 +110,7 @@ def test_per_frame_points_match_the_written_out_sum(v, k, f, joints, constant):
     np.testing.assert_allclose(out, expected, atol=TOL, rtol=0)
 
 
-def test_the_skinner_takes_it_for_large_per_frame_calls(monkeypatch):
+def test_the_skinner_takes_it_for_large_per_frame_calls(monkeypatch, float32_meshes):
     monkeypatch.setattr(skin, "GATHER_WORK", 0)
     index, weight, points, mats = random_rig(200, 4, 10, 10, seed=8)
     moving = (points + np.random.default_rng(8).normal(0.0, 3.0, (10, 200, 3))).astype(np.float32)
@@ -107,7 +123,7 @@ def test_the_skinner_takes_it_for_large_per_frame_calls(monkeypatch):
     np.testing.assert_allclose(f64, expected, atol=1e-9, rtol=0)
 
 
-def test_small_calls_give_the_blocked_bits_without_scipy(monkeypatch):
+def test_small_calls_give_the_blocked_bits_without_scipy(monkeypatch, float32_meshes):
     """gather_static / gather_dynamic add the same float32 entries in scipy's CSR order:
     identical results, repeated influences (summed by the sparse matrix) included, so a
     bake's chunk sizes never show in its bytes."""
@@ -133,9 +149,9 @@ def test_small_calls_give_the_blocked_bits_without_scipy(monkeypatch):
         np.testing.assert_array_equal(gathered, in_blocks)
 
 
-def test_a_bake_on_the_numpy_path_does_not_depend_on_its_chunks(monkeypatch):
+def test_a_bake_on_the_numpy_path_does_not_depend_on_its_chunks(monkeypatch, float32_meshes):
     """Frames skinned in one call or in calls of 1 and 5 frames (some gathered, some in
-    blocks): the same bits."""
+    blocks; a pose is a call of one frame): the same bits."""
     monkeypatch.setattr(skin, "GATHER_WORK", 3 * 400)
     index, weight, points, mats = random_rig(400, 4, 11, 30, seed=4)
     skinner = LinearSkinner(index, weight, points, 30, dtype=None, fast=False)
@@ -157,8 +173,8 @@ def test_a_wrong_output_buffer_is_refused():
 
 @pytest.mark.parametrize("path", SPECS, ids=[p.stem for p in SPECS])
 def test_every_shipped_spec_matches_the_float64_reference(path, monkeypatch):
-    """The numpy path with every call through the blocked float32 path (GATHER_WORK 0)
-    against the same evaluation with skin_csr32's sums replaced by the reference's float64
+    """The numpy path with every mesh and call through the blocked float32 path
+    (FLOAT32_VERTICES and GATHER_WORK 0) against the same evaluation with skin_csr32's sums replaced by the reference's float64
     ones (skin.skin_gather)."""
     program = load(path)
     first, last = program.frame_range
@@ -169,6 +185,7 @@ def test_every_shipped_spec_matches_the_float64_reference(path, monkeypatch):
         patch.setattr(skin_csr32, "gather_dynamic", skin.skin_gather)
         reference = program.evaluate(frames, fast=False).meshes
     monkeypatch.setattr(skin, "GATHER_WORK", 0)
+    monkeypatch.setattr(skin_csr32, "FLOAT32_VERTICES", 0)
     program = load(path)  # fresh runtime state (simulation caches, skinners)
     blocked = program.evaluate(frames, fast=False).meshes
     for name, ref in reference.items():

@@ -185,12 +185,10 @@ def test_dtype_none_gives_what_each_path_computes_in():
     index, weight, points, mats = random_rig(300, 4, 10, seed=17)
     expected = written_out(index, weight, points, mats)
     fast = LinearSkinner(index, weight, points, J, dtype=None, fast=True).skin(mats)
-    numpy_path = LinearSkinner(index, weight, points, J, dtype=None, fast=False).skin(mats)
-    per_call = LinearSkinner(index, weight, points, J, dtype=None).skin(mats)  # a small call
-    assert fast.dtype == numpy_path.dtype == np.float32 and per_call.dtype == np.float64
+    ref = LinearSkinner(index, weight, points, J, dtype=None, fast=False).skin(mats)
+    assert fast.dtype == np.float32 and ref.dtype == np.float64
     np.testing.assert_allclose(fast, expected, atol=TOL)
-    np.testing.assert_allclose(numpy_path, expected, atol=TOL)  # skin_csr32's float32 sums
-    np.testing.assert_allclose(per_call, expected, atol=1e-9)
+    np.testing.assert_allclose(ref, expected, atol=1e-9)
 
 
 def test_gather_and_sparse_reference_paths_agree_with_the_written_out_sum(monkeypatch):

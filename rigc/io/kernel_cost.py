@@ -8,8 +8,9 @@ estimates the seconds of each path for a whole bake,
 
     seconds = start-up + frames × Σ_kind work_kind × seconds per unit of work,
 
-from the work the program's ops do per frame (vertices skinned linearly, vertices skinned
-by dual quaternions, blend-shape deltas) and picks the cheaper (rigc.io.bake.kernel_choice
+from the work the program's ops do per frame (vertices skinned linearly, on the numpy path
+in float32 for meshes of at least skin_csr32.FLOAT32_VERTICES, else in float64; vertices
+skinned by dual quaternions; blend-shape deltas) and picks the cheaper (rigc.io.bake.kernel_choice
 takes it; `--kernels` and RIGC_FAST override). Everything else a frame costs (the rig, the
 write) is the same on both paths and cancels.
 
@@ -31,7 +32,8 @@ NUMBA_STARTUP_S = 0.70  # `import numba` (0.45) + loading a bake's cached kernel
 SCIPY_SPARSE_STARTUP_S = 0.35  # `import scipy.sparse`, which only the numpy path needs
 
 # seconds per unit of work per frame, on 2 cores
-NUMPY_LINEAR_S = 8e-9  # per vertex (skin_csr32, 4 influences)
+NUMPY_LINEAR_S = 8e-9  # per vertex of a mesh on the float32 numpy path (skin_csr32, 4 influences)
+NUMPY_LINEAR_F64_S = 30e-9  # per vertex of a smaller mesh (float64 reference + layout copy)
 COMPILED_LINEAR_S = 3e-9
 NUMPY_DQ_S = 1.4e-6  # per vertex (skin_dq's float64 reference: SVDs, per-vertex temporaries)
 COMPILED_DQ_S = 1e-8
@@ -44,11 +46,13 @@ class Work:
     """What one frame of a program asks of the kernels that have a compiled path."""
 
     linear: int = 0  # vertices skinned linearly (and weight-blended skins' linear pass)
+    linear_float64: int = 0  # the same, of meshes below skin_csr32.FLOAT32_VERTICES
     dual_quaternion: int = 0  # vertices skinned by dual quaternions
     shape_deltas: int = 0  # blend-shape deltas (vertex offsets of all targets)
 
     def __bool__(self) -> bool:
-        return bool(self.linear or self.dual_quaternion or self.shape_deltas)
+        return bool(self.linear or self.linear_float64 or self.dual_quaternion
+                    or self.shape_deltas)
 
 
 @dataclass(frozen=True)
@@ -65,27 +69,31 @@ class PathCosts:
 
 def program_work(program) -> Work:
     """Work per frame of `program`'s skin-cluster and blend-shape ops."""
+    from rigc.kernels.skin_csr32 import FLOAT32_VERTICES
     from rigc.ops.blend_shape import BlendShapeOp
     from rigc.ops.skin_cluster import SkinClusterOp
 
-    linear = dq = deltas = 0
+    linear = linear64 = dq = deltas = 0
     for op in program.ops:
         if isinstance(op, SkinClusterOp):
             if op.method == "dualQuaternion":
                 dq += len(op.index)
-            else:  # weightBlended: its DQ part is the reference on both paths
-                linear += len(op.index)
+            elif len(op.index) >= FLOAT32_VERTICES:  # weightBlended's DQ part: reference
+                linear += len(op.index)  # on both paths
+            else:
+                linear64 += len(op.index)
         elif isinstance(op, BlendShapeOp):
             deltas += len(op.index)
-    return Work(linear, dq, deltas)
+    return Work(linear, linear64, dq, deltas)
 
 
 def path_costs(work: Work, frames: int, startup_difference: float | None = None) -> PathCosts:
     """Both paths' seconds for `frames` frames of `work`. `startup_difference` (seconds,
     compiled minus numpy) replaces the measured one (tests of the choice only)."""
-    numpy = frames * (work.linear * NUMPY_LINEAR_S + work.dual_quaternion * NUMPY_DQ_S
-                      + work.shape_deltas * NUMPY_SHAPE_S)
-    compiled = frames * (work.linear * COMPILED_LINEAR_S + work.dual_quaternion * COMPILED_DQ_S
+    numpy = frames * (work.linear * NUMPY_LINEAR_S + work.linear_float64 * NUMPY_LINEAR_F64_S
+                      + work.dual_quaternion * NUMPY_DQ_S + work.shape_deltas * NUMPY_SHAPE_S)
+    compiled = frames * ((work.linear + work.linear_float64) * COMPILED_LINEAR_S
+                         + work.dual_quaternion * COMPILED_DQ_S
                          + work.shape_deltas * COMPILED_SHAPE_S)
     if startup_difference is None:
         return PathCosts(SCIPY_SPARSE_STARTUP_S + numpy, NUMBA_STARTUP_S + compiled)
@@ -93,9 +101,9 @@ def path_costs(work: Work, frames: int, startup_difference: float | None = None)
 
 
 def linear_break_even(vertex_frames: int) -> float:
-    """The start-up difference that puts the break-even of linear skinning at
-    `vertex_frames` (what the tests-only RIGC_BAKE_COMPILED_WORK sets)."""
-    return vertex_frames * (NUMPY_LINEAR_S - COMPILED_LINEAR_S)
+    """The start-up difference that puts the break-even of a small (float64) mesh's linear
+    skinning at `vertex_frames` (what the tests-only RIGC_BAKE_COMPILED_WORK sets)."""
+    return vertex_frames * (NUMPY_LINEAR_F64_S - COMPILED_LINEAR_S)
 
 
 def compiled_is_faster(program, frames: int, startup_difference: float | None = None) -> bool:

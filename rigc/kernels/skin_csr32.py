@@ -33,6 +33,11 @@ belongs. Cost (50k vertices × 4 influences, 100 joints): ≈ 1.0-1.1x the plain
 product S @ M over all frames in wall time on 2 free cores, ≈ 1.8x its CPU time
 (benchmarks/bench_skin.py, `csr32 blocked` against `csr32`).
 
+Which meshes: LinearSkinner uses this module for meshes of at least FLOAT32_VERTICES
+vertices, in every call (a pose, a bake's chunks), so that a pose is bit for bit its bake's
+frame; smaller meshes — every shipped spec's — keep the exact float64 reference, where the
+layout copy costs little.
+
 Precision: scipy accumulates each output in float32 over a vertex's 4K terms: the
 difference to the float64 reference is a few float32 roundings of |M|·|p| + |t|, as the
 compiled kernel's (≤ 1e-4 for points within ±100 and translations within ±50; tests
@@ -44,6 +49,7 @@ from __future__ import annotations
 
 import numpy as np
 
+FLOAT32_VERTICES = 16_384  # meshes from this size take the float32 numpy path (LinearSkinner)
 ROWS = 512  # vertices per slice of S
 DYNAMIC_ROWS = 256  # vertices per slice of W (per-frame points: 4x the values per vertex)
 TABLE_BYTES = 192 * 1024  # float32 matrix table of one frame block (stays in L2)

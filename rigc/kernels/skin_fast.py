@@ -45,6 +45,7 @@ from functools import cache
 import numpy as np
 from numpy.typing import ArrayLike
 
+from rigc.kernels import skin_csr32
 from rigc.kernels.skin_threads import run_parts, threads
 
 MIN_FRAMES = 8
@@ -106,12 +107,12 @@ class LinearSkinner:
     as skin.skin_dynamic. `points` may be None at construction if every call
     passes them. `fast`: None chooses by the call's size (use_fast), True needs
     numba, False is the numpy path; skin(fast=) overrides it for one call. `dtype` None means
-    "as computed": float32 from the compiled kernels, from large calls on the numpy path
-    and, with fast False (a bake's decided numpy path), from every call (skin_csr32, whose
-    arithmetic is float32, so float64 would only double the bytes a bake moves; the same
-    bits whatever the call's size); float64 from small calls otherwise (skin.skin_gather:
-    a pose is exact). `dtype` float64 keeps the float64 reference (skin.skin_static,
-    skin.skin_dynamic) on the numpy path.
+    "as computed": float32 from the compiled kernels and, for meshes of at least
+    skin_csr32.FLOAT32_VERTICES vertices, from every call on the numpy path (skin_csr32,
+    whose arithmetic is float32, so float64 would only double the bytes a bake moves; the
+    same bits whatever the call's size, so a pose is its bake's frame); float64 on the
+    numpy path for smaller meshes (skin.skin_gather, skin_static, skin_dynamic: exact).
+    `dtype` float64 keeps the float64 reference for every mesh.
     """
 
     def __init__(self, index: ArrayLike, weight: ArrayLike, points: ArrayLike | None,
@@ -165,20 +166,14 @@ class LinearSkinner:
         if not use_fast(self.vertices, frames, fast):
             from rigc.kernels import skin
 
-            single = _or(self.dtype, np.float32) == np.float32  # skin_csr32's float32 sums
+            single = self._single()  # skin_csr32's float32 sums, in every call
             if frames * self.vertices <= skin.GATHER_WORK:
-                from rigc.kernels import skin_csr32
-
-                # a bake's numpy path (fast False) keeps float32 in every call, so its
-                # bytes do not depend on how it is cut into chunks; a pose (None) is exact
-                gather = skin_csr32.gather_static if single and fast is False else skin.skin_gather
+                gather = skin_csr32.gather_static if single else skin.skin_gather
                 return self._deliver(gather(self.index, self.weight, self.points, mats), out)
             if single:
                 if self._blocked is None:
-                    from rigc.kernels.skin_csr32 import BlockedOperator
-
-                    self._blocked = BlockedOperator(self.index, self.weight, self.joints,
-                                                    self.points)
+                    self._blocked = skin_csr32.BlockedOperator(self.index, self.weight,
+                                                               self.joints, self.points)
                 return self._blocked.skin(mats, self._output(frames, out))
             if self._operator is None:
                 self._operator = skin.lbs_operator(self.index, self.weight, self.joints,
@@ -202,19 +197,14 @@ class LinearSkinner:
         if not use_fast(self.vertices, frames, fast):
             from rigc.kernels import skin
 
-            single = _or(self.dtype, np.float32) == np.float32  # skin_csr32's float32 sums
+            single = self._single()  # skin_csr32's float32 sums, in every call
             if frames * self.vertices <= skin.GATHER_WORK:
-                from rigc.kernels import skin_csr32
-
-                # a bake's numpy path (fast False) keeps float32 in every call, so its
-                # bytes do not depend on how it is cut into chunks; a pose (None) is exact
-                gather = skin_csr32.gather_dynamic if single and fast is False else skin.skin_gather
+                gather = skin_csr32.gather_dynamic if single else skin.skin_gather
                 return self._deliver(gather(self.index, self.weight, points, mats), out)
             if single:
                 if self._blocked_weights is None:
-                    from rigc.kernels.skin_csr32 import BlockedWeights
-
-                    self._blocked_weights = BlockedWeights(self.index, self.weight, self.joints)
+                    self._blocked_weights = skin_csr32.BlockedWeights(self.index, self.weight,
+                                                                      self.joints)
                 return self._blocked_weights.skin(mats, points, self._output(frames, out))
             if self._csr is None:
                 self._csr = skin.sparse_weights(self.index, self.weight, self.joints)
@@ -225,6 +215,14 @@ class LinearSkinner:
         run_split(_kernels().lbs_dynamic, self.vertices, self.index, self._weight32,
                   np.ascontiguousarray(points), table, out)
         return out
+
+    def _single(self) -> bool:
+        """Whether the numpy path computes in float32 (skin_csr32) for this skinner: meshes
+        of at least skin_csr32.FLOAT32_VERTICES vertices with a float32 (or computed) dtype,
+        in every call, so a pose and any chunk of a bake give the same bits; smaller meshes
+        keep the exact float64 sums (skin.skin_gather, skin_static, skin_dynamic)."""
+        return (_or(self.dtype, np.float32) == np.float32
+                and self.vertices >= skin_csr32.FLOAT32_VERTICES)
 
     def _deliver(self, result: np.ndarray, out: np.ndarray | None) -> np.ndarray:
         """A numpy-path result as the fast path's: contiguous `dtype` (None: as computed), in
