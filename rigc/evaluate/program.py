@@ -26,7 +26,7 @@ from rigc.errors import EvalError, Mark, SpecError
 from rigc.evaluate.ops import EvalContext, Op, op_classes
 from rigc.evaluate.rig import Rig
 from rigc.kernels.skin_fast import evaluation_choice
-from rigc.slots import mesh_stage
+from rigc.slots import attribute, mesh_stage
 
 FORMAT_VERSION = 2
 SMALL_MESH = 2000  # vertices: meshes up to this size are evaluated with the rig part
@@ -61,6 +61,7 @@ class Result:
     frames: np.ndarray
     meshes: dict[str, np.ndarray]  # name -> (F, V, 3)
     matrices: dict[str, np.ndarray]  # transform node -> (F, 4, 4) world matrix
+    slots: dict[str, np.ndarray] = field(default_factory=dict)  # evaluate(slots=): (F, ...)
 
 
 @dataclass
@@ -90,11 +91,11 @@ class Program:
             raise SpecError(f"--set expects node.attribute=value, got '{address}'", Mark("--set"))
         node, attr = address.split(".")
         attr = self.aliases.get(attr, attr)
-        info = self.attributes.get(f"{node}.{attr}")
+        info = self.attributes.get(attribute(node, attr))
         if info is None:
             import difflib
 
-            close = difflib.get_close_matches(f"{node}.{attr}", self.attributes, n=1)
+            close = difflib.get_close_matches(attribute(node, attr), self.attributes, n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else ""
             raise SpecError(f"unknown attribute '{address}'{hint}", Mark("--set"))
         if info.base_slot is None:
@@ -109,7 +110,7 @@ class Program:
         for address, value in (overrides or {}).items():
             slot = self.resolve_override(address)
             node, attr = address.split(".")
-            info = self.attributes[f"{node}.{self.aliases.get(attr, attr)}"]
+            info = self.attributes[attribute(node, self.aliases.get(attr, attr))]
             low, high = info.minimum, info.maximum
             if (low is not None and value < low) or (high is not None and value > high):
                 bounds = f"[{'-inf' if low is None else f'{low:g}'}, " \
@@ -145,14 +146,16 @@ class Program:
                             f"{MAX_FRAMES} frames", mark)
 
     def evaluate(self, frames, overrides: dict[str, float] | None = None,
-                 meshes: bool = True, matrices: bool = True, fast: bool | None = None) -> Result:
+                 meshes: bool = True, matrices: bool = True, fast: bool | None = None,
+                 slots: tuple[str, ...] = ()) -> Result:
         """Evaluate a batch of frames in one pass over the ops (`matrices=False`: a bake
         wants only the meshes, so the world matrices are neither gathered nor checked).
-        `fast`: the compiled skinning kernels (EvalContext.fast; None: by each call's size)."""
+        `fast`: the compiled skinning kernels (EvalContext.fast; None: by each call's size).
+        `slots`: further slots to return in Result.slots, each broadcast to (F, ...) (the
+        viewer's guides read pole vectors this way)."""
         frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))
         self.check_frames(frames, Mark("frames"))
-        slots = self.resolve_overrides(overrides)
-        env = self._run(self.ops, frames, slots, fast=fast)
+        env = self._run(self.ops, frames, self.resolve_overrides(overrides), fast=fast)
         count = len(frames)
         out_meshes = {}
         if meshes:
@@ -164,7 +167,8 @@ class Program:
                   for n, s in (self.transforms.items() if matrices else ())}
         for name, mat in worlds.items():
             check_finite(mat, f"world matrix of '{name}'", frames)
-        return Result(frames=frames, meshes=out_meshes, matrices=worlds)
+        extra = {s: np.broadcast_to(env[s], (count, *np.shape(env[s])[1:])) for s in slots}
+        return Result(frames=frames, meshes=out_meshes, matrices=worlds, slots=extra)
 
     def evaluate_slots(self, frames: np.ndarray, slots, overrides: dict[str, float],
                        fast: bool | None = None) -> dict:

@@ -58,6 +58,7 @@ from rigc.nodes.registry import NodeKind
 from rigc.nodes.skin_cluster import AutoWeights, ChainWeights, InlineWeights
 from rigc.ops.ik_spline import SplineIkOp
 from rigc.spec.base import Identifier, NamePattern, StrictModel, Vec3
+from rigc import slots
 
 
 class CurveSkin(StrictModel):
@@ -197,7 +198,7 @@ def _segment(b: Builder, joint: str) -> tuple[np.ndarray, np.ndarray]:
 def lower(item: SplineSpec, b: Builder) -> None:
     chain = b.state[f"ik:{item.name}"]
     fields = chain_fields(b, chain, move_start=True)
-    inputs = fields.pop("inputs") + [f"{item.name}.{a}" for a in
+    inputs = fields.pop("inputs") + [slots.attribute(item.name, a) for a in
                                      ("roll", "twist", "ikBlend", "stretch")]
     knots, degree, ctrl = _rest_curve(item, b, chain)
     curve = dict(knots=knots, degree=int(degree), ctrl_rest=ctrl, mode="static",
@@ -218,5 +219,21 @@ def lower(item: SplineSpec, b: Builder) -> None:
                       origin=b.origin(b.mark(item, "name")), **fields, **curve))
 
 
+def mirror(it) -> SplineSpec:
+    """A mirrored instance's spline handle: translate as a transform's, curve points
+    reflected; roll and twist unchanged (they turn in the sense of each joint's X)."""
+    item, m = it.copy, it.mirror
+    if not m.is_mirrored(item.name):
+        return item
+    m.set_twist_rule(item.name, 1.0, 0.0)
+    update = {}
+    if item.translate is not None:
+        update |= vector_update(item, "translate", m.translate(item.name, item.translate))
+    if item.curve.points is not None:
+        points = [tuple(m.reflect(p) + 0.0) for p in item.curve.points]
+        update["curve"] = item.curve.model_copy(update={"points": points})
+    return item.model_copy(update=update)
+
+
 KINDS = [NodeKind(section="ik", model=SplineSpec, type="spline", declare=declare, drive=drive,
-              lower=lower)]
+              lower=lower, mirror=mirror)]

@@ -46,6 +46,7 @@ from rigc.nodes.registry import NodeKind
 from rigc.ops.jiggle import JiggleOp
 from rigc.spec.base import Frame, Identifier, StrictModel, Vec3, _list_to_tuple
 from rigc.spec.schema import parse_frame_range
+from rigc import slots
 
 Pair = Annotated[tuple[int, float], BeforeValidator(_list_to_tuple)]
 
@@ -175,7 +176,7 @@ def lower(item: JiggleSpec, b: Builder) -> None:
         rest_volume = float(flesh.enclosed_volume(rest, faces))
     src, dst = b.push_deformer(item.mesh, name)
     gravity = np.zeros(3) if item.gravity is None else np.array(item.gravity, dtype=np.float64)
-    b.emit(JiggleOp(label=f"jiggle {name}", inputs=(src, f"{name}.envelope"), outputs=(dst,),
+    b.emit(JiggleOp(label=f"jiggle {name}", inputs=(src, slots.attribute(name, "envelope")), outputs=(dst,),
                     origin=b.origin(b.mark(item, "type")), start_frame=start_frame(item, b),
                     substeps=item.substeps, region=region, weights=weights,
                     u_limit=limit[region] / weights, stiffness=float(item.stiffness),
@@ -185,5 +186,18 @@ def lower(item: JiggleSpec, b: Builder) -> None:
                     rest_volume=rest_volume))
 
 
+def mirror(it) -> JiggleSpec:
+    """A mirrored instance's copy: gravity reflected; a falloff map follows its renamed
+    node. Per-vertex maps cannot be mirrored yet (a located error)."""
+    for field in ("weights", "maxDisplacement"):
+        if isinstance(getattr(it.copy, field), (list, MapFile)):
+            raise SpecError(f"jiggle {field}: per-vertex data cannot be mirrored yet (use a "
+                            "constant value or a falloff in a mirrored component, or "
+                            "instantiate each side)", it.mark(field))
+    if it.copy.gravity is None:
+        return it.copy
+    return it.copy.model_copy(update={"gravity": tuple(it.mirror.reflect(it.copy.gravity))})
+
+
 KINDS = [NodeKind(section="deformers", model=JiggleSpec, type="jiggle", declare=declare,
-                  lower=lower)]
+                  lower=lower, mirror=mirror)]

@@ -14,6 +14,13 @@ phases, called by the compiler in registry order, items in spec order:
   needs the compiled rig itself (e.g. a corrective sculpted in pose space is
   inverted by evaluating the program at its sculpt pose); may update its own
   ops' arrays in place.
+
+And, outside the compile phases, when a mirrored component instance is expanded:
+
+* mirror(it: rigc.spec.mirror.MirrorItem) -> model — the mirrored copy of one item
+  (`it.copy`, already renamed) as the kind's typed model, e.g. reflected positions;
+  a Section's hook gets and returns its whole (typed) value. rigc.nodes.mirroring
+  applies them; a kind or section without one cannot be mirrored (a located error).
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ MODULES = (
     "rigc.nodes.twist",
     "rigc.nodes.ik",
     "rigc.nodes.ik_spline",
+    "rigc.nodes.space_switch",
     "rigc.nodes.jiggle",
     "rigc.nodes.blend_shape",
     "rigc.nodes.corrective",
@@ -55,6 +63,7 @@ class NodeKind:
     drive: Callable | None = None
     lower: Callable | None = None
     finalize: Callable | None = None
+    mirror: Callable | None = None  # (MirrorItem) -> the mirrored copy's model
 
 
 @dataclass(frozen=True)
@@ -66,6 +75,7 @@ class Section:
     drive: Callable | None = None
     lower: Callable | None = None
     finalize: Callable | None = None
+    mirror: Callable | None = None  # (MirrorItem of the whole section value) -> its mirror
 
 
 def load() -> tuple[list[NodeKind], list[Section]]:

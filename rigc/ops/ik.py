@@ -6,9 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rigc.evaluate.ops import Op
+from rigc.evaluate.ops import Guide, GuidePoint, Op
 from rigc.kernels.ik import solve_rotate_plane
 from rigc.ops.ik_chain import ChainOp, Reader
+from rigc.slots import world
 
 
 @dataclass
@@ -30,6 +31,14 @@ class RotatePlaneOp(ChainOp):
 
     OPCODE = "ikRotatePlane"
     has_pole: bool = True
+
+    def handle_slots(self) -> tuple[str, tuple[str, ...]]:
+        """(the handle's world-matrix slot, the pole's world X/Y/Z slots or () without a
+        pole): for pictures of the rig (rigc.io.render). After read_chain's inputs: the
+        parent world, five vectors per joint, the start parent's scale under ssc."""
+        start = int(self.has_parent) + 15 * len(self.joints) + (3 if self.ssc[0] else 0)
+        pole = tuple(self.inputs[start + 1:start + 4]) if self.has_pole else ()
+        return self.inputs[start], pole
 
     def _read(self, env):
         """(chain, target (F,3), pole (F,3) or None, twist rad, ikBlend, stretch bool, soft)."""
@@ -57,6 +66,11 @@ class RotatePlaneOp(ChainOp):
         return np.where(stretch | (np.asarray(blend) <= 0.0), 0.0, short)
 
     def run(self, env, ctx) -> None:
+        self.write(env, *self.solved(env))
+
+    def solved(self, env):
+        """(chain, Rw_new (F,N,3,3), P_new (F,N,3), ikBlend (F,), stretch (F,) bool): the
+        IK pose of this op's inputs in `env`, before `write` blends it with FK."""
         chain, target, pole, twist, blend, stretch, soft = self._read(env)
 
         def solve(flag: bool):
@@ -74,4 +88,29 @@ class RotatePlaneOp(ChainOp):
             (r0, p0), (r1, p1) = solve(False), solve(True)
             Rw_new = np.where(stretch[:, None, None, None], r1, r0)
             P_new = np.where(stretch[:, None, None], p1, p0)
-        self.write(env, chain, Rw_new, P_new, blend, stretch)
+        return chain, Rw_new, P_new, blend, stretch
+
+    def plane_normal(self, env, P_new: np.ndarray) -> np.ndarray:
+        """(F,3) the normal of the plane the solve put the chain in, (bend side) x
+        (start -> end), from the pole and twist in `env` (has_pole; the pole not on the
+        start -> end line): what fixes the roll of a chain solved straight."""
+        _, _, pole, twist, _, _, _ = self._read(env)
+        s = P_new[:, 0]
+        d = P_new[:, -1] - s
+        d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+        p = pole - s
+        p = p - np.sum(p * d, axis=-1, keepdims=True) * d
+        p = p / np.linalg.norm(p, axis=-1, keepdims=True)
+        c, sn = np.cos(twist)[..., None], np.sin(twist)[..., None]
+        u = p * c + np.cross(d, p) * sn  # Rodrigues (p is perpendicular to d)
+        return np.cross(u, d)
+
+    def guides(self) -> list[Guide]:
+        """The pole (a world position, its three input slots) and a line to the chain's
+        middle joint, whose world matrix is the (F, 4, 4) slot `<joint>.worldMatrix`."""
+        if not self.has_pole:
+            return []
+        pole = self.inputs[-7:-4]  # ..., handle world, poleVectorX/Y/Z, twist, ikBlend, ...
+        middle = self.joints[len(self.joints) // 2]
+        return [Guide("pole", "line", (GuidePoint(xyz=tuple(pole)),
+                                       GuidePoint(world=world(middle))), label=self.label)]
