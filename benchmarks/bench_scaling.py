@@ -14,8 +14,9 @@ the peak memory of a 10,000-frame bake of 50k vertices and of a 100,000-frame ba
   10,000 frames (its clip holds its last key past frame 479: the work per frame is the
   same);
 - vertices: the skinning kernels alone (benchmarks/bench_skin.rig: a grid, 100 joints,
-  4 influences) at 10k, 100k and 1M vertices, 40 frames a call: ns per vertex-frame on
-  the numpy path (skin_csr32) and the compiled one.
+  4 influences) at 10k, 100k and 1M vertices, 40 frames a call: ns per vertex-frame of the
+  numpy path's float32 kernel (skin_csr32.BlockedOperator, which LinearSkinner uses from
+  16,384 vertices; smaller meshes keep the float64 reference) and of the compiled one.
 """
 
 from __future__ import annotations
@@ -77,23 +78,23 @@ def bake_series(spec: Path, counts: list[int], rounds: int, first: int = 0,
 
 def vertex_series(sizes: list[int], frames: int, rounds: int) -> list[dict]:
     from benchmarks.bench_skin import JOINTS, rig
-    from rigc.kernels import skin_fast
+    from rigc.kernels import skin_csr32, skin_fast
 
     rows = []
     for v in sizes:
         index, weight, points, mats = rig(v, 4, frames)
-        paths = {"numpy": skin_fast.LinearSkinner(index, weight, points, JOINTS, dtype=None,
-                                                  fast=False)}
+        blocked = skin_csr32.BlockedOperator(index, weight, JOINTS, points)
+        paths = {"numpy": lambda: blocked.skin(mats, np.empty((frames, v, 3), np.float32))}
         if skin_fast.numba_available():
-            paths["compiled"] = skin_fast.LinearSkinner(index, weight, points, JOINTS,
-                                                        dtype=None, fast=True)
+            compiled = skin_fast.LinearSkinner(index, weight, points, JOINTS, dtype=None,
+                                               fast=True)
+            compiled.skin(mats[:8])  # tables, kernels
+            paths["compiled"] = lambda: compiled.skin(mats)
         best = {n: np.inf for n in paths}
-        for s in paths.values():
-            s.skin(mats[:8])  # tables, kernels
         for _ in range(rounds):
-            for name, s in paths.items():
+            for name, fn in paths.items():
                 t = time.perf_counter()
-                s.skin(mats)
+                fn()
                 best[name] = min(best[name], time.perf_counter() - t)
         rows.append({"vertices": v, "frames": frames}
                     | {f"{n}_ns_per_vertex_frame": best[n] / (v * frames) * 1e9 for n in best})
