@@ -17,7 +17,7 @@ from pathlib import Path
 
 SUITES = ["bench_core", "bench_skin", "bench_expr", "bench_ik", "bench_ik_rig", "bench_shapes",
           "bench_flesh", "bench_production", "bench_dyncurves",
-          "bench_startup", "bench_view", "bench_farm"]
+          "bench_startup", "bench_view", "bench_farm", "bench_bake", "bench_scaling"]
 
 
 def machine() -> dict:

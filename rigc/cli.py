@@ -216,8 +216,9 @@ def _pose_targets(program, out: Path) -> list[Path]:
               help="Farm job: write only the part for --frames into PART_OF.parts/.")
 @click.option("--kernels", type=click.Choice(["compiled", "reference"]), default=None,
               help="Evaluation path of the whole bake, taken by every part (default: "
-                   "compiled for long bakes, judged on the whole bake; a --part-of job "
-                   "judges on the spec's frame range). Give every farm job the same one.")
+                   "whichever is faster end to end, numba's start-up included, judged on "
+                   "the whole bake; a --part-of job judges on the spec's frame range). "
+                   "Give every farm job the same one.")
 @click.option("--assemble", is_flag=True,
               help="Farm assembly: only stream the parts the --part-of jobs wrote (the "
                    "chunks of --frames by --chunk) into the output; refuse (exit 2, naming "

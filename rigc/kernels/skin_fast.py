@@ -23,32 +23,30 @@ about 2e-7 × (|M|·|p| + |t|): measured ≤ 6e-5 for points within ±100 and
 translations within ±50, 4 or 8 influences (tests/test_skin_fast.py asserts
 1e-4 there).
 
-When: numba is optional (`rigc[fast]`) and slow to start: importing it and
-loading the cached kernels costs ≈ 1 s once per process (compiling them the
-first time ever, cache=True, a few seconds more). It pays for itself after
-≈ 25-50 M vertex-frames of LBS (≈ 1 M of DQ), which a single call rarely
-is: a bake's chunk is ≈ 3 M. So the per-call rule (use_fast) takes the
-fast path for calls of ≥ MIN_FRAMES frames and ≥ MIN_WORK vertex-frames,
-and a caller that knows the whole job is large (a long bake, a farm
-worker, a viewer) passes `fast=True` in its evaluation (EvalContext.fast,
-from Program.evaluate(fast=...)); the CLI reads the user's RIGC_FAST=1/0
-once and passes it the same way. There is no process-wide setting.
-Single-frame calls (`rigc pose`) and small meshes never import numba unless
-asked to.
+When: numba is a dependency of rigc but slow to start: importing it and
+loading the cached kernels costs ≈ 0.7 s once per process (compiling them the
+first time ever, cache=True, a few seconds more), while the numpy path
+(rigc.kernels.skin_csr32) is only ≈ 2-3x slower per frame. A bake decides
+once, end to end, with rigc.io.kernel_cost (≈ 70 M vertex-frames of LBS
+break even, ≈ 0.25 M of DQ), and passes `fast=True/False` in its evaluation
+(EvalContext.fast, from Program.evaluate(fast=...)); the CLI reads the
+user's RIGC_FAST=1/0 once and passes it the same way. There is no
+process-wide setting. Without a decision (fast None) the per-call rule
+(use_fast) takes the fast path for calls of ≥ MIN_FRAMES frames and
+≥ MIN_WORK vertex-frames. Single-frame calls (`rigc pose`) and small meshes
+never import numba unless asked to.
 """
 
 from __future__ import annotations
 
 import importlib.util
-import os
 from functools import cache
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-if TYPE_CHECKING:
-    from concurrent.futures import ThreadPoolExecutor
+from rigc.kernels import skin_csr32
+from rigc.kernels.skin_threads import run_parts, threads
 
 MIN_FRAMES = 8
 MIN_WORK = 1 << 24  # vertex-frames per call (≈ 0.3 s of reference LBS: pays for the start-up)
@@ -108,10 +106,13 @@ class LinearSkinner:
     tables are cached until different points arrive, or per-frame (F, V, 3),
     as skin.skin_dynamic. `points` may be None at construction if every call
     passes them. `fast`: None chooses by the call's size (use_fast), True needs
-    numba, False is the reference; skin(fast=) overrides it for one call. `dtype` None means "as
-    computed": float32 from the compiled kernels (whose arithmetic is float32,
-    so float64 would only double the bytes a bake moves), float64 from the
-    reference.
+    numba, False is the numpy path; skin(fast=) overrides it for one call. `dtype` None means
+    "as computed": float32 from the compiled kernels and, for meshes of at least
+    skin_csr32.FLOAT32_VERTICES vertices, from every call on the numpy path (skin_csr32,
+    whose arithmetic is float32, so float64 would only double the bytes a bake moves; the
+    same bits whatever the call's size, so a pose is its bake's frame); float64 on the
+    numpy path for smaller meshes (skin.skin_gather, skin_static, skin_dynamic: exact).
+    `dtype` float64 keeps the float64 reference for every mesh.
     """
 
     def __init__(self, index: ArrayLike, weight: ArrayLike, points: ArrayLike | None,
@@ -127,7 +128,8 @@ class LinearSkinner:
         self.dtype = None if dtype is None else np.dtype(dtype)
         self._weight32 = self.weight.astype(np.float32)
         self.points = None
-        self._bound = self._operator = self._csr = None
+        self._bound = self._operator = self._csr = self._blocked = None
+        self._blocked_weights = None
         if points is not None:
             self._set_points(np.asarray(points, dtype=np.float64).reshape(-1, 3))
 
@@ -139,7 +141,7 @@ class LinearSkinner:
         if points.shape != (self.vertices, 3):
             raise ValueError(f"points {points.shape} do not match {self.vertices} vertices")
         self.points = points.copy()
-        self._bound = self._operator = None
+        self._bound = self._operator = self._blocked = None
 
     def skin(self, skin_matrices: ArrayLike, points: ArrayLike | None = None,
              out: np.ndarray | None = None, fast: bool | None = None) -> np.ndarray:
@@ -164,9 +166,15 @@ class LinearSkinner:
         if not use_fast(self.vertices, frames, fast):
             from rigc.kernels import skin
 
+            single = self._single()  # skin_csr32's float32 sums, in every call
             if frames * self.vertices <= skin.GATHER_WORK:
-                return self._deliver(skin.skin_gather(self.index, self.weight, self.points,
-                                                      mats), out)
+                gather = skin_csr32.gather_static if single else skin.skin_gather
+                return self._deliver(gather(self.index, self.weight, self.points, mats), out)
+            if single:
+                if self._blocked is None:
+                    self._blocked = skin_csr32.BlockedOperator(self.index, self.weight,
+                                                               self.joints, self.points)
+                return self._blocked.skin(mats, self._output(frames, out))
             if self._operator is None:
                 self._operator = skin.lbs_operator(self.index, self.weight, self.joints,
                                                    self.points)
@@ -189,9 +197,15 @@ class LinearSkinner:
         if not use_fast(self.vertices, frames, fast):
             from rigc.kernels import skin
 
+            single = self._single()  # skin_csr32's float32 sums, in every call
             if frames * self.vertices <= skin.GATHER_WORK:
-                return self._deliver(skin.skin_gather(self.index, self.weight, points, mats),
-                                     out)
+                gather = skin_csr32.gather_dynamic if single else skin.skin_gather
+                return self._deliver(gather(self.index, self.weight, points, mats), out)
+            if single:
+                if self._blocked_weights is None:
+                    self._blocked_weights = skin_csr32.BlockedWeights(self.index, self.weight,
+                                                                      self.joints)
+                return self._blocked_weights.skin(mats, points, self._output(frames, out))
             if self._csr is None:
                 self._csr = skin.sparse_weights(self.index, self.weight, self.joints)
             return self._deliver(skin.skin_dynamic(self._csr, mats, points), out)
@@ -202,11 +216,20 @@ class LinearSkinner:
                   np.ascontiguousarray(points), table, out)
         return out
 
+    def _single(self) -> bool:
+        """Whether the numpy path computes in float32 (skin_csr32) for this skinner: meshes
+        of at least skin_csr32.FLOAT32_VERTICES vertices with a float32 (or computed) dtype,
+        in every call, so a pose and any chunk of a bake give the same bits; smaller meshes
+        keep the exact float64 sums (skin.skin_gather, skin_static, skin_dynamic)."""
+        return (_or(self.dtype, np.float32) == np.float32
+                and self.vertices >= skin_csr32.FLOAT32_VERTICES)
+
     def _deliver(self, result: np.ndarray, out: np.ndarray | None) -> np.ndarray:
-        """A reference result as the fast path's: contiguous `dtype`, in `out` if given."""
+        """A numpy-path result as the fast path's: contiguous `dtype` (None: as computed), in
+        `out` if given."""
         if out is None:
-            return np.ascontiguousarray(result, dtype=_or(self.dtype, np.float64))
-        self._output(len(result), out, np.float64)[...] = result
+            return np.ascontiguousarray(result, dtype=_or(self.dtype, result.dtype))
+        self._output(len(result), out, result.dtype)[...] = result
         return out
 
     def _output(self, frames: int, out: np.ndarray | None, computed=np.float32) -> np.ndarray:
@@ -223,33 +246,11 @@ def _or(dtype: np.dtype | None, default) -> np.dtype:
     return np.dtype(default) if dtype is None else dtype
 
 
-def threads() -> int:
-    """Worker threads: the CPUs this process may use."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-
-
-@cache
-def _pool(pid: int) -> ThreadPoolExecutor:
-    """A thread pool per process id: a forked child must not submit to its parent's threads."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    return ThreadPoolExecutor(threads(), thread_name_prefix="rigc-skin")
-
-
 def run_split(kernel, count: int, *args) -> None:
-    """kernel(*args, start, stop) over ranges of [0, count), on all cores (kernels release the GIL).
-
-    A few ranges per thread, so a thread that loses its core to another
-    process does not hold up the rest.
-    """
-    parts = 1 if count < 2 * VERTEX_BLOCK else min(4 * threads(), count // VERTEX_BLOCK)
-    if parts == 1:
-        kernel(*args, 0, count)
-        return
-    edges = np.linspace(0, count, parts + 1).astype(int)
-    for done in [_pool(os.getpid()).submit(kernel, *args, a, b)
-                 for a, b in zip(edges[:-1], edges[1:])]:
-        done.result()
+    """kernel(*args, start, stop) over ranges of [0, count) vertices, on all cores (kernels
+    release the GIL): ranges of at least VERTEX_BLOCK vertices."""
+    run_parts(kernel, count, *args, parts=1 if count < 2 * VERTEX_BLOCK
+              else min(4 * threads(), count // VERTEX_BLOCK))
 
 
 @cache
