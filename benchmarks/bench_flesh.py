@@ -1,8 +1,11 @@
 """Jiggle throughput and cache size: a 50,000-vertex jiggle region (a capped
 capsule, every vertex weighted, volume preserved, displacement limited) over
 1,000 frames with 2 substeps, simulated through the compiled program and its
-simulation cache (memory + disk). Targets: >= 100 simulated frames/s; the
-cache under 1 GiB in memory and on disk.
+simulation cache (memory + disk), on the kernel path a bake of that length
+takes (rigc.io.bake.kernel_choice: the compiled rigc.kernels.flesh_jit when numba
+is installed, else the numpy reference; `--reference` forces the reference).
+Targets: >= 150 simulated frames/s (issue 22); the cache under 1 GiB in memory
+and on disk.
 
 frames_per_s counts the whole simulation (upstream skinning on the frame
 grid, the kernel, float32 storage, disk checkpoints) in wall-clock time;
@@ -10,7 +13,7 @@ kernel_frames_per_s the jiggle kernel alone; *_cpu_* the same in process CPU
 time (single-threaded numpy: on a machine busy with other work, that is
 what an idle machine's wall clock would show).
 
-Run: python -m benchmarks.bench_flesh [--quick]
+Run: python -m benchmarks.bench_flesh [--quick] [--reference]
 """
 
 from __future__ import annotations
@@ -44,8 +47,9 @@ animation:
 """
 
 
-def run(quick: bool = False) -> dict:
+def run(quick: bool = False, reference: bool = False) -> dict:
     from rigc.api import load
+    from rigc.io.bake import kernel_choice, kernel_name
     from rigc.nodes.jiggle import JiggleOp
 
     frames = 200 if quick else 1_000
@@ -57,6 +61,7 @@ def run(quick: bool = False) -> dict:
         os.environ["RIGC_CACHE_DIR"] = str(Path(tmp) / "cache")
         try:
             program = load(spec)
+            fast = False if reference else kernel_choice(program, frames)
             op = next(o for o in program.ops if isinstance(o, JiggleOp))
             kernel_s, kernel_cpu = [], []
             original = JiggleOp.step
@@ -70,7 +75,7 @@ def run(quick: bool = False) -> dict:
 
             JiggleOp.step = timed
             start, cpu = time.perf_counter(), time.process_time()
-            result = program.evaluate([float(frames)])
+            result = program.evaluate([float(frames)], fast=fast)
             total, total_cpu = time.perf_counter() - start, time.process_time() - cpu
             JiggleOp.step = original
             cache = next(iter(op.state().caches.values()))  # the op's one override set
@@ -85,6 +90,7 @@ def run(quick: bool = False) -> dict:
                 os.environ["RIGC_CACHE_DIR"] = old
     assert np.isfinite(result.meshes["body"]).all()
     return {
+        "kernels": kernel_name(fast),
         "vertices": len(op.region),
         "frames": frames,
         "substeps": op.substeps,
@@ -99,7 +105,8 @@ def run(quick: bool = False) -> dict:
 
 
 def main() -> None:
-    for key, value in run(quick="--quick" in sys.argv).items():
+    for key, value in run(quick="--quick" in sys.argv,
+                          reference="--reference" in sys.argv).items():
         print(f"{key:24s} {value:,.4g}" if isinstance(value, float) else f"{key:24s} {value}")
 
 

@@ -63,6 +63,7 @@ LAYER_OF = {
     "rigc.kernels.curve": "kernels",
     "rigc.kernels.curve_bank": "kernels",
     "rigc.kernels.flesh": "kernels",
+    "rigc.kernels.flesh_jit": "kernels",
     "rigc.kernels.ik": "kernels",
     "rigc.kernels.loft": "kernels",
     "rigc.kernels.procedural": "kernels",

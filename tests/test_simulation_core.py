@@ -22,7 +22,7 @@ class Integrator(SimulationOp):
     def initial(self, inputs):
         return {"acc": np.zeros(1)}
 
-    def step(self, state, inputs, dt):
+    def step(self, state, inputs, dt, fast=None):
         x = inputs[self.inputs[0]]
         acc = state["acc"][0] + np.cumsum(x) * dt
         if "started" not in state:  # the start frame itself stores 0

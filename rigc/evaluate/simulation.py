@@ -79,10 +79,13 @@ class SimulationOp(Op):
         """Full state at the start frame from the inputs at that frame (leading axis 1)."""
         raise NotImplementedError
 
-    def step(self, state: dict, inputs: dict[str, np.ndarray], dt: float):
+    def step(self, state: dict, inputs: dict[str, np.ndarray], dt: float,
+             fast: bool | None = None):
         """Advance over a chunk: the stepped inputs have a leading axis C (frames start+k...);
         returns (stored per frame: dict of (C, ...) arrays, new full state). The first frame
-        of the first chunk is the start frame itself (its stored state is the initial one)."""
+        of the first chunk is the start frame itself (its stored state is the initial one).
+        fast: the evaluation's kernel path (EvalContext.fast, one choice for a whole bake:
+        rigc.io.bake.kernel_choice); an op with a compiled kernel runs it when True."""
         raise NotImplementedError
 
     def apply(self, inputs: dict[str, np.ndarray], stored: dict[str, np.ndarray]) -> dict:
@@ -111,12 +114,14 @@ class SimulationCache:
     @classmethod
     def get(cls, ctx: EvalContext, op: SimulationOp) -> "SimulationCache":
         """The op's cache for this evaluation's overrides: from the op's runtime state (the
-        most recently used MEMORY_CACHES of them), else a new one (read from disk if there)."""
+        most recently used MEMORY_CACHES of them), else a new one (read from disk if there).
+        The kernel path (ctx.fast True: compiled) is part of the key: the two paths round
+        differently, so a simulation made on one is never continued or read on the other."""
         spec_hash = ctx.program.spec_hash if ctx.program is not None else ""
         read = _upstream_reads(ctx.program, op) if ctx.program is not None else None
         overrides = {k: v for k, v in ctx.overrides.items() if read is None or k in read}
         raw = json.dumps([__version__, code_hash(), spec_hash, op.label, op.outputs,
-                          sorted(overrides.items())])
+                          sorted(overrides.items()), ctx.fast is True])
         key = hashlib.sha256(raw.encode()).hexdigest()[:32]
         memory = op.state().caches
         if key in memory:
@@ -173,7 +178,7 @@ class SimulationCache:
                       for s in stepped}
             if self.state is None:
                 self.state = op.initial({s: v[:1] for s, v in inputs.items()})
-            stored, self.state = op.step(self.state, inputs, dt)
+            stored, self.state = op.step(self.state, inputs, dt, fast)
             stored = {k: np.asarray(v, dtype=np.float32) for k, v in stored.items()}
             self.chunks.append(stored)
             self.done += CHUNK_FRAMES

@@ -204,10 +204,13 @@ class JiggleKernel:
         state["flags"] = np.zeros(2)  # [start frame seen, goal velocity known]
         return state
 
-    def advance(self, state: dict, goal: np.ndarray, fps: float):
+    def advance(self, state: dict, goal: np.ndarray, fps: float, compiled: bool = False):
         """goal (C, V, 3): the mesh's goal points at consecutive frames. The first
         call's first frame is the start frame. Returns (u per frame (C, R, 3)
-        float32, new state)."""
+        float32, new state). compiled: run rigc.kernels.flesh_jit (numba) instead of
+        this numpy reference; the two agree to round-off, each is deterministic."""
+        if compiled:
+            return self._advance_compiled(state, goal, fps)
         st = {k: np.ascontiguousarray(np.asarray(state[k], dtype=np.float64).T)
               for k in self.STATE}
         self._u, self._du = st["u"], st["du"]
@@ -239,6 +242,38 @@ class JiggleKernel:
                "g_prev": g_prev, "s_prev": s_prev}
         new = {k: np.ascontiguousarray(v.T) for k, v in new.items()}
         new["flags"] = np.array([float(started), float(have_s)])
+        return out, new
+
+    def _advance_compiled(self, state: dict, goal: np.ndarray, fps: float):
+        """advance through the compiled kernel: one call per chunk, the state copied (the
+        caller's arrays stay as they were, as with the reference)."""
+        from rigc.kernels.flesh_jit import advance
+
+        new = {k: np.array(state[k], dtype=np.float64, order="C") for k in self.STATE}
+        flags = np.array(state["flags"], dtype=np.float64)
+        n = len(self.weights)
+        vp = self.volume
+        if vp is not None:
+            patch, faces = vp.patch, vp.faces
+            row_of = np.full(len(patch), -1, dtype=np.int64)
+            row_of[vp.region] = np.arange(n)
+            take, in_patch = patch[vp.region], vp.region
+        else:
+            patch, faces = np.zeros(0, np.int64), np.zeros((0, 3), np.int64)
+            row_of = in_patch = np.zeros(0, np.int64)
+            take = np.arange(n) if self.region is None else self.region
+        goal = np.require(goal, np.float32 if goal.dtype == np.float32 else np.float64,
+                          ["C", "W"])
+        out = np.empty((len(goal), n, 3), dtype=np.float32)
+        ints = [np.ascontiguousarray(x, dtype=np.int64) for x in (take, patch, faces,
+                                                                  row_of, in_patch)]
+        advance(new["u"], new["du"], new["u_ref"], new["a"], new["g_prev"], new["s_prev"],
+                flags, goal, *ints, np.ascontiguousarray(self.phi, dtype=np.float64).ravel(),
+                int(self.substeps), np.ascontiguousarray(self.weights, dtype=np.float64),
+                np.ascontiguousarray(self.u_limit, dtype=np.float64),
+                np.ascontiguousarray(self.gravity_offset, dtype=np.float64), float(fps),
+                float(self.volume_scale), out)
+        new["flags"] = flags
         return out, new
 
     def _goal(self, frame: np.ndarray):

@@ -89,7 +89,7 @@ class DynamicCurvesOp(SimulationOp, ChainOp):
         rest, _, spheres, caps, _ = self._read(inputs)
         return self._kernel().initial(rest[0], spheres[0], caps[0])
 
-    def step(self, state, inputs, dt):
+    def step(self, state, inputs, dt, fast=None):
         rest, settings, spheres, caps, _ = self._read(inputs)
         x, new = self._kernel().advance(state, rest, settings, spheres, caps, 1.0 / dt)
         return {"x": x}, new

@@ -60,9 +60,11 @@ class JiggleOp(SimulationOp):
     def initial(self, inputs):
         return flesh.JiggleKernel.initial(len(self.region))
 
-    def step(self, state, inputs, dt):
+    def step(self, state, inputs, dt, fast=None):
+        """The compiled kernel (rigc.kernels.flesh_jit) when the evaluation's path is the
+        compiled one (fast True: numba is there), else the numpy reference."""
         goal = inputs[self.inputs[0]]
-        offsets, new = self._kernel(dt).advance(state, goal, 1.0 / dt)
+        offsets, new = self._kernel(dt).advance(state, goal, 1.0 / dt, compiled=fast is True)
         return {"u": offsets}, new
 
     def apply(self, inputs, stored):

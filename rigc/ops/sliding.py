@@ -60,7 +60,7 @@ class SlidingOp(SimulationOp):
         goal = inputs[self.inputs[0]]
         return self._kernel(1.0).initial(goal[0], self._surface(inputs, 1)[0])
 
-    def step(self, state, inputs, dt):
+    def step(self, state, inputs, dt, fast=None):
         goal = inputs[self.inputs[0]]
         offsets, new = self._kernel(dt).advance(state, goal, self._surface(inputs, len(goal)))
         return {"u": offsets}, new
