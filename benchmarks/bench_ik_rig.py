@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-IK_KINDS = ("ikRotatePlane", "ikSpline", "poleVectorConstraint")
+IK_KINDS = ("ikRotatePlane", "ikRotatePlaneBatch", "ikSpline", "poleVectorConstraint")
 
 
 def _legs_spec(count: int) -> str:

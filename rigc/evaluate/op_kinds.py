@@ -20,6 +20,7 @@ OP_MODULES: dict[str, str] = {
     "dynamicCurves": "rigc.ops.dynamic_curves",
     "expression": "rigc.ops.expressions",
     "ikRotatePlane": "rigc.ops.ik",
+    "ikRotatePlaneBatch": "rigc.ops.ik",
     "ikSpline": "rigc.ops.ik_spline",
     "jiggle": "rigc.ops.jiggle",
     "meshSource": "rigc.ops.meshes",

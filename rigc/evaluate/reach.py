@@ -1,7 +1,8 @@
 """Warnings for IK handles out of reach: once per handle, with frames and shortfall.
 
 An IK op that can tell how far its handle lies beyond its chain's full length
-says so with a method `reach_shortfall(env) -> (F,)` (rigc.ops.ik). This
+says so with a method `reach_shortfall(env) -> (F,)` (rigc.ops.ik; a fused batch of them
+lists its members with `member_ops()`). This
 module evaluates just those ops' inputs over the frames a command uses and
 turns each handle's out-of-reach frames into one located warning: the frame
 ranges and the largest shortfall, in spec units. Build checks the spec's
@@ -22,7 +23,9 @@ CHUNK_FRAMES = 10_000  # frames per evaluation of the handles' inputs
 def reach_warnings(program: Program, frames, overrides: dict[str, float] | None = None
                    ) -> list[str]:
     """`file:line:col: warning: ...` lines, one per handle out of reach at any of `frames`."""
-    ops = [op for op in program.ops if hasattr(op, "reach_shortfall")]
+    ops = [member for op in program.ops
+           for member in (op.member_ops() if hasattr(op, "member_ops") else (op,))
+           if hasattr(member, "reach_shortfall")]
     if not ops:
         return []
     frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from rigc.evaluate.ops import Op
 from rigc.kernels.ik import solve_rotate_plane
-from rigc.ops.ik_chain import ChainOp, Reader
+from rigc.ops.ik_chain import Chain, ChainOp, Reader
 
 
 @dataclass
@@ -35,13 +36,17 @@ class RotatePlaneOp(ChainOp):
         """(chain, target (F,3), pole (F,3) or None, twist rad, ikBlend, stretch bool, soft)."""
         src = Reader(env, self.inputs)
         chain = self.read_chain(src)
+        return (chain, *self.read_handle(src))
+
+    def read_handle(self, src: Reader):
+        """(target, pole, twist, blend, stretch, soft): the inputs after the chain's."""
         target = src.one()[..., :3, 3]
         pole = src.vec() if self.has_pole else None
         twist = np.radians(src.one())
         blend = src.one()
         stretch = src.one() >= 0.5
         soft = np.maximum(src.one(), 0.0)
-        return chain, target, pole, twist, blend, stretch, soft
+        return target, pole, twist, blend, stretch, soft
 
     def reach_shortfall(self, env) -> np.ndarray:
         """(F,) how far the handle lies beyond the chain's full length (start -> handle
@@ -57,14 +62,19 @@ class RotatePlaneOp(ChainOp):
         return np.where(stretch | (np.asarray(blend) <= 0.0), 0.0, short)
 
     def run(self, env, ctx) -> None:
-        chain, target, pole, twist, blend, stretch, soft = self._read(env)
+        chain, *handle = self._read(env)
+        try:
+            self.solve_and_write(env, chain, *handle)
+        except ValueError as exc:
+            raise self.fail(exc) from None
+
+    def solve_and_write(self, env, chain, target, pole, twist, blend, stretch, soft) -> None:
+        """Solve (with and without stretch where frames differ) and write the channels;
+        a zero-length bone raises the solver's ValueError."""
 
         def solve(flag: bool):
-            try:
-                return solve_rotate_plane(chain.P, chain.Rw, target, pole, twist, stretch=flag,
-                                          soft=soft)
-            except ValueError as exc:
-                raise self.fail(exc) from None
+            return solve_rotate_plane(chain.P, chain.Rw, target, pole, twist, stretch=flag,
+                                      soft=soft)
 
         if not stretch.any():
             Rw_new, P_new = solve(False)
@@ -75,3 +85,123 @@ class RotatePlaneOp(ChainOp):
             Rw_new = np.where(stretch[:, None, None, None], r1, r0)
             P_new = np.where(stretch[:, None, None], p1, p0)
         self.write(env, chain, Rw_new, P_new, blend, stretch)
+
+    def shape_key(self) -> tuple:
+        """Members with the same key read, solve and write alike: one batched call."""
+        return (len(self.joints), tuple(self.rotate_orders), self.has_parent,
+                tuple(bool(s) for s in self.ssc), self.move_start, self.has_pole)
+
+    @staticmethod
+    def fuse(ops: list["RotatePlaneOp"]) -> "RotatePlaneBatchOp":
+        """Independent rotate-plane IKs (one topological level) as one batched op."""
+        inputs = tuple(dict.fromkeys(s for op in ops for s in op.inputs))
+        return RotatePlaneBatchOp(
+            label=f"{len(ops)} IK solves ({ops[0].label}, ...)", inputs=inputs,
+            outputs=tuple(s for op in ops for s in op.outputs), origin=ops[0].origin,
+            members=[{f.name: getattr(op, f.name) for f in dataclasses.fields(op)}
+                     for op in ops])
+
+
+@dataclass
+class RotatePlaneBatchOp(Op):
+    """Independent rotate-plane / single-chain IKs of one topological level, fused by
+    rigc.compile.fuse: members with the same shape (RotatePlaneOp.shape_key) are read,
+    solved and written in calls over members x frames, so on a bake's short chunks 100
+    legs cost a few hundred array operations instead of a few hundred per leg. Members go
+    together in blocks of at most BLOCK_ROWS member-frames (more only thrashes the cache:
+    100 legs x 10,000 frames in one block is 3x slower than one by one), so from
+    BLOCK_ROWS / 2 frames on each member runs alone, as unfused. Each member's values are
+    exactly the unfused op's (every step is elementwise over frames).
+
+    members: each member RotatePlaneOp's saved fields (plain values, so the program saves
+    as JSON); runtime state: the member ops themselves.
+    """
+
+    OPCODE = "ikRotatePlaneBatch"
+    members: list = None
+
+    BLOCK_ROWS = 4096  # member-frames per batched call: the temporaries stay in cache
+
+    def build_runtime(self) -> list[RotatePlaneOp]:
+        ops = []
+        for fields in self.members:
+            fields = dict(fields)
+            for name in ("inputs", "outputs", "origin"):
+                fields[name] = tuple(fields[name])
+            ops.append(RotatePlaneOp(**fields))
+        return ops
+
+    def problems(self) -> list[str]:
+        try:
+            ops = self.build_runtime()
+        except TypeError as exc:
+            return [f"a member's fields do not make a rotate-plane IK: {exc}"]
+        if tuple(s for op in ops for s in op.outputs) != tuple(self.outputs):
+            return ["its outputs are not its members' outputs"]
+        if not {s for op in ops for s in op.inputs} <= set(self.inputs):
+            return ["a member reads an input the batch does not have"]
+        if any(len(op.inputs) != op.chain_inputs() + 5 + 3 * op.has_pole for op in ops):
+            return ["a member's inputs do not match its chain"]
+        return []
+
+    def member_ops(self) -> list[RotatePlaneOp]:
+        """The fused ops (rigc.evaluate.reach asks each of them for its shortfall)."""
+        return self.state()
+
+    def run(self, env, ctx) -> None:
+        groups: dict[tuple, list[RotatePlaneOp]] = {}
+        for op in self.state():
+            groups.setdefault(op.shape_key(), []).append(op)
+        frames = max([len(env[s]) for s in self.inputs], default=1)
+        per = max(1, self.BLOCK_ROWS // frames)
+        for group in groups.values():
+            for a in range(0, len(group), per):
+                block = group[a:a + per]
+                if len(block) == 1:
+                    block[0].run(env, ctx)
+                    continue
+                try:
+                    _run_together(block, env)
+                except ValueError:  # a zero-length bone: the member that has it says which
+                    for op in block:
+                        op.run(env, ctx)
+
+
+def _run_together(group: list[RotatePlaneOp], env) -> None:
+    """Read, solve and write same-shape members at once: every input stacked member-major
+    over F frames (M F rows); an FK chain constant over frames in every member is read
+    once per member and repeated. Outputs: rows M F, each member's F rows a view."""
+    first = group[0]
+    count, n_chain = len(group), first.chain_inputs()
+    columns = [[env[s] for s in col] for col in zip(*(op.inputs for op in group))]
+    frames = max(len(v) for col in columns for v in col)
+    const = all(len(v) == 1 for col in columns[:n_chain] for v in col)
+
+    def stack(col, rows):
+        return np.concatenate([np.broadcast_to(v, (rows,) + v.shape[1:]) for v in col])
+
+    proto = dataclasses.replace(first, inputs=tuple(f"#{k}" for k in range(len(columns))),
+                                outputs=tuple(f"@{k}" for k in range(len(first.outputs))))
+    stacked = {name: stack(col, 1 if k < n_chain and const else frames)
+               for k, (name, col) in enumerate(zip(proto.inputs, columns))}
+    src = Reader(stacked, proto.inputs)
+    chain = proto.read_chain(src)
+    if const and frames > 1:
+        chain = _repeat_chain(chain, frames)
+    out: dict[str, np.ndarray] = {}
+    proto.solve_and_write(out, chain, *proto.read_handle(src))
+    for k, name in enumerate(proto.outputs):
+        rows = np.broadcast_to(out[name], (count * frames,) + out[name].shape[1:])
+        for m, op in enumerate(group):
+            env[op.outputs[k]] = rows[m * frames:(m + 1) * frames]
+
+
+def _repeat_chain(chain: Chain, frames: int) -> Chain:
+    """A chain read once per member (M rows) as M x frames rows, member-major."""
+
+    def rep(x):
+        return None if x is None else np.repeat(x, frames, axis=0)
+
+    return Chain(rep(chain.parent), rep(chain.parent_rot), rep(chain.P), rep(chain.Rw),
+                 *([rep(x) for x in part] for part in (chain.translate, chain.rotate,
+                                                       chain.joint_orient, chain.rotate_axis)))

@@ -56,6 +56,10 @@ class ChainOp(Op):
     ssc: list = field(default_factory=list)
     move_start: bool = False
 
+    def chain_inputs(self) -> int:
+        """How many of the inputs read_chain reads (the FK chain's, before the kind's own)."""
+        return int(self.has_parent) + 15 * len(self.joints) + 3 * int(bool(self.ssc[0]))
+
     def read_chain(self, src: Reader) -> Chain:
         parent = src.one() if self.has_parent else None
         vecs = [[src.vec() for _ in range(5)] for _ in self.joints]
