@@ -136,9 +136,26 @@ def root_frames(points: np.ndarray, faces: np.ndarray, bary: np.ndarray):
 def mesh_rest(points: np.ndarray, faces: np.ndarray, bary: np.ndarray,
               local: np.ndarray) -> np.ndarray:
     """Rest shapes (F, S, N, 3) of strands rooted on a deformed mesh (F, V, 3): the
-    strand's root-frame points `local` (S, N, 3) carried by each root's frame."""
+    strand's root-frame points `local` (S, N, 3) carried by each root's frame.
+
+    The 3x3 products are written out as nine whole-array multiply-adds over contiguous
+    component rows (F, S, N) (a row's three terms summed in order, then the origin):
+    numpy's einsum over these tiny rows took a quarter of a 1,000-strand simulation's
+    time, this a twentieth."""
     origin, rot = root_frames(points, faces, bary)
-    return np.einsum("fsij,snj->fsni", rot, local) + origin[:, :, None]
+    count, strands, points_per = rot.shape[0], rot.shape[1], local.shape[1]
+    lt = np.ascontiguousarray(np.moveaxis(local, -1, 0))  # (3, S, N)
+    rt = np.ascontiguousarray(np.moveaxis(rot, (-2, -1), (0, 1)))[..., None]  # (3, 3, F, S, 1)
+    ot = np.ascontiguousarray(np.moveaxis(origin, -1, 0))[..., None]  # (3, F, S, 1)
+    out = np.empty((count, strands, points_per, 3))
+    row, term = np.empty((2, count, strands, points_per))
+    for i in range(3):
+        np.multiply(rt[i, 0], lt[0], out=row)
+        row += np.multiply(rt[i, 1], lt[1], out=term)
+        row += np.multiply(rt[i, 2], lt[2], out=term)
+        row += ot[i]
+        out[..., i] = row
+    return out
 
 
 def aim_chain(P: np.ndarray, Rw: np.ndarray, x: np.ndarray) -> np.ndarray:
