@@ -255,18 +255,18 @@ class JiggleKernel:
         vp = self.volume
         if vp is not None:
             patch, faces = vp.patch, vp.faces
-            row_of = np.full(len(patch), -1, dtype=np.int64)
-            row_of[vp.region] = np.arange(n)
+            # each region vertex's faces, ascending: the incidence matrix's CSR rows
+            ring_start, ring = vp.incidence.indptr, vp.incidence.indices
             take, in_patch = patch[vp.region], vp.region
         else:
             patch, faces = np.zeros(0, np.int64), np.zeros((0, 3), np.int64)
-            row_of = in_patch = np.zeros(0, np.int64)
+            ring_start = ring = in_patch = np.zeros(0, np.int64)
             take = np.arange(n) if self.region is None else self.region
         goal = np.require(goal, np.float32 if goal.dtype == np.float32 else np.float64,
                           ["C", "W"])
         out = np.empty((len(goal), n, 3), dtype=np.float32)
         ints = [np.ascontiguousarray(x, dtype=np.int64) for x in (take, patch, faces,
-                                                                  row_of, in_patch)]
+                                                                  ring_start, ring, in_patch)]
         advance(new["u"], new["du"], new["u_ref"], new["a"], new["g_prev"], new["s_prev"],
                 flags, goal, *ints, np.ascontiguousarray(self.phi, dtype=np.float64).ravel(),
                 int(self.substeps), np.ascontiguousarray(self.weights, dtype=np.float64),

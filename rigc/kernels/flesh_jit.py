@@ -12,8 +12,8 @@ state from chunk to chunk, so a bake cut into any chunks gives the same bits.
 
 Layout: every per-vertex array is (R, 3) float64 (the op's stored layout; the reference
 works component-major (3, R), which changes no element's arithmetic); the patch points
-(P, 3); faces (Fp, 3) int64 into the patch; region rows of the patch: row_of (P,) (-1: a
-patch vertex outside the region).
+(P, 3); faces (Fp, 3) int64 into the patch; each region vertex's faces as a ring
+(ring_start (R+1,), ring: face indices, ascending: VolumePatch.incidence's CSR rows).
 """
 
 from __future__ import annotations
@@ -108,13 +108,18 @@ def _capped(step, dd, cap):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _six_volume(p, faces, row_of, grad):
+def _copy(dst, src):
+    """dst[:] = src for (n, 3) arrays (a plain loop: numba's slice copy is slower)."""
+    for i in range(src.shape[0]):
+        for k in range(3):
+            dst[i, k] = src[i, k]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _six_volume(p, faces, area):
     """6 x the patch's signed volume term sum_f a . ((b - a) x (c - a)) of points p (P, 3);
-    grad (R, 3) (if it has rows) receives 6 grad V = sum over each region vertex's faces
-    of (b - a) x (c - a), summed in face order as the reference's incidence product."""
-    want = grad.shape[0] > 0
-    if want:
-        grad[:] = 0.0
+    area (Fp, 3) (if it has rows) receives each face's (b - a) x (c - a)."""
+    keep = area.shape[0] > 0
     s = 0.0
     for f in range(faces.shape[0]):
         i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
@@ -125,19 +130,33 @@ def _six_volume(p, faces, row_of, grad):
         c1 = e12 * e20 - e10 * e22
         c2 = e10 * e21 - e11 * e20
         s += a0 * c0 + a1 * c1 + a2 * c2
-        if want:
-            for row in (row_of[i0], row_of[i1], row_of[i2]):
-                if row >= 0:
-                    grad[row, 0] += c0
-                    grad[row, 1] += c1
-                    grad[row, 2] += c2
+        if keep:
+            area[f, 0], area[f, 1], area[f, 2] = c0, c1, c2
     return s
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _weighted_gradient(a, area, ring_start, ring, weights):
+    """a (R, 3) <- w grad V = w (sum of the region vertex's face areas, in face order as
+    the reference's incidence product) / 6; ring_start (R+1,), ring: each region vertex's
+    faces in the incidence matrix's CSR order (the reference's). Returns <a, a> (as _dot)."""
+    for i in range(a.shape[0]):
+        g0 = g1 = g2 = 0.0
+        for j in range(ring_start[i], ring_start[i + 1]):
+            f = ring[j]
+            g0 += area[f, 0]
+            g1 += area[f, 1]
+            g2 += area[f, 2]
+        a[i, 0] = (g0 / 6.0) * weights[i]
+        a[i, 1] = (g1 / 6.0) * weights[i]
+        a[i, 2] = (g2 / 6.0) * weights[i]
+    return _dot(a, a)
 
 
 @numba.njit(cache=True, error_model="numpy")
 def _deformed(p, q, in_patch, weights, u):
     """p (P, 3) <- the goal patch q with w u added at the region's rows."""
-    p[:] = q
+    _copy(p, q)
     for i in range(u.shape[0]):
         j = in_patch[i]
         for k in range(3):
@@ -145,21 +164,8 @@ def _deformed(p, q, in_patch, weights, u):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _weighted_gradient(a, grad, weights):
-    """a (R, 3) <- (grad / 6) w from _six_volume's sums; returns <a, a> (as _dot)."""
-    s0 = s1 = s2 = 0.0
-    for i in range(a.shape[0]):
-        for k in range(3):
-            a[i, k] = (grad[i, k] / 6.0) * weights[i]
-        s0 += a[i, 0] * a[i, 0]
-        s1 += a[i, 1] * a[i, 1]
-        s2 += a[i, 2] * a[i, 2]
-    return s0 + s1 + s2
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _exact(u, du, a, u_ref, q, p, faces, row_of, in_patch, weights, u_limit, limited,
-           volume_scale, held, d, grad, vol_q):
+def _exact(u, du, a, u_ref, q, p, faces, ring_start, ring, in_patch, weights, u_limit,
+           limited, volume_scale, held, d, area, vol_q):
     """Remove the exact volume change (the reference's _exact; vol_q: 6 V of the goal
     patch q); a, u_ref updated in place. Returns (<a, a>, <a, u_ref>). Each Newton step
     is a pass over the deformed patch's faces (volume and gradient) and a few simple
@@ -168,8 +174,8 @@ def _exact(u, du, a, u_ref, q, p, faces, row_of, in_patch, weights, u_limit, lim
     aa = 0.0
     for _ in range(3):
         _deformed(p, q, in_patch, weights, u)
-        dv = (_six_volume(p, faces, row_of, grad) - vol_q) / 6.0
-        aa = _weighted_gradient(a, grad, weights)
+        dv = (_six_volume(p, faces, area) - vol_q) / 6.0
+        aa = _weighted_gradient(a, area, ring_start, ring, weights)
         some = limited and _at_limit(u, u_limit, held)
         dd = _direction(a, u, held, d) if some else aa
         if dd > 0.0:
@@ -182,7 +188,7 @@ def _exact(u, du, a, u_ref, q, p, faces, row_of, in_patch, weights, u_limit, lim
             _limit(u, du, u_limit, held)
         if not abs(dv) > 1e-4 * volume_scale:
             break
-    u_ref[:] = u
+    _copy(u_ref, u)
     return aa, _dot(a, u)
 
 
@@ -234,14 +240,15 @@ def _substep(u, du, a, u_ref, phi, sag, has_sag, u_limit, limited, volume, aa, a
 
 
 @numba.njit(cache=True, error_model="numpy")
-def advance(u, du, u_ref, a, g_prev, s_prev, flags, goal, take, patch, faces, row_of,
-            in_patch, phi, substeps, weights, u_limit, sag, fps, volume_scale, out):
+def advance(u, du, u_ref, a, g_prev, s_prev, flags, goal, take, patch, faces, ring_start,
+            ring, in_patch, phi, substeps, weights, u_limit, sag, fps, volume_scale, out):
     """Advance the jiggle over a chunk of frames, in place on the state (u, du, u_ref, a,
     g_prev, s_prev: (R, 3) float64; flags (2,): [start frame seen, goal velocity known]).
 
     goal (C, V, 3) float32 or float64: the mesh's goal points per frame; take (R,): the
     region's vertices in the mesh; patch (P,): the volume patch's vertices in the mesh
-    (empty: no volume preservation), faces, row_of, in_patch (R,): the region's rows in the
+    (empty: no volume preservation), faces (Fp, 3) into the patch, ring_start (R+1,) and
+    ring: each region vertex's faces (ascending), in_patch (R,): the region's rows in the
     patch; phi (4,): the transition matrix, row-major; out (C, R, 3) float32 receives u.
     """
     n = u.shape[0]
@@ -255,8 +262,8 @@ def advance(u, du, u_ref, a, g_prev, s_prev, flags, goal, take, patch, faces, ro
     g = np.empty((n, 3))
     s = np.empty((n, 3))
     d = np.empty((n, 3))
-    grad = np.empty((n if volume else 0, 3))
-    no_grad = np.empty((0, 3))
+    area = np.empty((faces.shape[0], 3))
+    no_area = np.empty((0, 3))
     held = np.zeros(n, dtype=np.bool_)
     aa, a_ref = _dot(a, a), _dot(a, u_ref)
     started, have_s = flags[0] != 0.0, flags[1] != 0.0
@@ -268,12 +275,13 @@ def advance(u, du, u_ref, a, g_prev, s_prev, flags, goal, take, patch, faces, ro
         for i in range(n):
             for k in range(3):
                 g[i, k] = frame[take[i], k]
-        vol_q = _six_volume(q, faces, row_of, no_grad) if volume else 0.0
+        vol_q = _six_volume(q, faces, no_area) if volume else 0.0
         if not started:
             started = True
             if volume:
-                aa, a_ref = _exact(u, du, a, u_ref, q, p, faces, row_of, in_patch, weights,
-                                   u_limit, limited, volume_scale, held, d, grad, vol_q)
+                aa, a_ref = _exact(u, du, a, u_ref, q, p, faces, ring_start, ring, in_patch,
+                                   weights, u_limit, limited, volume_scale, held, d, area,
+                                   vol_q)
         else:
             for i in range(n):
                 for k in range(3):
@@ -286,12 +294,13 @@ def advance(u, du, u_ref, a, g_prev, s_prev, flags, goal, take, patch, faces, ro
                 _substep(u, du, a, u_ref, phi, sag, has_sag, u_limit, limited, volume, aa,
                          a_ref, held, d)
             if volume:
-                aa, a_ref = _exact(u, du, a, u_ref, q, p, faces, row_of, in_patch, weights,
-                                   u_limit, limited, volume_scale, held, d, grad, vol_q)
-            s_prev[:] = s
+                aa, a_ref = _exact(u, du, a, u_ref, q, p, faces, ring_start, ring, in_patch,
+                                   weights, u_limit, limited, volume_scale, held, d, area,
+                                   vol_q)
+            _copy(s_prev, s)
         for i in range(n):
             for k in range(3):
                 out[f, i, k] = u[i, k]
-        g_prev[:] = g
+        _copy(g_prev, g)
     flags[0] = 1.0 if started else 0.0
     flags[1] = 1.0 if have_s else 0.0
