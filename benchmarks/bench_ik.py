@@ -1,7 +1,8 @@
 """IK kernel throughput: 100 two-bone rotate-plane chains (static and
 animated FK chains) and a 15-joint spline IK (curve fit + 120 samples + solve),
 each over 10,000 frames (target: each under 1 s). frames_per_s counts frames
-of the whole batch (all 100 chains).
+of the whole batch (all 100 chains). *_cpu_s: the same in process CPU time (one
+thread: on a machine busy with other work, what an idle machine's wall clock shows).
 
 Run: python -m benchmarks.bench_ik [--quick]
 """
@@ -31,8 +32,9 @@ def _frames_along_bones(P: np.ndarray) -> np.ndarray:
     return Rw
 
 
-def bench_two_bone(frames: int, chains: int = 100, animated_fk: bool = False) -> float:
-    """Seconds for `chains` rotate-plane solves over `frames` frames. With
+def bench_two_bone(frames: int, chains: int = 100, animated_fk: bool = False
+                   ) -> tuple[float, float]:
+    """(Seconds, CPU seconds) for `chains` rotate-plane solves over `frames` frames. With
     animated_fk the FK chain itself moves every frame (a swaying root), as in
     a rig whose IK chain hangs under animated joints."""
     rng = np.random.default_rng(0)
@@ -47,10 +49,10 @@ def bench_two_bone(frames: int, chains: int = 100, animated_fk: bool = False) ->
             Rw = sway[:, None] @ Rw
         wave = np.stack([40 * np.cos(t), 20 * np.sin(2 * t), 10 * np.sin(t)], -1)
         setups.append((P, Rw, P[:, 0] + wave, P[:, 0] + [0.0, 0.0, -50.0]))
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for P, Rw, target, pole in setups:
         solve_rotate_plane(P, Rw, target, pole, twist=0.1)
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - cpu
 
 
 def bench_spline(frames: int, joints: int = 15, samples_per_bone: int = 8) -> tuple[float, float]:
@@ -75,12 +77,14 @@ def bench_spline(frames: int, joints: int = 15, samples_per_bone: int = 8) -> tu
 
 def run(quick: bool = False) -> dict:
     frames = 1_000 if quick else 10_000
-    static_s = bench_two_bone(frames)
-    animated_s = bench_two_bone(frames, animated_fk=True)
+    static_s, static_cpu = bench_two_bone(frames)
+    animated_s, animated_cpu = bench_two_bone(frames, animated_fk=True)
     fit_s, spline_s = bench_spline(frames)
     return {
         "frames": frames,
         "two_bone_100_chains_s": static_s,
+        "two_bone_100_chains_cpu_s": static_cpu,
+        "two_bone_100_chains_animated_fk_cpu_s": animated_cpu,
         "two_bone_frames_per_s": frames / static_s,
         "two_bone_100_chains_animated_fk_s": animated_s,
         "two_bone_animated_fk_frames_per_s": frames / animated_s,

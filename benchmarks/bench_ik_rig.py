@@ -7,7 +7,11 @@
 * the shipped specs/leg_ikfk.yaml and specs/shoulder.yaml (skinning included).
 
 For each: seconds for the whole program (matrices only, no meshes unless
-stated), frames per second, and the share spent in the IK ops themselves.
+stated), frames per second, the share spent in the IK ops themselves (IK ops fused
+per topological level: RotatePlaneBatchOp), and the program's process CPU time
+(one thread: what an idle machine's wall clock shows when the machine is busy). The
+100 legs also run in a bake's short chunks (55 frames, 2,000 frames in all), where
+fusing is what pays.
 The rigs are generated here (deterministic, seeded).
 
 Run: python -m benchmarks.bench_ik_rig [--quick]
@@ -64,15 +68,15 @@ def _spline_spec(joints: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _profile(program, frames: np.ndarray) -> tuple[float, float]:
-    """(seconds for the whole program, seconds in the IK ops), matrices only."""
+def _profile(program, frames: np.ndarray) -> tuple[float, float, float]:
+    """(seconds for the whole program, seconds in the IK ops, CPU seconds), matrices only."""
     from rigc.evaluate.ops import EvalContext
 
     ctx = EvalContext(frames=frames, fps=program.fps, program=program)
     env: dict = {}
     spent: dict[str, float] = defaultdict(float)
     mesh_slots = {m.slot for m in program.meshes}
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     with np.errstate(all="ignore"):
         for op in program.ops:
             if any(s in mesh_slots or ".points@" in s for s in op.outputs):
@@ -80,15 +84,18 @@ def _profile(program, frames: np.ndarray) -> tuple[float, float]:
             t = time.perf_counter()
             op.run(env, ctx)
             spent[op.OPCODE] += time.perf_counter() - t
-    total = time.perf_counter() - start
-    return total, sum(v for k, v in spent.items() if k in IK_KINDS)
+    total, total_cpu = time.perf_counter() - start, time.process_time() - cpu
+    return total, sum(v for k, v in spent.items() if k in IK_KINDS), total_cpu
 
 
-def _case(name: str, program, frames: np.ndarray) -> dict:
+def _case(name: str, program, frames: np.ndarray, chunk: int | None = None) -> dict:
+    """The program over `frames` in one batch, or in batches of `chunk` frames."""
     program.evaluate(frames[:10], meshes=False)  # warm caches
-    total, ik = _profile(program, frames)
+    step = chunk or len(frames)
+    parts = [_profile(program, frames[a:a + step]) for a in range(0, len(frames), step)]
+    total, ik, cpu = (sum(p[k] for p in parts) for k in range(3))
     return {"case": name, "frames": len(frames), "seconds": total, "frames_per_s": len(frames) / total,
-            "ik_seconds": ik}
+            "ik_seconds": ik, "cpu_seconds": cpu}
 
 
 def run(quick: bool = False) -> dict:
@@ -103,6 +110,9 @@ def run(quick: bool = False) -> dict:
             path = Path(tmp) / f"{name.split()[0]}.yaml"
             path.write_text(text)
             cases.append(_case(name, load(path), frames))
+            if name.startswith("100"):
+                cases.append(_case(name + ", 55-frame chunks", load(path),
+                                   np.linspace(1.0, 100.0, 2_000), chunk=55))
     for stem in ("leg_ikfk", "shoulder"):
         program = load(ROOT / "specs" / f"{stem}.yaml")
         cases.append(_case(f"specs/{stem}.yaml (matrices)", program, frames))
@@ -116,7 +126,8 @@ def run(quick: bool = False) -> dict:
 
 def main() -> None:
     for c in run(quick="--quick" in sys.argv)["cases"]:
-        ik = f"  IK ops {c['ik_seconds']:.3f} s" if "ik_seconds" in c else ""
+        ik = (f"  IK ops {c['ik_seconds']:.3f} s  CPU {c['cpu_seconds']:.3f} s"
+              if "ik_seconds" in c else "")
         print(f"{c['case']:44s} {c['frames']:6d} frames  {c['seconds']:7.3f} s  "
               f"{c['frames_per_s']:10,.0f} frames/s{ik}")
 
