@@ -68,8 +68,9 @@ def _spline_spec(joints: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _profile(program, frames: np.ndarray) -> tuple[float, float, float]:
-    """(seconds for the whole program, seconds in the IK ops, CPU seconds), matrices only."""
+def _profile(program, frames: np.ndarray, ops=None) -> tuple[float, float, float]:
+    """(seconds for the whole program, seconds in the IK ops, CPU seconds), matrices only;
+    `ops`: the program's ops, or a replacement list of them."""
     from rigc.evaluate.ops import EvalContext
 
     ctx = EvalContext(frames=frames, fps=program.fps, program=program)
@@ -78,7 +79,7 @@ def _profile(program, frames: np.ndarray) -> tuple[float, float, float]:
     mesh_slots = {m.slot for m in program.meshes}
     start, cpu = time.perf_counter(), time.process_time()
     with np.errstate(all="ignore"):
-        for op in program.ops:
+        for op in program.ops if ops is None else ops:
             if any(s in mesh_slots or ".points@" in s for s in op.outputs):
                 continue
             t = time.perf_counter()
@@ -88,11 +89,22 @@ def _profile(program, frames: np.ndarray) -> tuple[float, float, float]:
     return total, sum(v for k, v in spent.items() if k in IK_KINDS), total_cpu
 
 
-def _case(name: str, program, frames: np.ndarray, chunk: int | None = None) -> dict:
-    """The program over `frames` in one batch, or in batches of `chunk` frames."""
+def _unfused(program) -> list:
+    """The program's ops with each fused IK batch replaced by its members, in place."""
+    out = []
+    for op in program.ops:
+        out += op.member_ops() if hasattr(op, "member_ops") else [op]
+    return out
+
+
+def _case(name: str, program, frames: np.ndarray, chunk: int | None = None,
+          unfused: bool = False) -> dict:
+    """The program over `frames` in one batch, or in batches of `chunk` frames; unfused:
+    with its IK ops one by one (the comparison for fusing)."""
     program.evaluate(frames[:10], meshes=False)  # warm caches
     step = chunk or len(frames)
-    parts = [_profile(program, frames[a:a + step]) for a in range(0, len(frames), step)]
+    ops = _unfused(program) if unfused else None
+    parts = [_profile(program, frames[a:a + step], ops) for a in range(0, len(frames), step)]
     total, ik, cpu = (sum(p[k] for p in parts) for k in range(3))
     return {"case": name, "frames": len(frames), "seconds": total, "frames_per_s": len(frames) / total,
             "ik_seconds": ik, "cpu_seconds": cpu}
@@ -111,8 +123,10 @@ def run(quick: bool = False) -> dict:
             path.write_text(text)
             cases.append(_case(name, load(path), frames))
             if name.startswith("100"):
-                cases.append(_case(name + ", 55-frame chunks", load(path),
-                                   np.linspace(1.0, 100.0, 2_000), chunk=55))
+                for unfused in (False, True):
+                    cases.append(_case(name + (", unfused IK" if unfused else "")
+                                       + ", 55-frame chunks", load(path),
+                                       np.linspace(1.0, 100.0, 2_000), 55, unfused))
     for stem in ("leg_ikfk", "shoulder"):
         program = load(ROOT / "specs" / f"{stem}.yaml")
         cases.append(_case(f"specs/{stem}.yaml (matrices)", program, frames))
