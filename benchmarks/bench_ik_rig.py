@@ -89,21 +89,15 @@ def _profile(program, frames: np.ndarray, ops=None) -> tuple[float, float, float
     return total, sum(v for k, v in spent.items() if k in IK_KINDS), total_cpu
 
 
-def _unfused(program) -> list:
-    """The program's ops with each fused IK batch replaced by its members, in place."""
-    out = []
-    for op in program.ops:
-        out += op.member_ops() if hasattr(op, "member_ops") else [op]
-    return out
-
-
 def _case(name: str, program, frames: np.ndarray, chunk: int | None = None,
           unfused: bool = False) -> dict:
     """The program over `frames` in one batch, or in batches of `chunk` frames; unfused:
     with its IK ops one by one (the comparison for fusing)."""
     program.evaluate(frames[:10], meshes=False)  # warm caches
     step = chunk or len(frames)
-    ops = _unfused(program) if unfused else None
+    from rigc.evaluate.ops import unfused as unfused_ops
+
+    ops = unfused_ops(program.ops) if unfused else None
     parts = [_profile(program, frames[a:a + step], ops) for a in range(0, len(frames), step)]
     total, ik, cpu = (sum(p[k] for p in parts) for k in range(3))
     return {"case": name, "frames": len(frames), "seconds": total, "frames_per_s": len(frames) / total,

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rigc.evaluate.ops import unfused
 from rigc.evaluate.program import Program
 
 REACH_TOL = 1e-9  # spec units: a straight chain exactly at full length is within reach
@@ -23,9 +24,7 @@ CHUNK_FRAMES = 10_000  # frames per evaluation of the handles' inputs
 def reach_warnings(program: Program, frames, overrides: dict[str, float] | None = None
                    ) -> list[str]:
     """`file:line:col: warning: ...` lines, one per handle out of reach at any of `frames`."""
-    ops = [member for op in program.ops
-           for member in (op.member_ops() if hasattr(op, "member_ops") else (op,))
-           if hasattr(member, "reach_shortfall")]
+    ops = [op for op in unfused(program.ops) if hasattr(op, "reach_shortfall")]
     if not ops:
         return []
     frames = np.atleast_1d(np.asarray(frames, dtype=np.float64))

@@ -3,9 +3,10 @@
 Why: the reference is vectorised over strands but loops along each strand (the
 Thomas solve, the bending colours) in Python, hundreds of small numpy calls per
 substep: ~5 frames/s for 1,000 strands of 16 points. Here one compiled call runs
-a whole chunk of frames, threads taking blocks of strands, each strand through
-all the chunk's frames (strands are independent, so neither this order nor the
-threads change a bit of the result),
+a whole chunk of frames, threads taking blocks of strands, each block through
+all the chunk's frames 16 strands at a time in lock-step (strands are independent,
+so neither this order, the lock-step nor the threads change a bit of the result:
+tests/test_strands_lockstep.py),
 with the reference's arithmetic in nearly the same order (a reciprocal
 multiplied where the reference divides, passes fused). The two agree to round-off (not
 bit-for-bit: numpy's reductions may associate differently);

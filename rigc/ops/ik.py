@@ -62,15 +62,21 @@ class RotatePlaneOp(ChainOp):
         return np.where(stretch | (np.asarray(blend) <= 0.0), 0.0, short)
 
     def run(self, env, ctx) -> None:
+        self.write(env, *self.solved(env))
+
+    def solved(self, env):
+        """(chain, Rw_new (F,N,3,3), P_new (F,N,3), ikBlend (F,), stretch (F,) bool): the
+        IK pose of this op's inputs in `env`, before `write` blends it with FK."""
         chain, *handle = self._read(env)
         try:
-            self.solve_and_write(env, chain, *handle)
+            return (chain, *self.solve(chain, *handle))
         except ValueError as exc:
             raise self.fail(exc) from None
 
-    def solve_and_write(self, env, chain, target, pole, twist, blend, stretch, soft) -> None:
-        """Solve (with and without stretch where frames differ) and write the channels;
-        a zero-length bone raises the solver's ValueError."""
+    def solve(self, chain, target, pole, twist, blend, stretch, soft):
+        """(Rw_new, P_new, ikBlend, stretch) of a read chain and handle, solved with and
+        without stretch where frames differ; a zero-length bone raises the solver's
+        ValueError (solved names the handle)."""
 
         def solve(flag: bool):
             return solve_rotate_plane(chain.P, chain.Rw, target, pole, twist, stretch=flag,
@@ -84,7 +90,22 @@ class RotatePlaneOp(ChainOp):
             (r0, p0), (r1, p1) = solve(False), solve(True)
             Rw_new = np.where(stretch[:, None, None, None], r1, r0)
             P_new = np.where(stretch[:, None, None], p1, p0)
-        self.write(env, chain, Rw_new, P_new, blend, stretch)
+        return Rw_new, P_new, blend, stretch
+
+    def plane_normal(self, env, P_new: np.ndarray) -> np.ndarray:
+        """(F,3) the normal of the plane the solve put the chain in, (bend side) x
+        (start -> end), from the pole and twist in `env` (has_pole; the pole not on the
+        start -> end line): what fixes the roll of a chain solved straight."""
+        _, _, pole, twist, _, _, _ = self._read(env)
+        s = P_new[:, 0]
+        d = P_new[:, -1] - s
+        d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+        p = pole - s
+        p = p - np.sum(p * d, axis=-1, keepdims=True) * d
+        p = p / np.linalg.norm(p, axis=-1, keepdims=True)
+        c, sn = np.cos(twist)[..., None], np.sin(twist)[..., None]
+        u = p * c + np.cross(d, p) * sn  # Rodrigues (p is perpendicular to d)
+        return np.cross(u, d)
 
     def shape_key(self) -> tuple:
         """Members with the same key read, solve and write alike: one batched call."""
@@ -189,7 +210,7 @@ def _run_together(group: list[RotatePlaneOp], env) -> None:
     if const and frames > 1:
         chain = _repeat_chain(chain, frames)
     out: dict[str, np.ndarray] = {}
-    proto.solve_and_write(out, chain, *proto.read_handle(src))
+    proto.write(out, chain, *proto.solve(chain, *proto.read_handle(src)))
     for k, name in enumerate(proto.outputs):
         rows = np.broadcast_to(out[name], (count * frames,) + out[name].shape[1:])
         for m, op in enumerate(group):
