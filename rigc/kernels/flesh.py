@@ -1,7 +1,10 @@
 """Flesh kernels: jiggle (damped springs to a goal, volume kept) and skin sliding.
 
 Pure numpy/scipy; they never see the spec. Each kernel advances a chunk of
-frames: vectorised over vertices, looping over time only here.
+frames: vectorised over vertices, looping over time only here. The jiggle also
+has a compiled (numba) counterpart, rigc.kernels.flesh_jit, for an evaluation on
+the compiled path (JiggleKernel.advance(..., compiled=True)); this module is its
+float64 reference.
 
 Jiggle: each vertex x follows its goal g (the skinned position) through a
 spring and a dashpot acting on the *relative* motion u = x - g (flesh tied
