@@ -138,3 +138,25 @@ def test_reach_warnings_name_each_fused_handle(tmp_path, monkeypatch):
     assert len(warnings) > 2 and all("the handle is out of reach" in w for w in warnings)
     plain = reach_warnings(unfused(monkeypatch, tmp_path, text), np.arange(1.0, 41.0))
     assert sorted(warnings) == sorted(w.replace("unfused.yaml", "reach.yaml") for w in plain)
+
+
+def test_viewer_guides_and_render_marks_list_every_fused_handle(tmp_path, monkeypatch):
+    from rigc.io.render import handle_marks
+
+    text = legs_spec(8)
+    fused = spec(tmp_path, text, name="guides.yaml")
+    plain = unfused(monkeypatch, tmp_path, text)
+    assert any(isinstance(op, RotatePlaneBatchOp) for op in fused.ops)
+    guides = [g.label for op in fused.ops for g in op.guides()]
+    assert len(guides) == 6  # every rotatePlane handle (not the two singleChain ones)
+    assert sorted(guides) == sorted(g.label for op in plain.ops for g in op.guides())
+    frames = np.array([1.0, 20.0])
+    marks = [handle_marks(p, frames, worlds(p, frames)) for p in (fused, plain)]
+    assert len(marks[0]) == len(marks[1]) == 8
+
+    def key(m):
+        return tuple(np.round(m.handle[0], 9))
+
+    for a, b in zip(sorted(marks[0], key=key), sorted(marks[1], key=key)):
+        np.testing.assert_array_equal(a.handle, b.handle)
+        np.testing.assert_array_equal(a.mid, b.mid)

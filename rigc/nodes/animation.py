@@ -392,6 +392,38 @@ def _entry_form(value) -> str:
     return QuatCurveSpec.__name__ if listed or "interpolation" in value else CurveSpec.__name__
 
 
+def mirror_key(key: tuple, sx: float, ox: float, sy: float, oy: float) -> tuple:
+    """A key [x, y(, tangent | inSlope, outSlope)] with x -> sx·x + ox and y -> sy·y + oy
+    (mirroring: s is ±1): stated slopes (dy/dx) scale by sy / sx, a tangent rule stays."""
+    x, y, *rest = key
+    if len(rest) == 2:
+        rest = [r * sy / sx for r in rest]
+    return (sx * x + ox, sy * y + oy, *rest)
+
+
+def mirror(it) -> dict:
+    """A mirrored instance's animation: each curve's values mirror by the attribute's rule
+    (rigc.spec.mirror.InstanceMirror.attr_rule: translate negated under a mirrored parent,
+    the mirrored root channels, IK twist); a curve file's keys are taken as they are. A
+    quaternion curve (`node.rotate`) keeps its keys, right for joints, whose rotations
+    mirror unchanged; on a mirrored root control it is refused (not mirrored yet)."""
+    out = {}
+    for address, curve in it.copy.items():
+        mark = it.mark(address, key=True)
+        if isinstance(curve, (QuatCurveSpec, QuatCurveFileSpec)):
+            node = address.split(".")[0]
+            if it.mirror.attr_rule(f"{node}.rotateY", mark) != (1.0, 0.0):
+                raise SpecError(f"cannot mirror the quaternion rotation curve '{address}' of "
+                                "a mirrored root control yet (its mirrored rotation is not the "
+                                "same one); animate a child of it instead", mark)
+        s, o = it.mirror.attr_rule(address, mark)
+        if isinstance(curve, CurveSpec) and (s, o) != (1.0, 0.0):
+            curve = curve.model_copy(update={"keys": [mirror_key(k, 1.0, 0.0, s, o)
+                                                      for k in curve.keys]})
+        out[address] = curve
+    return out
+
+
 def _tagged(*models) -> object:
     """The union of `models`, each tagged by its name, told apart by _entry_form."""
     branches = [Annotated[m, Tag(m.__name__)] for m in models]
@@ -407,4 +439,4 @@ AnimationFile.model_rebuild()
 
 SECTIONS = [Section(name="animation", annotation=dict[AttrAddress, AnimationEntry],
                     default=dict,
-                    drive=drive, finalize=refuse_channel_overrides)]
+                    drive=drive, finalize=refuse_channel_overrides, mirror=mirror)]

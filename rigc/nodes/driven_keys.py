@@ -16,7 +16,7 @@ from pydantic import Field
 
 from rigc.compile.builder import Builder
 from rigc.kernels.curve import curve_to_arrays
-from rigc.nodes.animation import CurveSpec, curve_from_spec
+from rigc.nodes.animation import CurveSpec, curve_from_spec, mirror_key
 from rigc.nodes.registry import NodeKind
 from rigc.ops.driven_keys import DrivenKeysOp
 from rigc.spec.base import AttrAddress, StrictModel
@@ -51,4 +51,17 @@ def lower(item: DrivenKeysSpec, b: Builder) -> None:
                         outputs=(slot,), origin=b.origin(b.mark(item)), curves=curves))
 
 
-KINDS = [NodeKind(section="drivenKeys", model=DrivenKeysSpec, drive=drive, lower=lower)]
+def mirror(it) -> DrivenKeysSpec:
+    """A mirrored instance's driven keys: driver values mirror by the driver attribute's
+    rule, driven values by the driven one's (rigc.spec.mirror.InstanceMirror.attr_rule)."""
+    sy, oy = it.mirror.attr_rule(it.copy.driven, it.mark("driven"))
+    curves = []
+    for i, curve in enumerate(it.copy.curves):
+        sx, ox = it.mirror.attr_rule(curve.driver, it.mark("curves", i, "driver"))
+        keys = [mirror_key(k, sx, ox, sy, oy) for k in curve.keys]
+        curves.append(curve.model_copy(update={"keys": keys}))
+    return it.copy.model_copy(update={"curves": curves})
+
+
+KINDS = [NodeKind(section="drivenKeys", model=DrivenKeysSpec, drive=drive, lower=lower,
+                  mirror=mirror)]

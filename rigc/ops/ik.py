@@ -7,9 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rigc.evaluate.ops import Op
+from rigc.evaluate.ops import Guide, GuidePoint, Op
 from rigc.kernels.ik import solve_rotate_plane
 from rigc.ops.ik_chain import Chain, ChainOp, Reader
+from rigc.slots import world
 
 
 @dataclass
@@ -31,6 +32,14 @@ class RotatePlaneOp(ChainOp):
 
     OPCODE = "ikRotatePlane"
     has_pole: bool = True
+
+    def handle_slots(self) -> tuple[str, tuple[str, ...]]:
+        """(the handle's world-matrix slot, the pole's world X/Y/Z slots or () without a
+        pole): for pictures of the rig (rigc.io.render). After read_chain's inputs: the
+        parent world, five vectors per joint, the start parent's scale under ssc."""
+        start = self.chain_inputs()
+        pole = tuple(self.inputs[start + 1:start + 4]) if self.has_pole else ()
+        return self.inputs[start], pole
 
     def _read(self, env):
         """(chain, target (F,3), pole (F,3) or None, twist rad, ikBlend, stretch bool, soft)."""
@@ -107,6 +116,16 @@ class RotatePlaneOp(ChainOp):
         u = p * c + np.cross(d, p) * sn  # Rodrigues (p is perpendicular to d)
         return np.cross(u, d)
 
+    def guides(self) -> list[Guide]:
+        """The pole (a world position, its three input slots) and a line to the chain's
+        middle joint, whose world matrix is the (F, 4, 4) slot `<joint>.worldMatrix`."""
+        if not self.has_pole:
+            return []
+        pole = self.inputs[-7:-4]  # ..., handle world, poleVectorX/Y/Z, twist, ikBlend, ...
+        middle = self.joints[len(self.joints) // 2]
+        return [Guide("pole", "line", (GuidePoint(xyz=tuple(pole)),
+                                       GuidePoint(world=world(middle))), label=self.label)]
+
     def shape_key(self) -> tuple:
         """Members with the same key read, solve and write alike: one batched call."""
         return (len(self.joints), tuple(self.rotate_orders), self.has_parent,
@@ -166,8 +185,12 @@ class RotatePlaneBatchOp(Op):
         return []
 
     def member_ops(self) -> list[RotatePlaneOp]:
-        """The fused ops (rigc.evaluate.reach asks each of them for its shortfall)."""
+        """The fused ops, for code asking about single handles (rigc.evaluate.ops.unfused)."""
         return self.state()
+
+    def guides(self) -> list[Guide]:
+        """The members' guides, in order (what the viewer draws for each handle)."""
+        return [g for op in self.state() for g in op.guides()]
 
     def run(self, env, ctx) -> None:
         groups: dict[tuple, list[RotatePlaneOp]] = {}

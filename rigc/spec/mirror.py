@@ -7,7 +7,15 @@ by θ about a mirrored axis is the mirror image of the same rotation about
 the original: the *same* rotate values give the mirrored pose). Locally,
 L' = G · L · N̂ with G = N̂ when the parent is mirrored too, else
 G = W_p'^-1 · M̂ · W_p (p the original parent, p' the renamed one, at the
-rest pose; M̂ for a parent on the mirror plane, symmetric about it):
+rest pose; M̂ for a parent on the mirror plane, symmetric about it).
+
+This module renames the copy and computes every mirrored transform's G
+(InstanceMirror: the rest worlds, local_mirror, attr_rule for attribute
+values). What each kind does with them is the kind's own mirror hook
+(NodeKind.mirror / Section.mirror, in rigc/nodes/<kind>.py, applied on typed
+models by rigc.nodes.mirroring, which the expansion is handed since this layer
+cannot import the kinds); a section without a hook cannot be mirrored (a
+located error). The rules the hooks implement:
 
 * joint under a mirrored parent: rotate, jointOrient, rotateAxis, scale
   unchanged, translate negated (all three);
@@ -32,9 +40,13 @@ rest pose; M̂ for a parent on the mirror plane, symmetric about it):
   points, negated: the lofted mesh is the mirror image vertex for vertex;
 * animation, driven keys: same values, except translate channels (negated
   under a mirrored parent, G's diagonal for roots), the channels above for
-  root transforms and IK twist; per-vertex data (weight lists and files,
-  jiggle maps), mesh files and joints' position/orient cannot be mirrored
-  yet (a located error);
+  root transforms and IK twist; corrective poses like animation values;
+* per-vertex data (skin weight lists and files, blendWeights, blend-shape
+  targets, corrective sculpts and offsets): the copy gets `mirror: {mesh:
+  <original mesh>, plane, replace}` and keeps the original's data, which
+  rigc.nodes.symmetry carries through the vertex symmetry map at lowering
+  (the meshes exist only then); jiggle maps, mesh files and joints'
+  position/orient cannot be mirrored yet (a located error);
 * names: every identifier and `node.attr` address (not file names or
   descriptions) and all expression text get the replace pairs (substring
   replacement, longest first, like Maya's search/replace). Expressions are
@@ -60,7 +72,7 @@ from rigc.spec.marked import Node, rewrite
 
 PLANES = {"yz": 0, "xz": 1, "xy": 2}
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)?")
-_KEEP_TEXT = ("file", "description")  # strings under these keys are not names
+_KEEP_TEXT = ("file", "sculpt", "description")  # strings under these keys are not names
 _N = np.diag([-1.0, -1.0, -1.0, 1.0])
 _SNAP = 1e-12
 
@@ -85,15 +97,53 @@ class _Info:
     twist: tuple[float, float] = (1.0, 0.0)
 
 
+SectionHook = Callable[[str, Node, "Node | None", "InstanceMirror"], bool]
+
+
 def mirror_fragments(frags: list[Node], spec: MirrorSpec,
-                     index: Callable[[], dict[str, tuple[str, Node]]]) -> list[Node]:
-    """Mirrored copies of an instance's expanded fragments (the originals are untouched)."""
-    return _Mirror(spec, index).run(frags)
+                     index: Callable[[], dict[str, tuple[str, Node]]],
+                     items: SectionHook | None = None) -> list[Node]:
+    """Mirrored copies of an instance's expanded fragments (the originals are untouched).
+
+    `items(section, copy, original, mirror)` mirrors a renamed section in place through
+    the node kinds' own hooks and says whether it did (rigc.nodes.mirroring: the spec
+    layer cannot import the kinds); the sections it leaves are mirrored here."""
+    return InstanceMirror(spec, index, items).run(frags)
 
 
-class _Mirror:
-    def __init__(self, spec: MirrorSpec, index):
+@dataclass(frozen=True)
+class MirrorItem:
+    """What a kind's mirror hook (NodeKind.mirror) gets for one item of a mirrored
+    instance: the renamed copy and the original as the kind's typed model, the mirror
+    (plane, reflection, rest worlds, attribute rules) and the copy's marks."""
+
+    copy: Any
+    original: Any
+    mirror: "InstanceMirror"
+    node: Node  # the copy as Nodes
+
+    def mark(self, *path, key: bool = False) -> Mark:
+        """Mark of a value in the copy (`key`: of the last dict key), or of the nearest
+        enclosing value that exists."""
+        node = self.node
+        for i, step in enumerate(path):
+            if node.is_dict and step in node.value:
+                if key and i == len(path) - 1:
+                    return node.key_mark(step)
+                node = node.value[step]
+            elif node.is_list and isinstance(step, int) and 0 <= step < len(node.value):
+                node = node.value[step]
+            else:
+                break
+        return node.mark
+
+
+class InstanceMirror:
+    """One mirrored instance: names, the mirrored transforms' local mirrors, rules."""
+
+    def __init__(self, spec: MirrorSpec, index, items: SectionHook | None = None):
         self.spec = spec
+        self.items = items
         self.n = PLANES[spec.plane]
         self.M = np.eye(3)
         self.M[self.n, self.n] = -1.0
@@ -153,14 +203,12 @@ class _Mirror:
         self.check_names(frags, copies)
         for info in list(self.nodes.values()):
             self.place(info)
-        for f in copies:
+        for orig, f in zip(frags, copies):
             for section, node in f.value.items():
-                rule = _SECTIONS.get(section)
-                if rule is None:
+                if self.items is None or not self.items(section, node, orig.get(section), self):
                     raise SpecError(f"mirroring is not defined for '{section}' yet (mirror the "
                                     "instance without it, or instantiate each side)",
                                     f.key_mark(section))
-                rule(self, node)
         return copies
 
     def check_names(self, frags: list[Node], copies: list[Node]) -> None:
@@ -248,6 +296,49 @@ class _Mirror:
             info.G, info.P = G, -G[:3, :3] + 0.0
         info.child = bool(np.array_equal(info.P, np.eye(3)) and not info.G[:3, 3].any())
 
+    # -- for the kinds' hooks ----------------------------------------------------------
+    def is_mirrored(self, name: str | None) -> bool:
+        """Is `name` a transform of this instance (renamed, mirrored)?"""
+        return name in self.nodes
+
+    def reflect(self, v) -> np.ndarray:
+        """A world position or direction (3,) reflected: M·v."""
+        return self.M @ np.asarray(v, dtype=np.float64)
+
+    def bind(self, matrix) -> np.ndarray:
+        """A mirrored node's world matrix at bind (4, 4): M̂·W·N̂."""
+        return self.Mh @ np.asarray(matrix, dtype=np.float64) @ _N
+
+    def local_mirror(self, name: str) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(G (4, 4), P (3, 3), under a mirrored parent) of a mirrored transform: its local
+        matrix mirrors as L' = G·L·N̂, P = -G's linear part (see the module docstring)."""
+        info = self.nodes[name]
+        return info.G, info.P, info.child
+
+    def translate(self, name: str, t) -> np.ndarray:
+        """A mirrored transform's translate: negated under a mirrored parent, else G·t."""
+        info = self.nodes[name]
+        t = np.asarray(t, dtype=np.float64)
+        return (-t if info.child else info.G[:3, :3] @ t + info.G[:3, 3]) + 0.0
+
+    def parent_of(self, name: str | None) -> str | None:
+        """The parent an expanded node has (a mirrored one's renamed parent; None if
+        unknown)."""
+        if name in self.nodes:
+            return _text(self.nodes[name].item.get("parent"))
+        entry = self.index().get(name) if name is not None else None
+        return None if entry is None else _text(entry[1].get("parent"))
+
+    def set_twist_rule(self, handle: str, scale: float, offset: float) -> None:
+        """How the IK handle's twist values mirror (s · value + o), for its animation and
+        driven keys (attr_rule): the handle kind's hook knows it."""
+        self.nodes[handle].twist = (scale, offset)
+
+    def rest_scale(self, name: str | None) -> np.ndarray | None:
+        """The static scale of an expanded node (None if unknown)."""
+        entry = self.index().get(name) if name is not None else None
+        return None if entry is None else _vec(entry[1], "scale", 1.0)
+
     # -- attribute values ----------------------------------------------------------
     def attr_rule(self, address: str, mark: Mark) -> tuple[float, float]:
         """(s, o): a mirrored value of this attribute is s * value + o."""
@@ -292,264 +383,82 @@ class _Mirror:
                         f"{info.section[:-1]} (its mirrored value is not a function of this channel "
                         "alone); animate a child of it instead", mark)
 
-    def map_value(self, node: Node, rule: tuple[float, float]) -> None:
-        if rule != (1.0, 0.0) and _is_num(node.value):
-            v = _clean(rule[0] * node.value + rule[1])
-            node.value = int(v) if isinstance(node.value, int) and v.is_integer() else v
-
-    def point(self, node: Node | None) -> None:
-        """A world position or direction [x, y, z]: M·v in place."""
-        if node is not None and node.is_list and len(node.value) == 3 and _is_num(
-                node.value[self.n].value):
-            node.value[self.n].value = _clean(-node.value[self.n].value)
-
-
 # -- per-section rules (edit the renamed copy in place) ----------------------------
 
-def _joints(m: _Mirror, section: Node) -> None:
-    from rigc.kernels.rotation import euler_to_matrix, matrix_to_euler
+# -- writing a kind's mirrored model back ------------------------------------------
 
-    for item in _items(section):
-        info = m.nodes.get(_text(item.get("name")))
-        if info is None:
-            continue
-        for key in ("position", "orient"):
-            if item.get(key) is not None:
-                raise SpecError(f"cannot mirror joint '{_text(item.get('name'))}': {key} is not "
-                                "mirrored yet (give it translate and jointOrient, or "
-                                "instantiate each side)", item.value[key].mark)
-        _translate(m, info)
-        if info.child:
-            continue
-        P = info.P
-        jo = euler_to_matrix(np.radians(_vec(item, "jointOrient", 0.0)), "xyz")
-        _set_vec(item, "jointOrient", np.degrees(matrix_to_euler(P @ jo, "xyz")), angles=True)
-        if not np.array_equal(np.abs(P), np.diag(np.abs(np.diag(P)))):
-            parent = _text(item.get("parent"))
-            entry = m.index().get(parent) if parent else None
-            ssc = item.get("segmentScaleCompensate")
-            if entry is not None and (ssc is None or ssc.value is True):
-                s = _vec(entry[1], "scale", 1.0)
-                if np.abs(s - s[0]).max() > 1e-12 * abs(s[0]):
-                    raise SpecError(f"cannot mirror root joint '{info.item.value['name'].value}' "
-                                    f"under the non-uniformly scaled '{parent}'", item.mark)
+def vector_update(model, key: str, values, angles: bool = False) -> dict:
+    """{key: (x, y, z)} for a hook's model_copy(update=...): cleaned (no -0.0), angles
+    within 1e-11° of an integer snapped; {} when the model leaves `key` at its default and
+    the value is zero (the default already, so the expanded spec does not grow)."""
+    vals = [float(v) for v in values]
+    if angles:
+        vals = [float(round(v)) if abs(v - round(v)) < 1e-11 else v for v in vals]
+    vals = tuple(_clean(v) for v in vals)
+    if key not in model.model_fields_set and not any(vals):
+        return {}
+    return {key: vals}
 
 
-def _transforms(m: _Mirror, section: Node) -> None:
-    from rigc.kernels.rotation import euler_to_matrix, matrix_to_euler
-
-    for item in _items(section):
-        info = m.nodes.get(_text(item.get("name")))
-        if info is None:
-            continue
-        _translate(m, info)
-        if info.child:
-            continue
-        order = _text(item.get("rotateOrder")) or "xyz"
-        r = _vec(item, "rotate", 0.0)
-        R = euler_to_matrix(np.radians(r), order)
-        RA = euler_to_matrix(np.radians(_vec(item, "rotateAxis", 0.0)), "xyz")
-        mirrored = r.copy()
-        mirrored[[a for a in range(3) if a != m.n]] *= -1
-        _set_vec(item, "rotate", mirrored)
-        ra = m.M @ R.T @ m.M @ info.P @ R @ RA
-        _set_vec(item, "rotateAxis", np.degrees(matrix_to_euler(ra, "xyz")), angles=True)
-
-
-def _ik(m: _Mirror, section: Node) -> None:
-    for item in _items(section):
-        info = m.nodes.get(_text(item.get("name")))
-        if info is None:
-            continue
-        t = item.get("translate")
-        if t is not None and t.value is not None:
-            _translate(m, info)
-        kind = _text(item.get("type"))
-        if kind == "spline":
-            info.twist = (1.0, 0.0)
-            curve = item.get("curve")
-            for p in _lists(curve.get("points") if curve is not None and curve.is_dict else None):
-                m.point(p)
-            continue
-        pole = item.get("poleVector")
-        if pole is not None and pole.is_list:
-            m.point(pole)
-        end = _text(item.get("endJoint"))
-        end_item = m.nodes[end].item if end in m.nodes else (m.index().get(end) or (None, None))[1]
-        one_bone = end_item is not None and _text(end_item.get("parent")) == _text(
-            item.get("startJoint"))
-        has_pole = pole is not None and pole.value is not None
-        one_bone_pole = kind == "rotatePlane" and one_bone and has_pole
-        info.twist = (-1.0, 180.0) if one_bone_pole else (-1.0, 0.0)
-        twist = item.get("twist")
-        value = twist.value if twist is not None and _is_num(twist.value) else 0.0
-        _set_scalar(item, "twist", _clean(info.twist[0] * value + info.twist[1]))
-
-
-def _constraints(m: _Mirror, section: Node) -> None:
-    for item in _items(section):
-        if _text(item.get("type")) != "aim" or _text(item.get("driven")) not in m.nodes:
-            continue
-        for key, default in (("aimVector", (1.0, 0.0, 0.0)), ("upVector", (0.0, 1.0, 0.0))):
-            _set_vec(item, key, -np.array(_vec(item, key, default)) + 0.0)
-        up_type = _text(item.get("worldUpType")) or "scene"
-        up = np.array(_vec(item, "worldUpVector", (0.0, 1.0, 0.0)))
-        if up_type == "scene":
-            if m.n == 1:
-                _set_scalar(item, "worldUpType", "vector")
-                _set_vec(item, "worldUpVector", m.M @ np.array([0.0, 1.0, 0.0]))
-        elif up_type == "vector":
-            _set_vec(item, "worldUpVector", m.M @ up)
-        elif up_type == "objectRotation":
-            obj = _text(item.get("worldUpObject"))
-            if obj in m.nodes:
-                _set_vec(item, "worldUpVector", -up + 0.0)
+def write_back(node: Node, new: Any, old: Any) -> None:
+    """Write the plain values of a kind's mirrored model (`new`) into the copy's Nodes
+    where they differ from the unmirrored copy's (`old`), so every untouched value keeps
+    its mark, text and spelling; a changed number keeps an int spelling when it is whole,
+    and never becomes -0.0. Keys the hook dropped are removed, new ones added."""
+    if isinstance(new, dict) and node.is_dict:
+        before = old if isinstance(old, dict) else {}
+        for k in [k for k in node.value if k in before and k not in new]:
+            del node.value[k]
+        for k, v in new.items():
+            if k in node.value:
+                write_back(node.value[k], v, before.get(k, _ABSENT))
             else:
-                R = m.world(obj)[:3, :3]
-                R = R / np.linalg.norm(R, axis=0)
-                _set_vec(item, "worldUpVector", R.T @ m.M @ R @ up)
-
-
-def _muscles(m: _Mirror, section: Node) -> None:
-    """Sections are transforms under mirrored joints; their curves lie in their frames.
-
-    A mirrored frame reverses all three axes, so a section's points negate. A circle
-    becomes the explicit negated points of its sampling (`tessellation.v` of them),
-    so ring vertex j of the mirrored loft is the mirror image of ring vertex j.
-    """
-    from rigc.kernels.loft import circle_points
-
-    for item in _items(section):
-        tess = item.get("tessellation")
-        count = tess.get("v") if tess is not None and tess.is_dict else None
-        count = count.value if count is not None and isinstance(count.value, int) else 16
-        for i, sec in enumerate(_items(item.get("sections"))):
-            info = m.nodes[_text(sec.get("name")) or f"{_text(item.get('name'))}_section{i}"]
-            if not info.child:
-                raise SpecError("a muscle section can be mirrored only under a mirrored parent",
-                                sec.mark)
-            _translate(m, info)
-            points = sec.get("points")
-            if points is None or points.value is None:
-                circle = sec.value.pop("circle", None)
-                spec = circle.value if circle is not None and circle.is_dict else {}
-                radius = spec["radius"].value if "radius" in spec else 1.0
-                normal = spec["normal"].value if "normal" in spec else "x"
-                if not _is_num(radius) or normal not in ("x", "y", "z") or count < 3:
-                    raise SpecError("cannot mirror this muscle section's circle", sec.mark)
-                ring = -circle_points(float(radius), count, normal) + 0.0
-                mark = circle.mark if circle is not None else sec.mark
-                sec.value["points"] = Node([Node([Node(float(v), mark) for v in row], mark)
-                                            for row in ring], mark)
-                sec.keys["points"] = sec.key_mark("circle")
-                continue
-            for p in _lists(points):
-                for c in p.value:
-                    if _is_num(c.value):
-                        c.value = _clean(-c.value)
-
-
-def _per_vertex(node: Node | None, what: str) -> None:
-    if node is None:
+                node.value[k] = _fresh(v, node.mark)
+                node.keys = {**(node.keys or {}), k: node.mark}
         return
-    if node.is_list or (node.is_dict and "file" in node.value):
-        raise SpecError(f"{what}: per-vertex data cannot be mirrored yet (use auto or along "
-                        "weights in a mirrored component, or instantiate each side)", node.mark)
-
-
-def _deformers(m: _Mirror, section: Node) -> None:
-    for item in _items(section):
-        kind = _text(item.get("type"))
-        if kind == "skinCluster":
-            weights = item.get("weights")
-            if weights is not None and weights.is_dict and "file" in weights.value:
-                _per_vertex(weights, "skin weights")
-            elif weights is not None and weights.is_dict and not (
-                    {"auto", "power", "along"} & set(weights.value)):
-                for v in weights.value.values():
-                    _per_vertex(v, "skin weights")
-            _per_vertex(item.get("blendWeights"), "blendWeights")
-            bind = item.get("bindPose")
-            for joint, matrix in (bind.value.items() if bind is not None and bind.is_dict else ()):
-                if joint in m.nodes:
-                    _set_matrix(matrix, m.Mh @ _matrix(matrix) @ _N)
-        elif kind == "jiggle":
-            _per_vertex(item.get("weights"), "jiggle weights")
-            _per_vertex(item.get("maxDisplacement"), "jiggle maxDisplacement")
-            m.point(item.get("gravity"))
-        else:
-            raise SpecError(f"mirroring is not defined for '{kind}' deformers yet",
-                            item.mark)
-
-
-def _meshes(m: _Mirror, section: Node) -> None:
-    for item in _items(section):
-        f = item.get("file")
-        if f is not None and f.value is not None:
-            raise SpecError("a mesh file cannot be mirrored yet (give each side its own mesh, or "
-                            "use a procedural mesh in the component)", f.mark)
-        for key in ("capsule", "grid"):
-            src = item.get(key)
-            if src is not None and src.is_dict:
-                m.point(src.get("center"))
-
-
-def _animation(m: _Mirror, section: Node) -> None:
-    if not section.is_dict:
+    if isinstance(new, (list, tuple)) and node.is_list and isinstance(old, (list, tuple)) \
+            and len(new) == len(old) == len(node.value):
+        for child, v, o in zip(node.value, new, old):
+            write_back(child, v, o)
         return
-    for address, curve in section.value.items():
-        rule = m.attr_rule(address, section.key_mark(address))
-        keys = curve.get("keys") if curve.is_dict else None
-        for key in _lists(keys):
-            if len(key.value) >= 2:
-                m.map_value(key.value[1], rule)
+    if old is not _ABSENT and _same(new, old):
+        return
+    fresh = _fresh(new, node.mark)
+    if _is_num(new) and _is_num(node.value):
+        fresh.value = int(fresh.value) if isinstance(node.value, int) and float(
+            fresh.value).is_integer() else fresh.value
+    node.value, node.keys, node.text = fresh.value, fresh.keys, None
 
 
-def _driven_keys(m: _Mirror, section: Node) -> None:
-    for item in _items(section):
-        driven = item.get("driven")
-        ry = m.attr_rule(driven.value, driven.mark) if driven is not None and isinstance(
-            driven.value, str) else (1.0, 0.0)
-        for curve in _items(item.get("curves")):
-            driver = curve.get("driver") if curve.is_dict else None
-            rx = m.attr_rule(driver.value, driver.mark) if driver is not None and isinstance(
-                driver.value, str) else (1.0, 0.0)
-            for key in _lists(curve.get("keys")):
-                if len(key.value) >= 2:
-                    m.map_value(key.value[0], rx)
-                    m.map_value(key.value[1], ry)
+_ABSENT = object()
 
 
-def _names_only(m: _Mirror, section: Node) -> None:
-    """Sections whose values are names and local quantities: renaming is all."""
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    return type(a) is type(b) and a == b or (_is_num(a) and _is_num(b) and a == b)
 
 
-_SECTIONS: dict[str, Callable[[_Mirror, Node], None]] = {
-    "joints": _joints, "transforms": _transforms, "ik": _ik, "constraints": _constraints,
-    "deformers": _deformers, "meshes": _meshes, "animation": _animation,
-    "drivenKeys": _driven_keys, "twist": _names_only, "expressions": _names_only,
-    "muscles": _muscles,
-}
+def _fresh(value: Any, mark: Mark) -> Node:
+    """A computed plain value as Nodes at `mark` (tuples as lists, numbers cleaned)."""
+    if isinstance(value, dict):
+        return Node({k: _fresh(v, mark) for k, v in value.items()}, mark,
+                    keys={k: mark for k in value})
+    if isinstance(value, (list, tuple)):
+        return Node([_fresh(v, mark) for v in value], mark)
+    if _is_num(value):
+        return Node(_clean(value), mark)
+    return Node(value, mark)
 
 
 # -- small helpers -----------------------------------------------------------------
-
-def _translate(m: _Mirror, info: _Info) -> None:
-    t = np.array(_vec(info.item, "translate", 0.0))
-    new = -t if info.child else info.G[:3, :3] @ t + info.G[:3, 3]
-    _set_vec(info.item, "translate", new + 0.0)
-
 
 def _items(node: Node | None) -> list[Node]:
     if node is None or not node.is_list:
         return []
     return [c for c in node.value if c.is_dict]
-
-
-def _lists(node: Node | None) -> list[Node]:
-    if node is None or not node.is_list:
-        return []
-    return [c for c in node.value if c.is_list]
 
 
 def _text(node: Node | None) -> str | None:
@@ -572,47 +481,3 @@ def _vec(item: Node, key: str, default) -> np.ndarray:
     if not (node.is_list and len(node.value) == 3 and all(_is_num(c.value) for c in node.value)):
         raise SpecError(f"'{key}' must be three numbers [x, y, z] to be mirrored", node.mark)
     return np.array([c.value for c in node.value], dtype=np.float64)
-
-
-def _set_vec(item: Node, key: str, values, angles: bool = False) -> None:
-    """Write [x, y, z] into the item, keeping marks; angles within 1e-11° of an integer snap."""
-    vals = [float(v) for v in values]
-    if angles:
-        vals = [float(round(v)) if abs(v - round(v)) < 1e-11 else v for v in vals]
-    vals = [_clean(v) for v in vals]
-    node = item.get(key)
-    if node is not None and node.is_list and len(node.value) == 3:
-        for c, v in zip(node.value, vals):
-            c.value = int(v) if isinstance(c.value, int) and v.is_integer() else v
-        return
-    if node is None and not any(vals) and key not in ("aimVector", "upVector"):
-        return  # the default already
-    mark = node.mark if node is not None else item.mark
-    item.value[key] = Node([Node(v, mark) for v in vals], mark)
-    item.keys[key] = item.key_mark(key)
-
-
-def _set_scalar(item: Node, key: str, value) -> None:
-    node = item.get(key)
-    if node is not None:
-        node.value = value
-    elif value not in (0, 0.0):
-        item.value[key] = Node(value, item.mark)
-        item.keys[key] = item.mark
-
-
-def _matrix(node: Node) -> np.ndarray:
-    try:
-        out = np.array([[c.value for c in row.value] for row in node.value], dtype=np.float64)
-    except (TypeError, ValueError, AttributeError):
-        out = None
-    if out is None or out.shape != (4, 4):
-        raise SpecError("a bind pose is a 4x4 matrix of numbers", node.mark)
-    return out
-
-
-def _set_matrix(node: Node, values: np.ndarray) -> None:
-    for row, vals in zip(node.value, values):
-        for c, v in zip(row.value, vals):
-            v = _clean(float(v))
-            c.value = int(v) if isinstance(c.value, int) and v.is_integer() else v
