@@ -748,8 +748,11 @@ def build_spec(s: Size, folder: Path) -> Path:
 # -- measurement ------------------------------------------------------------------------
 
 def counts(program) -> dict:
-    """What the compiled program holds (not what the generator meant to make)."""
-    ops = Counter(op.OPCODE for op in program.ops)
+    """What the compiled program holds (not what the generator meant to make); fused IK
+    batches counted by their members."""
+    from rigc.evaluate.ops import unfused
+
+    ops = Counter(op.OPCODE for op in unfused(program.ops))
     kinds = program.summary["kinds"]
     shapes = [op for op in program.ops if op.OPCODE == "blendShape" and op.label.startswith("blendShape")]
     skin = next(op for op in program.ops if op.OPCODE == "skinCluster")
@@ -761,7 +764,7 @@ def counts(program) -> dict:
         "meshes": program.summary["meshes"],
         "expression_statements": ops["expression"],
         "constraints": sum(v for k, v in kinds.items() if k.endswith("Constraint")),
-        "two_bone_iks": sum(1 for op in program.ops if op.OPCODE == "ikRotatePlane"
+        "two_bone_iks": sum(1 for op in unfused(program.ops) if op.OPCODE == "ikRotatePlane"
                             and len(op.joints) == 3),
         "spline_iks": ops["ikSpline"],
         "blend_targets": sum(len(op.target_ptr) - 1 for op in shapes),

@@ -65,6 +65,7 @@ LAYER_OF = {
     "rigc.kernels.quat_curve": "kernels",
     "rigc.kernels.curve_bank": "kernels",
     "rigc.kernels.flesh": "kernels",
+    "rigc.kernels.flesh_jit": "kernels",
     "rigc.kernels.ik": "kernels",
     "rigc.kernels.loft": "kernels",
     "rigc.kernels.procedural": "kernels",

@@ -144,6 +144,14 @@ class Op:
         return cls(**kwargs)
 
 
+def unfused(ops: list[Op]) -> list[Op]:
+    """`ops` with each fused batch (an op with `member_ops()`, e.g. rigc.ops.ik's
+    RotatePlaneBatchOp) replaced by the ops it stands for, in order: what code asking
+    about single nodes (reach warnings, match, counts) iterates instead of program.ops."""
+    return [member for op in ops
+            for member in (op.member_ops() if hasattr(op, "member_ops") else (op,))]
+
+
 def op_classes() -> dict[str, type[Op]]:
     """OPCODE -> class of every Op subclass imported so far (Python's own record of
     subclasses: no registry of our own to fill at import time)."""

@@ -41,6 +41,7 @@ import numpy as np
 
 from rigc import slots
 from rigc.errors import Mark, SpecError
+from rigc.evaluate.ops import unfused
 from rigc.io.match_layer import set_keys
 from rigc.kernels.channels import world_translation_to_channels
 from rigc.kernels.rotation import orthonormalize, quat_from_axis_angle, quat_to_matrix
@@ -71,7 +72,7 @@ def handle_name(op: ChainOp) -> str:
 
 def handle_op(program, handle: str) -> ChainOp:
     """The IK op of the handle named `handle` (a located error naming the handles)."""
-    ops = {handle_name(op): op for op in program.ops if isinstance(op, ChainOp)}
+    ops = {handle_name(op): op for op in unfused(program.ops) if isinstance(op, ChainOp)}
     if handle not in ops:
         import difflib
 

@@ -148,9 +148,10 @@ def handle_marks(program: Program, frames: np.ndarray, matrices: dict) -> list[H
     """The rotate-plane and single-chain IK handles' marks at `frames` (`matrices`: the
     evaluation's world matrices, (F, 4, 4) per node). The handle and pole slots are the
     op's own answer (RotatePlaneOp.handle_slots); spline handles have no position."""
+    from rigc.evaluate.ops import unfused
     from rigc.ops.ik import RotatePlaneOp
 
-    ops = [op for op in program.ops if isinstance(op, RotatePlaneOp)]
+    ops = [op for op in unfused(program.ops) if isinstance(op, RotatePlaneOp)]
     if not ops:
         return []
     wanted = [s for op in ops for s in (op.handle_slots()[0], *op.handle_slots()[1])]
