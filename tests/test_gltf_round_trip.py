@@ -51,8 +51,11 @@ def test_export_import_bake_reproduces_the_spec_and_the_glTF_rules(path, tmp_pat
     g = Gltf(out)
     middles = (frames[:-1] + frames[1:]) / 2
     between = back.evaluate(middles).meshes
-    for node in g.skinned_nodes():
+    meshes = [i for i, n in enumerate(g.doc.nodes) if n.mesh is not None]
+    assert {g.doc.nodes[i].name for i in meshes} == set(original)
+    for node in meshes:  # skinned, and rigid ones (moved by their node, morphs baked)
         name = g.doc.nodes[node].name
+        rule = g.skinned_points if g.doc.nodes[node].skin is not None else g.rigid_points
         for k, f in enumerate(middles):
-            want = g.skinned_points(node, f / program.fps, 0)[0]
+            want = rule(node, f / program.fps, 0)[0]
             assert np.abs(between[name][k] - want).max() < REL_TOL * size, (name, f)

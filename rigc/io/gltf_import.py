@@ -465,16 +465,16 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     if not fps > 0:
         raise SpecError("--fps must be positive", Mark("--fps"))
     skinned = [i for i, n in enumerate(g.doc.nodes) if n.mesh is not None and n.skin is not None]
+    rigid = [i for i, n in enumerate(g.doc.nodes) if n.mesh is not None and n.skin is None]
     ours = any(isinstance(_rigc_extra(n, "rigcKind"), str) for n in g.doc.nodes)
-    if not skinned and not ours:
-        raise SpecError(f"'{path}' has no skinned mesh (a node with both 'mesh' and 'skin')",
+    if not skinned and not rigid and not ours:
+        raise SpecError(f"'{path}' has no mesh and no rigc nodes: nothing to import",
                         Mark(str(path)))
     joint_set = {j for i in skinned for j in g.doc.skins[g.doc.nodes[i].skin].joints}
     kinds = {i: _rigc_extra(n, "rigcKind") for i, n in enumerate(g.doc.nodes)}
     joint_set |= {i for i, k in kinds.items() if k == "joint"}
     clip_index = g.clip(clip)
     channels = g.channels(clip_index) if clip_index is not None else {}
-    rigid = [i for i, n in enumerate(g.doc.nodes) if n.mesh is not None and n.skin is None]
     mesh_names = {i: g.names[i] for i in skinned + rigid}
     # a rigid mesh whose node and ancestors never move from identity (rigc's own export of
     # a baked or computed mesh) is a plain mesh; any other follows its node, which stays,
@@ -515,8 +515,8 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
         else:
             transforms.append(entry)
     stem = out.stem
-    if not skinned:
-        notes.append("no skinned mesh: imported the skeleton and its animation only")
+    if not skinned and not rigid:
+        notes.append("no mesh: imported the skeleton and its animation only")
     if moving:
         notes.append("rigid meshes follow their node, as a skin cluster of one influence: "
                      + ", ".join(f"'{mesh_names[i]}' on '{g.names[i]}'" for i in moving))
