@@ -4,7 +4,8 @@ The file is generated here from the glTF spec (pygltflib writes it; nothing come
 rigc's exporter): an animated parent `arm` (LINEAR rotation, CUBICSPLINE translation),
 under it an animated mesh node `lid` (CUBICSPLINE rotation, STEP scale, LINEAR morph
 weights of two targets), under that a still mesh node `gem` of two primitives, and a
-mesh node `floor` at the scene root that never leaves identity. Key times are not
+mesh node `floor` at the scene root that never leaves identity, and a still mesh node
+`base` at identity whose child `pin` (the same glTF mesh) is placed, so base is kept. Key times are not
 whole frames. rigc's bake of the import must equal the numpy reference of the glTF
 rules (tests/gltf_reference.py: world matrix · (p + Σ w·d)) at every key time and at
 every midpoint, to 1e-5 × the model's size (its rest bounding-box diagonal).
@@ -76,15 +77,18 @@ def _rigid_gltf(path) -> None:
                        rotation=quats(1, 1)[0].tolist(), scale=[1.0, 1.5, 0.8]),
         pygltflib.Node(name="gem", mesh=1, translation=[0.0, 0.4, 0.1],
                        rotation=quats(1, 2)[0].tolist()),
-        pygltflib.Node(name="floor", mesh=2)]
-    w.doc.scenes = [pygltflib.Scene(nodes=[0, 3])]
+        pygltflib.Node(name="floor", mesh=2),
+        pygltflib.Node(name="base", mesh=3, children=[5]),  # still, but the parent of pin
+        pygltflib.Node(name="pin", mesh=3, translation=[0.0, 0.0, 0.7])]  # the same mesh
+    w.doc.scenes = [pygltflib.Scene(nodes=[0, 3, 4])]
     lid = rng.uniform(-0.3, 0.3, (6, 3))
     w.doc.meshes = [
         pygltflib.Mesh(name="lid", weights=[0.0, 0.0], extras={"targetNames": ["open", "bulge"]},
                        primitives=[w.primitive(lid, rng.uniform(-0.1, 0.1, (2, 6, 3)))]),
         pygltflib.Mesh(name="gem", primitives=[w.primitive(rng.uniform(-0.2, 0.2, (3, 3))),
                                                w.primitive(rng.uniform(-0.2, 0.2, (3, 3)))]),
-        pygltflib.Mesh(name="floor", primitives=[w.primitive(rng.uniform(-1, 1, (3, 3)))])]
+        pygltflib.Mesh(name="floor", primitives=[w.primitive(rng.uniform(-1, 1, (3, 3)))]),
+        pygltflib.Mesh(name="peg", primitives=[w.primitive(rng.uniform(-0.1, 0.1, (3, 3)))])]
     anim = pygltflib.Animation(name="open")
     time_acc = w.add(TIMES, "SCALAR")
 
@@ -118,7 +122,8 @@ def test_animated_rigid_meshes_under_an_animated_parent_follow_the_glTF_rules(tm
     path, report = _imported(tmp_path)
     g = Gltf(path)
     times = np.sort(np.concatenate([TIMES, (TIMES[:-1] + TIMES[1:]) / 2]))
-    want = {"lid": (1, 0), "gem_0": (2, 0), "gem_1": (2, 1), "floor": (3, 0)}
+    want = {"lid": (1, 0), "gem_0": (2, 0), "gem_1": (2, 1), "floor": (3, 0), "base": (4, 0),
+            "pin": (5, 0)}
     rest = np.concatenate([g.rigid_points(n, 0.0, None)[p] for n, p in want.values()])
     size = float(np.linalg.norm(rest.max(axis=0) - rest.min(axis=0)))
     baked = load(report.spec).evaluate(times * FPS).meshes
@@ -138,9 +143,10 @@ def test_rigid_nodes_are_kept_in_the_hierarchy_and_the_notes_say_how(tmp_path):
     _, report = _imported(tmp_path)
     spec = yaml.safe_load(report.spec.read_text())
     parents = {t["name"]: t.get("parent") for t in spec["transforms"]}
-    assert parents == {"arm": None, "lid_transform": "arm", "gem_transform": "lid_transform"}
+    assert parents == {"arm": None, "lid_transform": "arm", "gem_transform": "lid_transform",
+                       "base_transform": None, "pin_transform": "base_transform"}
     skins = {d["mesh"]: d for d in spec["deformers"] if d["type"] == "skinCluster"}
-    assert sorted(skins) == ["gem_0", "gem_1", "lid"]  # floor never moves: a plain mesh
+    assert sorted(skins) == ["base", "gem_0", "gem_1", "lid", "pin"]  # floor: a plain mesh
     assert skins["lid"]["influences"] == ["lid_transform"]
     assert [d["mesh"] for d in spec["deformers"] if d["type"] == "blendShape"] == ["lid"]
     assert not any("not imported" in n and "skin" in n for n in report.notes), report.notes

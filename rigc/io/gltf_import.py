@@ -477,16 +477,18 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     channels = g.channels(clip_index) if clip_index is not None else {}
     mesh_names = {i: g.names[i] for i in skinned + rigid}
     # a rigid mesh whose node and ancestors never move from identity (rigc's own export of
-    # a baked or computed mesh) is a plain mesh; any other follows its node, which stays,
+    # a baked or computed mesh) is a plain mesh, unless its node is kept anyway (the
+    # ancestor of a kept node, or a joint); any other follows its node, which stays,
     # renamed so that the mesh keeps its name
     moving = [i for i in rigid if any(a in channels or not _identity(g.rest(a))
                                       for a in [i] + g.ancestors(i))]
-    taken = set(g.names)
-    for i in moving:
-        g.names[i] = unused_name(f"{g.names[i]}_transform", taken)
     keep = joint_set | set(moving) | {i for i, k in kinds.items() if isinstance(k, str)}
     for j in list(keep):
         keep.update(g.ancestors(j))
+    moving = [i for i in rigid if i in keep]
+    taken = set(g.names)
+    for i in moving:
+        g.names[i] = unused_name(f"{g.names[i]}_transform", taken)
     wrappers = {i for i in keep if _rigc_extra(g.doc.nodes[i], "rigcRoot") is True
                 and _identity(g.rest(i))}
     keep -= wrappers
