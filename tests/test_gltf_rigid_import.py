@@ -22,7 +22,7 @@ import yaml
 from scipy.spatial.transform import Rotation
 
 from gltf_reference import Gltf
-from rigc.api import load
+from rigc.api import animation_layer, load
 from rigc.errors import SpecError
 from rigc.io.gltf_import import import_gltf
 
@@ -112,6 +112,16 @@ def _rigid_gltf(path) -> None:
     w.save(path)
 
 
+WANT = {"lid": (1, 0), "gem_0": (2, 0), "gem_1": (2, 1), "floor": (3, 0), "base": (4, 0),
+        "pin": (5, 0)}  # rigc mesh: (glTF node, primitive)
+
+
+def _size(g: Gltf) -> float:
+    """The diagonal of the rest bounding box of every mesh, in world space."""
+    rest = np.concatenate([g.rigid_points(n, 0.0, None)[p] for n, p in WANT.values()])
+    return float(np.linalg.norm(rest.max(axis=0) - rest.min(axis=0)))
+
+
 def _imported(tmp_path):
     path = tmp_path / "rigid.gltf"
     _rigid_gltf(path)
@@ -122,13 +132,10 @@ def test_animated_rigid_meshes_under_an_animated_parent_follow_the_glTF_rules(tm
     path, report = _imported(tmp_path)
     g = Gltf(path)
     times = np.sort(np.concatenate([TIMES, (TIMES[:-1] + TIMES[1:]) / 2]))
-    want = {"lid": (1, 0), "gem_0": (2, 0), "gem_1": (2, 1), "floor": (3, 0), "base": (4, 0),
-            "pin": (5, 0)}
-    rest = np.concatenate([g.rigid_points(n, 0.0, None)[p] for n, p in want.values()])
-    size = float(np.linalg.norm(rest.max(axis=0) - rest.min(axis=0)))
+    size = _size(g)
     baked = load(report.spec).evaluate(times * FPS).meshes
-    assert sorted(baked) == sorted(want)
-    for mesh, (node, prim) in want.items():
+    assert sorted(baked) == sorted(WANT)
+    for mesh, (node, prim) in WANT.items():
         reference = np.array([g.rigid_points(node, t, 0)[prim] for t in times])
         worst = float(np.abs(baked[mesh] - reference).max())
         assert worst < REL_TOL * size, (mesh, worst, size)
@@ -163,3 +170,21 @@ def test_a_file_with_no_mesh_and_no_rigc_nodes_is_a_clear_error(tmp_path):
     with pytest.raises(SpecError, match="has no mesh and no rigc nodes: nothing to import"):
         import_gltf(path, tmp_path / "empty.yaml")
     assert not (tmp_path / "empty.yaml").exists()
+
+
+def test_the_clip_layered_onto_the_import_drives_the_rigid_meshes_nodes(tmp_path):
+    """`--anim FILE.gltf` on the imported spec finds lid_transform for the glTF node 'lid'
+    (the mesh took its name): the layered bake is the glTF rules again, and a spec with
+    its own keys removed is animated by the layer alone."""
+    path, report = _imported(tmp_path)
+    spec = yaml.safe_load(report.spec.read_text())
+    spec.pop("animation")
+    still = tmp_path / "still.yaml"
+    still.write_text(yaml.safe_dump(spec))
+    g = Gltf(path)
+    times = np.sort(np.concatenate([TIMES, (TIMES[:-1] + TIMES[1:]) / 2]))
+    layer = animation_layer(path)
+    baked = load(still, anim=layer).evaluate(times * FPS).meshes
+    reference = np.array([g.rigid_points(2, t, 0)[1] for t in times])  # gem, under lid
+    assert float(np.abs(baked["gem_1"] - reference).max()) < REL_TOL * _size(g)
+    assert not any("not in the rig" in n for n in layer.notes), layer.notes

@@ -762,7 +762,7 @@ def clip_layer(path: str | Path, clip: str | None = None):
         found, missing = [], []
         notes: list[str] = []
         for n, paths in channels.items():
-            name = g.names[n]
+            name = _layer_target(g, n, b.nodes)
             node = b.nodes.get(name)
             if node is None or not node.is_transform:
                 missing.append(name)
@@ -783,6 +783,17 @@ def clip_layer(path: str | Path, clip: str | None = None):
 
     layer.curves = curves
     return layer
+
+
+def _layer_target(g: GltfFile, n: int, nodes: dict) -> str:
+    """The rig node glTF node n animates: the node of its name, or, for a mesh without a
+    skin, the `<name>_transform` its import kept (the mesh took the node's name)."""
+    name = g.names[n]
+    info = nodes.get(name)
+    rigid = g.doc.nodes[n].mesh is not None and g.doc.nodes[n].skin is None
+    if rigid and (info is None or not info.is_transform) and f"{name}_transform" in nodes:
+        return f"{name}_transform"
+    return name
 
 
 def _layer_curve(keys: np.ndarray, rules: dict):
