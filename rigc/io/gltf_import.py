@@ -33,8 +33,9 @@ Morph targets become blend shapes before the skin cluster, their weights
 curves (rigc.io.gltf_morph_import). A mesh without a skin follows its node, kept
 as a transform named `<mesh>_transform`: a skin cluster of that one influence
 with an identity bind pose, as glTF moves it by the node's world matrix (noted);
-one whose node never moves from identity (rigc's export of a baked mesh) is a
-plain mesh.
+one whose node never moves from identity (rigc's export of a baked mesh) and is
+not kept anyway (as an ancestor of a kept node, or a joint) is a plain mesh. A
+file whose only meshes have no skin imports too.
 Not imported (noted): normals, materials and textures, cameras, nodes outside
 the skeletons.
 """
