@@ -124,17 +124,65 @@ def test_dask_local_cluster_survives_a_killed_worker(tmp_path):
         executor.client = client
         killed = []
 
-        def killing(program, chunks, folder, overrides, fast):
-            for item in executor(program, chunks, folder, overrides, fast):
-                if not killed:  # kill one worker process as soon as work is flowing
-                    pid = next(iter(client.run(os.getpid).values()))
-                    os.kill(pid, signal.SIGKILL)
-                    killed.append(pid)
-                yield item
+        class Killing:  # kills one worker process as soon as work is flowing
+            spec = executor.spec
 
+            def __call__(self, job, phases):
+                for item in executor(job, phases):
+                    if not killed:
+                        pid = next(iter(client.run(os.getpid).values()))
+                        os.kill(pid, signal.SIGKILL)
+                        killed.append(pid)
+                    yield item
+
+            def close(self):
+                executor.close()
+
+        killing = Killing()
         bake(program, np.arange(1, 241, dtype=float), out, chunk=4, executor=killing)
     finally:
         client.close()
         cluster.close()
     assert killed
     assert out.read_bytes() == reference(tmp_path, "1:240")
+
+
+def _pool_workers(pid: int) -> list[int]:
+    """The --workers processes a bake spawned (not multiprocessing's resource tracker)."""
+    children = []  # every thread's children: a pool may be spawned from any of them
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            children += (task / "children").read_text().split()
+        except OSError:
+            continue
+    found = []
+    for child in map(int, children):
+        try:
+            cmdline = Path(f"/proc/{child}/cmdline").read_bytes()
+        except OSError:
+            continue
+        if b"spawn_main" in cmdline and b"resource_tracker" not in cmdline:
+            found.append(child)
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_a_dead_pool_worker_fails_the_bake_plainly(tmp_path):
+    out = tmp_path / "shot.npz"
+    rigc("bake", SPEC, "--frames", "1:5", "-o", out, check=True)
+    previous = out.read_bytes()
+    proc = subprocess.Popen([sys.executable, "-m", "rigc.cli", "bake", SPEC, "--frames",
+                             "1:6000", "--chunk", "10", "--workers", "2", "-o", str(out)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and _streamed(tmp_path / "shot.npz.parts") < 10:
+        time.sleep(0.01)
+    workers = _pool_workers(proc.pid)
+    assert proc.poll() is None and len(workers) == 2, ("the bake must be killed part-way",
+                                                       proc.poll(), workers)
+    os.kill(workers[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1, err
+    assert "bake worker rigc-bake-worker-" in err and "died (exit code -9)" in err
+    assert "Traceback" not in err
+    assert out.read_bytes() == previous  # the previous output is untouched
