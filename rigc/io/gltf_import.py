@@ -33,8 +33,9 @@ Morph targets become blend shapes before the skin cluster, their weights
 curves (rigc.io.gltf_morph_import). A mesh without a skin follows its node, kept
 as a transform named `<mesh>_transform`: a skin cluster of that one influence
 with an identity bind pose, as glTF moves it by the node's world matrix (noted);
-one whose node never moves from identity (rigc's export of a baked mesh) is a
-plain mesh.
+one whose node never moves from identity (rigc's export of a baked mesh) and is
+not kept anyway (as an ancestor of a kept node, or a joint) is a plain mesh. A
+file whose only meshes have no skin imports too.
 Not imported (noted): normals, materials and textures, cameras, nodes outside
 the skeletons.
 """
@@ -465,28 +466,30 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
     if not fps > 0:
         raise SpecError("--fps must be positive", Mark("--fps"))
     skinned = [i for i, n in enumerate(g.doc.nodes) if n.mesh is not None and n.skin is not None]
+    rigid = [i for i, n in enumerate(g.doc.nodes) if n.mesh is not None and n.skin is None]
     ours = any(isinstance(_rigc_extra(n, "rigcKind"), str) for n in g.doc.nodes)
-    if not skinned and not ours:
-        raise SpecError(f"'{path}' has no skinned mesh (a node with both 'mesh' and 'skin')",
+    if not skinned and not rigid and not ours:
+        raise SpecError(f"'{path}' has no mesh and no rigc nodes: nothing to import",
                         Mark(str(path)))
     joint_set = {j for i in skinned for j in g.doc.skins[g.doc.nodes[i].skin].joints}
     kinds = {i: _rigc_extra(n, "rigcKind") for i, n in enumerate(g.doc.nodes)}
     joint_set |= {i for i, k in kinds.items() if k == "joint"}
     clip_index = g.clip(clip)
     channels = g.channels(clip_index) if clip_index is not None else {}
-    rigid = [i for i, n in enumerate(g.doc.nodes) if n.mesh is not None and n.skin is None]
     mesh_names = {i: g.names[i] for i in skinned + rigid}
     # a rigid mesh whose node and ancestors never move from identity (rigc's own export of
-    # a baked or computed mesh) is a plain mesh; any other follows its node, which stays,
+    # a baked or computed mesh) is a plain mesh, unless its node is kept anyway (the
+    # ancestor of a kept node, or a joint); any other follows its node, which stays,
     # renamed so that the mesh keeps its name
     moving = [i for i in rigid if any(a in channels or not _identity(g.rest(a))
                                       for a in [i] + g.ancestors(i))]
-    taken = set(g.names)
-    for i in moving:
-        g.names[i] = unused_name(f"{g.names[i]}_transform", taken)
     keep = joint_set | set(moving) | {i for i, k in kinds.items() if isinstance(k, str)}
     for j in list(keep):
         keep.update(g.ancestors(j))
+    moving = [i for i in rigid if i in keep]
+    taken = set(g.names)
+    for i in moving:
+        g.names[i] = unused_name(f"{g.names[i]}_transform", taken)
     wrappers = {i for i in keep if _rigc_extra(g.doc.nodes[i], "rigcRoot") is True
                 and _identity(g.rest(i))}
     keep -= wrappers
@@ -515,8 +518,8 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
         else:
             transforms.append(entry)
     stem = out.stem
-    if not skinned:
-        notes.append("no skinned mesh: imported the skeleton and its animation only")
+    if not skinned and not rigid:
+        notes.append("no mesh: imported the skeleton and its animation only")
     if moving:
         notes.append("rigid meshes follow their node, as a skin cluster of one influence: "
                      + ", ".join(f"'{mesh_names[i]}' on '{g.names[i]}'" for i in moving))
@@ -760,7 +763,7 @@ def clip_layer(path: str | Path, clip: str | None = None):
         found, missing = [], []
         notes: list[str] = []
         for n, paths in channels.items():
-            name = g.names[n]
+            name = _layer_target(g, n, b.nodes)
             node = b.nodes.get(name)
             if node is None or not node.is_transform:
                 missing.append(name)
@@ -781,6 +784,17 @@ def clip_layer(path: str | Path, clip: str | None = None):
 
     layer.curves = curves
     return layer
+
+
+def _layer_target(g: GltfFile, n: int, nodes: dict) -> str:
+    """The rig node glTF node n animates: the node of its name, or, for a mesh without a
+    skin, the `<name>_transform` its import kept (the mesh took the node's name)."""
+    name = g.names[n]
+    info = nodes.get(name)
+    rigid = g.doc.nodes[n].mesh is not None and g.doc.nodes[n].skin is None
+    if rigid and (info is None or not info.is_transform) and f"{name}_transform" in nodes:
+        return f"{name}_transform"
+    return name
 
 
 def _layer_curve(keys: np.ndarray, rules: dict):
