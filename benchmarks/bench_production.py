@@ -812,14 +812,14 @@ def breakdown(program, frames: np.ndarray, passes: int = 3, fast=None) -> list[d
 
 
 def _bake(program, frames: np.ndarray, folder: Path) -> dict:
-    """A real bake to disk, the time inside rigc.io.bake._evaluate (evaluation and float32
+    """A real bake to disk, the time inside rigc.io.bake.evaluate_float32 (evaluation and float32
     conversion) split from the rest (handing chunks to the writer thread, which streams them
     to the npz in parallel). Whether the bake used the compiled skinning kernels (long bakes
     switch them on for their duration) is reported."""
     from rigc.io import bake as baking
-    evaluate, inside, used = baking._evaluate, [0.0], ["per call"]
+    evaluate, inside, used = baking.evaluate_float32, [0.0], ["per call"]
 
-    def timed(*args):  # _evaluate yields sub-chunks: time each one's evaluation
+    def timed(*args):  # evaluate_float32 yields sub-chunks: time each one's evaluation
         chunks = evaluate(*args)
         while True:
             start = time.perf_counter()
@@ -831,13 +831,13 @@ def _bake(program, frames: np.ndarray, folder: Path) -> dict:
             yield item
 
     out = folder / "bake.npz"
-    baking._evaluate = timed
+    baking.evaluate_float32 = timed
     try:
         start = time.perf_counter()
         baking.bake(program, frames, out, progress=False)
         seconds = time.perf_counter() - start
     finally:
-        baking._evaluate = evaluate
+        baking.evaluate_float32 = evaluate
     used = used[0]
     return {"frames": int(len(frames)), "seconds": seconds, "frames_per_s": len(frames) / seconds,
             "ms_per_frame": seconds / len(frames) * 1e3, "evaluate_s": inside[0],

@@ -129,13 +129,14 @@ def test_a_10000_frame_200_joint_import_bakes_as_the_gltf_moves(long_clip):
     res = rigc("import", long_clip, "-o", folder / "long.yaml", "--fps", FPS, cwd=folder)
     assert res.returncode == 0, res.stderr
     spec = folder / "long.yaml"
-    assert (folder / "long.anim.npz").is_file()  # 603 curves of 10,000 keys
+    assert (folder / "long.anim.npz").is_file()  # 200 quaternion curves + 3 translations
     assert spec.stat().st_size < MAX_FILE_BYTES // 16
     text = spec.read_text()
-    assert "bone0.rotateX: {file: long.anim.npz, curve: bone0.rotateX, tangents: linear}" in text
+    assert ("bone0.rotate: {file: long.anim.npz, quaternionCurve: bone0.rotate, "
+            "interpolation: linear}") in text
     with np.load(folder / "long.anim.npz") as npz:
-        assert len(npz.files) == 200 * 3 + 3
-        assert npz["bone7.rotateZ"].shape == (10_000, 2)
+        assert len(npz.files) == 200 + 3
+        assert npz["bone7.rotate"].shape == (10_000, 5)  # frame, x, y, z, w
     res = rigc("bake", spec, "--frames", "0:9999", "-o", folder / "long.npz", cwd=folder)
     assert res.returncode == 0, res.stderr
     ref = Gltf(long_clip)
