@@ -46,7 +46,7 @@ def _time(argv: list[str], env: dict, repeat: int) -> dict:
 
 
 def run(quick: bool = False) -> dict:
-    repeat = 2 if quick else 7
+    repeat = 1 if quick else 7  # --quick (CI's check that the suite runs): one of each
     with tempfile.TemporaryDirectory() as tmp:
         env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
         env.update(RIGC_CACHE_DIR=str(Path(tmp) / "cache"), NUMBA_CACHE_DIR=str(Path(tmp) / "nb"))
@@ -62,16 +62,20 @@ def run(quick: bool = False) -> dict:
                 sys.executable, "-c", RIGC_KERNELS.format(spec=str(ROOT / "specs/arm_fk.yaml"))],
             "rigc --help": rigc + ["--help"],
         }
-        for spec in ("arm_fk", "creature"):
+        for spec in ("arm_fk",) if quick else ("arm_fk", "creature"):
             cases[f"rigc pose specs/{spec}.yaml (cached)"] = rigc + [
                 "pose", f"specs/{spec}.yaml", "--frame", "5", "-o", str(Path(tmp) / f"{spec}.obj")]
         out = {}
+        if quick:
+            cases = {k: v for k, v in cases.items() if "trivial" not in k and "help" not in k}
         for name, argv in cases.items():
             _time(argv, env, 1)  # warm: program cache, numba cache, .pyc files
             out[name] = _time(argv, env, repeat)
             print(f"  {name:52} best {out[name]['best_s']:.3f} s  median "
                   f"{out[name]['median_s']:.3f} s", flush=True)
     nb = out["import numba"]["best_s"]
+    if quick:
+        return out
     trivial = out["numba: first call of a trivial cached kernel"]["best_s"]
     rigc_kernels = out["numba + rigc's compiled skinning, first call"]["best_s"]
     out["kernels beyond import numba (s)"] = rigc_kernels - nb
