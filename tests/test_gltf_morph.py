@@ -136,11 +136,10 @@ def test_morph_targets_and_weight_curves_match_the_gltf_equations(interpolation,
     ref = SparseGltf(src)
     pts = ref.accessor(ref.doc.meshes[0].primitives[0].attributes.POSITION)
     size = float(np.linalg.norm(np.ptp(pts, axis=0)))
-    if interpolation == "CUBICSPLINE":  # keyed at its key times and every whole frame
-        times = np.union1d(KEY_TIMES, np.arange(0, 25) / FPS)
-    else:  # exact anywhere: key times, midpoints, fractional frames
-        mids = (KEY_TIMES[:-1] + KEY_TIMES[1:]) / 2
-        times = np.concatenate([KEY_TIMES, mids, [0.123, 0.77]])
+    # exact anywhere (CUBICSPLINE through keys with glTF's slopes): key times, midpoints,
+    # fractional frames
+    mids = (KEY_TIMES[:-1] + KEY_TIMES[1:]) / 2
+    times = np.concatenate([KEY_TIMES, mids, [0.123, 0.77]])
     assert worst(program, ref, times) <= 1e-5 * size
     # the morphs matter: the same skin without them is far off
     unmorphed = max(float(np.abs(ref.skinned_points(2, t, 0, morphs=False)[0]

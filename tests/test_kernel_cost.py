@@ -103,3 +103,16 @@ def test_a_large_mesh_counts_on_the_float32_path(tmp_path, monkeypatch):
     vertices = sum(m.vertex_count for m in walk.meshes)
     monkeypatch.setattr(skin_csr32, "FLOAT32_VERTICES", 62)  # each leg's 62 vertices
     assert kc.program_work(walk) == Work(linear=vertices)
+
+
+def test_jiggle_counts_its_vertices_and_substeps():
+    belly = load(ROOT / "specs/belly_jiggle.yaml")
+    op = next(op for op in belly.ops if op.OPCODE == "jiggle")
+    assert kc.program_work(belly).jiggle == len(op.region) * op.substeps
+    # 50k jiggled vertices at 2 substeps: the compiled kernel pays for numba from
+    # 0.35 s / (100,000 × 90 ns) = 39 frames
+    work = Work(jiggle=100_000)
+    first = break_even(100_000 * (kc.NUMPY_JIGGLE_S - kc.COMPILED_JIGGLE_S))
+    assert first == 39
+    assert not path_costs(work, first - 1).compiled_is_faster
+    assert path_costs(work, first).compiled_is_faster

@@ -548,7 +548,7 @@ def import_gltf(path: str | Path, out: str | Path, clip: str | None = None, fps:
                     animation[f"{g.names[n]}.{attr}"] = c
                 if "rotate" in curves:
                     rotating.add(n)
-        weights, (first, last) = weight_curves(g, k, fps, morphed, sample, notes)
+        weights, (first, last) = weight_curves(g, k, fps, morphed, notes)
         animation.update(weights)
         lo, hi = min(lo, first), max(hi, last)
         if animation:

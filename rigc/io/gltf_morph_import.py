@@ -11,9 +11,9 @@ has them (rigc's exporter and Blender write them), else `target<k>`.
 - Animated weights (a channel with path `weights` on the mesh's node) are
   one curve per target, `<mesh>_blendShape.<target>`: STEP keys with step
   tangents and LINEAR keys with linear tangents (exact at any time, as glTF
-  interpolates weights linearly), CUBICSPLINE sampled at its key times and
-  every whole frame with linear tangents (exact there; rigc's curves have no
-  explicit Hermite slopes).
+  interpolates weights linearly), CUBICSPLINE keys [frame, value, in slope,
+  out slope] carrying glTF's tangents per frame (the same Hermite: exact at any
+  time).
 - Deltas are written inline while they are few, else to one npz per target
   beside the spec (rigc.io.shape_entries).
 - Only POSITION is imported; NORMAL and TANGENT targets are noted.
@@ -112,12 +112,11 @@ def morph_deformer(g, node: int, prim, mesh: str, count: int, folder: Path, stem
     return [{"type": "blendShape", "name": name, "mesh": mesh, "targets": targets}], writes
 
 
-def weight_curves(g, clip: int, fps: float, morphed: dict[int, list[dict]], sample,
+def weight_curves(g, clip: int, fps: float, morphed: dict[int, list[dict]],
                   notes: list[str]) -> tuple[dict, tuple[float, float]]:
-    """({'<deformer>.<target>': ((K, 2) keys, {"tangents": ...})}, (first, last key time in s)) for
-    the clip's `weights` channels; `morphed`: glTF node -> its blendShape entries;
-    `sample`: the glTF sampler (rigc.io.gltf_import.sample, passed in by the importer so
-    this module does not import its caller)."""
+    """({'<deformer>.<target>': (keys, {"tangents": ...})}, (first, last key time in s)) for
+    the clip's `weights` channels, keys (K, 2) [frame, value] or, for CUBICSPLINE, (K, 4)
+    [frame, value, in slope, out slope]; `morphed`: glTF node -> its blendShape entries."""
     anim = g.doc.animations[clip]
     out: dict[str, tuple[np.ndarray, dict]] = {}
     lo, hi = math.inf, -math.inf
@@ -142,20 +141,15 @@ def weight_curves(g, clip: int, fps: float, morphed: dict[int, list[dict]], samp
             raise SpecError(f"'{g.path}': {what} has {flat.size} values; {len(times)} keys of "
                             f"{count} targets need {rows * count}", Mark(str(g.path)))
         values = flat.reshape(rows, count)
-        if interp == "CUBICSPLINE":
-            whole = np.arange(math.ceil(times[0] * fps - 1e-9),
-                              math.floor(times[-1] * fps + 1e-9) + 1) / fps
-            at = np.union1d(times, whole)
-            at = at[np.concatenate([[True], np.diff(at) > 1e-9])]
-            keys, key_times, tangent = sample(times, values, interp, "weights", at), at, "linear"
-            notes.append(f"{what}: CUBICSPLINE weights keyed at every whole frame (exact there, "
-                         "linear between)")
+        if interp == "CUBICSPLINE":  # rows per key: in tangent, value, out tangent
+            keys = [values[1::3], values[0::3] / fps, values[2::3] / fps]  # slopes per frame
         else:
-            keys, key_times = values, times
-            tangent = "step" if interp == "STEP" else "linear"
+            keys = [values]
+        tangent = "step" if interp == "STEP" else "linear"
         lo, hi = min(lo, times[0]), max(hi, times[-1])
         for entry in morphed[node]:
             for k, target in enumerate(entry["targets"]):
                 out[f"{entry['name']}.{target['name']}"] = (
-                    np.column_stack([key_times * fps, keys[:, k]]), {"tangents": tangent})
+                    np.column_stack([times * fps] + [part[:, k] for part in keys]),
+                    {"tangents": tangent})
     return out, (lo, hi)

@@ -10,7 +10,8 @@ estimates the seconds of each path for a whole bake,
 
 from the work the program's ops do per frame (vertices skinned linearly, on the numpy path
 in float32 for meshes of at least skin_csr32.FLOAT32_VERTICES, else in float64; vertices
-skinned by dual quaternions; blend-shape deltas) and picks the cheaper (rigc.io.bake.kernel_choice
+skinned by dual quaternions; blend-shape deltas; jiggled vertices × substeps, whose
+compiled kernel is rigc.kernels.flesh_jit) and picks the cheaper (rigc.io.bake.kernel_choice
 takes it; `--kernels` and RIGC_FAST override). Everything else a frame costs (the rig, the
 write) is the same on both paths and cancels.
 
@@ -39,6 +40,8 @@ NUMPY_DQ_S = 1.4e-6  # per vertex (skin_dq's float64 reference: SVDs, per-vertex
 COMPILED_DQ_S = 1e-8
 NUMPY_SHAPE_S = 3.3e-9  # per blend-shape delta (a sparse product, then a transposed add)
 COMPILED_SHAPE_S = 1.8e-9
+NUMPY_JIGGLE_S = 1.7e-7  # per jiggled vertex and substep (rigc.kernels.flesh, float64;
+COMPILED_JIGGLE_S = 8e-8  # bench_flesh, 50k vertices: 59 vs ~120 frames/s) - flesh_jit
 
 
 @dataclass(frozen=True)
@@ -49,10 +52,11 @@ class Work:
     linear_float64: int = 0  # the same, of meshes below skin_csr32.FLOAT32_VERTICES
     dual_quaternion: int = 0  # vertices skinned by dual quaternions
     shape_deltas: int = 0  # blend-shape deltas (vertex offsets of all targets)
+    jiggle: int = 0  # jiggled vertices × substeps (simulated once per frame)
 
     def __bool__(self) -> bool:
         return bool(self.linear or self.linear_float64 or self.dual_quaternion
-                    or self.shape_deltas)
+                    or self.shape_deltas or self.jiggle)
 
 
 @dataclass(frozen=True)
@@ -68,12 +72,13 @@ class PathCosts:
 
 
 def program_work(program) -> Work:
-    """Work per frame of `program`'s skin-cluster and blend-shape ops."""
+    """Work per frame of `program`'s skin-cluster, blend-shape and jiggle ops."""
     from rigc.kernels.skin_csr32 import FLOAT32_VERTICES
     from rigc.ops.blend_shape import BlendShapeOp
+    from rigc.ops.jiggle import JiggleOp
     from rigc.ops.skin_cluster import SkinClusterOp
 
-    linear = linear64 = dq = deltas = 0
+    linear = linear64 = dq = deltas = jiggle = 0
     for op in program.ops:
         if isinstance(op, SkinClusterOp):
             if op.method == "dualQuaternion":
@@ -84,17 +89,21 @@ def program_work(program) -> Work:
                 linear64 += len(op.index)
         elif isinstance(op, BlendShapeOp):
             deltas += len(op.index)
-    return Work(linear, linear64, dq, deltas)
+        elif isinstance(op, JiggleOp):
+            jiggle += len(op.region) * op.substeps
+    return Work(linear, linear64, dq, deltas, jiggle)
 
 
 def path_costs(work: Work, frames: int, startup_difference: float | None = None) -> PathCosts:
     """Both paths' seconds for `frames` frames of `work`. `startup_difference` (seconds,
     compiled minus numpy) replaces the measured one (tests of the choice only)."""
     numpy = frames * (work.linear * NUMPY_LINEAR_S + work.linear_float64 * NUMPY_LINEAR_F64_S
-                      + work.dual_quaternion * NUMPY_DQ_S + work.shape_deltas * NUMPY_SHAPE_S)
+                      + work.dual_quaternion * NUMPY_DQ_S + work.shape_deltas * NUMPY_SHAPE_S
+                      + work.jiggle * NUMPY_JIGGLE_S)
     compiled = frames * ((work.linear + work.linear_float64) * COMPILED_LINEAR_S
                          + work.dual_quaternion * COMPILED_DQ_S
-                         + work.shape_deltas * COMPILED_SHAPE_S)
+                         + work.shape_deltas * COMPILED_SHAPE_S
+                         + work.jiggle * COMPILED_JIGGLE_S)
     if startup_difference is None:
         return PathCosts(SCIPY_SPARSE_STARTUP_S + numpy, NUMBA_STARTUP_S + compiled)
     return PathCosts(numpy, startup_difference + compiled)
