@@ -38,7 +38,9 @@ NUMPY_LINEAR_F64_S = 30e-9  # per vertex of a smaller mesh (float64 reference + 
 COMPILED_LINEAR_S = 3e-9
 NUMPY_DQ_S = 1.4e-6  # per vertex (skin_dq's float64 reference: SVDs, per-vertex temporaries)
 COMPILED_DQ_S = 1e-8
-NUMPY_SHAPE_S = 3.3e-9  # per blend-shape delta (a sparse product, then a transposed add)
+NUMPY_SHAPE_S = 6.4e-8  # per blend-shape delta and frame (shape-by-shape numpy adds: 50
+# shapes x 3,000 deltas x 55 frames, 2026-12-23; a scipy.sparse product was 3.8e-9 but
+# costs poses the scipy import)
 COMPILED_SHAPE_S = 1.8e-9
 NUMPY_JIGGLE_S = 1.7e-7  # per jiggled vertex and substep (rigc.kernels.flesh, float64;
 COMPILED_JIGGLE_S = 8e-8  # bench_flesh, 50k vertices: 59 vs ~120 frames/s) - flesh_jit

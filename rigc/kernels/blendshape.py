@@ -51,7 +51,9 @@ def apply_shapes(points: np.ndarray, coeffs: np.ndarray,
     shape in order (so a frame's result does not depend on the batch it came in: a pose
     equals the bake's frame); shapes whose coefficient is zero on every frame of the batch
     are skipped. Plain numpy: no scipy.sparse, whose import (~0.2 s) cost more than a
-    pose's evaluation."""
+    pose's evaluation. The price is speed on long batches (~64 ns per delta and frame
+    against a sparse product's ~4 ns), so rigc.io.kernel_cost sends long bakes with many
+    shapes to the compiled kernel (rigc.kernels.blendshape_fast)."""
     frames = coeffs.shape[0]
     out = np.array(np.broadcast_to(points, (frames,) + points.shape[1:]), dtype=np.float64)
     for s in np.flatnonzero(np.any(coeffs != 0.0, axis=0)):
