@@ -14,25 +14,11 @@ from pathlib import Path
 
 import click
 
+from rigc.bounds import frames_option, whole_frames
 from rigc.commands.guard import guard as _guard
 from rigc.errors import SpecError, Mark
 from rigc.commands.options import parse_sets as _overrides
 from rigc.io.clobber import refuse_program_clobbering
-
-
-def _frames(text: str | None, program) -> "np.ndarray":
-    import numpy as np
-
-    from rigc.spec.schema import parse_frame_range
-
-    if text is None:
-        a, b = program.frame_range
-    else:
-        try:
-            a, b = parse_frame_range(text)
-        except ValueError as exc:
-            raise SpecError(str(exc), Mark("--frames")) from None
-    return np.arange(a, b + 1e-9, 1.0)
 
 
 def _load(spec: str, anim: str | None = None, cached: bool = False):
@@ -113,7 +99,7 @@ def build(spec: str, out_dir: str, expand: bool, print_program: bool) -> None:
     click.echo(f"{program.name}: {s['nodes']} nodes ({kinds}), {s['joints']} joints, "
                f"{s['meshes']} meshes, {s['vertices']} vertices, {s['deformers']} deformers, "
                f"{s['ops']} ops; frames {a:g}:{b:g} at {program.fps:g} fps")
-    _warn_reach(program, _frames(None, program), {}, err=False)
+    _warn_reach(program, whole_frames(*program.frame_range), {}, err=False)
     for line in s.get("warnings", []):
         click.echo(line)
     target = Path(out_dir) / (Path(spec).stem + ".rigc")
@@ -289,7 +275,7 @@ def _run_bake(spec, frame_range, sets, output, chunk, executor, part_of, kernels
 
     start = time.monotonic()
     program = _load(spec, anim, cached=True)
-    frames = _frames(frame_range, program)
+    frames = frames_option(frame_range, program.frame_range)
     program.check_frames(frames, Mark("--frames"))
     out = Path(part_of or output or Path("out") / (Path(spec).stem + ".npz"))
     if out.suffix != ".npz":
@@ -348,7 +334,7 @@ def farm_plan(spec, frame_range, chunk, sets, kernels, bake_output, output) -> N
     from rigc.io.farm_plan import make_plan
 
     program = _load(spec, cached=True)
-    frames = _frames(frame_range, program)
+    frames = frames_option(frame_range, program.frame_range)
     program.check_frames(frames, Mark("--frames"))
     out = Path(bake_output or Path("out") / (Path(spec).stem + ".npz"))
     if out.suffix != ".npz":

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import click
 
+from rigc.bounds import frames_option
 from rigc.commands.guard import guard
 from rigc.errors import Mark, SpecError
 from rigc.io.clobber import refuse_program_clobbering
@@ -22,18 +23,12 @@ def _frames(text: str | None, program):
     """'A:B' (both ends, step 1), 'f1,f2,...', or the spec's range."""
     import numpy as np
 
-    from rigc.spec.schema import parse_frame_range
-
-    if text is None:
-        a, b = program.frame_range
-        return np.arange(a, b + 1e-9, 1.0)
+    if text is None or ":" in text:
+        return frames_option(text, program.frame_range)
     try:
-        if ":" in text:
-            a, b = parse_frame_range(text)
-            return np.arange(a, b + 1e-9, 1.0)
         values = np.array([float(x) for x in text.split(",") if x.strip()])
     except ValueError as exc:
-        raise SpecError(f"--frames: {exc}", Mark("--frames")) from None
+        raise SpecError(str(exc), Mark("--frames")) from None
     if values.size == 0 or not np.isfinite(values).all():
         raise SpecError(f"--frames '{text}' names no finite frame", Mark("--frames"))
     return values

@@ -13,6 +13,7 @@ from pathlib import Path
 import click
 import numpy as np
 
+from rigc.bounds import frames_option
 from rigc.commands.guard import guard
 from rigc.errors import Mark, RigcError, SpecError
 
@@ -20,18 +21,12 @@ from rigc.errors import Mark, RigcError, SpecError
 def _frames(frame: float | None, frame_range: str | None, program) -> np.ndarray:
     """The matched frames: --frame N or every whole frame of --frames A:B, inside the
     spec's frame range."""
-    from rigc.spec.schema import parse_frame_range
-
     if (frame is None) == (frame_range is None):
         raise SpecError("give one of --frame N or --frames A:B", Mark("--frame"))
     if frame is not None:
         frames, option = np.array([float(frame)]), "--frame"
     else:
-        try:
-            a, b = parse_frame_range(frame_range)
-        except ValueError as exc:
-            raise SpecError(str(exc), Mark("--frames")) from None
-        frames, option = np.arange(a, b + 1e-9, 1.0), "--frames"
+        frames, option = frames_option(frame_range, program.frame_range), "--frames"
     program.check_frames(frames, Mark(option))
     lo, hi = program.frame_range
     outside = frames[(frames < lo) | (frames > hi)]

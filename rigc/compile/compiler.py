@@ -24,7 +24,7 @@ from rigc.nodes.mirroring import kind_mirror
 from rigc.ops.sources import AttributeSourcesOp
 from rigc.spec.components import expand_document
 from rigc.spec.loader import collector_paused, load_yaml_file
-from rigc.spec.schema import parse_frame_range
+from rigc.bounds import parse_frame_range
 from rigc import slots
 
 

@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from rigc import __version__
+from rigc.bounds import whole_frames
 from rigc.cache_paths import code_hash
 from rigc.errors import Mark, RigcError, SpecError
 from rigc.evaluate.program import Program
@@ -289,8 +290,9 @@ def bake(program: Program, frames: np.ndarray, out: str | Path,
     out = Path(out)
     frames = np.asarray(frames, dtype=np.float64)
     folder = parts_folder(out)
-    kernels = kernel_choice(program, len(_whole_frames(program)) if part_of else len(frames),
-                            fast)
+    # a farm job sees only its own part: it judges the whole bake by the spec's range
+    judged = whole_frames(*program.frame_range) if part_of else frames
+    kernels = kernel_choice(program, len(judged), fast)
     key = bake_key(program, overrides, kernels)  # an unknown --set fails here, before any file
     if part_of:
         with _naming(out, folder):
@@ -547,13 +549,6 @@ def kernel_choice(program: Program, frames: int, fast: bool | None = None) -> bo
     tests_only = os.environ.get("RIGC_BAKE_COMPILED_WORK")
     startup = None if not tests_only else kernel_cost.linear_break_even(int(tests_only))
     return kernel_cost.compiled_is_faster(program, frames, startup)
-
-
-def _whole_frames(program: Program) -> np.ndarray:
-    """The spec's frame range, both ends included (what a farm job, which sees only its own
-    part, judges the whole bake by)."""
-    first, last = program.frame_range
-    return np.arange(first, last + 1e-9, 1.0)
 
 
 def requested_kernels(name: str) -> bool:

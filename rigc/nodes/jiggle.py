@@ -45,7 +45,7 @@ from rigc.kernels import flesh
 from rigc.nodes.registry import NodeKind
 from rigc.ops.jiggle import JiggleOp
 from rigc.spec.base import Frame, Identifier, StrictModel, Vec3, _list_to_tuple
-from rigc.spec.schema import parse_frame_range
+from rigc.bounds import parse_frame_range
 from rigc import slots
 
 Pair = Annotated[tuple[int, float], BeforeValidator(_list_to_tuple)]

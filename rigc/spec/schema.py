@@ -8,34 +8,15 @@ both this layer and the node kinds: spec models never import node modules).
 
 from __future__ import annotations
 
-import re
 from typing import Any, Literal
 
 from pydantic import Field, ValidationError, field_validator
 
-from rigc.bounds import MAX_FRAMES  # frames in one range, and a frame's magnitude
+from rigc.bounds import parse_frame_range
 from rigc.errors import SpecError
 from rigc.spec.base import Frame, Identifier, StrictModel
 from rigc.spec.loader import Document
 from rigc.spec.suggest import did_you_mean, value_hint
-
-_RANGE = re.compile(r"^\s*(-?\d+(?:\.\d*)?)\s*:\s*(-?\d+(?:\.\d*)?)\s*$")
-
-
-def parse_frame_range(text: str) -> tuple[float, float]:
-    """'A:B' (both ends included) -> (A, B); raises ValueError with a clear message."""
-    m = _RANGE.match(str(text))
-    if not m:
-        raise ValueError(f"'{text}' is not a frame range 'A:B'")
-    a, b = float(m.group(1)), float(m.group(2))
-    if b < a:
-        raise ValueError(f"frame range '{text}' ends before it starts")
-    if not b - a < MAX_FRAMES:  # also catches ends too large to be finite
-        raise ValueError(f"frame range '{text}' spans more than {MAX_FRAMES} frames")
-    if max(abs(a), abs(b)) > MAX_FRAMES:
-        raise ValueError(f"frame range '{text}' goes beyond frame ±{MAX_FRAMES}")
-    return a, b
-
 
 class GoldenTests(StrictModel):
     frames: list[Frame] = Field(min_length=1)

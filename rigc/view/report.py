@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rigc.bounds import frames_option
 from rigc.errors import Mark, SpecError
 from rigc.view import scene as scenes
 
@@ -37,20 +38,12 @@ def write_report(spec: str | Path, out: str | Path, frame_range: str | None = No
     from rigc.compile.compiler import program_from_path as load
     from rigc.io.atomic import atomic_write_text
     from rigc.io.clobber import refuse_program_clobbering
-    from rigc.spec.schema import parse_frame_range
 
     out = Path(out)
     if out.suffix.lower() not in (".html", ".htm"):
         raise SpecError(f"report '{out}' must end in .html", Mark("-o"))
     program = load(spec)
-    if frame_range is None:
-        a, b = program.frame_range
-    else:
-        try:
-            a, b = parse_frame_range(frame_range)
-        except ValueError as exc:
-            raise SpecError(str(exc), Mark("--frames")) from None
-    frames = np.arange(a, b + 1e-9, 1.0)
+    frames = frames_option(frame_range, program.frame_range)
     program.check_frames(frames, Mark("--frames"))
     program.resolve_overrides(overrides)
     refuse_program_clobbering(spec, program, [("-o", out)])
