@@ -2,7 +2,8 @@
 
 Why: farm workers write their frames straight into the bake's output and return the
 CRC-32 of their bytes alone; the coordinator chains them in frame order without reading
-the bytes back. zlib-ng (the `fast` extra) has this in C; Python's zlib does not, so
+the bytes back. zlib-ng (a dependency) has this in C; Python's zlib, the fallback on a platform without
+zlib-ng, does not, so
 this is the same GF(2) method (Mark Adler's, zlib/crc32.c): appending n zero bytes to a
 CRC is a linear map, applied by squaring the one-zero-bit operator log2(8n) times.
 """
@@ -31,20 +32,13 @@ def crc32_combine(crc1: int, crc2: int, len2: int) -> int:
     """crc32(a + b) from crc1 = crc32(a), crc2 = crc32(b) and len2 = len(b)."""
     if len2 <= 0:
         return crc1
-    odd = [_POLY] + [1 << i for i in range(31)]  # the operator of one zero bit
-    even = _square(odd)  # two zero bits
-    odd = _square(even)  # four zero bits
-    while True:  # apply len2 zero bytes to crc1, one bit of len2 at a time
-        even = _square(odd)
+    operator = [_POLY] + [1 << i for i in range(31)]  # appends one zero bit
+    for _ in range(3):  # -> one zero byte
+        operator = _square(operator)
+    while len2:  # apply len2 zero bytes to crc1, one bit of len2 at a time
         if len2 & 1:
-            crc1 = _times(even, crc1)
+            crc1 = _times(operator, crc1)
         len2 >>= 1
-        if not len2:
-            break
-        odd = _square(even)
-        if len2 & 1:
-            crc1 = _times(odd, crc1)
-        len2 >>= 1
-        if not len2:
-            break
+        if len2:
+            operator = _square(operator)
     return (crc1 ^ crc2) & 0xFFFFFFFF
