@@ -77,7 +77,43 @@ def _central_entry(member: Member, crc: int, size: int, offset: int) -> bytes:
                        _FFFF32) + name + extra
 
 
-class NpzStream:
+class _OpenFile:
+    """An npz file open by descriptor for positioned writes (`self.path`, `self._fd`): its
+    OSErrors name the file, and it closes as a context manager."""
+
+    path: Path
+    _fd: int
+
+    def _write_at(self, data: np.ndarray, at: int) -> None:
+        """The bytes of C-contiguous `data` at offset `at` (pwrite may write less than
+        asked: loop)."""
+        view = memoryview(data).cast("B")
+        with self._named():
+            while view:
+                n = os.pwrite(self._fd, view, at)
+                view, at = view[n:], at + n
+
+    @contextmanager
+    def _named(self) -> Iterator[None]:
+        """An OSError on the descriptor (e.g. a full disk) says which file."""
+        try:
+            yield
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, str(self.path)) from None
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class NpzStream(_OpenFile):
     """Fill `members` of a new npz at `path` (created, or reopened to resume).
 
     `write(name, array)` appends the next rows of a member (C-contiguous bytes of
@@ -107,14 +143,9 @@ class NpzStream:
     def write(self, name: str, array: np.ndarray) -> None:
         m = self.members[name]
         data = np.ascontiguousarray(array, dtype=np.dtype(m.dtype))
-        view = memoryview(data).cast("B")
-        if self.written[name] + len(view) > m.data_bytes:
+        if self.written[name] + data.nbytes > m.data_bytes:
             raise ValueError(f"member {name!r}: more data than its shape {m.shape}")
-        at = self._data[name] + self.written[name]
-        with self._named():
-            while view:  # pwrite may write less than asked
-                n = os.pwrite(self._fd, view, at)
-                view, at = view[n:], at + n
+        self._write_at(data, self._data[name] + self.written[name])
         self.crc[name] = crc32(data, self.crc[name])
         self.written[name] += data.nbytes
 
@@ -167,26 +198,6 @@ class NpzStream:
             if durable:
                 os.fsync(self._fd)
 
-    @contextmanager
-    def _named(self) -> Iterator[None]:
-        """An OSError on the descriptor (e.g. a full disk) says which file."""
-        try:
-            yield
-        except OSError as exc:
-            raise OSError(exc.errno, exc.strerror, str(self.path)) from None
-
-    def close(self) -> None:
-        if self._fd >= 0:
-            os.close(self._fd)
-            self._fd = -1
-
-    def __enter__(self) -> NpzStream:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-
 def _layout(members: list[Member]) -> tuple[dict[str, int], dict[str, int], int]:
     """({member: local header offset}, {member: data offset}, central directory offset):
     fixed by the members' names, dtypes and shapes alone."""
@@ -199,7 +210,7 @@ def _layout(members: list[Member]) -> tuple[dict[str, int], dict[str, int], int]
     return offset, data, at
 
 
-class NpzRegions:
+class NpzRegions(_OpenFile):
     """Rows of members written at their place in an NpzStream's file by another process
     (a farm worker): the file must exist (the coordinating NpzStream made it); nothing is
     truncated. Each write returns the CRC-32 of its bytes alone, which the coordinator
@@ -219,22 +230,5 @@ class NpzRegions:
         row_bytes = int(np.prod(m.shape[1:], dtype=np.int64)) * data.itemsize
         if row * row_bytes + data.nbytes > m.data_bytes:
             raise ValueError(f"member {name!r}: rows beyond its shape {m.shape}")
-        view, at = memoryview(data).cast("B"), self._data[name] + row * row_bytes
-        try:
-            while view:  # pwrite may write less than asked
-                n = os.pwrite(self._fd, view, at)
-                view, at = view[n:], at + n
-        except OSError as exc:
-            raise OSError(exc.errno, exc.strerror, str(self.path)) from None
+        self._write_at(data, self._data[name] + row * row_bytes)
         return crc32(data, crc)
-
-    def close(self) -> None:
-        if self._fd >= 0:
-            os.close(self._fd)
-            self._fd = -1
-
-    def __enter__(self) -> NpzRegions:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
