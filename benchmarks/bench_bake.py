@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.timing import best_of
+
 SHORT, LONG = 40, 440
 SHM = Path("/dev/shm") if Path("/dev/shm").is_dir() else Path(tempfile.gettempdir())
 
@@ -145,14 +147,7 @@ def kernel_times(data: dict, mats: np.ndarray, rounds: int) -> dict[str, float]:
         compiled = skin_fast.LinearSkinner(index, weight, points, joints, dtype=None, fast=True)
         compiled.skin(mats[:8])
         paths["compiled"] = lambda: compiled.skin(mats)
-    best = {name: np.inf for name in paths}
-    cpu = {name: np.inf for name in paths}
-    for _ in range(rounds):
-        for name, fn in paths.items():
-            t, c = time.perf_counter(), time.process_time()
-            fn()
-            best[name] = min(best[name], time.perf_counter() - t)
-            cpu[name] = min(cpu[name], time.process_time() - c)
+    best, cpu = best_of(paths, rounds)
     ref = np.asarray(skin.skin_static(operator, mats))
     result = {f"{n}_ms": best[n] / frames * 1e3 for n in paths}
     result |= {f"{n}_cpu_ms": cpu[n] / frames * 1e3 for n in paths}
@@ -172,12 +167,7 @@ def dq_times(data: dict, mats: np.ndarray, rounds: int) -> dict[str, float]:
     skinner = skin_dq_fast.DualQuaternionSkinner(index, weight, points, joints, fast=False)
     paths = {"plain": lambda: skin_dq.skin_dual_quaternion(few, points, index, weight),
              "numpy_path": lambda: skinner.skin(few)}
-    best = {n: np.inf for n in paths}
-    for _ in range(rounds):
-        for name, fn in paths.items():
-            t = time.perf_counter()
-            fn()
-            best[name] = min(best[name], time.perf_counter() - t)
+    best, _ = best_of(paths, rounds)
     return {"dq_plain_ms": best["plain"] / len(few) * 1e3,
             "dq_numpy_path_ms": best["numpy_path"] / len(few) * 1e3,
             "dq_numpy_vs_plain": best["numpy_path"] / best["plain"]}

@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.timing import timed_method
+
 STRANDS = """\
 rigc: 1
 name: bench_strands
@@ -94,16 +96,6 @@ def _case(text: str, frames: int) -> dict:
         spec.write_text(text)
         old = os.environ.get("RIGC_CACHE_DIR")
         os.environ["RIGC_CACHE_DIR"] = ""  # the warm-up leaves nothing on disk
-        original = DynamicCurvesOp.step
-        kernel_s, kernel_cpu = [], []
-
-        def timed(self, *args):
-            t0, c0 = time.perf_counter(), time.process_time()
-            out = original(self, *args)
-            kernel_s.append(time.perf_counter() - t0)
-            kernel_cpu.append(time.process_time() - c0)
-            return out
-
         try:
             program = load(spec)
             op = next(o for o in program.ops if isinstance(o, DynamicCurvesOp))
@@ -111,17 +103,15 @@ def _case(text: str, frames: int) -> dict:
             program.evaluate([2.0])  # loads (or compiles) the solver: not part of the rate
             op.prepare()  # a fresh runtime state: no simulated frames in memory
             os.environ["RIGC_CACHE_DIR"] = str(Path(tmp) / "cache")
-            DynamicCurvesOp.step = timed
-            start, cpu = time.perf_counter(), time.process_time()
-            result = program.evaluate([float(frames)])
-            total, total_cpu = time.perf_counter() - start, time.process_time() - cpu
-            DynamicCurvesOp.step = original
+            with timed_method(DynamicCurvesOp, "step") as (kernel_s, kernel_cpu):
+                start, cpu = time.perf_counter(), time.process_time()
+                result = program.evaluate([float(frames)])
+                total, total_cpu = time.perf_counter() - start, time.process_time() - cpu
             used = int(op._kernel().per_frame(
                 np.array([[0.0, -980.0, 0.0, 0.0, 0.0, 0.0, 0.0, op.substeps, 2.0]]),
                 1.0 / 24.0)[5][0])
             op.prepare()  # a fresh runtime state: no simulated frames in memory
         finally:
-            DynamicCurvesOp.step = original
             if old is None:
                 os.environ.pop("RIGC_CACHE_DIR", None)
             else:

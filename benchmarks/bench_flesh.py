@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.timing import timed_method
+
 SPEC = """\
 rigc: 1
 name: bench_flesh
@@ -63,27 +65,15 @@ def run(quick: bool = False, reference: bool = False) -> dict:
             program = load(spec)
             fast = False if reference else kernel_choice(program, frames)
             op = next(o for o in program.ops if isinstance(o, JiggleOp))
-            kernel_s, kernel_cpu = [], []
-            original = JiggleOp.step
-
-            def timed(self, *args):
-                t0, c0 = time.perf_counter(), time.process_time()
-                out = original(self, *args)
-                kernel_s.append(time.perf_counter() - t0)
-                kernel_cpu.append(time.process_time() - c0)
-                return out
-
-            JiggleOp.step = timed
-            start, cpu = time.perf_counter(), time.process_time()
-            result = program.evaluate([float(frames)], fast=fast)
-            total, total_cpu = time.perf_counter() - start, time.process_time() - cpu
-            JiggleOp.step = original
+            with timed_method(JiggleOp, "step") as (kernel_s, kernel_cpu):
+                start, cpu = time.perf_counter(), time.process_time()
+                result = program.evaluate([float(frames)], fast=fast)
+                total, total_cpu = time.perf_counter() - start, time.process_time() - cpu
             cache = next(iter(op.state().caches.values()))  # the op's one override set
             memory = sum(a.nbytes for c in cache.chunks for a in c.values())
             memory += sum(np.asarray(a).nbytes for a in (cache.state or {}).values())
             disk = sum(f.stat().st_size for f in (Path(tmp) / "cache").rglob("*") if f.is_file())
         finally:
-            JiggleOp.step = original
             if old is None:
                 os.environ.pop("RIGC_CACHE_DIR", None)
             else:

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.bench_bake import SHM
+from benchmarks.timing import best_of
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -90,12 +91,7 @@ def vertex_series(sizes: list[int], frames: int, rounds: int) -> list[dict]:
                                                fast=True)
             compiled.skin(mats[:8])  # tables, kernels
             paths["compiled"] = lambda: compiled.skin(mats)
-        best = {n: np.inf for n in paths}
-        for _ in range(rounds):
-            for name, fn in paths.items():
-                t = time.perf_counter()
-                fn()
-                best[name] = min(best[name], time.perf_counter() - t)
+        best, _ = best_of(paths, rounds)
         rows.append({"vertices": v, "frames": frames}
                     | {f"{n}_ns_per_vertex_frame": best[n] / (v * frames) * 1e9 for n in best})
     return rows
