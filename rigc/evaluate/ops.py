@@ -110,6 +110,13 @@ class Op:
         says so by overriding this; exporters ask, never compare kind names."""
         return "morphTargets" if hasattr(self, "morph_targets") else "baked"
 
+    def kernel_work(self) -> dict[str, int]:
+        """What one frame of this op asks of a kernel that has a compiled path, in
+        rigc.io.kernel_cost.Work's fields (e.g. {"linear": vertices}); {} for none. The
+        cost model sums these to choose a bake's path; an op kind with a compiled kernel
+        overrides it."""
+        return {}
+
     # a mesh source op's layer in the viewer (rigc.view): "mesh", or "muscle" for the
     # surfaces a muscle op lofts; the viewer toggles each layer
     VIEW_LAYER: ClassVar[str] = "mesh"

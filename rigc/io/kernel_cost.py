@@ -8,7 +8,7 @@ estimates the seconds of each path for a whole bake,
 
     seconds = start-up + frames × Σ_kind work_kind × seconds per unit of work,
 
-from the work the program's ops do per frame (vertices skinned linearly, on the numpy path
+from the work the program's ops do per frame, which each op kind states (Op.kernel_work): (vertices skinned linearly, on the numpy path
 in float32 for meshes of at least skin_csr32.FLOAT32_VERTICES, else in float64; vertices
 skinned by dual quaternions; blend-shape deltas; jiggled vertices × substeps, whose
 compiled kernel is rigc.kernels.flesh_jit) and picks the cheaper (rigc.io.bake.kernel_choice
@@ -74,26 +74,12 @@ class PathCosts:
 
 
 def program_work(program) -> Work:
-    """Work per frame of `program`'s skin-cluster, blend-shape and jiggle ops."""
-    from rigc.kernels.skin_csr32 import FLOAT32_VERTICES
-    from rigc.ops.blend_shape import BlendShapeOp
-    from rigc.ops.jiggle import JiggleOp
-    from rigc.ops.skin_cluster import SkinClusterOp
-
-    linear = linear64 = dq = deltas = jiggle = 0
+    """Work per frame of `program`: the sum of its ops' own answers (Op.kernel_work)."""
+    totals: dict[str, int] = {}
     for op in program.ops:
-        if isinstance(op, SkinClusterOp):
-            if op.method == "dualQuaternion":
-                dq += len(op.index)
-            elif len(op.index) >= FLOAT32_VERTICES:  # weightBlended's DQ part: reference
-                linear += len(op.index)  # on both paths
-            else:
-                linear64 += len(op.index)
-        elif isinstance(op, BlendShapeOp):
-            deltas += len(op.index)
-        elif isinstance(op, JiggleOp):
-            jiggle += len(op.region) * op.substeps
-    return Work(linear, linear64, dq, deltas, jiggle)
+        for kind, amount in op.kernel_work().items():
+            totals[kind] = totals.get(kind, 0) + amount
+    return Work(**totals)
 
 
 def path_costs(work: Work, frames: int, startup_difference: float | None = None) -> PathCosts:

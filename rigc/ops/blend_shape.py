@@ -38,6 +38,9 @@ class BlendShapeOp(Op):
     def build_runtime(self) -> "ShapeTables":
         return ShapeTables(self)
 
+    def kernel_work(self) -> dict[str, int]:
+        return {"shape_deltas": len(self.index)}
+
     def problems(self) -> list[str]:
         ptr, target_ptr = np.asarray(self.ptr), np.asarray(self.target_ptr)
         index = np.asarray(self.index)

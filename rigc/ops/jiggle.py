@@ -31,6 +31,10 @@ class JiggleOp(SimulationOp):
     preserve_volume: bool = True
     rest_volume: float = 1.0  # the closed mesh's enclosed volume at rest
 
+    def kernel_work(self) -> dict[str, int]:
+        """Jiggled vertices × substeps (rigc.kernels.flesh_jit compiles the step)."""
+        return {"jiggle": len(self.region) * self.substeps}
+
     def _kernel(self, dt: float) -> flesh.JiggleKernel:
         kernels = self.state().kernels
         if dt in kernels:

@@ -40,6 +40,16 @@ class SkinClusterOp(Op):
             return ["its per-frame bind matrices do not match its influences"]
         return []
 
+    def kernel_work(self) -> dict[str, int]:
+        """Dual quaternions, or linear skinning (a weight-blended skin's DQ part runs the
+        reference on both paths), float64 below skin_csr32.FLOAT32_VERTICES."""
+        from rigc.kernels.skin_csr32 import FLOAT32_VERTICES
+
+        vertices = len(self.index)
+        if self.method == "dualQuaternion":
+            return {"dual_quaternion": vertices}
+        return {"linear" if vertices >= FLOAT32_VERTICES else "linear_float64": vertices}
+
     def export_mode(self) -> str:
         """Only linear skinning is what glTF and UsdSkel evaluate."""
         return "linearSkin" if self.method == "linear" else "baked"
