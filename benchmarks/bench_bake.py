@@ -42,12 +42,19 @@ SHORT, LONG = 40, 440
 SHM = Path("/dev/shm") if Path("/dev/shm").is_dir() else Path(tempfile.gettempdir())
 
 
-def _rigc(*args, env=None) -> float:
-    """Wall seconds of one `rigc` process (which must succeed)."""
+def rigc_process(*args, env=None) -> tuple[float, float, float]:
+    """(wall seconds, CPU seconds (user + system), peak RSS in MiB) of one `rigc` process,
+    which must succeed; the CPU and RSS figures are os.wait4's."""
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "rigc.cli", *map(str, args)], check=True,
-                   capture_output=True, env=env)
-    return time.perf_counter() - start
+    proc = subprocess.Popen([sys.executable, "-m", "rigc.cli", *map(str, args)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    error = proc.stderr.read().decode()
+    proc.stderr.close()
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError(f"rigc {' '.join(map(str, args))}: {error}")
+    return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
 
 
 def make_rig(folder: Path, vertices: int, frames: int) -> tuple[Path, dict]:
@@ -55,23 +62,26 @@ def make_rig(folder: Path, vertices: int, frames: int) -> tuple[Path, dict]:
     from benchmarks.glb_rig import write_glb
 
     data = write_glb(folder / "rig.glb", vertices=vertices, frames=frames)
-    _rigc("import", folder / "rig.glb", "-o", folder / "rig.yaml")
+    rigc_process("import", folder / "rig.glb", "-o", folder / "rig.yaml")
     return folder / "rig.yaml", data
 
 
 def bake_times(spec: Path, rounds: int, short: int, long: int) -> dict[str, dict]:
-    """Per path, the best wall seconds of the short and the long bake."""
+    """Per path, the best wall seconds of the short and the long bake, and (key
+    ("cpu", frames)) the best CPU seconds."""
     env = {k: v for k, v in os.environ.items() if k != "RIGC_FAST"}
     paths = {"default": (), "compiled": ("--kernels", "compiled"),
              "numpy": ("--kernels", "reference")}
-    best = {p: {short: np.inf, long: np.inf} for p in paths}
+    best = {p: {n: np.inf for n in (short, long, ("cpu", short), ("cpu", long))} for p in paths}
     for _ in range(rounds):
         for path, extra in paths.items():
             for frames in (short, long):
                 out = SHM / f"rigc_bench_bake_{os.getpid()}_{path}_{frames}.npz"
                 out.unlink(missing_ok=True)
-                t = _rigc("bake", spec, "--frames", f"0:{frames - 1}", "-o", out, *extra, env=env)
-                best[path][frames] = min(best[path][frames], t)
+                wall, cpu, _ = rigc_process("bake", spec, "--frames", f"0:{frames - 1}", "-o",
+                                            out, *extra, env=env)
+                best[path][frames] = min(best[path][frames], wall)
+                best[path]["cpu", frames] = min(best[path]["cpu", frames], cpu)
                 if path != "default" or frames != long:
                     out.unlink()
     return best
@@ -190,6 +200,10 @@ def run(quick: bool = False) -> dict:
                   "default_path": kernel_name(kernel_choice(program, long))}
         for path, t in best.items():
             result[f"bake_{path}_ms"] = (t[long] - t[short]) / span * 1e3
+            result[f"bake_{path}_cpu_ms"] = (t["cpu", long] - t["cpu", short]) / span * 1e3
+            result[f"bake_{path}_{short}_frames_s"] = t[short]  # start-up + a few frames
+        result["startup_compiled_minus_numpy_s"] = (  # the cost model's start-up difference
+            _startup(best["compiled"], short, long) - _startup(best["numpy"], short, long))
         out = SHM / f"rigc_bench_bake_{os.getpid()}_default_{long}.npz"
         with np.load(out) as npz:
             arrays = {k: npz[k] for k in npz.files}
@@ -219,6 +233,11 @@ def run(quick: bool = False) -> dict:
         result |= dq_times(data, mats, max(1, rounds - 1))
     result["loadavg_before"], result["loadavg_after"] = load_before, list(os.getloadavg())
     return result
+
+
+def _startup(times: dict, short: int, long: int) -> float:
+    """A path's start-up seconds: its short bake less `short` frames at its marginal cost."""
+    return times[short] - short * (times[long] - times[short]) / (long - short)
 
 
 def _inprocess(program, short: int, long: int, fast: bool) -> float:

@@ -23,31 +23,16 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
-from benchmarks.bench_bake import SHM
+from benchmarks.bench_bake import SHM, rigc_process
 from benchmarks.timing import best_of
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def rigc_process(*args) -> tuple[float, float]:
-    """(wall seconds, peak RSS in MiB) of one `rigc` process, which must succeed."""
-    start = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "rigc.cli", *map(str, args)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - start
-    if os.waitstatus_to_exitcode(status) != 0:
-        raise RuntimeError(f"rigc {' '.join(map(str, args))}: {proc.stderr.read().decode()}")
-    proc.stderr.close()
-    return wall, usage.ru_maxrss / 1024
 
 
 def big_walk(folder: Path) -> Path:
@@ -68,7 +53,7 @@ def bake_series(spec: Path, counts: list[int], rounds: int, first: int = 0,
     for _ in range(rounds):
         for n in best:
             out.unlink(missing_ok=True)
-            wall, rss = rigc_process("bake", spec, "--frames", f"{first}:{first + n - 1}",
+            wall, _, rss = rigc_process("bake", spec, "--frames", f"{first}:{first + n - 1}",
                                      "-o", out, "--kernels", kernels)
             out.unlink()
             best[n] = (min(best[n][0], wall), max(best[n][1], rss))

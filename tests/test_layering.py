@@ -76,6 +76,7 @@ LAYER_OF = {
     "rigc.kernels.skin_threads": "kernels",
     "rigc.kernels.skin_dq_fast": "kernels",
     "rigc.kernels.skin_fast": "kernels",
+    "rigc.kernels.numba_start": "kernels",
     "rigc.kernels.strands": "kernels",
     "rigc.kernels.symmetry": "kernels",
     "rigc.kernels.strands_fast": "kernels",

@@ -45,7 +45,9 @@ class ShapeBlender:
 
 @cache
 def _kernel():
-    import numba as nb
+    from rigc.kernels.numba_start import load_numba
+
+    nb = load_numba()  # numba without its BLAS probe's scipy import
 
     @nb.njit(nogil=True, cache=True)
     def blend(points, coeffs_t, vptr, shape, delta, out, start, stop):

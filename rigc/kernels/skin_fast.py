@@ -258,7 +258,9 @@ def _kernels():
     """Compile (or load from numba's cache) the kernels: imports numba on first use only."""
     from types import SimpleNamespace
 
-    import numba as nb
+    from rigc.kernels.numba_start import load_numba
+
+    nb = load_numba()  # numba without its BLAS probe's scipy import
 
     @nb.njit(nogil=True, cache=True, fastmath={"contract"})
     def lbs_static(index, bound, table, out, start, stop):
