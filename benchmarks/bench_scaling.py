@@ -5,11 +5,14 @@ stays flat (±20 %) from 100 to 100,000 frames; it is linear in vertices from 10
 the peak memory of a 10,000-frame bake of 50k vertices and of a 100,000-frame bake of
 ~2k vertices stays below 1 GiB. Measurements, never assertions.
 
-- frames: `rigc bake --kernels reference` processes (one path throughout: the default
-  switches to the compiled kernels past ~21,000 frames of this mesh) of
-  specs/walk_cycle.yaml with 1,640-vertex legs (3,280 vertices; tests/test_farm_identical.py's
-  big walk) over N frames, output to /dev/shm; ms/frame = (t(N) − t(10 frames)) / (N − 10), best of the rounds; peak RSS
-  of each process (os.wait4's ru_maxrss);
+- frames: `rigc bake` processes of specs/walk_cycle.yaml with 1,640-vertex legs (3,280
+  vertices; tests/test_farm_identical.py's big walk) over N frames, output to /dev/shm,
+  on each path in turn (`--kernels reference`, then `compiled`: one path per series, as
+  the default switches to the compiled kernels once a bake of this mesh is long enough);
+  per N the marginal ms/frame (t(N) − t(10 frames)) / (N − 10) of wall and of CPU time
+  (start-up cancels), the whole process's t(N) / N (start-up included: what dominated
+  short bakes' figures before), best of the rounds; peak RSS of each process (os.wait4's
+  ru_maxrss);
 - memory: the same for the issue-22 GLB rig (benchmarks/glb_rig.py, 50k vertices) over
   10,000 frames (its clip holds its last key past frame 479: the work per frame is the
   same);
@@ -44,22 +47,35 @@ def big_walk(folder: Path) -> Path:
 
 
 def bake_series(spec: Path, counts: list[int], rounds: int, first: int = 0,
-                kernels: str = "reference") -> list[dict]:
-    """ms/frame and peak RSS of bakes of `counts` frames (from `first`), against 10 frames,
-    all on one path (`kernels`: the default would switch to the compiled kernels once a bake
-    is long enough, which is not what a flatness test measures)."""
-    best = {n: (np.inf, 0.0) for n in [10] + counts}
+                kernels: str = "reference", base: int = 10) -> list[dict]:
+    """Per bake length N of `counts` (frames from `first`), all on one path (`kernels`: the
+    default would switch paths once a bake is long enough, and the switch's start-up would
+    show as a per-frame cost): the marginal cost per frame, (t(N) − t(base)) / (N − base),
+    of wall and of CPU seconds (start-up cancels: the issue's definition of a frame's
+    cost), the whole process's seconds per frame t(N) / N (start-up included), and the
+    peak RSS; best of `rounds` (rounds alternate the lengths)."""
+    best = {n: [np.inf, np.inf, 0.0] for n in [base] + counts}  # wall, CPU, RSS
     out = SHM / f"rigc_bench_scaling_{os.getpid()}.npz"
     for _ in range(rounds):
-        for n in best:
+        for n, row in best.items():
             out.unlink(missing_ok=True)
-            wall, _, rss = rigc_process("bake", spec, "--frames", f"{first}:{first + n - 1}",
-                                     "-o", out, "--kernels", kernels)
+            wall, cpu, rss = rigc_process("bake", spec, "--frames", f"{first}:{first + n - 1}",
+                                          "-o", out, "--kernels", kernels)
             out.unlink()
-            best[n] = (min(best[n][0], wall), max(best[n][1], rss))
-    return [{"frames": n, "seconds": best[n][0],
-             "ms_per_frame": (best[n][0] - best[10][0]) / (n - 10) * 1e3,
-             "peak_rss_mib": best[n][1]} for n in counts]
+            row[:] = [min(row[0], wall), min(row[1], cpu), max(row[2], rss)]
+    (wall0, cpu0, _) = best[base]
+    return [{"frames": n, "kernels": kernels, "seconds": best[n][0], "cpu_seconds": best[n][1],
+             "ms_per_frame": (best[n][0] - wall0) / (n - base) * 1e3,
+             "cpu_ms_per_frame": (best[n][1] - cpu0) / (n - base) * 1e3,
+             "whole_process_ms_per_frame": best[n][0] / n * 1e3,
+             "peak_rss_mib": best[n][2]} for n in counts]
+
+
+def flatness(rows: list[dict], key: str, shortest: int) -> float:
+    """max / min of `key` over the rows of at least `shortest` frames (1.2 / 0.8 = 1.5 is
+    the ±20 % target's widest spread)."""
+    values = [r[key] for r in rows if r["frames"] >= shortest] or [0.0]
+    return max(values) / max(1e-9, min(values))
 
 
 def vertex_series(sizes: list[int], frames: int, rounds: int) -> list[dict]:
@@ -84,21 +100,24 @@ def vertex_series(sizes: list[int], frames: int, rounds: int) -> list[dict]:
 
 def run(quick: bool = False) -> dict:
     from benchmarks.bench_bake import make_rig
+    from rigc.kernels.skin_fast import numba_available
 
     rounds = 1 if quick else 2
     load_before = list(os.getloadavg())
     with tempfile.TemporaryDirectory() as tmp:
         walk = big_walk(Path(tmp))
         counts = [100, 1_000] if quick else [100, 1_000, 10_000, 100_000]
-        frames = bake_series(walk, counts, rounds, first=1)
+        frames = {k: bake_series(walk, counts, rounds, first=1, kernels=k)
+                  for k in ("reference", "compiled")[:2 if numba_available() else 1]}
         rig, _ = make_rig(Path(tmp), 5_000 if quick else 50_000, 480)
         memory = bake_series(rig, [200 if quick else 10_000], 1)
     sizes = [10_000, 30_000] if quick else [10_000, 100_000, 1_000_000]
     vertices = vertex_series(sizes, 16 if quick else 40, rounds + 1)
-    per_frame = [r["ms_per_frame"] for r in frames if r["frames"] >= 1_000] or [0.0]
-    return {"frames": frames, "memory_50k": memory, "vertices": vertices,
-            "flatness_max_over_min_from_1000": max(per_frame) / max(1e-9, min(per_frame)),
-            "loadavg_before": load_before, "loadavg_after": list(os.getloadavg())}
+    spread = {f"flatness_{k}_{key}_from_{n}": flatness(rows, key, n)
+              for k, rows in frames.items() for key in ("ms_per_frame", "cpu_ms_per_frame")
+              for n in (counts[0], 1_000)}
+    return {"frames": frames, "memory_50k": memory, "vertices": vertices} | spread | {
+        "loadavg_before": load_before, "loadavg_after": list(os.getloadavg())}
 
 
 def main() -> None:

@@ -16,10 +16,11 @@ takes it; `--kernels` and RIGC_FAST override). Everything else a frame costs (th
 write) is the same on both paths and cancels.
 
 The constants are wall seconds measured on the reference machine (2 cores, AMD EPYC,
-benchmarks/bench_skin.py and bench_bake.py, December 2026; docs/internals/benchmarks.md):
-they only have to be right about which side of the break-even a bake falls. For the
-issue-22 rig (50k vertices, 4 influences, linear) the break-even is ≈ 70 M vertex-frames,
-≈ 1,400 frames: a shorter bake is faster on the numpy path, even counting the write.
+benchmarks/bench_skin.py, bench_bake.py and bench_startup.py, December 2026;
+docs/internals/benchmarks.md): they only have to be right about which side of the
+break-even a bake falls. For the issue-22 rig (50k vertices, 4 influences, linear) the
+break-even is ≈ 33 M vertex-frames, ≈ 670 frames: a shorter bake is faster on the numpy
+path, even counting the write.
 The choice depends on the program and the frame count only (not on what this process
 has imported already), so every farm job of a bake makes the same one.
 """
@@ -29,11 +30,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 # start-up, seconds per process
-NUMBA_STARTUP_S = 0.70  # `import numba` (0.45) + loading a bake's cached kernels (≈ 0.25)
-SCIPY_SPARSE_STARTUP_S = 0.35  # `import scipy.sparse`, which only the numpy path needs
+# (`rigc bake` of 40 frames, compiled against numpy, same run: 0.40 s wall, 0.48 CPU apart)
+NUMBA_STARTUP_S = 0.60  # `import numba` (≈ 0.35) + its registries without the BLAS probe
+# (≈ 0.2; rigc.kernels.numba_start) + loading a bake's cached kernels (≈ 0.03 each)
+SCIPY_SPARSE_STARTUP_S = 0.20  # `import scipy.sparse` (CPU, best of 5), only the numpy path
 
 # seconds per unit of work per frame, on 2 cores
-NUMPY_LINEAR_S = 8e-9  # per vertex of a mesh on the float32 numpy path (skin_csr32, 4 influences)
+NUMPY_LINEAR_S = 15e-9  # per vertex of a mesh on the float32 numpy path (skin_csr32, 4
+# influences): in a bake its two threads compete with the writer's, so `rigc bake` of the
+# issue-22 rig costs 0.59 ms/frame more than compiled (0.88 vs 0.29, bench_bake, quiet)
 NUMPY_LINEAR_F64_S = 30e-9  # per vertex of a smaller mesh (float64 reference + layout copy)
 COMPILED_LINEAR_S = 3e-9
 NUMPY_DQ_S = 1.4e-6  # per vertex (skin_dq's float64 reference: SVDs, per-vertex temporaries)

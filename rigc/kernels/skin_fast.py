@@ -23,12 +23,13 @@ about 2e-7 × (|M|·|p| + |t|): measured ≤ 6e-5 for points within ±100 and
 translations within ±50, 4 or 8 influences (tests/test_skin_fast.py asserts
 1e-4 there).
 
-When: numba is a dependency of rigc but slow to start: importing it and
-loading the cached kernels costs ≈ 0.7 s once per process (compiling them the
-first time ever, cache=True, a few seconds more), while the numpy path
+When: numba is a dependency of rigc but slow to start: importing it, loading
+its registries (rigc.kernels.numba_start, which skips numba's BLAS probe) and
+the cached kernels costs ≈ 0.6 s once per process (compiling them the first
+time ever, cache=True, a few seconds more), while the numpy path
 (rigc.kernels.skin_csr32) is only ≈ 2-3x slower per frame. A bake decides
-once, end to end, with rigc.io.kernel_cost (≈ 70 M vertex-frames of LBS
-break even, ≈ 0.25 M of DQ), and passes `fast=True/False` in its evaluation
+once, end to end, with rigc.io.kernel_cost (≈ 33 M vertex-frames of LBS
+break even, ≈ 0.3 M of DQ), and passes `fast=True/False` in its evaluation
 (EvalContext.fast, from Program.evaluate(fast=...)); the CLI reads the
 user's RIGC_FAST=1/0 once and passes it the same way. There is no
 process-wide setting. Without a decision (fast None) the per-call rule
