@@ -7,9 +7,12 @@ same run, the paths in turn each round (a shared machine's load then hits them a
 the best of the rounds is reported, with the load average.
 
 - bake ms/frame: (440-frame bake − 40-frame bake) / 400 of a `rigc bake` process with
-  output to /dev/shm, so start-up cancels; per path: `default` (no option: the cost
-  model's choice, reported as `default_path`), `compiled` (--kernels compiled), `numpy`
-  (--kernels reference);
+  output to /dev/shm, so start-up cancels, of wall and (`_cpu_ms`) CPU time; per path:
+  `default` (no option: the cost model's choice at each length, reported as
+  `default_path` and `default_path_short`), `compiled` (--kernels compiled), `numpy`
+  (--kernels reference); `startup_compiled_minus_numpy_s`: the two paths' start-ups
+  apart (each short bake less its frames at the path's marginal cost), what
+  rigc.io.kernel_cost's NUMBA_STARTUP_S − SCIPY_SPARSE_STARTUP_S estimates;
 - savez ms/frame: np.savez of the same output, (440 − 40 frames) / 400;
 - eval ms/frame: bake − savez (the issue's definition of a bake's evaluation; the bake's
   own write is cheaper than np.savez, so this understates it), and `eval_inprocess`:
@@ -197,7 +200,10 @@ def run(quick: bool = False) -> dict:
         span = long - short
         result = {"vertices": vertices, "joints": len(data["parent"]),
                   "influences": data["index"].shape[1], "frames": [short, long],
-                  "default_path": kernel_name(kernel_choice(program, long))}
+                  "default_path": kernel_name(kernel_choice(program, long)),
+                  # if the two lengths' paths differ, bake_default_ms holds the start-up
+                  # difference / (long − short) too (startup_compiled_minus_numpy_s)
+                  "default_path_short": kernel_name(kernel_choice(program, short))}
         for path, t in best.items():
             result[f"bake_{path}_ms"] = (t[long] - t[short]) / span * 1e3
             result[f"bake_{path}_cpu_ms"] = (t["cpu", long] - t["cpu", short]) / span * 1e3
