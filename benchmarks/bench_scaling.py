@@ -56,6 +56,9 @@ def bake_series(spec: Path, counts: list[int], rounds: int, first: int = 0,
     peak RSS; best of `rounds` (rounds alternate the lengths)."""
     best = {n: [np.inf, np.inf, 0.0] for n in [base] + counts}  # wall, CPU, RSS
     out = SHM / f"rigc_bench_scaling_{os.getpid()}.npz"
+    rigc_process("bake", spec, "--frames", f"{first}:{first + base - 1}", "-o", out,
+                 "--kernels", kernels)  # untimed: the program cache, numba's cache
+    out.unlink()
     for _ in range(rounds):
         for n, row in best.items():
             out.unlink(missing_ok=True)
