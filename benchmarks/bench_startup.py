@@ -88,7 +88,7 @@ def run(quick: bool = False) -> dict:
                 "pose", f"specs/{spec}.yaml", "--frame", "5", "-o", str(Path(tmp) / f"{spec}.obj")]
         out = {}
         if quick:
-            cases = {k: v for k, v in cases.items() if "trivial" not in k and "help" not in k}
+            cases = {k: v for k, v in cases.items() if not k.startswith("numba:") and "help" not in k}
         for name, argv in cases.items():
             _time(argv, env, 1)  # warm: program cache, numba cache, .pyc files
             out[name] = _time(argv, env, repeat)
