@@ -88,7 +88,8 @@ def run(quick: bool = False) -> dict:
                 "pose", f"specs/{spec}.yaml", "--frame", "5", "-o", str(Path(tmp) / f"{spec}.obj")]
         out = {}
         if quick:
-            cases = {k: v for k, v in cases.items() if not k.startswith("numba:") and "help" not in k}
+            cases = {k: v for k, v in cases.items()
+                     if not k.startswith("numba:") and "help" not in k}
         for name, argv in cases.items():
             _time(argv, env, 1)  # warm: program cache, numba cache, .pyc files
             out[name] = _time(argv, env, repeat)
@@ -102,7 +103,8 @@ def run(quick: bool = False) -> dict:
     for name, case in (("LBS kernel", "numba + rigc's compiled LBS, first call"),
                        ("LBS, DQ and shape kernels", "numba + rigc's LBS, DQ and shape kernels")):
         for stat in ("best_s", "median_s", "best_cpu_s"):  # the target: ≤ 0.15 s
-            out[f"{name} beyond import numba ({stat})"] = out[case][stat] - out["import numba"][stat]
+            out[f"{name} beyond import numba ({stat})"] = (out[case][stat]
+                                                          - out["import numba"][stat])
     out["numba's own first-call set-up (s)"] = trivial["best_s"] - nb  # registries, BLAS probe
     out["the same without the BLAS probe (s)"] = (
         out["numba: the same after rigc's load_numba"]["best_s"] - nb)
