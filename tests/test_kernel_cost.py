@@ -63,7 +63,9 @@ def test_no_work_with_a_compiled_kernel_is_never_compiled(tmp_path):
 def test_program_work_counts_each_method(tmp_path):
     walk = load(ROOT / "specs/walk_cycle.yaml")
     vertices = sum(m.vertex_count for m in walk.meshes)
-    assert kc.program_work(walk) == Work(linear_float64=vertices)  # small: float64
+    batched = sum(len(op.outputs) for op in walk.ops if op.OPCODE == "transformBatch")
+    assert batched == 6  # the legs' joints, fused per level
+    assert kc.program_work(walk) == Work(linear_float64=vertices, transforms=batched)  # small
     text = (ROOT / "specs/walk_cycle.yaml").read_text().replace(
         "influences: [hip_L, knee_L, ankle_L]}",
         "influences: [hip_L, knee_L, ankle_L], method: dualQuaternion}")
@@ -71,11 +73,13 @@ def test_program_work_counts_each_method(tmp_path):
     dq = load(tmp_path / "dq.yaml")
     leg = dq.meshes[0].vertex_count
     assert dq.meshes[0].name == "leg_L"
-    assert kc.program_work(dq) == Work(linear_float64=vertices - leg, dual_quaternion=leg)
+    assert kc.program_work(dq) == Work(linear_float64=vertices - leg, dual_quaternion=leg,
+                                       transforms=batched)
     # walk_cycle's 48 frames: the numpy path; the same 124 vertices over a million frames
     # (and the DQ leg sooner) pay for numba
     dq_first = break_even(leg * (kc.NUMPY_DQ_S - kc.COMPILED_DQ_S)
-                          + (vertices - leg) * (kc.NUMPY_LINEAR_F64_S - kc.COMPILED_LINEAR_S))
+                          + (vertices - leg) * (kc.NUMPY_LINEAR_F64_S - kc.COMPILED_LINEAR_S)
+                          + batched * (kc.NUMPY_TRANSFORM_S - kc.COMPILED_TRANSFORM_S))
     assert kc.compiled_is_faster(walk, 48) is False
     assert (kc.compiled_is_faster(dq, dq_first - 1), kc.compiled_is_faster(dq, dq_first)) \
         == (False, True)
@@ -102,7 +106,7 @@ def test_a_large_mesh_counts_on_the_float32_path(tmp_path, monkeypatch):
     walk = load(ROOT / "specs/walk_cycle.yaml")
     vertices = sum(m.vertex_count for m in walk.meshes)
     monkeypatch.setattr(skin_csr32, "FLOAT32_VERTICES", 62)  # each leg's 62 vertices
-    assert kc.program_work(walk) == Work(linear=vertices)
+    assert kc.program_work(walk) == Work(linear=vertices, transforms=6)
 
 
 def test_jiggle_counts_its_vertices_and_substeps():

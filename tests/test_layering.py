@@ -83,6 +83,7 @@ LAYER_OF = {
     "rigc.kernels.strand_tube": "kernels",
     "rigc.kernels.weights": "kernels",
     "rigc.kernels.xform": "kernels",
+    "rigc.kernels.xform_jit": "kernels",
     "rigc.expr": "kernels",
     "rigc.expr.build": "kernels",
     "rigc.expr.compiler": "kernels",

@@ -45,6 +45,12 @@ COMPILED_SHAPE_S = 1.8e-9
 NUMPY_JIGGLE_S = 1.7e-7  # per jiggled vertex and substep (rigc.kernels.flesh, float64;
 COMPILED_JIGGLE_S = 8e-8  # bench_flesh, 50k vertices: 59 vs ~120 frames/s) - flesh_jit
 
+# the rig's batched ops (benchmarks/bench_ik_rig.py, 100 legs x 10,000 frames, 2026-12-23):
+NUMPY_TRANSFORM_S = 4.5e-7  # per member of a TransformBatchOp and frame (rigc.kernels.xform)
+COMPILED_TRANSFORM_S = 1.3e-7  # rigc.kernels.xform_jit (output memory included)
+NUMPY_IK_S = 1.5e-6  # per rotate-plane solve (member of a RotatePlaneBatchOp) and frame
+COMPILED_IK_S = 3e-7  # rigc.kernels.ik_jit
+
 
 @dataclass(frozen=True)
 class Work:
@@ -55,10 +61,12 @@ class Work:
     dual_quaternion: int = 0  # vertices skinned by dual quaternions
     shape_deltas: int = 0  # blend-shape deltas (vertex offsets of all targets)
     jiggle: int = 0  # jiggled vertices × substeps (simulated once per frame)
+    transforms: int = 0  # world matrices of batched transforms (TransformBatchOp members)
+    ik_solves: int = 0  # two-bone rotate-plane solves (RotatePlaneBatchOp members)
 
     def __bool__(self) -> bool:
         return bool(self.linear or self.linear_float64 or self.dual_quaternion
-                    or self.shape_deltas or self.jiggle)
+                    or self.shape_deltas or self.jiggle or self.transforms or self.ik_solves)
 
 
 @dataclass(frozen=True)
@@ -87,11 +95,14 @@ def path_costs(work: Work, frames: int, startup_difference: float | None = None)
     compiled minus numpy) replaces the measured one (tests of the choice only)."""
     numpy = frames * (work.linear * NUMPY_LINEAR_S + work.linear_float64 * NUMPY_LINEAR_F64_S
                       + work.dual_quaternion * NUMPY_DQ_S + work.shape_deltas * NUMPY_SHAPE_S
-                      + work.jiggle * NUMPY_JIGGLE_S)
+                      + work.jiggle * NUMPY_JIGGLE_S + work.transforms * NUMPY_TRANSFORM_S
+                      + work.ik_solves * NUMPY_IK_S)
     compiled = frames * ((work.linear + work.linear_float64) * COMPILED_LINEAR_S
                          + work.dual_quaternion * COMPILED_DQ_S
                          + work.shape_deltas * COMPILED_SHAPE_S
-                         + work.jiggle * COMPILED_JIGGLE_S)
+                         + work.jiggle * COMPILED_JIGGLE_S
+                         + work.transforms * COMPILED_TRANSFORM_S
+                         + work.ik_solves * COMPILED_IK_S)
     if startup_difference is None:
         return PathCosts(SCIPY_SPARSE_STARTUP_S + numpy, NUMBA_STARTUP_S + compiled)
     return PathCosts(numpy, startup_difference + compiled)

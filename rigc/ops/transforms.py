@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rigc.evaluate.ops import EvalContext, Op
+from rigc.kernels import skin_fast
 from rigc.kernels.xform import compose, local_matrix
 
 
@@ -85,7 +86,18 @@ class TransformBatchOp(Op):
     layout: np.ndarray = None  # (N, 19) int64
 
     BLOCK_BYTES = 4 << 20  # per block of frames: the temporaries stay in cache
-    LONG = 256  # frames from which members are computed one by one
+    LONG = 256  # frames from which members are computed one by one (numpy path)
+    # member-frames from which a call without a decision (EvalContext.fast None) takes the
+    # compiled kernel: ≈ 0.5 s of the numpy path (0.45 µs per member-frame), what numba's
+    # start-up costs
+    MIN_WORK = 1 << 20
+
+    def kernel_work(self) -> dict[str, int]:
+        """Members (each a world matrix per frame): rigc.kernels.xform_jit compiles them."""
+        return {"transforms": len(self.outputs)}
+
+    def build_runtime(self) -> "_CompiledLayout":
+        return _CompiledLayout.of(self.layout, self.rotate_orders)
 
     def problems(self) -> list[str]:
         layout = np.asarray(self.layout)
@@ -102,6 +114,11 @@ class TransformBatchOp(Op):
     def run(self, env, ctx: EvalContext) -> None:
         vals = [env[s] for s in self.inputs]
         frames = max([len(v) for v in vals], default=1)
+        if skin_fast.use_fast(len(self.outputs), frames, ctx.fast, self.MIN_WORK):
+            for slot, world in zip(self.outputs, self.state().world(vals, frames,
+                                                                    self.BLOCK_BYTES)):
+                env[slot] = world
+            return
         if frames >= self.LONG:
             self._each(vals, env)
             return
@@ -149,3 +166,69 @@ class TransformBatchOp(Op):
                     p = vals[parent_col[n]]
                     parents[k] = p[a:b] if len(p) == frames else p
                 local[with_parent] = np.matmul(parents, local[with_parent])
+
+
+@dataclass(frozen=True)
+class _CompiledLayout:
+    """TransformBatchOp's layout as rigc.kernels.xform_jit.world_matrices takes it, built
+    once per op: scalar inputs `scalars` (indices into the op's inputs), `channels` (N, 18)
+    indices into `scalars` (-1 absent), `axes` (N, 3) the rotate orders' axes, the parent
+    world matrices `parents` (indices into the op's inputs) and each member's row among
+    them, `parent_row` (N,) (-1 for a root)."""
+
+    scalars: np.ndarray
+    channels: np.ndarray
+    axes: np.ndarray
+    parents: np.ndarray
+    parent_row: np.ndarray
+
+    @staticmethod
+    def of(layout: np.ndarray, rotate_orders: list) -> "_CompiledLayout":
+        layout = np.asarray(layout, dtype=np.int64)
+        used, parent = layout[:, 1:], layout[:, 0]
+        scalars, parents = np.unique(used[used >= 0]), np.unique(parent[parent >= 0])
+        axes = np.array([["xyz".index(c) for c in order] for order in rotate_orders],
+                        dtype=np.int64).reshape(-1, 3)
+        return _CompiledLayout(
+            scalars, np.where(used >= 0, np.searchsorted(scalars, used), -1), axes, parents,
+            np.where(parent >= 0, np.searchsorted(parents, parent), -1))
+
+    def world(self, vals: list, frames: int, block_bytes: int) -> list[np.ndarray]:
+        """Each member's world matrices (compiled): (frames, 4, 4), or (1, 4, 4) for a
+        member whose inputs are all constant (as the numpy path's member by member).
+        Scalar inputs are (frames,) or (1,); parents (frames, 4, 4) or (1, 4, 4), gathered
+        in blocks of frames of about `block_bytes`."""
+        columns = [np.asarray(vals[i], dtype=np.float64).reshape(-1) for i in self.scalars]
+        lengths = np.array([len(c) for c in columns], dtype=np.int64)
+        start = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+        step = (lengths > 1).astype(np.int64)
+        values = np.concatenate(columns) if columns else np.zeros(0)
+        varies = ((self.channels >= 0) & (step[self.channels] > 0)).any(axis=1)
+        parent_varies = np.array([len(vals[i]) > 1 for i in self.parents] + [False])
+        varies |= parent_varies[self.parent_row]  # row -1: the False appended
+        out: list = [None] * len(self.channels)
+        for members, count in ((np.flatnonzero(varies), frames), (np.flatnonzero(~varies), 1)):
+            if len(members):
+                world = self._members(members, count, values, start, step, vals, block_bytes)
+                for m, n in enumerate(members):
+                    out[n] = world[m]
+        return out
+
+    def _members(self, members, frames, values, start, step, vals, block_bytes) -> np.ndarray:
+        """(M, frames, 4, 4) world matrices of the members `members` (M,)."""
+        from rigc.kernels.xform_jit import world_matrices
+
+        rows = self.parent_row[members]
+        used = np.unique(rows[rows >= 0])
+        rows = np.where(rows >= 0, np.searchsorted(used, rows), -1)
+        channels, axes = self.channels[members], self.axes[members]
+        world = np.empty((len(members), frames, 4, 4))
+        per = max(1, block_bytes // (128 * max(1, len(used))))
+        for a in range(0, frames, per):
+            b = min(frames, a + per)
+            block = np.empty((len(used), b - a, 4, 4))
+            for k, i in enumerate(self.parents[used]):
+                p = vals[i]
+                block[k] = p[a:b] if len(p) > 1 else p
+            world_matrices(values, start, step, channels, axes, rows, block, a, b, world)
+        return world
