@@ -84,6 +84,8 @@ LAYER_OF = {
     "rigc.kernels.weights": "kernels",
     "rigc.kernels.xform": "kernels",
     "rigc.kernels.xform_jit": "kernels",
+    "rigc.kernels.ik_jit": "kernels",
+    "rigc.kernels.curve_jit": "kernels",
     "rigc.expr": "kernels",
     "rigc.expr.build": "kernels",
     "rigc.expr.compiler": "kernels",

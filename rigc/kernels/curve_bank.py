@@ -49,7 +49,9 @@ class CurveBank:
         self.post = np.array([INFINITIES.index(c.post_infinity) for c in curves], dtype=np.int64)
         self.single = sizes == 1
 
-    def evaluate(self, frames: np.ndarray) -> np.ndarray:
+    def evaluate(self, frames: np.ndarray, compiled: bool = False) -> np.ndarray:
+        """(C, F) values at `frames` (F,); compiled: the segment search and Hermite
+        evaluation by rigc.kernels.curve_jit (the same values; numba imported then)."""
         f = np.asarray(frames, dtype=np.float64).reshape(1, -1)
         if not np.all(np.isfinite(f)):
             raise EvalError("curve evaluated at a non-finite frame")
@@ -63,7 +65,7 @@ class CurveBank:
                                               self.last_t)):
                 if side.any():
                     self._wrap(side, modes, slope, edge, f, tm, offset)
-            out = self._interpolate(tm) + offset
+            out = self._interpolate(tm, compiled) + offset
         out[self.single] = col(self.first_v[self.single])
         if not np.all(np.isfinite(out)):
             raise EvalError("curve value overflowed to a non-finite number")
@@ -89,8 +91,15 @@ class CurveBank:
         cyo = side & col(modes == _CYCLE_OFFSET)
         offset[cyo] = (n * col(self.last_v - self.first_v))[cyo]
 
-    def _interpolate(self, tm: np.ndarray) -> np.ndarray:
+    def _interpolate(self, tm: np.ndarray, compiled: bool = False) -> np.ndarray:
         """Piecewise Hermite / step value of each curve at times within its keyed range."""
+        if compiled:
+            from rigc.kernels.curve_jit import interpolate
+
+            out = np.empty_like(tm)
+            interpolate(self.times, self.values, self.in_slopes, self.out_slopes, self.step,
+                        self.start, self.size, tm, out)
+            return out
         owner = np.arange(self.count)[:, None]
         i = np.searchsorted(self._keys, owner + 1j * tm, side="right") - 1
         lo = self.start[:, None]

@@ -38,7 +38,7 @@ from numba import njit
 _RAD = np.pi / 180.0  # as np.radians
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _turn(m, axis, angle):
     """m = R_axis(angle) · m in place (right hand): rows axis+1 and axis+2 (mod 3) mix."""
     c, s = np.cos(angle), np.sin(angle)
@@ -49,7 +49,7 @@ def _turn(m, axis, angle):
         m[q, col] = s * mp + c * mq
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def euler_into(m, angles_deg, first, middle, last):
     """m (3, 3) = R_last · R_middle · R_first of angles_deg (3,) (rx, ry, rz) in degrees."""
     for r in range(3):
@@ -60,7 +60,7 @@ def euler_into(m, angles_deg, first, middle, last):
     _turn(m, last, angles_deg[last] * _RAD)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def matmul3_into(out, a, b):
     """out (3, 3) = a · b (out distinct from a and b)."""
     for r in range(3):
@@ -68,7 +68,7 @@ def matmul3_into(out, a, b):
             out[r, c] = a[r, 0] * b[0, c] + a[r, 1] * b[1, c] + a[r, 2] * b[2, c]
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _read3(dst, values, start, step, channels, n, first, f):
     """dst (3,) = the member's three inputs channels[n, first:first + 3] at frame f."""
     for c in range(3):
@@ -76,7 +76,7 @@ def _read3(dst, values, start, step, channels, n, first, f):
         dst[c] = values[start[k] + step[k] * f]
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _varies(step, channels, n, first):
     """Whether any of the member's inputs channels[n, first:first + 3] varies over frames."""
     for c in range(3):
@@ -85,7 +85,7 @@ def _varies(step, channels, n, first):
     return False
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _constant_rotation(m, values, start, step, channels, n, first, angles):
     """m = the xyz rotation of the member's (constant) inputs at `first`; whether nonzero."""
     _read3(angles, values, start, step, channels, n, first, 0)
@@ -93,7 +93,7 @@ def _constant_rotation(m, values, start, step, channels, n, first, angles):
     return angles[0] != 0.0 or angles[1] != 0.0 or angles[2] != 0.0
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _rotation(rot, tmp, jo, ra, vec, values, start, step, channels, n, f, has_jo, has_ra,
               jo_varies, ra_varies, axes):
     """rot = JO · R(rotateOrder) · RA of member n at frame f (jo, ra: its constant ones)."""
@@ -113,7 +113,7 @@ def _rotation(rot, tmp, jo, ra, vec, values, start, step, channels, n, f, has_jo
         rot[:, :] = tmp
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def world_matrices(values, start, step, channels, axes, parent, parents, a, b, out):
     """World matrices of frames [a, b) of every member into out (N, F, 4, 4); see the
     module docstring for the inputs. What is constant over frames (a member's rotation,

@@ -8,8 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from rigc.evaluate.ops import Guide, GuidePoint, Op
-from rigc.kernels.ik import solve_rotate_plane
-from rigc.ops.ik_chain import Chain, ChainOp, Reader
+from rigc.kernels import skin_fast
+from rigc.kernels.ik import check_bone_lengths, solve_rotate_plane
+from rigc.ops.ik_chain import Chain, ChainOp, Reader, blend_rotate
 from rigc.slots import world
 
 
@@ -32,6 +33,20 @@ class RotatePlaneOp(ChainOp):
 
     OPCODE = "ikRotatePlane"
     has_pole: bool = True
+
+    # solve-frames from which a call without a decision (EvalContext.fast None) takes the
+    # compiled kernel: ≈ 0.4 s of the numpy path (1.5 µs per solve), numba's start-up
+    MIN_WORK = 1 << 18
+
+    def kernel_work(self) -> dict[str, int]:
+        """A two-bone chain's solve (rigc.kernels.ik_jit compiles it); {} for others."""
+        return {"ik_solves": 1} if len(self.joints) == 3 else {}
+
+    def compiles(self, members: int, frames: int, fast: bool | None) -> bool:
+        """Whether `members` solves of this op's shape over `frames` frames run compiled
+        (rigc.kernels.ik_jit, two-bone chains only): `fast` decides, None by the work."""
+        return len(self.joints) == 3 and skin_fast.use_fast(members, frames, fast,
+                                                            self.MIN_WORK)
 
     def handle_slots(self) -> tuple[str, tuple[str, ...]]:
         """(the handle's world-matrix slot, the pole's world X/Y/Z slots or () without a
@@ -71,21 +86,32 @@ class RotatePlaneOp(ChainOp):
         return np.where(stretch | (np.asarray(blend) <= 0.0), 0.0, short)
 
     def run(self, env, ctx) -> None:
-        self.write(env, *self.solved(env))
+        frames = max([len(env[s]) for s in self.inputs], default=1)
+        self.run_path(env, self.compiles(1, frames, ctx.fast))
 
-    def solved(self, env):
+    def run_path(self, env, compiled: bool) -> None:
+        """Solve and write, on the compiled kernels or the numpy reference."""
+        self.write(env, *self.solved(env, compiled), compiled=compiled)
+
+    def solved(self, env, compiled: bool = False):
         """(chain, Rw_new (F,N,3,3), P_new (F,N,3), ikBlend (F,), stretch (F,) bool): the
         IK pose of this op's inputs in `env`, before `write` blends it with FK."""
         chain, *handle = self._read(env)
         try:
-            return (chain, *self.solve(chain, *handle))
+            return (chain, *self.solve(chain, *handle, compiled=compiled))
         except ValueError as exc:
             raise self.fail(exc) from None
 
-    def solve(self, chain, target, pole, twist, blend, stretch, soft):
+    def solve(self, chain, target, pole, twist, blend, stretch, soft, compiled: bool = False):
         """(Rw_new, P_new, ikBlend, stretch) of a read chain and handle, solved with and
-        without stretch where frames differ; a zero-length bone raises the solver's
-        ValueError (solved names the handle)."""
+        without stretch where frames differ (compiled: per frame, two-bone chains); a
+        zero-length bone raises the solver's ValueError (solved names the handle)."""
+        if compiled:
+            from rigc.kernels.ik_jit import rotate_plane
+
+            check_bone_lengths(chain.P)
+            return (*rotate_plane(chain.P, chain.Rw, target, pole, twist, stretch, soft),
+                    blend, stretch)
 
         def solve(flag: bool):
             return solve_rotate_plane(chain.P, chain.Rw, target, pole, twist, stretch=flag,
@@ -100,6 +126,29 @@ class RotatePlaneOp(ChainOp):
             Rw_new = np.where(stretch[:, None, None, None], r1, r0)
             P_new = np.where(stretch[:, None, None], p1, p0)
         return Rw_new, P_new, blend, stretch
+
+    def write(self, env, chain: Chain, Rw_new, P_new, blend, stretched,
+              compiled: bool = False) -> None:
+        """ChainOp.write, its rotate channels from rigc.kernels.ik_jit when compiled."""
+        rotations = self._compiled_rotations(chain, Rw_new, blend) if compiled else None
+        super().write(env, chain, Rw_new, P_new, blend, stretched, rotations)
+
+    def _compiled_rotations(self, chain: Chain, Rw_new: np.ndarray, blend) -> list:
+        """The rotate channels (F,3) of joints[:-1], as ChainOp.write computes them: the
+        compiled kernel's where ikBlend is 1 in every frame, else its rotate matrices
+        blended with FK by blend_rotate (numpy)."""
+        from rigc.kernels.ik_jit import joint_rotation
+
+        w = np.clip(blend, 0.0, 1.0)
+        out = []
+        for i, order in enumerate(self.rotate_orders[:-1]):
+            parent = chain.parent_rot if i == 0 else Rw_new[:, i - 1]
+            R, channels = joint_rotation(Rw_new[:, i], parent, chain.joint_orient[i],
+                                         chain.rotate_axis[i], chain.rotate[i],
+                                         tuple("xyz".index(c) for c in order))
+            out.append(channels if np.all(w >= 1.0) else
+                       blend_rotate(R, chain.rotate[i], w, order))
+        return out
 
     def plane_normal(self, env, P_new: np.ndarray) -> np.ndarray:
         """(F,3) the normal of the plane the solve put the chain in, (bend side) x
@@ -192,6 +241,10 @@ class RotatePlaneBatchOp(Op):
         """The members' guides, in order (what the viewer draws for each handle)."""
         return [g for op in self.state() for g in op.guides()]
 
+    def kernel_work(self) -> dict[str, int]:
+        """The members' two-bone solves (rigc.kernels.ik_jit compiles them)."""
+        return {"ik_solves": sum(op.kernel_work().get("ik_solves", 0) for op in self.state())}
+
     def run(self, env, ctx) -> None:
         groups: dict[tuple, list[RotatePlaneOp]] = {}
         for op in self.state():
@@ -199,19 +252,20 @@ class RotatePlaneBatchOp(Op):
         frames = max([len(env[s]) for s in self.inputs], default=1)
         per = max(1, self.BLOCK_ROWS // frames)
         for group in groups.values():
+            compiled = group[0].compiles(len(group), frames, ctx.fast)  # once per group
             for a in range(0, len(group), per):
                 block = group[a:a + per]
                 if len(block) == 1:
-                    block[0].run(env, ctx)
+                    block[0].run_path(env, compiled)
                     continue
                 try:
-                    _run_together(block, env)
+                    _run_together(block, env, compiled)
                 except ValueError:  # a zero-length bone: the member that has it says which
                     for op in block:
-                        op.run(env, ctx)
+                        op.run_path(env, compiled)
 
 
-def _run_together(group: list[RotatePlaneOp], env) -> None:
+def _run_together(group: list[RotatePlaneOp], env, compiled: bool) -> None:
     """Read, solve and write same-shape members at once: every input stacked member-major
     over F frames (M F rows); an FK chain constant over frames in every member is read
     once per member and repeated. Outputs: rows M F, each member's F rows a view."""
@@ -233,7 +287,8 @@ def _run_together(group: list[RotatePlaneOp], env) -> None:
     if const and frames > 1:
         chain = _repeat_chain(chain, frames)
     out: dict[str, np.ndarray] = {}
-    proto.write(out, chain, *proto.solve(chain, *proto.read_handle(src)))
+    proto.write(out, chain, *proto.solve(chain, *proto.read_handle(src), compiled=compiled),
+                compiled=compiled)
     for k, name in enumerate(proto.outputs):
         rows = np.broadcast_to(out[name], (count * frames,) + out[name].shape[1:])
         for m, op in enumerate(group):

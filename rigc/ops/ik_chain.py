@@ -94,9 +94,11 @@ class ChainOp(Op):
         return EvalError(f"{self.label}: {text}", Mark(*self.origin))
 
     def write(self, env, chain: Chain, Rw_new: np.ndarray, P_new: np.ndarray,
-              blend: np.ndarray, stretched: np.ndarray) -> None:
+              blend: np.ndarray, stretched: np.ndarray, rotations: list | None = None) -> None:
         """Channels from the solved chain, blended with FK by `blend` (F,) in [0, 1];
-        `stretched` (F,) bool: frames whose bone lengths may differ from FK's."""
+        `stretched` (F,) bool: frames whose bone lengths may differ from FK's.
+        `rotations`: the blended rotate channels (F,3) of joints[:-1] when the caller has
+        computed them already (a compiled kernel, rigc.ops.ik), else computed here."""
         w = np.clip(blend, 0.0, 1.0)
         out = iter(self.outputs)
 
@@ -106,6 +108,9 @@ class ChainOp(Op):
 
         N = len(self.joints)
         for i in range(N - 1):
+            if rotations is not None:
+                put(rotations[i])
+                continue
             parent = chain.parent_rot if i == 0 else Rw_new[:, i - 1]
             local = Rw_new[:, i] if parent is None else np.swapaxes(parent, -1, -2) @ Rw_new[:, i]
             R = world_rotation_to_rotate_matrix(local, None, chain.joint_orient[i],

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rigc.evaluate.ops import EvalContext, Op
+from rigc.kernels import skin_fast
 from rigc.kernels.curve import curve_from_arrays
 from rigc.kernels.curve_bank import CurveBank
 
@@ -24,6 +25,10 @@ class AttributeSourcesOp(Op):
     OPCODE = "attributeSources"
     const_values: np.ndarray = None  # (C,) for outputs[:C]
     curves: list = field(default_factory=list)  # curve arrays for outputs[C:]
+
+    # curve-frames from which a call without a decision (EvalContext.fast None) takes the
+    # compiled curve kernel (rigc.kernels.curve_jit): ≈ 0.4 s of the numpy path
+    MIN_WORK = 1 << 22
 
     def problems(self) -> list[str]:
         values = np.asarray(self.const_values)
@@ -44,6 +49,8 @@ class AttributeSourcesOp(Op):
         bank, consts = self.state()
         for slot, value in zip(self.outputs[:count], consts):
             env[slot] = np.array([over[slot]], dtype=np.float64) if slot in over else value
-        values = bank.evaluate(ctx.frames) if self.curves else ()
+        compiled = skin_fast.use_fast(len(self.curves), len(ctx.frames), ctx.fast,
+                                      self.MIN_WORK)
+        values = bank.evaluate(ctx.frames, compiled) if self.curves else ()
         for slot, row in zip(self.outputs[count:], values):
             env[slot] = np.array([over[slot]], dtype=np.float64) if slot in over else row
