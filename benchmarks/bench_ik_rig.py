@@ -6,8 +6,9 @@
   two animated joints, with an animated twist;
 * the shipped specs/leg_ikfk.yaml and specs/shoulder.yaml (skinning included).
 
-For each: seconds for the whole program (matrices only, no meshes unless
-stated), frames per second, the share spent in the IK ops themselves (IK ops fused
+For each, on the numpy path and on the compiled kernels (rigc.kernels.xform_jit, ik_jit,
+curve_jit; EvalContext.fast False / True, each warmed first): seconds for the whole
+program (matrices only, no meshes unless stated), frames per second, the share spent in the IK ops themselves (IK ops fused
 per topological level: RotatePlaneBatchOp), and the program's process CPU time
 (one thread: what an idle machine's wall clock shows when the machine is busy). The
 100 legs also run in a bake's short chunks (55 frames, 2,000 frames in all), where
@@ -68,12 +69,13 @@ def _spline_spec(joints: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _profile(program, frames: np.ndarray, ops=None) -> tuple[float, float, float]:
-    """(seconds for the whole program, seconds in the IK ops, CPU seconds), matrices only;
-    `ops`: the program's ops, or a replacement list of them."""
+def _profile(program, frames: np.ndarray, ops=None, fast: bool | None = None):
+    """(seconds for the whole program, seconds in the IK ops, CPU seconds, seconds per op
+    kind), matrices only; `ops`: the program's ops, or a replacement list of them; `fast`:
+    the evaluation path (EvalContext.fast)."""
     from rigc.evaluate.ops import EvalContext
 
-    ctx = EvalContext(frames=frames, fps=program.fps, program=program)
+    ctx = EvalContext(frames=frames, fps=program.fps, program=program, fast=fast)
     env: dict = {}
     spent: dict[str, float] = defaultdict(float)
     mesh_slots = {m.slot for m in program.meshes}
@@ -86,22 +88,34 @@ def _profile(program, frames: np.ndarray, ops=None) -> tuple[float, float, float
             op.run(env, ctx)
             spent[op.OPCODE] += time.perf_counter() - t
     total, total_cpu = time.perf_counter() - start, time.process_time() - cpu
-    return total, sum(v for k, v in spent.items() if k in IK_KINDS), total_cpu
+    return total, sum(v for k, v in spent.items() if k in IK_KINDS), total_cpu, dict(spent)
 
 
 def _case(name: str, program, frames: np.ndarray, chunk: int | None = None,
-          unfused: bool = False) -> dict:
+          unfused: bool = False, fast: bool | None = None, rounds: int = 1) -> dict:
     """The program over `frames` in one batch, or in batches of `chunk` frames; unfused:
-    with its IK ops one by one (the comparison for fusing)."""
-    program.evaluate(frames[:10], meshes=False)  # warm caches
+    with its IK ops one by one (the comparison for fusing); fast: the path (True compiled,
+    False numpy, None each op by its size), warmed first (numba's start-up not counted);
+    the best of `rounds` runs."""
+    program.evaluate(frames[:10], meshes=False, fast=fast)  # warm caches and kernels
     step = chunk or len(frames)
     from rigc.evaluate.ops import unfused as unfused_ops
 
     ops = unfused_ops(program.ops) if unfused else None
-    parts = [_profile(program, frames[a:a + step], ops) for a in range(0, len(frames), step)]
-    total, ik, cpu = (sum(p[k] for p in parts) for k in range(3))
-    return {"case": name, "frames": len(frames), "seconds": total, "frames_per_s": len(frames) / total,
-            "ik_seconds": ik, "cpu_seconds": cpu}
+    best = None
+    for _ in range(rounds):
+        parts = [_profile(program, frames[a:a + step], ops, fast)
+                 for a in range(0, len(frames), step)]
+        total, ik, cpu = (sum(p[k] for p in parts) for k in range(3))
+        if best is None or total < best["seconds"]:
+            kinds: dict[str, float] = defaultdict(float)
+            for part in parts:
+                for kind, seconds in part[3].items():
+                    kinds[kind] += seconds
+            best = {"case": name, "frames": len(frames), "seconds": total,
+                    "frames_per_s": len(frames) / total, "ik_seconds": ik, "cpu_seconds": cpu,
+                    "op_seconds": dict(kinds)}
+    return best
 
 
 def run(quick: bool = False) -> dict:
@@ -110,20 +124,26 @@ def run(quick: bool = False) -> dict:
     count = 1_000 if quick else 10_000
     frames = np.linspace(1.0, 100.0, count)
     cases = []
+    paths = (("numpy", False), ("compiled", True))
     with tempfile.TemporaryDirectory() as tmp:
         for name, text in (("100 two-bone rotate-plane legs", _legs_spec(100)),
                            ("15-joint spline IK, skinned curve", _spline_spec(15))):
             path = Path(tmp) / f"{name.split()[0]}.yaml"
             path.write_text(text)
-            cases.append(_case(name, load(path), frames))
+            program = load(path)
+            for label, fast in paths:
+                cases.append(_case(f"{name} ({label})", program, frames, fast=fast, rounds=2))
             if name.startswith("100"):
                 for unfused in (False, True):
-                    cases.append(_case(name + (", unfused IK" if unfused else "")
-                                       + ", 55-frame chunks", load(path),
-                                       np.linspace(1.0, 100.0, 2_000), 55, unfused))
+                    for label, fast in paths:
+                        cases.append(_case(name + (", unfused IK" if unfused else "")
+                                           + f", 55-frame chunks ({label})", load(path),
+                                           np.linspace(1.0, 100.0, 2_000), 55, unfused, fast))
     for stem in ("leg_ikfk", "shoulder"):
         program = load(ROOT / "specs" / f"{stem}.yaml")
-        cases.append(_case(f"specs/{stem}.yaml (matrices)", program, frames))
+        for label, fast in paths:
+            cases.append(_case(f"specs/{stem}.yaml (matrices, {label})", program, frames,
+                               fast=fast))
         start = time.perf_counter()
         program.evaluate(frames)
         seconds = time.perf_counter() - start
@@ -136,8 +156,10 @@ def main() -> None:
     for c in run(quick="--quick" in sys.argv)["cases"]:
         ik = (f"  IK ops {c['ik_seconds']:.3f} s  CPU {c['cpu_seconds']:.3f} s"
               if "ik_seconds" in c else "")
-        print(f"{c['case']:44s} {c['frames']:6d} frames  {c['seconds']:7.3f} s  "
+        print(f"{c['case']:58s} {c['frames']:6d} frames  {c['seconds']:7.3f} s  "
               f"{c['frames_per_s']:10,.0f} frames/s{ik}")
+        if "op_seconds" in c and c["frames"] >= 10_000:
+            print("    " + "  ".join(f"{k} {v:.3f} s" for k, v in sorted(c["op_seconds"].items())))
 
 
 if __name__ == "__main__":

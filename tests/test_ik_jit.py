@@ -89,8 +89,11 @@ def test_rotate_channels_match_the_reference_decomposition(order):
         locked, order) @ np.swapaxes(euler_to_matrix(np.radians(ra), "xyz"), -1, -2))[::7]
     want_R = world_rotation_to_rotate_matrix(np.swapaxes(parent, -1, -2) @ world, None, jo, ra)
     want = np.degrees(matrix_to_euler(want_R, order, hint=np.radians(hint)))
-    R, got = ik_jit.joint_rotation(world, parent, jo, ra, hint,
+    R, got = ik_jit.joint_rotation(world[:, None], 0, parent, jo, ra, hint,
                                    tuple("xyz".index(c) for c in order))
+    chain = np.stack([parent, world], axis=1)  # the parent as the chain's joint 0
+    np.testing.assert_array_equal(ik_jit.joint_rotation(chain, 1, None, jo, ra, hint, (
+        tuple("xyz".index(c) for c in order)))[1], got)
     np.testing.assert_allclose(R, want_R, rtol=0, atol=1e-12)
     # away from gimbal lock the channels are the reference's; at the lock, where the
     # split of the free angle is ill-conditioned, they rebuild the same rotation

@@ -185,7 +185,9 @@ def solve_two_bone(P, Rw, target, pole, has_pole, twist, soft, stretch, Rw_out, 
         if has_pole:
             p = _sub(_vec(pole, f), s)
             u = _unit(_perp(p, dhat), u, _COLLINEAR * (_norm(p) + Lsum))
-        u = _rotate(u, dhat, twist[_at(twist.shape[0], f)])
+        angle = twist[_at(twist.shape[0], f)]
+        if angle != 0.0:  # (a zero twist would change no bit)
+            u = _rotate(u, dhat, angle)
         n = _cross(u, dhat)
         # the planar two-bone pose (rigc.kernels.ik._two_bone_2d)
         l0, l1 = L0 * scale, L1 * scale
@@ -219,9 +221,8 @@ def _wrap(angle, reference):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _turn_rows(m, axis, angle):
-    """m = R_axis(angle) · m in place."""
-    c, s = np.cos(angle), np.sin(angle)
+def _turn_rows(m, axis, c, s):
+    """m = R_axis(angle) · m in place, c = cos(angle), s = sin(angle)."""
     p, q = (axis + 1) % 3, (axis + 2) % 3
     for col in range(3):
         mp, mq = m[p, col], m[q, col]
@@ -235,9 +236,9 @@ def _xyz_into(m, rx, ry, rz):
     for r in range(3):
         for c in range(3):
             m[r, c] = 1.0 if r == c else 0.0
-    _turn_rows(m, 0, rx)
-    _turn_rows(m, 1, ry)
-    _turn_rows(m, 2, rz)
+    _turn_rows(m, 0, np.cos(rx), np.sin(rx))
+    _turn_rows(m, 1, np.cos(ry), np.sin(ry))
+    _turn_rows(m, 2, np.cos(rz), np.sin(rz))
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -254,12 +255,16 @@ def _xyz_at(m, angles_deg, f):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def rotate_channels(rw, parent, has_parent, jo, ra, base, axes, R_out, deg_out):
-    """Per frame f < len(R_out): R = JO^T · parent^T · rw · RA^T (the rotate matrix of a
-    joint whose world rotation is rw) into R_out (F, 3, 3), and its Euler channels in
-    degrees on the branch nearest `base` (the FK channels, degrees) into deg_out (F, 3).
-    rw (F?, 3, 3), parent (F?, 3, 3) (ignored unless has_parent), jo, ra, base (F?, 3)
-    degrees, axes (3,) the rotate order's (first, middle, last) axes."""
+def rotate_channels(chain, joint, parent, has_parent, jo, ra, base, axes, R_out, deg_out):
+    """Per frame f < len(R_out): R = JO^T · parent^T · W · RA^T (the rotate matrix of a
+    joint whose world rotation is W = chain[:, joint]) into R_out (F, 3, 3), and its Euler
+    channels in degrees on the branch nearest `base` (the FK channels, degrees) into
+    deg_out (F, 3). chain (F?, N, 3, 3) world rotations; the parent rotation is
+    chain[:, joint - 1] for joint > 0, else parent (F?, 3, 3) (none unless has_parent);
+    jo, ra, base (F?, 3) degrees; axes (3,) the rotate order's (first, middle, last)."""
+    rw = chain[:, joint]
+    if joint > 0:
+        parent, has_parent = chain[:, joint - 1], True
     i, j, k = axes[0], axes[1], axes[2]
     sgn = 1.0 if (j - i) % 3 == 1 else -1.0
     loc = np.empty((3, 3))
@@ -292,8 +297,11 @@ def rotate_channels(rw, parent, has_parent, jo, ra, base, axes, R_out, deg_out):
         # rigc.kernels.rotation.matrix_to_euler with a hint
         cos_b = np.hypot(loc[i, i], loc[j, i])
         locked = cos_b < _LOCK_EPS
-        c = 0.0 if locked else np.arctan2(sgn * loc[j, i], loc[i, i])
-        _turn_rows(loc, k, -c)
+        c, cos_c, sin_c = 0.0, 1.0, 0.0
+        if not locked:  # cos and sin of c from the atan2 arguments (no trigonometry)
+            c = np.arctan2(sgn * loc[j, i], loc[i, i])
+            cos_c, sin_c = loc[i, i] / cos_b, sgn * loc[j, i] / cos_b
+        _turn_rows(loc, k, cos_c, -sin_c)
         b = np.arctan2(-sgn * loc[k, i], loc[i, i])
         a = np.arctan2(-sgn * loc[j, k], loc[j, j])
         h = _at(base.shape[0], f)
@@ -334,17 +342,18 @@ def rotate_plane(P, Rw, target, pole, twist, stretch, soft) -> tuple[np.ndarray,
     return Rw_new, P_new
 
 
-def joint_rotation(world_rot, parent_rot, joint_orient, rotate_axis, base_deg,
+def joint_rotation(chain_rot, joint: int, parent_rot, joint_orient, rotate_axis, base_deg,
                    axes: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """rotate_channels with the reference's arguments: world_rot (F?,3,3), parent_rot
-    (F?,3,3) or None, joint_orient, rotate_axis, base_deg (F?,3) degrees -> (R (F,3,3),
-    channels (F,3) degrees on the branch nearest base_deg)."""
-    rw = _f64(world_rot, 3)
+    """rotate_channels with the reference's arguments: chain_rot (F?,N,3,3) world
+    rotations (the joint's parent is joint - 1 if joint > 0, else parent_rot (F?,3,3) or
+    None), joint_orient, rotate_axis, base_deg (F?,3) degrees -> (R (F,3,3), channels
+    (F,3) degrees on the branch nearest base_deg)."""
+    chain = _f64(chain_rot, 4)
     has_parent = parent_rot is not None
     parent = _f64(parent_rot if has_parent else np.eye(3), 3)
     jo, ra, base = _f64(joint_orient, 2), _f64(rotate_axis, 2), _f64(base_deg, 2)
-    frames = max(len(rw), len(parent), len(jo), len(ra), len(base))
+    frames = max(len(chain), len(parent), len(jo), len(ra), len(base))
     R, channels = np.empty((frames, 3, 3)), np.empty((frames, 3))
-    rotate_channels(rw, parent, has_parent, jo, ra, base, np.array(axes, dtype=np.int64), R,
-                    channels)
+    rotate_channels(chain, joint, parent, has_parent, jo, ra, base,
+                    np.array(axes, dtype=np.int64), R, channels)
     return R, channels

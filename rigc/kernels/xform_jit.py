@@ -22,7 +22,8 @@ Inputs (all float64 / int64; column vectors, angles in degrees as spec channels)
   absent joint orient (zero) and parent scale (no compensation);
 * axes (N, 3): the rotate order's (first, middle, last applied) axis, 0 = x;
 * parent (N,): the member's row in `parents`, or -1 (a root);
-* parents (P, b - a, 4, 4): the parents' world matrices of frames [a, b).
+* parents (P, b - a, 4, 4): the parents' world matrices of frames [a, b), or (P, 1, 4, 4)
+  for parents constant over frames.
 
 Output: out (N, F, 4, 4), frames [a, b) written. Every member-frame is computed by the
 same instructions whatever the block (no fastmath, no reductions across frames), so a
@@ -55,9 +56,9 @@ def euler_into(m, angles_deg, first, middle, last):
     for r in range(3):
         for c in range(3):
             m[r, c] = 1.0 if r == c else 0.0
-    _turn(m, first, angles_deg[first] * _RAD)
-    _turn(m, middle, angles_deg[middle] * _RAD)
-    _turn(m, last, angles_deg[last] * _RAD)
+    for axis in (first, middle, last):
+        if angles_deg[axis] != 0.0:  # a zero angle turns nothing: no sin, cos
+            _turn(m, axis, angles_deg[axis] * _RAD)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -158,7 +159,7 @@ def world_matrices(values, start, step, channels, axes, parent, parents, a, b, o
             if row < 0:
                 world[:, :] = local
                 continue
-            p = parents[row, f - a]
+            p = parents[row, f - a if parents.shape[1] > 1 else 0]
             for r in range(4):
                 for c in range(4):
                     world[r, c] = (p[r, 0] * local[0, c] + p[r, 1] * local[1, c]

@@ -142,8 +142,7 @@ class RotatePlaneOp(ChainOp):
         w = np.clip(blend, 0.0, 1.0)
         out = []
         for i, order in enumerate(self.rotate_orders[:-1]):
-            parent = chain.parent_rot if i == 0 else Rw_new[:, i - 1]
-            R, channels = joint_rotation(Rw_new[:, i], parent, chain.joint_orient[i],
+            R, channels = joint_rotation(Rw_new, i, chain.parent_rot, chain.joint_orient[i],
                                          chain.rotate_axis[i], chain.rotate[i],
                                          tuple("xyz".index(c) for c in order))
             out.append(channels if np.all(w >= 1.0) else

@@ -214,14 +214,33 @@ class _CompiledLayout:
                     out[n] = world[m]
         return out
 
-    def _members(self, members, frames, values, start, step, vals, block_bytes) -> np.ndarray:
-        """(M, frames, 4, 4) world matrices of the members `members` (M,)."""
+    def _members(self, members, frames, values, start, step, vals, block_bytes) -> list:
+        """World matrices (frames, 4, 4) of the members `members` (M,), in order. Long
+        batches (≥ TransformBatchOp.LONG frames): the roots in one call, each member with
+        a parent in its own call reading the parent's matrices in place; short ones: all
+        in one call per block of frames, the parents gathered (a few hundred per-call
+        overheads would cost more than the copy). The same arithmetic either way."""
         from rigc.kernels.xform_jit import world_matrices
 
         rows = self.parent_row[members]
+        channels, axes = self.channels[members], self.axes[members]
+        if frames >= TransformBatchOp.LONG:
+            out: list = [None] * len(members)
+            roots = np.flatnonzero(rows < 0)
+            world = np.empty((len(roots), frames, 4, 4))
+            world_matrices(values, start, step, channels[roots], axes[roots], rows[roots],
+                           np.zeros((0, 1, 4, 4)), 0, frames, world)
+            for m, w in zip(roots, world):
+                out[m] = w
+            for m in np.flatnonzero(rows >= 0):
+                parent = np.ascontiguousarray(vals[self.parents[rows[m]]], dtype=np.float64)
+                out[m] = np.empty((frames, 4, 4))
+                world_matrices(values, start, step, channels[m:m + 1], axes[m:m + 1],
+                               np.zeros(1, dtype=np.int64), parent[None], 0, frames,
+                               out[m][None])
+            return out
         used = np.unique(rows[rows >= 0])
         rows = np.where(rows >= 0, np.searchsorted(used, rows), -1)
-        channels, axes = self.channels[members], self.axes[members]
         world = np.empty((len(members), frames, 4, 4))
         per = max(1, block_bytes // (128 * max(1, len(used))))
         for a in range(0, frames, per):
@@ -231,4 +250,4 @@ class _CompiledLayout:
                 p = vals[i]
                 block[k] = p[a:b] if len(p) > 1 else p
             world_matrices(values, start, step, channels, axes, rows, block, a, b, world)
-        return world
+        return list(world)
