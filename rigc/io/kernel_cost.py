@@ -11,7 +11,8 @@ estimates the seconds of each path for a whole bake,
 from the work the program's ops do per frame, which each op kind states (Op.kernel_work): (vertices skinned linearly, on the numpy path
 in float32 for meshes of at least skin_csr32.FLOAT32_VERTICES, else in float64; vertices
 skinned by dual quaternions; blend-shape deltas; jiggled vertices × substeps, whose
-compiled kernel is rigc.kernels.flesh_jit) and picks the cheaper (rigc.io.bake.kernel_choice
+compiled kernel is rigc.kernels.flesh_jit; members of transform batches, rigc.kernels.
+xform_jit; two-bone rotate-plane IK solves, rigc.kernels.ik_jit) and picks the cheaper (rigc.io.bake.kernel_choice
 takes it; `--kernels` and RIGC_FAST override). Everything else a frame costs (the rig, the
 write) is the same on both paths and cancels.
 
@@ -47,9 +48,9 @@ COMPILED_JIGGLE_S = 8e-8  # bench_flesh, 50k vertices: 59 vs ~120 frames/s) - fl
 
 # the rig's batched ops (benchmarks/bench_ik_rig.py, 100 legs x 10,000 frames, 2026-12-23):
 NUMPY_TRANSFORM_S = 4.5e-7  # per member of a TransformBatchOp and frame (rigc.kernels.xform)
-COMPILED_TRANSFORM_S = 1.3e-7  # rigc.kernels.xform_jit (output memory included)
+COMPILED_TRANSFORM_S = 1.4e-7  # rigc.kernels.xform_jit (output memory included)
 NUMPY_IK_S = 1.5e-6  # per rotate-plane solve (member of a RotatePlaneBatchOp) and frame
-COMPILED_IK_S = 3e-7  # rigc.kernels.ik_jit
+COMPILED_IK_S = 6e-7  # rigc.kernels.ik_jit (with the chain read and the channels written)
 
 
 @dataclass(frozen=True)
