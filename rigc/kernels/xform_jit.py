@@ -37,44 +37,60 @@ import numpy as np
 from numba import njit
 
 _RAD = np.pi / 180.0  # as np.radians
+IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _mix(p, q, c, s):
+    """The rows (c·p - s·q, s·p + c·q) of a turn mixing rows p and q (3-tuples)."""
+    return ((c * p[0] - s * q[0], c * p[1] - s * q[1], c * p[2] - s * q[2]),
+            (s * p[0] + c * q[0], s * p[1] + c * q[1], s * p[2] + c * q[2]))
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _turn(m, axis, angle):
-    """m = R_axis(angle) · m in place (right hand): rows axis+1 and axis+2 (mod 3) mix."""
+    """R_axis(angle) · m (right hand; m a row-major 9-tuple): rows axis+1 and axis+2
+    (mod 3) mix."""
     c, s = np.cos(angle), np.sin(angle)
-    p, q = (axis + 1) % 3, (axis + 2) % 3
-    for col in range(3):
-        mp, mq = m[p, col], m[q, col]
-        m[p, col] = c * mp - s * mq
-        m[q, col] = s * mp + c * mq
+    r0, r1, r2 = (m[0], m[1], m[2]), (m[3], m[4], m[5]), (m[6], m[7], m[8])
+    if axis == 0:
+        r1, r2 = _mix(r1, r2, c, s)
+    elif axis == 1:
+        r2, r0 = _mix(r2, r0, c, s)
+    else:
+        r0, r1 = _mix(r0, r1, c, s)
+    return (r0[0], r0[1], r0[2], r1[0], r1[1], r1[2], r2[0], r2[1], r2[2])
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def euler_into(m, angles_deg, first, middle, last):
-    """m (3, 3) = R_last · R_middle · R_first of angles_deg (3,) (rx, ry, rz) in degrees."""
-    for r in range(3):
-        for c in range(3):
-            m[r, c] = 1.0 if r == c else 0.0
+def euler(x, y, z, first, middle, last):
+    """R_last · R_middle · R_first of the channel angles (x, y, z) in degrees, as a
+    row-major 9-tuple (kept in registers: no scratch arrays the compiler must assume
+    aliased with the output)."""
+    m = IDENTITY
+    angles = (x, y, z)
     for axis in (first, middle, last):
-        if angles_deg[axis] != 0.0:  # a zero angle turns nothing: no sin, cos
-            _turn(m, axis, angles_deg[axis] * _RAD)
+        if angles[axis] != 0.0:  # a zero angle turns nothing: no sin, cos
+            m = _turn(m, axis, angles[axis] * _RAD)
+    return m
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def matmul3_into(out, a, b):
-    """out (3, 3) = a · b (out distinct from a and b)."""
-    for r in range(3):
-        for c in range(3):
-            out[r, c] = a[r, 0] * b[0, c] + a[r, 1] * b[1, c] + a[r, 2] * b[2, c]
+def matmul3(a, b):
+    """a · b of row-major 9-tuples."""
+    return (a[0] * b[0] + a[1] * b[3] + a[2] * b[6], a[0] * b[1] + a[1] * b[4] + a[2] * b[7],
+            a[0] * b[2] + a[1] * b[5] + a[2] * b[8], a[3] * b[0] + a[4] * b[3] + a[5] * b[6],
+            a[3] * b[1] + a[4] * b[4] + a[5] * b[7], a[3] * b[2] + a[4] * b[5] + a[5] * b[8],
+            a[6] * b[0] + a[7] * b[3] + a[8] * b[6], a[6] * b[1] + a[7] * b[4] + a[8] * b[7],
+            a[6] * b[2] + a[7] * b[5] + a[8] * b[8])
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _read3(dst, values, start, step, channels, n, first, f):
-    """dst (3,) = the member's three inputs channels[n, first:first + 3] at frame f."""
-    for c in range(3):
-        k = channels[n, first + c]
-        dst[c] = values[start[k] + step[k] * f]
+def _read3(values, start, step, channels, n, first, f):
+    """The member's three inputs channels[n, first:first + 3] at frame f."""
+    k0, k1, k2 = channels[n, first], channels[n, first + 1], channels[n, first + 2]
+    return (values[start[k0] + step[k0] * f], values[start[k1] + step[k1] * f],
+            values[start[k2] + step[k2] * f])
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -87,31 +103,10 @@ def _varies(step, channels, n, first):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _constant_rotation(m, values, start, step, channels, n, first, angles):
-    """m = the xyz rotation of the member's (constant) inputs at `first`; whether nonzero."""
-    _read3(angles, values, start, step, channels, n, first, 0)
-    euler_into(m, angles, 0, 1, 2)
-    return angles[0] != 0.0 or angles[1] != 0.0 or angles[2] != 0.0
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _rotation(rot, tmp, jo, ra, vec, values, start, step, channels, n, f, has_jo, has_ra,
-              jo_varies, ra_varies, axes):
-    """rot = JO · R(rotateOrder) · RA of member n at frame f (jo, ra: its constant ones)."""
-    _read3(vec, values, start, step, channels, n, 3, f)
-    euler_into(rot, vec, axes[n, 0], axes[n, 1], axes[n, 2])
-    if has_ra:
-        if ra_varies:
-            _read3(vec, values, start, step, channels, n, 9, f)
-            euler_into(ra, vec, 0, 1, 2)
-        matmul3_into(tmp, rot, ra)
-        rot[:, :] = tmp
-    if has_jo:
-        if jo_varies:
-            _read3(vec, values, start, step, channels, n, 12, f)
-            euler_into(jo, vec, 0, 1, 2)
-        matmul3_into(tmp, jo, rot)
-        rot[:, :] = tmp
+def _xyz(values, start, step, channels, n, first, f):
+    """The xyz rotation (9-tuple) of the member's angle inputs at `first`, frame f."""
+    x, y, z = _read3(values, start, step, channels, n, first, f)
+    return euler(x, y, z, 0, 1, 2)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -119,48 +114,51 @@ def world_matrices(values, start, step, channels, axes, parent, parents, a, b, o
     """World matrices of frames [a, b) of every member into out (N, F, 4, 4); see the
     module docstring for the inputs. What is constant over frames (a member's rotation,
     its scaled 3x3) is computed at the block's first frame and reused."""
-    rot = np.empty((3, 3))
-    tmp = np.empty((3, 3))
-    jo = np.empty((3, 3))
-    ra = np.empty((3, 3))
-    local = np.zeros((4, 4))
-    local[3, 3] = 1.0
-    vec = np.empty(3)
-    scale = np.empty(3)
-    ips = np.ones(3)
     for n in range(channels.shape[0]):
-        has_jo = channels[n, 12] >= 0
-        has_ips = channels[n, 15] >= 0
+        has_jo, has_ips = channels[n, 12] >= 0, channels[n, 15] >= 0
         jo_varies = has_jo and _varies(step, channels, n, 12)
         ra_varies = _varies(step, channels, n, 9)
-        if has_jo and not jo_varies:
-            has_jo = _constant_rotation(jo, values, start, step, channels, n, 12, vec)
-        has_ra = ra_varies or _constant_rotation(ra, values, start, step, channels, n, 9, vec)
+        jo = _xyz(values, start, step, channels, n, 12, 0) if has_jo else IDENTITY
+        ra = _xyz(values, start, step, channels, n, 9, 0)
+        has_jo = jo_varies or (has_jo and jo != IDENTITY)  # exactly: all angles zero
+        has_ra = ra_varies or ra != IDENTITY
         rot_varies = jo_varies or ra_varies or _varies(step, channels, n, 3)
         lin_varies = rot_varies or _varies(step, channels, n, 6) or (
             has_ips and _varies(step, channels, n, 15))
+        i, j, k = axes[n, 0], axes[n, 1], axes[n, 2]
         row = parent[n]
-        ips[:] = 1.0
+        rot, lin, ips = IDENTITY, IDENTITY, (1.0, 1.0, 1.0)
         for f in range(a, b):
             if f == a or lin_varies:
                 if f == a or rot_varies:
-                    _rotation(rot, tmp, jo, ra, vec, values, start, step, channels, n, f,
-                              has_jo, has_ra, jo_varies, ra_varies, axes)
-                _read3(scale, values, start, step, channels, n, 6, f)
+                    x, y, z = _read3(values, start, step, channels, n, 3, f)
+                    rot = euler(x, y, z, i, j, k)
+                    if has_ra:
+                        if ra_varies:
+                            ra = _xyz(values, start, step, channels, n, 9, f)
+                        rot = matmul3(rot, ra)
+                    if has_jo:
+                        if jo_varies:
+                            jo = _xyz(values, start, step, channels, n, 12, f)
+                        rot = matmul3(jo, rot)
+                sx, sy, sz = _read3(values, start, step, channels, n, 6, f)
                 if has_ips:
-                    _read3(ips, values, start, step, channels, n, 15, f)
-                for r in range(3):
-                    for c in range(3):
-                        local[r, c] = rot[r, c] * scale[c] / ips[r]
-            _read3(vec, values, start, step, channels, n, 0, f)
-            for r in range(3):
-                local[r, 3] = vec[r]
+                    ips = _read3(values, start, step, channels, n, 15, f)
+                lin = (rot[0] * sx / ips[0], rot[1] * sy / ips[0], rot[2] * sz / ips[0],
+                       rot[3] * sx / ips[1], rot[4] * sy / ips[1], rot[5] * sz / ips[1],
+                       rot[6] * sx / ips[2], rot[7] * sy / ips[2], rot[8] * sz / ips[2])
+            t = _read3(values, start, step, channels, n, 0, f)
             world = out[n, f]
             if row < 0:
-                world[:, :] = local
+                for r in range(3):
+                    world[r, 0], world[r, 1], world[r, 2] = lin[3 * r], lin[3 * r + 1], \
+                        lin[3 * r + 2]
+                    world[r, 3] = t[r]
+                world[3, 0], world[3, 1], world[3, 2], world[3, 3] = 0.0, 0.0, 0.0, 1.0
                 continue
             p = parents[row, f - a if parents.shape[1] > 1 else 0]
             for r in range(4):
-                for c in range(4):
-                    world[r, c] = (p[r, 0] * local[0, c] + p[r, 1] * local[1, c]
-                                   + p[r, 2] * local[2, c] + p[r, 3] * local[3, c])
+                p0, p1, p2, p3 = p[r, 0], p[r, 1], p[r, 2], p[r, 3]
+                for c in range(3):  # · local: rows (lin | t), (0 0 0 1)
+                    world[r, c] = p0 * lin[c] + p1 * lin[3 + c] + p2 * lin[6 + c] + p3 * 0.0
+                world[r, 3] = p0 * t[0] + p1 * t[1] + p2 * t[2] + p3 * 1.0
