@@ -13,7 +13,7 @@ in float32 for meshes of at least skin_csr32.FLOAT32_VERTICES, else in float64; 
 skinned by dual quaternions; blend-shape deltas; jiggled vertices × substeps, whose
 compiled kernel is rigc.kernels.flesh_jit; members of transform batches, rigc.kernels.
 xform_jit; two-bone rotate-plane IK solves, rigc.kernels.ik_jit) and picks the cheaper (rigc.io.bake.kernel_choice
-takes it; `--kernels` and RIGC_FAST override). Everything else a frame costs (the rig, the
+takes it; `--kernels` and RIGC_FAST override). Everything else a frame costs (the rig's other ops, the
 write) is the same on both paths and cancels.
 
 The constants are wall seconds measured on the reference machine (2 cores, AMD EPYC,

@@ -23,8 +23,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from rigc.kernels.xform_jit import IDENTITY, euler, matmul3
-
 _TINY = 1e-12  # rigc.kernels.ik._TINY
 _COLLINEAR = 1e-10  # rigc.kernels.ik._COLLINEAR
 _LOCK_EPS = 1e-10  # rigc.kernels.rotation._LOCK_EPS
@@ -223,28 +221,37 @@ def _wrap(angle, reference):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _matrix(m, r):
-    """Row r of m (R, 3, 3) as a row-major 9-tuple."""
-    return (m[r, 0, 0], m[r, 0, 1], m[r, 0, 2], m[r, 1, 0], m[r, 1, 1], m[r, 1, 2],
-            m[r, 2, 0], m[r, 2, 1], m[r, 2, 2])
+def _turn_rows(m, axis, c, s):
+    """m = R_axis(angle) · m in place, c = cos(angle), s = sin(angle)."""
+    p, q = (axis + 1) % 3, (axis + 2) % 3
+    for col in range(3):
+        mp, mq = m[p, col], m[q, col]
+        m[p, col] = c * mp - s * mq
+        m[q, col] = s * mp + c * mq
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _transposed(m):
-    return (m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8])
+def _xyz_into(m, rx, ry, rz):
+    """m = Rz · Ry · Rx (radians)."""
+    for r in range(3):
+        for c in range(3):
+            m[r, c] = 1.0 if r == c else 0.0
+    _turn_rows(m, 0, np.cos(rx), np.sin(rx))
+    _turn_rows(m, 1, np.cos(ry), np.sin(ry))
+    _turn_rows(m, 2, np.cos(rz), np.sin(rz))
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _xyz_at(m, angles_deg, f):
-    """(the xyz rotation of angles_deg (F?, 3) at frame f, whether it is not the
-    identity); `m` (the frame-0 one) is reused when the angles are constant."""
+    """m = the xyz rotation of angles_deg (F?, 3) at frame f, built at frame 0 only when
+    constant; whether it is not the identity (all angles zero: skipped)."""
     o = _at(angles_deg.shape[0], f)
     x, y, z = angles_deg[o, 0], angles_deg[o, 1], angles_deg[o, 2]
     if x == 0.0 and y == 0.0 and z == 0.0:
-        return IDENTITY, False
+        return False
     if f == 0 or angles_deg.shape[0] > 1:
-        m = euler(x, y, z, 0, 1, 2)
-    return m, True
+        _xyz_into(m, x * _RAD, y * _RAD, z * _RAD)
+    return True
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -254,46 +261,49 @@ def rotate_channels(chain, joint, parent, has_parent, jo, ra, base, axes, R_out,
     channels in degrees on the branch nearest `base` (the FK channels, degrees) into
     deg_out (F, 3). chain (F?, N, 3, 3) world rotations; the parent rotation is
     chain[:, joint - 1] for joint > 0, else parent (F?, 3, 3) (none unless has_parent);
-    jo, ra, base (F?, 3) degrees; axes (3,) the rotate order's (first, middle, last).
-    Matrices are row-major 9-tuples (registers, not scratch arrays)."""
+    jo, ra, base (F?, 3) degrees; axes (3,) the rotate order's (first, middle, last)."""
     rw = chain[:, joint]
     if joint > 0:
         parent, has_parent = chain[:, joint - 1], True
     i, j, k = axes[0], axes[1], axes[2]
-    p, q = (k + 1) % 3, (k + 2) % 3  # the rows R_k(-c) mixes
     sgn = 1.0 if (j - i) % 3 == 1 else -1.0
-    m_jo, m_ra = IDENTITY, IDENTITY
+    loc = np.empty((3, 3))
+    tmp = np.empty((3, 3))
+    m_jo = np.empty((3, 3))
+    m_ra = np.empty((3, 3))
     for f in range(R_out.shape[0]):
-        loc = _matrix(rw, _at(rw.shape[0], f))
+        r = _at(rw.shape[0], f)
         if has_parent:
-            loc = matmul3(_transposed(_matrix(parent, _at(parent.shape[0], f))), loc)
-        m_jo, turned = _xyz_at(m_jo, jo, f)
-        if turned:
-            loc = matmul3(_transposed(m_jo), loc)
-        m_ra, turned = _xyz_at(m_ra, ra, f)
-        if turned:
-            loc = matmul3(loc, _transposed(m_ra))
-        for row in range(3):
-            R_out[f, row, 0], R_out[f, row, 1], R_out[f, row, 2] = loc[3 * row], \
-                loc[3 * row + 1], loc[3 * row + 2]
+            q = _at(parent.shape[0], f)
+            for a in range(3):
+                for b in range(3):
+                    loc[a, b] = (parent[q, 0, a] * rw[r, 0, b] + parent[q, 1, a] * rw[r, 1, b]
+                                 + parent[q, 2, a] * rw[r, 2, b])
+        else:
+            loc[:, :] = rw[r]
+        if _xyz_at(m_jo, jo, f):
+            for a in range(3):
+                for b in range(3):
+                    tmp[a, b] = m_jo[0, a] * loc[0, b] + m_jo[1, a] * loc[1, b] \
+                        + m_jo[2, a] * loc[2, b]
+            loc[:, :] = tmp
+        if _xyz_at(m_ra, ra, f):
+            for a in range(3):
+                for b in range(3):
+                    tmp[a, b] = loc[a, 0] * m_ra[b, 0] + loc[a, 1] * m_ra[b, 1] \
+                        + loc[a, 2] * m_ra[b, 2]
+            loc[:, :] = tmp
+        R_out[f] = loc
         # rigc.kernels.rotation.matrix_to_euler with a hint
-        cos_b = np.hypot(loc[3 * i + i], loc[3 * j + i])
+        cos_b = np.hypot(loc[i, i], loc[j, i])
         locked = cos_b < _LOCK_EPS
         c, cos_c, sin_c = 0.0, 1.0, 0.0
         if not locked:  # cos and sin of c from the atan2 arguments (no trigonometry)
-            c = np.arctan2(sgn * loc[3 * j + i], loc[3 * i + i])
-            cos_c, sin_c = loc[3 * i + i] / cos_b, sgn * loc[3 * j + i] / cos_b
-
-        def rest(row, col):
-            """(R_k(-c) · loc)[row, col]: row k is kept, rows p and q turn."""
-            if row == k:
-                return loc[3 * row + col]
-            if row == p:
-                return cos_c * loc[3 * p + col] + sin_c * loc[3 * q + col]
-            return -sin_c * loc[3 * p + col] + cos_c * loc[3 * q + col]
-
-        b = np.arctan2(-sgn * rest(k, i), rest(i, i))
-        a = np.arctan2(-sgn * rest(j, k), rest(j, j))
+            c = np.arctan2(sgn * loc[j, i], loc[i, i])
+            cos_c, sin_c = loc[i, i] / cos_b, sgn * loc[j, i] / cos_b
+        _turn_rows(loc, k, cos_c, -sin_c)
+        b = np.arctan2(-sgn * loc[k, i], loc[i, i])
+        a = np.arctan2(-sgn * loc[j, k], loc[j, j])
         h = _at(base.shape[0], f)
         ha, hb, hc = base[h, i] * _RAD, base[h, j] * _RAD, base[h, k] * _RAD
         if locked:
