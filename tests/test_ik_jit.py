@@ -133,3 +133,24 @@ def test_every_shipped_spec_poses_alike_on_both_paths(spec):
         size = 1.0 + np.abs(want).max()
         np.testing.assert_allclose(compiled[name], want, rtol=0, atol=1e-9 * size,
                                    err_msg=name)
+
+
+def test_compiled_zero_length_bone_names_its_handle(tmp_path):
+    """The compiled solve checks bone lengths as the reference does: the error names the
+    handle and its joints, fused or alone."""
+    from rigc.errors import EvalError
+
+    lines = ["rigc: 1", "name: zero", 'frames: "1:40"', "joints:"]
+    ik, anim = ["ik:"], ["animation:", "  knee1.translateX: {keys: [[1, 4], [40, 0]]}"]
+    for i in range(3):
+        lines += [f"  - {{name: hip{i}, translate: [{3 * i}, 9, 0]}}",
+                  f"  - {{name: knee{i}, parent: hip{i}, translate: [4, 0, 0], "
+                  "jointOrient: [0, 0, 10]}",
+                  f"  - {{name: ankle{i}, parent: knee{i}, translate: [4, 0, 0]}}"]
+        ik.append(f"  - {{type: rotatePlane, name: ik{i}, startJoint: hip{i}, "
+                  f"endJoint: ankle{i}, translate: [{3 * i + 5}, 6, 0]}}")
+    (tmp_path / "zero.yaml").write_text("\n".join(lines + ik + anim) + "\n")
+    program = load(tmp_path / "zero.yaml")
+    assert any(op.OPCODE == "ikRotatePlaneBatch" for op in program.ops)
+    with pytest.raises(EvalError, match="ik1.*zero-length bone hip1 -> knee1"):
+        program.evaluate(np.array([1.0, 40.0]), meshes=False, fast=True)
