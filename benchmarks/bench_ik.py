@@ -1,6 +1,7 @@
 """IK kernel throughput: 100 two-bone rotate-plane chains (static and
 animated FK chains) and a 15-joint spline IK (curve fit + 120 samples + solve),
-each over 10,000 frames (target: each under 1 s). frames_per_s counts frames
+each over 10,000 frames (target: each under 1 s); the two-bone solve also compiled
+(rigc.kernels.ik_jit, the solve without the channels an op writes). frames_per_s counts frames
 of the whole batch (all 100 chains). *_cpu_s: the same in process CPU time (one
 thread: on a machine busy with other work, what an idle machine's wall clock shows).
 
@@ -32,11 +33,12 @@ def _frames_along_bones(P: np.ndarray) -> np.ndarray:
     return Rw
 
 
-def bench_two_bone(frames: int, chains: int = 100, animated_fk: bool = False
-                   ) -> tuple[float, float]:
+def bench_two_bone(frames: int, chains: int = 100, animated_fk: bool = False,
+                   compiled: bool = False) -> tuple[float, float]:
     """(Seconds, CPU seconds) for `chains` rotate-plane solves over `frames` frames. With
     animated_fk the FK chain itself moves every frame (a swaying root), as in
-    a rig whose IK chain hangs under animated joints."""
+    a rig whose IK chain hangs under animated joints. compiled: rigc.kernels.ik_jit's
+    solve (warmed first) instead of the numpy solver."""
     rng = np.random.default_rng(0)
     t = np.linspace(0, 2 * np.pi, frames)
     sway = Rotation.from_rotvec(np.stack([0.3 * np.sin(t), 0.2 * np.cos(t), 0 * t], -1)).as_matrix()
@@ -49,9 +51,18 @@ def bench_two_bone(frames: int, chains: int = 100, animated_fk: bool = False
             Rw = sway[:, None] @ Rw
         wave = np.stack([40 * np.cos(t), 20 * np.sin(2 * t), 10 * np.sin(t)], -1)
         setups.append((P, Rw, P[:, 0] + wave, P[:, 0] + [0.0, 0.0, -50.0]))
+    solve = solve_rotate_plane
+    if compiled:
+        from rigc.kernels.ik_jit import rotate_plane
+
+        def solve(P, Rw, target, pole, twist):
+            return rotate_plane(P, Rw, target, pole, np.full(1, twist), np.zeros(1, bool),
+                                np.zeros(1))
+
+        solve(*setups[0][:4], twist=0.1)  # numba's start-up, not measured
     start, cpu = time.perf_counter(), time.process_time()
     for P, Rw, target, pole in setups:
-        solve_rotate_plane(P, Rw, target, pole, twist=0.1)
+        solve(P, Rw, target, pole, twist=0.1)
     return time.perf_counter() - start, time.process_time() - cpu
 
 
@@ -79,6 +90,7 @@ def run(quick: bool = False) -> dict:
     frames = 1_000 if quick else 10_000
     static_s, static_cpu = bench_two_bone(frames)
     animated_s, animated_cpu = bench_two_bone(frames, animated_fk=True)
+    compiled_s, compiled_cpu = bench_two_bone(frames, compiled=True)
     fit_s, spline_s = bench_spline(frames)
     return {
         "frames": frames,
@@ -86,6 +98,8 @@ def run(quick: bool = False) -> dict:
         "two_bone_100_chains_cpu_s": static_cpu,
         "two_bone_100_chains_animated_fk_cpu_s": animated_cpu,
         "two_bone_frames_per_s": frames / static_s,
+        "two_bone_100_chains_compiled_s": compiled_s,
+        "two_bone_100_chains_compiled_cpu_s": compiled_cpu,
         "two_bone_100_chains_animated_fk_s": animated_s,
         "two_bone_animated_fk_frames_per_s": frames / animated_s,
         "spline_curve_fit_s": fit_s,
