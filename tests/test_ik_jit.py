@@ -154,3 +154,31 @@ def test_compiled_zero_length_bone_names_its_handle(tmp_path):
     assert any(op.OPCODE == "ikRotatePlaneBatch" for op in program.ops)
     with pytest.raises(EvalError, match="ik1.*zero-length bone hip1 -> knee1"):
         program.evaluate(np.array([1.0, 40.0]), meshes=False, fast=True)
+
+
+def test_long_batches_split_over_threads_give_the_one_range_bits(monkeypatch):
+    """From skin_threads.PARALLEL_FRAMES frames the solve and the channels run in one
+    frame range per kernel thread: the same bits as one range (each frame is computed by
+    the same instructions), and the reference's values."""
+    from rigc.kernels import skin_threads
+
+    frames = skin_threads.PARALLEL_FRAMES + 301
+    rng = np.random.default_rng(11)
+    P, Rw = _chains(rng, frames)
+    target, pole = _targets(rng, P), rng.uniform(-8, 8, (frames, 3))
+    twist, soft = rng.uniform(-4, 4, frames), np.zeros(frames)
+    stretch = np.zeros(frames, dtype=bool)
+    hint, zero = rng.uniform(-90, 90, (frames, 3)), np.zeros((1, 3))
+
+    def both():
+        solved = ik_jit.rotate_plane(P, Rw, target, pole, twist, stretch, soft)
+        return (*solved, *ik_jit.joint_rotation(solved[0], 1, None, zero, zero, hint, (0, 1, 2)))
+
+    monkeypatch.setattr(skin_threads, "threads", lambda: 2)
+    split = both()
+    monkeypatch.setattr(skin_threads, "PARALLEL_FRAMES", 1 << 40)
+    whole = both()
+    assert all(np.array_equal(s, w) for s, w in zip(split, whole))
+    ref_R, ref_P = solve_rotate_plane(P, Rw, target, pole, twist, stretch=False, soft=soft)
+    np.testing.assert_allclose(split[0], ref_R, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(split[1], ref_P, rtol=0, atol=1e-9 * (1 + np.abs(ref_P).max()))

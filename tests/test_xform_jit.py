@@ -106,3 +106,20 @@ def test_compiled_bits_do_not_depend_on_the_chunk_or_the_block():
 def test_transform_batches_state_their_work_for_the_cost_model():
     op, _ = _random_batch(np.random.default_rng(0), 9, 4)
     assert op.kernel_work() == {"transforms": 9}
+
+
+def test_long_batches_split_over_threads_give_the_one_range_bits(monkeypatch):
+    """From skin_threads.PARALLEL_FRAMES frames each member's frames run in one range per
+    kernel thread: the same bits as one range, and the reference's values."""
+    from rigc.kernels import skin_threads
+
+    frames = skin_threads.PARALLEL_FRAMES + 77
+    op, env = _random_batch(np.random.default_rng(5), 12, frames)
+    monkeypatch.setattr(skin_threads, "threads", lambda: 2)
+    split = _run(op, env, frames, True)
+    monkeypatch.setattr(skin_threads, "PARALLEL_FRAMES", 1 << 40)
+    whole = _run(op, env, frames, True)
+    reference = _run(op, env, frames, False)
+    for slot in op.outputs:
+        assert np.array_equal(split[slot], whole[slot])
+        np.testing.assert_allclose(split[slot], reference[slot], rtol=0, atol=1e-12 * 40)

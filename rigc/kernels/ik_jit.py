@@ -23,6 +23,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from rigc.kernels.skin_threads import in_frame_ranges
+
 _TINY = 1e-12  # rigc.kernels.ik._TINY
 _COLLINEAR = 1e-10  # rigc.kernels.ik._COLLINEAR
 _LOCK_EPS = 1e-10  # rigc.kernels.rotation._LOCK_EPS
@@ -319,6 +321,11 @@ def rotate_channels(chain, joint, parent, has_parent, jo, ra, base, axes, R_out,
         deg_out[f, i], deg_out[f, j], deg_out[f, k] = a * _DEG, b * _DEG, c * _DEG
 
 
+def _rows(x: np.ndarray, a: int, b: int) -> np.ndarray:
+    """Frames [a, b) of an input with a leading frame axis; a constant (1 frame) whole."""
+    return x if x.shape[0] == 1 else x[a:b]
+
+
 def _f64(x, ndim: int) -> np.ndarray:
     """x as a C-contiguous float64 array with a leading frame axis (ndim dimensions)."""
     x = np.ascontiguousarray(x, dtype=np.float64)
@@ -338,7 +345,13 @@ def rotate_plane(P, Rw, target, pole, twist, stretch, soft) -> tuple[np.ndarray,
     frames = max(len(P), len(Rw), len(target), len(pole) if has_pole else 1, len(twist),
                  len(soft), len(stretch))
     Rw_new, P_new = np.empty((frames, 3, 3, 3)), np.empty((frames, 3, 3))
-    solve_two_bone(P, Rw, target, pole, has_pole, twist, soft, stretch, Rw_new, P_new)
+
+    def part(a: int, b: int) -> None:
+        solve_two_bone(*(_rows(x, a, b) for x in (P, Rw, target, pole)), has_pole,
+                       *(_rows(x, a, b) for x in (twist, soft, stretch)), Rw_new[a:b],
+                       P_new[a:b])
+
+    in_frame_ranges(part, frames)
     return Rw_new, P_new
 
 
@@ -354,6 +367,12 @@ def joint_rotation(chain_rot, joint: int, parent_rot, joint_orient, rotate_axis,
     jo, ra, base = _f64(joint_orient, 2), _f64(rotate_axis, 2), _f64(base_deg, 2)
     frames = max(len(chain), len(parent), len(jo), len(ra), len(base))
     R, channels = np.empty((frames, 3, 3)), np.empty((frames, 3))
-    rotate_channels(chain, joint, parent, has_parent, jo, ra, base,
-                    np.array(axes, dtype=np.int64), R, channels)
+    order = np.array(axes, dtype=np.int64)
+
+    def part(a: int, b: int) -> None:
+        rotate_channels(_rows(chain, a, b), joint, _rows(parent, a, b), has_parent,
+                        *(_rows(x, a, b) for x in (jo, ra, base)), order, R[a:b],
+                        channels[a:b])
+
+    in_frame_ranges(part, frames)
     return R, channels

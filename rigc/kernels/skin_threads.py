@@ -45,3 +45,15 @@ def run_parts(kernel, count: int, *args, parts: int | None = None) -> None:
     for done in [_pool(os.getpid()).submit(kernel, *args, a, b)
                  for a, b in zip(edges[:-1], edges[1:])]:
         done.result()
+
+
+PARALLEL_FRAMES = 2048  # frames from which in_frame_ranges hands ranges to the threads
+
+
+def in_frame_ranges(call, frames: int) -> None:
+    """call(a, b) over ranges [a, b) that cover [0, frames): one range per kernel thread
+    once a batch has PARALLEL_FRAMES frames (a shorter one is not worth the hand-off), else
+    [0, frames) here. For the per-frame kernels (rigc.kernels.xform_jit, ik_jit), which
+    release the GIL and compute every frame by the same instructions whatever its range,
+    so the split never shows in the bits."""
+    run_parts(call, frames, parts=threads() if frames >= PARALLEL_FRAMES else 1)

@@ -3,6 +3,7 @@ that rigc.compile.hierarchy resolves (joints, locators, IK handles, sections).""
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -220,6 +221,7 @@ class _CompiledLayout:
         a parent in its own call reading the parent's matrices in place; short ones: all
         in one call per block of frames, the parents gathered (a few hundred per-call
         overheads would cost more than the copy). The same arithmetic either way."""
+        from rigc.kernels.skin_threads import in_frame_ranges
         from rigc.kernels.xform_jit import world_matrices
 
         rows = self.parent_row[members]
@@ -228,16 +230,17 @@ class _CompiledLayout:
             out: list = [None] * len(members)
             roots = np.flatnonzero(rows < 0)
             world = np.empty((len(roots), frames, 4, 4))
-            world_matrices(values, start, step, channels[roots], axes[roots], rows[roots],
-                           np.zeros((0, 1, 4, 4)), 0, frames, world)
+            in_frame_ranges(lambda a, b: world_matrices(
+                values, start, step, channels[roots], axes[roots], rows[roots],
+                np.zeros((0, 1, 4, 4)), a, b, world), frames)
             for m, w in zip(roots, world):
                 out[m] = w
             for m in np.flatnonzero(rows >= 0):
                 parent = np.ascontiguousarray(vals[self.parents[rows[m]]], dtype=np.float64)
                 out[m] = np.empty((frames, 4, 4))
-                world_matrices(values, start, step, channels[m:m + 1], axes[m:m + 1],
-                               np.zeros(1, dtype=np.int64), parent[None], 0, frames,
-                               out[m][None])
+                in_frame_ranges(functools.partial(
+                    _child_frames, world_matrices, values, start, step, channels[m:m + 1],
+                    axes[m:m + 1], parent[None], out[m][None]), frames)
             return out
         used = np.unique(rows[rows >= 0])
         rows = np.where(rows >= 0, np.searchsorted(used, rows), -1)
@@ -251,3 +254,12 @@ class _CompiledLayout:
                 block[k] = p[a:b] if len(p) > 1 else p
             world_matrices(values, start, step, channels, axes, rows, block, a, b, world)
         return list(world)
+
+
+def _child_frames(world_matrices, values, start, step, channels, axes, parent, out,
+                  a: int, b: int) -> None:
+    """Frames [a, b) of one member whose parent's world matrices `parent` (1, F|1, 4, 4)
+    are read in place (world_matrices takes a block's parents from frame a on)."""
+    block = parent if parent.shape[1] == 1 else parent[:, a:b]
+    world_matrices(values, start, step, channels, axes, np.zeros(1, dtype=np.int64), block,
+                   a, b, out)
