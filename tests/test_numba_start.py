@@ -92,3 +92,20 @@ def test_hidden_restores_the_finders_when_the_block_raises():
     with pytest.raises(RuntimeError), numba_start._hidden("rigc_numba_start_other"):
         raise RuntimeError("boom")
     assert sys.meta_path == before
+
+
+RIG_FIRST = """
+import json, sys
+import numpy as np
+from rigc.kernels import {module}
+loaded = {{m: m in sys.modules for m in ("numba.np.arraymath", "scipy.linalg", "numpy.f2py")}}
+print(json.dumps(loaded))
+"""
+
+
+@pytest.mark.parametrize("module", ["xform_jit", "ik_jit", "curve_jit", "strands_jit"])
+def test_every_jit_module_loads_numba_without_the_probe(module):
+    """The rig's and the strands' kernel modules (often a process's first compiled call:
+    a rig's curves and transforms run before its skinning) load numba through load_numba."""
+    got = _run(RIG_FIRST.format(module=module))
+    assert got == {"numba.np.arraymath": True, "scipy.linalg": False, "numpy.f2py": False}

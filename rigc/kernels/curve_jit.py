@@ -11,7 +11,9 @@ reference's (tests/test_curve_jit.py compares them bit for bit).
 
 from __future__ import annotations
 
-from numba import njit
+from rigc.kernels.numba_start import load_numba
+
+njit = load_numba().njit  # numba without its BLAS probe's scipy import
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

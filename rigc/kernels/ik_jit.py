@@ -21,9 +21,11 @@ never shows in the bits.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from rigc.kernels.numba_start import load_numba
 from rigc.kernels.skin_threads import in_frame_ranges
+
+njit = load_numba().njit  # numba without its BLAS probe's scipy import
 
 _TINY = 1e-12  # rigc.kernels.ik._TINY
 _COLLINEAR = 1e-10  # rigc.kernels.ik._COLLINEAR

@@ -5,8 +5,11 @@ Semantics, layout and the order of arithmetic: rigc.kernels.strands (the referen
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from rigc.kernels.numba_start import load_numba
+
+numba = load_numba()  # numba without its BLAS probe's scipy import
 
 LOCKSTEP = 16  # strands a thread advances together (their constraint solves overlap)
 

@@ -34,7 +34,10 @@ a few float64 roundings (tests/test_xform_jit.py: ≤ 1e-12 relative).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from rigc.kernels.numba_start import load_numba
+
+njit = load_numba().njit  # numba without its BLAS probe's scipy import
 
 _RAD = np.pi / 180.0  # as np.radians
 IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
