@@ -18,7 +18,9 @@ from functools import cache
 
 import numpy as np
 
-from rigc.kernels.skin_fast import run_split
+from rigc.kernels.skin_fast import VERTEX_BLOCK, run_split
+
+FRAME_BLOCK = 16  # frames per pass over a vertex block
 
 
 class ShapeBlender:
@@ -35,8 +37,9 @@ class ShapeBlender:
         self.vptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
 
     def apply(self, points: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
-        coeffs_t = np.ascontiguousarray(np.asarray(coeffs, dtype=np.float64).T)  # (S, F|1)
-        frames = max(len(points), coeffs_t.shape[1])
+        frames = max(len(points), len(coeffs))
+        coeffs = np.asarray(coeffs, dtype=np.float64)
+        coeffs_t = np.ascontiguousarray(np.broadcast_to(coeffs, (frames, coeffs.shape[1])).T)
         out = np.empty((frames, self.vertices, 3), np.float32)
         run_split(_kernel(), self.vertices, np.ascontiguousarray(points), coeffs_t, self.vptr,
                   self.shape, self.delta, out)
@@ -49,33 +52,34 @@ def _kernel():
 
     @nb.njit(nogil=True, cache=True)
     def blend(points, coeffs_t, vptr, shape, delta, out, start, stop):
-        """out[f, v] = points[f or 0, v] + Σ over v's shapes s of coeffs[f or 0, s] · δ.
+        """out[f, v] = points[f or 0, v] + Σ over v's shapes s of coeffs_t[s, f] · δ.
 
-        Per vertex the frame sums run innermost over contiguous coefficient rows
-        (vectorised); each output value is stored once."""
+        Vertices in blocks of VERTEX_BLOCK, frames in blocks of FRAME_BLOCK within them:
+        per vertex the block's frame sums run innermost over a contiguous coefficient row
+        (vectorised), and the rows of `points` and `out` a block touches stay few enough
+        for the cache (all frames at once, the rows of a long chunk evicted each other).
+        Per value the sum runs over the vertex's shapes in order from zero, then adds the
+        point: the same bits whatever the batch."""
         n_frames = out.shape[0]
-        many_points, many_coeffs = points.shape[0] > 1, coeffs_t.shape[1] > 1
-        ax, ay, az = np.empty(n_frames), np.empty(n_frames), np.empty(n_frames)
-        for v in range(start, stop):
-            ax[:] = 0.0
-            ay[:] = 0.0
-            az[:] = 0.0
-            for r in range(vptr[v], vptr[v + 1]):
-                c = coeffs_t[shape[r]]
-                dx, dy, dz = delta[r, 0], delta[r, 1], delta[r, 2]
-                if many_coeffs:
-                    for f in range(n_frames):
-                        ax[f] += c[f] * dx
-                        ay[f] += c[f] * dy
-                        az[f] += c[f] * dz
-                else:
-                    ax += c[0] * dx
-                    ay += c[0] * dy
-                    az += c[0] * dz
-            for f in range(n_frames):
-                pf = f if many_points else 0
-                out[f, v, 0] = points[pf, v, 0] + ax[f]
-                out[f, v, 1] = points[pf, v, 1] + ay[f]
-                out[f, v, 2] = points[pf, v, 2] + az[f]
+        many_points = points.shape[0] > 1
+        acc = np.empty((3, FRAME_BLOCK))
+        for b in range(start, stop, VERTEX_BLOCK):
+            e = min(stop, b + VERTEX_BLOCK)
+            for f0 in range(0, n_frames, FRAME_BLOCK):
+                nf = min(FRAME_BLOCK, n_frames - f0)
+                for v in range(b, e):
+                    acc[:] = 0.0
+                    for r in range(vptr[v], vptr[v + 1]):
+                        c = coeffs_t[shape[r]]
+                        dx, dy, dz = delta[r, 0], delta[r, 1], delta[r, 2]
+                        for i in range(nf):
+                            acc[0, i] += c[f0 + i] * dx
+                            acc[1, i] += c[f0 + i] * dy
+                            acc[2, i] += c[f0 + i] * dz
+                    for i in range(nf):
+                        pf = f0 + i if many_points else 0
+                        out[f0 + i, v, 0] = points[pf, v, 0] + acc[0, i]
+                        out[f0 + i, v, 1] = points[pf, v, 1] + acc[1, i]
+                        out[f0 + i, v, 2] = points[pf, v, 2] + acc[2, i]
 
     return blend
