@@ -224,3 +224,29 @@ def test_bad_muscles_are_located_errors(tmp_path, body, message):
               - name: other
                 sections: [{{}}, {{translate: [0, 1, 0]}}]
             """)
+
+
+def test_scaled_volume_form_equals_the_scaled_loft_measured_by_trimesh():
+    """The preservation target's closed form (loft.ScaledVolume: quadratic and cubic forms
+    in the section scales) against the volume trimesh measures on the mesh lofted through
+    the scaled sections, for tilted, rotated, non-uniformly scaled sections."""
+    from scipy.spatial.transform import Rotation
+
+    from rigc.kernels import loft
+
+    rng = np.random.default_rng(4)
+    pivots = np.array([[0.0, 0, 0], [3.0, 0.4, 0.2], [6.0, 0.0, -0.3]])
+    linear = np.stack([Rotation.from_rotvec(rng.normal(0, 0.25, 3)).as_matrix()
+                       @ np.diag(rng.uniform(0.7, 1.4, 3)) for _ in pivots])
+    local = np.stack([loft.circle_points(r, 16) for r in (1.0, 1.6, 0.8)])
+    local[..., 0] += rng.normal(0, 0.05, local.shape[:2])  # not quite planar sections
+    mu, faces = loft.loft_matrix(pivots, 9), loft.loft_faces(9, 16)
+    form = loft.ScaledVolume(mu, pivots, linear, local, faces)
+    factors = rng.uniform(0.6, 1.5, (4, 3, 3))
+    measured = []
+    for s in factors:
+        offsets = np.einsum("nij,nsj->nsi", linear * s[:, None, :], local)
+        c, r, _ = loft.split_vertices(mu, pivots[None], offsets[None])
+        measured.append(volume((c + r)[0], faces))
+    np.testing.assert_allclose(form.volume(factors), measured, rtol=1e-12)
+    np.testing.assert_array_equal(form.volume(factors[2:3]), form.volume(factors)[2:3])

@@ -125,6 +125,49 @@ def volume_coefficients(c: np.ndarray, r: np.ndarray, faces: np.ndarray):
     return a2, a3
 
 
+class ScaledVolume:
+    """The volume of a muscle's sections placed at rest and scaled about their pivots, as a
+    polynomial in the scale factors: what volume preservation aims at, every frame.
+
+    With s (3N,) the factors of each section's axes (scale / rest scale, section-major),
+    section n's offsets are Σ_a s_na · L_n[:, a] · local_nj[a], so the mesh's radial parts
+    are R = Σ_p s_p G_p (G_p (V, 3): p's field, lofted by Mu) about the fixed rest centres
+    C, and its volume coefficients (volume_coefficients) are the forms
+        b2 = Σ_pq Q_pq s_p s_q,    b3 = Σ_pqr T_pqr s_p s_q s_r,
+    Q (3N, 3N) and T (3N, 3N, 3N) summed over the faces once, here, instead of re-lofting
+    and re-summing the whole mesh on every frame."""
+
+    def __init__(self, mu: np.ndarray, rest_pivots: np.ndarray, rest_linear: np.ndarray,
+                 local: np.ndarray, faces: np.ndarray):
+        n, sides = local.shape[:2]
+        field = np.zeros((n, 3, len(mu), sides, 3))  # G[(n, a), ring, j, :]
+        for sec in range(n):
+            for a in range(3):
+                offsets = rest_linear[sec][:, a] * local[sec, :, a, None]  # (S, 3)
+                field[sec, a] = mu[:, sec, None, None] * offsets
+        g = np.concatenate([field.reshape(3 * n, -1, 3), np.zeros((3 * n, 2, 3))], axis=1)
+        c, _, _ = split_vertices(mu, rest_pivots[None], np.zeros((1,) + local.shape))
+        eps = np.zeros((3, 3, 3))
+        eps[0, 1, 2] = eps[1, 2, 0] = eps[2, 0, 1] = 1.0
+        eps[0, 2, 1] = eps[2, 1, 0] = eps[1, 0, 2] = -1.0
+        g0, g1, g2 = (g[:, faces[:, i]] for i in range(3))
+        c0, c1, c2 = (c[0, faces[:, i]] for i in range(3))
+        form = dict(optimize=True)
+        self.cubic = np.einsum("ati,btj,ctk,ijk->abc", g0, g1, g2, eps, **form).ravel() / 6.0
+        self.quadratic = (np.einsum("ti,btj,ctk,ijk->bc", c0, g1, g2, eps, **form)
+                          + np.einsum("bti,tj,ctk,ijk->bc", g0, c1, g2, eps, **form)
+                          + np.einsum("bti,ctj,tk,ijk->bc", g0, g1, c2, eps, **form)
+                          ).ravel() / 6.0
+
+    def volume(self, factors: np.ndarray) -> np.ndarray:
+        """factors (F, N, 3) -> (F,) the scaled sections' loft volume b2 + b3. Elementwise
+        products and row sums: a frame's value does not depend on the batch."""
+        s = factors.reshape(len(factors), -1)
+        pairs = (s[:, :, None] * s[:, None, :]).reshape(len(s), -1)
+        triples = (pairs[:, :, None] * s[:, None, :]).reshape(len(s), -1)
+        return (pairs * self.quadratic).sum(axis=1) + (triples * self.cubic).sum(axis=1)
+
+
 _EPS_MAX = 2.0 / (3.0 * np.sqrt(3.0))  # y^3 - y - eps has three real roots for |eps| <= this
 
 

@@ -159,6 +159,7 @@ def _build(item: MuscleSpec, b: Builder) -> MuscleOp:
     points, world, length, volume, _, _ = evaluate_muscle(op, rest_world[None], rest_scale[None])
     if volume[0] < 0:
         op.faces = op.faces[:, ::-1].copy()
+        op.prepare()  # the target volume form follows the faces' orientation
         volume = -volume
     if not volume[0] > 1e-12 * max(1.0, float(length[0])) ** 3:
         raise SpecError(f"muscle '{item.name}' has no volume at rest (its sections are "

@@ -28,6 +28,14 @@ class MuscleOp(Op):
     rest_length: float = 1.0
     preserve: bool = True
 
+    def build_runtime(self) -> loft.ScaledVolume | None:
+        """The preservation target as a form in the section scales (None without
+        preservation); built from `faces`, so prepare() again after changing them."""
+        if not self.preserve:
+            return None
+        return loft.ScaledVolume(self.mu, self.rest_pivots, self.rest_linear, self.local,
+                                 self.faces)
+
     def run(self, env, ctx) -> None:
         n = len(self.local)
         worlds = np.stack(np.broadcast_arrays(*[env[s] for s in self.inputs[:n]]), axis=1)
@@ -44,11 +52,7 @@ def evaluate_muscle(op: MuscleOp, worlds: np.ndarray, scale: np.ndarray) -> tupl
     c, r, centres = loft.split_vertices(op.mu, pivots, offsets)
     a2, a3 = loft.volume_coefficients(c, r, op.faces)
     if op.preserve:
-        placed = op.rest_linear * (scale / op.rest_scale)[..., None, :]
-        target_off = np.einsum("fnij,nsj->fnsi", placed, op.local)
-        tc, tr, _ = loft.split_vertices(op.mu, op.rest_pivots[None], target_off)
-        b2, b3 = loft.volume_coefficients(tc, tr, op.faces)
-        bulge = loft.preservation_factor(a2, a3, b2 + b3)
+        bulge = loft.preservation_factor(a2, a3, op.state().volume(scale / op.rest_scale))
     else:
         bulge = np.ones(len(a2))
     points = c + bulge[:, None, None] * r
