@@ -244,6 +244,27 @@ def test_orthonormalize_polar_and_reflection():
     np.testing.assert_allclose(mirror @ mirror.T, np.eye(3), atol=1e-14)
 
 
+def test_orthonormalize_mixed_batch_matches_scipy_polar_per_matrix():
+    """Scaled rotations (the normalised-columns case), sheared and mirrored matrices in one
+    batch: each equals scipy.linalg.polar's rotation (flipped as documented for mirrors),
+    and a matrix's result is the same alone as in the batch."""
+    from scipy.linalg import polar
+
+    rot = Rotation.from_quat(QUATS[:12]).as_matrix()
+    m = rot * RNG.uniform(0.2, 3.0, (12, 1, 3))  # rotation x axis scale
+    m[4:8] = m[4:8] @ (np.eye(3) + RNG.normal(0, 0.2, (4, 3, 3)))  # sheared
+    m[8:10, :, 0] *= -1.0  # mirrored
+    got = orthonormalize(m)
+    for i in range(12):
+        u, _ = polar(m[i])
+        if np.linalg.det(u) < 0:  # the reflection case: flip the weakest singular direction
+            w, s, vt = np.linalg.svd(m[i])
+            u = w @ np.diag([1.0, 1.0, -1.0]) @ vt
+        np.testing.assert_allclose(got[i], u, atol=1e-12)
+        np.testing.assert_array_equal(orthonormalize(m[i]), got[i])
+    np.testing.assert_allclose(got[:4], rot[:4], atol=1e-15)
+
+
 def test_decompose_matrix():
     rot = Rotation.from_quat(QUATS[:20]).as_matrix()
     scale = RNG.uniform(0.2, 3.0, (20, 3))

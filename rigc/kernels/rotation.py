@@ -22,6 +22,7 @@ _TWO_PI = 2.0 * np.pi
 _LOCK_EPS = 1e-10
 # Quaternion / vector norms below this are treated as zero.
 _TINY = 1e-12
+ORTHOGONAL_TOLERANCE = 1e-12  # |QᵀQ - I| below which normalised columns are the polar factor
 # Quaternion pairs closer than this (4D angle, radians) are nlerped, not slerped.
 _SLERP_EPS = 1e-9
 
@@ -298,13 +299,34 @@ def swing_twist(q: ArrayLike, axis: ArrayLike) -> tuple[Array, Array]:
 
 
 def orthonormalize(m: ArrayLike) -> Array:
-    """Nearest rotation (det +1) to m (..., 3, 3): the polar factor via SVD.
+    """Nearest rotation (det +1) to m (..., 3, 3): the polar factor.
 
     For m = R @ S with S symmetric positive definite this is exactly R.
     Reflections (det < 0) flip the singular vector of the smallest singular
     value; rank-deficient input still yields a (non-unique) rotation.
-    """
-    u, _, vt = np.linalg.svd(_f64(m))
+
+    How: a rig's matrices are almost always a rotation times a positive axis scale
+    (S diagonal), whose polar factor is m with its columns normalised; matrices where that
+    gives a rotation (columns orthogonal to ORTHOGONAL_TOLERANCE, det > 0) take it, per
+    matrix, and only the rest (shear, mirrors, degenerate) the SVD, which costs ~20x more on
+    a batch. Either way a matrix's result does not depend on the batch it came in."""
+    m = _f64(m)
+    norm = np.sqrt(np.einsum("...ij,...ij->...j", m, m))  # column lengths (..., 3)
+    q = m / np.where(norm > _TINY, norm, 1.0)[..., None, :]
+    gram = np.einsum("...ki,...kj->...ij", q, q)
+    off = np.abs(gram - np.eye(3)).max(axis=(-2, -1))
+    plain = (off <= ORTHOGONAL_TOLERANCE) & (norm.min(axis=-1) > _TINY) \
+        & (np.einsum("...i,...i->...", q[..., 0], np.cross(q[..., 1], q[..., 2])) > 0.0)
+    if plain.all():
+        return q
+    out = q.copy()
+    out[~plain] = _svd_polar(m[~plain])
+    return out
+
+
+def _svd_polar(m: Array) -> Array:
+    """The polar rotation of (K, 3, 3) matrices by SVD (orthonormalize's general case)."""
+    u, _, vt = np.linalg.svd(m)
     d = np.sign(np.linalg.det(u @ vt))
     d = np.where(d == 0.0, 1.0, d)
     u = u * np.stack([np.ones_like(d), np.ones_like(d), d], -1)[..., None, :]
