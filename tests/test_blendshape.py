@@ -178,3 +178,20 @@ def test_a_blend_shape_after_the_skin_cluster_is_an_error(tmp_path):
               - {type: skinCluster, mesh: m, influences: [j], weights: {j: 1.0}}
               - {type: blendShape, mesh: m, targets: [{name: a, deltas: [[0, 1, 0, 0]]}]}
             """)
+
+
+def test_op_coefficients_of_plain_and_inbetween_targets_in_one_op():
+    """Plain targets (one shape at 1) take their weight as it is, inbetweens the hat
+    functions (by hand here: weight 0.25 is halfway from the base to the 0.5 shape; 0.75
+    halfway between the 0.5 and 1 shapes), all times the envelope."""
+    from rigc.ops.blend_shape import BlendShapeOp
+
+    op = BlendShapeOp(label="b", inputs=("p", "env", "w0", "w1", "w2"), outputs=("o",),
+                      origin=("", 0, 0), index=np.arange(4), delta=np.ones((4, 3)),
+                      ptr=np.arange(5), knots=np.array([1.0, 0.5, 1.0, 1.0]),
+                      target_ptr=np.array([0, 1, 3, 4]), vertex_count=4,
+                      target_names=["a", "b", "c"])
+    env = {"env": np.array([2.0]), "w0": np.array([0.3, -0.4]), "w1": np.array([0.25, 0.75]),
+           "w2": np.array([1.5])}
+    expected = 2.0 * np.array([[0.3, 0.5, 0.0, 1.5], [-0.4, 0.5, 0.5, 1.5]])
+    np.testing.assert_allclose(op.coefficients(env), expected, rtol=0, atol=1e-15)

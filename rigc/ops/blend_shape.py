@@ -57,12 +57,19 @@ class BlendShapeOp(Op):
 
     def coefficients(self, env) -> np.ndarray:
         """(F, S) each shape's coefficient: the inbetween hat functions of its target's
-        weight, times the envelope (inputs[1]); env maps slots to (F,) or (1,) values."""
+        weight, times the envelope (inputs[1]); env maps slots to (F,) or (1,) values.
+        A plain target (one shape at weight 1) has its weight as coefficient, exactly as the
+        hat functions give it: those columns are filled at once, the rest target by target."""
         envelope = env[self.inputs[1]]
         weights = [env[s] for s in self.inputs[2:]]
         frames = max(len(envelope), *(len(w) for w in weights))
         coeffs = np.empty((frames, len(self.knots)))
-        for t, w in enumerate(weights):
+        plain, rest = self.state().plain_targets
+        if len(plain):
+            coeffs[:, self.target_ptr[plain]] = np.stack(
+                [np.broadcast_to(weights[t], (frames,)) for t in plain], axis=1)
+        for t in rest:
+            w = weights[t]
             a, b = self.target_ptr[t], self.target_ptr[t + 1]
             coeffs[:, a:b] = bs.inbetween_coefficients(np.broadcast_to(w, (frames,)),
                                                        self.knots[a:b])
@@ -101,6 +108,14 @@ class ShapeTables:
 
     def __init__(self, op: BlendShapeOp):
         self.op = op
+
+    @cached_property
+    def plain_targets(self) -> tuple[np.ndarray, np.ndarray]:
+        """(targets with one shape at weight 1, the others), as target numbers."""
+        ptr, knots = np.asarray(self.op.target_ptr), np.asarray(self.op.knots)
+        single = np.diff(ptr) == 1
+        plain = single & (knots[np.minimum(ptr[:-1], len(knots) - 1)] == 1.0)
+        return np.flatnonzero(plain), np.flatnonzero(~plain)
 
     @cached_property
     def shapes(self):
