@@ -85,7 +85,7 @@ def _case(name: str, program, frames: np.ndarray, naive_frames: int = 20, fast=N
     from rigc.io.bake import chunk_size
 
     program.evaluate(frames[:2], fast=fast)  # warm caches (sparse operators, compiled curves)
-    elapsed, peak = _time_batched(program, frames, chunk_size(program), fast)
+    elapsed, peak = _time_batched(program, frames, chunk_size(program, fast), fast)
     naive = _time_naive(program, frames[:naive_frames], fast) / naive_frames * len(frames)
     verts = sum(m.vertex_count for m in program.meshes)
     return {"case": name, "frames": int(len(frames)), "vertices": verts,

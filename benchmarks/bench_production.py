@@ -862,12 +862,13 @@ def _fast_case(program, frames: np.ndarray) -> dict | None:
 
     if not skin_fast.numba_available():
         return None
-    program.evaluate(frames[:chunk_size(program)], fast=True)  # numba start-up, not measured
-    elapsed, _ = _time_batched(program, frames, chunk_size(program), fast=True)
-    skin = next(row for row in breakdown(program, frames[:chunk_size(program)], fast=True)
-                if row["kind"] == "skinCluster")
+    chunk = chunk_size(program, fast=True)  # the bake's sub-chunk on the compiled kernels
+    program.evaluate(frames[:chunk], fast=True)  # numba start-up, not measured
+    elapsed, _ = _time_batched(program, frames, chunk, fast=True)
+    rows = breakdown(program, frames[:chunk], fast=True)
+    skin = next(row for row in rows if row["kind"] == "skinCluster")
     return {"frames_per_s": len(frames) / elapsed, "ms_per_frame": elapsed / len(frames) * 1e3,
-            "skinCluster_ms_per_frame": skin["ms_per_frame"]}
+            "chunk": chunk, "skinCluster_ms_per_frame": skin["ms_per_frame"], "breakdown": rows}
 
 
 def run(quick: bool = False) -> dict:
@@ -907,12 +908,16 @@ def run(quick: bool = False) -> dict:
 
 def main() -> None:
     result = run(quick="--quick" in sys.argv[1:])
-    rows = result.pop("breakdown")
+    tables = {"numpy path": result.pop("breakdown")}
+    if result["evaluation_fast_skin"]:
+        tables["compiled kernels"] = result["evaluation_fast_skin"].pop("breakdown")
     print(json.dumps(result, indent=1, default=float))
-    print(f"{'op kind':24} {'ops':>5} {'ms/frame':>9} {'cpu ms':>8} {'share':>7}")
-    for row in rows:
-        print(f"{row['kind']:24} {row['ops']:5d} {row['ms_per_frame']:9.3f} "
-              f"{row['cpu_ms_per_frame']:8.3f} {row['share']:7.1%}")
+    for path, rows in tables.items():  # one chunk of each path, the whole program per chunk
+        print(f"{'op kind (' + path + ')':32} {'ops':>5} {'ms/frame':>9} {'cpu ms':>8} "
+              f"{'share':>7}")
+        for row in rows:
+            print(f"{row['kind']:32} {row['ops']:5d} {row['ms_per_frame']:9.3f} "
+                  f"{row['cpu_ms_per_frame']:8.3f} {row['share']:7.1%}")
 
 
 if __name__ == "__main__":

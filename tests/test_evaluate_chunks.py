@@ -33,3 +33,33 @@ def test_the_split_puts_deformers_in_the_mesh_part():
     assert wanted and not any(".points@" in s for s in wanted)  # joints, weights: rig slots
     rig, mesh, _ = program.stages(small=10**6)  # every mesh small: everything in one pass
     assert mesh == [] and len(rig) == len(program.ops)
+
+
+@pytest.mark.parametrize("vertices,numpy_frames,compiled_frames", [
+    (49_000, 57, 8),  # 64 MiB / (49,000 x 24 B); 5 MiB / (49,000 x 12 B) = 8.9
+    (10_000, 279, 43),
+    (1_000_000, 2, 2),  # never more than the numpy path's
+    (100, 2000, 2000),  # both capped
+])
+def test_mesh_sub_chunks_by_path(vertices, numpy_frames, compiled_frames):
+    from types import SimpleNamespace
+
+    from rigc.io.bake import chunk_size
+
+    program = SimpleNamespace(meshes=[SimpleNamespace(vertex_count=vertices)])
+    assert chunk_size(program) == chunk_size(program, False) == numpy_frames
+    assert chunk_size(program, True) == compiled_frames
+
+
+def test_compiled_kernels_give_the_same_bits_in_cache_sized_sub_chunks():
+    """Blend shapes, a corrective and the skin on the compiled kernels: sub-chunks of 8
+    frames (a compiled bake's) give exactly the values of one pass over all frames."""
+    from tools import require_module
+
+    require_module("numba", "run the compiled kernels")
+    program = load(Path(__file__).parent.parent / "specs" / "elbow_corrective.yaml")
+    frames = np.arange(1.0, 40.0) + 0.25
+    whole = program.evaluate(frames, matrices=False, fast=True).meshes
+    pieces = list(program.evaluate_chunks(frames, mesh_chunk=8, small=0, fast=True))
+    for name, points in whole.items():
+        np.testing.assert_array_equal(np.concatenate([m[name] for _, _, m in pieces]), points)

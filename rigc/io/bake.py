@@ -60,16 +60,28 @@ from rigc.io.npz_stream import Member, NpzStream
 from rigc.slots import is_world, mesh_stage
 
 CHUNK_BYTES = 64 * 1024 * 1024  # float64 evaluation buffer per mesh sub-chunk
+CACHE_CHUNK_BYTES = 5 * 1024 * 1024  # float32 points per sub-chunk on the compiled kernels
+CACHE_CHUNK_FRAMES = 8  # their frame blocks' length (skin_fast.frames_per_block)
 RIG_BYTES = 256 * 1024 * 1024  # the rig part's slots per pass
 MAX_RIG_FRAMES = 1000
 STREAM = "bake.npz.tmp"  # the output being filled, inside the parts folder
 JOURNAL_SECONDS = 1.0  # at most this much finished work is lost when a bake is killed
 
 
-def chunk_size(program: Program) -> int:
-    """Frames per mesh sub-chunk: ~CHUNK_BYTES of float64 points."""
+def chunk_size(program: Program, fast: bool | None = None) -> int:
+    """Frames per mesh sub-chunk: ~CHUNK_BYTES of float64 points; on the compiled kernels
+    (`fast` True, the bake's kernel_choice) ~CACHE_CHUNK_BYTES of float32 points, at least
+    CACHE_CHUNK_FRAMES frames, never more than the numpy path's. Why smaller there: a
+    mesh's stages (blend shapes, correctives, skin) each write a (F, V, 3) float32 array
+    that the next kernel reads; a chunk of a few frames keeps that chain in the L3 cache
+    instead of streaming it through memory (production rig, 49k vertices: 8 frames
+    against 55, ~15 % less CPU per frame). Every kernel computes frame by frame, so the
+    chunk length never shows in the values."""
     verts = max(1, sum(m.vertex_count for m in program.meshes))
-    return int(max(1, min(2000, CHUNK_BYTES // (verts * 3 * 8))))
+    frames = max(1, min(2000, CHUNK_BYTES // (verts * 3 * 8)))
+    if fast:
+        frames = min(frames, max(CACHE_CHUNK_FRAMES, CACHE_CHUNK_BYTES // (verts * 3 * 4)))
+    return int(frames)
 
 
 def rig_chunk_size(program: Program) -> int:
@@ -207,7 +219,7 @@ def evaluate_float32(program: Program, frames: np.ndarray,
                      overrides: dict[str, float] | None, fast: bool | None):
     """Yield (start, stop, float32 meshes) of `frames`, in mesh sub-chunks: the bake's
     values (here, in a farm job and in every worker)."""
-    for a, b, meshes in program.evaluate_chunks(frames, overrides, chunk_size(program),
+    for a, b, meshes in program.evaluate_chunks(frames, overrides, chunk_size(program, fast),
                                                 fast=fast):
         yield a, b, {name: np.asarray(p, dtype=np.float32) for name, p in meshes.items()}
 
