@@ -250,3 +250,26 @@ def test_scaled_volume_form_equals_the_scaled_loft_measured_by_trimesh():
         measured.append(volume((c + r)[0], faces))
     np.testing.assert_allclose(form.volume(factors), measured, rtol=1e-12)
     np.testing.assert_array_equal(form.volume(factors[2:3]), form.volume(factors)[2:3])
+
+
+def test_tube_volume_coefficients_equal_the_face_by_face_sum():
+    """The ring-structured sum (loft.tube_volume_coefficients) against the generic
+    face-by-face triple products, on random ring centres, radial parts and cap centres."""
+    from rigc.kernels import loft
+
+    rng = np.random.default_rng(11)
+    frames, rings, sides = 5, 7, 10
+    centres, caps = rng.normal(size=(frames, rings, 3)), rng.normal(size=(frames, 2, 3))
+    c = np.concatenate([np.repeat(centres, sides, axis=1), caps], axis=1)
+    r = np.concatenate([rng.normal(size=(frames, rings * sides, 3)),
+                        np.zeros((frames, 2, 3))], axis=1)
+    expected = loft.volume_coefficients(c, r, loft.loft_faces(rings, sides))
+    got = loft.tube_volume_coefficients(c, r, rings, sides)
+    for e, g in zip(expected, got):
+        np.testing.assert_allclose(g, e, rtol=1e-12, atol=1e-12 * np.abs(e).max())
+
+
+def test_shipped_muscles_sum_their_volume_by_rings():
+    program = load(ROOT / "specs" / "bicep_influence.yaml")
+    muscles = [op for op in program.ops if op.OPCODE == "muscle"]
+    assert muscles and all(op.state().orientation in (1.0, -1.0) for op in muscles)

@@ -125,6 +125,40 @@ def volume_coefficients(c: np.ndarray, r: np.ndarray, faces: np.ndarray):
     return a2, a3
 
 
+def tube_volume_coefficients(c: np.ndarray, r: np.ndarray, rings: int, sides: int):
+    """volume_coefficients for the mesh of loft_faces(rings, sides), from its structure:
+    the same (a2, a3) without gathering face corners (several times less work per frame).
+
+    Ring i's vertices are C_i + k a_j (one centre per ring), ring i+1's C_{i+1} + k b_j,
+    j + 1 taken around the ring; its side triangles (A_j, A_j+1, B_j+1) and
+    (A_j, B_j+1, B_j) sum, with X = a_j+1 - b_j, to 6 a3 = Σ a_j · (X × b_j+1) and
+    6 a2 = Σ C_i · ((X - a_j) × b_j+1) + C_i+1 · (a_j × (X + b_j+1)), the centres'
+    dot products taken after summing around the ring; the cap fans add
+    E · Σ a_j+1 × a_j (first ring, E its cap centre) and E' · Σ b_j × b_j+1 (last ring)."""
+    f, n = len(c), rings * sides
+    ring = np.moveaxis(r[:, :n].reshape(f, rings, sides, 3), -1, 0)  # (3, F, U, S)
+    centre = np.moveaxis(c[:, :n:sides], -1, 0)  # (3, F, U)
+    start, end = np.moveaxis(c[:, n], -1, 0), np.moveaxis(c[:, n + 1], -1, 0)  # (3, F)
+    nxt = np.roll(ring, -1, axis=-1)
+    a, b, a1, b1 = ring[..., :-1, :], ring[..., 1:, :], nxt[..., :-1, :], nxt[..., 1:, :]
+    x = a1 - b
+
+    def cross(u, v):
+        return np.stack([u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
+                         u[0] * v[1] - u[1] * v[0]])
+
+    def dot(u, v):
+        return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+
+    a3 = dot(a, cross(x, b1)).sum(axis=(-2, -1))
+    inner = cross(x - a, b1).sum(axis=-1)  # (3, F, U-1): dotted with C_i
+    outer = cross(a, x + b1).sum(axis=-1)  # dotted with C_i+1
+    caps = dot(start, cross(nxt[:, :, 0], ring[:, :, 0]).sum(axis=-1)) \
+        + dot(end, cross(ring[:, :, -1], nxt[:, :, -1]).sum(axis=-1))
+    a2 = (dot(centre[..., :-1], inner) + dot(centre[..., 1:], outer)).sum(axis=-1) + caps
+    return a2 / 6.0, a3 / 6.0
+
+
 class ScaledVolume:
     """The volume of a muscle's sections placed at rest and scaled about their pivots, as a
     polynomial in the scale factors: what volume preservation aims at, every frame.

@@ -28,13 +28,8 @@ class MuscleOp(Op):
     rest_length: float = 1.0
     preserve: bool = True
 
-    def build_runtime(self) -> loft.ScaledVolume | None:
-        """The preservation target as a form in the section scales (None without
-        preservation); built from `faces`, so prepare() again after changing them."""
-        if not self.preserve:
-            return None
-        return loft.ScaledVolume(self.mu, self.rest_pivots, self.rest_linear, self.local,
-                                 self.faces)
+    def build_runtime(self) -> "MuscleTables":
+        return MuscleTables(self)
 
     def run(self, env, ctx) -> None:
         n = len(self.local)
@@ -50,9 +45,10 @@ def evaluate_muscle(op: MuscleOp, worlds: np.ndarray, scale: np.ndarray) -> tupl
     pivots = worlds[..., :3, 3]
     offsets = np.einsum("fnij,nsj->fnsi", worlds[..., :3, :3], op.local)
     c, r, centres = loft.split_vertices(op.mu, pivots, offsets)
-    a2, a3 = loft.volume_coefficients(c, r, op.faces)
+    tables = op.state()
+    a2, a3 = tables.volume_coefficients(c, r)
     if op.preserve:
-        bulge = loft.preservation_factor(a2, a3, op.state().volume(scale / op.rest_scale))
+        bulge = loft.preservation_factor(a2, a3, tables.target.volume(scale / op.rest_scale))
     else:
         bulge = np.ones(len(a2))
     points = c + bulge[:, None, None] * r
@@ -64,3 +60,26 @@ def evaluate_muscle(op: MuscleOp, worlds: np.ndarray, scale: np.ndarray) -> tupl
     world = loft.influence_frame(centre, pivots[:, 0], pivots[:, -1],
                                  worlds[:, 0, :3, op.up_axis], size)
     return points, world, length, volume, bulge, stretch
+
+
+class MuscleTables:
+    """A muscle op's runtime state, from its saved fields (built from `faces`: prepare()
+    again after changing them): how its volume is summed and what it aims at."""
+
+    def __init__(self, op: MuscleOp):
+        self.op = op
+        rings, sides = len(op.mu), op.local.shape[1]
+        tube = loft.loft_faces(rings, sides)
+        # +1 / -1: the faces are loft_faces' (reversed when the rest volume came out
+        # negative), whose structure tube_volume_coefficients sums; None: any other mesh
+        self.orientation = (1.0 if np.array_equal(op.faces, tube)
+                            else -1.0 if np.array_equal(op.faces, tube[:, ::-1]) else None)
+        self.target = (loft.ScaledVolume(op.mu, op.rest_pivots, op.rest_linear, op.local,
+                                         op.faces) if op.preserve else None)
+
+    def volume_coefficients(self, c: np.ndarray, r: np.ndarray) -> tuple:
+        """(a2, a3) (F,) of the lofted mesh c + k r (loft.volume_coefficients)."""
+        if self.orientation is None:
+            return loft.volume_coefficients(c, r, self.op.faces)
+        a2, a3 = loft.tube_volume_coefficients(c, r, len(self.op.mu), self.op.local.shape[1])
+        return self.orientation * a2, self.orientation * a3
