@@ -35,6 +35,21 @@ def test_matches_the_sparse_product(point_frames):
     np.testing.assert_allclose(out, expected, rtol=0, atol=1e-4)
 
 
+def test_frame_blocks_and_vertex_blocks_give_each_frame_its_own_bits():
+    """37 frames (two full 16-frame blocks and a short one) over 700 vertices (three
+    vertex blocks): the reference's values, and every frame the same bits as alone."""
+    rng = np.random.default_rng(5)
+    index, delta, ptr = _shapes(rng, 700, 9)
+    points = rng.uniform(-100, 100, (37, 700, 3))
+    coeffs = rng.uniform(-1.5, 1.5, (37, 9))
+    blender = ShapeBlender(index, delta, ptr, 700)
+    out = blender.apply(points, coeffs)
+    expected = apply_shapes(points, coeffs, merged_shapes(index, delta, ptr))
+    np.testing.assert_allclose(out, expected, rtol=0, atol=1e-4)
+    for f in (0, 16, 33, 36):
+        np.testing.assert_array_equal(blender.apply(points[f:f + 1], coeffs[f:f + 1])[0], out[f])
+
+
 def test_untouched_vertices_are_copied_and_constant_coefficients_broadcast():
     index, delta, ptr = np.array([2]), np.array([[1.0, 2.0, 3.0]]), np.array([0, 1])
     points = np.arange(5 * 3, dtype=np.float64).reshape(1, 5, 3)
