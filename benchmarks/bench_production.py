@@ -38,7 +38,8 @@ beside the spec in a temporary folder.
 
 Reports the counts read back from the compiled program, compile time, a chunked in-memory
 evaluation (bench_core._case: frames/s, ms/frame, speed-up over a naive per-frame run), a
-real bake to disk (rigc.io.bake.bake) and a per-op-kind time breakdown over one chunk.
+real bake to disk (rigc.io.bake.bake) and, per path, a per-op-kind time breakdown of a bake's
+evaluation (the rig part over all frames, meshes in the path's sub-chunks).
 Target (issue #10): >= 200 frames/s on the full rig. Measurements, never assertions.
 
 Run: python -m benchmarks.bench_production [--quick]
@@ -782,27 +783,39 @@ def counts(program) -> dict:
     }
 
 
-def breakdown(program, frames: np.ndarray, passes: int = 3, fast=None) -> list[dict]:
-    """Each op's `run` timed over one chunk (as Program._run does it), summed by op kind:
+def breakdown(program, frames: np.ndarray, chunk: int, passes: int = 2, fast=None) -> list[dict]:
+    """Each op's `run` timed as a bake runs it (Program.evaluate_chunks): the rig part once
+    over all of `frames`, the mesh part in sub-chunks of `chunk` frames; summed by op kind:
     wall and this process's CPU time (steadier on a shared machine; above wall where a kernel
     uses threads), each the minimum over `passes` runs (the least disturbed by other load)."""
     from rigc.evaluate.ops import EvalContext
     from rigc.kernels.skin_fast import evaluation_choice
 
+    rig, mesh, wanted = program.stages()
+    program.prepare()
     wall: dict[str, float] = {}
     cpu: dict[str, float] = {}
     count = Counter(op.OPCODE for op in program.ops)
-    for _ in range(passes):
-        ctx = EvalContext(frames=frames, fps=program.fps, program=program,
+
+    def timed(ops, part: np.ndarray, env: dict, spent: dict) -> dict:
+        ctx = EvalContext(frames=part, fps=program.fps, program=program,
                           fast=evaluation_choice(fast))
-        env: dict = {}
-        spent: dict[str, list] = defaultdict(lambda: [0.0, 0.0])
         with np.errstate(all="ignore"):
-            for op in program.ops:
+            for op in ops:
                 t, c = time.perf_counter(), time.process_time()
                 op.run(env, ctx)
                 spent[op.OPCODE][0] += time.perf_counter() - t
                 spent[op.OPCODE][1] += time.process_time() - c
+        return env
+
+    for _ in range(passes):
+        spent: dict[str, list] = defaultdict(lambda: [0.0, 0.0])
+        shared = timed(rig, frames, {}, spent)
+        for a in range(0, len(frames), chunk):
+            b = min(len(frames), a + chunk)
+            env = {k: shared[k][a:b] if len(shared[k]) == len(frames) else shared[k]
+                   for k in wanted if k in shared}
+            timed(mesh, frames[a:b], env, spent)
         wall = {k: min(v[0], wall.get(k, np.inf)) for k, v in spent.items()}
         cpu = {k: min(v[1], cpu.get(k, np.inf)) for k, v in spent.items()}
     total = sum(wall.values())
@@ -865,7 +878,7 @@ def _fast_case(program, frames: np.ndarray) -> dict | None:
     chunk = chunk_size(program, fast=True)  # the bake's sub-chunk on the compiled kernels
     program.evaluate(frames[:chunk], fast=True)  # numba start-up, not measured
     elapsed, _ = _time_batched(program, frames, chunk, fast=True)
-    rows = breakdown(program, frames[:chunk], fast=True)
+    rows = breakdown(program, frames, chunk, fast=True)
     skin = next(row for row in rows if row["kind"] == "skinCluster")
     return {"frames_per_s": len(frames) / elapsed, "ms_per_frame": elapsed / len(frames) * 1e3,
             "chunk": chunk, "skinCluster_ms_per_frame": skin["ms_per_frame"], "breakdown": rows}
@@ -892,7 +905,7 @@ def run(quick: bool = False) -> dict:
         spec_kb = path.stat().st_size / 1024
         evaluation = _case("production rig", program, frames, naive_frames=10 if quick else 20)
         chunk = chunk_size(program)
-        ops = breakdown(program, frames[:chunk])
+        ops = breakdown(program, frames, chunk)
         whole = _chunk_evaluate(program, frames[:chunk])
         fast = None if quick else _fast_case(program, frames)
         baked = _bake(program, frames, folder)
@@ -912,7 +925,7 @@ def main() -> None:
     if result["evaluation_fast_skin"]:
         tables["compiled kernels"] = result["evaluation_fast_skin"].pop("breakdown")
     print(json.dumps(result, indent=1, default=float))
-    for path, rows in tables.items():  # one chunk of each path, the whole program per chunk
+    for path, rows in tables.items():  # a bake's evaluation on each path
         print(f"{'op kind (' + path + ')':32} {'ops':>5} {'ms/frame':>9} {'cpu ms':>8} "
               f"{'share':>7}")
         for row in rows:
