@@ -7,9 +7,12 @@ same run, the paths in turn each round (a shared machine's load then hits them a
 the best of the rounds is reported, with the load average.
 
 - bake ms/frame: (440-frame bake − 40-frame bake) / 400 of a `rigc bake` process with
-  output to /dev/shm, so start-up cancels; per path: `default` (no option: the cost
-  model's choice, reported as `default_path`), `compiled` (--kernels compiled), `numpy`
-  (--kernels reference);
+  output to /dev/shm, so start-up cancels, of wall and (`_cpu_ms`) CPU time; per path:
+  `default` (no option: the cost model's choice at each length, reported as
+  `default_path` and `default_path_short`), `compiled` (--kernels compiled), `numpy`
+  (--kernels reference); `startup_compiled_minus_numpy_s`: the two paths' start-ups
+  apart (each short bake less its frames at the path's marginal cost), what
+  rigc.io.kernel_cost's NUMBA_STARTUP_S − SCIPY_SPARSE_STARTUP_S estimates;
 - savez ms/frame: np.savez of the same output, (440 − 40 frames) / 400;
 - eval ms/frame: bake − savez (the issue's definition of a bake's evaluation; the bake's
   own write is cheaper than np.savez, so this understates it), and `eval_inprocess`:
@@ -42,12 +45,19 @@ SHORT, LONG = 40, 440
 SHM = Path("/dev/shm") if Path("/dev/shm").is_dir() else Path(tempfile.gettempdir())
 
 
-def _rigc(*args, env=None) -> float:
-    """Wall seconds of one `rigc` process (which must succeed)."""
+def rigc_process(*args, env=None) -> tuple[float, float, float]:
+    """(wall seconds, CPU seconds (user + system), peak RSS in MiB) of one `rigc` process,
+    which must succeed; the CPU and RSS figures are os.wait4's."""
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "rigc.cli", *map(str, args)], check=True,
-                   capture_output=True, env=env)
-    return time.perf_counter() - start
+    proc = subprocess.Popen([sys.executable, "-m", "rigc.cli", *map(str, args)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    error = proc.stderr.read().decode()
+    proc.stderr.close()
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError(f"rigc {' '.join(map(str, args))}: {error}")
+    return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
 
 
 def make_rig(folder: Path, vertices: int, frames: int) -> tuple[Path, dict]:
@@ -55,23 +65,26 @@ def make_rig(folder: Path, vertices: int, frames: int) -> tuple[Path, dict]:
     from benchmarks.glb_rig import write_glb
 
     data = write_glb(folder / "rig.glb", vertices=vertices, frames=frames)
-    _rigc("import", folder / "rig.glb", "-o", folder / "rig.yaml")
+    rigc_process("import", folder / "rig.glb", "-o", folder / "rig.yaml")
     return folder / "rig.yaml", data
 
 
 def bake_times(spec: Path, rounds: int, short: int, long: int) -> dict[str, dict]:
-    """Per path, the best wall seconds of the short and the long bake."""
+    """Per path, the best wall seconds of the short and the long bake, and (key
+    ("cpu", frames)) the best CPU seconds."""
     env = {k: v for k, v in os.environ.items() if k != "RIGC_FAST"}
     paths = {"default": (), "compiled": ("--kernels", "compiled"),
              "numpy": ("--kernels", "reference")}
-    best = {p: {short: np.inf, long: np.inf} for p in paths}
+    best = {p: {n: np.inf for n in (short, long, ("cpu", short), ("cpu", long))} for p in paths}
     for _ in range(rounds):
         for path, extra in paths.items():
             for frames in (short, long):
                 out = SHM / f"rigc_bench_bake_{os.getpid()}_{path}_{frames}.npz"
                 out.unlink(missing_ok=True)
-                t = _rigc("bake", spec, "--frames", f"0:{frames - 1}", "-o", out, *extra, env=env)
-                best[path][frames] = min(best[path][frames], t)
+                wall, cpu, _ = rigc_process("bake", spec, "--frames", f"0:{frames - 1}", "-o",
+                                            out, *extra, env=env)
+                best[path][frames] = min(best[path][frames], wall)
+                best[path]["cpu", frames] = min(best[path]["cpu", frames], cpu)
                 if path != "default" or frames != long:
                     out.unlink()
     return best
@@ -187,9 +200,16 @@ def run(quick: bool = False) -> dict:
         span = long - short
         result = {"vertices": vertices, "joints": len(data["parent"]),
                   "influences": data["index"].shape[1], "frames": [short, long],
-                  "default_path": kernel_name(kernel_choice(program, long))}
+                  "default_path": kernel_name(kernel_choice(program, long)),
+                  # if the two lengths' paths differ, bake_default_ms holds the start-up
+                  # difference / (long − short) too (startup_compiled_minus_numpy_s)
+                  "default_path_short": kernel_name(kernel_choice(program, short))}
         for path, t in best.items():
             result[f"bake_{path}_ms"] = (t[long] - t[short]) / span * 1e3
+            result[f"bake_{path}_cpu_ms"] = (t["cpu", long] - t["cpu", short]) / span * 1e3
+            result[f"bake_{path}_{short}_frames_s"] = t[short]  # start-up + a few frames
+        result["startup_compiled_minus_numpy_s"] = (  # the cost model's start-up difference
+            _startup(best["compiled"], short, long) - _startup(best["numpy"], short, long))
         out = SHM / f"rigc_bench_bake_{os.getpid()}_default_{long}.npz"
         with np.load(out) as npz:
             arrays = {k: npz[k] for k in npz.files}
@@ -219,6 +239,11 @@ def run(quick: bool = False) -> dict:
         result |= dq_times(data, mats, max(1, rounds - 1))
     result["loadavg_before"], result["loadavg_after"] = load_before, list(os.getloadavg())
     return result
+
+
+def _startup(times: dict, short: int, long: int) -> float:
+    """A path's start-up seconds: its short bake less `short` frames at its marginal cost."""
+    return times[short] - short * (times[long] - times[short]) / (long - short)
 
 
 def _inprocess(program, short: int, long: int, fast: bool) -> float:
