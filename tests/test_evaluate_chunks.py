@@ -41,14 +41,28 @@ def test_the_split_puts_deformers_in_the_mesh_part():
     (1_000_000, 2, 2),  # never more than the numpy path's
     (100, 2000, 2000),  # both capped
 ])
-def test_mesh_sub_chunks_by_path(vertices, numpy_frames, compiled_frames):
+def test_mesh_sub_chunks_by_path(vertices, numpy_frames, compiled_frames, monkeypatch):
     from types import SimpleNamespace
 
-    from rigc.io.bake import chunk_size
+    from rigc.io import bake
 
     program = SimpleNamespace(meshes=[SimpleNamespace(vertex_count=vertices)])
-    assert chunk_size(program) == chunk_size(program, False) == numpy_frames
-    assert chunk_size(program, True) == compiled_frames
+    monkeypatch.setattr(bake, "chained_deformers", lambda program: True)
+    assert bake.chunk_size(program) == bake.chunk_size(program, False) == numpy_frames
+    assert bake.chunk_size(program, True) == compiled_frames
+    monkeypatch.setattr(bake, "chained_deformers", lambda program: False)
+    assert bake.chunk_size(program, True) == numpy_frames  # nothing to keep in the cache
+
+
+@pytest.mark.parametrize("spec,chained", [("elbow_corrective.yaml", True),  # shapes, skin
+                                          ("arm_fk.yaml", False)])  # a skin alone
+def test_chained_deformers(spec, chained, monkeypatch):
+    from rigc.io.bake import chained_deformers
+
+    program = load(Path(__file__).parent.parent / "specs" / spec)
+    assert not chained_deformers(program)  # meshes this small stay in the rig part
+    monkeypatch.setattr("rigc.evaluate.program.SMALL_MESH", 0)  # as if they were large
+    assert chained_deformers(program) is chained
 
 
 def test_compiled_kernels_give_the_same_bits_in_cache_sized_sub_chunks():

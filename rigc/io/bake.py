@@ -70,18 +70,33 @@ JOURNAL_SECONDS = 1.0  # at most this much finished work is lost when a bake is 
 
 def chunk_size(program: Program, fast: bool | None = None) -> int:
     """Frames per mesh sub-chunk: ~CHUNK_BYTES of float64 points; on the compiled kernels
-    (`fast` True, the bake's kernel_choice) ~CACHE_CHUNK_BYTES of float32 points, at least
-    CACHE_CHUNK_FRAMES frames, never more than the numpy path's. Why smaller there: a
-    mesh's stages (blend shapes, correctives, skin) each write a (F, V, 3) float32 array
-    that the next kernel reads; a chunk of a few frames keeps that chain in the L3 cache
-    instead of streaming it through memory (production rig, 49k vertices: 8 frames
-    against 55, ~15 % less CPU per frame). Every kernel computes frame by frame, so the
-    chunk length never shows in the values."""
+    (`fast` True, the bake's kernel_choice) for a program whose meshes pass through more
+    than one deformer (chained_deformers), ~CACHE_CHUNK_BYTES of float32 points, at least
+    CACHE_CHUNK_FRAMES frames, never more than the numpy path's. Why smaller there: each
+    stage (blend shapes, correctives, skin) writes a (F, V, 3) float32 array that the next
+    kernel reads; a chunk of a few frames keeps that chain in the L3 cache instead of
+    streaming it through memory (production rig, 49k vertices: 8 frames against 55, ~15 %
+    less CPU per frame). A skin of the rest points alone has no such chain and pays the
+    per-call costs of short chunks (+20 % CPU at 8 frames), so it keeps the long ones.
+    Every kernel computes frame by frame, so the chunk length never shows in the values."""
     verts = max(1, sum(m.vertex_count for m in program.meshes))
     frames = max(1, min(2000, CHUNK_BYTES // (verts * 3 * 8)))
-    if fast:
+    if fast and chained_deformers(program):
         frames = min(frames, max(CACHE_CHUNK_FRAMES, CACHE_CHUNK_BYTES // (verts * 3 * 4)))
     return int(frames)
+
+
+def chained_deformers(program: Program) -> bool:
+    """Whether, in the mesh part, a deformer (an op reading and writing mesh points) reads
+    points another deformer wrote: blend shapes or correctives before a skin."""
+    _, mesh, _ = program.stages()
+
+    def points(slots) -> bool:
+        return any(mesh_stage(s) is not None for s in slots)
+
+    deformers = [op for op in mesh if points(op.inputs) and points(op.outputs)]
+    deformed = {s for op in deformers for s in op.outputs}
+    return any(s in deformed for op in deformers for s in op.inputs)
 
 
 def rig_chunk_size(program: Program) -> int:
