@@ -22,14 +22,15 @@ def fresh_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("RIGC_CACHE_DIR", str(tmp_path / "cache"))
 
 
-def random_case(seed: int, volume: bool, partial: bool, limit: float):
-    """A jiggle kernel on a subdivided icosahedron and a goal (60, V, 3) float32: a smooth
+def random_case(seed: int, volume: bool, partial: bool, limit: float, subdivisions: int = 2,
+                frames: int = 60):
+    """A jiggle kernel on a subdivided icosahedron and a goal (frames, V, 3) float32: a smooth
     wobble with two jumps, so springs ring, limits clamp and the volume is corrected."""
     rng = np.random.default_rng(seed)
-    mesh = trimesh.creation.icosphere(subdivisions=2, radius=5.0)
+    mesh = trimesh.creation.icosphere(subdivisions=subdivisions, radius=5.0)
     verts, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
     region = np.flatnonzero(verts[:, 0] > -1.0) if partial else np.arange(len(verts))
-    t = np.arange(60.0)[:, None, None]
+    t = np.arange(float(frames))[:, None, None]
     wobble = 2.0 * np.sin(0.7 * t + rng.uniform(0, 6, (1, len(verts), 3)))
     jumps = 3.0 * (t >= 20) - 4.0 * (t >= 41)
     goal = (verts[None] + wobble * (verts[None, :, :1] > 0) + jumps).astype(np.float32)
@@ -92,6 +93,39 @@ def test_compiled_kernel_is_the_same_in_any_chunks():
     np.testing.assert_array_equal(np.concatenate(parts), whole)
     for name in end:
         np.testing.assert_array_equal(state[name], end[name])
+
+
+@pytest.mark.parametrize("partial", [False, True])
+def test_compiled_kernel_is_the_same_on_one_thread_and_two(partial):
+    """10,242 vertices: 6 blocks of flesh_jit.BLOCK, shared by the threads however they
+    like; every sum goes by block, so the bits do not depend on the thread count. And the
+    block sums agree with the reference's pairwise ones to round-off."""
+    import numba
+
+    from rigc.kernels import flesh_jit
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("one thread only")
+    kernel, goal = random_case(5, True, partial, 0.8, subdivisions=5, frames=24)
+    assert len(kernel.weights) > 2 * flesh_jit.BLOCK
+    start = flesh.JiggleKernel.initial(len(kernel.weights))
+    before = numba.get_num_threads()
+    try:
+        runs = []
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            runs.append(kernel.advance(start, goal, 24.0, compiled=True))
+    finally:
+        numba.set_num_threads(before)
+    (one, one_state), (two, two_state) = runs
+    np.testing.assert_array_equal(one, two)
+    for name in one_state:
+        np.testing.assert_array_equal(one_state[name], two_state[name])
+    ref, _ = kernel.advance(start, goal, 24.0)
+    assert np.abs(ref).max() > 0.3
+    # float32 output of float64 states that differ by sums' round-off (~1e-16 relative,
+    # grown over 24 frames of projections): far below the output's own float32 step
+    np.testing.assert_allclose(one, ref, rtol=0, atol=1e-6 * np.abs(ref).max())
 
 
 @pytest.mark.parametrize("name", ["belly_jiggle", "creature"])

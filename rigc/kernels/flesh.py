@@ -265,8 +265,8 @@ class JiggleKernel:
             patch, faces = np.zeros(0, np.int64), np.zeros((0, 3), np.int64)
             ring_start = ring = in_patch = np.zeros(0, np.int64)
             take = np.arange(n) if self.region is None else self.region
-        goal = np.require(goal, np.float32 if goal.dtype == np.float32 else np.float64,
-                          ["C", "W"])
+        # read-only is fine (a broadcast view of the upstream slot): no copy of the chunk
+        goal = np.require(goal, np.float32 if goal.dtype == np.float32 else np.float64, ["C"])
         out = np.empty((len(goal), n, 3), dtype=np.float32)
         ints = [np.ascontiguousarray(x, dtype=np.int64) for x in (take, patch, faces,
                                                                   ring_start, ring, in_patch)]

@@ -4,11 +4,24 @@ then. Module-level functions: numba's cache (cache=True) keeps them across proce
 it does not reliably for closures.
 
 Semantics and the order of each element's arithmetic: rigc.kernels.flesh (the float64
-reference, JiggleKernel). The differences are only in how sums are associated: inner
-products here run serially (three accumulators, one per component), numpy's einsum and the
-sparse incidence product pairwise, so the two agree to round-off, not bit for bit
-(tests/test_jiggle_compiled.py). Each path alone is deterministic and carries its whole
-state from chunk to chunk, so a bake cut into any chunks gives the same bits.
+reference, JiggleKernel). The differences are only in how sums are associated: here every
+sum over vertices (or faces) is taken per BLOCK of them, serially inside a block, and the
+blocks' sums are added in block order; numpy's einsum and the sparse incidence product
+associate pairwise. So the two agree to round-off, not bit for bit
+(tests/test_jiggle_compiled.py).
+
+Threads: each pass is a parallel loop (numba prange) over the blocks. Blocks have a fixed
+size, so which thread takes a block changes no bit: the result is the same with one thread
+or two (rigc.kernels.flesh.jiggle_threads chooses), and, since the whole state is carried
+from chunk to chunk, in any chunks.
+
+Passes per frame (2 substeps, one Newton step of the volume), each over the region's
+(R, 3) float64 arrays or the patch's faces: the goal gather with the velocity kick; per
+substep, the oscillator with the limit and the four sums the projection needs, then the
+projection; the goal's and the deformed patch's volumes over the faces; the gradient with
+its sums; the correction with the limit (and, at the frame's last Newton step, u_ref,
+<a, u> and the float32 output). Every substep needs sums over the whole region before it
+can go on, so each pass ends at a barrier where the threads meet.
 
 Layout: every per-vertex array is (R, 3) float64 (the op's stored layout; the reference
 works component-major (3, R), which changes no element's arithmetic); the patch points
@@ -18,19 +31,52 @@ works component-major (3, R), which changes no element's arithmetic); the patch 
 
 from __future__ import annotations
 
-import numba
-import numpy as np
+import os
+
+# Threads that wait at a barrier sleep instead of spinning (unless the user chose): on a
+# shared machine, spinning threads take the cores the other thread needs to reach the
+# barrier (bench_flesh, 2 threads on a loaded 2-core machine: 48-100 ms a frame spinning,
+# 12-15 passive, 13-14 on one thread). Read when numba's OpenMP pool starts.
+os.environ.setdefault("OMP_WAIT_POLICY", "passive")
+
+import numba  # noqa: E402  (after the wait policy)
+import numpy as np  # noqa: E402
+
+BLOCK = 2048  # vertices or faces per unit of work: threads take blocks, sums go by block
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _dot(x, y):
-    """Sum of x * y over every element of two (R, 3) arrays."""
-    s0 = s1 = s2 = 0.0
-    for i in range(x.shape[0]):
-        s0 += x[i, 0] * y[i, 0]
-        s1 += x[i, 1] * y[i, 1]
-        s2 += x[i, 2] * y[i, 2]
-    return s0 + s1 + s2
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _blocks(n):
+    """How many BLOCKs cover n items."""
+    return (n + BLOCK - 1) // BLOCK
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _vdot(x, y, i):
+    """x_i . y_i of two (R, 3) arrays' row i (the one form every per-vertex product takes,
+    so a sum recomputed from stored rows has the same bits)."""
+    return x[i, 0] * y[i, 0] + x[i, 1] * y[i, 1] + x[i, 2] * y[i, 2]
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _total(part, count):
+    """part[0] + ... + part[count - 1], in block order."""
+    s = 0.0
+    for b in range(count):
+        s += part[b]
+    return s
+
+
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def _dot(x, y, part):
+    """Sum of x_i . y_i over the rows of two (R, 3) arrays, by block (part: scratch)."""
+    n = x.shape[0]
+    for b in numba.prange(_blocks(n)):
+        s = 0.0
+        for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
+            s += _vdot(x, y, i)
+        part[b] = s
+    return _total(part, _blocks(n))
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -56,48 +102,23 @@ def _limit_vertex(u, du, u_limit, i):
     return True
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _limit(u, du, u_limit, held):
-    """_limit_vertex over every vertex; held (R,) <- clamped; returns whether any was."""
-    some = False
-    for i in range(u.shape[0]):
-        r2 = u[i, 0] * u[i, 0] + u[i, 1] * u[i, 1] + u[i, 2] * u[i, 2]
-        h = r2 > 0.25 * (u_limit[i] * u_limit[i]) and _limit_vertex(u, du, u_limit, i)
-        held[i] = h
-        some = some or h
-    return some
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _at_limit(u, u_limit, held):
-    """held (R,) <- |u_i| >= u_limit_i (1 - 1e-12) (the reference's _at_limit); returns
-    whether any is."""
-    some = False
-    for i in range(u.shape[0]):
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _direction(a, u, held, some, i):
+    """Row i of the volume correction's direction: a_i, made tangent to the sphere through
+    u_i where the vertex is held at its limit (it slides along it; zero where u_i = 0),
+    the reference's _direction. some: whether any vertex is held (else held is not read).
+    One return statement: numba compiles a tuple returned from several places into a
+    loop 6x slower."""
+    d0, d1, d2 = a[i, 0], a[i, 1], a[i, 2]
+    if some and held[i]:
         r = np.sqrt(u[i, 0] * u[i, 0] + u[i, 1] * u[i, 1] + u[i, 2] * u[i, 2])
-        h = r >= u_limit[i] * (1.0 - 1e-12)
-        held[i] = h
-        some = some or h
-    return some
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _direction(a, u, held, d):
-    """The volume correction's direction into d (R, 3): a, made tangent to the limit sphere
-    at the held vertices (zero where u = 0 there); returns <d, d> (the reference's
-    _direction when some vertex is held)."""
-    for i in range(a.shape[0]):
-        if held[i]:
-            r = np.sqrt(u[i, 0] * u[i, 0] + u[i, 1] * u[i, 1] + u[i, 2] * u[i, 2])
-            if r == 0.0:
-                d[i, 0] = d[i, 1] = d[i, 2] = 0.0
-                continue
-            n0, n1, n2 = u[i, 0] / r, u[i, 1] / r, u[i, 2] / r
-            an = a[i, 0] * n0 + a[i, 1] * n1 + a[i, 2] * n2
-            d[i, 0], d[i, 1], d[i, 2] = a[i, 0] - an * n0, a[i, 1] - an * n1, a[i, 2] - an * n2
+        if r == 0.0:
+            d0 = d1 = d2 = 0.0
         else:
-            d[i, 0], d[i, 1], d[i, 2] = a[i, 0], a[i, 1], a[i, 2]
-    return _dot(d, d)
+            n0, n1, n2 = u[i, 0] / r, u[i, 1] / r, u[i, 2] / r
+            an = d0 * n0 + d1 * n1 + d2 * n2
+            d0, d1, d2 = d0 - an * n0, d1 - an * n1, d2 - an * n2
+    return d0, d1, d2
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -107,136 +128,229 @@ def _capped(step, dd, cap):
     return step * (cap / size) if size > cap else step
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _copy(dst, src):
-    """dst[:] = src for (n, 3) arrays (a plain loop: numba's slice copy is slower)."""
-    for i in range(src.shape[0]):
-        for k in range(3):
-            dst[i, k] = src[i, k]
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def _start_frame(frame, take, patch, q, g_prev, s_prev, du, fps, moved, kick):
+    """The frame's goal: q (P, 3) <- the patch's goal points (float64); for the region,
+    s = (g - g_prev) fps (moved: not the start frame), the relative velocity's kick
+    du += s_prev - s (kick: s_prev known), then s_prev <- s and g_prev <- g."""
+    for b in numba.prange(_blocks(patch.shape[0])):
+        for j in range(b * BLOCK, min(patch.shape[0], (b + 1) * BLOCK)):
+            for k in range(3):
+                q[j, k] = frame[patch[j], k]
+    n = take.shape[0]
+    for b in numba.prange(_blocks(n)):
+        for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
+            for k in range(3):
+                g = np.float64(frame[take[i], k])
+                if moved:
+                    s = (g - g_prev[i, k]) * fps
+                    if kick:
+                        du[i, k] -= s
+                        du[i, k] += s_prev[i, k]
+                    s_prev[i, k] = s
+                g_prev[i, k] = g
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _six_volume(p, faces, area):
-    """6 x the patch's signed volume term sum_f a . ((b - a) x (c - a)) of points p (P, 3);
-    area (Fp, 3) (if it has rows) receives each face's (b - a) x (c - a)."""
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def _six_volume(p, faces, area, part):
+    """6 x the patch's signed volume term sum_f a . ((b - a) x (c - a)) of points p (P, 3),
+    by block of faces; area (Fp, 3) (if it has rows) receives each face's
+    (b - a) x (c - a)."""
     keep = area.shape[0] > 0
-    s = 0.0
-    for f in range(faces.shape[0]):
-        i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
-        a0, a1, a2 = p[i0, 0], p[i0, 1], p[i0, 2]
-        e10, e11, e12 = p[i1, 0] - a0, p[i1, 1] - a1, p[i1, 2] - a2
-        e20, e21, e22 = p[i2, 0] - a0, p[i2, 1] - a1, p[i2, 2] - a2
-        c0 = e11 * e22 - e12 * e21
-        c1 = e12 * e20 - e10 * e22
-        c2 = e10 * e21 - e11 * e20
-        s += a0 * c0 + a1 * c1 + a2 * c2
-        if keep:
-            area[f, 0], area[f, 1], area[f, 2] = c0, c1, c2
-    return s
+    count = faces.shape[0]
+    for b in numba.prange(_blocks(count)):
+        s = 0.0
+        for f in range(b * BLOCK, min(count, (b + 1) * BLOCK)):
+            i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+            a0, a1, a2 = p[i0, 0], p[i0, 1], p[i0, 2]
+            e10, e11, e12 = p[i1, 0] - a0, p[i1, 1] - a1, p[i1, 2] - a2
+            e20, e21, e22 = p[i2, 0] - a0, p[i2, 1] - a1, p[i2, 2] - a2
+            c0 = e11 * e22 - e12 * e21
+            c1 = e12 * e20 - e10 * e22
+            c2 = e10 * e21 - e11 * e20
+            s += a0 * c0 + a1 * c1 + a2 * c2
+            if keep:
+                area[f, 0], area[f, 1], area[f, 2] = c0, c1, c2
+        part[b] = s
+    return _total(part, _blocks(count))
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _weighted_gradient(a, area, ring_start, ring, weights):
-    """a (R, 3) <- w grad V = w (sum of the region vertex's face areas, in face order as
-    the reference's incidence product) / 6; ring_start (R+1,), ring: each region vertex's
-    faces in the incidence matrix's CSR order (the reference's). Returns <a, a> (as _dot)."""
-    for i in range(a.shape[0]):
-        g0 = g1 = g2 = 0.0
-        for j in range(ring_start[i], ring_start[i + 1]):
-            f = ring[j]
-            g0 += area[f, 0]
-            g1 += area[f, 1]
-            g2 += area[f, 2]
-        a[i, 0] = (g0 / 6.0) * weights[i]
-        a[i, 1] = (g1 / 6.0) * weights[i]
-        a[i, 2] = (g2 / 6.0) * weights[i]
-    return _dot(a, a)
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _deformed(p, q, in_patch, weights, u):
-    """p (P, 3) <- the goal patch q with w u added at the region's rows."""
-    _copy(p, q)
-    for i in range(u.shape[0]):
-        j = in_patch[i]
-        for k in range(3):
-            p[j, k] += weights[i] * u[i, k]
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _exact(u, du, a, u_ref, q, p, faces, ring_start, ring, in_patch, weights, u_limit,
-           limited, volume_scale, held, d, area, vol_q):
-    """Remove the exact volume change (the reference's _exact; vol_q: 6 V of the goal
-    patch q); a, u_ref updated in place. Returns (<a, a>, <a, u_ref>). Each Newton step
-    is a pass over the deformed patch's faces (volume and gradient) and a few simple
-    passes over the region."""
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def _oscillate(u, du, phi, sag, has_sag, u_limit, limited, volume, a, u_ref, held, part):
+    """A substep's first pass (the reference's _substep up to its sums): the exact
+    oscillator transition, the limit (held <- clamped), and per block the sums the volume
+    projection needs: part[b] <- (<a, u>, |u - u_ref|^2, <d, d>, <d, du>, clamped count)
+    with d the direction (a, tangent at the clamped vertices)."""
+    p00, p01, p10, p11 = phi[0], phi[1], phi[2], phi[3]
     n = u.shape[0]
-    aa = 0.0
-    for _ in range(3):
-        _deformed(p, q, in_patch, weights, u)
-        dv = (_six_volume(p, faces, area) - vol_q) / 6.0
-        aa = _weighted_gradient(a, area, ring_start, ring, weights)
-        some = limited and _at_limit(u, u_limit, held)
-        dd = _direction(a, u, held, d) if some else aa
-        if dd > 0.0:
-            direction = d if some else a
-            step = _capped(dv / dd, dd, np.sqrt(_dot(u, u)))
-            for i in range(n):
-                for k in range(3):
-                    u[i, k] -= step * direction[i, k]
-        if limited:
-            _limit(u, du, u_limit, held)
-        if not abs(dv) > 1e-4 * volume_scale:
-            break
-    _copy(u_ref, u)
-    return aa, _dot(a, u)
+    for b in numba.prange(_blocks(n)):
+        au = ee = dd = ddu = 0.0
+        count = 0
+        for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
+            for k in range(3):
+                x = u[i, k] - sag[k] if has_sag else u[i, k]
+                new = p00 * x + p01 * du[i, k]
+                du[i, k] = p11 * du[i, k] + p10 * x
+                u[i, k] = new + sag[k] if has_sag else new
+            h = limited and _limit_vertex(u, du, u_limit, i)
+            held[i] = h
+            if volume:
+                count += h
+                au += _vdot(a, u, i)
+                e0, e1, e2 = u[i, 0] - u_ref[i, 0], u[i, 1] - u_ref[i, 1], u[i, 2] - u_ref[i, 2]
+                ee += e0 * e0 + e1 * e1 + e2 * e2
+                d0, d1, d2 = _direction(a, u, held, h, i)
+                dd += d0 * d0 + d1 * d1 + d2 * d2
+                ddu += d0 * du[i, 0] + d1 * du[i, 1] + d2 * du[i, 2]
+        part[b, 0], part[b, 1], part[b, 2], part[b, 3], part[b, 4] = au, ee, dd, ddu, count
+
+
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def _project(u, du, a, held, some, step, along):
+    """A substep's second pass: u -= step d, du -= along d (d: the direction)."""
+    n = u.shape[0]
+    for b in numba.prange(_blocks(n)):
+        for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
+            d0, d1, d2 = _direction(a, u, held, some, i)
+            u[i, 0] -= step * d0
+            u[i, 1] -= step * d1
+            u[i, 2] -= step * d2
+            du[i, 0] -= along * d0
+            du[i, 1] -= along * d1
+            du[i, 2] -= along * d2
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _sums(part, count, width):
+    """The per-block sums part[:count, :width] added in block order, (width,)."""
+    sums = np.zeros(width)
+    for b in range(count):
+        for k in range(width):
+            sums[k] += part[b, k]
+    return sums
 
 
 @numba.njit(cache=True, error_model="numpy")
 def _substep(u, du, a, u_ref, phi, sag, has_sag, u_limit, limited, volume, aa, a_ref,
-             held, d):
-    """One substep (the reference's _substep): the exact oscillator transition, the limit,
-    the sums the projection needs (<a, u>, |u - u_ref|), the capped projection with
-    <d, du>, the velocity's projection; one simple pass each (simple loops compile to
-    the fastest code)."""
-    p00, p01, p10, p11 = phi[0], phi[1], phi[2], phi[3]
-    some = False
-    s0 = s1 = s2 = 0.0
-    t0 = t1 = t2 = 0.0
-    for i in range(u.shape[0]):
-        for k in range(3):
-            x = u[i, k] - sag[k] if has_sag else u[i, k]
-            new = p00 * x + p01 * du[i, k]
-            du[i, k] = p11 * du[i, k] + p10 * x
-            u[i, k] = new + sag[k] if has_sag else new
-    if limited:
-        some = _limit(u, du, u_limit, held)
+             held, part):
+    """One substep (the reference's _substep): oscillator and limit with the sums, then the
+    capped projection onto the linearised volume constraint and the velocity's."""
+    _oscillate(u, du, phi, sag, has_sag, u_limit, limited, volume, a, u_ref, held, part)
     if not volume:
         return
-    for i in range(u.shape[0]):
-        s0 += a[i, 0] * u[i, 0]
-        s1 += a[i, 1] * u[i, 1]
-        s2 += a[i, 2] * u[i, 2]
-        e0, e1, e2 = u[i, 0] - u_ref[i, 0], u[i, 1] - u_ref[i, 1], u[i, 2] - u_ref[i, 2]
-        t0 += e0 * e0
-        t1 += e1 * e1
-        t2 += e2 * e2
-    dd = _direction(a, u, held, d) if some else aa
+    sums = _sums(part, _blocks(u.shape[0]), 5)
+    some = sums[4] > 0
+    dd = sums[2] if some else aa
     if not dd > 0.0:
         return
-    direction = d if some else a
-    step = _capped(((s0 + s1 + s2) - a_ref) / dd, dd, np.sqrt(t0 + t1 + t2))
-    s0 = s1 = s2 = 0.0
-    for i in range(u.shape[0]):
-        for k in range(3):
-            u[i, k] -= step * direction[i, k]
-        s0 += direction[i, 0] * du[i, 0]
-        s1 += direction[i, 1] * du[i, 1]
-        s2 += direction[i, 2] * du[i, 2]
-    along = (s0 + s1 + s2) / dd
-    for i in range(u.shape[0]):
-        for k in range(3):
-            du[i, k] -= along * direction[i, k]
+    step = _capped((sums[0] - a_ref) / dd, dd, np.sqrt(sums[1]))
+    _project(u, du, a, held, some, step, sums[3] / dd)
+
+
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def _deformed(p, q, in_patch, weights, u, full):
+    """p (P, 3) <- the goal patch q with w u added at the region's rows (full: the region
+    is the whole patch, in order)."""
+    if not full:
+        for b in numba.prange(_blocks(q.shape[0])):
+            for j in range(b * BLOCK, min(q.shape[0], (b + 1) * BLOCK)):
+                for k in range(3):
+                    p[j, k] = q[j, k]
+    n = u.shape[0]
+    for b in numba.prange(_blocks(n)):
+        for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
+            j = in_patch[i]
+            for k in range(3):
+                p[j, k] = q[j, k] + weights[i] * u[i, k]
+
+
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def _gradient(a, area, ring_start, ring, weights, u, u_limit, limited, held, part):
+    """a (R, 3) <- w grad V = w (sum of the region vertex's face areas, in the incidence
+    matrix's order) / 6; held <- at the limit (|u| >= u_limit (1 - 1e-12)); per block
+    part[b] <- (<a, a>, <d, d>, |u|^2, held count)."""
+    n = a.shape[0]
+    for b in numba.prange(_blocks(n)):
+        aa = dd = uu = 0.0
+        count = 0
+        for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
+            g0 = g1 = g2 = 0.0
+            for j in range(ring_start[i], ring_start[i + 1]):
+                f = ring[j]
+                g0 += area[f, 0]
+                g1 += area[f, 1]
+                g2 += area[f, 2]
+            a[i, 0] = (g0 / 6.0) * weights[i]
+            a[i, 1] = (g1 / 6.0) * weights[i]
+            a[i, 2] = (g2 / 6.0) * weights[i]
+            aa += _vdot(a, a, i)
+            r2 = _vdot(u, u, i)
+            uu += r2
+            h = limited and np.sqrt(r2) >= u_limit[i] * (1.0 - 1e-12)
+            held[i] = h
+            count += h
+            d0, d1, d2 = _direction(a, u, held, h, i)
+            dd += d0 * d0 + d1 * d1 + d2 * d2
+        part[b, 0], part[b, 1], part[b, 2], part[b, 3] = aa, dd, uu, count
+
+
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def _settle(u, du, a, held, some, step, u_limit, limited, last, u_ref, out, part):
+    """A Newton step's correction u -= step d and the hard limit; at the frame's last step
+    also u_ref <- u, out (R, 3) float32 <- u, and per block part[b] <- <a, u>."""
+    n = u.shape[0]
+    for b in numba.prange(_blocks(n)):
+        s = 0.0
+        for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
+            d0, d1, d2 = _direction(a, u, held, some, i)
+            u[i, 0] -= step * d0
+            u[i, 1] -= step * d1
+            u[i, 2] -= step * d2
+            if limited:
+                _limit_vertex(u, du, u_limit, i)
+            if last:
+                for k in range(3):
+                    u_ref[i, k] = u[i, k]
+                    out[i, k] = u[i, k]
+                s += _vdot(a, u, i)
+        part[b] = s
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _exact(u, du, a, u_ref, q, p, faces, ring_start, ring, in_patch, weights, u_limit,
+           limited, volume_scale, held, area, vol_q, out, part):
+    """Remove the exact volume change (the reference's _exact; vol_q: 6 V of the goal
+    patch q); a, u_ref and out (R, 3) updated in place. Returns (<a, a>, <a, u_ref>). Each
+    Newton step is a pass over the deformed patch (p), one over its faces (volume and area
+    vectors), one over the region for the gradient and its sums, one for the correction."""
+    n = u.shape[0]
+    full = n == q.shape[0]
+    aa = a_ref = 0.0
+    for it in range(3):
+        _deformed(p, q, in_patch, weights, u, full)
+        dv = (_six_volume(p, faces, area, part[:, 0]) - vol_q) / 6.0
+        _gradient(a, area, ring_start, ring, weights, u, u_limit, limited, held, part)
+        sums = _sums(part, _blocks(n), 4)
+        aa = sums[0]
+        some = sums[3] > 0
+        dd = sums[1] if some else aa
+        step = _capped(dv / dd, dd, np.sqrt(sums[2])) if dd > 0.0 else 0.0
+        last = it == 2 or not abs(dv) > 1e-4 * volume_scale
+        _settle(u, du, a, held, some, step, u_limit, limited, last, u_ref, out, part[:, 0])
+        if last:
+            a_ref = _total(part[:, 0], _blocks(n))
+            break
+    return aa, a_ref
+
+
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def _emit(u, out):
+    """out (R, 3) float32 <- u."""
+    n = u.shape[0]
+    for b in numba.prange(_blocks(n)):
+        for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
+            for k in range(3):
+                out[i, k] = u[i, k]
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -259,48 +373,26 @@ def advance(u, du, u_ref, a, g_prev, s_prev, flags, goal, take, patch, faces, ri
     has_sag = sag[0] != 0.0 or sag[1] != 0.0 or sag[2] != 0.0
     q = np.empty((patch.shape[0], 3))
     p = np.empty((patch.shape[0], 3))
-    g = np.empty((n, 3))
-    s = np.empty((n, 3))
-    d = np.empty((n, 3))
     area = np.empty((faces.shape[0], 3))
     no_area = np.empty((0, 3))
     held = np.zeros(n, dtype=np.bool_)
-    aa, a_ref = _dot(a, a), _dot(a, u_ref)
+    part = np.zeros((max(_blocks(n), _blocks(faces.shape[0]), 1), 5))
+    aa, a_ref = _dot(a, a, part[:, 0]), _dot(a, u_ref, part[:, 0])
     started, have_s = flags[0] != 0.0, flags[1] != 0.0
     for f in range(goal.shape[0]):
-        frame = goal[f]
-        for j in range(patch.shape[0]):
-            for k in range(3):
-                q[j, k] = frame[patch[j], k]
-        for i in range(n):
-            for k in range(3):
-                g[i, k] = frame[take[i], k]
-        vol_q = _six_volume(q, faces, no_area) if volume else 0.0
-        if not started:
-            started = True
-            if volume:
-                aa, a_ref = _exact(u, du, a, u_ref, q, p, faces, ring_start, ring, in_patch,
-                                   weights, u_limit, limited, volume_scale, held, d, area,
-                                   vol_q)
-        else:
-            for i in range(n):
-                for k in range(3):
-                    s[i, k] = (g[i, k] - g_prev[i, k]) * fps
-                    if have_s:
-                        du[i, k] -= s[i, k]
-                        du[i, k] += s_prev[i, k]
+        _start_frame(goal[f], take, patch, q, g_prev, s_prev, du, fps, started, have_s)
+        if started:
             have_s = True
             for _ in range(substeps):
                 _substep(u, du, a, u_ref, phi, sag, has_sag, u_limit, limited, volume, aa,
-                         a_ref, held, d)
-            if volume:
-                aa, a_ref = _exact(u, du, a, u_ref, q, p, faces, ring_start, ring, in_patch,
-                                   weights, u_limit, limited, volume_scale, held, d, area,
-                                   vol_q)
-            _copy(s_prev, s)
-        for i in range(n):
-            for k in range(3):
-                out[f, i, k] = u[i, k]
-        _copy(g_prev, g)
+                         a_ref, held, part)
+        started = True
+        if volume:
+            vol_q = _six_volume(q, faces, no_area, part[:, 0])
+            aa, a_ref = _exact(u, du, a, u_ref, q, p, faces, ring_start, ring, in_patch,
+                               weights, u_limit, limited, volume_scale, held, area, vol_q,
+                               out[f], part)
+        else:
+            _emit(u, out[f])
     flags[0] = 1.0 if started else 0.0
     flags[1] = 1.0 if have_s else 0.0
