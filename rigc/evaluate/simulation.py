@@ -165,29 +165,42 @@ class SimulationCache:
     # -- simulating --------------------------------------------------------
     def _extend(self, need: int, fast: bool | None) -> None:
         """Simulate whole chunks until at least `need` frames are stored (`fast`: the
-        evaluation's kernel option, EvalContext.fast)."""
+        evaluation's kernel option, EvalContext.fast). Each chunk's files are written by
+        a thread of this call while the next chunk is simulated (the kernels release the
+        GIL), one file after the other, so the disk always holds a prefix of the chunks;
+        all are written when this returns."""
+        from concurrent.futures import ThreadPoolExecutor
+
         op = self.op
         dt = 1.0 / self.fps
         written, budget = 0, cache_max() // 4  # a long extension prunes as it goes
-        while self.done < need:
-            first = self.done
-            frames = op.start_frame + np.arange(first, first + CHUNK_FRAMES, dtype=np.float64)
-            stepped = op.stepped_inputs()
-            env = self.program.evaluate_slots(frames, stepped, self.overrides, fast)
-            inputs = {s: np.broadcast_to(env[s], (len(frames),) + env[s].shape[1:])
-                      for s in stepped}
-            if self.state is None:
-                self.state = op.initial({s: v[:1] for s, v in inputs.items()})
-            stored, self.state = op.step(self.state, inputs, dt, fast)
-            stored = {k: np.asarray(v, dtype=np.float32) for k, v in stored.items()}
-            self.chunks.append(stored)
-            self.done += CHUNK_FRAMES
-            self._save_chunk(len(self.chunks) - 1)
-            written += sum(np.asarray(v).nbytes for part in (stored, self.state)
-                           for v in part.values())
-            if written > budget:
-                self._prune()
-                written = 0
+        with ThreadPoolExecutor(1, thread_name_prefix="rigc-sim-save") as writer:
+            pending = []
+            while self.done < need:
+                first = self.done
+                frames = op.start_frame + np.arange(first, first + CHUNK_FRAMES,
+                                                    dtype=np.float64)
+                stepped = op.stepped_inputs()
+                env = self.program.evaluate_slots(frames, stepped, self.overrides, fast)
+                inputs = {s: np.broadcast_to(env[s], (len(frames),) + env[s].shape[1:])
+                          for s in stepped}
+                if self.state is None:
+                    self.state = op.initial({s: v[:1] for s, v in inputs.items()})
+                stored, self.state = op.step(self.state, inputs, dt, fast)
+                stored = {k: np.asarray(v, dtype=np.float32) for k, v in stored.items()}
+                self.chunks.append(stored)
+                self.done += CHUNK_FRAMES
+                if self.folder is not None:  # the state copied: a kernel may step it in place
+                    state = {k: np.array(v) for k, v in self.state.items()}
+                    pending.append(writer.submit(_save_checkpoint, self.folder,
+                                                 len(self.chunks) - 1, stored, state))
+                written += sum(np.asarray(v).nbytes for part in (stored, self.state)
+                               for v in part.values())
+                if written > budget:
+                    _wait(pending)
+                    self._prune()
+                    written = 0
+            _wait(pending)
         self._prune()
 
     def _prune(self) -> None:
@@ -197,17 +210,6 @@ class SimulationCache:
             self.folder = None
 
     # -- disk --------------------------------------------------------------
-    def _save_chunk(self, index: int) -> None:
-        if self.folder is None:
-            return
-        from rigc.io.atomic import atomic_save_npz
-
-        try:
-            atomic_save_npz(self.folder / f"chunk{index:06d}.npz", self.chunks[index])
-            atomic_save_npz(self.folder / f"state{index:06d}.npz", self.state)
-        except OSError:
-            pass  # a read-only or full cache folder only costs speed
-
     def _load_disk(self) -> None:
         if self.folder is None or not self.folder.is_dir():
             return
@@ -226,6 +228,25 @@ class SimulationCache:
             index += 1
         self.done = index * CHUNK_FRAMES
         touch(self.folder)  # recently used: pruned last
+
+
+def _save_checkpoint(folder: Path, index: int, chunk: dict, state: dict) -> None:
+    """Chunk `index`'s stored frames and the full state at its end, each file atomic."""
+    from rigc.io.atomic import atomic_save_npz
+
+    try:
+        atomic_save_npz(folder / f"chunk{index:06d}.npz", chunk)
+        atomic_save_npz(folder / f"state{index:06d}.npz", state)
+    except OSError:
+        pass  # a read-only or full cache folder only costs speed
+
+
+def _wait(pending: list) -> None:
+    """Wait for the submitted writes (an error there other than an OSError, which only
+    costs speed, is raised here), and forget them."""
+    for done in pending:
+        done.result()
+    pending.clear()
 
 
 def _upstream_reads(program, op: SimulationOp) -> set[str]:

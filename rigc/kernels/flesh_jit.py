@@ -353,7 +353,7 @@ def _emit(u, out):
                 out[i, k] = u[i, k]
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", nogil=True)
 def advance(u, du, u_ref, a, g_prev, s_prev, flags, goal, take, patch, faces, ring_start,
             ring, in_patch, phi, substeps, weights, u_limit, sag, fps, volume_scale, out):
     """Advance the jiggle over a chunk of frames, in place on the state (u, du, u_ref, a,
@@ -364,6 +364,7 @@ def advance(u, du, u_ref, a, g_prev, s_prev, flags, goal, take, patch, faces, ri
     (empty: no volume preservation), faces (Fp, 3) into the patch, ring_start (R+1,) and
     ring: each region vertex's faces (ascending), in_patch (R,): the region's rows in the
     patch; phi (4,): the transition matrix, row-major; out (C, R, 3) float32 receives u.
+    Without the GIL: the simulation cache writes the previous chunk meanwhile.
     """
     n = u.shape[0]
     volume = patch.shape[0] > 0
