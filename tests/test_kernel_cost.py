@@ -110,9 +110,9 @@ def test_jiggle_counts_its_vertices_and_substeps():
     op = next(op for op in belly.ops if op.OPCODE == "jiggle")
     assert kc.program_work(belly).jiggle == len(op.region) * op.substeps
     # 50k jiggled vertices at 2 substeps: the compiled kernel pays for numba from
-    # 0.35 s / (100,000 × 90 ns) = 39 frames
+    # 0.35 s / (100,000 × 110 ns) = 31.8: 32 frames
     work = Work(jiggle=100_000)
     first = break_even(100_000 * (kc.NUMPY_JIGGLE_S - kc.COMPILED_JIGGLE_S))
-    assert first == 39
+    assert first == 32
     assert not path_costs(work, first - 1).compiled_is_faster
     assert path_costs(work, first).compiled_is_faster

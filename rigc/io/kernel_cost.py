@@ -42,8 +42,8 @@ NUMPY_SHAPE_S = 6.4e-8  # per blend-shape delta and frame (shape-by-shape numpy 
 # shapes x 3,000 deltas x 55 frames, 2026-12-23; a scipy.sparse product was 3.8e-9 but
 # costs poses the scipy import)
 COMPILED_SHAPE_S = 1.8e-9
-NUMPY_JIGGLE_S = 1.7e-7  # per jiggled vertex and substep (rigc.kernels.flesh, float64;
-COMPILED_JIGGLE_S = 8e-8  # bench_flesh, 50k vertices: 59 vs ~120 frames/s) - flesh_jit
+NUMPY_JIGGLE_S = 1.7e-7  # per jiggled vertex and substep (rigc.kernels.flesh, 59 frames/s;
+COMPILED_JIGGLE_S = 6e-8  # flesh_jit on one thread: 2.5x less CPU, bench_flesh 50k, 2026-12-23)
 
 
 @dataclass(frozen=True)
