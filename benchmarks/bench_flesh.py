@@ -10,10 +10,12 @@ and on disk.
 frames_per_s counts the whole simulation (upstream skinning on the frame
 grid, the kernel, float32 storage, disk checkpoints) in wall-clock time;
 kernel_frames_per_s the jiggle kernel alone; *_cpu_* the same in process CPU
-time (single-threaded numpy: on a machine busy with other work, that is
-what an idle machine's wall clock would show).
+time (all threads': for the single-threaded numpy reference, on a machine busy
+with other work, that is what an idle machine's wall clock would show).
+threads: the compiled kernel's threads (numba's; `--threads N` sets them, the
+result's bits do not depend on it).
 
-Run: python -m benchmarks.bench_flesh [--quick] [--reference]
+Run: python -m benchmarks.bench_flesh [--quick] [--reference] [--threads N]
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ animation:
 """
 
 
-def run(quick: bool = False, reference: bool = False) -> dict:
+def run(quick: bool = False, reference: bool = False, threads: int | None = None) -> dict:
     from rigc.api import load
     from rigc.io.bake import kernel_choice, kernel_name
     from rigc.nodes.jiggle import JiggleOp
@@ -64,6 +66,14 @@ def run(quick: bool = False, reference: bool = False) -> dict:
         try:
             program = load(spec)
             fast = False if reference else kernel_choice(program, frames)
+            if fast:  # flesh_jit first: it sets the threads' wait policy before they start
+                import numba
+
+                import rigc.kernels.flesh_jit  # noqa: F401
+
+                if threads is not None:
+                    numba.set_num_threads(threads)
+                threads = numba.get_num_threads()
             op = next(o for o in program.ops if isinstance(o, JiggleOp))
             with timed_method(JiggleOp, "step") as (kernel_s, kernel_cpu):
                 start, cpu = time.perf_counter(), time.process_time()
@@ -81,6 +91,7 @@ def run(quick: bool = False, reference: bool = False) -> dict:
     assert np.isfinite(result.meshes["body"]).all()
     return {
         "kernels": kernel_name(fast),
+        "threads": threads if fast else 1,
         "vertices": len(op.region),
         "frames": frames,
         "substeps": op.substeps,
@@ -95,8 +106,9 @@ def run(quick: bool = False, reference: bool = False) -> dict:
 
 
 def main() -> None:
-    for key, value in run(quick="--quick" in sys.argv,
-                          reference="--reference" in sys.argv).items():
+    threads = int(sys.argv[sys.argv.index("--threads") + 1]) if "--threads" in sys.argv else None
+    for key, value in run(quick="--quick" in sys.argv, reference="--reference" in sys.argv,
+                          threads=threads).items():
         print(f"{key:24s} {value:,.4g}" if isinstance(value, float) else f"{key:24s} {value}")
 
 

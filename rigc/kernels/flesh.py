@@ -249,8 +249,14 @@ class JiggleKernel:
 
     def _advance_compiled(self, state: dict, goal: np.ndarray, fps: float):
         """advance through the compiled kernel: one call per chunk, the state copied (the
-        caller's arrays stay as they were, as with the reference)."""
-        from rigc.kernels.flesh_jit import advance
+        caller's arrays stay as they were, as with the reference). Its threads: numba's
+        (numba.set_num_threads), at most the cores this process may use (rigc.kernels.
+        skin_threads.threads, as the skinning kernels'), so a farm worker pinned to one
+        core runs one; the bits do not depend on it."""
+        import numba
+
+        from rigc.kernels.flesh_jit import advance  # first: it sets the threads' wait policy
+        from rigc.kernels.skin_threads import threads
 
         new = {k: np.array(state[k], dtype=np.float64, order="C") for k in self.STATE}
         flags = np.array(state["flags"], dtype=np.float64)
@@ -270,12 +276,17 @@ class JiggleKernel:
         out = np.empty((len(goal), n, 3), dtype=np.float32)
         ints = [np.ascontiguousarray(x, dtype=np.int64) for x in (take, patch, faces,
                                                                   ring_start, ring, in_patch)]
-        advance(new["u"], new["du"], new["u_ref"], new["a"], new["g_prev"], new["s_prev"],
-                flags, goal, *ints, np.ascontiguousarray(self.phi, dtype=np.float64).ravel(),
-                int(self.substeps), np.ascontiguousarray(self.weights, dtype=np.float64),
-                np.ascontiguousarray(self.u_limit, dtype=np.float64),
-                np.ascontiguousarray(self.gravity_offset, dtype=np.float64), float(fps),
-                float(self.volume_scale), out)
+        before = numba.get_num_threads()
+        numba.set_num_threads(max(1, min(threads(), before)))
+        try:
+            advance(new["u"], new["du"], new["u_ref"], new["a"], new["g_prev"], new["s_prev"],
+                    flags, goal, *ints, np.ascontiguousarray(self.phi, dtype=np.float64).ravel(),
+                    int(self.substeps), np.ascontiguousarray(self.weights, dtype=np.float64),
+                    np.ascontiguousarray(self.u_limit, dtype=np.float64),
+                    np.ascontiguousarray(self.gravity_offset, dtype=np.float64), float(fps),
+                    float(self.volume_scale), out)
+        finally:
+            numba.set_num_threads(before)
         new["flags"] = flags
         return out, new
 

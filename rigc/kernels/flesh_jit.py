@@ -12,7 +12,7 @@ associate pairwise. So the two agree to round-off, not bit for bit
 
 Threads: each pass is a parallel loop (numba prange) over the blocks. Blocks have a fixed
 size, so which thread takes a block changes no bit: the result is the same with one thread
-or two (rigc.kernels.flesh.jiggle_threads chooses), and, since the whole state is carried
+or two (numba's thread count, numba.set_num_threads), and, since the whole state is carried
 from chunk to chunk, in any chunks.
 
 Passes per frame (2 substeps, one Newton step of the volume), each over the region's
@@ -36,7 +36,8 @@ import os
 # Threads that wait at a barrier sleep instead of spinning (unless the user chose): on a
 # shared machine, spinning threads take the cores the other thread needs to reach the
 # barrier (bench_flesh, 2 threads on a loaded 2-core machine: 48-100 ms a frame spinning,
-# 12-15 passive, 13-14 on one thread). Read when numba's OpenMP pool starts.
+# 12-15 passive, 13-14 on one thread). Read when numba's OpenMP pool starts: a parallel
+# kernel run before this module is imported (rigc.kernels.strands_jit) leaves numba's.
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
 import numba  # noqa: E402  (after the wait policy)
