@@ -152,28 +152,37 @@ def _start_frame(frame, take, patch, q, g_prev, s_prev, du, fps, moved, kick):
                 g_prev[i, k] = g
 
 
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _face_term(x, i0, i1, i2):
+    """(a . c, c) of the face (a, b, c) = x[i0], x[i1], x[i2]: c = (b - a) x (c - a), twice
+    its area vector, a . c its term of 6 V. One return statement (see _direction)."""
+    a0, a1, a2 = x[i0, 0], x[i0, 1], x[i0, 2]
+    e10, e11, e12 = x[i1, 0] - a0, x[i1, 1] - a1, x[i1, 2] - a2
+    e20, e21, e22 = x[i2, 0] - a0, x[i2, 1] - a1, x[i2, 2] - a2
+    c0 = e11 * e22 - e12 * e21
+    c1 = e12 * e20 - e10 * e22
+    c2 = e10 * e21 - e11 * e20
+    return a0 * c0 + a1 * c1 + a2 * c2, c0, c1, c2
+
+
 @numba.njit(cache=True, error_model="numpy", parallel=True)
-def _six_volume(p, faces, area, part):
-    """6 x the patch's signed volume term sum_f a . ((b - a) x (c - a)) of points p (P, 3),
-    by block of faces; area (Fp, 3) (if it has rows) receives each face's
-    (b - a) x (c - a)."""
-    keep = area.shape[0] > 0
+def _six_volume(p, q, faces, area, part):
+    """(6 V(p), 6 V(q)): the patch's signed volume terms sum_f a . ((b - a) x (c - a)) of
+    points p (P, 3) and, in the same pass, of q (if it has rows; else 0), by block of faces;
+    area (Fp, 3) receives each face's (b - a) x (c - a) of p."""
+    both = q.shape[0] > 0
     count = faces.shape[0]
     for b in numba.prange(_blocks(count)):
-        s = 0.0
+        s = t = 0.0
         for f in range(b * BLOCK, min(count, (b + 1) * BLOCK)):
             i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
-            a0, a1, a2 = p[i0, 0], p[i0, 1], p[i0, 2]
-            e10, e11, e12 = p[i1, 0] - a0, p[i1, 1] - a1, p[i1, 2] - a2
-            e20, e21, e22 = p[i2, 0] - a0, p[i2, 1] - a1, p[i2, 2] - a2
-            c0 = e11 * e22 - e12 * e21
-            c1 = e12 * e20 - e10 * e22
-            c2 = e10 * e21 - e11 * e20
-            s += a0 * c0 + a1 * c1 + a2 * c2
-            if keep:
-                area[f, 0], area[f, 1], area[f, 2] = c0, c1, c2
-        part[b] = s
-    return _total(part, _blocks(count))
+            term, c0, c1, c2 = _face_term(p, i0, i1, i2)
+            s += term
+            area[f, 0], area[f, 1], area[f, 2] = c0, c1, c2
+            if both:
+                t += _face_term(q, i0, i1, i2)[0]
+        part[b, 0], part[b, 1] = s, t
+    return _total(part[:, 0], _blocks(count)), _total(part[:, 1], _blocks(count))
 
 
 @numba.njit(cache=True, error_model="numpy", parallel=True)
@@ -287,7 +296,9 @@ def _gradient(a, area, ring_start, ring, weights, u, u_limit, limited, held, par
             aa += _vdot(a, a, i)
             r2 = _vdot(u, u, i)
             uu += r2
-            h = limited and np.sqrt(r2) >= u_limit[i] * (1.0 - 1e-12)
+            # within half its limit (most vertices): not at it, without the square root
+            h = limited and r2 >= 0.25 * (u_limit[i] * u_limit[i]) and \
+                np.sqrt(r2) >= u_limit[i] * (1.0 - 1e-12)
             held[i] = h
             count += h
             d0, d1, d2 = _direction(a, u, held, h, i)
@@ -319,17 +330,20 @@ def _settle(u, du, a, held, some, step, u_limit, limited, last, u_ref, out, part
 
 @numba.njit(cache=True, error_model="numpy")
 def _exact(u, du, a, u_ref, q, p, faces, ring_start, ring, in_patch, weights, u_limit,
-           limited, volume_scale, held, area, vol_q, out, part):
-    """Remove the exact volume change (the reference's _exact; vol_q: 6 V of the goal
-    patch q); a, u_ref and out (R, 3) updated in place. Returns (<a, a>, <a, u_ref>). Each
-    Newton step is a pass over the deformed patch (p), one over its faces (volume and area
-    vectors), one over the region for the gradient and its sums, one for the correction."""
+           limited, volume_scale, held, area, out, part):
+    """Remove the exact volume change (the reference's _exact) between the goal patch q and
+    the deformed one; a, u_ref and out (R, 3) updated in place. Returns (<a, a>,
+    <a, u_ref>). Each Newton step is a pass over the deformed patch (p), one over its faces
+    (its volume and area vectors, and at the first step the goal's volume), one over the
+    region for the gradient and its sums, one for the correction."""
     n = u.shape[0]
     full = n == q.shape[0]
-    aa = a_ref = 0.0
+    aa = a_ref = vol_q = 0.0
     for it in range(3):
         _deformed(p, q, in_patch, weights, u, full)
-        dv = (_six_volume(p, faces, area, part[:, 0]) - vol_q) / 6.0
+        vol_p, vq = _six_volume(p, q if it == 0 else q[:0], faces, area, part)
+        vol_q = vq if it == 0 else vol_q
+        dv = (vol_p - vol_q) / 6.0
         _gradient(a, area, ring_start, ring, weights, u, u_limit, limited, held, part)
         sums = _sums(part, _blocks(n), 4)
         aa = sums[0]
@@ -376,7 +390,6 @@ def advance(u, du, u_ref, a, g_prev, s_prev, flags, goal, take, patch, faces, ri
     q = np.empty((patch.shape[0], 3))
     p = np.empty((patch.shape[0], 3))
     area = np.empty((faces.shape[0], 3))
-    no_area = np.empty((0, 3))
     held = np.zeros(n, dtype=np.bool_)
     part = np.zeros((max(_blocks(n), _blocks(faces.shape[0]), 1), 5))
     aa, a_ref = _dot(a, a, part[:, 0]), _dot(a, u_ref, part[:, 0])
@@ -390,10 +403,9 @@ def advance(u, du, u_ref, a, g_prev, s_prev, flags, goal, take, patch, faces, ri
                          a_ref, held, part)
         started = True
         if volume:
-            vol_q = _six_volume(q, faces, no_area, part[:, 0])
             aa, a_ref = _exact(u, du, a, u_ref, q, p, faces, ring_start, ring, in_patch,
-                               weights, u_limit, limited, volume_scale, held, area, vol_q,
-                               out[f], part)
+                               weights, u_limit, limited, volume_scale, held, area, out[f],
+                               part)
         else:
             _emit(u, out[f])
     flags[0] = 1.0 if started else 0.0
