@@ -112,3 +112,32 @@ def test_memory_cache_is_bounded_and_lives_with_the_program(tmp_path, monkeypatc
     assert next(reversed(kept.values())).overrides["a.translateX"] == values[-4]
     other = program_with_integrator(tmp_path)
     assert all(o.runtime is None for o in other.ops if isinstance(o, SimulationOp))
+
+
+@dataclass
+class InPlaceIntegrator(Integrator):
+    """The Integrator, but stepping its state in place (the caller's arrays become the new
+    state): the checkpoint written meanwhile must still hold each chunk's own end state."""
+
+    OPCODE = "testInPlaceIntegrator"
+
+    def step(self, state, inputs, dt, fast=None):
+        stored, new = super().step(state, inputs, dt, fast)
+        state["acc"][...] = new["acc"]
+        state["started"] = new["started"]
+        return stored, state
+
+
+def test_checkpoints_written_in_the_background_are_each_chunks_own(tmp_path):
+    p = program_with_integrator(tmp_path)
+    p.ops[-1] = InPlaceIntegrator(label="integrator", inputs=("a.translateX",),
+                                  outputs=("acc",), origin=("t", 1, 1), start_frame=5.0)
+    p._run(p.ops, np.array([350.0]), {})
+    chunk = simulation.CHUNK_FRAMES
+    (folder,) = (tmp_path / "cache" / "sim").iterdir()
+    states = sorted(folder.glob("state*.npz"))
+    assert len(states) == len(sorted(folder.glob("chunk*.npz"))) == 4  # all on disk on return
+    for k, path in enumerate(states):
+        with np.load(path) as npz:  # frame 5 + 100 k + 99 ends chunk k
+            assert npz["acc"][0] == pytest.approx(closed_form(5 + chunk * k + chunk - 1),
+                                                  rel=1e-9)
