@@ -103,7 +103,7 @@ print(json.dumps(loaded))
 """
 
 
-@pytest.mark.parametrize("module", ["xform_jit", "ik_jit", "curve_jit", "strands_jit"])
+@pytest.mark.parametrize("module", ["xform_jit", "ik_jit", "curve_jit", "strands_jit", "flesh_jit"])
 def test_every_jit_module_loads_numba_without_the_probe(module):
     """The rig's and the strands' kernel modules (often a process's first compiled call:
     a rig's curves and transforms run before its skinning) load numba through load_numba."""

@@ -31,17 +31,11 @@ works component-major (3, R), which changes no element's arithmetic); the patch 
 
 from __future__ import annotations
 
-import os
+import numpy as np
 
-# Threads that wait at a barrier sleep instead of spinning (unless the user chose): on a
-# shared machine, spinning threads take the cores the other thread needs to reach the
-# barrier (bench_flesh, 2 threads on a loaded 2-core machine: 48-100 ms a frame spinning,
-# 12-15 passive, 13-14 on one thread). Read when numba's OpenMP pool starts: a parallel
-# kernel run before this module is imported (rigc.kernels.strands_jit) leaves numba's.
-os.environ.setdefault("OMP_WAIT_POLICY", "passive")
+from rigc.kernels.numba_start import load_numba
 
-import numba  # noqa: E402  (after the wait policy)
-import numpy as np  # noqa: E402
+numba = load_numba()  # without its BLAS probe; OpenMP threads that wait sleep (see there)
 
 BLOCK = 2048  # vertices or faces per unit of work: threads take blocks, sums go by block
 

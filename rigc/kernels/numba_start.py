@@ -22,6 +22,7 @@ meanwhile are not affected: the finder answers only the loading thread.
 
 from __future__ import annotations
 
+import os
 import sys
 import threading
 from contextlib import contextmanager
@@ -35,6 +36,12 @@ REGISTRY_MARK = "numba.np.arraymath"  # imported once numba's CPU registries are
 def load_numba() -> ModuleType:
     """Import numba and load its CPU target's registries without the BLAS probe's scipy
     import (see the module docstring); returns the numba module. Cheap when done before."""
+    # Threads that wait at a barrier sleep instead of spinning, unless the user chose: on a
+    # shared machine spinning threads take the cores the other thread needs to reach the
+    # barrier (bench_flesh, rigc.kernels.flesh_jit's 2 threads on a loaded 2-core machine:
+    # 48-100 ms a frame spinning, 12-15 passive, 13-14 on one thread). Read when numba's
+    # OpenMP pool starts, which every rigc kernel module reaches through here first.
+    os.environ.setdefault("OMP_WAIT_POLICY", "passive")
     import numba
     from numba.core.compiler_lock import global_compiler_lock
     from numba.core.registry import cpu_target
