@@ -148,8 +148,9 @@ def test_dask_local_cluster_survives_a_killed_worker(tmp_path):
 
 
 def _pool_workers(pid: int) -> list[int]:
-    """The --workers processes a bake spawned (not multiprocessing's resource tracker)."""
-    children = []  # every thread's children: a pool may be spawned from any of them
+    """The --workers processes a bake started (forked or spawned; not multiprocessing's
+    resource tracker)."""
+    children = []  # every thread's children: a pool may be started from any of them
     for task in Path(f"/proc/{pid}/task").iterdir():
         try:
             children += (task / "children").read_text().split()
@@ -161,7 +162,7 @@ def _pool_workers(pid: int) -> list[int]:
             cmdline = Path(f"/proc/{child}/cmdline").read_bytes()
         except OSError:
             continue
-        if b"spawn_main" in cmdline and b"resource_tracker" not in cmdline:
+        if b"resource_tracker" not in cmdline:
             found.append(child)
     return found
 
@@ -178,7 +179,8 @@ def test_a_dead_pool_worker_fails_the_bake_plainly(tmp_path):
     while time.time() < deadline and _streamed(tmp_path / "shot.npz.parts") < 10:
         time.sleep(0.01)
     workers = _pool_workers(proc.pid)
-    assert proc.poll() is None and len(workers) == 2, ("the bake must be killed part-way",
+    # --workers 2: this process and one more (forked)
+    assert proc.poll() is None and len(workers) == 1, ("the bake must be killed part-way",
                                                        proc.poll(), workers)
     os.kill(workers[0], signal.SIGKILL)
     _, err = proc.communicate(timeout=60)

@@ -344,6 +344,8 @@ def _bake_locked(program: Program, frames: np.ndarray, out: Path, folder: Path, 
             stream=str((folder / STREAM).resolve()), members=tuple(members),
             frames=tuple(frames.tolist()),
             overrides=tuple(sorted((overrides or {}).items())), kernels=kernels))
+    if remote is not None and hasattr(executor, "launch"):  # forks: before our threads start
+        executor.launch(program, remote[2], the_plan.todo)
     parts = len(the_plan.todo) if remote is not None else 0
     with BakeProgress(show, len(frames), program.name, parts) as bar:
         bar.resume(the_plan.resumed)

@@ -6,128 +6,23 @@ the output the coordinating bake is filling (rigc.io.npz_stream.NpzRegions): thr
 the scheduler travel only a BakeJob (paths, hashes, counts) and, back, each span's
 CRCs (SpanDone), never mesh arrays. The coordinator decides the evaluation path once
 for the whole bake (rigc.io.bake.kernel_choice) and every task takes it, so the bytes
-do not depend on which worker, how many, or how long a span. Local workers are pinned
-to their share of the cores (pin), so that workers x threads fits the machine.
+do not depend on which worker, how many, or how long a span. `--workers` is
+rigc.io.farm_pool (this process is one of the workers, the others forked from it warm).
 Rigs with simulation ops run in phases (rigc.io.bake_job.phases). Dask tasks are
 retried when a worker dies (`retries`); a task run twice writes the same bytes.
 """
 
 from __future__ import annotations
 
-import queue
 from collections.abc import Iterator
 from pathlib import Path
 
-from rigc.errors import Mark, RigcError, SpecError
+from rigc.errors import Mark, SpecError
 from rigc.io.bake_job import BakeJob
-from rigc.io.farm_worker import WorkerState, pin, threads_for
+from rigc.io.farm_pool import ProcessPoolExecutor
+from rigc.io.farm_worker import spec_path, threads_for
 
-
-
-def _pool_worker(slot: int, threads: int, spec: str, tasks, events) -> None:
-    """A pool process: pinned to its cores, it loads the rig at once (while the
-    coordinator still plans), then runs tasks until None; events get progress counts,
-    SpanDone results, ("done", None) per finished task, or the exception that stopped it."""
-    pin(slot, threads)
-    state = WorkerState()
-    state.preload(spec)
-    for item in iter(tasks.get, None):
-        job, task = item
-        try:
-            for span in state.run(job, task, events.put):
-                events.put(span)
-            events.put(("done", None))
-        except BaseException as exc:  # handed to the coordinator, which re-raises it
-            events.put(("error", _picklable(exc)))
-            return
-
-
-def _picklable(exc: BaseException) -> BaseException:
-    import pickle
-
-    try:
-        pickle.loads(pickle.dumps(exc))
-        return exc
-    except Exception:
-        return RigcError(f"a bake worker failed: {type(exc).__name__}: {exc}")
-
-
-class ProcessPoolExecutor:
-    """`--workers N`: N local processes (spawned: no forked numpy/BLAS/numba state), each
-    pinned to its share of the cores, loading the rig once and serving tasks from a queue;
-    progress comes back per mesh sub-chunk. `start()` (the CLI calls it before loading the
-    spec itself) lets the workers load while the coordinator plans. A worker that dies
-    fails the bake (exit 1, naming it)."""
-
-    POLL = 0.5  # seconds between checks that the workers are alive
-
-    def __init__(self, spec: str, workers: int):
-        self.spec, self.workers = spec_path(spec), workers
-        self.procs: list = []
-        self.tasks = self.events = None
-
-    def start(self) -> None:
-        import multiprocessing
-
-        if self.procs:
-            return
-        ctx = multiprocessing.get_context("spawn")
-        self.tasks, self.events = ctx.Queue(), ctx.Queue()
-        threads = threads_for(self.workers)
-        self.procs = [ctx.Process(target=_pool_worker, daemon=True,
-                                  args=(i, threads, self.spec, self.tasks, self.events),
-                                  name=f"rigc-bake-worker-{i}") for i in range(self.workers)]
-        for proc in self.procs:
-            proc.start()
-
-    def __call__(self, job: BakeJob, phases: list[list]) -> Iterator:
-        self.start()
-        try:
-            for phase in phases:
-                for task in phase:
-                    self.tasks.put((job, task))
-                left = len(phase)
-                while left:
-                    event = self._next(self.events, self.procs)
-                    if isinstance(event, tuple) and event[0] == "error":
-                        raise event[1]
-                    if isinstance(event, tuple):
-                        left -= 1
-                    else:
-                        yield event
-            for _ in self.procs:
-                self.tasks.put(None)
-        finally:
-            self.close()
-
-    def close(self) -> None:
-        """Stop the workers (also a pool started for a bake that then had nothing to do).
-        Tasks still buffered for them are dropped: the queue's feeder thread would otherwise
-        block the coordinator's exit on a pipe nobody reads (after a worker died)."""
-        if self.tasks is not None:
-            self.tasks.cancel_join_thread()
-        for proc in self.procs:
-            if proc.is_alive():
-                proc.terminate()
-            proc.join()
-        self.procs = []
-
-    def _next(self, events, procs):
-        """The next event; a dead worker is noticed within POLL seconds even while the others
-        keep the queue busy (its task would never finish, and the rest would run for
-        nothing)."""
-        while True:
-            try:
-                event = events.get(timeout=self.POLL)
-            except queue.Empty:
-                event = None
-            dead = [p for p in procs if p.exitcode not in (None, 0)]
-            if dead:
-                raise RigcError(f"bake worker {dead[0].name} died (exit code "
-                                f"{dead[0].exitcode})") from None
-            if event is not None:
-                return event
-
+__all__ = ["DaskExecutor", "ProcessPoolExecutor", "spec_path"]
 
 CONNECT_TIMEOUT = 10.0  # seconds to reach a --scheduler before the bake fails (exit 2)
 
@@ -186,8 +81,3 @@ class DaskExecutor:
                 client.close()
                 if cluster is not None:
                     cluster.close()
-
-
-def spec_path(spec: str | Path) -> str:
-    """The rig's path as workers on other machines of a shared file system see it."""
-    return str(Path(spec).resolve())

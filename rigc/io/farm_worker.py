@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 from collections import OrderedDict
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -18,6 +19,11 @@ from rigc.errors import Mark, SpecError
 from rigc.io.bake_job import SIMULATE, BakeJob, SpanDone
 
 PROGRAMS = 4  # programs a worker keeps (a long-lived Dask worker serves a few bakes)
+
+
+def spec_path(spec: str | Path) -> str:
+    """The rig's path as workers on other machines of a shared file system see it."""
+    return str(Path(spec).resolve())
 
 
 def cores() -> int:
@@ -63,7 +69,7 @@ class WorkerState:
             program = self._load(spec)
         except Exception:  # noqa: BLE001 - reported by the task that needs it
             return
-        self._keep(program)
+        self.keep(program)
 
     @staticmethod
     def _load(spec: str):
@@ -77,7 +83,8 @@ class WorkerState:
         program.prepare()
         return program
 
-    def _keep(self, program) -> None:
+    def keep(self, program) -> None:
+        """Hold `program` (loaded here, or inherited by a forked worker) for its bake's tasks."""
         self.programs[program.spec_hash] = program
         self.programs.move_to_end(program.spec_hash)
         while len(self.programs) > PROGRAMS:
@@ -93,7 +100,7 @@ class WorkerState:
         if program.spec_hash != job.program_hash:
             raise SpecError(f"'{job.spec}' (or a file it reads) changed after the bake "
                             "started; rerun the bake", Mark(job.spec))
-        self._keep(program)
+        self.keep(program)
         return program
 
     def run(self, job: BakeJob, task, report: Callable[[int], None] | None = None

@@ -1,0 +1,264 @@
+"""`--workers N`: a bake's tasks shared by this process and N - 1 local worker processes.
+
+Why this shape (issue 23, measured in benchmarks/bench_farm.py): a spawned worker pays
+≈ 1.2 s of CPU before its first frame (Python and numpy ≈ 0.2 s, loading the program
+≈ 0.15 s, importing numba ≈ 0.3 s, the compiled kernels' first calls ≈ 0.55 s), which is
+as much as the whole bake's skinning. So:
+
+* the coordinator is worker 0: it has the program loaded already, and takes tasks from
+  the same list as the others (`--workers 1` starts no process at all);
+* the other workers are forked from it once it has loaded the program and called the
+  bake's kernels on a few frames (`launch`), so they inherit all of it warm. Forking is
+  safe only with no thread running: the kernels' thread pool is stopped first
+  (rigc.kernels.skin_threads.quiesce), and if any other thread runs (a host application,
+  a test runner's), or the platform has no fork, the workers are spawned instead and
+  load the rig themselves (`start` spawns them early, while the coordinator plans);
+* each process, the coordinator included, is pinned to its share of the cores
+  (rigc.io.farm_worker.pin), so workers x threads never oversubscribes the machine.
+
+Tasks are claimed from a shared counter (a phase's tasks are known to every worker), so
+a worker slowed by other load takes fewer: the split balances itself. Workers write their
+frames straight into the output (rigc.io.npz_stream.NpzRegions) and send back progress
+counts and SpanDone (CRCs), never mesh arrays. A worker that dies fails the bake (exit 1,
+naming it); workers whose coordinator died exit within POLL seconds.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import sys
+import threading
+from collections.abc import Iterator
+
+import numpy as np
+
+from rigc.errors import RigcError
+from rigc.io.bake_job import BakeJob
+from rigc.io.farm_worker import WorkerState, pin, spec_path, threads_for
+
+POLL = 0.5  # seconds between checks that the workers (or, in a worker, its coordinator) live
+WARM_FRAMES = 8  # frames the coordinator evaluates before forking, to load the kernels
+
+
+def _claim(counter, end: int) -> int | None:
+    """The next unclaimed task index below `end` (a phase's tasks are base..end-1 of one
+    counter that only grows), or None when all are taken. A worker still finishing the
+    previous phase cannot take one of the next: that phase starts at its `end`."""
+    with counter.get_lock():
+        if counter.value >= end:
+            return None
+        counter.value += 1
+        return counter.value - 1
+
+
+def _pool_worker(slot: int, threads: int, spec: str, program, tasks, events, counter,
+                 parent: int) -> None:
+    """A worker process: pinned to its cores, with the program it inherited (forked) or
+    loads now (spawned), it claims the tasks of each phase sent to it until None;
+    events get progress counts, SpanDone results, ("done", None) per finished task, or
+    the exception that stopped it. It leaves when its coordinator is gone."""
+    pin(slot, threads)
+    state = WorkerState()
+    if program is not None:
+        state.keep(program)
+    else:
+        state.preload(spec)
+    while True:
+        try:
+            item = tasks.get(timeout=POLL)
+        except queue.Empty:
+            if os.getppid() != parent:
+                return
+            continue
+        if item is None:
+            return
+        job, phase, base = item
+        try:
+            while (index := _claim(counter, base + len(phase))) is not None:
+                for span in state.run(job, phase[index - base], events.put):
+                    events.put(span)
+                events.put(("done", None))
+        except BaseException as exc:  # handed to the coordinator, which re-raises it
+            events.put(("error", _picklable(exc)))
+            return
+
+
+def _picklable(exc: BaseException) -> BaseException:
+    import pickle
+
+    try:
+        pickle.loads(pickle.dumps(exc))
+        return exc
+    except Exception:
+        return RigcError(f"a bake worker failed: {type(exc).__name__}: {exc}")
+
+
+def can_fork() -> bool:
+    """Whether workers may be forked now: the platform forks, and no thread but this one
+    runs (a thread holding a lock at the fork would leave it held forever in the child)."""
+    import multiprocessing
+
+    return "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
+
+
+class ProcessPoolExecutor:
+    """`--workers N`: this process and N - 1 worker processes (see the module docstring).
+    `start()` (the CLI calls it before loading the spec) spawns the workers early where
+    they cannot be forked; `launch()` (the bake calls it once it has planned, before its
+    own threads start) forks them warm. `close()` stops them and unpins this process."""
+
+    POLL = POLL
+
+    def __init__(self, spec: str, workers: int):
+        self.spec, self.workers = spec_path(spec), workers
+        self.procs: list = []
+        self.tasks = self.events = self.counter = None
+        self.state = WorkerState()  # the coordinator's own share
+        self.affinity: set[int] | None = None  # this thread's cores before it was pinned
+        self.forked = False
+
+    def start(self) -> None:
+        """Spawn the workers now, unless they will be forked (the better way: `launch`)."""
+        if not self.procs and not can_fork():
+            self._start("spawn", None)
+
+    def launch(self, program, job: BakeJob, todo: list[tuple[int, int]]) -> None:
+        """Before the bake's first task, with no thread of the bake started yet: call the
+        bake's kernels on a few of its frames (so that forked workers inherit them loaded),
+        fork the workers, then pin this process to its own share of the cores."""
+        self.state.keep(program)
+        if self.workers > 1 and not self.procs:
+            from rigc.kernels import skin_threads
+
+            a, b = todo[0]
+            overrides = dict(job.overrides) or None
+            program.evaluate(np.asarray(job.frames[a:min(b, a + WARM_FRAMES)]), overrides,
+                             fast=job.kernels)
+            skin_threads.quiesce()
+            self._start("fork" if can_fork() else "spawn", program)
+        self._pin_self()
+
+    def _start(self, method: str, program) -> None:
+        import multiprocessing
+
+        ctx = multiprocessing.get_context(method)
+        self.forked = method == "fork"
+        self.tasks, self.events = ctx.Queue(), ctx.Queue()
+        self.counter = ctx.Value("q", 0)
+        threads = threads_for(self.workers)
+        inherited = program if self.forked else None
+        sys.stdout.flush()  # a forked child must not write the parent's buffered output again
+        sys.stderr.flush()
+        self.procs = [ctx.Process(target=_pool_worker, daemon=True,
+                                  args=(i, threads, self.spec, inherited, self.tasks,
+                                        self.events, self.counter, os.getpid()),
+                                  name=f"rigc-bake-worker-{i}")
+                      for i in range(1, self.workers)]
+        for proc in self.procs:
+            proc.start()
+
+    def _pin_self(self) -> None:
+        """Hold this thread (and the threads it starts from now on: the bake's writer, the
+        kernels' pool) to slot 0's share of the cores, as the workers hold theirs."""
+        from rigc.kernels import skin_threads
+
+        if self.workers > 1 and self.affinity is None and hasattr(os, "sched_getaffinity"):
+            self.affinity = os.sched_getaffinity(0)
+            pin(0, threads_for(self.workers))
+            skin_threads.quiesce()  # its next pool is sized by the new affinity
+
+    def __call__(self, job: BakeJob, phases: list[list]) -> Iterator:
+        import multiprocessing
+
+        if self.counter is None:  # a single process (--workers 1, or launch never called)
+            self.counter = multiprocessing.get_context().Value("q", 0)
+        try:
+            for phase in phases:
+                yield from self._phase(job, phase)
+            for _ in self.procs:
+                self.tasks.put(None)
+        finally:
+            self.close()
+
+    def _phase(self, job: BakeJob, phase: list) -> Iterator:
+        """Every task of one phase run, here or by the workers; yields their events."""
+        base = self.counter.value  # the previous phase's tasks are all claimed and done
+        for _ in self.procs:
+            self.tasks.put((job, phase, base))
+        left = len(phase)
+        while left:
+            for event in self._ready():
+                left -= self._handle(event)
+                if not isinstance(event, tuple):
+                    yield event
+            if not left:
+                return
+            index = _claim(self.counter, base + len(phase))
+            if index is not None:
+                counts: list[int] = []
+                done = self.state.run(job, phase[index - base], counts.append)
+                yield from counts
+                yield from done
+                left -= 1
+                continue
+            event = self._next()
+            left -= self._handle(event)
+            if not isinstance(event, tuple):
+                yield event
+
+    @staticmethod
+    def _handle(event) -> int:
+        """1 for a finished task, 0 for progress or a SpanDone; a worker's error raised."""
+        if isinstance(event, tuple) and event[0] == "error":
+            raise event[1]
+        return 1 if isinstance(event, tuple) else 0
+
+    def _ready(self) -> list:
+        """The events already waiting (none without workers), after checking they live."""
+        found = []
+        while self.events is not None:
+            try:
+                found.append(self.events.get_nowait())
+            except queue.Empty:
+                break
+        self._check_alive()
+        return found
+
+    def _next(self):
+        """The next event; a dead worker is noticed within POLL seconds even while the others
+        keep the queue busy (its task would never finish, and the rest would run for
+        nothing)."""
+        while True:
+            try:
+                event = self.events.get(timeout=self.POLL)
+            except queue.Empty:
+                event = None
+            self._check_alive()
+            if event is not None:
+                return event
+
+    def _check_alive(self) -> None:
+        dead = [p for p in self.procs if p.exitcode not in (None, 0)]
+        if dead:
+            raise RigcError(f"bake worker {dead[0].name} died (exit code "
+                            f"{dead[0].exitcode})") from None
+
+    def close(self) -> None:
+        """Stop the workers (also a pool started for a bake that then had nothing to do) and
+        give this thread its cores back. Tasks still buffered for workers are dropped: the
+        queue's feeder thread would otherwise block the coordinator's exit on a pipe nobody
+        reads (after a worker died)."""
+        if self.tasks is not None:
+            self.tasks.cancel_join_thread()
+        for proc in self.procs:
+            if proc.is_alive():
+                proc.terminate()
+            proc.join()
+        self.procs = []
+        if self.affinity is not None:
+            from rigc.kernels import skin_threads
+
+            os.sched_setaffinity(0, self.affinity)
+            self.affinity = None
+            skin_threads.quiesce()
