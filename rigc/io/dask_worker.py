@@ -7,7 +7,7 @@ from __future__ import annotations
 from distributed import WorkerPlugin, get_worker
 
 from rigc.io.bake_job import BakeJob, SpanDone
-from rigc.io.farm_worker import WorkerState, pin
+from rigc.io.farm_worker import WorkerState
 
 PLUGIN = "rigc-bake"  # the plugin's name in each worker's plugins
 
@@ -18,15 +18,12 @@ class RigcWorkerPlugin(WorkerPlugin):
 
     name = PLUGIN
 
-    def __init__(self, threads: int | None = None):
-        self.threads = threads  # cores per worker of a LocalCluster (None: leave them)
+    def __init__(self):
         self.state = None
 
     def setup(self, worker) -> None:
-        """Pin a LocalCluster worker (named 0, 1, ...) to its share of the cores before its
-        task threads start (they inherit it), then give it its WorkerState."""
-        if self.threads and isinstance(worker.name, int):
-            pin(worker.name, self.threads)
+        """Give the worker its WorkerState (a LocalCluster's, inside the bake's process, is
+        then handed the bake's loaded program: rigc.io.farm.DaskExecutor)."""
         self.state = WorkerState()
 
     def teardown(self, worker) -> None:

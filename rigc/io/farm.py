@@ -20,7 +20,7 @@ from pathlib import Path
 from rigc.errors import Mark, SpecError
 from rigc.io.bake_job import BakeJob
 from rigc.io.farm_pool import ProcessPoolExecutor
-from rigc.io.farm_worker import spec_path, threads_for
+from rigc.io.farm_worker import spec_path
 
 __all__ = ["DaskExecutor", "ProcessPoolExecutor", "spec_path"]
 
@@ -28,16 +28,25 @@ CONNECT_TIMEOUT = 10.0  # seconds to reach a --scheduler before the bake fails (
 
 
 class DaskExecutor:
-    """`--scheduler tcp://HOST:PORT`, or `--dask-local N` for an in-process LocalCluster
-    of N single-threaded worker processes without nannies (a nanny process per worker
-    doubled the cluster's start-up: 3.8 s of CPU against 1.7 s for a 48-frame bake; a
-    worker that dies still has its tasks retried on the others)."""
+    """`--scheduler tcp://HOST:PORT`, or `--dask-local N` for a LocalCluster of N
+    single-threaded workers inside this process (threads: rigc's kernels release the GIL,
+    and the workers use the program this process loaded and the kernels it loaded, so a
+    local cluster costs only Dask's import, ≈ 0.9 s of CPU, and its start, ≈ 0.1 s;
+    worker processes would each pay ≈ 1.2 s to load rigc, the rig and the kernels again,
+    a nanny per worker more). The kernels' one thread pool per process keeps the local
+    workers' threads within the cores. Tasks of a worker that dies are retried on the
+    others (`retries`)."""
 
     def __init__(self, spec: str, scheduler: str | None = None, local_workers: int | None = None,
                  retries: int = 3, connect_timeout: float = CONNECT_TIMEOUT):
         self.spec, self.scheduler, self.local_workers = spec_path(spec), scheduler, local_workers
         self.retries, self.connect_timeout = retries, connect_timeout
         self.client = None
+        self.program = None  # the coordinator's, for workers inside this process
+
+    def launch(self, program, job: BakeJob, todo: list[tuple[int, int]]) -> None:
+        """Keep the coordinator's loaded program for the local cluster's workers."""
+        self.program = program
 
     def close(self) -> None:
         """Nothing to stop: the client and cluster live only inside a bake's call."""
@@ -62,15 +71,15 @@ class DaskExecutor:
             client = self._connect()
         else:
             cluster = LocalCluster(n_workers=self.local_workers or 2, threads_per_worker=1,
-                                   processes=True, dashboard_address=None, worker_class=Worker)
+                                   processes=False, dashboard_address=None, worker_class=Worker)
             client = Client(cluster)
         try:
             from rigc.io.dask_worker import PLUGIN, RigcWorkerPlugin, dask_task
 
-            # a LocalCluster's workers share this machine: each gets its share of the cores
-            threads = None if self.scheduler or self.client is not None else \
-                threads_for(self.local_workers or 2)
-            client.register_plugin(RigcWorkerPlugin(threads), name=PLUGIN)
+            client.register_plugin(RigcWorkerPlugin(), name=PLUGIN)
+            if cluster is not None and self.program is not None:  # its workers are ours
+                for worker in cluster.workers.values():
+                    worker.plugins[PLUGIN].state.keep(self.program)
             for phase in phases:
                 futures = [client.submit(dask_task, job, task, pure=False,
                                          retries=self.retries) for task in phase]

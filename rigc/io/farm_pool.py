@@ -13,8 +13,9 @@ as much as the whole bake's skinning. So:
   (rigc.kernels.skin_threads.quiesce), and if any other thread runs (a host application,
   a test runner's), or the platform has no fork, the workers are spawned instead and
   load the rig themselves (`start` spawns them early, while the coordinator plans);
-* each process, the coordinator included, is pinned to its share of the cores
-  (rigc.io.farm_worker.pin), so workers x threads never oversubscribes the machine.
+* each process, the coordinator included, runs its share of the cores' kernel threads
+  (rigc.io.farm_worker.share_cores), so workers x threads never oversubscribes the
+  machine.
 
 Tasks are claimed from a shared counter (a phase's tasks are known to every worker), so
 a worker slowed by other load takes fewer: the split balances itself. Workers write their
@@ -35,7 +36,7 @@ import numpy as np
 
 from rigc.errors import RigcError
 from rigc.io.bake_job import BakeJob
-from rigc.io.farm_worker import WorkerState, pin, spec_path, threads_for
+from rigc.io.farm_worker import WorkerState, restore_cores, share_cores, spec_path, threads_for
 
 POLL = 0.5  # seconds between checks that the workers (or, in a worker, its coordinator) live
 WARM_FRAMES = 8  # frames the coordinator evaluates before forking, to load the kernels
@@ -54,11 +55,11 @@ def _claim(counter, end: int) -> int | None:
 
 def _pool_worker(slot: int, threads: int, spec: str, program, tasks, events, counter,
                  parent: int) -> None:
-    """A worker process: pinned to its cores, with the program it inherited (forked) or
+    """A worker process: held to its share of kernel threads, with the program it inherited (forked) or
     loads now (spawned), it claims the tasks of each phase sent to it until None;
     events get progress counts, SpanDone results, ("done", None) per finished task, or
     the exception that stopped it. It leaves when its coordinator is gone."""
-    pin(slot, threads)
+    share_cores(threads)
     state = WorkerState()
     if program is not None:
         state.keep(program)
@@ -106,7 +107,7 @@ class ProcessPoolExecutor:
     """`--workers N`: this process and N - 1 worker processes (see the module docstring).
     `start()` (the CLI calls it before loading the spec) spawns the workers early where
     they cannot be forked; `launch()` (the bake calls it once it has planned, before its
-    own threads start) forks them warm. `close()` stops them and unpins this process."""
+    own threads start) forks them warm. `close()` stops them and gives this process its threads back."""
 
     POLL = POLL
 
@@ -115,7 +116,8 @@ class ProcessPoolExecutor:
         self.procs: list = []
         self.tasks = self.events = self.counter = None
         self.state = WorkerState()  # the coordinator's own share
-        self.affinity: set[int] | None = None  # this thread's cores before it was pinned
+        self.shared = False  # whether this process holds only its share of the cores
+        self.previous: str | None = None  # its kernel-thread limit before (restore_cores)
         self.forked = False
 
     def start(self) -> None:
@@ -126,7 +128,7 @@ class ProcessPoolExecutor:
     def launch(self, program, job: BakeJob, todo: list[tuple[int, int]]) -> None:
         """Before the bake's first task, with no thread of the bake started yet: call the
         bake's kernels on a few of its frames (so that forked workers inherit them loaded),
-        fork the workers, then pin this process to its own share of the cores."""
+        fork the workers, then hold this process to its own share of the cores."""
         self.state.keep(program)
         if self.workers > 1 and not self.procs:
             from rigc.kernels import skin_threads
@@ -137,7 +139,7 @@ class ProcessPoolExecutor:
                              fast=job.kernels)
             skin_threads.quiesce()
             self._start("fork" if can_fork() else "spawn", program)
-        self._pin_self()
+        self._share_cores()
 
     def _start(self, method: str, program) -> None:
         import multiprocessing
@@ -158,15 +160,11 @@ class ProcessPoolExecutor:
         for proc in self.procs:
             proc.start()
 
-    def _pin_self(self) -> None:
-        """Hold this thread (and the threads it starts from now on: the bake's writer, the
-        kernels' pool) to slot 0's share of the cores, as the workers hold theirs."""
-        from rigc.kernels import skin_threads
-
-        if self.workers > 1 and self.affinity is None and hasattr(os, "sched_getaffinity"):
-            self.affinity = os.sched_getaffinity(0)
-            pin(0, threads_for(self.workers))
-            skin_threads.quiesce()  # its next pool is sized by the new affinity
+    def _share_cores(self) -> None:
+        """Hold this process to its share of the cores, as the workers hold theirs."""
+        if self.workers > 1 and not self.shared:
+            self.previous = share_cores(threads_for(self.workers))
+            self.shared = True
 
     def __call__(self, job: BakeJob, phases: list[list]) -> Iterator:
         import multiprocessing
@@ -256,9 +254,6 @@ class ProcessPoolExecutor:
                 proc.terminate()
             proc.join()
         self.procs = []
-        if self.affinity is not None:
-            from rigc.kernels import skin_threads
-
-            os.sched_setaffinity(0, self.affinity)
-            self.affinity = None
-            skin_threads.quiesce()
+        if self.shared:
+            restore_cores(self.previous)
+            self.shared = False

@@ -1,6 +1,6 @@
 """A farm worker's side of a bake, whatever runs it (a pool process, a Dask worker):
 its loaded programs (WorkerState: once per process, by program hash, reused for every
-span) and its share of the cores (pin).
+span) and its share of the cores (share_cores).
 
 A task writes its spans' frames straight into the output the coordinating bake is
 filling (rigc.io.npz_stream.NpzRegions) and answers with their CRCs (SpanDone).
@@ -39,19 +39,29 @@ def threads_for(workers: int) -> int:
     return max(1, cores() // max(1, workers))
 
 
-def pin(slot: int, threads: int) -> None:
-    """Run the calling thread, and the threads it starts later (the compiled skinning
-    kernels size their pool by this affinity: rigc.kernels.skin_fast.threads), on
-    `threads` of this process's cores, chosen by `slot` so that slots 0, 1, ... take
-    different cores: N workers x threads then never oversubscribe the machine."""
-    try:
-        mine = sorted(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux: the OS schedules the threads as it likes
-        return
-    if threads >= len(mine):
-        return
-    first = (slot * threads) % len(mine)
-    os.sched_setaffinity(0, {mine[(first + k) % len(mine)] for k in range(threads)})
+def share_cores(threads: int) -> str | None:
+    """Hold this process to `threads` compiled-kernel threads (rigc.kernels.skin_threads:
+    $RIGC_KERNEL_THREADS), its share of the cores, and stop the kernels' pool so that the
+    next one has that size; returns the variable's previous value (restore_cores). A
+    count, not a set of cores: pinned to its core, a process waited for it while the
+    other was free (measured at load 4.5: --workers 2 best 4.52 s pinned, 3.74 s not)."""
+    from rigc.kernels import skin_threads
+
+    previous = os.environ.get(skin_threads.LIMIT)
+    os.environ[skin_threads.LIMIT] = str(threads)
+    skin_threads.quiesce()
+    return previous
+
+
+def restore_cores(previous: str | None) -> None:
+    """Undo share_cores: the variable as it was, and a pool of the old size next time."""
+    from rigc.kernels import skin_threads
+
+    if previous is None:
+        os.environ.pop(skin_threads.LIMIT, None)
+    else:
+        os.environ[skin_threads.LIMIT] = previous
+    skin_threads.quiesce()
 
 
 class WorkerState:

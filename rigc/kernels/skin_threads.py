@@ -17,9 +17,18 @@ if TYPE_CHECKING:
     from concurrent.futures import ThreadPoolExecutor
 
 
+LIMIT = "RIGC_KERNEL_THREADS"  # environment: at most this many kernel threads per process
+
+
 def threads() -> int:
-    """Worker threads: the CPUs this process may use."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    """Worker threads: the CPUs this process may use, at most $RIGC_KERNEL_THREADS when it
+    is set: a farm slot's share of a machine that other processes share. rigc.io.farm_pool
+    sets it in each of its processes, so that processes x threads never exceeds the cores
+    while the OS still moves each process to whichever core is free (pinning them to cores
+    made a process wait for its core on a loaded machine)."""
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    limit = os.environ.get(LIMIT, "")
+    return max(1, min(cpus, int(limit))) if limit.isdigit() and int(limit) > 0 else cpus
 
 
 @cache
@@ -42,6 +51,10 @@ def run_parts(kernel, count: int, *args, parts: int | None = None) -> None:
         kernel(*args, 0, count)
         return
     edges = np.linspace(0, count, parts + 1).astype(int)
+    if threads() == 1:  # no thread to hand the ranges to (same ranges: same bytes)
+        for a, b in zip(edges[:-1], edges[1:]):
+            kernel(*args, a, b)
+        return
     for done in [_pool(os.getpid()).submit(kernel, *args, a, b)
                  for a, b in zip(edges[:-1], edges[1:])]:
         done.result()
