@@ -14,13 +14,13 @@ retried when a worker dies (`retries`); a task run twice writes the same bytes.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
-from pathlib import Path
 
-from rigc.errors import Mark, SpecError
+from rigc.errors import Mark, RigcError, SpecError
 from rigc.io.bake_job import BakeJob
 from rigc.io.farm_pool import ProcessPoolExecutor
-from rigc.io.farm_worker import spec_path
+from rigc.io.farm_worker import spec_path, warm_kernels
 
 __all__ = ["DaskExecutor", "ProcessPoolExecutor", "spec_path"]
 
@@ -43,13 +43,45 @@ class DaskExecutor:
         self.retries, self.connect_timeout = retries, connect_timeout
         self.client = None
         self.program = None  # the coordinator's, for workers inside this process
+        self.local = None  # (cluster, client) started by launch for --dask-local
 
     def launch(self, program, job: BakeJob, todo: list[tuple[int, int]]) -> None:
-        """Keep the coordinator's loaded program for the local cluster's workers."""
+        """Before the bake's first task: for `--dask-local`, start the cluster (Dask's
+        import is most of its cost) in a thread while this one calls the bake's kernels on
+        a few frames, so that the workers, threads of this process using its program, find
+        them loaded (two workers loading them at once took ≈ 5 s, not 1); a --scheduler's
+        workers load their own."""
         self.program = program
+        if self.client is not None or self.scheduler or self.local is not None:
+            return
+        started: list = []
+        thread = threading.Thread(target=lambda: started.append(self._local_cluster()),
+                                  name="rigc-dask-start", daemon=True)
+        thread.start()
+        try:
+            warm_kernels(program, job, todo)
+        finally:
+            thread.join()
+        if not started:
+            raise RigcError("the Dask LocalCluster did not start")
+        self.local = started[0]
+
+    def _local_cluster(self):
+        """(cluster, client) of N single-threaded workers inside this process."""
+        from distributed import Client, LocalCluster, Worker
+
+        cluster = LocalCluster(n_workers=self.local_workers or 2, threads_per_worker=1,
+                               processes=False, dashboard_address=None, worker_class=Worker)
+        return cluster, Client(cluster)
 
     def close(self) -> None:
-        """Nothing to stop: the client and cluster live only inside a bake's call."""
+        """Stop a local cluster that launch started and no bake used (a bake's own call
+        stops it when it ends)."""
+        if self.local is not None:
+            cluster, client = self.local
+            self.local = None
+            client.close()
+            cluster.close()
 
     def _connect(self):
         """A client of the scheduler, or the SpecError (exit 2) naming its address."""
@@ -62,7 +94,7 @@ class DaskExecutor:
                             f"{self.connect_timeout:g} s ({exc})", Mark("--scheduler")) from None
 
     def __call__(self, job: BakeJob, phases: list[list]) -> Iterator:
-        from distributed import Client, LocalCluster, Worker, as_completed
+        from distributed import as_completed
 
         cluster = None
         if self.client is not None:
@@ -70,9 +102,8 @@ class DaskExecutor:
         elif self.scheduler:
             client = self._connect()
         else:
-            cluster = LocalCluster(n_workers=self.local_workers or 2, threads_per_worker=1,
-                                   processes=False, dashboard_address=None, worker_class=Worker)
-            client = Client(cluster)
+            cluster, client = self.local or self._local_cluster()
+            self.local = None  # stopped below, when this bake ends
         try:
             from rigc.io.dask_worker import PLUGIN, RigcWorkerPlugin, dask_task
 

@@ -32,14 +32,12 @@ import sys
 import threading
 from collections.abc import Iterator
 
-import numpy as np
-
 from rigc.errors import RigcError
 from rigc.io.bake_job import BakeJob
-from rigc.io.farm_worker import WorkerState, restore_cores, share_cores, spec_path, threads_for
+from rigc.io.farm_worker import (WorkerState, restore_cores, share_cores, spec_path,
+                                threads_for, warm_kernels)
 
 POLL = 0.5  # seconds between checks that the workers (or, in a worker, its coordinator) live
-WARM_FRAMES = 8  # frames the coordinator evaluates before forking, to load the kernels
 
 
 def _claim(counter, end: int) -> int | None:
@@ -133,10 +131,7 @@ class ProcessPoolExecutor:
         if self.workers > 1 and not self.procs:
             from rigc.kernels import skin_threads
 
-            a, b = todo[0]
-            overrides = dict(job.overrides) or None
-            program.evaluate(np.asarray(job.frames[a:min(b, a + WARM_FRAMES)]), overrides,
-                             fast=job.kernels)
+            warm_kernels(program, job, todo)
             skin_threads.quiesce()
             self._start("fork" if can_fork() else "spawn", program)
         self._share_cores()

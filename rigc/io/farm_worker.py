@@ -64,6 +64,20 @@ def restore_cores(previous: str | None) -> None:
     skin_threads.quiesce()
 
 
+WARM_FRAMES = 8  # frames evaluated to load a bake's compiled kernels before its tasks
+
+
+def warm_kernels(program, job: BakeJob, todo: list[tuple[int, int]]) -> None:
+    """Evaluate the first WARM_FRAMES frames still to do on the bake's path (job.kernels)
+    and drop the values: the compiled kernels' first calls (≈ 0.55 s of CPU: numba loads
+    each from its cache) are then paid once in this process, before the workers that
+    share or inherit it start. Numba compiles per type signature, not per size, so a few
+    frames load what the whole bake calls."""
+    a, b = todo[0]
+    program.evaluate(np.asarray(job.frames[a:min(b, a + WARM_FRAMES)]),
+                     dict(job.overrides) or None, fast=job.kernels)
+
+
 class WorkerState:
     """One worker process's loaded programs, by program hash (the last PROGRAMS): a
     worker loads a bake's rig (and prepares its ops' runtime state, compiled kernels
