@@ -33,7 +33,7 @@ import threading
 from collections.abc import Iterator
 
 from rigc.errors import RigcError
-from rigc.io.bake_job import BakeJob
+from rigc.io.bake_job import SIMULATE, BakeJob, phases
 from rigc.io.farm_worker import (WorkerState, restore_cores, share_cores, spec_path,
                                 threads_for, warm_kernels)
 
@@ -94,11 +94,16 @@ def _picklable(exc: BaseException) -> BaseException:
 
 
 def can_fork() -> bool:
-    """Whether workers may be forked now: the platform forks, and no thread but this one
-    runs (a thread holding a lock at the fork would leave it held forever in the child)."""
+    """Whether workers may be forked now: the platform forks, no thread but this one runs
+    (a thread holding a lock at the fork would leave it held forever in the child), and
+    numba's threading layer (parallel kernels: rigc.kernels.strands_jit) has not started
+    its threads (a child of a process that started GNU OpenMP's is killed at once)."""
     import multiprocessing
 
-    return "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
+    parallel = sys.modules.get("numba.np.ufunc.parallel")
+    return ("fork" in multiprocessing.get_all_start_methods()
+            and threading.active_count() == 1
+            and not getattr(parallel, "_is_initialized", False))
 
 
 class ProcessPoolExecutor:
@@ -124,15 +129,20 @@ class ProcessPoolExecutor:
             self._start("spawn", None)
 
     def launch(self, program, job: BakeJob, todo: list[tuple[int, int]]) -> None:
-        """Before the bake's first task, with no thread of the bake started yet: call the
-        bake's kernels on a few of its frames (so that forked workers inherit them loaded),
-        fork the workers, then hold this process to its own share of the cores."""
+        """Before the bake's first task, with no thread of the bake started yet: fork the
+        workers (spawn them if that is not safe, can_fork), then hold this process to its
+        own share of the cores. A stateless rig's kernels are called on a few of its frames
+        first, so that the workers inherit them loaded; a rig with simulation ops forks at
+        once: its first phase is one simulating task (rigc.io.bake_job.phases), which this
+        process or one worker runs while the others wait, and its simulation may start
+        numba's threads, after which forking is unsafe."""
         self.state.keep(program)
         if self.workers > 1 and not self.procs:
             from rigc.kernels import skin_threads
 
-            warm_kernels(program, job, todo)
-            skin_threads.quiesce()
+            if phases(program, todo)[0] != [SIMULATE]:
+                warm_kernels(program, job, todo)
+                skin_threads.quiesce()
             self._start("fork" if can_fork() else "spawn", program)
         self._share_cores()
 
