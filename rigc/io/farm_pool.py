@@ -125,7 +125,7 @@ class ProcessPoolExecutor:
 
     def start(self) -> None:
         """Spawn the workers now, unless they will be forked (the better way: `launch`)."""
-        if not self.procs and not can_fork():
+        if self.workers > 1 and not self.procs and not can_fork():
             self._start("spawn", None)
 
     def launch(self, program, job: BakeJob, todo: list[tuple[int, int]]) -> None:

@@ -1,0 +1,173 @@
+"""`--workers N` as rigc.io.farm_pool builds it: this process is worker 0, the others are
+forked warm from it (or spawned when forking is unsafe), and every process runs its share of
+the kernel threads. Each way must give the same bytes as the whole range evaluated in one
+call (Program.evaluate, no chunks, no workers: a second method), on the bake's path."""
+
+import json
+import os
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from helpers import ROOT
+from rigc.api import load
+from rigc.io.bake import bake
+from rigc.io.farm_pool import ProcessPoolExecutor, can_fork
+from rigc.kernels import skin_threads
+
+pytest.importorskip("numba")
+
+SPEC = ROOT / "specs/walk_cycle.yaml"
+FRAMES = np.arange(1, 49, dtype=float)
+
+
+@pytest.fixture(autouse=True)
+def _no_thread_limit(monkeypatch):
+    """Independent of the caller's RIGC_KERNEL_THREADS and RIGC_FAST."""
+    monkeypatch.delenv(skin_threads.LIMIT, raising=False)
+    monkeypatch.delenv("RIGC_FAST", raising=False)
+
+
+def _expected(compiled: bool) -> dict[str, np.ndarray]:
+    result = load(SPEC).evaluate(FRAMES, fast=compiled)
+    return {name: np.asarray(p, dtype=np.float32) for name, p in result.meshes.items()}
+
+
+def _assert_equal(path: Path, expected: dict[str, np.ndarray], how: str) -> None:
+    with np.load(path) as npz:
+        assert sorted(n for n in npz.files if n != "frames") == sorted(expected), how
+        for name, points in expected.items():
+            assert np.array_equal(npz[name], points), f"{how}: {name} differs"
+
+
+FORKED_BAKE = """
+import json, sys
+import numpy as np
+from rigc.io import program_cache
+from rigc.io.bake import bake
+from rigc.io.farm_pool import ProcessPoolExecutor
+spec, out, kernels = sys.argv[1], sys.argv[2], sys.argv[3] == "compiled"
+program = program_cache.lookup(spec)
+if program is None:
+    from rigc.api import load
+    program = load(spec)
+pool = ProcessPoolExecutor(spec, 2)
+started = []
+start = pool._start
+pool._start = lambda method, prog: (started.append(method), start(method, prog))
+bake(program, np.arange(1, 49, dtype=float), out, chunk=6, executor=pool, progress=False,
+     fast=kernels)
+print(json.dumps({"started": started, "limit_after": __import__("os").environ.get(
+    "RIGC_KERNEL_THREADS")}))
+"""
+
+
+@pytest.mark.parametrize("kernels", ["compiled", "reference"])
+def test_forked_workers_give_the_bytes_of_one_evaluation(tmp_path, kernels):
+    """A fresh process (no thread but its own: a test runner's would make it spawn) forks
+    its worker after warming the kernels; 8 six-frame tasks split between the two."""
+    out = tmp_path / "forked.npz"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), RIGC_CACHE_DIR=str(tmp_path / "cache"))
+    env.pop(skin_threads.LIMIT, None)
+    proc = subprocess.run([sys.executable, "-c", FORKED_BAKE, str(SPEC), str(out), kernels],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert report == {"started": ["fork"], "limit_after": None}  # limit restored on close
+    _assert_equal(out, _expected(kernels == "compiled"), f"forked, {kernels}")
+
+
+def test_with_another_thread_running_the_workers_are_spawned(tmp_path):
+    """Forking with a thread running could leave a lock held in the child: spawn instead."""
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait, daemon=True)
+    other.start()
+    try:
+        assert not can_fork()
+        pool = ProcessPoolExecutor(str(SPEC), 2)
+        started = []
+        start = pool._start
+        pool._start = lambda method, program: (started.append(method), start(method, program))
+        try:
+            bake(load(SPEC), FRAMES, tmp_path / "spawned.npz", chunk=6, executor=pool,
+                 progress=False, fast=True)
+        finally:
+            pool.close()
+    finally:
+        stop.set()
+        other.join()
+    assert started == ["spawn"]
+    assert os.environ.get(skin_threads.LIMIT) is None  # given back
+    _assert_equal(tmp_path / "spawned.npz", _expected(True), "spawned")
+
+
+def test_one_worker_is_this_process_alone(tmp_path):
+    pool = ProcessPoolExecutor(str(SPEC), 1)
+    pool.start()
+    try:
+        bake(load(SPEC), FRAMES, tmp_path / "one.npz", chunk=6, executor=pool, progress=False,
+             fast=True)
+        assert pool.procs == [] and pool.tasks is None  # nothing started
+    finally:
+        pool.close()
+    _assert_equal(tmp_path / "one.npz", _expected(True), "--workers 1")
+
+
+NUMBA_THREADS = """
+import numba, numpy as np
+from rigc.io.farm_pool import can_fork
+before = can_fork()
+@numba.njit(parallel=True)
+def total(a):
+    s = 0.0
+    for i in numba.prange(len(a)):
+        s += a[i]
+    return s
+assert total(np.ones(1000)) == 1000.0
+print(before, can_fork())
+"""
+
+
+def test_no_fork_once_numba_started_its_threads():
+    """numba's threading layer (GNU OpenMP here) kills a forked child at once."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run([sys.executable, "-c", NUMBA_THREADS], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["True", "False"]
+
+
+def test_kernel_thread_limit_caps_the_pool_and_keeps_the_bytes(monkeypatch):
+    """RIGC_KERNEL_THREADS=1 (a farm slot): one thread, the ranges run inline, and the
+    compiled skinning gives the same bytes as on every core; both agree with the float64
+    reference (skin.skin_static) to float32 rounding."""
+    from rigc.kernels import skin
+    from rigc.kernels.skin_fast import LinearSkinner
+
+    assert skin_threads.threads() == len(os.sched_getaffinity(0))
+    rng = np.random.default_rng(3)
+    vertices, joints, frames = 3000, 12, 20
+    index = rng.integers(0, joints, (vertices, 4))
+    weight = rng.random((vertices, 4))
+    weight /= weight.sum(axis=1, keepdims=True)
+    points = rng.normal(size=(vertices, 3)) * 10
+    matrices = np.tile(np.eye(4), (frames, joints, 1, 1))
+    matrices[:, :, :3, 3] = rng.normal(size=(frames, joints, 3))
+    matrices[:, :, :3, :3] += rng.normal(size=(frames, joints, 3, 3)) * 0.1
+    skinner = LinearSkinner(index, weight, points, joints, fast=True)
+    everywhere = skinner.skin(matrices)
+    monkeypatch.setenv(skin_threads.LIMIT, "1")
+    skin_threads.quiesce()
+    try:
+        assert skin_threads.threads() == 1
+        alone = skinner.skin(matrices)
+    finally:
+        monkeypatch.delenv(skin_threads.LIMIT)
+        skin_threads.quiesce()
+    assert np.array_equal(alone, everywhere)
+    reference = skin.skin_static(skin.lbs_operator(index, weight, joints, points), matrices)
+    assert np.allclose(alone, reference, atol=1e-4, rtol=0)
