@@ -11,9 +11,11 @@ them alike), best and median of the rounds:
 
 * single: one process, the compiled kernels on both cores;
 * workers2 / dask2: `--workers 2` / `--dask-local 2` (each worker pinned to one core);
-* single_1t / workers1_1t: one process / one worker, the whole command held to one core
-  (sched_setaffinity before exec; skin_fast sizes its threads by it): one thread per
-  process. workers2 against workers1_1t is the scaling a farm of single-core slots sees;
+* single_1t / workers1_1t: one process / `--workers 1` (which is this process alone:
+  the coordinator is worker 0), the whole command held to one core (sched_setaffinity
+  before exec; the kernels size their threads by it): one thread per process. workers2
+  (two processes of one kernel thread each) against workers1_1t is the scaling a farm of
+  single-core slots sees;
 * creature / creature_workers2: specs/creature.yaml over 600 frames (its jiggle: one
   simulating task, then the spans in parallel from the checkpoints), its simulation cache
   emptied before each run (the program cache kept).
@@ -141,17 +143,21 @@ def run(quick: bool = False) -> dict:
 
 
 def _ratios(times: dict) -> dict:
-    """Per round (same load), then the median over rounds: >1 means the first is slower."""
-    def ratio(a: str, b: str) -> float | None:
+    """Each target's ratio two ways: the median over rounds of the ratio within a round (same
+    load), and best over best. > 1 means the first is slower."""
+    def ratio(a: str, b: str) -> dict | None:
         if a not in times or b not in times:
             return None
-        return statistics.median(x[0] / y[0] for x, y in zip(times[a], times[b]))
+        walls_a, walls_b = [x[0] for x in times[a]], [y[0] for y in times[b]]
+        return {"median_per_round": statistics.median(x / y for x, y in zip(walls_a, walls_b)),
+                "best": min(walls_a) / min(walls_b)}
 
-    return {"workers2_over_single": ratio("workers2", "single"),
-            "dask2_over_single": ratio("dask2", "single"),
+    return {"workers2_over_single (target <= 1)": ratio("workers2", "single"),
+            "dask2_over_single (target <= 1)": ratio("dask2", "single"),
             "workers1_1t_over_workers2 (target >= 1.7)": ratio("workers1_1t", "workers2"),
             "single_1t_over_workers2": ratio("single_1t", "workers2"),
-            "creature_workers2_over_creature": ratio("creature_workers2", "creature")}
+            "creature_workers2_over_creature (target <= 1)":
+                ratio("creature_workers2", "creature")}
 
 
 def _have_numba() -> bool:

@@ -171,3 +171,27 @@ def test_kernel_thread_limit_caps_the_pool_and_keeps_the_bytes(monkeypatch):
     assert np.array_equal(alone, everywhere)
     reference = skin.skin_static(skin.lbs_operator(index, weight, joints, points), matrices)
     assert np.allclose(alone, reference, atol=1e-4, rtol=0)
+
+
+def test_a_dask_worker_process_runs_its_task_threads_worth_of_kernel_threads(monkeypatch):
+    """`dask worker --nthreads 1` processes: one kernel thread each (else every process's
+    kernels take every core); the bake's own LocalCluster workers leave its pool alone; a
+    RIGC_KERNEL_THREADS the farm set wins."""
+    pytest.importorskip("distributed")
+    from types import SimpleNamespace
+
+    from rigc.io.dask_worker import RigcWorkerPlugin, this_process
+
+    worker = SimpleNamespace(state=SimpleNamespace(nthreads=1))
+    RigcWorkerPlugin(this_process()).setup(worker)  # a LocalCluster's, in the bake
+    assert skin_threads.LIMIT not in os.environ
+    try:
+        RigcWorkerPlugin(("render-07", 1)).setup(worker)  # the bake runs elsewhere
+        assert os.environ[skin_threads.LIMIT] == "1" and skin_threads.threads() == 1
+        monkeypatch.setenv(skin_threads.LIMIT, "2")
+        RigcWorkerPlugin(("render-07", 1)).setup(SimpleNamespace(state=SimpleNamespace(
+            nthreads=4)))
+        assert os.environ[skin_threads.LIMIT] == "2"
+    finally:
+        monkeypatch.delenv(skin_threads.LIMIT, raising=False)
+        skin_threads.quiesce()

@@ -4,6 +4,9 @@ and the task that uses it. Imported only when a bake runs on Dask (the `dask` ex
 
 from __future__ import annotations
 
+import os
+import socket
+
 from distributed import WorkerPlugin, get_worker
 
 from rigc.io.bake_job import BakeJob, SpanDone
@@ -18,16 +21,32 @@ class RigcWorkerPlugin(WorkerPlugin):
 
     name = PLUGIN
 
-    def __init__(self):
+    def __init__(self, bake_process: tuple[str, int] | None = None):
+        self.bake_process = bake_process  # (host, pid) of the bake: a LocalCluster's home
         self.state = None
 
     def setup(self, worker) -> None:
-        """Give the worker its WorkerState (a LocalCluster's, inside the bake's process, is
-        then handed the bake's loaded program: rigc.io.farm.DaskExecutor)."""
+        """Give the worker its WorkerState. A worker in a process of its own (`dask worker`)
+        runs as many compiled-kernel threads as it has task threads (`--nthreads`), unless
+        $RIGC_KERNEL_THREADS says otherwise: the farm gave the process that many cores, so
+        processes x threads stays within the host's cores (each process's kernels would
+        otherwise take every core). A LocalCluster's workers, threads of the bake's own
+        process, share its kernels' pool; their states are then handed the bake's loaded
+        program (rigc.io.farm.DaskExecutor)."""
+        from rigc.kernels import skin_threads
+
+        if this_process() != self.bake_process and skin_threads.LIMIT not in os.environ:
+            os.environ[skin_threads.LIMIT] = str(max(1, int(worker.state.nthreads)))
+            skin_threads.quiesce()
         self.state = WorkerState()
 
     def teardown(self, worker) -> None:
         self.state = None
+
+
+def this_process() -> tuple[str, int]:
+    """(host, pid): which process a plugin's copy runs in, across hosts."""
+    return socket.gethostname(), os.getpid()
 
 
 def dask_task(job: BakeJob, task) -> list[SpanDone]:

@@ -105,9 +105,9 @@ class DaskExecutor:
             cluster, client = self.local or self._local_cluster()
             self.local = None  # stopped below, when this bake ends
         try:
-            from rigc.io.dask_worker import PLUGIN, RigcWorkerPlugin, dask_task
+            from rigc.io.dask_worker import PLUGIN, RigcWorkerPlugin, dask_task, this_process
 
-            client.register_plugin(RigcWorkerPlugin(), name=PLUGIN)
+            client.register_plugin(RigcWorkerPlugin(this_process()), name=PLUGIN)
             if cluster is not None and self.program is not None:  # its workers are ours
                 for worker in cluster.workers.values():
                     worker.plugins[PLUGIN].state.keep(self.program)
