@@ -6,6 +6,7 @@ import re
 import time
 
 import numpy as np
+import pytest
 from rich.console import Console
 
 from helpers import ROOT, rigc, rigc_in_process
@@ -62,6 +63,29 @@ def test_pool_bake_advances_within_parts_and_counts_parts(tmp_path, monkeypatch)
     finally:
         pool.close()
     assert counts == [0, 12, 12]  # reported by the workers as they evaluate
+    assert parts == [(12, True), (12, True)]
+
+
+def test_dask_local_bake_advances_within_parts_and_counts_parts(tmp_path, monkeypatch):
+    """--dask-local's workers are threads of the bake: they report each mesh sub-chunk
+    (CHUNK_BYTES lowered to 6 frames), each part's counts before its result."""
+    pytest.importorskip("distributed")
+    from rigc.io.farm import DaskExecutor
+
+    counts, parts = [], []
+    monkeypatch.setattr(BakeProgress, "advance", lambda self, n: counts.append(n))
+    monkeypatch.setattr(BakeProgress, "part_done",
+                        lambda self, n, counted: parts.append((n, counted)))
+    program = load(ROOT / SPEC)
+    per_frame = sum(m.vertex_count for m in program.meshes) * 3 * 8
+    monkeypatch.setattr(baking, "CHUNK_BYTES", 6 * per_frame)
+    executor = DaskExecutor(str(ROOT / SPEC), local_workers=2)
+    try:
+        baking.bake(program, np.arange(1, 25, dtype=float), tmp_path / "x.npz", chunk=12,
+                    executor=executor, progress=False)
+    finally:
+        executor.close()
+    assert counts == [0, 6, 6, 6, 6]  # resumed 0, then two sub-chunks of each part
     assert parts == [(12, True), (12, True)]
 
 

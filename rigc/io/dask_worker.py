@@ -24,6 +24,7 @@ class RigcWorkerPlugin(WorkerPlugin):
     def __init__(self, bake_process: tuple[str, int] | None = None):
         self.bake_process = bake_process  # (host, pid) of the bake: a LocalCluster's home
         self.state = None
+        self.report = None  # progress(frames) of a LocalCluster's workers (the bake sets it)
 
     def setup(self, worker) -> None:
         """Give the worker its WorkerState. A worker in a process of its own (`dask worker`)
@@ -51,4 +52,5 @@ def this_process() -> tuple[str, int]:
 
 def dask_task(job: BakeJob, task) -> list[SpanDone]:
     """One task on a Dask worker (a list of spans, or SIMULATE): WorkerState.run."""
-    return get_worker().plugins[PLUGIN].state.run(job, task)
+    plugin = get_worker().plugins[PLUGIN]
+    return plugin.state.run(job, task, plugin.report)

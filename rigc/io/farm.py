@@ -14,6 +14,7 @@ retried when a worker dies (`retries`); a task run twice writes the same bytes.
 
 from __future__ import annotations
 
+import queue
 import threading
 from collections.abc import Iterator
 
@@ -108,16 +109,47 @@ class DaskExecutor:
             from rigc.io.dask_worker import PLUGIN, RigcWorkerPlugin, dask_task, this_process
 
             client.register_plugin(RigcWorkerPlugin(this_process()), name=PLUGIN)
-            if cluster is not None and self.program is not None:  # its workers are ours
+            progress: queue.Queue = queue.Queue()
+            if cluster is not None:  # its workers are threads of this process: ours
                 for worker in cluster.workers.values():
-                    worker.plugins[PLUGIN].state.keep(self.program)
+                    plugin = worker.plugins[PLUGIN]
+                    plugin.report = progress.put  # frames per mesh sub-chunk
+                    if self.program is not None:
+                        plugin.state.keep(self.program)
             for phase in phases:
-                futures = [client.submit(dask_task, job, task, pure=False,
-                                         retries=self.retries) for task in phase]
-                for fut in as_completed(futures):
-                    yield from fut.result()
+                futures = as_completed([client.submit(dask_task, job, task, pure=False,
+                                                      retries=self.retries)
+                                        for task in phase])
+                yield from _collect(futures, progress)
         finally:
             if self.client is None:
                 client.close()
                 if cluster is not None:
                     cluster.close()
+
+
+def _collect(futures, progress: queue.Queue, poll: float = 0.1) -> Iterator:
+    """The SpanDone results of `futures` (distributed.as_completed) as they finish, and
+    between them the progress counts that in-process workers put in `progress`: all of a
+    task's counts before its results (the bar counts a part's frames once: rigc.io.bake).
+    A --scheduler's workers report nothing there; their progress is per part."""
+    while not futures.is_empty():
+        if futures.has_ready():
+            done = next(futures).result()
+            yield from _drain(progress)
+            yield from done
+            continue
+        try:
+            yield progress.get(timeout=poll)
+        except queue.Empty:
+            pass
+    yield from _drain(progress)
+
+
+def _drain(progress: queue.Queue) -> Iterator[int]:
+    while True:
+        try:
+            yield progress.get_nowait()
+        except queue.Empty:
+            return
+
