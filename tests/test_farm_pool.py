@@ -7,7 +7,9 @@ import json
 import os
 import subprocess
 import sys
+import signal
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -195,3 +197,87 @@ def test_a_dask_worker_process_runs_its_task_threads_worth_of_kernel_threads(mon
     finally:
         monkeypatch.delenv(skin_threads.LIMIT, raising=False)
         skin_threads.quiesce()
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            found += [int(c) for c in (task / "children").read_text().split()]
+        except OSError:
+            continue
+    return found
+
+
+def _streamed(parts: Path) -> int:
+    try:
+        return json.loads((parts / "manifest.json").read_text())["stream"]["streamed"]
+    except (OSError, ValueError, KeyError):
+        return 0
+
+
+def _start_long_bake(tmp_path: Path, out: Path) -> tuple[subprocess.Popen, list[int]]:
+    """A 6,000-frame --workers 2 bake in a session of its own, once it has streamed frames:
+    (its process, its worker's pid)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), RIGC_CACHE_DIR=str(tmp_path / "cache"))
+    proc = subprocess.Popen([sys.executable, "-m", "rigc.cli", "bake", str(SPEC), "--frames",
+                             "1:6000", "--chunk", "100", "--workers", "2", "-o", str(out)],
+                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and _streamed(tmp_path / (out.name + ".parts")) < 100:
+        time.sleep(0.01)
+    workers = _children(proc.pid)
+    assert proc.poll() is None and len(workers) == 1, ("must be stopped part-way", workers)
+    return proc, workers
+
+
+def _gone(pid: int, seconds: float) -> bool:
+    deadline = time.time() + seconds
+    while time.time() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        if Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z":  # exited, not reaped
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_a_killed_bake_takes_its_workers_with_it_and_resumes(tmp_path):
+    """SIGKILL to the bake (a farm's pre-emption): its forked worker leaves within a few
+    POLLs instead of holding the output's lock, and the rerun resumes to the bytes of a
+    one-process bake."""
+    out = tmp_path / "shot.npz"
+    proc, workers = _start_long_bake(tmp_path, out)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=60)
+    assert _gone(workers[0], 10), "the worker outlived its bake"
+    rerun = subprocess.run([sys.executable, "-m", "rigc.cli", "bake", str(SPEC), "--frames",
+                            "1:6000", "--chunk", "100", "--workers", "2", "-o", str(out)],
+                           cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT),
+                                              RIGC_CACHE_DIR=str(tmp_path / "cache")),
+                           capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    assert "resumed" in rerun.stdout, rerun.stdout
+    single = tmp_path / "single.npz"
+    subprocess.run([sys.executable, "-m", "rigc.cli", "bake", str(SPEC), "--frames", "1:6000",
+                    "-o", str(single)], cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                   check=True, capture_output=True, timeout=300)
+    assert out.read_bytes() == single.read_bytes()
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_ctrl_c_stops_a_pool_bake_plainly(tmp_path):
+    """SIGINT to the whole process group, as a terminal sends it: exit 130, no traceback
+    from the bake or its worker, the folder kept to resume, the worker gone."""
+    out = tmp_path / "shot.npz"
+    proc, workers = _start_long_bake(tmp_path, out)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    assert (tmp_path / "shot.npz.parts" / "manifest.json").exists()
+    assert _gone(workers[0], 10)

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import os
 import queue
+import signal
 import sys
 import threading
 from collections.abc import Iterator
@@ -56,7 +57,9 @@ def _pool_worker(slot: int, threads: int, spec: str, program, tasks, events, cou
     """A worker process: held to its share of kernel threads, with the program it inherited (forked) or
     loads now (spawned), it claims the tasks of each phase sent to it until None;
     events get progress counts, SpanDone results, ("done", None) per finished task, or
-    the exception that stopped it. It leaves when its coordinator is gone."""
+    the exception that stopped it. It leaves when its coordinator is gone, and ignores
+    Ctrl-C (SIGINT reaches the whole process group): the coordinator stops it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     share_cores(threads)
     state = WorkerState()
     if program is not None:
