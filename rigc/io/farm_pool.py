@@ -11,8 +11,10 @@ as much as the whole bake's skinning. So:
   bake's kernels on a few frames (`launch`), so they inherit all of it warm. Forking is
   safe only with no thread running: the kernels' thread pool is stopped first
   (rigc.kernels.skin_threads.quiesce), and if any other thread runs (a host application,
-  a test runner's), or the platform has no fork, the workers are spawned instead and
-  load the rig themselves (`start` spawns them early, while the coordinator plans);
+  a test runner's), numba's threading layer has started (can_fork), or the platform has
+  no fork, the workers are spawned instead and load the rig themselves (`start` spawns
+  them early, while the coordinator plans). A rig with simulation ops forks before any
+  evaluation (its first phase is one simulating task: the others wait anyway);
 * each process, the coordinator included, runs its share of the cores' kernel threads
   (rigc.io.farm_worker.share_cores), so workers x threads never oversubscribes the
   machine.
@@ -52,10 +54,11 @@ def _claim(counter, end: int) -> int | None:
         return counter.value - 1
 
 
-def _pool_worker(slot: int, threads: int, spec: str, program, tasks, events, counter,
+def _pool_worker(threads: int, spec: str, program, tasks, events, counter,
                  parent: int) -> None:
-    """A worker process: held to its share of kernel threads, with the program it inherited (forked) or
-    loads now (spawned), it claims the tasks of each phase sent to it until None;
+    """A worker process: held to its share of kernel threads, with the program it
+    inherited (forked) or loads now (spawned), it claims the tasks of each phase sent to
+    it until None;
     events get progress counts, SpanDone results, ("done", None) per finished task, or
     the exception that stopped it. It leaves when its coordinator is gone, and ignores
     Ctrl-C (SIGINT reaches the whole process group): the coordinator stops it."""
@@ -113,7 +116,8 @@ class ProcessPoolExecutor:
     """`--workers N`: this process and N - 1 worker processes (see the module docstring).
     `start()` (the CLI calls it before loading the spec) spawns the workers early where
     they cannot be forked; `launch()` (the bake calls it once it has planned, before its
-    own threads start) forks them warm. `close()` stops them and gives this process its threads back."""
+    own threads start) forks them warm. `close()` stops them and gives this process its
+    threads back."""
 
     POLL = POLL
 
@@ -124,7 +128,6 @@ class ProcessPoolExecutor:
         self.state = WorkerState()  # the coordinator's own share
         self.shared = False  # whether this process holds only its share of the cores
         self.previous: str | None = None  # its kernel-thread limit before (restore_cores)
-        self.forked = False
 
     def start(self) -> None:
         """Spawn the workers now, unless they will be forked (the better way: `launch`)."""
@@ -153,15 +156,14 @@ class ProcessPoolExecutor:
         import multiprocessing
 
         ctx = multiprocessing.get_context(method)
-        self.forked = method == "fork"
         self.tasks, self.events = ctx.Queue(), ctx.Queue()
         self.counter = ctx.Value("q", 0)
         threads = threads_for(self.workers)
-        inherited = program if self.forked else None
+        inherited = program if method == "fork" else None
         sys.stdout.flush()  # a forked child must not write the parent's buffered output again
         sys.stderr.flush()
         self.procs = [ctx.Process(target=_pool_worker, daemon=True,
-                                  args=(i, threads, self.spec, inherited, self.tasks,
+                                  args=(threads, self.spec, inherited, self.tasks,
                                         self.events, self.counter, os.getpid()),
                                   name=f"rigc-bake-worker-{i}")
                       for i in range(1, self.workers)]
@@ -174,13 +176,13 @@ class ProcessPoolExecutor:
             self.previous = share_cores(threads_for(self.workers))
             self.shared = True
 
-    def __call__(self, job: BakeJob, phases: list[list]) -> Iterator:
+    def __call__(self, job: BakeJob, job_phases: list[list]) -> Iterator:
         import multiprocessing
 
         if self.counter is None:  # a single process (--workers 1, or launch never called)
             self.counter = multiprocessing.get_context().Value("q", 0)
         try:
-            for phase in phases:
+            for phase in job_phases:
                 yield from self._phase(job, phase)
             for _ in self.procs:
                 self.tasks.put(None)
