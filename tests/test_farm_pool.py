@@ -281,3 +281,28 @@ def test_ctrl_c_stops_a_pool_bake_plainly(tmp_path):
     assert "Traceback" not in err, err
     assert (tmp_path / "shot.npz.parts" / "manifest.json").exists()
     assert _gone(workers[0], 10)
+
+
+def test_a_worker_dead_while_holding_the_task_counter_fails_the_bake_not_hangs():
+    """The counter's lock held forever (its holder was killed inside it): the coordinator's
+    claim keeps checking its workers, and their death ends the wait."""
+    import multiprocessing
+
+    from rigc.errors import RigcError
+    from rigc.io import farm_pool
+
+    counter = multiprocessing.get_context().Value("q", 0)
+    assert farm_pool._claim(counter, 2) == 0 and farm_pool._claim(counter, 2) == 1
+    assert farm_pool._claim(counter, 2) is None  # the phase's tasks are all taken
+    checks = []
+
+    def dead_worker():
+        checks.append(time.monotonic())
+        raise RigcError("bake worker rigc-bake-worker-1 died (exit code -9)")
+
+    holder = threading.Thread(target=counter.get_lock().acquire)  # never released
+    holder.start()
+    holder.join()
+    with pytest.raises(RigcError, match="died"):
+        farm_pool._claim(counter, 5, dead_worker)
+    assert len(checks) == 1

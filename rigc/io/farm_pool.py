@@ -33,7 +33,7 @@ import queue
 import signal
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 from rigc.errors import RigcError
 from rigc.io.bake_job import SIMULATE, BakeJob, phases
@@ -43,15 +43,23 @@ from rigc.io.farm_worker import (WorkerState, restore_cores, share_cores, spec_p
 POLL = 0.5  # seconds between checks that the workers (or, in a worker, its coordinator) live
 
 
-def _claim(counter, end: int) -> int | None:
+def _claim(counter, end: int, alive: Callable[[], None] | None = None) -> int | None:
     """The next unclaimed task index below `end` (a phase's tasks are base..end-1 of one
     counter that only grows), or None when all are taken. A worker still finishing the
-    previous phase cannot take one of the next: that phase starts at its `end`."""
-    with counter.get_lock():
+    previous phase cannot take one of the next: that phase starts at its `end`.
+    `alive()` (the coordinator's check that its workers live, which raises) runs while
+    the lock is busy: a worker killed while holding it would otherwise hang the bake."""
+    lock = counter.get_lock()
+    while not lock.acquire(timeout=POLL):
+        if alive is not None:
+            alive()
+    try:
         if counter.value >= end:
             return None
         counter.value += 1
         return counter.value - 1
+    finally:
+        lock.release()
 
 
 def _pool_worker(threads: int, spec: str, program, tasks, events, counter,
@@ -202,7 +210,7 @@ class ProcessPoolExecutor:
                     yield event
             if not left:
                 return
-            index = _claim(self.counter, base + len(phase))
+            index = _claim(self.counter, base + len(phase), self._check_alive)
             if index is not None:
                 counts: list[int] = []
                 done = self.state.run(job, phase[index - base], counts.append)
