@@ -190,7 +190,8 @@ def _pose_targets(program, out: Path) -> list[Path]:
               help="Frames per part and per pass of the rig (default: up to 1000, as memory "
                    "allows; meshes are evaluated in ~64 MB sub-chunks).")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
-              help="Bake parts in a local pool of N processes.")
+              help="Bake parts in N local processes: this one and N-1 workers started "
+                   "from it (forked, warm), each with its share of the cores.")
 @click.option("--dask-local", type=click.IntRange(min=1), default=None,
               help="Bake parts on an in-process Dask LocalCluster of N workers.")
 @click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
