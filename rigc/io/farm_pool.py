@@ -33,6 +33,7 @@ import queue
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator
 
 from rigc.errors import RigcError
@@ -41,14 +42,21 @@ from rigc.io.farm_worker import (WorkerState, restore_cores, share_cores, spec_p
                                 threads_for, warm_kernels)
 
 POLL = 0.5  # seconds between checks that the workers (or, in a worker, its coordinator) live
+WAIT_SECONDS = 0.02  # a worker's wait for the coordinator's simulation to release a span
 
 
-def _claim(counter, end: int, alive: Callable[[], None] | None = None) -> int | None:
+WAIT = -1  # _claim: the phase's next task is not released yet
+
+
+def _claim(counter, end: int, alive: Callable[[], None] | None = None,
+           released=None) -> int | None:
     """The next unclaimed task index below `end` (a phase's tasks are base..end-1 of one
-    counter that only grows), or None when all are taken. A worker still finishing the
-    previous phase cannot take one of the next: that phase starts at its `end`.
-    `alive()` (the coordinator's check that its workers live, which raises) runs while
-    the lock is busy: a worker killed while holding it would otherwise hang the bake."""
+    counter that only grows), None when all are taken, or WAIT when the next one is not
+    released yet (index >= `released`, a shared value the coordinator raises as its
+    simulation passes each span). A worker still finishing the previous phase cannot
+    take one of the next: that phase starts at its `end`. `alive()` (the coordinator's
+    check that its workers live, which raises) runs while the lock is busy: a worker
+    killed while holding it would otherwise hang the bake."""
     lock = counter.get_lock()
     while not lock.acquire(timeout=POLL):
         if alive is not None:
@@ -56,13 +64,15 @@ def _claim(counter, end: int, alive: Callable[[], None] | None = None) -> int | 
     try:
         if counter.value >= end:
             return None
+        if released is not None and counter.value >= released.value:
+            return WAIT
         counter.value += 1
         return counter.value - 1
     finally:
         lock.release()
 
 
-def _pool_worker(threads: int, spec: str, program, tasks, events, counter,
+def _pool_worker(threads: int, spec: str, program, tasks, events, counter, released,
                  parent: int) -> None:
     """A worker process: held to its share of kernel threads, with the program it
     inherited (forked) or loads now (spawned), it claims the tasks of each phase sent to
@@ -86,9 +96,16 @@ def _pool_worker(threads: int, spec: str, program, tasks, events, counter,
             continue
         if item is None:
             return
-        job, phase, base = item
+        job, phase, base, pipelined = item
         try:
-            while (index := _claim(counter, base + len(phase))) is not None:
+            while (index := _claim(counter, base + len(phase), None, released)) is not None:
+                if index == WAIT:  # the coordinator is still simulating up to it
+                    if os.getppid() != parent:
+                        return
+                    time.sleep(WAIT_SECONDS)
+                    continue
+                if pipelined:  # read the checkpoints written since this process last did
+                    state.forget_simulations(job)
                 for span in state.run(job, phase[index - base], events.put):
                     events.put(span)
                 events.put(("done", None))
@@ -132,7 +149,7 @@ class ProcessPoolExecutor:
     def __init__(self, spec: str, workers: int):
         self.spec, self.workers = spec_path(spec), workers
         self.procs: list = []
-        self.tasks = self.events = self.counter = None
+        self.tasks = self.events = self.counter = self.released = None
         self.state = WorkerState()  # the coordinator's own share
         self.shared = False  # whether this process holds only its share of the cores
         self.previous: str | None = None  # its kernel-thread limit before (restore_cores)
@@ -165,14 +182,15 @@ class ProcessPoolExecutor:
 
         ctx = multiprocessing.get_context(method)
         self.tasks, self.events = ctx.Queue(), ctx.Queue()
-        self.counter = ctx.Value("q", 0)
+        self.counter, self.released = ctx.Value("q", 0), ctx.Value("q", 0)
         threads = threads_for(self.workers)
         inherited = program if method == "fork" else None
         sys.stdout.flush()  # a forked child must not write the parent's buffered output again
         sys.stderr.flush()
         self.procs = [ctx.Process(target=_pool_worker, daemon=True,
                                   args=(threads, self.spec, inherited, self.tasks,
-                                        self.events, self.counter, os.getpid()),
+                                        self.events, self.counter, self.released,
+                                        os.getpid()),
                                   name=f"rigc-bake-worker-{i}")
                       for i in range(1, self.workers)]
         for proc in self.procs:
@@ -188,8 +206,12 @@ class ProcessPoolExecutor:
         import multiprocessing
 
         if self.counter is None:  # a single process (--workers 1, or launch never called)
-            self.counter = multiprocessing.get_context().Value("q", 0)
+            ctx = multiprocessing.get_context()
+            self.counter, self.released = ctx.Value("q", 0), ctx.Value("q", 0)
         try:
+            if len(job_phases) == 2 and job_phases[0] == [SIMULATE]:
+                yield from self._phase(job, job_phases[1], simulate=True)
+                job_phases = []
             for phase in job_phases:
                 yield from self._phase(job, phase)
             for _ in self.procs:
@@ -197,12 +219,28 @@ class ProcessPoolExecutor:
         finally:
             self.close()
 
-    def _phase(self, job: BakeJob, phase: list) -> Iterator:
-        """Every task of one phase run, here or by the workers; yields their events."""
+    def _phase(self, job: BakeJob, phase: list, simulate: bool = False) -> Iterator:
+        """Every task of one phase run, here or by the workers; yields their events.
+
+        `simulate`: the phase's spans follow a simulation (rigc.io.bake_job.phases: one
+        simulating task, then the spans from its checkpoints). Rather than simulating the
+        whole range while the workers wait, this process simulates span after span
+        (continuing in memory, writing the checkpoints), releasing each to the workers as
+        soon as its checkpoints are on disk; then it takes spans itself like a worker."""
         base = self.counter.value  # the previous phase's tasks are all claimed and done
+        end = base + len(phase)
+        self.released.value = base if simulate else end
         for _ in self.procs:
-            self.tasks.put((job, phase, base))
+            self.tasks.put((job, phase, base, simulate))
         left = len(phase)
+        if simulate:
+            for k, task in enumerate(phase):
+                self.state.simulate_to(job, task[-1][1])
+                self.released.value = base + k + 1
+                for event in self._ready():
+                    left -= self._handle(event)
+                    if not isinstance(event, tuple):
+                        yield event
         while left:
             for event in self._ready():
                 left -= self._handle(event)
@@ -210,7 +248,7 @@ class ProcessPoolExecutor:
                     yield event
             if not left:
                 return
-            index = _claim(self.counter, base + len(phase), self._check_alive)
+            index = _claim(self.counter, end, self._check_alive, self.released)
             if index is not None:
                 counts: list[int] = []
                 done = self.state.run(job, phase[index - base], counts.append)

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from rigc.errors import Mark, SpecError
+from rigc.evaluate.simulation import SimulationOp
 from rigc.io.bake_job import SIMULATE, BakeJob, SpanDone
 
 PROGRAMS = 4  # programs a worker keeps (a long-lived Dask worker serves a few bakes)
@@ -126,6 +127,21 @@ class WorkerState:
                             "started; rerun the bake", Mark(job.spec))
         self.keep(program)
         return program
+
+    def simulate_to(self, job: BakeJob, stop: int) -> None:
+        """Run the job's simulations through frames[stop - 1], writing their checkpoints
+        (what the SIMULATE task does for the whole range, in steps)."""
+        frames = np.asarray(job.frames[stop - 1:stop], dtype=np.float64)
+        self.program(job).evaluate(frames, dict(job.overrides) or None, fast=job.kernels)
+
+    def forget_simulations(self, job: BakeJob) -> None:
+        """Drop the job's simulated states held in memory (its simulation ops' runtime
+        state), so that its next span reads the checkpoints on disk again, including those
+        another process wrote since (it would otherwise simulate past the last ones it
+        read itself)."""
+        for op in self.program(job).ops:
+            if isinstance(op, SimulationOp):
+                op.prepare()
 
     def run(self, job: BakeJob, task, report: Callable[[int], None] | None = None
             ) -> list[SpanDone]:

@@ -62,7 +62,7 @@ def run_parts(kernel, count: int, *args, parts: int | None = None) -> None:
 
 def quiesce() -> None:
     """Stop this process's kernel threads; the next run_parts starts a fresh pool, sized by
-    the affinity then. Why: a process about to fork must have no threads running (rigc.io.
+    threads() then. Why: a process about to fork must have no threads running (rigc.io.
     farm_pool forks warm workers), and a process whose limit changed (threads()) needs a
     pool of its new size."""
     _pool(os.getpid()).shutdown(wait=True)
