@@ -9,6 +9,7 @@ filling (rigc.io.npz_stream.NpzRegions) and answers with their CRCs (SpanDone).
 from __future__ import annotations
 
 import os
+import sys
 from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
@@ -51,7 +52,18 @@ def share_cores(threads: int) -> str | None:
     previous = os.environ.get(skin_threads.LIMIT)
     os.environ[skin_threads.LIMIT] = str(threads)
     skin_threads.quiesce()
+    _numba_threads(threads)
     return previous
+
+
+def _numba_threads(threads: int | None) -> None:
+    """Numba's parallel kernels (rigc.kernels.strands_jit) in this thread: at most
+    `threads` (None: all numba has). Their OpenMP threads spin between a simulation's
+    steps, taking the core another worker needs. Only where numba is loaded already."""
+    numba = sys.modules.get("numba")
+    if numba is not None:
+        limit = numba.config.NUMBA_NUM_THREADS
+        numba.set_num_threads(limit if threads is None else min(threads, limit))
 
 
 def restore_cores(previous: str | None) -> None:
@@ -63,6 +75,7 @@ def restore_cores(previous: str | None) -> None:
     else:
         os.environ[skin_threads.LIMIT] = previous
     skin_threads.quiesce()
+    _numba_threads(None)
 
 
 WARM_FRAMES = 8  # frames evaluated to load a bake's compiled kernels before its tasks
