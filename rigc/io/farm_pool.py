@@ -14,7 +14,8 @@ as much as the whole bake's skinning. So:
   a test runner's), numba's threading layer has started (can_fork), or the platform has
   no fork, the workers are spawned instead and load the rig themselves (`start` spawns
   them early, while the coordinator plans). A rig with simulation ops forks before any
-  evaluation (its first phase is one simulating task: the others wait anyway);
+  evaluation: the coordinator simulates span after span, releasing each span to the
+  workers once its checkpoints are written (_phase);
 * each process, the coordinator included, runs its share of the cores' kernel threads
   (rigc.io.farm_worker.share_cores), so workers x threads never oversubscribes the
   machine.
@@ -164,9 +165,8 @@ class ProcessPoolExecutor:
         workers (spawn them if that is not safe, can_fork), then hold this process to its
         own share of the cores. A stateless rig's kernels are called on a few of its frames
         first, so that the workers inherit them loaded; a rig with simulation ops forks at
-        once: its first phase is one simulating task (rigc.io.bake_job.phases), which this
-        process or one worker runs while the others wait, and its simulation may start
-        numba's threads, after which forking is unsafe."""
+        once: this process then simulates while the workers wait for spans (_phase), and
+        its simulation may start numba's threads, after which forking is unsafe."""
         self.state.keep(program)
         if self.workers > 1 and not self.procs:
             from rigc.kernels import skin_threads
