@@ -51,7 +51,9 @@ def phases(program, spans: list[tuple[int, int]]) -> list[list]:
     parallel). Stateless rigs: one task per span. Rigs with simulation ops: first one task
     that simulates the whole range, writing the simulation's checkpoints to the shared
     disk cache (rigc.evaluate.simulation), then the spans in parallel, each reading those
-    checkpoints; without a disk cache (RIGC_CACHE_DIR=) all spans in order in one task."""
+    checkpoints; without a disk cache (RIGC_CACHE_DIR=) all spans in order in one task.
+    (`--workers` overlaps the two phases: rigc.io.farm_pool releases each span as soon as
+    the simulation has passed it.)"""
     if not spans:
         return []
     if not any(isinstance(op, SimulationOp) for op in program.ops):
