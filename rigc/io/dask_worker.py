@@ -4,10 +4,13 @@ and the task that uses it. Imported only when a bake runs on Dask (the `dask` ex
 
 from __future__ import annotations
 
+import os
+import socket
+
 from distributed import WorkerPlugin, get_worker
 
 from rigc.io.bake_job import BakeJob, SpanDone
-from rigc.io.farm_worker import WorkerState, pin
+from rigc.io.farm_worker import WorkerState
 
 PLUGIN = "rigc-bake"  # the plugin's name in each worker's plugins
 
@@ -18,21 +21,36 @@ class RigcWorkerPlugin(WorkerPlugin):
 
     name = PLUGIN
 
-    def __init__(self, threads: int | None = None):
-        self.threads = threads  # cores per worker of a LocalCluster (None: leave them)
+    def __init__(self, bake_process: tuple[str, int] | None = None):
+        self.bake_process = bake_process  # (host, pid) of the bake: a LocalCluster's home
         self.state = None
+        self.report = None  # progress(frames) of a LocalCluster's workers (the bake sets it)
 
     def setup(self, worker) -> None:
-        """Pin a LocalCluster worker (named 0, 1, ...) to its share of the cores before its
-        task threads start (they inherit it), then give it its WorkerState."""
-        if self.threads and isinstance(worker.name, int):
-            pin(worker.name, self.threads)
+        """Give the worker its WorkerState. A worker in a process of its own (`dask worker`)
+        runs as many compiled-kernel threads as it has task threads (`--nthreads`), unless
+        $RIGC_KERNEL_THREADS says otherwise: the farm gave the process that many cores, so
+        processes x threads stays within the host's cores (each process's kernels would
+        otherwise take every core). A LocalCluster's workers, threads of the bake's own
+        process, share its kernels' pool; their states are then handed the bake's loaded
+        program (rigc.io.farm.DaskExecutor)."""
+        from rigc.kernels import skin_threads
+
+        if this_process() != self.bake_process and skin_threads.LIMIT not in os.environ:
+            os.environ[skin_threads.LIMIT] = str(max(1, int(worker.state.nthreads)))
+            skin_threads.quiesce()
         self.state = WorkerState()
 
     def teardown(self, worker) -> None:
         self.state = None
 
 
+def this_process() -> tuple[str, int]:
+    """(host, pid): which process a plugin's copy runs in, across hosts."""
+    return socket.gethostname(), os.getpid()
+
+
 def dask_task(job: BakeJob, task) -> list[SpanDone]:
     """One task on a Dask worker (a list of spans, or SIMULATE): WorkerState.run."""
-    return get_worker().plugins[PLUGIN].state.run(job, task)
+    plugin = get_worker().plugins[PLUGIN]
+    return plugin.state.run(job, task, plugin.report)

@@ -6,8 +6,8 @@ the output the coordinating bake is filling (rigc.io.npz_stream.NpzRegions): thr
 the scheduler travel only a BakeJob (paths, hashes, counts) and, back, each span's
 CRCs (SpanDone), never mesh arrays. The coordinator decides the evaluation path once
 for the whole bake (rigc.io.bake.kernel_choice) and every task takes it, so the bytes
-do not depend on which worker, how many, or how long a span. Local workers are pinned
-to their share of the cores (pin), so that workers x threads fits the machine.
+do not depend on which worker, how many, or how long a span. `--workers` is
+rigc.io.farm_pool (this process is one of the workers, the others forked from it warm).
 Rigs with simulation ops run in phases (rigc.io.bake_job.phases). Dask tasks are
 retried when a worker dies (`retries`); a task run twice writes the same bytes.
 """
@@ -15,137 +15,74 @@ retried when a worker dies (`retries`); a task run twice writes the same bytes.
 from __future__ import annotations
 
 import queue
+import threading
 from collections.abc import Iterator
-from pathlib import Path
 
 from rigc.errors import Mark, RigcError, SpecError
 from rigc.io.bake_job import BakeJob
-from rigc.io.farm_worker import WorkerState, pin, threads_for
+from rigc.io.farm_pool import ProcessPoolExecutor
+from rigc.io.farm_worker import spec_path, warm_kernels
 
-
-
-def _pool_worker(slot: int, threads: int, spec: str, tasks, events) -> None:
-    """A pool process: pinned to its cores, it loads the rig at once (while the
-    coordinator still plans), then runs tasks until None; events get progress counts,
-    SpanDone results, ("done", None) per finished task, or the exception that stopped it."""
-    pin(slot, threads)
-    state = WorkerState()
-    state.preload(spec)
-    for item in iter(tasks.get, None):
-        job, task = item
-        try:
-            for span in state.run(job, task, events.put):
-                events.put(span)
-            events.put(("done", None))
-        except BaseException as exc:  # handed to the coordinator, which re-raises it
-            events.put(("error", _picklable(exc)))
-            return
-
-
-def _picklable(exc: BaseException) -> BaseException:
-    import pickle
-
-    try:
-        pickle.loads(pickle.dumps(exc))
-        return exc
-    except Exception:
-        return RigcError(f"a bake worker failed: {type(exc).__name__}: {exc}")
-
-
-class ProcessPoolExecutor:
-    """`--workers N`: N local processes (spawned: no forked numpy/BLAS/numba state), each
-    pinned to its share of the cores, loading the rig once and serving tasks from a queue;
-    progress comes back per mesh sub-chunk. `start()` (the CLI calls it before loading the
-    spec itself) lets the workers load while the coordinator plans. A worker that dies
-    fails the bake (exit 1, naming it)."""
-
-    POLL = 0.5  # seconds between checks that the workers are alive
-
-    def __init__(self, spec: str, workers: int):
-        self.spec, self.workers = spec_path(spec), workers
-        self.procs: list = []
-        self.tasks = self.events = None
-
-    def start(self) -> None:
-        import multiprocessing
-
-        if self.procs:
-            return
-        ctx = multiprocessing.get_context("spawn")
-        self.tasks, self.events = ctx.Queue(), ctx.Queue()
-        threads = threads_for(self.workers)
-        self.procs = [ctx.Process(target=_pool_worker, daemon=True,
-                                  args=(i, threads, self.spec, self.tasks, self.events),
-                                  name=f"rigc-bake-worker-{i}") for i in range(self.workers)]
-        for proc in self.procs:
-            proc.start()
-
-    def __call__(self, job: BakeJob, phases: list[list]) -> Iterator:
-        self.start()
-        try:
-            for phase in phases:
-                for task in phase:
-                    self.tasks.put((job, task))
-                left = len(phase)
-                while left:
-                    event = self._next(self.events, self.procs)
-                    if isinstance(event, tuple) and event[0] == "error":
-                        raise event[1]
-                    if isinstance(event, tuple):
-                        left -= 1
-                    else:
-                        yield event
-            for _ in self.procs:
-                self.tasks.put(None)
-        finally:
-            self.close()
-
-    def close(self) -> None:
-        """Stop the workers (also a pool started for a bake that then had nothing to do).
-        Tasks still buffered for them are dropped: the queue's feeder thread would otherwise
-        block the coordinator's exit on a pipe nobody reads (after a worker died)."""
-        if self.tasks is not None:
-            self.tasks.cancel_join_thread()
-        for proc in self.procs:
-            if proc.is_alive():
-                proc.terminate()
-            proc.join()
-        self.procs = []
-
-    def _next(self, events, procs):
-        """The next event; a dead worker is noticed within POLL seconds even while the others
-        keep the queue busy (its task would never finish, and the rest would run for
-        nothing)."""
-        while True:
-            try:
-                event = events.get(timeout=self.POLL)
-            except queue.Empty:
-                event = None
-            dead = [p for p in procs if p.exitcode not in (None, 0)]
-            if dead:
-                raise RigcError(f"bake worker {dead[0].name} died (exit code "
-                                f"{dead[0].exitcode})") from None
-            if event is not None:
-                return event
-
+__all__ = ["DaskExecutor", "ProcessPoolExecutor", "spec_path"]
 
 CONNECT_TIMEOUT = 10.0  # seconds to reach a --scheduler before the bake fails (exit 2)
 
 
 class DaskExecutor:
-    """`--scheduler tcp://HOST:PORT`, or `--dask-local N` for an in-process LocalCluster
-    of N single-threaded worker processes without nannies (a nanny process per worker
-    doubled the cluster's start-up: 3.8 s of CPU against 1.7 s for a 48-frame bake; a
-    worker that dies still has its tasks retried on the others)."""
+    """`--scheduler tcp://HOST:PORT`, or `--dask-local N` for a LocalCluster of N
+    single-threaded workers inside this process (threads: rigc's kernels release the GIL,
+    and the workers use the program this process loaded and the kernels it loaded, so a
+    local cluster costs only Dask's import, ≈ 0.9 s of CPU, and its start, ≈ 0.1 s;
+    worker processes would each pay ≈ 1.2 s to load rigc, the rig and the kernels again,
+    a nanny per worker more). The kernels' one thread pool per process keeps the local
+    workers' threads within the cores. Tasks of a worker that dies are retried on the
+    others (`retries`)."""
 
     def __init__(self, spec: str, scheduler: str | None = None, local_workers: int | None = None,
                  retries: int = 3, connect_timeout: float = CONNECT_TIMEOUT):
         self.spec, self.scheduler, self.local_workers = spec_path(spec), scheduler, local_workers
         self.retries, self.connect_timeout = retries, connect_timeout
         self.client = None
+        self.program = None  # the coordinator's, for workers inside this process
+        self.local = None  # (cluster, client) started by launch for --dask-local
+
+    def launch(self, program, job: BakeJob, todo: list[tuple[int, int]]) -> None:
+        """Before the bake's first task: for `--dask-local`, start the cluster (Dask's
+        import is most of its cost) in a thread while this one calls the bake's kernels on
+        a few frames, so that the workers, threads of this process using its program, find
+        them loaded (two workers loading them at once took ≈ 5 s, not 1); a --scheduler's
+        workers load their own."""
+        self.program = program
+        if self.client is not None or self.scheduler or self.local is not None:
+            return
+        started: list = []
+        thread = threading.Thread(target=lambda: started.append(self._local_cluster()),
+                                  name="rigc-dask-start", daemon=True)
+        thread.start()
+        try:
+            warm_kernels(program, job, todo)
+        finally:
+            thread.join()
+        if not started:
+            raise RigcError("the Dask LocalCluster did not start")
+        self.local = started[0]
+
+    def _local_cluster(self):
+        """(cluster, client) of N single-threaded workers inside this process."""
+        from distributed import Client, LocalCluster, Worker
+
+        cluster = LocalCluster(n_workers=self.local_workers or 2, threads_per_worker=1,
+                               processes=False, dashboard_address=None, worker_class=Worker)
+        return cluster, Client(cluster)
 
     def close(self) -> None:
-        """Nothing to stop: the client and cluster live only inside a bake's call."""
+        """Stop a local cluster that launch started and no bake used (a bake's own call
+        stops it when it ends)."""
+        if self.local is not None:
+            cluster, client = self.local
+            self.local = None
+            client.close()
+            cluster.close()
 
     def _connect(self):
         """A client of the scheduler, or the SpecError (exit 2) naming its address."""
@@ -158,7 +95,7 @@ class DaskExecutor:
                             f"{self.connect_timeout:g} s ({exc})", Mark("--scheduler")) from None
 
     def __call__(self, job: BakeJob, phases: list[list]) -> Iterator:
-        from distributed import Client, LocalCluster, Worker, as_completed
+        from distributed import as_completed
 
         cluster = None
         if self.client is not None:
@@ -166,21 +103,24 @@ class DaskExecutor:
         elif self.scheduler:
             client = self._connect()
         else:
-            cluster = LocalCluster(n_workers=self.local_workers or 2, threads_per_worker=1,
-                                   processes=True, dashboard_address=None, worker_class=Worker)
-            client = Client(cluster)
+            cluster, client = self.local or self._local_cluster()
+            self.local = None  # stopped below, when this bake ends
         try:
-            from rigc.io.dask_worker import PLUGIN, RigcWorkerPlugin, dask_task
+            from rigc.io.dask_worker import PLUGIN, RigcWorkerPlugin, dask_task, this_process
 
-            # a LocalCluster's workers share this machine: each gets its share of the cores
-            threads = None if self.scheduler or self.client is not None else \
-                threads_for(self.local_workers or 2)
-            client.register_plugin(RigcWorkerPlugin(threads), name=PLUGIN)
+            client.register_plugin(RigcWorkerPlugin(this_process()), name=PLUGIN)
+            progress: queue.Queue = queue.Queue()
+            if cluster is not None:  # its workers are threads of this process: ours
+                for worker in cluster.workers.values():
+                    plugin = worker.plugins[PLUGIN]
+                    plugin.report = progress.put  # frames per mesh sub-chunk
+                    if self.program is not None:
+                        plugin.state.keep(self.program)
             for phase in phases:
-                futures = [client.submit(dask_task, job, task, pure=False,
-                                         retries=self.retries) for task in phase]
-                for fut in as_completed(futures):
-                    yield from fut.result()
+                futures = as_completed([client.submit(dask_task, job, task, pure=False,
+                                                      retries=self.retries)
+                                        for task in phase])
+                yield from _collect(futures, progress)
         finally:
             if self.client is None:
                 client.close()
@@ -188,6 +128,28 @@ class DaskExecutor:
                     cluster.close()
 
 
-def spec_path(spec: str | Path) -> str:
-    """The rig's path as workers on other machines of a shared file system see it."""
-    return str(Path(spec).resolve())
+def _collect(futures, progress: queue.Queue, poll: float = 0.1) -> Iterator:
+    """The SpanDone results of `futures` (distributed.as_completed) as they finish, and
+    between them the progress counts that in-process workers put in `progress`: all of a
+    task's counts before its results (the bar counts a part's frames once: rigc.io.bake).
+    A --scheduler's workers report nothing there; their progress is per part."""
+    while not futures.is_empty():
+        if futures.has_ready():
+            done = next(futures).result()
+            yield from _drain(progress)
+            yield from done
+            continue
+        try:
+            yield progress.get(timeout=poll)
+        except queue.Empty:
+            pass
+    yield from _drain(progress)
+
+
+def _drain(progress: queue.Queue) -> Iterator[int]:
+    while True:
+        try:
+            yield progress.get_nowait()
+        except queue.Empty:
+            return
+

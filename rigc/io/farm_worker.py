@@ -1,6 +1,6 @@
 """A farm worker's side of a bake, whatever runs it (a pool process, a Dask worker):
 its loaded programs (WorkerState: once per process, by program hash, reused for every
-span) and its share of the cores (pin).
+span) and its share of the cores (share_cores).
 
 A task writes its spans' frames straight into the output the coordinating bake is
 filling (rigc.io.npz_stream.NpzRegions) and answers with their CRCs (SpanDone).
@@ -9,15 +9,23 @@ filling (rigc.io.npz_stream.NpzRegions) and answers with their CRCs (SpanDone).
 from __future__ import annotations
 
 import os
+import sys
 from collections import OrderedDict
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
 from rigc.errors import Mark, SpecError
+from rigc.evaluate.simulation import SimulationOp
 from rigc.io.bake_job import SIMULATE, BakeJob, SpanDone
 
 PROGRAMS = 4  # programs a worker keeps (a long-lived Dask worker serves a few bakes)
+
+
+def spec_path(spec: str | Path) -> str:
+    """The rig's path as workers on other machines of a shared file system see it."""
+    return str(Path(spec).resolve())
 
 
 def cores() -> int:
@@ -33,19 +41,55 @@ def threads_for(workers: int) -> int:
     return max(1, cores() // max(1, workers))
 
 
-def pin(slot: int, threads: int) -> None:
-    """Run the calling thread, and the threads it starts later (the compiled skinning
-    kernels size their pool by this affinity: rigc.kernels.skin_fast.threads), on
-    `threads` of this process's cores, chosen by `slot` so that slots 0, 1, ... take
-    different cores: N workers x threads then never oversubscribe the machine."""
-    try:
-        mine = sorted(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux: the OS schedules the threads as it likes
-        return
-    if threads >= len(mine):
-        return
-    first = (slot * threads) % len(mine)
-    os.sched_setaffinity(0, {mine[(first + k) % len(mine)] for k in range(threads)})
+def share_cores(threads: int) -> str | None:
+    """Hold this process to `threads` compiled-kernel threads (rigc.kernels.skin_threads:
+    $RIGC_KERNEL_THREADS), its share of the cores, and stop the kernels' pool so that the
+    next one has that size; returns the variable's previous value (restore_cores). A
+    count, not a set of cores: pinned to its core, a process waited for it while the
+    other was free (measured at load 4.5: --workers 2 best 4.52 s pinned, 3.74 s not)."""
+    from rigc.kernels import skin_threads
+
+    previous = os.environ.get(skin_threads.LIMIT)
+    os.environ[skin_threads.LIMIT] = str(threads)
+    skin_threads.quiesce()
+    _numba_threads(threads)
+    return previous
+
+
+def _numba_threads(threads: int | None) -> None:
+    """Numba's parallel kernels (rigc.kernels.strands_jit) in this thread: at most
+    `threads` (None: all numba has). Their OpenMP threads spin between a simulation's
+    steps, taking the core another worker needs. Only where numba is loaded already."""
+    numba = sys.modules.get("numba")
+    if numba is not None:
+        limit = numba.config.NUMBA_NUM_THREADS
+        numba.set_num_threads(limit if threads is None else min(threads, limit))
+
+
+def restore_cores(previous: str | None) -> None:
+    """Undo share_cores: the variable as it was, and a pool of the old size next time."""
+    from rigc.kernels import skin_threads
+
+    if previous is None:
+        os.environ.pop(skin_threads.LIMIT, None)
+    else:
+        os.environ[skin_threads.LIMIT] = previous
+    skin_threads.quiesce()
+    _numba_threads(None)
+
+
+WARM_FRAMES = 8  # frames evaluated to load a bake's compiled kernels before its tasks
+
+
+def warm_kernels(program, job: BakeJob, todo: list[tuple[int, int]]) -> None:
+    """Evaluate the first WARM_FRAMES frames still to do on the bake's path (job.kernels)
+    and drop the values: the compiled kernels' first calls (≈ 0.55 s of CPU: numba loads
+    each from its cache) are then paid once in this process, before the workers that
+    share or inherit it start. Numba compiles per type signature, not per size, so a few
+    frames load what the whole bake calls."""
+    a, b = todo[0]
+    program.evaluate(np.asarray(job.frames[a:min(b, a + WARM_FRAMES)]),
+                     dict(job.overrides) or None, fast=job.kernels)
 
 
 class WorkerState:
@@ -63,7 +107,7 @@ class WorkerState:
             program = self._load(spec)
         except Exception:  # noqa: BLE001 - reported by the task that needs it
             return
-        self._keep(program)
+        self.keep(program)
 
     @staticmethod
     def _load(spec: str):
@@ -77,7 +121,8 @@ class WorkerState:
         program.prepare()
         return program
 
-    def _keep(self, program) -> None:
+    def keep(self, program) -> None:
+        """Hold `program` (loaded here, or inherited by a forked worker) for its bake's tasks."""
         self.programs[program.spec_hash] = program
         self.programs.move_to_end(program.spec_hash)
         while len(self.programs) > PROGRAMS:
@@ -93,8 +138,23 @@ class WorkerState:
         if program.spec_hash != job.program_hash:
             raise SpecError(f"'{job.spec}' (or a file it reads) changed after the bake "
                             "started; rerun the bake", Mark(job.spec))
-        self._keep(program)
+        self.keep(program)
         return program
+
+    def simulate_to(self, job: BakeJob, stop: int) -> None:
+        """Run the job's simulations through frames[stop - 1], writing their checkpoints
+        (what the SIMULATE task does for the whole range, in steps)."""
+        frames = np.asarray(job.frames[stop - 1:stop], dtype=np.float64)
+        self.program(job).evaluate(frames, dict(job.overrides) or None, fast=job.kernels)
+
+    def forget_simulations(self, job: BakeJob) -> None:
+        """Drop the job's simulated states held in memory (its simulation ops' runtime
+        state), so that its next span reads the checkpoints on disk again, including those
+        another process wrote since (it would otherwise simulate past the last ones it
+        read itself)."""
+        for op in self.program(job).ops:
+            if isinstance(op, SimulationOp):
+                op.prepare()
 
     def run(self, job: BakeJob, task, report: Callable[[int], None] | None = None
             ) -> list[SpanDone]:
