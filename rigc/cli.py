@@ -43,12 +43,13 @@ def _fast_option() -> bool | None:
     return None if value == "" else value not in ("0", "false", "no", "off")
 
 
-def _warn_reach(program, frames, overrides: dict[str, float], err: bool = True) -> None:
+def _warn_reach(program, frames, overrides: dict[str, float], err: bool = True,
+                fast: bool | None = None) -> None:
     """One warning per IK handle out of reach at `frames` (build: in its summary, on
-    stdout; pose and bake: on stderr)."""
+    stdout; pose and bake: on stderr); `fast`: a bake's kernel path (reach_warnings)."""
     from rigc.evaluate.reach import reach_warnings
 
-    for line in reach_warnings(program, frames, overrides):
+    for line in reach_warnings(program, frames, overrides, fast):
         click.echo(line, err=err)
 
 
@@ -283,12 +284,12 @@ def _run_bake(spec, frame_range, sets, output, chunk, executor, part_of, kernels
         raise SpecError(f"bake output '{out}' must end in .npz", Mark("-o"))
     _refuse_bake_clobbering(spec, program, anim, out, frames, part_of is not None)
     fast = _fast_option() if kernels is None else requested_kernels(kernels)
+    path = kernel_choice(program, len(frames), fast)
     if assemble:
         from rigc.io.farm_plan import check_parts
 
-        check_parts(program, frames, chunk, out, _overrides(sets),
-                    kernel_choice(program, len(frames), fast))
-    _warn_reach(program, frames, _overrides(sets))
+        check_parts(program, frames, chunk, out, _overrides(sets), path)
+    _warn_reach(program, frames, _overrides(sets), fast=path)
     done = run_bake(program, frames, out, _overrides(sets), chunk=chunk, executor=executor,
                     part_of=part_of is not None, progress=False if quiet else None, fast=fast)
     return done, frames, out, time.monotonic() - start

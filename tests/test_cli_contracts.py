@@ -166,3 +166,34 @@ def test_golden_check_says_when_the_spec_changed(tmp_path):
     code, out, _ = invoke("golden", "check", spec, "--golden-dir", gold, "--report", report)
     assert code == 0  # the meshes still match; the hash says the file is not the same
     assert out.startswith(f"ok   {spec}: the spec or a file it reads changed")
+
+
+def test_a_bakes_reach_check_simulates_on_the_bakes_own_path(tmp_path, monkeypatch):
+    """The creature's IK handles sit downstream of its simulation: `rigc bake` checks their
+    reach on the bake's kernel path (kernel_choice), so the simulation cache (keyed by the
+    path) holds what the bake then reads, instead of one simulation per path."""
+    import shutil
+
+    from helpers import ROOT, rigc_result
+
+    from rigc.api import load
+    from rigc.evaluate.simulation import SimulationCache
+
+    seen: list = []
+    extend = SimulationCache._extend
+
+    def spy(self, need, fast):
+        seen.append(fast)
+        return extend(self, need, fast)
+
+    monkeypatch.setenv("RIGC_CACHE_DIR", str(tmp_path / "cache"))
+    load(ROOT / "specs" / "creature.yaml", cached=True)  # compiled and cached; its
+    shutil.rmtree(tmp_path / "cache" / "sim")  # correctives' poses simulated: forget them
+    monkeypatch.setattr(SimulationCache, "_extend", spy)
+    for kernels in ("reference", "compiled"):
+        seen.clear()
+        out = tmp_path / f"{kernels}.npz"
+        result = rigc_result("bake", "specs/creature.yaml", "--frames", "1:24", "--kernels",
+                             kernels, "-o", out, "--quiet")
+        assert result.exit_code == 0, result.stderr
+        assert seen and set(seen) == {kernels == "compiled"}

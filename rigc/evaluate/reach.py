@@ -21,9 +21,12 @@ MAX_RANGES = 4  # frame ranges listed per handle before "..."
 CHUNK_FRAMES = 10_000  # frames per evaluation of the handles' inputs
 
 
-def reach_warnings(program: Program, frames, overrides: dict[str, float] | None = None
-                   ) -> list[str]:
-    """`file:line:col: warning: ...` lines, one per handle out of reach at any of `frames`."""
+def reach_warnings(program: Program, frames, overrides: dict[str, float] | None = None,
+                   fast: bool | None = None) -> list[str]:
+    """`file:line:col: warning: ...` lines, one per handle out of reach at any of `frames`.
+    `fast`: the evaluation's kernel path (EvalContext.fast); a bake passes its own, so a
+    simulation upstream of a handle runs once, on the bake's path, and the bake reuses it
+    from the simulation cache (whose key holds the path) instead of simulating again."""
     ops = [op for op in unfused(program.ops) if hasattr(op, "reach_shortfall")]
     if not ops:
         return []
@@ -33,7 +36,7 @@ def reach_warnings(program: Program, frames, overrides: dict[str, float] | None 
     shortfalls: list[list[np.ndarray]] = [[] for _ in ops]
     for a in range(0, len(frames), CHUNK_FRAMES):  # a long bake's frames, in bounded memory
         part = frames[a:a + CHUNK_FRAMES]
-        env = program.evaluate_slots(part, inputs, slots)
+        env = program.evaluate_slots(part, inputs, slots, fast=fast)
         for k, op in enumerate(ops):
             shortfalls[k].append(np.broadcast_to(op.reach_shortfall(env), part.shape))
     out = []
