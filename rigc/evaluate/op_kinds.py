@@ -22,6 +22,7 @@ OP_MODULES: dict[str, str] = {
     "ikRotatePlane": "rigc.ops.ik",
     "ikRotatePlaneBatch": "rigc.ops.ik",
     "ikSpline": "rigc.ops.ik_spline",
+    "ikSplineBatch": "rigc.ops.ik_spline",
     "jiggle": "rigc.ops.jiggle",
     "meshSource": "rigc.ops.meshes",
     "muscle": "rigc.ops.muscle",

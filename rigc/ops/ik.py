@@ -10,7 +10,7 @@ import numpy as np
 from rigc.evaluate.ops import Guide, GuidePoint, Op
 from rigc.kernels import skin_fast
 from rigc.kernels.ik import check_bone_lengths, solve_rotate_plane
-from rigc.ops.ik_chain import Chain, ChainOp, Reader, blend_rotate
+from rigc.ops.ik_chain import Chain, ChainBatchOp, ChainOp, Reader, blend_rotate
 from rigc.slots import world
 
 
@@ -182,16 +182,11 @@ class RotatePlaneOp(ChainOp):
     @staticmethod
     def fuse(ops: list["RotatePlaneOp"]) -> "RotatePlaneBatchOp":
         """Independent rotate-plane IKs (one topological level) as one batched op."""
-        inputs = tuple(dict.fromkeys(s for op in ops for s in op.inputs))
-        return RotatePlaneBatchOp(
-            label=f"{len(ops)} IK solves ({ops[0].label}, ...)", inputs=inputs,
-            outputs=tuple(s for op in ops for s in op.outputs), origin=ops[0].origin,
-            members=[{f.name: getattr(op, f.name) for f in dataclasses.fields(op)}
-                     for op in ops])
+        return RotatePlaneBatchOp.of(ops, "IK solves")
 
 
 @dataclass
-class RotatePlaneBatchOp(Op):
+class RotatePlaneBatchOp(ChainBatchOp):
     """Independent rotate-plane / single-chain IKs of one topological level, fused by
     rigc.compile.fuse: members with the same shape (RotatePlaneOp.shape_key) are read,
     solved and written in calls over members x frames, so on a bake's short chunks 100
@@ -206,39 +201,14 @@ class RotatePlaneBatchOp(Op):
     """
 
     OPCODE = "ikRotatePlaneBatch"
-    members: list = None
+    MEMBER = RotatePlaneOp
 
     BLOCK_ROWS = 4096  # member-frames per batched call: the temporaries stay in cache
 
-    def build_runtime(self) -> list[RotatePlaneOp]:
-        ops = []
-        for fields in self.members:
-            fields = dict(fields)
-            for name in ("inputs", "outputs", "origin"):
-                fields[name] = tuple(fields[name])
-            ops.append(RotatePlaneOp(**fields))
-        return ops
-
-    def problems(self) -> list[str]:
-        try:
-            ops = self.build_runtime()
-        except TypeError as exc:
-            return [f"a member's fields do not make a rotate-plane IK: {exc}"]
-        if tuple(s for op in ops for s in op.outputs) != tuple(self.outputs):
-            return ["its outputs are not its members' outputs"]
-        if not {s for op in ops for s in op.inputs} <= set(self.inputs):
-            return ["a member reads an input the batch does not have"]
+    def member_problems(self, ops: list[RotatePlaneOp]) -> list[str]:
         if any(len(op.inputs) != op.chain_inputs() + 5 + 3 * op.has_pole for op in ops):
             return ["a member's inputs do not match its chain"]
         return []
-
-    def member_ops(self) -> list[RotatePlaneOp]:
-        """The fused ops, for code asking about single handles (rigc.evaluate.ops.unfused)."""
-        return self.state()
-
-    def guides(self) -> list[Guide]:
-        """The members' guides, in order (what the viewer draws for each handle)."""
-        return [g for op in self.state() for g in op.guides()]
 
     def kernel_work(self) -> dict[str, int]:
         """The members' two-bone solves (rigc.kernels.ik_jit compiles them)."""

@@ -3,7 +3,9 @@ back as channels, blended with FK (semantics: rigc.nodes.ik_chain)."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -147,3 +149,55 @@ def blend_rotate(R_ik: np.ndarray, base_deg: np.ndarray, w: np.ndarray, order: s
     mixed = np.degrees(matrix_to_euler(quat_to_matrix(q), order, hint=hint))
     wc = w[..., None]
     return np.where(wc <= 0.0, base_deg, np.where(wc >= 1.0, ik, mixed))
+
+
+@dataclass
+class ChainBatchOp(Op):
+    """Base of the fused IK ops (rigc.compile.fuse: one op per topological level of a
+    kind): the members' saved fields (plain values and arrays, so the program saves as
+    JSON and npz); runtime state: the member ops themselves. A subclass sets MEMBER (the
+    member ChainOp class) and OPCODE, and runs its members together."""
+
+    MEMBER: ClassVar[type] = None
+    members: list = None
+
+    @classmethod
+    def of(cls, ops: list[ChainOp], what: str) -> "ChainBatchOp":
+        """`ops` (independent, one level) as one batched op labelled '<n> <what> (...)'."""
+        inputs = tuple(dict.fromkeys(s for op in ops for s in op.inputs))
+        return cls(label=f"{len(ops)} {what} ({ops[0].label}, ...)", inputs=inputs,
+                   outputs=tuple(s for op in ops for s in op.outputs), origin=ops[0].origin,
+                   members=[{f.name: getattr(op, f.name) for f in dataclasses.fields(op)}
+                            for op in ops])
+
+    def build_runtime(self) -> list[ChainOp]:
+        ops = []
+        for fields in self.members:
+            fields = dict(fields)
+            for name in ("inputs", "outputs", "origin"):
+                fields[name] = tuple(fields[name])
+            ops.append(self.MEMBER(**fields))
+        return ops
+
+    def problems(self) -> list[str]:
+        try:
+            ops = self.build_runtime()
+        except TypeError as exc:
+            return [f"a member's fields do not make a {self.MEMBER.OPCODE} op: {exc}"]
+        if tuple(s for op in ops for s in op.outputs) != tuple(self.outputs):
+            return ["its outputs are not its members' outputs"]
+        if not {s for op in ops for s in op.inputs} <= set(self.inputs):
+            return ["a member reads an input the batch does not have"]
+        return self.member_problems(ops)
+
+    def member_problems(self, ops: list[ChainOp]) -> list[str]:
+        """What else a subclass checks of its members (none by default)."""
+        return []
+
+    def member_ops(self) -> list[ChainOp]:
+        """The fused ops, for code asking about single handles (rigc.evaluate.ops.unfused)."""
+        return self.state()
+
+    def guides(self) -> list:
+        """The members' guides, in order (what the viewer draws for each handle)."""
+        return [g for op in self.state() for g in op.guides()]

@@ -4,12 +4,13 @@ semantics: rigc.nodes.ik_spline."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from rigc.kernels.bspline import BSpline
 from rigc.kernels.rotation import quat_multiply, quat_normalize, quat_to_matrix
-from rigc.ops.ik_chain import ChainOp, Reader
+from rigc.ops.ik_chain import Chain, ChainBatchOp, ChainOp, Reader
 
 _TINY = 1e-12
 
@@ -246,31 +247,50 @@ class SplineIkOp(ChainOp):
         return SplineBasis(self.knots, self.degree, self.samples)
 
     def run(self, env, ctx) -> None:
+        read = self.read(env)
+        P_new = place_on_curve(self.state(), read.ctrl, read.lengths, read.fallback)[0]
+        self.finish(env, read, P_new)
+
+    def read(self, env) -> "SplineRead":
+        """This op's inputs in `env`, checked (a zero-length bone is a located error) and
+        broadcast over the evaluation's F frames."""
         src = Reader(env, self.inputs)
         chain = self.read_chain(src)
         roll, twist = np.radians(src.one()), np.radians(src.one())
         blend = src.one()
         stretch = src.one() >= 0.5
         ctrl = self._ctrl(src)
-        curve = self.state()
         fk_len = np.linalg.norm(np.diff(chain.P, axis=1), axis=-1)
         if not np.all(fk_len > 1e-10 * fk_len.max(axis=1, keepdims=True)):
             i = int(np.argmax(np.any(~(fk_len > 1e-10 * fk_len.max(axis=1, keepdims=True)), 0)))
             raise self.fail(ValueError(f"zero-length bone {i}"))
         F = np.broadcast_shapes(chain.P.shape[:1], ctrl.shape[:1], roll.shape, twist.shape,
                                 stretch.shape)[0]
-        lengths = np.broadcast_to(fk_len, (F, fk_len.shape[1]))
         fallback = np.broadcast_to(_unit(chain.P[:, -1] - chain.P[:, -2], np.eye(3)[0]), (F, 3))
-        P_new = place_on_curve(curve, ctrl, lengths, fallback)[0]
-        stretch = np.broadcast_to(stretch, (F,))
-        if stretch.any():
-            some = np.flatnonzero(stretch)
-            ctrl_f = np.broadcast_to(ctrl, (F,) + ctrl.shape[1:])
-            P_new[some] = stretch_to_curve(curve, ctrl_f[some], lengths[some],
-                                           fallback[some])
-        Rw_new = spline_rotations(chain.P, chain.Rw, P_new, np.broadcast_to(roll, (F,)),
-                                  np.broadcast_to(twist, (F,)))
-        self.write(env, chain, Rw_new, P_new, blend, stretch)
+        return SplineRead(chain, np.broadcast_to(roll, (F,)), np.broadcast_to(twist, (F,)),
+                          blend, np.broadcast_to(stretch, (F,)), ctrl,
+                          np.broadcast_to(fk_len, (F, fk_len.shape[1])), fallback)
+
+    def finish(self, env, read: "SplineRead", P_new: np.ndarray) -> None:
+        """From the joints placed on the curve (F,N,3): the stretched frames re-placed, the
+        rotations, and the write (rigc.ops.ik_chain.ChainOp.write)."""
+        if read.stretch.any():
+            some = np.flatnonzero(read.stretch)
+            ctrl_f = np.broadcast_to(read.ctrl, (len(read.lengths),) + read.ctrl.shape[1:])
+            P_new[some] = stretch_to_curve(self.state(), ctrl_f[some], read.lengths[some],
+                                           read.fallback[some])
+        Rw_new = spline_rotations(read.chain.P, read.chain.Rw, P_new, read.roll, read.twist)
+        self.write(env, read.chain, Rw_new, P_new, read.blend, read.stretch)
+
+    def shape_key(self) -> tuple:
+        """Members with the same key share one curve basis: placed on it in one call."""
+        return (len(self.joints), self.degree, self.samples,
+                np.asarray(self.knots, dtype=np.float64).tobytes())
+
+    @staticmethod
+    def fuse(ops: list["SplineIkOp"]) -> "SplineIkBatchOp":
+        """Independent spline IKs (one topological level) as one batched op."""
+        return SplineIkBatchOp.of(ops, "spline IKs")
 
     def _ctrl(self, src: Reader) -> np.ndarray:
         if self.mode == "static":
@@ -285,3 +305,51 @@ class SplineIkOp(ChainOp):
             moved = self.ctrl_rest @ np.swapaxes(mats[:, j, :3, :3], 1, 2) + mats[:, j, None, :3, 3]
             ctrl = ctrl + self.weights[:, j, None] * moved
         return ctrl
+
+
+class SplineRead(NamedTuple):
+    """A spline IK's inputs over F frames: chain (rigc.ops.ik_chain.Chain), roll and twist
+    (F,) radians, ikBlend (F|1,), stretch (F,) bool, the curve's control points ctrl
+    (F|1, C, 3), the FK bone lengths (F, N-1) and the end-tangent fallback (F, 3)."""
+
+    chain: Chain
+    roll: np.ndarray
+    twist: np.ndarray
+    blend: np.ndarray
+    stretch: np.ndarray
+    ctrl: np.ndarray
+    lengths: np.ndarray
+    fallback: np.ndarray
+
+
+@dataclass
+class SplineIkBatchOp(ChainBatchOp):
+    """Independent spline IKs of one topological level, fused by rigc.compile.fuse:
+    members with one curve basis (SplineIkOp.shape_key: joint count, degree, samples,
+    knots) are placed on their curves in one call over members x frames (the curve
+    sampling, the chord search and the arc-length roots are per row), then each member
+    re-places its stretched frames, turns its joints and writes, as unfused. So each
+    member's values are exactly the unfused op's (tests/test_ik_spline_batch.py)."""
+
+    OPCODE = "ikSplineBatch"
+    MEMBER = SplineIkOp
+
+    def run(self, env, ctx) -> None:
+        groups: dict[tuple, list[SplineIkOp]] = {}
+        for op in self.state():
+            groups.setdefault(op.shape_key(), []).append(op)
+        for group in groups.values():
+            reads = [op.read(env) for op in group]
+            if len(group) == 1:
+                group[0].finish(env, reads[0], place_on_curve(
+                    group[0].state(), reads[0].ctrl, reads[0].lengths, reads[0].fallback)[0])
+                continue
+            frames = [len(r.lengths) for r in reads]
+            ctrl = np.concatenate([np.broadcast_to(r.ctrl, (f,) + r.ctrl.shape[1:])
+                                   for r, f in zip(reads, frames)])
+            placed = place_on_curve(group[0].state(), ctrl,
+                                    np.concatenate([r.lengths for r in reads]),
+                                    np.concatenate([r.fallback for r in reads]))[0]
+            edges = np.cumsum([0] + frames)
+            for op, r, a, b in zip(group, reads, edges[:-1], edges[1:]):
+                op.finish(env, r, placed[a:b])
