@@ -8,13 +8,14 @@ estimates the seconds of each path for a whole bake,
 
     seconds = start-up + frames × Σ_kind work_kind × seconds per unit of work,
 
-from the work the program's ops do per frame, which each op kind states (Op.kernel_work): (vertices skinned linearly, on the numpy path
-in float32 for meshes of at least skin_csr32.FLOAT32_VERTICES, else in float64; vertices
-skinned by dual quaternions; blend-shape deltas; jiggled vertices × substeps, whose
-compiled kernel is rigc.kernels.flesh_jit; members of transform batches, rigc.kernels.
-xform_jit; two-bone rotate-plane IK solves, rigc.kernels.ik_jit) and picks the cheaper (rigc.io.bake.kernel_choice
-takes it; `--kernels` and RIGC_FAST override). Everything else a frame costs (the rig's other ops, the
-write) is the same on both paths and cancels.
+from the work the program's ops do per frame, which each op kind states (Op.kernel_work):
+vertices skinned linearly, on the numpy path in float32 for meshes of at least
+skin_csr32.FLOAT32_VERTICES, else in float64; vertices skinned by dual quaternions;
+blend-shape deltas; jiggled vertices × substeps (compiled: rigc.kernels.flesh_jit); members
+of transform batches (rigc.kernels.xform_jit); two-bone rotate-plane IK solves
+(rigc.kernels.ik_jit). It picks the cheaper (rigc.io.bake.kernel_choice takes it; `--kernels`
+and RIGC_FAST override). Everything else a frame costs (the rig's other ops, the write) is
+the same on both paths and cancels.
 
 The constants are wall seconds measured on the reference machine (2 cores, AMD EPYC,
 benchmarks/bench_skin.py, bench_bake.py and bench_startup.py, December 2026;
