@@ -308,3 +308,28 @@ def test_the_per_segment_slerp_equals_quat_slerp_frame_by_frame():
     k = np.clip(np.searchsorted(times, frames, side="right") - 1, 0, 6)
     want = quat_slerp(curve.quats[k], curve.quats[k + 1], (frames - times[k]) / np.diff(times)[k])
     assert np.abs(evaluate_quat_curve(curve, frames) - want).max() < 1e-15
+
+
+def test_slerp_bank_is_each_curve_evaluated_alone_bit_for_bit():
+    """rigc.kernels.quat_curve.SlerpBank (QuaternionCurvesOp's slerp curves, together)
+    against evaluate_quat_curve per curve: key counts 2 to 440, uneven key times, both
+    infinities, frames before, between, on and after the keys."""
+    from scipy.spatial.transform import Rotation
+
+    from rigc.kernels.quat_curve import SlerpBank, build_quat_curve, evaluate_quat_curve
+
+    rng = np.random.default_rng(4)
+    curves = []
+    for n, keys in enumerate((2, 3, 17, 440, 5)):
+        times = np.cumsum(rng.uniform(0.2, 3.0, keys))
+        quats = Rotation.random(keys, random_state=n).as_quat()
+        quats[1::3] *= -1.0  # neighbours in opposite hemispheres: the sign alignment
+        if keys > 3:
+            quats[2] = quats[1] * (1 + 1e-12)  # a segment under the nlerp threshold
+        infinity = ("cycle", "constant")[n % 2]
+        curves.append(build_quat_curve(times, quats, "linear", pre_infinity=infinity,
+                                       post_infinity=("constant", "cycle")[n % 2]))
+    frames = np.concatenate([rng.uniform(-20, 1500, 300), curves[3].times[::7], [-3.0]])
+    together = SlerpBank(curves).evaluate(frames)
+    for curve, got in zip(curves, together):
+        assert np.array_equal(got, evaluate_quat_curve(curve, frames))

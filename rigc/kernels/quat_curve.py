@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -102,26 +103,16 @@ def _checked(times, quats, interpolation, in_tangents, out_tangents, pre_infinit
 
 def evaluate_quat_curve(curve: QuatCurve, frames) -> np.ndarray:
     """(F,) frames -> (F, 4) unit quaternions; EvalError for a non-finite frame."""
-    f = np.asarray(frames, dtype=np.float64).reshape(-1)
-    if not np.all(np.isfinite(f)):
-        raise EvalError("curve evaluated at a non-finite frame")
+    f = _finite_frames(frames)
     t, q = curve.times, curve.quats
     if t.size == 1:
         return np.repeat(q, f.size, axis=0)
-    first, last = t[0], t[-1]
-    tm = f.copy()
-    period = last - first
-    for mask, mode in ((f < first, curve.pre_infinity), (f > last, curve.post_infinity)):
-        if mode == "cycle":
-            tm[mask] = first + np.mod(f[mask] - first, period)
-    tm = np.clip(tm, first, last)
-    k = np.clip(np.searchsorted(t, tm, side="right") - 1, 0, t.size - 2)
-    d = t[k + 1] - t[k]
-    s = (tm - t[k]) / d
+    k, s = _segments_at(curve, f)
     if curve.interpolation == "step":
         return np.where((s >= 1.0)[:, None], q[k + 1], q[k])
     if curve.interpolation == "linear":
-        return _slerp_segments(q, k, s)
+        return _slerp_rows(_slerp_table(q), k, s)
+    d = t[k + 1] - t[k]
     s2, s3 = s * s, s * s * s
     h00, h10 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s
     h01, h11 = -2 * s3 + 3 * s2, s3 - s2
@@ -130,19 +121,83 @@ def evaluate_quat_curve(curve: QuatCurve, frames) -> np.ndarray:
     return quat_normalize(p)
 
 
-def _slerp_segments(q: np.ndarray, k: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Slerp from key k to key k+1 at fraction s (F,), the per-segment work done once per
-    segment instead of once per frame: rigc.kernels.rotation.quat_slerp's math (the next
-    key sign-aligned, the angle as 2·atan2(|a-b|, |a+b|), nlerp below 1e-9 rad)."""
+def _finite_frames(frames) -> np.ndarray:
+    """Frames as a flat float64 array; EvalError for a non-finite one."""
+    f = np.asarray(frames, dtype=np.float64).reshape(-1)
+    if not np.all(np.isfinite(f)):
+        raise EvalError("curve evaluated at a non-finite frame")
+    return f
+
+
+def _segments_at(curve: QuatCurve, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each frame's segment k (F,) (keys k, k+1) and fraction s (F,) in it, after the
+    curve's infinities (a curve of at least two keys)."""
+    t = curve.times
+    first, last = t[0], t[-1]
+    tm = f.copy()
+    period = last - first
+    for mask, mode in ((f < first, curve.pre_infinity), (f > last, curve.post_infinity)):
+        if mode == "cycle":
+            tm[mask] = first + np.mod(f[mask] - first, period)
+    tm = np.clip(tm, first, last)
+    k = np.clip(np.searchsorted(t, tm, side="right") - 1, 0, t.size - 2)
+    return k, (tm - t[k]) / (t[k + 1] - t[k])
+
+
+class SlerpTable(NamedTuple):
+    """Per segment of slerp curves (S segments): start and sign-aligned end keys a, b
+    (S, 4), the angle theta (S,), sin(theta) (1 where nlerped) and whether it is nlerped."""
+
+    a: np.ndarray
+    b: np.ndarray
+    theta: np.ndarray
+    sin_theta: np.ndarray
+    close: np.ndarray
+
+
+def _slerp_table(q: np.ndarray) -> SlerpTable:
+    """The per-segment work of slerping keys q (K, 4), done once per segment instead of
+    once per frame: rigc.kernels.rotation.quat_slerp's math (the next key sign-aligned, the
+    angle as 2·atan2(|a-b|, |a+b|), nlerp below 1e-9 rad)."""
     a, b = q[:-1], q[1:]
     b = np.where(np.sum(a * b, axis=1, keepdims=True) < 0.0, -b, b)
     theta = 2.0 * np.arctan2(np.linalg.norm(a - b, axis=1), np.linalg.norm(a + b, axis=1))
     close = theta < _SLERP_EPS
-    sin_theta = np.where(close, 1.0, np.sin(theta))
-    th, sn, near = theta[k], sin_theta[k], close[k]
+    return SlerpTable(a, b, theta, np.where(close, 1.0, np.sin(theta)), close)
+
+
+def _slerp_rows(table: SlerpTable, k: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Slerp from key k to key k+1 of `table`'s segments at fraction s (k, s of any shape)
+    -> (..., 4): every row by the same elementwise steps, so a row's bits do not depend on
+    which others are evaluated with it."""
+    th, sn, near = table.theta[k], table.sin_theta[k], table.close[k]
     wa = np.where(near, 1.0 - s, np.sin((1.0 - s) * th) / sn)
     wb = np.where(near, s, np.sin(s * th) / sn)
-    return quat_normalize(wa[:, None] * a[k] + wb[:, None] * b[k])
+    return quat_normalize(wa[..., None] * table.a[k] + wb[..., None] * table.b[k])
+
+
+class SlerpBank:
+    """Linear (slerp) quaternion curves of at least two keys evaluated together: their
+    segment tables concatenated once, then one gather and one set of elementwise steps
+    over curves × frames instead of a dozen array operations per curve (an imported clip
+    keys every joint: 100 curves of 440 keys cost 0.08 ms a frame one by one). The values
+    are evaluate_quat_curve's bit for bit (tests/test_quaternion_curves.py)."""
+
+    def __init__(self, curves: list[QuatCurve]):
+        self.curves = curves
+        tables = [_slerp_table(c.quats) for c in curves] or [_slerp_table(np.zeros((1, 4)))]
+        self.offsets = np.cumsum([0] + [len(t.theta) for t in tables])[:-1]
+        self.table = SlerpTable(*(np.concatenate(parts) for parts in zip(*tables)))
+
+    def evaluate(self, frames) -> np.ndarray:
+        """(F,) frames -> (N, F, 4) unit quaternions of the N curves."""
+        f = _finite_frames(frames)
+        k = np.empty((len(self.curves), f.size), dtype=np.int64)
+        s = np.empty((len(self.curves), f.size))
+        for n, (curve, offset) in enumerate(zip(self.curves, self.offsets)):
+            segment, s[n] = _segments_at(curve, f)
+            k[n] = segment + offset
+        return _slerp_rows(self.table, k, s)
 
 
 def quat_curve_to_arrays(curve: QuatCurve) -> dict[str, np.ndarray]:

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rigc.evaluate.ops import EvalContext, Op
-from rigc.kernels.quat_curve import evaluate_quat_curve, quat_curve_from_arrays
+from rigc.kernels.quat_curve import SlerpBank, evaluate_quat_curve, quat_curve_from_arrays
 from rigc.kernels.rotation import matrix_to_euler, quat_to_matrix
 
 
@@ -41,13 +41,21 @@ class QuaternionCurvesOp(Op):
                     f"for {len(self.outputs)} outputs (3 per curve)"]
         return []
 
-    def build_runtime(self) -> list:
-        return [quat_curve_from_arrays(c) for c in self.curves]
+    def build_runtime(self) -> tuple[list, np.ndarray, SlerpBank]:
+        """(the curves, which of them slerp (N,) bool, those in one SlerpBank)."""
+        curves = [quat_curve_from_arrays(c) for c in self.curves]
+        slerps = np.array([c.interpolation == "linear" and c.times.size > 1 for c in curves],
+                          dtype=bool)
+        return curves, slerps, SlerpBank([c for c, s in zip(curves, slerps) if s])
 
     def run(self, env, ctx: EvalContext) -> None:
-        curves = self.state()
+        curves, slerps, bank = self.state()
         frames = np.asarray(ctx.frames, dtype=np.float64).reshape(-1)
-        quats = np.stack([evaluate_quat_curve(c, frames) for c in curves])  # (N, F, 4)
+        quats = np.empty((len(curves), frames.size, 4))  # (N, F, 4)
+        if slerps.any():
+            quats[slerps] = bank.evaluate(frames)
+        for n in np.flatnonzero(~slerps):
+            quats[n] = evaluate_quat_curve(curves[n], frames)
         mats = quat_to_matrix(quats)  # (N, F, 3, 3)
         orders = np.array(self.rotate_orders)
         for order in dict.fromkeys(self.rotate_orders):
