@@ -18,13 +18,13 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def break_even(per_frame_saving: float) -> int:
     """The first frame count at which the compiled path is no slower."""
-    return math.ceil((kc.NUMBA_STARTUP_S - kc.SCIPY_SPARSE_STARTUP_S) / per_frame_saving)
+    return math.ceil((kc.NUMBA_STARTUP_S - kc.NUMPY_STARTUP_S) / per_frame_saving)
 
 
 def test_a_short_bake_of_the_issue_rig_takes_the_numpy_path_a_long_one_the_compiled():
     work = Work(linear=50_000)
     first = break_even(50_000 * (kc.NUMPY_LINEAR_S - kc.COMPILED_LINEAR_S))
-    assert 600 < first < 750  # ≈ 670 frames: the docs' figure
+    assert 950 < first < 1050  # ≈ 1,000 frames: the docs' figure
     assert not path_costs(work, 440).compiled_is_faster
     assert not path_costs(work, first - 1).compiled_is_faster
     assert path_costs(work, first).compiled_is_faster
@@ -34,7 +34,7 @@ def test_a_short_bake_of_the_issue_rig_takes_the_numpy_path_a_long_one_the_compi
 def test_start_up_counts_once_and_the_per_frame_costs_add_up():
     work = Work(linear=20_000, linear_float64=1_000, dual_quaternion=200, shape_deltas=3_000)
     costs = path_costs(work, 10)
-    assert costs.numpy == pytest.approx(0.20 + 10 * (20_000 * 15e-9 + 1_000 * 30e-9
+    assert costs.numpy == pytest.approx(0.0002 + 10 * (20_000 * 15e-9 + 1_000 * 30e-9
                                                      + 200 * 1.4e-6 + 3_000 * 6.4e-8))
     assert costs.compiled == pytest.approx(0.60 + 10 * (21_000 * 3e-9 + 200 * 1e-8
                                                        + 3_000 * 1.8e-9))
@@ -42,11 +42,11 @@ def test_start_up_counts_once_and_the_per_frame_costs_add_up():
 
 def test_dual_quaternions_pay_for_the_start_up_sooner():
     first = break_even(2_000 * (kc.NUMPY_DQ_S - kc.COMPILED_DQ_S))
-    assert first == 144  # 0.40 s / (2,000 × 1.39 µs)
+    assert first == 216  # 0.5998 s / (2,000 × 1.39 µs) = 215.8
     assert not path_costs(Work(dual_quaternion=2_000), first - 1).compiled_is_faster
     assert path_costs(Work(dual_quaternion=2_000), first).compiled_is_faster
     linear_first = break_even(2_000 * (kc.NUMPY_LINEAR_F64_S - kc.COMPILED_LINEAR_S))
-    assert linear_first == 7_408  # 0.40 s / (2,000 × 27 ns)
+    assert linear_first == 11_108  # 0.5998 s / (2,000 × 27 ns) = 11,107.4
     assert not path_costs(Work(linear_float64=2_000), first).compiled_is_faster
 
 
@@ -114,9 +114,9 @@ def test_jiggle_counts_its_vertices_and_substeps():
     op = next(op for op in belly.ops if op.OPCODE == "jiggle")
     assert kc.program_work(belly).jiggle == len(op.region) * op.substeps
     # 50k jiggled vertices at 2 substeps: the compiled kernel pays for numba from
-    # 0.40 s / (100,000 × 110 ns) = 36.4: 37 frames
+    # 0.5998 s / (100,000 × 110 ns) = 54.5: 55 frames
     work = Work(jiggle=100_000)
     first = break_even(100_000 * (kc.NUMPY_JIGGLE_S - kc.COMPILED_JIGGLE_S))
-    assert first == 37
+    assert first == 55
     assert not path_costs(work, first - 1).compiled_is_faster
     assert path_costs(work, first).compiled_is_faster

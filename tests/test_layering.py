@@ -61,6 +61,7 @@ LAYER_OF = {
     "rigc.kernels.bspline": "kernels",
     "rigc.kernels.channels": "kernels",
     "rigc.kernels.constraint": "kernels",
+    "rigc.kernels.csr": "kernels",
     "rigc.kernels.curve": "kernels",
     "rigc.kernels.quat_curve": "kernels",
     "rigc.kernels.curve_bank": "kernels",

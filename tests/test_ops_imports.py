@@ -86,5 +86,7 @@ def test_a_cached_rigc_pose_imports_neither_compiler_scipy_nor_numba(spec, tmp_p
         assert done.returncode == 0, (attempt, done.stderr)
     modules = set(done.stdout.split())
     assert "rigc.evaluate.program" in modules
+    # scipy's sparse kernel alone is allowed (rigc.kernels.csr: 0.2 ms), its packages not
     assert not [m for m in modules if m.split(".")[0] in ("pydantic", "scipy", "numba")
+                and m != "scipy.sparse._sparsetools"
                 or m.startswith(("rigc.compile", "rigc.nodes", "rigc.spec.base"))]

@@ -165,7 +165,7 @@ def test_build_print_lists_the_rig_and_every_op_with_its_slots(tmp_path):
     assert len(ops) == 7 and lines[7] == "ops:"
     assert ops[6].startswith(
         "  op6 skinCluster[bind_inverse=f64[4,4,4], index=i64[228,4], weight=f64[228,4], "
-        "method=linear] (arm_skin.points@0, arm_skin_skinCluster.envelope, shoulder.worldMatrix, "
+        "method=linear, moving_points=False] (arm_skin.points@0, arm_skin_skinCluster.envelope, shoulder.worldMatrix, "
         "elbow.worldMatrix, wrist.worldMatrix, hand.worldMatrix) -> (arm_skin.points@1)  # "
         "skinCluster arm_skin_skinCluster @ ")
     assert ops[3].split(" -> ")[1].startswith("(elbow.worldMatrix)  # joint elbow @ ")

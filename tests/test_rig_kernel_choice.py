@@ -51,7 +51,7 @@ def test_a_long_ik_bake_takes_the_compiled_path_a_short_one_numpy(tmp_path):
     program = load(_legs(tmp_path / "legs.yaml", 6))
     saving = 30 * (kc.NUMPY_TRANSFORM_S - kc.COMPILED_TRANSFORM_S) \
         + 6 * (kc.NUMPY_IK_S - kc.COMPILED_IK_S)
-    first = math.ceil((kc.NUMBA_STARTUP_S - kc.SCIPY_SPARSE_STARTUP_S) / saving)
+    first = math.ceil((kc.NUMBA_STARTUP_S - kc.NUMPY_STARTUP_S) / saving)
     assert 10_000 < first < 100_000  # 6 legs: tens of thousands of frames
     work = kc.program_work(program)
     assert not path_costs(work, first - 1).compiled_is_faster

@@ -12,7 +12,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from rigc.api import load
-from rigc.kernels import skin, skin_csr32
+from rigc.kernels import skin_csr32
 from rigc.kernels.skin_csr32 import BlockedOperator, BlockedWeights
 from rigc.kernels.skin_fast import LinearSkinner
 
@@ -72,18 +72,17 @@ def float32_meshes(monkeypatch):
     monkeypatch.setattr(skin_csr32, "FLOAT32_VERTICES", 0)
 
 
-def test_small_meshes_keep_the_exact_float64_sums(monkeypatch):
+def test_small_meshes_keep_the_exact_float64_sums():
     index, weight, points, mats = random_rig(300, 4, 12, 10, seed=5)
     assert 300 < skin_csr32.FLOAT32_VERTICES
-    for gather in (1 << 30, 0):
-        monkeypatch.setattr(skin, "GATHER_WORK", gather)
-        out = LinearSkinner(index, weight, points, 10, dtype=None, fast=False).skin(mats)
+    skinner = LinearSkinner(index, weight, points, 10, dtype=None, fast=False)
+    for frames in (mats, mats[:1]):  # a bake's call and a pose's
+        out = skinner.skin(frames)
         assert out.dtype == np.float64
-        np.testing.assert_allclose(out, written_out(index, weight, points, mats), atol=1e-9)
+        np.testing.assert_allclose(out, written_out(index, weight, points, frames), atol=1e-9)
 
 
-def test_the_skinner_takes_it_for_large_calls_of_computed_dtype(monkeypatch, float32_meshes):
-    monkeypatch.setattr(skin, "GATHER_WORK", 0)
+def test_the_skinner_takes_it_for_calls_of_computed_dtype(float32_meshes):
     index, weight, points, mats = random_rig(300, 4, 12, 10, seed=5)
     expected = written_out(index, weight, points, mats)
     computed = LinearSkinner(index, weight, points, 10, dtype=None, fast=False).skin(mats)
@@ -110,8 +109,7 @@ def test_per_frame_points_match_the_written_out_sum(v, k, f, joints, constant):
     np.testing.assert_allclose(out, expected, atol=TOL, rtol=0)
 
 
-def test_the_skinner_takes_it_for_large_per_frame_calls(monkeypatch, float32_meshes):
-    monkeypatch.setattr(skin, "GATHER_WORK", 0)
+def test_the_skinner_takes_it_for_per_frame_calls(float32_meshes):
     index, weight, points, mats = random_rig(200, 4, 10, 10, seed=8)
     moving = (points + np.random.default_rng(8).normal(0.0, 3.0, (10, 200, 3))).astype(np.float32)
     expected = np.stack([written_out(index, weight, moving[i].astype(float), mats[i:i + 1])[0]
@@ -123,41 +121,24 @@ def test_the_skinner_takes_it_for_large_per_frame_calls(monkeypatch, float32_mes
     np.testing.assert_allclose(f64, expected, atol=1e-9, rtol=0)
 
 
-def test_small_calls_give_the_blocked_bits_without_scipy(monkeypatch, float32_meshes):
-    """gather_static / gather_dynamic add the same float32 entries in scipy's CSR order:
-    identical results, repeated influences (summed by the sparse matrix) included, so a
-    bake's chunk sizes never show in its bytes."""
-    index, weight, points, mats = random_rig(700, 4, 6, 12, seed=19)
-    moving = points + np.random.default_rng(19).normal(0.0, 3.0, (6, 700, 3))
+def test_a_bake_on_the_numpy_path_does_not_depend_on_its_chunks(float32_meshes):
+    """Frames skinned in one call or in calls of 1 and 5 frames (a pose is a call of one
+    frame), repeated influences (summed by the sparse matrix) included, fixed and per-frame
+    points: the same bits, so a bake's chunk sizes never show in its bytes."""
+    index, weight, points, mats = random_rig(400, 4, 11, 30, seed=4)
     index[::5, 1] = index[::5, 0]
     weight[::5, 1] = 0.3
-    blocked = BlockedOperator(index, weight, 12, points).skin(mats, np.empty((6, 700, 3),
-                                                                             np.float32))
-    np.testing.assert_array_equal(skin_csr32.gather_static(index, weight, points, mats), blocked)
-    blocked_moving = BlockedWeights(index, weight, 12).skin(mats, moving,
-                                                            np.empty((6, 700, 3), np.float32))
-    np.testing.assert_array_equal(skin_csr32.gather_dynamic(index, weight, moving, mats),
-                                  blocked_moving)
-    np.testing.assert_allclose(blocked, written_out(index, weight, points, mats), atol=TOL)
-    results = []
-    for limit in (1 << 30, 0):  # everything gathered, then everything in blocks
-        monkeypatch.setattr(skin, "GATHER_WORK", limit)
-        skinner = LinearSkinner(index, weight, points, 12, dtype=None, fast=False)
-        results.append((skinner.skin(mats), skinner.skin(mats, moving)))
-    for gathered, in_blocks in zip(*results):
-        assert gathered.dtype == np.float32
-        np.testing.assert_array_equal(gathered, in_blocks)
-
-
-def test_a_bake_on_the_numpy_path_does_not_depend_on_its_chunks(monkeypatch, float32_meshes):
-    """Frames skinned in one call or in calls of 1 and 5 frames (some gathered, some in
-    blocks; a pose is a call of one frame): the same bits."""
-    monkeypatch.setattr(skin, "GATHER_WORK", 3 * 400)
-    index, weight, points, mats = random_rig(400, 4, 11, 30, seed=4)
+    moving = points + np.random.default_rng(4).normal(0.0, 3.0, (11, 400, 3))
     skinner = LinearSkinner(index, weight, points, 30, dtype=None, fast=False)
-    whole = skinner.skin(mats)
-    pieces = np.concatenate([skinner.skin(mats[a:b]) for a, b in ((0, 1), (1, 6), (6, 11))])
-    np.testing.assert_array_equal(pieces, whole)
+    whole, whole_moving = skinner.skin(mats), skinner.skin(mats, moving, per_frame=True)
+    assert whole.dtype == whole_moving.dtype == np.float32
+    spans = ((0, 1), (1, 6), (6, 11))
+    np.testing.assert_array_equal(np.concatenate([skinner.skin(mats[a:b]) for a, b in spans]),
+                                  whole)
+    np.testing.assert_array_equal(np.concatenate([skinner.skin(mats[a:b], moving[a:b],
+                                                               per_frame=True)
+                                                  for a, b in spans]), whole_moving)
+    np.testing.assert_allclose(whole, written_out(index, weight, points, mats), atol=TOL)
 
 
 def test_a_wrong_output_buffer_is_refused():
@@ -173,18 +154,14 @@ def test_a_wrong_output_buffer_is_refused():
 
 @pytest.mark.parametrize("path", SPECS, ids=[p.stem for p in SPECS])
 def test_every_shipped_spec_matches_the_float64_reference(path, monkeypatch):
-    """The numpy path with every mesh and call through the blocked float32 path
-    (FLOAT32_VERTICES and GATHER_WORK 0) against the same evaluation with skin_csr32's sums replaced by the reference's float64
-    ones (skin.skin_gather)."""
+    """The numpy path with every mesh through the blocked float32 path (FLOAT32_VERTICES 0)
+    against the same evaluation on the float64 reference (every shipped mesh is below
+    FLOAT32_VERTICES)."""
     program = load(path)
     first, last = program.frame_range
     frames = np.linspace(first, last, 7)
-    with monkeypatch.context() as patch:
-        patch.setattr(skin, "GATHER_WORK", 1 << 40)
-        patch.setattr(skin_csr32, "gather_static", skin.skin_gather)
-        patch.setattr(skin_csr32, "gather_dynamic", skin.skin_gather)
-        reference = program.evaluate(frames, fast=False).meshes
-    monkeypatch.setattr(skin, "GATHER_WORK", 0)
+    assert all(m.vertex_count < skin_csr32.FLOAT32_VERTICES for m in program.meshes)
+    reference = program.evaluate(frames, fast=False).meshes
     monkeypatch.setattr(skin_csr32, "FLOAT32_VERTICES", 0)
     program = load(path)  # fresh runtime state (simulation caches, skinners)
     blocked = program.evaluate(frames, fast=False).meshes
@@ -192,3 +169,19 @@ def test_every_shipped_spec_matches_the_float64_reference(path, monkeypatch):
         scale = max(1.0, float(np.abs(ref).max()))
         np.testing.assert_allclose(blocked[name], ref, atol=2e-6 * scale, rtol=0,
                                    err_msg=f"{path.stem}: {name}")
+
+
+def test_a_skin_after_deformers_takes_its_points_per_frame(float32_meshes):
+    """The creature's torso and arms are skinned after blend shapes: their skin ops read
+    per-frame points (SkinClusterOp.moving_points), the others a mesh's fixed rest points;
+    one-frame sub-chunks give the bits of one pass."""
+    program = load(Path(__file__).resolve().parent.parent / "specs" / "creature.yaml")
+    moving = {op.label.split()[1]: op.moving_points for op in program.ops
+              if op.OPCODE == "skinCluster"}
+    assert {n for n, m in moving.items() if m} == {"torso_skinCluster", "arm_skin_L_skinCluster",
+                                                   "arm_skin_R_skinCluster"}
+    frames = np.arange(program.frame_range[0], program.frame_range[0] + 5, dtype=float)
+    whole = program.evaluate(frames, fast=False).meshes
+    pieces = [m for _, _, m in program.evaluate_chunks(frames, mesh_chunk=1, fast=False)]
+    for name in ("torso", "arm_skin_L"):
+        np.testing.assert_array_equal(np.concatenate([p[name] for p in pieces]), whole[name])

@@ -191,28 +191,54 @@ def test_dtype_none_gives_what_each_path_computes_in():
     np.testing.assert_allclose(ref, expected, atol=1e-9)
 
 
-def test_gather_and_sparse_reference_paths_agree_with_the_written_out_sum(monkeypatch):
+def test_the_reference_paths_sum_repeated_influences():
     index, weight, points, mats = random_rig(700, 4, 6, seed=19)
     moving = points + np.random.default_rng(19).normal(0.0, 3.0, (6, 700, 3))
     index[::5, 1] = index[::5, 0]  # repeated influences: the sparse matrix sums them
     weight[::5, 1] = 0.0
-    expected, expected_moving = written_out(index, weight, points, mats), np.stack(
-        [written_out(index, weight, moving[f], mats[f:f + 1])[0] for f in range(6)])
-    results = []
-    for limit in (1 << 30, 0):  # everything gathered, then everything through scipy.sparse
-        monkeypatch.setattr(skin, "GATHER_WORK", limit)
-        skinner = LinearSkinner(index, weight, points, J, fast=False)
-        results.append((skinner.skin(mats), skinner.skin(mats, moving)))
-        np.testing.assert_allclose(results[-1][0], expected, atol=1e-9)
-        np.testing.assert_allclose(results[-1][1], expected_moving, atol=1e-9)
-    for gathered, sparse in zip(*results):  # the same sums in the same order: bit for bit
-        np.testing.assert_array_equal(gathered, sparse)
+    weight[::7, 2], index[::7, 2] = 0.4, index[::7, 0]
+    skinner = LinearSkinner(index, weight, points, J, fast=False)
+    np.testing.assert_allclose(skinner.skin(mats), written_out(index, weight, points, mats),
+                               atol=1e-9)
+    np.testing.assert_allclose(skinner.skin(mats, moving), np.stack(
+        [written_out(index, weight, moving[f], mats[f:f + 1])[0] for f in range(6)]), atol=1e-9)
 
 
-def test_a_single_frame_does_not_import_scipy():
+@pytest.mark.parametrize("fast", [False, True])
+@pytest.mark.parametrize("float32_numpy", [False, True])
+def test_one_frame_of_per_frame_points_is_that_frame_of_a_longer_call(fast, float32_numpy,
+                                                                     monkeypatch):
+    """A deformer's output in a one-frame call (a pose, a bake's last sub-chunk) is (1, V, 3),
+    like fixed points; per_frame keeps it on the per-frame formulation, so the frame has
+    the bits it has in any other call (without it, 2e-5 apart on a 49k-vertex rig)."""
+    from rigc.kernels import skin_csr32
+
+    if float32_numpy:
+        monkeypatch.setattr(skin_csr32, "FLOAT32_VERTICES", 0)
+    index, weight, points, mats = random_rig(900, 4, 7, seed=29, scale=True)
+    moving = points + np.random.default_rng(29).normal(0.0, 3.0, (7, 900, 3))
+    skinner = LinearSkinner(index, weight, None, J, dtype=None, fast=fast)
+    whole = skinner.skin(mats, moving, per_frame=True)
+    for f in (0, 3, 6):
+        np.testing.assert_array_equal(
+            skinner.skin(mats[f:f + 1], moving[f:f + 1], per_frame=True), whole[f:f + 1])
+    still = skinner.skin(mats, moving[:1], per_frame=True)  # the same points at every frame
+    np.testing.assert_array_equal(still[2:3], skinner.skin(mats[2:3], moving[:1],
+                                                           per_frame=True))
+    np.testing.assert_allclose(whole, np.stack([written_out(index, weight, moving[f],
+                                                            mats[f:f + 1])[0]
+                                                for f in range(7)]), atol=TOL)
+
+
+def test_skinning_never_imports_scipy_sparse():
+    """A pose and a 60-frame call on the float32 numpy path (20,000 vertices): scipy's
+    sparse product without scipy.sparse's import (rigc.kernels.csr)."""
     code = ("import sys, numpy as np; from rigc.kernels.skin_fast import LinearSkinner;"
-            "m = np.tile(np.eye(4), (1, 3, 1, 1)); s = LinearSkinner([[0, 1]] * 5, [[.5, .5]] * 5,"
-            " np.ones((5, 3)), 3); s.skin(m); print('scipy.sparse' in sys.modules)")
+            "v = 20_000; m = np.tile(np.eye(4), (60, 3, 1, 1)); m[:, 1, 0, 3] = 2.0;"
+            "s = LinearSkinner(np.tile([0, 1], (v, 1)), np.full((v, 2), .5), np.ones((v, 3)),"
+            " 3, dtype=None, fast=False); a = s.skin(m[:1]); b = s.skin(m);"
+            "assert b.dtype == np.float32 and np.all(b[..., 0] == 2.0) and np.all(a == b[:1]);"
+            "print('scipy.sparse' in sys.modules)")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert res.stdout.strip() == "False"
 

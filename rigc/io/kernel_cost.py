@@ -3,7 +3,8 @@
 A bake runs on the numpy path (rigc.kernels.skin_csr32, skin, skin_dq, blendshape) or on
 the compiled kernels (skin_fast, skin_dq_fast, blendshape_fast). The compiled kernels are
 faster per frame but cost a start-up once per process: importing numba and loading the
-cached kernels. The numpy path's own start-up is importing scipy.sparse. This module
+cached kernels. The numpy path's own start-up is loading scipy's sparse kernel
+(rigc.kernels.csr: 0.2 ms, without importing scipy.sparse). This module
 estimates the seconds of each path for a whole bake,
 
     seconds = start-up + frames × Σ_kind work_kind × seconds per unit of work,
@@ -21,7 +22,7 @@ The constants are wall seconds measured on the reference machine (2 cores, AMD E
 benchmarks/bench_skin.py, bench_bake.py and bench_startup.py, December 2026;
 docs/internals/benchmarks.md): they only have to be right about which side of the
 break-even a bake falls. For the issue-22 rig (50k vertices, 4 influences, linear) the
-break-even is ≈ 33 M vertex-frames, ≈ 670 frames: a shorter bake is faster on the numpy
+break-even is ≈ 50 M vertex-frames, ≈ 1,000 frames: a shorter bake is faster on the numpy
 path, even counting the write.
 The choice depends on the program and the frame count only (not on what this process
 has imported already), so every farm job of a bake makes the same one.
@@ -35,7 +36,8 @@ from dataclasses import dataclass
 # (`rigc bake` of 40 frames, compiled against numpy, same run: 0.40 s wall, 0.48 CPU apart)
 NUMBA_STARTUP_S = 0.60  # `import numba` (≈ 0.35) + its registries without the BLAS probe
 # (≈ 0.2; rigc.kernels.numba_start) + loading a bake's cached kernels (≈ 0.03 each)
-SCIPY_SPARSE_STARTUP_S = 0.20  # `import scipy.sparse` (CPU, best of 5), only the numpy path
+NUMPY_STARTUP_S = 0.0002  # loading scipy's sparse kernel alone (rigc.kernels.csr; importing
+# scipy.sparse for it, as before, cost 0.20 s)
 
 # seconds per unit of work per frame, on 2 cores
 NUMPY_LINEAR_S = 15e-9  # per vertex of a mesh on the float32 numpy path (skin_csr32, 4
@@ -111,7 +113,7 @@ def path_costs(work: Work, frames: int, startup_difference: float | None = None)
                          + work.transforms * COMPILED_TRANSFORM_S
                          + work.ik_solves * COMPILED_IK_S)
     if startup_difference is None:
-        return PathCosts(SCIPY_SPARSE_STARTUP_S + numpy, NUMBA_STARTUP_S + compiled)
+        return PathCosts(NUMPY_STARTUP_S + numpy, NUMBA_STARTUP_S + compiled)
     return PathCosts(numpy, startup_difference + compiled)
 
 

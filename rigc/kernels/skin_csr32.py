@@ -21,12 +21,10 @@ Per-frame bind-space points (blend shapes upstream) take BlockedWeights: the wei
 three multiply-adds per coordinate apply to the points (skin.skin_dynamic forms the whole
 (F, V, 3, 4) float64 blend first: 18 ms of CPU per frame for 50k × 4, here 1.7).
 
-Small calls (a pose, a short chunk) take `gather_static` / `gather_dynamic` instead: the
-same float32 sums in numpy without scipy (importing scipy.sparse costs more, ≈ 0.35 s, than a
-pose's whole evaluation), entry by entry in the CSR order scipy's product adds them, so the
-results are identical, not merely close: how a bake is cut into chunks never shows in its
-bytes (scipy's sparse kernels are plain C++ loops, one rounding per product and per sum, as
-numpy's ufuncs; tests/test_skin_csr32.py checks the bits).
+Every call, a pose's or a short chunk's included, takes the same sparse product
+(rigc.kernels.csr: scipy's C++ loop without importing scipy.sparse, so a pose pays no
+0.1-0.2 s import), so how a bake is cut into chunks never shows in its bytes (scipy's
+sparse kernel computes row by row, one rounding per product and per sum).
 
 The whole bake is never transposed: every block is written once, from cache, where it
 belongs. Cost (50k vertices × 4 influences, 100 joints): ≈ 1.0-1.1x the plain float32
@@ -75,43 +73,6 @@ def blend_table(skin_matrices: np.ndarray) -> np.ndarray:
     f, j = skin_matrices.shape[:2]
     return np.ascontiguousarray(skin_matrices[:, :, :3, :].transpose(1, 0, 2, 3),
                                 dtype=np.float32).reshape(j, f * 12)
-
-
-def gather_static(index: np.ndarray, weight: np.ndarray, points: np.ndarray,
-                  skin_matrices: np.ndarray) -> np.ndarray:
-    """BlockedOperator's result without scipy, bit for bit: (V, 3) points -> (F, V, 3)
-    float32."""
-    from rigc.kernels import skin
-
-    v, k = index.shape
-    hom = np.concatenate([points, np.ones((v, 1))], axis=1)
-    cols, vals = skin.csr_rows((index[:, :, None] * 4 + np.arange(4)).reshape(v, k * 4),
-                               (weight[:, :, None] * hom[:, None, :]).reshape(v, k * 4))
-    vals = vals.astype(np.float32)
-    table = matrix_table(skin_matrices).reshape(-1, len(skin_matrices), 3)  # [(j, a), f, c]
-    out = np.zeros((len(skin_matrices), v, 3), np.float32)
-    for p in range(cols.shape[1]):
-        out += vals[None, :, p, None] * table[cols[:, p]].transpose(1, 0, 2)
-    return out
-
-
-def gather_dynamic(index: np.ndarray, weight: np.ndarray, points: np.ndarray,
-                   skin_matrices: np.ndarray) -> np.ndarray:
-    """BlockedWeights' result without scipy, bit for bit: (F, V, 3) points -> (F, V, 3)
-    float32."""
-    from rigc.kernels import skin
-
-    frames = len(points)
-    cols, vals = skin.csr_rows(index, weight)
-    vals = vals.astype(np.float32)
-    mats = np.broadcast_to(skin_matrices, (frames,) + skin_matrices.shape[1:])
-    table = blend_table(mats).reshape(-1, frames, 3, 4)  # [j, f, c, a]
-    blended = np.zeros((frames, len(index), 3, 4), np.float32)
-    for p in range(cols.shape[1]):
-        blended += vals[None, :, p, None, None] * table[cols[:, p]].transpose(1, 0, 2, 3)
-    p32 = np.asarray(points, np.float32)[:, :, None, :]  # (F, V, 1, 3)
-    return (blended[..., 0] * p32[..., 0] + blended[..., 1] * p32[..., 1]
-            + blended[..., 2] * p32[..., 2] + blended[..., 3])
 
 
 def _check_out(out: np.ndarray, frames: int, vertices: int) -> None:

@@ -184,14 +184,18 @@ class DualQuaternionSkinner:
         self._moved = None  # w·p per slot, made when a scale/shear joint needs it
 
     def skin(self, skin_matrices: ArrayLike, points: ArrayLike | None = None,
-             out: np.ndarray | None = None, fast: bool | None = None) -> np.ndarray:
+             out: np.ndarray | None = None, fast: bool | None = None,
+             per_frame: bool = False) -> np.ndarray:
         """Skinned points (F, V, 3); `out` (F, V, 3) C-contiguous of `dtype` to reuse a buffer;
-        `fast` (not None): this call's kernel choice instead of the skinner's."""
+        `fast` (not None): this call's kernel choice instead of the skinner's; `per_frame`:
+        (F|1, V, 3) points are the frames' own (a deformer's output), taken by the per-frame
+        path even when there is one (the same bits as that frame in a longer call)."""
         fast = self.fast if fast is None else fast
         mats = np.asarray(skin_matrices, dtype=np.float64)
         if mats.ndim != 4 or mats.shape[1:] != (self.joints, 4, 4):
             raise ValueError(f"skin matrices {mats.shape}, expected (F, {self.joints}, 4, 4)")
-        per_frame = points is not None and np.ndim(points) == 3 and len(points) > 1
+        per_frame = points is not None and np.ndim(points) == 3 and (len(points) > 1
+                                                                     or per_frame)
         if not per_frame:
             if points is not None:
                 flat = np.asarray(points, dtype=np.float64).reshape(-1, 3)

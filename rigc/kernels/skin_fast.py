@@ -112,7 +112,7 @@ class LinearSkinner:
     skin_csr32.FLOAT32_VERTICES vertices, from every call on the numpy path (skin_csr32,
     whose arithmetic is float32, so float64 would only double the bytes a bake moves; the
     same bits whatever the call's size, so a pose is its bake's frame); float64 on the
-    numpy path for smaller meshes (skin.skin_gather, skin_static, skin_dynamic: exact).
+    numpy path for smaller meshes (skin.skin_static, skin_dynamic: exact).
     `dtype` float64 keeps the float64 reference for every mesh.
     """
 
@@ -145,9 +145,12 @@ class LinearSkinner:
         self._bound = self._operator = self._blocked = None
 
     def skin(self, skin_matrices: ArrayLike, points: ArrayLike | None = None,
-             out: np.ndarray | None = None, fast: bool | None = None) -> np.ndarray:
+             out: np.ndarray | None = None, fast: bool | None = None,
+             per_frame: bool = False) -> np.ndarray:
         """Skinned points (F, V, 3); `out` (F, V, 3) C-contiguous of `dtype` to reuse a buffer;
-        `fast` (not None): this call's kernel choice instead of the skinner's."""
+        `fast` (not None): this call's kernel choice instead of the skinner's; `per_frame`:
+        (F|1, V, 3) points are the frames' own (a deformer's output), skinned as per-frame
+        points even when there is one (the same bits as that frame in a longer call)."""
         fast = self.fast if fast is None else fast
         mats = np.asarray(skin_matrices, dtype=np.float64)
         if mats.ndim != 4 or mats.shape[1:] != (self.joints, 4, 4):
@@ -156,7 +159,7 @@ class LinearSkinner:
             points = np.asarray(points)
             if points.dtype != np.float32:  # float32 (a fast blend-shape stage) stays so
                 points = points.astype(np.float64, copy=False)
-            if points.ndim == 3 and points.shape[0] > 1:
+            if points.ndim == 3 and (points.shape[0] > 1 or per_frame):
                 return self._dynamic(mats, points, out, fast)
             flat = points.reshape(-1, 3).astype(np.float64, copy=False)
             if self.points is None or not np.array_equal(self.points, flat):
@@ -167,11 +170,7 @@ class LinearSkinner:
         if not use_fast(self.vertices, frames, fast):
             from rigc.kernels import skin
 
-            single = self._single()  # skin_csr32's float32 sums, in every call
-            if frames * self.vertices <= skin.GATHER_WORK:
-                gather = skin_csr32.gather_static if single else skin.skin_gather
-                return self._deliver(gather(self.index, self.weight, self.points, mats), out)
-            if single:
+            if self._single():  # skin_csr32's float32 sums, in every call
                 if self._blocked is None:
                     self._blocked = skin_csr32.BlockedOperator(self.index, self.weight,
                                                                self.joints, self.points)
@@ -191,6 +190,8 @@ class LinearSkinner:
 
     def _dynamic(self, mats: np.ndarray, points: np.ndarray, out, fast: bool | None) -> np.ndarray:
         frames = max(mats.shape[0], points.shape[0])
+        if points.shape[0] == 1:  # per-frame points that are the same at every frame
+            points = np.broadcast_to(points, (frames,) + points.shape[1:])
         if points.shape[1:] != (self.vertices, 3) or points.shape[0] != frames \
                 or mats.shape[0] not in (1, frames):
             raise ValueError(f"points {points.shape} and skin matrices {mats.shape} do not "
@@ -198,11 +199,7 @@ class LinearSkinner:
         if not use_fast(self.vertices, frames, fast):
             from rigc.kernels import skin
 
-            single = self._single()  # skin_csr32's float32 sums, in every call
-            if frames * self.vertices <= skin.GATHER_WORK:
-                gather = skin_csr32.gather_dynamic if single else skin.skin_gather
-                return self._deliver(gather(self.index, self.weight, points, mats), out)
-            if single:
+            if self._single():  # skin_csr32's float32 sums, in every call
                 if self._blocked_weights is None:
                     self._blocked_weights = skin_csr32.BlockedWeights(self.index, self.weight,
                                                                       self.joints)
@@ -221,7 +218,7 @@ class LinearSkinner:
         """Whether the numpy path computes in float32 (skin_csr32) for this skinner: meshes
         of at least skin_csr32.FLOAT32_VERTICES vertices with a float32 (or computed) dtype,
         in every call, so a pose and any chunk of a bake give the same bits; smaller meshes
-        keep the exact float64 sums (skin.skin_gather, skin_static, skin_dynamic)."""
+        keep the exact float64 sums (skin.skin_static, skin_dynamic)."""
         return (_or(self.dtype, np.float32) == np.float32
                 and self.vertices >= skin_csr32.FLOAT32_VERTICES)
 

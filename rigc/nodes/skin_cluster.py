@@ -25,6 +25,7 @@ from rigc.errors import SpecError
 from rigc.kernels import weights as wk
 from rigc.nodes.registry import NodeKind
 from rigc.nodes.symmetry import MirrorMap, VertexMirror, vertex_map, vertex_mirror
+from rigc.ops.meshes import MeshSourceOp
 from rigc.ops.skin_cluster import SkinClusterOp
 from rigc.spec.base import Identifier, NamePattern, StrictModel, _list_to_tuple
 from rigc import slots
@@ -134,7 +135,9 @@ def lower(item: SkinClusterSpec, b: Builder) -> None:
                          bind_inverse=np.linalg.inv(bind),
                          dynamic_bind=np.array(dynamic, dtype=np.int64) if dynamic else None,
                          index=index, weight=weight,
-                         method=item.method, blend=_blend_weights(item, b, vmap)))
+                         method=item.method, blend=_blend_weights(item, b, vmap),
+                         moving_points=any(src in op.outputs and not isinstance(op, MeshSourceOp)
+                                           for op in b.ops)))
 
 
 def _blend_weights(item: SkinClusterSpec, b: Builder, vmap: MirrorMap) -> np.ndarray | None:

@@ -23,6 +23,11 @@ class SkinClusterOp(Op):
     weight: np.ndarray = None  # (V,K)
     method: str = "linear"
     blend: np.ndarray = None  # (V,) weightBlended: 0 linear .. 1 dual quaternion
+    # the points input is written by an op (deformers upstream): per-frame points even in a
+    # call of one frame, whose (1, V, 3) value would otherwise read as fixed points and be
+    # skinned by the other formulation (w·[p, 1] premultiplied), in other bits than the same
+    # frame in a longer call: a bake's bytes would depend on its chunks
+    moving_points: bool = False
 
     def problems(self) -> list[str]:
         joints = len(self.bind_inverse)
@@ -133,8 +138,8 @@ class SkinClusterOp(Op):
 
     def _dual_quaternion(self, points: np.ndarray, mats: np.ndarray, fast) -> np.ndarray:
         """Reference DQS, or the compiled fast path on big batches (skin_dq_fast)."""
-        return self.state().skin(mats, points, fast=fast)
+        return self.state().skin(mats, points, fast=fast, per_frame=self.moving_points)
 
     def _linear(self, points: np.ndarray, mats: np.ndarray, fast) -> np.ndarray:
         """Reference sparse products, or the compiled fast path on big batches (skin_fast)."""
-        return self.state().skin(mats, points, fast=fast)
+        return self.state().skin(mats, points, fast=fast, per_frame=self.moving_points)
