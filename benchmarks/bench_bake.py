@@ -36,6 +36,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -45,9 +46,20 @@ SHORT, LONG = 40, 440
 SHM = Path("/dev/shm") if Path("/dev/shm").is_dir() else Path(tempfile.gettempdir())
 
 
-def rigc_process(*args, env=None) -> tuple[float, float, float]:
-    """(wall seconds, CPU seconds (user + system), peak RSS in MiB) of one `rigc` process,
-    which must succeed; the CPU and RSS figures are os.wait4's."""
+class ProcessTimes(NamedTuple):
+    """One `rigc` process: wall seconds, CPU seconds (user + system), peak RSS in MiB, and
+    the user CPU alone (rigc's own work: system time is mostly the kernel's pages for the
+    output, which on tmpfs varies with the machine's memory state)."""
+
+    wall: float
+    cpu: float
+    rss_mib: float
+    user: float
+
+
+def rigc_process(*args, env=None) -> ProcessTimes:
+    """Times of one `rigc` process, which must succeed; the CPU and RSS figures are
+    os.wait4's."""
     start = time.perf_counter()
     proc = subprocess.Popen([sys.executable, "-m", "rigc.cli", *map(str, args)], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -57,7 +69,8 @@ def rigc_process(*args, env=None) -> tuple[float, float, float]:
     proc.stderr.close()
     if os.waitstatus_to_exitcode(status) != 0:
         raise RuntimeError(f"rigc {' '.join(map(str, args))}: {error}")
-    return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
+    return ProcessTimes(wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024,
+                        usage.ru_utime)
 
 
 def make_rig(folder: Path, vertices: int, frames: int) -> tuple[Path, dict]:
@@ -81,7 +94,7 @@ def bake_times(spec: Path, rounds: int, short: int, long: int) -> dict[str, dict
             for frames in (short, long):
                 out = SHM / f"rigc_bench_bake_{os.getpid()}_{path}_{frames}.npz"
                 out.unlink(missing_ok=True)
-                wall, cpu, _ = rigc_process("bake", spec, "--frames", f"0:{frames - 1}", "-o",
+                wall, cpu, _, _ = rigc_process("bake", spec, "--frames", f"0:{frames - 1}", "-o",
                                             out, *extra, env=env)
                 best[path][frames] = min(best[path][frames], wall)
                 best[path]["cpu", frames] = min(best[path]["cpu", frames], cpu)

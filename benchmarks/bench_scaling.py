@@ -9,8 +9,10 @@ the peak memory of a 10,000-frame bake of 50k vertices and of a 100,000-frame ba
   vertices; tests/test_farm_identical.py's big walk) over N frames, output to /dev/shm,
   on each path in turn (`--kernels reference`, then `compiled`: one path per series, as
   the default switches to the compiled kernels once a bake of this mesh is long enough);
-  per N the marginal ms/frame (t(N) − t(10 frames)) / (N − 10) of wall and of CPU time
-  (start-up cancels), the whole process's t(N) / N (start-up included: what dominated
+  per N the marginal ms/frame (t(N) − t(10 frames)) / (N − 10) of wall, of CPU time and of
+  user CPU time alone (start-up cancels; system time is mostly the kernel allocating the
+  output's tmpfs pages, 3.9 GB at 100,000 frames, which varies with the machine's memory
+  state, 1-2 s per GB here), the whole process's t(N) / N (start-up included: what dominated
   short bakes' figures before), best of the rounds; peak RSS of each process (os.wait4's
   ru_maxrss);
 - memory: the same for the issue-22 GLB rig (benchmarks/glb_rig.py, 50k vertices) over
@@ -54,7 +56,7 @@ def bake_series(spec: Path, counts: list[int], rounds: int, first: int = 0,
     of wall and of CPU seconds (start-up cancels: the issue's definition of a frame's
     cost), the whole process's seconds per frame t(N) / N (start-up included), and the
     peak RSS; best of `rounds` (rounds alternate the lengths)."""
-    best = {n: [np.inf, np.inf, 0.0] for n in [base] + counts}  # wall, CPU, RSS
+    best = {n: [np.inf, np.inf, 0.0, np.inf] for n in [base] + counts}  # wall, CPU, RSS, user
     out = SHM / f"rigc_bench_scaling_{os.getpid()}.npz"
     rigc_process("bake", spec, "--frames", f"{first}:{first + base - 1}", "-o", out,
                  "--kernels", kernels)  # untimed: the program cache, numba's cache
@@ -62,14 +64,16 @@ def bake_series(spec: Path, counts: list[int], rounds: int, first: int = 0,
     for _ in range(rounds):
         for n, row in best.items():
             out.unlink(missing_ok=True)
-            wall, cpu, rss = rigc_process("bake", spec, "--frames", f"{first}:{first + n - 1}",
-                                          "-o", out, "--kernels", kernels)
+            wall, cpu, rss, user = rigc_process("bake", spec, "--frames",
+                                                f"{first}:{first + n - 1}", "-o", out,
+                                                "--kernels", kernels)
             out.unlink()
-            row[:] = [min(row[0], wall), min(row[1], cpu), max(row[2], rss)]
-    (wall0, cpu0, _) = best[base]
+            row[:] = [min(row[0], wall), min(row[1], cpu), max(row[2], rss), min(row[3], user)]
+    (wall0, cpu0, _, user0) = best[base]
     return [{"frames": n, "kernels": kernels, "seconds": best[n][0], "cpu_seconds": best[n][1],
              "ms_per_frame": (best[n][0] - wall0) / (n - base) * 1e3,
              "cpu_ms_per_frame": (best[n][1] - cpu0) / (n - base) * 1e3,
+             "user_cpu_ms_per_frame": (best[n][3] - user0) / (n - base) * 1e3,
              "whole_process_ms_per_frame": best[n][0] / n * 1e3,
              "peak_rss_mib": best[n][2]} for n in counts]
 
@@ -105,7 +109,7 @@ def run(quick: bool = False) -> dict:
     from benchmarks.bench_bake import make_rig
     from rigc.kernels.skin_fast import numba_available
 
-    rounds = 1 if quick else 2
+    rounds = 1 if quick else 3
     load_before = list(os.getloadavg())
     with tempfile.TemporaryDirectory() as tmp:
         walk = big_walk(Path(tmp))
@@ -117,7 +121,7 @@ def run(quick: bool = False) -> dict:
     sizes = [10_000, 30_000] if quick else [10_000, 100_000, 1_000_000]
     vertices = vertex_series(sizes, 16 if quick else 40, rounds + 1)
     spread = {f"flatness_{k}_{key}_from_{n}": flatness(rows, key, n)
-              for k, rows in frames.items() for key in ("ms_per_frame", "cpu_ms_per_frame")
+              for k, rows in frames.items() for key in ("ms_per_frame", "cpu_ms_per_frame", "user_cpu_ms_per_frame")
               for n in (counts[0], 1_000)}
     return {"frames": frames, "memory_50k": memory, "vertices": vertices} | spread | {
         "loadavg_before": load_before, "loadavg_after": list(os.getloadavg())}

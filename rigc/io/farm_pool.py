@@ -23,8 +23,9 @@ as much as the whole bake's skinning. So:
 Tasks are claimed from a shared counter (a phase's tasks are known to every worker), so
 a worker slowed by other load takes fewer: the split balances itself. Workers write their
 frames straight into the output (rigc.io.npz_stream.NpzRegions) and send back progress
-counts and SpanDone (CRCs), never mesh arrays. A worker that dies fails the bake (exit 1,
-naming it); workers whose coordinator died exit within POLL seconds.
+counts and SpanDone (CRCs), never mesh arrays. A worker that dies stops the bake (exit 1,
+naming it: WorkerLost), which keeps what it has written, to resume; workers whose
+coordinator died exit within POLL seconds.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ import time
 from collections.abc import Callable, Iterator
 
 from rigc.errors import RigcError
-from rigc.io.bake_job import SIMULATE, BakeJob, phases
+from rigc.io.bake_job import SIMULATE, BakeJob, WorkerLost, phases
 from rigc.io.farm_worker import (WorkerState, restore_cores, share_cores, spec_path,
                                 threads_for, warm_kernels)
 
@@ -295,8 +296,7 @@ class ProcessPoolExecutor:
     def _check_alive(self) -> None:
         dead = [p for p in self.procs if p.exitcode not in (None, 0)]
         if dead:
-            raise RigcError(f"bake worker {dead[0].name} died (exit code "
-                            f"{dead[0].exitcode})") from None
+            raise WorkerLost(dead[0].name, dead[0].exitcode) from None
 
     def close(self) -> None:
         """Stop the workers (also a pool started for a bake that then had nothing to do) and
