@@ -168,33 +168,26 @@ def _pool_workers(pid: int) -> list[int]:
 
 
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
-def test_a_dead_pool_worker_stops_the_bake_which_then_resumes(tmp_path):
-    """SIGKILL of a --workers process: exit 1 naming it, the previous output untouched, the
-    frames written so far kept (WorkerLost keeps the working folder, as Ctrl-C does); the
-    same command again resumes after them and gives the single-process bake's bytes."""
+def test_a_dead_pool_worker_costs_only_its_task(tmp_path):
+    """SIGKILL of a --workers process mid-bake: the bake goes on (its task runs again in
+    another process, rigc.io.farm_dispatch), says so on stderr, and gives the
+    single-process bake's bytes."""
     out = tmp_path / "shot.npz"
-    rigc("bake", SPEC, "--frames", "1:5", "-o", out, check=True)
-    previous = out.read_bytes()
     command = [sys.executable, "-m", "rigc.cli", "bake", SPEC, "--frames", "1:6000", "--chunk",
-               "10", "--workers", "2", "-o", str(out)]
+               "10", "--workers", "3", "-o", str(out)]
     proc = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     deadline = time.time() + 60
     while time.time() < deadline and _streamed(tmp_path / "shot.npz.parts") < 10:
         time.sleep(0.01)
     workers = _pool_workers(proc.pid)
-    # --workers 2: this process and one more (forked)
-    assert proc.poll() is None and len(workers) == 1, ("the bake must be killed part-way",
+    # --workers 3: this process and two more (forked)
+    assert proc.poll() is None and len(workers) == 2, ("the bake must be killed part-way",
                                                        proc.poll(), workers)
     os.kill(workers[0], signal.SIGKILL)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 1, err
-    assert "bake worker rigc-bake-worker-" in err and "died (exit code -9)" in err
-    assert "run the same command again to resume" in err and "Traceback" not in err
-    assert out.read_bytes() == previous  # the previous output is untouched
-    kept = _streamed(tmp_path / "shot.npz.parts")
-    assert 10 <= kept < 6000
-    resumed = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert resumed.returncode == 0, resumed.stderr
-    assert f"{kept} resumed" in resumed.stdout, resumed.stdout
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert "bake worker rigc-bake-worker-" in err and "died (exit code -9)" in err, err
+    assert "Traceback" not in err
     assert out.read_bytes() == reference(tmp_path, "1:6000")
+    assert not (tmp_path / "shot.npz.parts").exists()

@@ -113,7 +113,7 @@ def test_one_worker_is_this_process_alone(tmp_path):
     try:
         bake(load(SPEC), FRAMES, tmp_path / "one.npz", chunk=6, executor=pool, progress=False,
              fast=True)
-        assert pool.procs == [] and pool.tasks is None  # nothing started
+        assert pool.procs == {} and pool.dispatcher is None  # nothing started
     finally:
         pool.close()
     _assert_equal(tmp_path / "one.npz", _expected(True), "--workers 1")
@@ -283,26 +283,77 @@ def test_ctrl_c_stops_a_pool_bake_plainly(tmp_path):
     assert _gone(workers[0], 10)
 
 
-def test_a_worker_dead_while_holding_the_task_counter_fails_the_bake_not_hangs():
-    """The counter's lock held forever (its holder was killed inside it): the coordinator's
-    claim keeps checking its workers, and their death ends the wait."""
+def test_the_task_book_hands_out_released_tasks_and_a_dead_workers_again():
+    from rigc.io.farm_dispatch import TaskBook
+
+    book = TaskBook()
+    book.start_phase("job", ["t0", "t1", "t2"], pipelined=True)  # nothing released yet
+    assert book.claim("w1") is None
+    book.release(2)
+    assert book.claim("w1") == 0 and book.claim() == 1  # the coordinator's own claim
+    assert book.claim("w2") is None  # task 2 is not released
+    assert book.lost("w1") == 0  # w1 died running task 0: back in front
+    book.release(3)
+    assert book.claim("w2") == 0 and book.claim("w2") == 2 and book.claim("w2") is None
+    book.finished("w2")
+    assert book.lost("w2") is None  # it died idle: nothing to run again
+    book.start_phase("job", ["u0"], pipelined=False)
+    assert book.serial == 2 and book.claim("w1") == 0 and book.claim("w1") is None
+
+
+class _FakeProcess:
+    """What the dispatcher reads of a worker process: its exit code (None while alive)."""
+
+    def __init__(self):
+        self.exitcode = None
+
+    def join(self, timeout=None):
+        return None
+
+
+def _events_until(dispatcher, count, timeout=10.0):
+    found, deadline = [], time.monotonic() + timeout
+    while len(found) < count and time.monotonic() < deadline:
+        try:
+            found.append(dispatcher.events.get(timeout=0.1))
+        except Exception:
+            continue
+    return found
+
+
+def test_the_dispatcher_reruns_a_dead_workers_task_but_not_a_finished_one():
+    """Real pipes, workers played by this test: one finishes task 0 and then dies (its
+    'done', sent whole before it died, counts: nothing to run again); the other dies
+    halfway through task 1 (task 1 goes back to the book, its reported frames with it)."""
     import multiprocessing
 
-    from rigc.errors import RigcError
-    from rigc.io import farm_pool
+    from rigc.io.farm_dispatch import Dispatcher, TaskBook
 
-    counter = multiprocessing.get_context().Value("q", 0)
-    assert farm_pool._claim(counter, 2) == 0 and farm_pool._claim(counter, 2) == 1
-    assert farm_pool._claim(counter, 2) is None  # the phase's tasks are all taken
-    checks = []
-
-    def dead_worker():
-        checks.append(time.monotonic())
-        raise RigcError("bake worker rigc-bake-worker-1 died (exit code -9)")
-
-    holder = threading.Thread(target=counter.get_lock().acquire)  # never released
-    holder.start()
-    holder.join()
-    with pytest.raises(RigcError, match="died"):
-        farm_pool._claim(counter, 5, dead_worker)
-    assert len(checks) == 1
+    book = TaskBook()
+    book.start_phase("job", ["t0", "t1", "t2"], pipelined=False)
+    ends, workers = {}, {}
+    for name in ("w1", "w2"):
+        here, there = multiprocessing.Pipe(duplex=True)
+        ends[name], workers[name] = there, (here, _FakeProcess())
+    dispatcher = Dispatcher(book, workers)
+    dispatcher.start()
+    try:
+        ends["w1"].send(("claim",))
+        assert ends["w1"].poll(10) and ends["w1"].recv() == (1, 0, ("job", ["t0", "t1", "t2"],
+                                                                     False))
+        ends["w2"].send(("claim",))
+        assert ends["w2"].poll(10) and ends["w2"].recv() == (1, 1, ("job", ["t0", "t1", "t2"],
+                                                                     False))
+        ends["w1"].send(("done", 0))
+        workers["w1"][1].exitcode = -9  # dead (for a real process the dispatcher joins it)
+        ends["w1"].close()
+        ends["w2"].send(("progress", 5))
+        workers["w2"][1].exitcode = -9
+        ends["w2"].close()
+        events = _events_until(dispatcher, 4)
+        assert ("done", 0) in events and 5 in events
+        assert ("lost", "w1", -9, None, 0) in events
+        assert ("lost", "w2", -9, 1, 5) in events
+        assert book.claim() == 1 and book.claim() == 2 and book.claim() is None
+    finally:
+        dispatcher.stop()

@@ -180,6 +180,7 @@ LAYER_OF = {
     "rigc.io.kernel_cost": "run",
     "rigc.io.farm": "run",
     "rigc.io.farm_plan": "run",
+    "rigc.io.farm_dispatch": "run",
     "rigc.io.farm_pool": "run",
     "rigc.io.farm_worker": "run",
     "rigc.io.bake_job": "run",

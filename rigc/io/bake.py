@@ -24,9 +24,8 @@ How (every byte is written once; `OUT.npz.parts/` is the working folder):
    untouched. Parts and journal are caches checked when read, so they are
    not fsync'ed; the output is.
 A bake that fails (an exception: exit 1, 2 or 3 from the CLI) removes the
-folder; one interrupted (KeyboardInterrupt: Ctrl-C, SIGINT), killed by a
-signal (SIGTERM, SIGKILL) or whose worker process died (WorkerLost) leaves
-it, to resume. A farm job (`part_of=True`)
+folder; one interrupted (KeyboardInterrupt: Ctrl-C, SIGINT) or killed by a
+signal (SIGTERM, SIGKILL) leaves it, to resume. A farm job (`part_of=True`)
 writes only its frames' part, takes no lock and removes nothing but its own
 temporary file.
 """
@@ -54,7 +53,7 @@ from rigc.cache_paths import code_hash
 from rigc.errors import Mark, RigcError, SpecError
 from rigc.evaluate.program import Program
 from rigc.io.atomic import atomic_save_npz, atomic_write_text, commit_file
-from rigc.io.bake_job import BakeJob, SpanDone, WorkerLost, phases
+from rigc.io.bake_job import BakeJob, SpanDone, phases
 from rigc.io.bake_lock import BakeLock
 from rigc.io.bake_progress import BakeProgress
 from rigc.io.npz_stream import Member, NpzStream
@@ -336,7 +335,7 @@ def bake(program: Program, frames: np.ndarray, out: str | Path,
             the_plan = _bake_locked(program, frames, out, folder, key, overrides, progress,
                                     chunk or rig_chunk_size(program), executor, durable,
                                     kernels)
-        except (KeyboardInterrupt, WorkerLost):  # Ctrl-C, a dead worker: keep it, to resume
+        except KeyboardInterrupt:  # Ctrl-C: keep the folder, to resume
             raise
         except BaseException:  # a failed bake leaves nothing behind
             _remove(folder)

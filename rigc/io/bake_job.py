@@ -13,22 +13,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from rigc.cache_paths import cache_root
-from rigc.errors import RigcError
 from rigc.evaluate.simulation import SimulationOp
 from rigc.io.npz_stream import Member
 
 SIMULATE = "simulate"  # a task: run the bake's simulations to its last frame (checkpoints)
-
-
-class WorkerLost(RigcError):
-    """A bake's worker process died (killed, out of memory). The bake stops (exit 1) but,
-    as after Ctrl-C, keeps its working folder: the frames the journal records are kept,
-    and running the same command again resumes after them (rigc.io.bake)."""
-
-    def __init__(self, name: str, exit_code_of_worker: int | None):
-        super().__init__(f"bake worker {name} died (exit code {exit_code_of_worker}); the "
-                         "frames written so far are kept: run the same command again to "
-                         "resume")
 
 
 @dataclass(frozen=True)

@@ -20,12 +20,13 @@ as much as the whole bake's skinning. So:
   (rigc.io.farm_worker.share_cores), so workers x threads never oversubscribes the
   machine.
 
-Tasks are claimed from a shared counter (a phase's tasks are known to every worker), so
-a worker slowed by other load takes fewer: the split balances itself. Workers write their
-frames straight into the output (rigc.io.npz_stream.NpzRegions) and send back progress
-counts and SpanDone (CRCs), never mesh arrays. A worker that dies stops the bake (exit 1,
-naming it: WorkerLost), which keeps what it has written, to resume; workers whose
-coordinator died exit within POLL seconds.
+Tasks are handed out one at a time as processes ask (rigc.io.farm_dispatch: one pipe
+per worker, served by a thread of this process), so a worker slowed by other load takes
+fewer: the split balances itself. Workers write their frames straight into the output
+(rigc.io.npz_stream.NpzRegions) and send back progress counts and SpanDone (CRCs), never
+mesh arrays. A worker that dies (killed, out of memory) costs only its task, which another
+process runs again (the same bytes at the same place: the bake's result does not change);
+the bake says so on stderr. Workers whose coordinator died exit within POLL seconds.
 """
 
 from __future__ import annotations
@@ -35,53 +36,20 @@ import queue
 import signal
 import sys
 import threading
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 from rigc.errors import RigcError
-from rigc.io.bake_job import SIMULATE, BakeJob, WorkerLost, phases
+from rigc.io.bake_job import SIMULATE, BakeJob, phases
+from rigc.io.farm_dispatch import POLL, Dispatcher, TaskBook
 from rigc.io.farm_worker import (WorkerState, restore_cores, share_cores, spec_path,
                                 threads_for, warm_kernels)
 
-POLL = 0.5  # seconds between checks that the workers (or, in a worker, its coordinator) live
-WAIT_SECONDS = 0.02  # a worker's wait for the coordinator's simulation to release a span
 
-
-WAIT = -1  # _claim: the phase's next task is not released yet
-
-
-def _claim(counter, end: int, alive: Callable[[], None] | None = None,
-           released=None) -> int | None:
-    """The next unclaimed task index below `end` (a phase's tasks are base..end-1 of one
-    counter that only grows), None when all are taken, or WAIT when the next one is not
-    released yet (index >= `released`, a shared value the coordinator raises as its
-    simulation passes each span). A worker still finishing the previous phase cannot
-    take one of the next: that phase starts at its `end`. `alive()` (the coordinator's
-    check that its workers live, which raises) runs while the lock is busy: a worker
-    killed while holding it would otherwise hang the bake."""
-    lock = counter.get_lock()
-    while not lock.acquire(timeout=POLL):
-        if alive is not None:
-            alive()
-    try:
-        if counter.value >= end:
-            return None
-        if released is not None and counter.value >= released.value:
-            return WAIT
-        counter.value += 1
-        return counter.value - 1
-    finally:
-        lock.release()
-
-
-def _pool_worker(threads: int, spec: str, program, tasks, events, counter, released,
-                 parent: int) -> None:
+def _pool_worker(threads: int, spec: str, program, conn, parent: int) -> None:
     """A worker process: held to its share of kernel threads, with the program it
-    inherited (forked) or loads now (spawned), it claims the tasks of each phase sent to
-    it until None;
-    events get progress counts, SpanDone results, ("done", None) per finished task, or
-    the exception that stopped it. It leaves when its coordinator is gone, and ignores
-    Ctrl-C (SIGINT reaches the whole process group): the coordinator stops it."""
+    inherited (forked) or loads now (spawned), it asks its pipe for a task, runs it,
+    reports, and asks again, until told to stop (None) or its coordinator is gone. It
+    ignores Ctrl-C (SIGINT reaches the whole process group): the coordinator stops it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     share_cores(threads)
     state = WorkerState()
@@ -89,31 +57,46 @@ def _pool_worker(threads: int, spec: str, program, tasks, events, counter, relea
         state.keep(program)
     else:
         state.preload(spec)
+    try:
+        _serve_tasks(state, conn, parent)
+    except (EOFError, OSError):  # the coordinator's end closed: it stopped, or died
+        return
+
+
+def _serve_tasks(state: WorkerState, conn, parent: int) -> None:
+    phase = None
+    while True:
+        conn.send(("claim",))
+        order = _next_order(conn, parent)
+        if order is None:
+            return
+        _, index, payload = order
+        if payload is not None:
+            phase = payload
+        job, tasks, pipelined = phase
+        try:
+            if pipelined:  # read the checkpoints written since this process last did
+                state.forget_simulations(job)
+            for span in state.run(job, tasks[index], lambda n: conn.send(("progress", n))):
+                conn.send(("span", span))
+        except BaseException as exc:  # handed to the coordinator, which re-raises it
+            conn.send(("error", _picklable(exc)))
+            return
+        conn.send(("done", index))
+
+
+def _next_order(conn, parent: int):
+    """The coordinator's next message (a task, or None: stop); None as well once the
+    coordinator is gone (checked every POLL seconds: a forked sibling may hold a copy of
+    the coordinator's end of this pipe, so its death does not always end the pipe)."""
     while True:
         try:
-            item = tasks.get(timeout=POLL)
-        except queue.Empty:
-            if os.getppid() != parent:
-                return
-            continue
-        if item is None:
-            return
-        job, phase, base, pipelined = item
-        try:
-            while (index := _claim(counter, base + len(phase), None, released)) is not None:
-                if index == WAIT:  # the coordinator is still simulating up to it
-                    if os.getppid() != parent:
-                        return
-                    time.sleep(WAIT_SECONDS)
-                    continue
-                if pipelined:  # read the checkpoints written since this process last did
-                    state.forget_simulations(job)
-                for span in state.run(job, phase[index - base], events.put):
-                    events.put(span)
-                events.put(("done", None))
-        except BaseException as exc:  # handed to the coordinator, which re-raises it
-            events.put(("error", _picklable(exc)))
-            return
+            if conn.poll(POLL):
+                return conn.recv()
+        except (EOFError, OSError):
+            return None
+        if os.getppid() != parent:
+            return None
 
 
 def _picklable(exc: BaseException) -> BaseException:
@@ -146,12 +129,11 @@ class ProcessPoolExecutor:
     own threads start) forks them warm. `close()` stops them and gives this process its
     threads back."""
 
-    POLL = POLL
-
     def __init__(self, spec: str, workers: int):
         self.spec, self.workers = spec_path(spec), workers
-        self.procs: list = []
-        self.tasks = self.events = self.counter = self.released = None
+        self.procs: dict[str, tuple] = {}  # name -> (this end of its pipe, process)
+        self.book = TaskBook()
+        self.dispatcher: Dispatcher | None = None
         self.state = WorkerState()  # the coordinator's own share
         self.shared = False  # whether this process holds only its share of the cores
         self.previous: str | None = None  # its kernel-thread limit before (restore_cores)
@@ -179,23 +161,22 @@ class ProcessPoolExecutor:
         self._share_cores()
 
     def _start(self, method: str, program) -> None:
+        """One process and one pipe per worker, each pipe's far end closed here as soon as
+        its process has it (so that a worker's death ends its pipe)."""
         import multiprocessing
 
         ctx = multiprocessing.get_context(method)
-        self.tasks, self.events = ctx.Queue(), ctx.Queue()
-        self.counter, self.released = ctx.Value("q", 0), ctx.Value("q", 0)
         threads = threads_for(self.workers)
         inherited = program if method == "fork" else None
         sys.stdout.flush()  # a forked child must not write the parent's buffered output again
         sys.stderr.flush()
-        self.procs = [ctx.Process(target=_pool_worker, daemon=True,
-                                  args=(threads, self.spec, inherited, self.tasks,
-                                        self.events, self.counter, self.released,
-                                        os.getpid()),
-                                  name=f"rigc-bake-worker-{i}")
-                      for i in range(1, self.workers)]
-        for proc in self.procs:
+        for i in range(1, self.workers):
+            here, there = ctx.Pipe(duplex=True)
+            proc = ctx.Process(target=_pool_worker, daemon=True, name=f"rigc-bake-worker-{i}",
+                               args=(threads, self.spec, inherited, there, os.getpid()))
             proc.start()
+            there.close()
+            self.procs[proc.name] = (here, proc)
 
     def _share_cores(self) -> None:
         """Hold this process to its share of the cores, as the workers hold theirs."""
@@ -204,112 +185,116 @@ class ProcessPoolExecutor:
             self.shared = True
 
     def __call__(self, job: BakeJob, job_phases: list[list]) -> Iterator:
-        import multiprocessing
-
-        if self.counter is None:  # a single process (--workers 1, or launch never called)
-            ctx = multiprocessing.get_context()
-            self.counter, self.released = ctx.Value("q", 0), ctx.Value("q", 0)
+        if self.procs and self.dispatcher is None:  # after the fork: threads are safe now
+            self.dispatcher = Dispatcher(self.book, self.procs)
+            self.dispatcher.start()
         try:
             if len(job_phases) == 2 and job_phases[0] == [SIMULATE]:
                 yield from self._phase(job, job_phases[1], simulate=True)
                 job_phases = []
             for phase in job_phases:
                 yield from self._phase(job, phase)
-            for _ in self.procs:
-                self.tasks.put(None)
         finally:
             self.close()
 
     def _phase(self, job: BakeJob, phase: list, simulate: bool = False) -> Iterator:
-        """Every task of one phase run, here or by the workers; yields their events.
+        """Every task of one phase run, here or by the workers; yields their events
+        (progress counts and SpanDone).
 
         `simulate`: the phase's spans follow a simulation (rigc.io.bake_job.phases: one
         simulating task, then the spans from its checkpoints). Rather than simulating the
         whole range while the workers wait, this process simulates span after span
         (continuing in memory, writing the checkpoints), releasing each to the workers as
         soon as its checkpoints are on disk; then it takes spans itself like a worker."""
-        base = self.counter.value  # the previous phase's tasks are all claimed and done
-        end = base + len(phase)
-        self.released.value = base if simulate else end
-        for _ in self.procs:
-            self.tasks.put((job, phase, base, simulate))
+        self.book.start_phase(job, phase, pipelined=simulate)
+        self._wake()
         left = len(phase)
         if simulate:
             for k, task in enumerate(phase):
                 self.state.simulate_to(job, task[-1][1])
-                self.released.value = base + k + 1
+                self.book.release(k + 1)
+                self._wake()
                 for event in self._ready():
-                    left -= self._handle(event)
-                    if not isinstance(event, tuple):
-                        yield event
+                    finished, passed = self._handle(event)
+                    left -= finished
+                    yield from passed
         while left:
             for event in self._ready():
-                left -= self._handle(event)
-                if not isinstance(event, tuple):
-                    yield event
+                finished, passed = self._handle(event)
+                left -= finished
+                yield from passed
             if not left:
                 return
-            index = _claim(self.counter, end, self._check_alive, self.released)
+            index = self.book.claim()
             if index is not None:
                 counts: list[int] = []
-                done = self.state.run(job, phase[index - base], counts.append)
+                done = self.state.run(job, phase[index], counts.append)
                 yield from counts
                 yield from done
                 left -= 1
                 continue
-            event = self._next()
-            left -= self._handle(event)
-            if not isinstance(event, tuple):
-                yield event
+            finished, passed = self._handle(self._next())
+            left -= finished
+            yield from passed
+
+    def _wake(self) -> None:
+        if self.dispatcher is not None:
+            self.dispatcher.wake()
 
     @staticmethod
-    def _handle(event) -> int:
-        """1 for a finished task, 0 for progress or a SpanDone; a worker's error raised."""
-        if isinstance(event, tuple) and event[0] == "error":
+    def _handle(event) -> tuple[int, list]:
+        """(1 for a finished task else 0, what to pass on: progress counts and SpanDone); a
+        worker's error raised. A dead worker is reported on stderr, and the frames it had
+        reported of the task it was running are taken back off the progress (its task runs
+        again)."""
+        if not isinstance(event, tuple):
+            return 0, [event]
+        if event[0] == "error":
             raise event[1]
-        return 1 if isinstance(event, tuple) else 0
+        if event[0] == "lost":
+            _, name, exit_code, index, reported = event
+            again = "; its task runs again" if index is not None else ""
+            sys.stderr.write(f"rigc: bake worker {name} died (exit code {exit_code}){again}\n")
+            return 0, [-reported] if reported else []
+        return 1, []
 
     def _ready(self) -> list:
-        """The events already waiting (none without workers), after checking they live."""
+        """The events already waiting (none without workers)."""
         found = []
-        while self.events is not None:
+        while self.dispatcher is not None:
             try:
-                found.append(self.events.get_nowait())
+                found.append(self.dispatcher.events.get_nowait())
             except queue.Empty:
                 break
-        self._check_alive()
         return found
 
     def _next(self):
-        """The next event; a dead worker is noticed within POLL seconds even while the others
-        keep the queue busy (its task would never finish, and the rest would run for
-        nothing)."""
+        """The next event (the workers run every task that may start now)."""
         while True:
             try:
-                event = self.events.get(timeout=self.POLL)
+                return self.dispatcher.events.get(timeout=POLL)
             except queue.Empty:
-                event = None
-            self._check_alive()
-            if event is not None:
-                return event
-
-    def _check_alive(self) -> None:
-        dead = [p for p in self.procs if p.exitcode not in (None, 0)]
-        if dead:
-            raise WorkerLost(dead[0].name, dead[0].exitcode) from None
+                continue
 
     def close(self) -> None:
         """Stop the workers (also a pool started for a bake that then had nothing to do) and
-        give this thread its cores back. Tasks still buffered for workers are dropped: the
-        queue's feeder thread would otherwise block the coordinator's exit on a pipe nobody
-        reads (after a worker died)."""
-        if self.tasks is not None:
-            self.tasks.cancel_join_thread()
-        for proc in self.procs:
+        give this thread its cores back."""
+        if self.dispatcher is not None:
+            self.dispatcher.stop()
+            self.dispatcher = None
+        else:
+            for conn, _ in self.procs.values():
+                try:
+                    conn.send(None)
+                except OSError:
+                    pass
+        for conn, proc in self.procs.values():
+            proc.join(timeout=POLL * 4)
             if proc.is_alive():
                 proc.terminate()
-            proc.join()
-        self.procs = []
+                proc.join()
+            conn.close()
+        self.procs = {}
         if self.shared:
             restore_cores(self.previous)
             self.shared = False
