@@ -1,5 +1,8 @@
 """Start-up: `rigc pose` of an unchanged spec as a process from the shell, and what the
-compiled kernels cost a process beyond `import numba` (issue 22).
+compiled kernels cost a process beyond `import numba` (issue 22): a trivial cached kernel
+as numba alone loads it (its registries and BLAS probe), after rigc's load_registries
+(registries without the probe), and through rigc's njit (no registries:
+rigc.kernels.numba_start), then rigc's own kernels.
 
 Every figure is a fresh process, timed from the parent (wall clock), repeated; the best
 and the median are reported. Byte-compiled modules are allowed (PYTHONDONTWRITEBYTECODE is
@@ -23,7 +26,7 @@ ROOT = Path(__file__).resolve().parent.parent
 NUMBA_TRIVIAL = """
 import numba, numpy as np
 {prelude}
-@numba.njit(cache=True)
+@{jit}(cache=True)
 def add(a):
     return a + 1.0
 add(np.zeros(3))
@@ -67,16 +70,23 @@ def run(quick: bool = False) -> dict:
         env.update(RIGC_CACHE_DIR=str(Path(tmp) / "cache"), NUMBA_CACHE_DIR=str(Path(tmp) / "nb"))
         rigc = [sys.executable, "-m", "rigc.cli"]
         trivial = Path(tmp) / "trivial_kernel.py"  # numba caches only functions in files
-        trivial.write_text(NUMBA_TRIVIAL.format(prelude=""))
-        trivial_rigc = Path(tmp) / "trivial_after_rigc.py"
+        trivial.write_text(NUMBA_TRIVIAL.format(prelude="", jit="numba.njit"))
+        trivial_registries = Path(tmp) / "trivial_after_registries.py"
+        trivial_registries.write_text(NUMBA_TRIVIAL.format(
+            prelude="from rigc.kernels import numba_start; numba_start.load_registries()",
+            jit="numba.njit"))
+        trivial_rigc = Path(tmp) / "trivial_rigc_njit.py"
         trivial_rigc.write_text(NUMBA_TRIVIAL.format(
-            prelude="from rigc.kernels.numba_start import load_numba; load_numba()"))
+            prelude="from rigc.kernels.numba_start import njit", jit="njit"))
         cases = {
             "python -c pass": [sys.executable, "-c", "pass"],
             "import numpy": [sys.executable, "-c", "import numpy"],
             "import numba": [sys.executable, "-c", "import numba"],
             "numba: first call of a trivial cached kernel": [sys.executable, str(trivial)],
-            "numba: the same after rigc's load_numba": [sys.executable, str(trivial_rigc)],
+            "numba: the same, registries without the BLAS probe": [
+                sys.executable, str(trivial_registries)],
+            "numba: the same through rigc's njit (no registries)": [
+                sys.executable, str(trivial_rigc)],
             "numba + rigc's compiled LBS, first call": [
                 sys.executable, "-c", RIGC_KERNELS.format(every=False)],
             "numba + rigc's LBS, DQ and shape kernels": [
@@ -107,6 +117,8 @@ def run(quick: bool = False) -> dict:
                                                           - out["import numba"][stat])
     out["numba's own first-call set-up (s)"] = trivial["best_s"] - nb  # registries, BLAS probe
     out["the same without the BLAS probe (s)"] = (
-        out["numba: the same after rigc's load_numba"]["best_s"] - nb)
+        out["numba: the same, registries without the BLAS probe"]["best_s"] - nb)
+    out["the same through rigc's njit (s)"] = (
+        out["numba: the same through rigc's njit (no registries)"]["best_s"] - nb)
     out["load average"] = os.getloadavg()
     return out

@@ -24,7 +24,7 @@ def break_even(per_frame_saving: float) -> int:
 def test_a_short_bake_of_the_issue_rig_takes_the_numpy_path_a_long_one_the_compiled():
     work = Work(linear=50_000)
     first = break_even(50_000 * (kc.NUMPY_LINEAR_S - kc.COMPILED_LINEAR_S))
-    assert 950 < first < 1050  # ≈ 1,000 frames: the docs' figure
+    assert 1300 < first < 1400  # ≈ 1,330 frames: the docs' figure
     assert not path_costs(work, 440).compiled_is_faster
     assert not path_costs(work, first - 1).compiled_is_faster
     assert path_costs(work, first).compiled_is_faster
@@ -34,19 +34,19 @@ def test_a_short_bake_of_the_issue_rig_takes_the_numpy_path_a_long_one_the_compi
 def test_start_up_counts_once_and_the_per_frame_costs_add_up():
     work = Work(linear=20_000, linear_float64=1_000, dual_quaternion=200, shape_deltas=3_000)
     costs = path_costs(work, 10)
-    assert costs.numpy == pytest.approx(0.0002 + 10 * (20_000 * 15e-9 + 1_000 * 30e-9
+    assert costs.numpy == pytest.approx(0.0002 + 10 * (20_000 * 6e-9 + 1_000 * 18e-9
                                                      + 200 * 1.4e-6 + 3_000 * 6.4e-8))
-    assert costs.compiled == pytest.approx(0.60 + 10 * (21_000 * 3e-9 + 200 * 1e-8
+    assert costs.compiled == pytest.approx(0.20 + 10 * (21_000 * 3e-9 + 200 * 1e-8
                                                        + 3_000 * 1.8e-9))
 
 
 def test_dual_quaternions_pay_for_the_start_up_sooner():
     first = break_even(2_000 * (kc.NUMPY_DQ_S - kc.COMPILED_DQ_S))
-    assert first == 216  # 0.5998 s / (2,000 × 1.39 µs) = 215.8
+    assert first == 72  # 0.1998 s / (2,000 × 1.39 µs) = 71.9
     assert not path_costs(Work(dual_quaternion=2_000), first - 1).compiled_is_faster
     assert path_costs(Work(dual_quaternion=2_000), first).compiled_is_faster
     linear_first = break_even(2_000 * (kc.NUMPY_LINEAR_F64_S - kc.COMPILED_LINEAR_S))
-    assert linear_first == 11_108  # 0.5998 s / (2,000 × 27 ns) = 11,107.4
+    assert linear_first == 6_661  # 0.1998 s / (2,000 × 15 ns) = 6,660.0 (and a rounding)
     assert not path_costs(Work(linear_float64=2_000), first).compiled_is_faster
 
 
@@ -114,9 +114,9 @@ def test_jiggle_counts_its_vertices_and_substeps():
     op = next(op for op in belly.ops if op.OPCODE == "jiggle")
     assert kc.program_work(belly).jiggle == len(op.region) * op.substeps
     # 50k jiggled vertices at 2 substeps: the compiled kernel pays for numba from
-    # 0.5998 s / (100,000 × 110 ns) = 54.5: 55 frames
+    # 0.1998 s / (100,000 × 110 ns) = 18.2: 19 frames
     work = Work(jiggle=100_000)
     first = break_even(100_000 * (kc.NUMPY_JIGGLE_S - kc.COMPILED_JIGGLE_S))
-    assert first == 55
+    assert first == 19
     assert not path_costs(work, first - 1).compiled_is_faster
     assert path_costs(work, first).compiled_is_faster

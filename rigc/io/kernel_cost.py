@@ -21,9 +21,14 @@ the same on both paths and cancels.
 The constants are wall seconds measured on the reference machine (2 cores, AMD EPYC,
 benchmarks/bench_skin.py, bench_bake.py and bench_startup.py, December 2026;
 docs/internals/benchmarks.md): they only have to be right about which side of the
-break-even a bake falls. For the issue-22 rig (50k vertices, 4 influences, linear) the
-break-even is ≈ 50 M vertex-frames, ≈ 1,000 frames: a shorter bake is faster on the numpy
-path, even counting the write.
+break-even a bake falls. The start-up and linear-skinning constants were measured again on
+December 24th, after cached kernels stopped loading numba's registries
+(rigc.kernels.numba_start) and on the VM of the benchmarks page's fourth pass; the others
+are the third pass's (a slower VM: they overstate the numpy path's cost there, so those
+kinds go compiled a little early). For the issue-22 rig (50k vertices, 4 influences,
+linear) the break-even is ≈ 67 M vertex-frames, ≈ 1,330 frames: a shorter bake is faster
+on the numpy path, even counting the write (measured there: 2,000 frames 1.27-1.31 s numpy,
+1.21-1.23 s compiled).
 The choice depends on the program and the frame count only (not on what this process
 has imported already), so every farm job of a bake makes the same one.
 """
@@ -33,17 +38,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 # start-up, seconds per process
-# (`rigc bake` of 40 frames, compiled against numpy, same run: 0.40 s wall, 0.48 CPU apart)
-NUMBA_STARTUP_S = 0.60  # `import numba` (≈ 0.35) + its registries without the BLAS probe
-# (≈ 0.2; rigc.kernels.numba_start) + loading a bake's cached kernels (≈ 0.03 each)
+# (`rigc bake` of 40 frames of the issue-22 rig, compiled against numpy: 0.54-0.56 against
+# 0.35 s, best of 3, December 24th)
+NUMBA_STARTUP_S = 0.20  # `import numba` (≈ 0.2 there) + its runtime and a bake's cached
+# kernels (≈ 0.01-0.03 each), which load without numba's registries (rigc.kernels.numba_start)
 NUMPY_STARTUP_S = 0.0002  # loading scipy's sparse kernel alone (rigc.kernels.csr; importing
 # scipy.sparse for it, as before, cost 0.20 s)
 
 # seconds per unit of work per frame, on 2 cores
-NUMPY_LINEAR_S = 15e-9  # per vertex of a mesh on the float32 numpy path (skin_csr32, 4
+NUMPY_LINEAR_S = 6e-9  # per vertex of a mesh on the float32 numpy path (skin_csr32, 4
 # influences): in a bake its two threads compete with the writer's, so `rigc bake` of the
-# issue-22 rig costs 0.59 ms/frame more than compiled (0.88 vs 0.29, bench_bake, quiet)
-NUMPY_LINEAR_F64_S = 30e-9  # per vertex of a smaller mesh (float64 reference + layout copy)
+# issue-22 rig costs 0.14 ms/frame more than compiled (2,000 - 40 frames, December 24th)
+NUMPY_LINEAR_F64_S = 18e-9  # per vertex of a smaller mesh (float64 reference + layout copy:
+# 17-18 ns against 2.2-2.5 compiled, 3,000-8,000 vertices, the kernels alone)
 COMPILED_LINEAR_S = 3e-9
 NUMPY_DQ_S = 1.4e-6  # per vertex (skin_dq's float64 reference: SVDs, per-vertex temporaries)
 COMPILED_DQ_S = 1e-8

@@ -48,11 +48,9 @@ class ShapeBlender:
 
 @cache
 def _kernel():
-    from rigc.kernels.numba_start import load_numba
+    from rigc.kernels.numba_start import njit
 
-    nb = load_numba()  # numba without its BLAS probe's scipy import
-
-    @nb.njit(nogil=True, cache=True)
+    @njit(nogil=True, cache=True)
     def blend(points, coeffs_t, vptr, shape, delta, out, start, stop):
         """out[f, v] = points[f or 0, v] + Σ over v's shapes s of coeffs_t[s, f] · δ.
 

@@ -11,9 +11,8 @@ reference's (tests/test_curve_jit.py compares them bit for bit).
 
 from __future__ import annotations
 
-from rigc.kernels.numba_start import load_numba
+from rigc.kernels.numba_start import njit  # cached kernels load without numba's registries
 
-njit = load_numba().njit  # numba without its BLAS probe's scipy import
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

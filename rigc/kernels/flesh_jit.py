@@ -33,27 +33,27 @@ from __future__ import annotations
 
 import numpy as np
 
-from rigc.kernels.numba_start import load_numba
+from rigc.kernels.numba_start import load_numba, njit
 
 numba = load_numba()  # without its BLAS probe; OpenMP threads that wait sleep (see there)
 
 BLOCK = 2048  # vertices or faces per unit of work: threads take blocks, sums go by block
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _blocks(n):
     """How many BLOCKs cover n items."""
     return (n + BLOCK - 1) // BLOCK
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _vdot(x, y, i):
     """x_i . y_i of two (R, 3) arrays' row i (the one form every per-vertex product takes,
     so a sum recomputed from stored rows has the same bits)."""
     return x[i, 0] * y[i, 0] + x[i, 1] * y[i, 1] + x[i, 2] * y[i, 2]
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _total(part, count):
     """part[0] + ... + part[count - 1], in block order."""
     s = 0.0
@@ -62,7 +62,7 @@ def _total(part, count):
     return s
 
 
-@numba.njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _dot(x, y, part):
     """Sum of x_i . y_i over the rows of two (R, 3) arrays, by block (part: scratch)."""
     n = x.shape[0]
@@ -74,7 +74,7 @@ def _dot(x, y, part):
     return _total(part, _blocks(n))
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _limit_vertex(u, du, u_limit, i):
     """Clamp |u_i| to u_limit_i in place, removing the outward velocity (the reference's
     _limit for one vertex); returns whether it was clamped. A vertex within half its
@@ -97,7 +97,7 @@ def _limit_vertex(u, du, u_limit, i):
     return True
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _direction(a, u, held, some, i):
     """Row i of the volume correction's direction: a_i, made tangent to the sphere through
     u_i where the vertex is held at its limit (it slides along it; zero where u_i = 0),
@@ -116,14 +116,14 @@ def _direction(a, u, held, some, i):
     return d0, d1, d2
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _capped(step, dd, cap):
     """The reference's _correct's step, its correction's norm |step| sqrt(dd) capped."""
     size = abs(step) * np.sqrt(dd)
     return step * (cap / size) if size > cap else step
 
 
-@numba.njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _start_frame(frame, take, patch, q, g_prev, s_prev, du, fps, moved, kick):
     """The frame's goal: q (P, 3) <- the patch's goal points (float64); for the region,
     s = (g - g_prev) fps (moved: not the start frame), the relative velocity's kick
@@ -146,7 +146,7 @@ def _start_frame(frame, take, patch, q, g_prev, s_prev, du, fps, moved, kick):
                 g_prev[i, k] = g
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _face_term(x, i0, i1, i2):
     """(a . c, c) of the face (a, b, c) = x[i0], x[i1], x[i2]: c = (b - a) x (c - a), twice
     its area vector, a . c its term of 6 V. One return statement (see _direction)."""
@@ -159,7 +159,7 @@ def _face_term(x, i0, i1, i2):
     return a0 * c0 + a1 * c1 + a2 * c2, c0, c1, c2
 
 
-@numba.njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _six_volume(p, q, faces, area, part):
     """(6 V(p), 6 V(q)): the patch's signed volume terms sum_f a . ((b - a) x (c - a)) of
     points p (P, 3) and, in the same pass, of q (if it has rows; else 0), by block of faces;
@@ -179,7 +179,7 @@ def _six_volume(p, q, faces, area, part):
     return _total(part[:, 0], _blocks(count)), _total(part[:, 1], _blocks(count))
 
 
-@numba.njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _oscillate(u, du, phi, sag, has_sag, u_limit, limited, volume, a, u_ref, held, part):
     """A substep's first pass (the reference's _substep up to its sums): the exact
     oscillator transition, the limit (held <- clamped), and per block the sums the volume
@@ -209,7 +209,7 @@ def _oscillate(u, du, phi, sag, has_sag, u_limit, limited, volume, a, u_ref, hel
         part[b, 0], part[b, 1], part[b, 2], part[b, 3], part[b, 4] = au, ee, dd, ddu, count
 
 
-@numba.njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _project(u, du, a, held, some, step, along):
     """A substep's second pass: u -= step d, du -= along d (d: the direction)."""
     n = u.shape[0]
@@ -224,7 +224,7 @@ def _project(u, du, a, held, some, step, along):
             du[i, 2] -= along * d2
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _sums(part, count, width):
     """The per-block sums part[:count, :width] added in block order, (width,)."""
     sums = np.zeros(width)
@@ -234,7 +234,7 @@ def _sums(part, count, width):
     return sums
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _substep(u, du, a, u_ref, phi, sag, has_sag, u_limit, limited, volume, aa, a_ref,
              held, part):
     """One substep (the reference's _substep): oscillator and limit with the sums, then the
@@ -251,7 +251,7 @@ def _substep(u, du, a, u_ref, phi, sag, has_sag, u_limit, limited, volume, aa, a
     _project(u, du, a, held, some, step, sums[3] / dd)
 
 
-@numba.njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _deformed(p, q, in_patch, weights, u, full):
     """p (P, 3) <- the goal patch q with w u added at the region's rows (full: the region
     is the whole patch, in order)."""
@@ -268,7 +268,7 @@ def _deformed(p, q, in_patch, weights, u, full):
                 p[j, k] = q[j, k] + weights[i] * u[i, k]
 
 
-@numba.njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _gradient(a, area, ring_start, ring, weights, u, u_limit, limited, held, part):
     """a (R, 3) <- w grad V = w (sum of the region vertex's face areas, in the incidence
     matrix's order) / 6; held <- at the limit (|u| >= u_limit (1 - 1e-12)); per block
@@ -300,7 +300,7 @@ def _gradient(a, area, ring_start, ring, weights, u, u_limit, limited, held, par
         part[b, 0], part[b, 1], part[b, 2], part[b, 3] = aa, dd, uu, count
 
 
-@numba.njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _settle(u, du, a, held, some, step, u_limit, limited, last, u_ref, out, part):
     """A Newton step's correction u -= step d and the hard limit; at the frame's last step
     also u_ref <- u, out (R, 3) float32 <- u, and per block part[b] <- <a, u>."""
@@ -322,7 +322,7 @@ def _settle(u, du, a, held, some, step, u_limit, limited, last, u_ref, out, part
         part[b] = s
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _exact(u, du, a, u_ref, q, p, faces, ring_start, ring, in_patch, weights, u_limit,
            limited, volume_scale, held, area, out, part):
     """Remove the exact volume change (the reference's _exact) between the goal patch q and
@@ -352,7 +352,7 @@ def _exact(u, du, a, u_ref, q, p, faces, ring_start, ring, in_patch, weights, u_
     return aa, a_ref
 
 
-@numba.njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def _emit(u, out):
     """out (R, 3) float32 <- u."""
     n = u.shape[0]
@@ -362,7 +362,7 @@ def _emit(u, out):
                 out[i, k] = u[i, k]
 
 
-@numba.njit(cache=True, error_model="numpy", nogil=True)
+@njit(cache=True, error_model="numpy", nogil=True)
 def advance(u, du, u_ref, a, g_prev, s_prev, flags, goal, take, patch, faces, ring_start,
             ring, in_patch, phi, substeps, weights, u_limit, sag, fps, volume_scale, out):
     """Advance the jiggle over a chunk of frames, in place on the state (u, du, u_ref, a,

@@ -22,10 +22,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from rigc.kernels.numba_start import load_numba
+from rigc.kernels.numba_start import njit  # cached kernels load without numba's registries
 from rigc.kernels.skin_threads import in_frame_ranges
 
-njit = load_numba().njit  # numba without its BLAS probe's scipy import
 
 _TINY = 1e-12  # rigc.kernels.ik._TINY
 _COLLINEAR = 1e-10  # rigc.kernels.ik._COLLINEAR

@@ -243,11 +243,9 @@ def _kernels():
     """Compile (or load from numba's cache) the kernels: imports numba on first use only."""
     from types import SimpleNamespace
 
-    from rigc.kernels.numba_start import load_numba
+    from rigc.kernels.numba_start import njit
 
-    nb = load_numba()  # numba without its BLAS probe's scipy import
-
-    @nb.njit(nogil=True, cache=True, fastmath={"contract"})
+    @njit(nogil=True, cache=True, fastmath={"contract"})
     def dq_static(index, pair, weight, moved, rest, table, signs, rigid, out, start, stop):
         """Skin vertices [start, stop) of every frame: see the module docstring.
 
@@ -331,7 +329,7 @@ def _kernels():
                         o = out[f0 + f, v]
                         o[0], o[1], o[2] = res[0, f], res[1, f], res[2, f]
 
-    @nb.njit(nogil=True, cache=True)
+    @njit(nogil=True, cache=True)
     def pair_signs(rows, pairs, signs):
         """signs[f // per, p, f % per] = ±1 by the sign of real[f, a_p] · real[f, b_p]."""
         per = signs.shape[2]
@@ -342,7 +340,7 @@ def _kernels():
                 d = x[0] * y[0] + x[1] * y[1] + x[2] * y[2] + x[3] * y[3]
                 signs[f // per, p, f % per] = -1.0 if d < 0.0 else 1.0
 
-    @nb.njit(nogil=True, cache=True)
+    @njit(nogil=True, cache=True)
     def dq_rows(mats, rows, ok, start, stop):
         """Per matrix: polar rotation (scaled Newton), quat_from_matrix, dual, stretch; ok[n]."""
         x = np.empty((3, 3))

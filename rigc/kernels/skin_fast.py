@@ -23,13 +23,13 @@ about 2e-7 × (|M|·|p| + |t|): measured ≤ 6e-5 for points within ±100 and
 translations within ±50, 4 or 8 influences (tests/test_skin_fast.py asserts
 1e-4 there).
 
-When: numba is a dependency of rigc but slow to start: importing it, loading
-its registries (rigc.kernels.numba_start, which skips numba's BLAS probe) and
-the cached kernels costs ≈ 0.6 s once per process (compiling them the first
+When: numba is a dependency of rigc but slow to start: importing it and
+loading the cached kernels (without numba's registries: rigc.kernels.
+numba_start) costs ≈ 0.2-0.3 s once per process (compiling them the first
 time ever, cache=True, a few seconds more), while the numpy path
-(rigc.kernels.skin_csr32) is only ≈ 2-3x slower per frame. A bake decides
-once, end to end, with rigc.io.kernel_cost (≈ 33 M vertex-frames of LBS
-break even, ≈ 0.3 M of DQ), and passes `fast=True/False` in its evaluation
+(rigc.kernels.skin_csr32) is only ≈ 2x slower per frame. A bake decides
+once, end to end, with rigc.io.kernel_cost (≈ 67 M vertex-frames of LBS
+break even, ≈ 0.14 M of DQ), and passes `fast=True/False` in its evaluation
 (EvalContext.fast, from Program.evaluate(fast=...)); the CLI reads the
 user's RIGC_FAST=1/0 once and passes it the same way. There is no
 process-wide setting. Without a decision (fast None) the per-call rule
@@ -256,11 +256,9 @@ def _kernels():
     """Compile (or load from numba's cache) the kernels: imports numba on first use only."""
     from types import SimpleNamespace
 
-    from rigc.kernels.numba_start import load_numba
+    from rigc.kernels.numba_start import njit
 
-    nb = load_numba()  # numba without its BLAS probe's scipy import
-
-    @nb.njit(nogil=True, cache=True, fastmath={"contract"})
+    @njit(nogil=True, cache=True, fastmath={"contract"})
     def lbs_static(index, bound, table, out, start, stop):
         """out[f, v] = Σ_k Σ_a bound[v, k, a] · M[f, j_k, :3, a] for v in [start, stop)."""
         n_influences = index.shape[1]
@@ -285,7 +283,7 @@ def _kernels():
                         o = out[f0 + f, v]
                         o[0], o[1], o[2] = acc[3 * f], acc[3 * f + 1], acc[3 * f + 2]
 
-    @nb.njit(nogil=True, cache=True, fastmath={"contract"})
+    @njit(nogil=True, cache=True, fastmath={"contract"})
     def lbs_dynamic(index, weight, points, table, out, start, stop):
         """As lbs_static with per-frame points (F, V, 3): Σ_k w_k · M[f, j_k] · [p_fv, 1]."""
         n_influences = index.shape[1]

@@ -7,14 +7,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from rigc.kernels.numba_start import load_numba
+from rigc.kernels.numba_start import load_numba, njit
 
 numba = load_numba()  # numba without its BLAS probe's scipy import
 
 LOCKSTEP = 16  # strands a thread advances together (their constraint solves overlap)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def lengths_step(p, rest_len, w, n, c, d, inv):
     """One Newton step of the lengths (the reference's _lengths and thomas) for a block of
     strands p (B, N, 3) in lock-step, in one forward pass (directions, the system's rows
@@ -56,7 +56,7 @@ def lengths_step(p, rest_len, w, n, c, d, inv):
                 p[b, i + 1, k] += w[i + 1] * (lam * n[b, i, k])
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def bend(p, rest_bend, inv_den, w, alpha, lam):
     """One XPBD Gauss-Seidel pass of the reference's _bend; rest_bend (N, 3) holds the rest
     shape's second differences and inv_den (N,) each constraint's 1 / denominator."""
@@ -72,7 +72,7 @@ def bend(p, rest_bend, inv_den, w, alpha, lam):
                 p[i + 1, k] += w[i + 1] * dl
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def push_out(p, w, cx, cy, cz, radius, i):
     dx, dy, dz = p[i, 0] - cx, p[i, 1] - cy, p[i, 2] - cz
     dist2 = dx * dx + dy * dy + dz * dz
@@ -88,7 +88,7 @@ def push_out(p, w, cx, cy, cz, radius, i):
             p[i, 0], p[i, 1], p[i, 2] = cx + radius * 0.0, cy + radius * 1.0, cz + radius * 0.0
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def collide(p, w, centres, sphere_r, caps, capsule_r):
     for k in range(len(sphere_r)):
         for i in range(len(p)):
@@ -108,7 +108,7 @@ def collide(p, w, centres, sphere_r, caps, capsule_r):
             push_out(p, w, ax + t * bx, ay + t * by, az + t * bz, capsule_r[k], i)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def strand_frame(x, v, r0, r1, g, stiffness, a_h, keep_rel, keep_abs, substeps, iterations,
                  h, s0, s1, sphere_r, c0, c1, capsule_r, w, rest_len, scratch, vectors,
                  inv_den, centres, caps):
@@ -170,7 +170,7 @@ def strand_frame(x, v, r0, r1, g, stiffness, a_h, keep_rel, keep_abs, substeps, 
                     x[b, i, k] = p[b, i, k]
 
 
-@numba.njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def advance(x, v, r_prev, s_all, c_all, rest, g, stiffness, a_h, keep_rel, keep_abs,
             substeps, iterations, h, sphere_r, capsule_r, w, lengths, started, out):
     """Threads take blocks of strands, each through all the chunk's frames, LOCKSTEP

@@ -35,9 +35,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from rigc.kernels.numba_start import load_numba
+from rigc.kernels.numba_start import njit  # cached kernels load without numba's registries
 
-njit = load_numba().njit  # numba without its BLAS probe's scipy import
 
 _RAD = np.pi / 180.0  # as np.radians
 IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
