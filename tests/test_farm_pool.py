@@ -357,3 +357,23 @@ def test_the_dispatcher_reruns_a_dead_workers_task_but_not_a_finished_one():
         assert book.claim() == 1 and book.claim() == 2 and book.claim() is None
     finally:
         dispatcher.stop()
+
+
+def test_a_failure_of_the_dispatcher_itself_reaches_the_bake():
+    """An exception inside the dispatcher's thread becomes an error event, so the bake
+    raises it instead of waiting for events that will never come."""
+    import multiprocessing
+
+    from rigc.io.farm_dispatch import Dispatcher, TaskBook
+
+    here, there = multiprocessing.Pipe(duplex=True)
+    dispatcher = Dispatcher(TaskBook(), {"w1": (here, _FakeProcess())})
+    dispatcher._answer = lambda: (_ for _ in ()).throw(RuntimeError("dispatcher bug"))
+    dispatcher.start()
+    try:
+        events = _events_until(dispatcher, 1)
+        assert len(events) == 1 and events[0][0] == "error"
+        assert str(events[0][1]) == "dispatcher bug"
+    finally:
+        dispatcher.stop()
+        there.close()

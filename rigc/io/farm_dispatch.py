@@ -121,6 +121,14 @@ class Dispatcher:
         self._bell.close()
 
     def _serve(self) -> None:
+        """The thread's loop; an exception of its own is handed to the bake as an error
+        event (a silent end of this thread would leave the bake waiting for ever)."""
+        try:
+            self._serve_until_stopped()
+        except BaseException as exc:
+            self.events.put(("error", exc))
+
+    def _serve_until_stopped(self) -> None:
         while not self.stopping.is_set() and self.workers:
             conns = {conn: name for name, (conn, _) in self.workers.items()}
             for conn in wait([*conns, self._alarm], timeout=POLL):
