@@ -239,11 +239,11 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
         executor = farm.ProcessPoolExecutor(spec, workers)
         executor.start()  # the workers load the rig while this process plans
     elif dask_local or scheduler:
-        try:
-            import distributed  # noqa: F401
-        except ImportError:
-            raise SpecError("Dask is not installed: pip install 'rigc[dask]'",
-                            Mark("bake")) from None
+        from importlib.util import find_spec
+
+        if find_spec("distributed") is None:  # found, not imported: --dask-local imports it
+            # in a thread while the bake loads its kernels (rigc.io.farm.DaskExecutor.launch)
+            raise SpecError("Dask is not installed: pip install 'rigc[dask]'", Mark("bake"))
         executor = farm.DaskExecutor(spec, scheduler=scheduler, local_workers=dask_local,
                                      connect_timeout=connect_timeout)
     try:
