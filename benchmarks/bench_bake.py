@@ -12,7 +12,7 @@ the best of the rounds is reported, with the load average.
   `default_path` and `default_path_short`), `compiled` (--kernels compiled), `numpy`
   (--kernels reference); `startup_compiled_minus_numpy_s`: the two paths' start-ups
   apart (each short bake less its frames at the path's marginal cost), what
-  rigc.io.kernel_cost's NUMBA_STARTUP_S − SCIPY_SPARSE_STARTUP_S estimates;
+  rigc.io.kernel_cost's NUMBA_STARTUP_S − NUMPY_STARTUP_S estimates;
 - savez ms/frame: np.savez of the same output, (440 − 40 frames) / 400;
 - eval ms/frame: bake − savez (the issue's definition of a bake's evaluation; the bake's
   own write is cheaper than np.savez, so this understates it), and `eval_inprocess`:
