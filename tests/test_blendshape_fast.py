@@ -1,31 +1,21 @@
-"""The compiled blend-shape kernel against the numpy reference, and the reference against
-a dense sum written out by hand."""
+"""The compiled blend-shape kernel against the numpy reference (the reference against a
+dense sum written out by hand: tests/test_blendshape_sums.py)."""
 
 import numpy as np
 import pytest
 
 from rigc.kernels.blendshape import apply_shapes, merged_shapes
+from shape_tables import random_shapes
 from tools import require_module
 
 require_module("numba", "compile the fast blendshape kernel")
 from rigc.kernels.blendshape_fast import ShapeBlender  # noqa: E402
 
 
-def _shapes(rng, vertices, shapes):
-    index, delta, ptr = [], [], [0]
-    for _ in range(shapes):
-        touched = np.sort(rng.choice(vertices, size=int(rng.integers(1, vertices // 3)),
-                                     replace=False))
-        index.append(touched)
-        delta.append(rng.normal(0.0, 2.0, (len(touched), 3)))
-        ptr.append(ptr[-1] + len(touched))
-    return np.concatenate(index), np.concatenate(delta), np.array(ptr)
-
-
 @pytest.mark.parametrize("point_frames", [1, 9])
 def test_matches_the_sparse_product(point_frames):
     rng = np.random.default_rng(point_frames)
-    index, delta, ptr = _shapes(rng, 600, 12)
+    index, delta, ptr = random_shapes(rng, 600, 12)
     points = rng.uniform(-100, 100, (point_frames, 600, 3))
     coeffs = rng.uniform(-1.5, 1.5, (9, 12))
     coeffs[:, 3] = 0.0  # an inactive shape
@@ -39,7 +29,7 @@ def test_frame_blocks_and_vertex_blocks_give_each_frame_its_own_bits():
     """37 frames (two full 16-frame blocks and a short one) over 700 vertices (three
     vertex blocks): the reference's values, and every frame the same bits as alone."""
     rng = np.random.default_rng(5)
-    index, delta, ptr = _shapes(rng, 700, 9)
+    index, delta, ptr = random_shapes(rng, 700, 9)
     points = rng.uniform(-100, 100, (37, 700, 3))
     coeffs = rng.uniform(-1.5, 1.5, (37, 9))
     blender = ShapeBlender(index, delta, ptr, 700)
@@ -70,23 +60,6 @@ def test_a_rig_baked_with_compiled_kernels_matches_the_reference():
     program = load(spec)
     fast = program.evaluate(frames, fast=True).meshes["arm_skin"]
     tables = next(op for op in program.ops if op.OPCODE == "blendShape").state()
-    assert "blender" in vars(tables) and "shapes" not in vars(tables)  # only the compiled path ran
+    assert "blender" in vars(tables) and "sums" not in vars(tables)  # only the compiled path ran
     assert fast.dtype == np.float32
     np.testing.assert_allclose(fast, reference, rtol=0, atol=1e-4)
-
-
-def test_the_reference_equals_a_dense_sum_with_repeated_vertices():
-    rng = np.random.default_rng(7)
-    index, delta, ptr = _shapes(rng, 50, 4)
-    index = np.concatenate([index, [3, 3]])  # shape 3 names vertex 3 twice more: summed
-    delta = np.concatenate([delta, [[1.0, 0, 0], [0, 2.0, 0]]])
-    ptr = np.concatenate([ptr[:-1], [ptr[-1] + 2]])
-    dense = np.zeros((4, 50, 3))
-    for s in range(4):
-        for k in range(ptr[s], ptr[s + 1]):
-            dense[s, index[k]] += delta[k]
-    points = rng.normal(size=(1, 50, 3))
-    coeffs = rng.uniform(-1, 1, (6, 4))
-    expected = points + np.einsum("fs,svc->fvc", coeffs, dense)
-    np.testing.assert_allclose(apply_shapes(points, coeffs, merged_shapes(index, delta, ptr)),
-                               expected, rtol=0, atol=1e-12)

@@ -35,9 +35,9 @@ def test_start_up_counts_once_and_the_per_frame_costs_add_up():
     work = Work(linear=20_000, linear_float64=1_000, dual_quaternion=200, shape_deltas=3_000)
     costs = path_costs(work, 10)
     assert costs.numpy == pytest.approx(0.0002 + 10 * (20_000 * 6e-9 + 1_000 * 18e-9
-                                                     + 200 * 1.4e-6 + 3_000 * 6.4e-8))
+                                                     + 200 * 1.4e-6 + 3_000 * 2.5e-9))
     assert costs.compiled == pytest.approx(0.20 + 10 * (21_000 * 3e-9 + 200 * 1e-8
-                                                       + 3_000 * 1.8e-9))
+                                                       + 3_000 * 1.2e-9))
 
 
 def test_dual_quaternions_pay_for_the_start_up_sooner():

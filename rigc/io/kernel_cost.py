@@ -21,11 +21,12 @@ the same on both paths and cancels.
 The constants are wall seconds measured on the reference machine (2 cores, AMD EPYC,
 benchmarks/bench_skin.py, bench_bake.py and bench_startup.py, December 2026;
 docs/internals/benchmarks.md): they only have to be right about which side of the
-break-even a bake falls. The start-up and linear-skinning constants were measured again on
-December 24th, after cached kernels stopped loading numba's registries
-(rigc.kernels.numba_start) and on the VM of the benchmarks page's fourth pass; the others
-are the third pass's (a slower VM: they overstate the numpy path's cost there, so those
-kinds go compiled a little early). For the issue-22 rig (50k vertices, 4 influences,
+break-even a bake falls. The start-up, linear-skinning and blend-shape constants were
+measured again on December 24th, on the VM of the benchmarks page's fourth pass, after
+cached kernels stopped loading numba's registries (rigc.kernels.numba_start) and blend
+shapes became one sparse product (rigc.kernels.blendshape.ShapeSums); the others are the
+third pass's (a slower VM: they overstate the numpy path's cost there, so those kinds go
+compiled a little early). For the issue-22 rig (50k vertices, 4 influences,
 linear) the break-even is ≈ 67 M vertex-frames, ≈ 1,330 frames: a shorter bake is faster
 on the numpy path, even counting the write (measured there: 2,000 frames 1.27-1.31 s numpy,
 1.21-1.23 s compiled).
@@ -54,10 +55,9 @@ NUMPY_LINEAR_F64_S = 18e-9  # per vertex of a smaller mesh (float64 reference + 
 COMPILED_LINEAR_S = 3e-9
 NUMPY_DQ_S = 1.4e-6  # per vertex (skin_dq's float64 reference: SVDs, per-vertex temporaries)
 COMPILED_DQ_S = 1e-8
-NUMPY_SHAPE_S = 6.4e-8  # per blend-shape delta and frame (shape-by-shape numpy adds: 50
-# shapes x 3,000 deltas x 55 frames, 2026-12-23; a scipy.sparse product was 3.8e-9 but
-# costs poses the scipy import)
-COMPILED_SHAPE_S = 1.8e-9
+NUMPY_SHAPE_S = 2.5e-9  # per blend-shape delta and frame (blendshape.ShapeSums, one sparse
+# product; bench_shapes: 50 targets + 20 correctives, 350k deltas, 1,160 frames/s, December 24th)
+COMPILED_SHAPE_S = 1.2e-9  # blendshape_fast, two threads, the same run (2,410 frames/s)
 NUMPY_JIGGLE_S = 1.7e-7  # per jiggled vertex and substep (rigc.kernels.flesh, 59 frames/s;
 COMPILED_JIGGLE_S = 6e-8  # flesh_jit on one thread: 2.5x less CPU, bench_flesh 50k, 2026-12-23)
 

@@ -48,15 +48,58 @@ def merged_shapes(index: np.ndarray, delta: np.ndarray,
 def apply_shapes(points: np.ndarray, coeffs: np.ndarray,
                  shapes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
     """points (F|1, V, 3) + sum_s coeffs[:, s] * shape_s -> (F, V, 3) float64, shape by
-    shape in order (so a frame's result does not depend on the batch it came in: a pose
-    equals the bake's frame); shapes whose coefficient is zero on every frame of the batch
-    are skipped. Plain numpy: no scipy.sparse, whose import (~0.2 s) cost more than a
-    pose's evaluation. The price is speed on long batches (~64 ns per delta and frame
-    against a sparse product's ~4 ns), so rigc.io.kernel_cost sends long bakes with many
-    shapes to the compiled kernel (rigc.kernels.blendshape_fast)."""
+    shape in order; shapes whose coefficient is zero on every frame of the batch are
+    skipped. The written-out reference of ShapeSums (which the numpy path runs): ≈ 7 ns per
+    delta and frame (bench_shapes, December 24th)."""
     frames = coeffs.shape[0]
     out = np.array(np.broadcast_to(points, (frames,) + points.shape[1:]), dtype=np.float64)
     for s in np.flatnonzero(np.any(coeffs != 0.0, axis=0)):
         vertices, delta = shapes[s]
         out[:, vertices] += coeffs[:, s, None, None] * delta
     return out
+
+
+class ShapeSums:
+    """The numpy path's blend shapes: apply_shapes's sums as one sparse product, bit for bit.
+
+    Why: shape by shape, each shape's vertices are gathered, added to and scattered back
+    for the whole batch (apply_shapes). Here the deltas are one CSR matrix D
+    (rigc.kernels.csr: scipy's product, without importing scipy.sparse) whose rows are the
+    coordinates v·3 + c that some shape moves and whose columns are the shapes, a row's
+    entries in shape order; `apply` starts each moved coordinate's sums from its point, as
+    apply_shapes does, and scipy's loop adds coefficient × delta shape after shape, one
+    rounding per product and per sum: the same operations in the same order (a shape off
+    on every frame of a batch adds 0 · delta, which changes nothing but the sign of a zero
+    coordinate). ≈ 2.5 ns per delta and frame against ≈ 7 (bench_shapes: 1,160 frames/s
+    against 394; 50 shapes × 2,600 deltas × 55 frames: 20 ms against 170), and a frame's
+    result never depends on the batch it came in, so a pose is its bake's frame.
+    """
+
+    def __init__(self, shapes: list[tuple[np.ndarray, np.ndarray]]):
+        """`shapes`: merged_shapes's (vertices (n,), deltas (n, 3)) per shape."""
+        from rigc.kernels.csr import Csr
+
+        rows = np.concatenate([np.zeros(0, np.int64)] + [
+            (np.asarray(v, np.int64)[:, None] * 3 + np.arange(3)).ravel() for v, _ in shapes])
+        cols = np.concatenate([np.zeros(0, np.int64)] + [
+            np.full(3 * len(v), s) for s, (v, _) in enumerate(shapes)])
+        vals = np.concatenate([np.zeros(0)] + [np.asarray(d, np.float64).ravel()
+                                               for _, d in shapes])
+        order = np.lexsort((cols, rows))  # by coordinate, then shape
+        self.rows, counts = np.unique(rows[order], return_counts=True)
+        indptr = np.zeros(len(self.rows) + 1, dtype=np.int32)
+        np.cumsum(counts, out=indptr[1:])
+        self.matrix = Csr(indptr, cols[order].astype(np.int32), vals[order],
+                          (len(self.rows), len(shapes)))
+
+    def apply(self, points: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
+        """points (F|1, V, 3) and coeffs (F, S) -> (F, V, 3) float64, as apply_shapes."""
+        frames = coeffs.shape[0]
+        out = np.array(np.broadcast_to(points, (frames,) + points.shape[1:]), dtype=np.float64)
+        if len(self.rows) == 0:
+            return out
+        flat = out.reshape(frames, -1)
+        sums = np.ascontiguousarray(flat[:, self.rows].T)  # (R, F): each starts at its point
+        self.matrix.accumulate(np.ascontiguousarray(coeffs.T, dtype=np.float64), sums)
+        flat[:, self.rows] = sums.T
+        return out

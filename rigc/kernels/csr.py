@@ -122,11 +122,20 @@ class Csr:
                    (stop - start, self.shape[1]))
 
     def __matmul__(self, dense: np.ndarray) -> np.ndarray:
+        out = np.zeros((self.shape[0], np.shape(dense)[-1]), dtype=self.data.dtype)
+        return self.accumulate(dense, out)
+
+    def accumulate(self, dense: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """out += self @ dense, in place: each output's sum continues from its value in `out`,
+        adding a row's entries in order (out: (rows, n) C-contiguous, of data's dtype)."""
         if dense.ndim != 2 or dense.shape[0] != self.shape[1] or dense.dtype != self.data.dtype:
             raise ValueError(f"({self.shape[0]} x {self.shape[1]}) {self.data.dtype} CSR times "
                              f"{dense.shape} {dense.dtype}: shapes or dtypes do not match")
+        if out.shape != (self.shape[0], dense.shape[1]) or out.dtype != self.data.dtype \
+                or not out.flags.c_contiguous:
+            raise ValueError(f"out must be C-contiguous ({self.shape[0]}, {dense.shape[1]}) "
+                             f"{self.data.dtype}")
         dense = np.ascontiguousarray(dense)
-        out = np.zeros((self.shape[0], dense.shape[1]), dtype=self.data.dtype)
         self._matvecs(self.shape[0], self.shape[1], dense.shape[1], self.indptr, self.indices,
                       self.data, dense.ravel(), out.ravel())
         return out

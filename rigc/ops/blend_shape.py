@@ -98,13 +98,13 @@ class BlendShapeOp(Op):
         if skin_fast.use_fast(self.vertex_count, max(frames, len(points)), ctx.fast):
             env[self.outputs[0]] = tables.blender.apply(points, coeffs)  # float32, one pass
             return
-        env[self.outputs[0]] = bs.apply_shapes(points, coeffs, tables.shapes)
+        env[self.outputs[0]] = tables.sums.apply(points, coeffs)
 
 
 class ShapeTables:
-    """A blend-shape op's runtime state: the reference's merged shapes and the
-    compiled kernel's tables, each built by the first call that takes its path (a pose
-    never builds the compiled one, a long bake never the reference's)."""
+    """A blend-shape op's runtime state: the numpy path's sparse sums and the compiled
+    kernel's tables, each built by the first call that takes its path (a pose never builds
+    the compiled one, a long bake never the numpy path's)."""
 
     def __init__(self, op: BlendShapeOp):
         self.op = op
@@ -118,9 +118,9 @@ class ShapeTables:
         return np.flatnonzero(plain), np.flatnonzero(~plain)
 
     @cached_property
-    def shapes(self):
+    def sums(self) -> bs.ShapeSums:
         op = self.op
-        return bs.merged_shapes(op.index, op.delta, op.ptr)
+        return bs.ShapeSums(bs.merged_shapes(op.index, op.delta, op.ptr))
 
     @cached_property
     def blender(self):
