@@ -7,6 +7,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
+
 from rigc.api import load
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -73,3 +75,18 @@ def rigc_result(*args, cwd=None):
     if result.exception is not None and not isinstance(result.exception, SystemExit):
         raise result.exception
     return result
+
+
+def evaluated_meshes(spec_path: Path, frames: np.ndarray, compiled: bool) -> dict[str, np.ndarray]:
+    """The meshes a bake of `frames` must hold: one evaluation on the given path, as float32."""
+    result = load(spec_path).evaluate(frames, fast=compiled)
+    return {name: np.asarray(p, dtype=np.float32) for name, p in result.meshes.items()}
+
+
+def assert_meshes_equal(path: Path, expected: dict[str, np.ndarray], how: str) -> None:
+    """The npz at `path` holds exactly `expected`'s meshes, float32, byte for byte."""
+    with np.load(path) as npz:
+        assert sorted(n for n in npz.files if n != "frames") == sorted(expected), how
+        for name, points in expected.items():
+            assert npz[name].dtype == np.float32, how
+            assert np.array_equal(npz[name], points), f"{how}: {name} differs"

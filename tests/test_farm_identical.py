@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import ROOT, rigc_in_process
+from helpers import ROOT, assert_meshes_equal, evaluated_meshes, rigc_in_process
 from rigc.api import load
 from rigc.io.bake import read_part_meta
 from rigc.kernels import skin_fast
@@ -65,19 +65,6 @@ def big_spec(tmp_path_factory) -> Path:
     return path
 
 
-def _expected(spec: Path, frames: np.ndarray, compiled: bool) -> dict[str, np.ndarray]:
-    result = load(spec).evaluate(frames, fast=compiled)
-    return {name: np.asarray(p, dtype=np.float32) for name, p in result.meshes.items()}
-
-
-def _assert_meshes_equal(path: Path, expected: dict[str, np.ndarray], how: str) -> None:
-    with np.load(path) as npz:
-        assert sorted(n for n in npz.files if n != "frames") == sorted(expected), how
-        for name, points in expected.items():
-            assert npz[name].dtype == np.float32, how
-            assert np.array_equal(npz[name], points), f"{how}: {name} differs"
-
-
 def _bakes(spec: Path, frame_range: str, chunks: list[str], tmp_path: Path,
            extra: tuple[str, ...] = (), executors=tuple(EXECUTORS)) -> dict[str, Path]:
     """The same bake on `executors` and as farm jobs (`chunks`) plus assembly:
@@ -102,8 +89,8 @@ def _bakes(spec: Path, frame_range: str, chunks: list[str], tmp_path: Path,
 
 def test_compiled_path_forced_is_identical_on_every_executor(big_spec, tmp_path):
     frames = np.arange(BIG_FRAMES[0], BIG_FRAMES[1] + 1, dtype=float)
-    expected = _expected(big_spec, frames, compiled=True)
-    reference = _expected(big_spec, frames, compiled=False)
+    expected = evaluated_meshes(big_spec, frames, compiled=True)
+    reference = evaluated_meshes(big_spec, frames, compiled=False)
     # the two paths round differently (so agreeing on one is what makes the bytes equal),
     # by a few float32 steps of these ~100 cm positions
     assert not all(np.array_equal(expected[n], reference[n]) for n in expected)
@@ -111,7 +98,7 @@ def test_compiled_path_forced_is_identical_on_every_executor(big_spec, tmp_path)
     outs = _bakes(big_spec, "1:60", ["1:20", "21:40", "41:60"], tmp_path,
                   extra=("--kernels", "compiled"))
     for how, out in outs.items():
-        _assert_meshes_equal(out, expected, how)
+        assert_meshes_equal(out, expected, how)
 
 
 def test_automatic_choice_above_the_threshold_is_made_once(big_spec, tmp_path, monkeypatch):
@@ -121,23 +108,23 @@ def test_automatic_choice_above_the_threshold_is_made_once(big_spec, tmp_path, m
     monkeypatch.setenv("RIGC_BAKE_COMPILED_WORK", "100000")
     assert 20 * BIG_VERTICES < 100_000 <= 60 * BIG_VERTICES
     frames = np.arange(BIG_FRAMES[0], BIG_FRAMES[1] + 1, dtype=float)
-    expected = _expected(big_spec, frames, compiled=True)
+    expected = evaluated_meshes(big_spec, frames, compiled=True)
     _run("bake", big_spec, "--frames", "1:20", "--part-of", tmp_path / "job.npz")
     meta = read_part_meta(next((tmp_path / "job.npz.parts").glob("part_*.npz")))
     assert meta["kernels"] == "compiled"
     outs = _bakes(big_spec, "1:60", ["1:20", "21:40", "41:60"], tmp_path)
     for how, out in outs.items():
-        _assert_meshes_equal(out, expected, how)
+        assert_meshes_equal(out, expected, how)
 
 
 def test_small_bake_is_identical_on_every_executor(tmp_path):
     """walk_cycle's 2 x 62 vertices over 48 frames: far below the threshold, the reference
     path everywhere."""
     spec = ROOT / "specs/walk_cycle.yaml"
-    expected = _expected(spec, np.arange(1, 49, dtype=float), compiled=False)
+    expected = evaluated_meshes(spec, np.arange(1, 49, dtype=float), compiled=False)
     outs = _bakes(spec, "1:48", ["1:20", "21:48"], tmp_path)
     for how, out in outs.items():
-        _assert_meshes_equal(out, expected, how)
+        assert_meshes_equal(out, expected, how)
 
 
 def test_parts_made_on_the_other_path_are_recomputed(tmp_path):
@@ -148,7 +135,7 @@ def test_parts_made_on_the_other_path_are_recomputed(tmp_path):
     assert "resumed" not in proc.stdout
     assert "1 parts made with the reference kernels were recomputed with the compiled" \
         in proc.stderr
-    _assert_meshes_equal(out, _expected(spec, np.arange(1, 25, dtype=float), compiled=True),
+    assert_meshes_equal(out, evaluated_meshes(spec, np.arange(1, 25, dtype=float), compiled=True),
                          "assembled on the compiled path")
 
 
@@ -220,7 +207,7 @@ def test_parts_in_threads_of_one_worker_keep_the_bake_path(big_spec, tmp_path, m
     monkeypatch.setattr(baking, "evaluate_float32", paused)
 
     frames = np.arange(1, 61, dtype=float)
-    expected = _expected(big_spec, frames, compiled=True)
+    expected = evaluated_meshes(big_spec, frames, compiled=True)
     program = load(big_spec)
     members = baking._members(program, frames)
     path = tmp_path / "bake.npz.tmp"
@@ -239,7 +226,7 @@ def test_parts_in_threads_of_one_worker_keep_the_bake_path(big_spec, tmp_path, m
             stream.advance(name, nbytes, crc)
     stream.finish(durable=False)
     stream.close()
-    _assert_meshes_equal(path, expected, "two threads of one worker")
+    assert_meshes_equal(path, expected, "two threads of one worker")
 
 
 def test_stateful_rig_runs_spans_in_parallel_from_the_checkpoints(tmp_path):
@@ -252,12 +239,12 @@ def test_stateful_rig_runs_spans_in_parallel_from_the_checkpoints(tmp_path):
     spec = ROOT / "specs/belly_jiggle.yaml"
     program = load(spec)
     assert phases(program, [(0, 30), (30, 60)]) == [[SIMULATE], [[(0, 30)], [(30, 60)]]]
-    expected = _expected(spec, np.arange(1, 121, dtype=float), compiled=False)
+    expected = evaluated_meshes(spec, np.arange(1, 121, dtype=float), compiled=False)
     outs = _bakes(spec, "1:120", ["1:60", "61:120"], tmp_path,
                   extra=("--kernels", "reference", "--chunk", "30"),
                   executors=("single", "--workers 2", "--dask-local 2"))
     for how, out in outs.items():
-        _assert_meshes_equal(out, expected, how)
+        assert_meshes_equal(out, expected, how)
 
 
 def test_stateful_rig_without_a_disk_cache_runs_in_one_task(monkeypatch):

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import ROOT
+from helpers import ROOT, assert_meshes_equal, evaluated_meshes
 from rigc.api import load
 from rigc.io.bake import bake
 from rigc.io.farm_pool import ProcessPoolExecutor, can_fork
@@ -32,18 +32,6 @@ def _no_thread_limit(monkeypatch):
     """Independent of the caller's RIGC_KERNEL_THREADS and RIGC_FAST."""
     monkeypatch.delenv(skin_threads.LIMIT, raising=False)
     monkeypatch.delenv("RIGC_FAST", raising=False)
-
-
-def _expected(compiled: bool) -> dict[str, np.ndarray]:
-    result = load(SPEC).evaluate(FRAMES, fast=compiled)
-    return {name: np.asarray(p, dtype=np.float32) for name, p in result.meshes.items()}
-
-
-def _assert_equal(path: Path, expected: dict[str, np.ndarray], how: str) -> None:
-    with np.load(path) as npz:
-        assert sorted(n for n in npz.files if n != "frames") == sorted(expected), how
-        for name, points in expected.items():
-            assert np.array_equal(npz[name], points), f"{how}: {name} differs"
 
 
 FORKED_BAKE = """
@@ -80,7 +68,8 @@ def test_forked_workers_give_the_bytes_of_one_evaluation(tmp_path, kernels):
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout.strip().splitlines()[-1])
     assert report == {"started": ["fork"], "limit_after": None}  # limit restored on close
-    _assert_equal(out, _expected(kernels == "compiled"), f"forked, {kernels}")
+    assert_meshes_equal(out, evaluated_meshes(SPEC, FRAMES, kernels == "compiled"),
+                        f"forked, {kernels}")
 
 
 def test_with_another_thread_running_the_workers_are_spawned(tmp_path):
@@ -104,7 +93,7 @@ def test_with_another_thread_running_the_workers_are_spawned(tmp_path):
         other.join()
     assert started == ["spawn"]
     assert os.environ.get(skin_threads.LIMIT) is None  # given back
-    _assert_equal(tmp_path / "spawned.npz", _expected(True), "spawned")
+    assert_meshes_equal(tmp_path / "spawned.npz", evaluated_meshes(SPEC, FRAMES, True), "spawned")
 
 
 def test_one_worker_is_this_process_alone(tmp_path):
@@ -116,7 +105,7 @@ def test_one_worker_is_this_process_alone(tmp_path):
         assert pool.procs == {} and pool.dispatcher is None  # nothing started
     finally:
         pool.close()
-    _assert_equal(tmp_path / "one.npz", _expected(True), "--workers 1")
+    assert_meshes_equal(tmp_path / "one.npz", evaluated_meshes(SPEC, FRAMES, True), "--workers 1")
 
 
 NUMBA_THREADS = """
