@@ -328,11 +328,10 @@ def test_the_dispatcher_reruns_a_dead_workers_task_but_not_a_finished_one():
     dispatcher.start()
     try:
         ends["w1"].send(("claim",))
-        assert ends["w1"].poll(10) and ends["w1"].recv() == (1, 0, ("job", ["t0", "t1", "t2"],
-                                                                     False))
+        phase = ("job", ["t0", "t1", "t2"], False)  # sent with each worker's first task
+        assert ends["w1"].poll(10) and ends["w1"].recv() == (0, phase)
         ends["w2"].send(("claim",))
-        assert ends["w2"].poll(10) and ends["w2"].recv() == (1, 1, ("job", ["t0", "t1", "t2"],
-                                                                     False))
+        assert ends["w2"].poll(10) and ends["w2"].recv() == (1, phase)
         ends["w1"].send(("done", 0))
         workers["w1"][1].exitcode = -9  # dead (for a real process the dispatcher joins it)
         ends["w1"].close()

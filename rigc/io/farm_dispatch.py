@@ -13,9 +13,9 @@ result is the one-process bake's.
 
 Messages, worker -> coordinator: ("claim",) when idle; ("progress", frames) within a
 task; ("span", SpanDone) per finished span; ("done", index); ("error", exception).
-Coordinator -> worker: (serial, index, phase or None): run task `index` of phase
-`serial` (the phase — job, tasks, pipelined — is sent once, with a worker's first task of
-it); None: stop. A claim is answered when a task can start: the coordinator's simulation
+Coordinator -> worker: (index, phase or None): run task `index` of the current phase (the
+phase — job, tasks, pipelined — is sent once, with a worker's first task of it); None:
+stop. A claim is answered when a task can start: the coordinator's simulation
 releases the spans of a simulated phase one by one (`release`).
 """
 
@@ -192,7 +192,7 @@ class Dispatcher:
             conn, _ = self.workers[name]
             serial, payload = self.book.serial, self.book.payload
             try:
-                conn.send((serial, index, payload if self.sent.get(name) != serial else None))
+                conn.send((index, payload if self.sent.get(name) != serial else None))
             except OSError:  # it died: its exit code is noticed next round
                 self.book.lost(name)
                 continue

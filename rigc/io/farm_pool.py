@@ -70,7 +70,7 @@ def _serve_tasks(state: WorkerState, conn, parent: int) -> None:
         order = _next_order(conn, parent)
         if order is None:
             return
-        _, index, payload = order
+        index, payload = order
         if payload is not None:
             phase = payload
         job, tasks, pipelined = phase
@@ -214,15 +214,13 @@ class ProcessPoolExecutor:
                 self.state.simulate_to(job, task[-1][1])
                 self.book.release(k + 1)
                 self._wake()
-                for event in self._ready():
-                    finished, passed = self._handle(event)
-                    left -= finished
-                    yield from passed
-        while left:
-            for event in self._ready():
-                finished, passed = self._handle(event)
+                finished, passed = self._handle(self._ready())
                 left -= finished
                 yield from passed
+        while left:
+            finished, passed = self._handle(self._ready())
+            left -= finished
+            yield from passed
             if not left:
                 return
             index = self.book.claim()
@@ -233,7 +231,7 @@ class ProcessPoolExecutor:
                 yield from done
                 left -= 1
                 continue
-            finished, passed = self._handle(self._next())
+            finished, passed = self._handle([self._next()])
             left -= finished
             yield from passed
 
@@ -242,21 +240,26 @@ class ProcessPoolExecutor:
             self.dispatcher.wake()
 
     @staticmethod
-    def _handle(event) -> tuple[int, list]:
-        """(1 for a finished task else 0, what to pass on: progress counts and SpanDone); a
+    def _handle(events: list) -> tuple[int, list]:
+        """(finished tasks among `events`, what to pass on: progress counts and SpanDone); a
         worker's error raised. A dead worker is reported on stderr, and the frames it had
         reported of the task it was running are taken back off the progress (its task runs
         again)."""
-        if not isinstance(event, tuple):
-            return 0, [event]
-        if event[0] == "error":
-            raise event[1]
-        if event[0] == "lost":
-            _, name, exit_code, index, reported = event
-            again = "; its task runs again" if index is not None else ""
-            sys.stderr.write(f"rigc: bake worker {name} died (exit code {exit_code}){again}\n")
-            return 0, [-reported] if reported else []
-        return 1, []
+        finished, passed = 0, []
+        for event in events:
+            if not isinstance(event, tuple):
+                passed.append(event)
+            elif event[0] == "error":
+                raise event[1]
+            elif event[0] == "lost":
+                _, name, exit_code, index, reported = event
+                again = "; its task runs again" if index is not None else ""
+                sys.stderr.write(f"rigc: bake worker {name} died (exit code {exit_code})"
+                                 f"{again}\n")
+                passed += [-reported] if reported else []
+            else:  # ("done", index)
+                finished += 1
+        return finished, passed
 
     def _ready(self) -> list:
         """The events already waiting (none without workers)."""

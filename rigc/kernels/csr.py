@@ -70,7 +70,7 @@ def _load_extension():
     return None
 
 
-def canonical_rows(cols: np.ndarray, vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _canonical_rows(cols: np.ndarray, vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(R, P) column and value tables -> the same tables per row sorted by column, each run
     of equal columns summed in order into its first entry, the others' values set to 0.0
     (rows keep P entries; `Csr.from_rows` drops the summed-away ones)."""
@@ -102,7 +102,7 @@ class Csr:
     def from_rows(cls, cols: np.ndarray, vals: np.ndarray, columns: int) -> Csr:
         """From (R, P) tables of column indices and values (P entries per row, any order,
         columns may repeat: summed)."""
-        cols, vals = canonical_rows(np.asarray(cols, np.int64), np.asarray(vals, np.float64))
+        cols, vals = _canonical_rows(np.asarray(cols, np.int64), np.asarray(vals, np.float64))
         keep = np.ones(cols.shape, dtype=bool)
         keep[:, 1:] = cols[:, 1:] != cols[:, :-1]  # the first entry of each run of columns
         indptr = np.zeros(len(cols) + 1, dtype=np.int32)

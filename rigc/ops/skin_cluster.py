@@ -81,10 +81,8 @@ class SkinClusterOp(Op):
         joints = len(self.bind_inverse)
         worlds = np.stack(np.broadcast_arrays(*[env[s] for s in self.inputs[2:2 + joints]]), axis=1)
         mats = worlds @ self._bind_inverse(env)  # (F,J,4,4)
-        if self.method == "dualQuaternion":
-            out = self._dual_quaternion(points, mats, ctx.fast)
-        else:
-            out = self._linear(points, mats, ctx.fast)
+        # the runtime skinner is the method's (build_runtime): DQ, or linear for the others
+        out = self.state().skin(mats, points, fast=ctx.fast, per_frame=self.moving_points)
         if self.method == "weightBlended":
             out = self._blend_dq(out, points, mats)
         if np.all(envelope == 1.0):
@@ -136,10 +134,3 @@ class SkinClusterOp(Op):
         return skin_fast.LinearSkinner(self.index, self.weight, None, len(self.bind_inverse),
                                        dtype=None)
 
-    def _dual_quaternion(self, points: np.ndarray, mats: np.ndarray, fast) -> np.ndarray:
-        """Reference DQS, or the compiled fast path on big batches (skin_dq_fast)."""
-        return self.state().skin(mats, points, fast=fast, per_frame=self.moving_points)
-
-    def _linear(self, points: np.ndarray, mats: np.ndarray, fast) -> np.ndarray:
-        """Reference sparse products, or the compiled fast path on big batches (skin_fast)."""
-        return self.state().skin(mats, points, fast=fast, per_frame=self.moving_points)
