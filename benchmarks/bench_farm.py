@@ -20,6 +20,11 @@ them alike), best and median of the rounds:
   simulating task, then the spans in parallel from the checkpoints), its simulation cache
   emptied before each run (the program cache kept).
 
+* write_1p / write_2p_one_file / write_2p_two_files: the output's bytes written with no
+  rigc (benchmarks/storage.py) by one process, by two processes into one file (as
+  `--workers 2` writes), by two into a file each: what the storage itself allows two
+  processes (tmpfs fills one file's pages one writer at a time).
+
 Targets: workers2 and dask2 no slower than single; workers1_1t / workers2 >= 1.7;
 creature_workers2 no slower than creature. `cpu_s` is the user+system time of the
 command and all its children (what the machine paid); `loadavg` the 1-minute load when
@@ -40,8 +45,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from benchmarks.storage import write_seconds
+
 ROOT = Path(__file__).resolve().parent.parent
 JOINTS = 100
+# the storage's own scaling, in the same rounds (benchmarks/storage.py): the output's bytes
+# written by (processes, into one file?) with no rigc at all
+STORAGE = {"write_1p": (1, True), "write_2p_one_file": (2, True),
+           "write_2p_two_files": (2, False)}
 
 
 def stateless_spec(folder: Path, frames: int, rings: int = 10, sides: int = 50) -> Path:
@@ -120,7 +131,10 @@ def run(quick: bool = False) -> dict:
         for argv in (_bake(spec, "1:2", chunk, work / "warm.npz", *kernels),
                      _bake(creature, "1:2", 100, work / "warm.npz")):  # program + numba caches
             subprocess.run(argv, cwd=ROOT, env=env, check=True, capture_output=True)
-        times = {name: [] for name in cases}
+        subprocess.run(cases["single"][0], cwd=ROOT, env=env, check=True, capture_output=True)
+        output_bytes = out.stat().st_size
+        out.unlink()
+        times = {name: [] for name in cases} | {name: [] for name in STORAGE}
         loads = []
         for _ in range(rounds):
             loads.append(os.getloadavg()[0])
@@ -128,8 +142,10 @@ def run(quick: bool = False) -> dict:
                 shutil.rmtree(cache / "sim", ignore_errors=True)
                 times[name].append(_timed(argv, env, one_core))
                 out.unlink(missing_ok=True)
+            for name, (processes, one_file) in STORAGE.items():
+                times[name].append((write_seconds(work, output_bytes, processes, one_file), 0.0))
         result = {"machine": _machine(), "frames": frames, "chunk": chunk,
-                  "vertices": ((JOINTS - 1) * rings + 1) * sides,
+                  "vertices": ((JOINTS - 1) * rings + 1) * sides, "output_bytes": output_bytes,
                   "loadavg": loads, "cases": {}}
         for name, samples in times.items():
             walls = [w for w, _ in samples]
@@ -157,7 +173,9 @@ def _ratios(times: dict) -> dict:
             "workers1_1t_over_workers2 (target >= 1.7)": ratio("workers1_1t", "workers2"),
             "single_1t_over_workers2": ratio("single_1t", "workers2"),
             "creature_workers2_over_creature (target <= 1)":
-                ratio("creature_workers2", "creature")}
+                ratio("creature_workers2", "creature"),
+            "storage: write_1p_over_write_2p_one_file": ratio("write_1p", "write_2p_one_file"),
+            "storage: write_1p_over_write_2p_two_files": ratio("write_1p", "write_2p_two_files")}
 
 
 def _have_numba() -> bool:

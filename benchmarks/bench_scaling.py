@@ -12,9 +12,12 @@ the peak memory of a 10,000-frame bake of 50k vertices and of a 100,000-frame ba
   per N the marginal ms/frame (t(N) − t(10 frames)) / (N − 10) of wall, of CPU time and of
   user CPU time alone (start-up cancels; system time is mostly the kernel allocating the
   output's tmpfs pages, 3.9 GB at 100,000 frames, which varies with the machine's memory
-  state, 1-2 s per GB here), the whole process's t(N) / N (start-up included: what dominated
+  state, 0.3-1.5 s per GB here), the whole process's t(N) / N (start-up included: what dominated
   short bakes' figures before), best of the rounds; peak RSS of each process (os.wait4's
-  ru_maxrss);
+  ru_maxrss); the storage alone in the same rounds (benchmarks/storage.py: the output
+  file's bytes written into a fresh /dev/shm file with no rigc), as a marginal ms/frame
+  too, and the bake's wall beyond it (`beyond_write_ms_per_frame`: the issue's "bake
+  minus the write of the same npz", here per frame);
 - memory: the same for the issue-22 GLB rig (benchmarks/glb_rig.py, 50k vertices) over
   10,000 frames (its clip holds its last key past frame 479: the work per frame is the
   same);
@@ -35,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.bench_bake import SHM, rigc_process
+from benchmarks.storage import write_seconds
 from benchmarks.timing import best_of
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -61,19 +65,28 @@ def bake_series(spec: Path, counts: list[int], rounds: int, first: int = 0,
     rigc_process("bake", spec, "--frames", f"{first}:{first + base - 1}", "-o", out,
                  "--kernels", kernels)  # untimed: the program cache, numba's cache
     out.unlink()
+    write = {n: np.inf for n in best}  # the storage alone: the same bytes, no rigc
     for _ in range(rounds):
         for n, row in best.items():
             out.unlink(missing_ok=True)
             wall, cpu, rss, user = rigc_process("bake", spec, "--frames",
                                                 f"{first}:{first + n - 1}", "-o", out,
                                                 "--kernels", kernels)
+            size = out.stat().st_size
             out.unlink()
             row[:] = [min(row[0], wall), min(row[1], cpu), max(row[2], rss), min(row[3], user)]
+            write[n] = min(write[n], write_seconds(SHM, size))
     (wall0, cpu0, _, user0) = best[base]
+
+    def marginal(seconds: float, at_base: float, n: int) -> float:
+        return (seconds - at_base) / (n - base) * 1e3
+
     return [{"frames": n, "kernels": kernels, "seconds": best[n][0], "cpu_seconds": best[n][1],
-             "ms_per_frame": (best[n][0] - wall0) / (n - base) * 1e3,
-             "cpu_ms_per_frame": (best[n][1] - cpu0) / (n - base) * 1e3,
-             "user_cpu_ms_per_frame": (best[n][3] - user0) / (n - base) * 1e3,
+             "ms_per_frame": marginal(best[n][0], wall0, n),
+             "cpu_ms_per_frame": marginal(best[n][1], cpu0, n),
+             "user_cpu_ms_per_frame": marginal(best[n][3], user0, n),
+             "write_ms_per_frame": marginal(write[n], write[base], n),
+             "beyond_write_ms_per_frame": marginal(best[n][0] - write[n], wall0 - write[base], n),
              "whole_process_ms_per_frame": best[n][0] / n * 1e3,
              "peak_rss_mib": best[n][2]} for n in counts]
 
@@ -121,7 +134,8 @@ def run(quick: bool = False) -> dict:
     sizes = [10_000, 30_000] if quick else [10_000, 100_000, 1_000_000]
     vertices = vertex_series(sizes, 16 if quick else 40, rounds + 1)
     spread = {f"flatness_{k}_{key}_from_{n}": flatness(rows, key, n)
-              for k, rows in frames.items() for key in ("ms_per_frame", "cpu_ms_per_frame", "user_cpu_ms_per_frame")
+              for k, rows in frames.items() for key in ("ms_per_frame", "cpu_ms_per_frame", "user_cpu_ms_per_frame",
+                          "beyond_write_ms_per_frame")
               for n in (counts[0], 1_000)}
     return {"frames": frames, "memory_50k": memory, "vertices": vertices} | spread | {
         "loadavg_before": load_before, "loadavg_after": list(os.getloadavg())}
