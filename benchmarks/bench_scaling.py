@@ -18,6 +18,9 @@ the peak memory of a 10,000-frame bake of 50k vertices and of a 100,000-frame ba
   file's bytes written into a fresh /dev/shm file with no rigc), as a marginal ms/frame
   too, and the bake's wall beyond it (`beyond_write_ms_per_frame`: the issue's "bake
   minus the write of the same npz", here per frame);
+- in process: the same bakes through rigc.io.bake.bake of one loaded program, kernels
+  warm, the same marginal cost without a process start-up's noise in it, which resolves
+  the 100-frame case (in_process_series);
 - memory: the same for the issue-22 GLB rig (benchmarks/glb_rig.py, 50k vertices) over
   10,000 frames (its clip holds its last key past frame 479: the work per frame is the
   same);
@@ -33,6 +36,7 @@ import json
 import os
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -91,6 +95,56 @@ def bake_series(spec: Path, counts: list[int], rounds: int, first: int = 0,
              "peak_rss_mib": best[n][2]} for n in counts]
 
 
+def in_process_series(spec: Path, counts: list[int], rounds: int, first: int = 0,
+                      kernels: str = "reference", base: int = 10) -> list[dict]:
+    """Per bake length N of `counts`: rigc.io.bake.bake of one loaded program in this
+    process, its kernels warm, and the marginal cost per frame (T(N) − T(base)) / (N − base)
+    as for the processes, but without a process start-up whose variation (tens of ms)
+    buries the ~1-5 ms that 90 more frames cost: the 100-frame case is resolved here. Short
+    bakes repeat (3,000 frames' worth a round), best of all runs; wall seconds, and user CPU
+    seconds of all this process's threads (a round's mean: getrusage counts in ticks); the
+    storage alone for the same bytes, and the wall
+    beyond it."""
+    import resource
+
+    from rigc.api import load
+    from rigc.io.bake import bake
+
+    program = load(spec)
+    fast = kernels == "compiled"
+    out = SHM / f"rigc_bench_scaling_inproc_{os.getpid()}.npz"
+
+    def one(n: int) -> tuple[float, float, int]:
+        user, start = resource.getrusage(resource.RUSAGE_SELF).ru_utime, time.perf_counter()
+        bake(program, np.arange(first, first + float(n)), out, progress=False, fast=fast)
+        wall = time.perf_counter() - start
+        user = resource.getrusage(resource.RUSAGE_SELF).ru_utime - user
+        size = out.stat().st_size
+        out.unlink()
+        return wall, user, size
+
+    one(base)  # warm: tables, kernels
+    best = {n: [np.inf, np.inf, np.inf] for n in [base] + counts}  # wall, user CPU, storage
+    for _ in range(rounds):
+        for n, row in best.items():
+            runs = [one(n) for _ in range(max(1, 3000 // n))]
+            storage = write_seconds(SHM, runs[0][2])
+            mean_user = sum(u for _, u, _ in runs) / len(runs)  # getrusage ticks: ~1 ms
+            row[:] = [min(row[0], *(w for w, _, _ in runs)), min(row[1], mean_user),
+                      min(row[2], storage)]
+    wall0, user0, storage0 = best[base]
+
+    def marginal(seconds: float, at_base: float, n: int) -> float:
+        return (seconds - at_base) / (n - base) * 1e3
+
+    return [{"frames": n, "kernels": kernels, "seconds": best[n][0],
+             "ms_per_frame": marginal(best[n][0], wall0, n),
+             "user_cpu_ms_per_frame": marginal(best[n][1], user0, n),
+             "write_ms_per_frame": marginal(best[n][2], storage0, n),
+             "beyond_write_ms_per_frame": marginal(best[n][0] - best[n][2], wall0 - storage0, n)}
+            for n in counts]
+
+
 def flatness(rows: list[dict], key: str, shortest: int) -> float:
     """max / min of `key` over the rows of at least `shortest` frames (1.2 / 0.8 = 1.5 is
     the ±20 % target's widest spread)."""
@@ -127,8 +181,10 @@ def run(quick: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         walk = big_walk(Path(tmp))
         counts = [100, 1_000] if quick else [100, 1_000, 10_000, 100_000]
-        frames = {k: bake_series(walk, counts, rounds, first=1, kernels=k)
-                  for k in ("reference", "compiled")[:2 if numba_available() else 1]}
+        paths = ("reference", "compiled")[:2 if numba_available() else 1]
+        frames = {k: bake_series(walk, counts, rounds, first=1, kernels=k) for k in paths}
+        in_process = {k: in_process_series(walk, counts, rounds, first=1, kernels=k)
+                      for k in paths}
         rig, _ = make_rig(Path(tmp), 5_000 if quick else 50_000, 480)
         memory = bake_series(rig, [200 if quick else 10_000], 1)
     sizes = [10_000, 30_000] if quick else [10_000, 100_000, 1_000_000]
@@ -137,7 +193,11 @@ def run(quick: bool = False) -> dict:
               for k, rows in frames.items() for key in ("ms_per_frame", "cpu_ms_per_frame", "user_cpu_ms_per_frame",
                           "beyond_write_ms_per_frame")
               for n in (counts[0], 1_000)}
-    return {"frames": frames, "memory_50k": memory, "vertices": vertices} | spread | {
+    spread |= {f"flatness_in_process_{k}_{key}": flatness(rows, key, counts[0])
+               for k, rows in in_process.items()
+               for key in ("ms_per_frame", "user_cpu_ms_per_frame", "beyond_write_ms_per_frame")}
+    return {"frames": frames, "in_process": in_process, "memory_50k": memory,
+            "vertices": vertices} | spread | {
         "loadavg_before": load_before, "loadavg_after": list(os.getloadavg())}
 
 
