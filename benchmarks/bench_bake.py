@@ -57,20 +57,51 @@ class ProcessTimes(NamedTuple):
     user: float
 
 
+# `python -c` launcher of the rigc CLI that reports its own peak RSS (VmHWM, kB) on the
+# pipe RIGC_BENCH_PEAK_FD names when it exits: os.wait4's ru_maxrss is not the child's
+# own on Linux (exec carries over the spawning process's high-water mark, so a child of a
+# benchmark process that baked 100,000 frames in process reported 4 GB for a 100-frame
+# bake). Forked workers leave it to the process that started.
+_LAUNCH = """
+import atexit, os, sys
+_pid = os.getpid()
+def _peak():
+    if os.getpid() != _pid:
+        return
+    try:
+        with open('/proc/self/status') as fh:
+            kb = next(int(line.split()[1]) for line in fh if line.startswith('VmHWM'))
+    except (OSError, StopIteration):
+        return
+    os.write(int(os.environ['RIGC_BENCH_PEAK_FD']), str(kb).encode())
+atexit.register(_peak)
+sys.argv[0] = 'rigc'
+from rigc.cli import main
+main()
+"""
+
+
 def rigc_process(*args, env=None) -> ProcessTimes:
-    """Times of one `rigc` process, which must succeed; the CPU and RSS figures are
-    os.wait4's."""
+    """Times of one `rigc` process, which must succeed: wall seconds, os.wait4's CPU
+    times, and the process's own peak RSS (its VmHWM; os.wait4's ru_maxrss where /proc
+    has none)."""
+    read, write = os.pipe()
+    env = dict(os.environ if env is None else env, RIGC_BENCH_PEAK_FD=str(write))
     start = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "rigc.cli", *map(str, args)], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen([sys.executable, "-c", _LAUNCH, *map(str, args)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            pass_fds=(write,))
+    os.close(write)
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - start
+    with os.fdopen(read, "rb") as pipe:
+        peak_kb = pipe.read().decode()
     error = proc.stderr.read().decode()
     proc.stderr.close()
     if os.waitstatus_to_exitcode(status) != 0:
         raise RuntimeError(f"rigc {' '.join(map(str, args))}: {error}")
-    return ProcessTimes(wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024,
-                        usage.ru_utime)
+    rss_mib = int(peak_kb) / 1024 if peak_kb.isdigit() else usage.ru_maxrss / 1024
+    return ProcessTimes(wall, usage.ru_utime + usage.ru_stime, rss_mib, usage.ru_utime)
 
 
 def make_rig(folder: Path, vertices: int, frames: int) -> tuple[Path, dict]:

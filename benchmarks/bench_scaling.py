@@ -13,8 +13,8 @@ the peak memory of a 10,000-frame bake of 50k vertices and of a 100,000-frame ba
   user CPU time alone (start-up cancels; system time is mostly the kernel allocating the
   output's tmpfs pages, 3.9 GB at 100,000 frames, which varies with the machine's memory
   state, 0.3-1.5 s per GB here), the whole process's t(N) / N (start-up included: what dominated
-  short bakes' figures before), best of the rounds; peak RSS of each process (os.wait4's
-  ru_maxrss); the storage alone in the same rounds (benchmarks/storage.py: the output
+  short bakes' figures before), best of the rounds; peak RSS of each process (its own
+  VmHWM, bench_bake.rigc_process); the storage alone in the same rounds (benchmarks/storage.py: the output
   file's bytes written into a fresh /dev/shm file with no rigc), as a marginal ms/frame
   too, and the bake's wall beyond it (`beyond_write_ms_per_frame`: the issue's "bake
   minus the write of the same npz", here per frame);
