@@ -223,7 +223,6 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
     On a terminal a progress bar shows the frames done of the total, frames/s, the time
     left and, for parallel bakes, the parts done; piped or with --quiet there is no bar.
     Either way a one-line summary (frames, seconds, frames/s) ends on stderr."""
-    from rigc.io import farm
     from rigc.io.bake import bake_summary, kernel_name
 
     if anim is not None and (workers or dask_local or scheduler or part_of):
@@ -235,6 +234,8 @@ def bake(spec: str, frame_range, sets, output, chunk, workers, dask_local, sched
         raise SpecError("--assemble takes the plan's --chunk, and no --part-of, --workers, "
                         "--dask-local or --scheduler", Mark("--assemble"))
     executor = None
+    if workers or dask_local or scheduler:  # a one-process bake never imports the farm's
+        from rigc.io import farm  # pools (multiprocessing, sockets: ~10 ms of its start-up)
     if workers:
         executor = farm.ProcessPoolExecutor(spec, workers)
         executor.start()  # the workers load the rig while this process plans

@@ -90,3 +90,21 @@ def test_a_cached_rigc_pose_imports_neither_compiler_scipy_nor_numba(spec, tmp_p
     assert not [m for m in modules if m.split(".")[0] in ("pydantic", "scipy", "numba")
                 and m != "scipy.sparse._sparsetools"
                 or m.startswith(("rigc.compile", "rigc.nodes", "rigc.spec.base"))]
+
+
+def test_a_one_process_bake_imports_no_farm_pool(tmp_path):
+    """`rigc bake` without --workers/--dask-local/--scheduler never loads the farm's
+    process pool (multiprocessing, sockets: ~10 ms of every bake's start-up), and still
+    writes the bake: the modules are those of a real, finished bake."""
+    env = dict(os.environ, RIGC_CACHE_DIR=str(tmp_path / "cache"), RIGC_FAST="0")
+    out = tmp_path / "bake.npz"
+    argv = ["bake", str(ROOT / "specs/arm_fk.yaml"), "--frames", "1:3", "-q", "-o", str(out)]
+    done = subprocess.run([sys.executable, "-c", CLI_POSE, *argv], capture_output=True,
+                          text=True, cwd=ROOT, env=env, timeout=120)
+    assert done.returncode == 0, done.stderr
+    modules = set(done.stdout.split())
+    assert "rigc.io.bake" in modules
+    assert not [m for m in modules if m.split(".")[0] == "multiprocessing"
+                or m in ("rigc.io.farm", "rigc.io.farm_pool", "rigc.io.farm_dispatch")]
+    with np.load(out) as baked:
+        assert baked["frames"].tolist() == [1.0, 2.0, 3.0]
