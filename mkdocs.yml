@@ -64,4 +64,5 @@ nav:
       - Architecture: internals/architecture.md
       - Adding a node kind: internals/node-kinds.md
       - Benchmarks: internals/benchmarks.md
+      - Benchmark history: internals/benchmarks-history.md
       - CI, pins and dependencies: internals/ci.md
