@@ -319,6 +319,47 @@ def test_hostile_program_files_fail_fast_with_exit_2_under_1_gib(how, compiled, 
     assert not (tmp_path / "x.obj").exists()
 
 
+def test_a_program_loads_member_for_member_as_numpy_reads_it(compiled):
+    """rigc's own reader of a .rigc (rigc.evaluate.artefact: each member from the file's
+    bytes, headers parsed once) gives np.load's arrays: same names, dtypes, shapes, bytes."""
+    from rigc.evaluate.artefact import read_arrays
+
+    ours = read_arrays(compiled)
+    with np.load(compiled, allow_pickle=False) as theirs:
+        assert sorted(ours) == sorted(name for name in theirs.files)
+        for name in theirs.files:
+            expected = theirs[name]
+            assert ours[name].dtype == expected.dtype and ours[name].shape == expected.shape
+            assert ours[name].tobytes() == expected.tobytes(), name
+            assert ours[name].flags.writeable and ours[name].flags.aligned
+
+
+def test_every_flipped_byte_of_a_program_is_refused_or_harmless(compiled, tmp_path):
+    """One byte of the file changed, at 300 seeded places across it (data, .npy headers,
+    local headers, the central directory): loading either fails with a located SpecError
+    (exit 2) or, where the byte is one that nothing reads (a timestamp, a version field),
+    gives the program's own pose."""
+    original = compiled.read_bytes()
+    expected = load(ARM).evaluate([7.0]).meshes
+    rng = np.random.default_rng(5)
+    bad = tmp_path / "flipped.rigc"
+    refused = 0
+    for at in rng.choice(len(original), size=300, replace=False):
+        damaged = bytearray(original)
+        damaged[at] ^= 1 << int(rng.integers(8))
+        bad.write_bytes(bytes(damaged))
+        try:
+            meshes = Program.load(bad).evaluate([7.0]).meshes
+        except SpecError as err:
+            assert err.exit_code == 2 and str(bad) in err.message
+            refused += 1
+            continue
+        assert sorted(meshes) == sorted(expected)
+        for name, points in expected.items():
+            np.testing.assert_array_equal(meshes[name], points)
+    assert refused >= 280, refused  # nearly every byte is data or a header under a CRC
+
+
 def test_a_blend_shape_exports_as_morph_targets_with_its_inbetweens(tmp_path):
     """Target t: (1, 0, 0) on vertex 0 at weight 1, (0, 2, 0) at the inbetween 0.5. By the
     hat functions: weight 0.25 -> (0.5, 0), 0.75 -> (0.5, 0.5), 1.5 -> (-1, 2)."""

@@ -76,7 +76,8 @@ def read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray:
     a known format version, no Python objects, and a shape whose bytes fit in the member
     (a header claiming 10^12 values would otherwise be allocated first and found short
     after). The array is read straight into its own buffer. ValueError says what is wrong.
-    Shared by user data files (read_npz) and compiled programs (rigc.evaluate.artefact)."""
+    Used for user data files (read_npz), whose members may be compressed; compiled programs,
+    always stored, are read from their bytes (rigc.evaluate.artefact)."""
     key = info.filename.removesuffix(".npy")
     with zf.open(info) as member:
         version = npy.read_magic(member)
