@@ -174,6 +174,20 @@ def test_an_npz_whose_header_claims_a_huge_shape_fails_fast(tmp_path):
             "file member holds 96 bytes")
 
 
+@pytest.mark.parametrize("header", [b"{'descr': '<f8', 'fortran_order': False, 'shape': (2,",
+                                    b"{'descr': '<f8', 'fortran_order': False, 'shape': (2,)} ]"])
+def test_a_weights_npz_with_an_unparseable_header_is_exit_2(tmp_path, header):
+    """numpy's header parser raises SyntaxError or TokenError (not only ValueError) for a
+    header it did not write; rigc says which array of which file, exit 2."""
+    spec = weights_spec(tmp_path, "w.npz")
+    padded = header + b" " * (-(len(header) + 11) % 64) + b"\n"
+    with zipfile.ZipFile(spec.parent / "w.npz", "w") as zf:
+        zf.writestr("weights.npy", npy.MAGIC_PREFIX + b"\x01\x00" + len(padded).to_bytes(2, "little")
+                    + padded + bytes(32))
+    refused(rigc_within(60, "build", spec, "-o", tmp_path / "out"), "w.npz",
+            "array 'weights': its .npy header is unreadable")
+
+
 def deflated_zeros_npz(path: Path, chunk: int, repeats: int, crc: bool) -> int:
     """An npz whose member `weights.npy` inflates to a header plus chunk * repeats zero bytes,
     written by hand: one compressed chunk (zlib full flush: it depends on nothing before it)

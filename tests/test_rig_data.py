@@ -360,6 +360,29 @@ def test_every_flipped_byte_of_a_program_is_refused_or_harmless(compiled, tmp_pa
     assert refused >= 280, refused  # nearly every byte is data or a header under a CRC
 
 
+@pytest.mark.parametrize("header", [b"{'descr': '<f8', 'fortran_order': False, 'shape': (3,",
+                                    b"{'descr': '<f8', 'fortran_order': False, 'shape': (3,)} ]]",
+                                    b"\"\"\"", b"{'descr': 'O', 'fortran_order': False, 'shape': ()}"])
+def test_a_member_with_a_hostile_npy_header_is_refused(header, compiled, tmp_path):
+    """A member whose .npy header is not a header numpy writes (unclosed, trailing junk, an
+    unterminated string, an object dtype), stored with a correct CRC: a located exit-2
+    refusal naming the array, whatever numpy's parser raises."""
+    bad = tmp_path / "hostile.rigc"
+    padded = header + b" " * (-(len(header) + 11) % 64) + b"\n"
+    with zipfile.ZipFile(bad, "w", zipfile.ZIP_STORED) as z:
+        for name, value in _arrays(compiled).items():
+            with z.open(name + ".npy", "w") as fh:
+                if name == "skeleton.translate":
+                    fh.write(np.lib.format.MAGIC_PREFIX + b"\x01\x00"
+                             + len(padded).to_bytes(2, "little") + padded + b"\0" * 96)
+                else:
+                    np.lib.format.write_array(fh, value)
+    with pytest.raises(SpecError) as err:
+        Program.load(bad)
+    assert err.value.exit_code == 2 and str(bad) in err.value.message
+    assert "skeleton.translate" in err.value.message
+
+
 def test_a_blend_shape_exports_as_morph_targets_with_its_inbetweens(tmp_path):
     """Target t: (1, 0, 0) on vertex 0 at weight 1, (0, 2, 0) at the inbetween 0.5. By the
     hat functions: weight 0.25 -> (0.5, 0), 0.75 -> (0.5, 0.5), 1.5 -> (-1, 2)."""

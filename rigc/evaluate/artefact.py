@@ -4,11 +4,11 @@ Why: `rigc pose prog.rigc` must fail with exit 2 on a damaged, truncated,
 foreign or hostile file (a zip bomb, an array header claiming a huge shape,
 a FIFO), never hang, exhaust memory or crash later with exit 3.
 
-Reading: only a regular file of at most MAX_BYTES, read whole; a zip whose
-members are all stored uncompressed (`np.savez` never compresses, so memory
+Reading: only a regular file of at most MAX_BYTES; a zip whose members are
+all stored uncompressed (`np.savez` never compresses, so memory
 used is bounded by the file's size) and are `.npy` arrays whose header claims
 no more bytes than the member holds, of a plain (non-object) dtype, whose
-bytes match their CRC-32. Each member is taken from the file's bytes at its
+bytes match their CRC-32. Each member is read with positioned reads at its
 local header rather than through zipfile's per-member file objects, and the
 few distinct .npy headers of a program (its 700 members hold a dozen shapes)
 are parsed once: a cached program loads in ~6 ms instead of ~23 (the farm
@@ -38,14 +38,14 @@ import numpy as np
 from numpy.lib import format as npy
 
 from rigc.errors import Mark, SpecError
+from rigc.io.npzdata import npy_header
 from rigc.regular_files import open_regular
 
 MAX_BYTES = 4 << 30  # the largest program rigc reads
 # a zip member's local header: signature, 22 bytes rigc does not need, name and extra lengths
 _LOCAL_HEADER = struct.Struct("<4s22xHH")
 _LOCAL_SIGNATURE = b"PK\x03\x04"
-_NPY_HEADERS = {(1, 0): (2, npy.read_array_header_1_0), (2, 0): (4, npy.read_array_header_2_0),
-                (3, 0): (4, npy.read_array_header_2_0)}  # version: (length field bytes, parser)
+_NPY_LENGTH_BYTES = {(1, 0): 2, (2, 0): 4, (3, 0): 4}  # .npy version: its header length's field
 
 
 def read_arrays(path: str | Path, limit: int = MAX_BYTES) -> dict[str, np.ndarray]:
@@ -66,75 +66,80 @@ def read_arrays(path: str | Path, limit: int = MAX_BYTES) -> dict[str, np.ndarra
     arrays: dict[str, np.ndarray] = {}
     try:
         with open_regular(path) as fh:  # no FIFO swapped in since the stat
-            data = fh.read(info.st_size + 1)
-        if len(data) > limit:
-            raise refuse(f"more than the {limit} bytes a program may have")
-        with zipfile.ZipFile(io.BytesIO(data)) as z:
-            members = z.infolist()
-        if sum(m.file_size for m in members) > len(data):
-            raise refuse("its members claim more bytes than the file holds")
-        headers: dict[bytes, tuple] = {}
-        for m in members:
-            if m.compress_type != zipfile.ZIP_STORED or not m.filename.endswith(".npy"):
-                raise refuse(f"member '{m.filename}' is not a stored .npy array")
-            try:
-                arrays[m.filename[:-4]] = _stored_array(memoryview(data), m, headers)
-            except ValueError as exc:  # the header does not fit the member, or no array
-                raise refuse(str(exc)) from None
+            with zipfile.ZipFile(fh) as z:  # reads the central directory only
+                members = z.infolist()
+            if sum(m.file_size for m in members) > info.st_size:
+                raise refuse("its members claim more bytes than the file holds")
+            headers: dict[bytes, tuple] = {}
+            for m in members:
+                if m.compress_type != zipfile.ZIP_STORED or not m.filename.endswith(".npy"):
+                    raise refuse(f"member '{m.filename}' is not a stored .npy array")
+                try:
+                    arrays[m.filename[:-4]] = _stored_array(fh.fileno(), info.st_size, m,
+                                                            headers)
+                except ValueError as exc:  # the header does not fit the member, or no array
+                    raise refuse(str(exc)) from None
     except SpecError:
         raise
+    except MemoryError:
+        raise refuse("its arrays are too large to load into memory") from None
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, zipfile.LargeZipFile,
             NotImplementedError) as exc:
         raise refuse(f"{type(exc).__name__}: {exc}") from None
     return arrays
 
 
-def _stored_array(data: memoryview, member: zipfile.ZipInfo, headers: dict) -> np.ndarray:
-    """The .npy array of STORED `member`, from the zip file's bytes `data`: its local
-    header must be one and name the member, its bytes must match their CRC-32, its .npy
-    header (parsed once per distinct header, into `headers`) must be a known version,
-    hold no Python objects and claim no more bytes than the member holds. The array gets
-    a buffer of its own (aligned, writable, as np.load gives it). ValueError says what
-    is wrong."""
+def _stored_array(fd: int, size: int, member: zipfile.ZipInfo, headers: dict) -> np.ndarray:
+    """The .npy array of STORED `member` of the zip open as `fd` (`size` bytes), read with
+    positioned reads: its local header must be one and name the member, its .npy header
+    (parsed once per distinct header, into `headers`) a known version with no Python
+    objects, claiming no more bytes than the member holds, and its bytes must match their
+    CRC-32. The array is read straight into a buffer of its own (aligned, writable, as
+    np.load gives it). ValueError says what is wrong."""
     key = member.filename.removesuffix(".npy")
     at = member.header_offset
-    if at + _LOCAL_HEADER.size > len(data):
+    local = os.pread(fd, _LOCAL_HEADER.size, at)
+    if len(local) < _LOCAL_HEADER.size:
         raise ValueError(f"array '{key}': its zip entry lies outside the file")
-    signature, name_bytes, extra_bytes = _LOCAL_HEADER.unpack_from(data, at)
+    signature, name_bytes, extra_bytes = _LOCAL_HEADER.unpack(local)
     name_at = at + _LOCAL_HEADER.size
     start = name_at + name_bytes + extra_bytes
     end = start + member.compress_size
     encoding = "utf-8" if member.flag_bits & 0x800 else "cp437"
-    if (signature != _LOCAL_SIGNATURE or end > len(data)
-            or bytes(data[name_at:name_at + name_bytes]) != member.orig_filename.encode(encoding)):
+    if (signature != _LOCAL_SIGNATURE or end > size
+            or os.pread(fd, name_bytes, name_at) != member.orig_filename.encode(encoding)):
         raise ValueError(f"array '{key}': its zip entry is damaged")
-    if zlib.crc32(data[start:end]) != member.CRC:
-        raise ValueError(f"array '{key}': its bytes do not match their CRC-32 (a damaged file)")
-    if bytes(data[start:start + 6]) != npy.MAGIC_PREFIX or end - start < 8:
+    prefix = os.pread(fd, min(12, end - start), start)
+    version = tuple(prefix[6:8])
+    if prefix[:6] != npy.MAGIC_PREFIX or len(prefix) < 10:
         raise ValueError(f"array '{key}' is not a .npy array")
-    version = (data[start + 6], data[start + 7])
-    if version not in _NPY_HEADERS:
+    if version not in _NPY_LENGTH_BYTES:
         raise ValueError(f"array '{key}' has an unknown .npy format version {version}")
-    length_bytes, parse = _NPY_HEADERS[version]
-    length_at = start + 8
-    header_end = length_at + length_bytes + int.from_bytes(
-        data[length_at:length_at + length_bytes], "little")
-    raw = bytes(data[start:min(header_end, end)])
+    length_bytes = _NPY_LENGTH_BYTES[version]
+    header_end = start + 8 + length_bytes + int.from_bytes(prefix[8:8 + length_bytes], "little")
+    if header_end > end:
+        raise ValueError(f"array '{key}': its .npy header runs past its file member")
+    raw = os.pread(fd, header_end - start, start)
     if raw not in headers:
-        header = io.BytesIO(raw)
-        npy.read_magic(header)
-        headers[raw] = parse(header)  # numpy's own parser: literal_eval, size-limited
+        headers[raw] = npy_header(io.BytesIO(raw), key)
     shape, fortran, dtype = headers[raw]
-    if dtype.hasobject:
-        raise ValueError(f"array '{key}' holds Python objects (rigc never loads pickles)")
     count = int(np.prod(shape, dtype=object))
     claimed = count * dtype.itemsize
     if header_end + claimed > end:
         raise ValueError(f"array '{key}' claims shape {tuple(shape)} ({claimed} bytes) but "
-                         f"its file member holds {max(0, end - header_end)} bytes")
+                         f"its file member holds {end - header_end} bytes")
     array = np.empty(count, dtype=dtype)
-    if claimed:
-        memoryview(array).cast("B")[:] = data[header_end:header_end + claimed]
+    body = memoryview(array).cast("B")
+    done = 0
+    while done < claimed:
+        got = os.preadv(fd, [body[done:]], header_end + done)
+        if got == 0:
+            raise ValueError(f"array '{key}' is truncated")
+        done += got
+    crc = zlib.crc32(body, zlib.crc32(raw))
+    crc = zlib.crc32(os.pread(fd, end - header_end - claimed, header_end + claimed), crc)
+    if crc != member.CRC:
+        raise ValueError(f"array '{key}': its bytes do not match their CRC-32 (a damaged file)")
     return array.reshape(shape[::-1]).T if fortran else array.reshape(shape)
 
 

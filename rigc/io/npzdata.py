@@ -8,6 +8,7 @@ complex, structured or object dtypes; pickles are never loaded).
 
 from __future__ import annotations
 
+import tokenize
 import zipfile
 from pathlib import Path
 
@@ -80,12 +81,7 @@ def read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray:
     always stored, are read from their bytes (rigc.evaluate.artefact)."""
     key = info.filename.removesuffix(".npy")
     with zf.open(info) as member:
-        version = npy.read_magic(member)
-        if version not in _HEADERS:
-            raise ValueError(f"array '{key}' has an unknown .npy format version {version}")
-        shape, fortran, dtype = _HEADERS[version](member)
-        if dtype.hasobject:
-            raise ValueError(f"array '{key}' holds Python objects (rigc never loads pickles)")
+        shape, fortran, dtype = npy_header(member, key)
         count = int(np.prod(shape, dtype=object))
         claimed, room = count * dtype.itemsize, info.file_size - member.tell()
         if claimed > room:
@@ -95,6 +91,24 @@ def read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray:
         if claimed and member.readinto(memoryview(array).cast("B")) != claimed:
             raise ValueError(f"array '{key}' is truncated")
     return array.reshape(shape[::-1]).T if fortran else array.reshape(shape)
+
+
+def npy_header(stream, key: str) -> tuple[tuple[int, ...], bool, np.dtype]:
+    """The .npy header at `stream`'s position, magic string included: (shape, Fortran
+    order, dtype), checked to be a known format version with no Python objects. numpy's
+    parser (literal_eval, size-limited) raises SyntaxError or TokenError as well as
+    ValueError for a damaged or hostile header; every failure here is a ValueError naming
+    array `key`."""
+    version = npy.read_magic(stream)
+    if version not in _HEADERS:
+        raise ValueError(f"array '{key}' has an unknown .npy format version {version}")
+    try:
+        shape, fortran, dtype = _HEADERS[version](stream)
+    except (SyntaxError, TypeError, RecursionError, tokenize.TokenError) as exc:
+        raise ValueError(f"array '{key}': its .npy header is unreadable ({exc})") from None
+    if dtype.hasobject:
+        raise ValueError(f"array '{key}' holds Python objects (rigc never loads pickles)")
+    return shape, fortran, dtype
 
 
 def _member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, shown: str, mark: Mark) -> np.ndarray:
