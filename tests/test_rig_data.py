@@ -301,16 +301,16 @@ def _huge_header(src, dst) -> None:
                     np.lib.format.write_array(fh, value)
 
 
-@pytest.mark.parametrize("how", ["huge_header", "truncated", "sparse_5gib", "fifo"])
+@pytest.mark.parametrize("how", ["huge_header", "truncated", "sparse_5gib", "sparse_3gib", "fifo"])
 def test_hostile_program_files_fail_fast_with_exit_2_under_1_gib(how, compiled, tmp_path):
     bad = tmp_path / "bad.rigc"
     if how == "huge_header":
         _huge_header(compiled, bad)
     elif how == "truncated":
         bad.write_bytes(compiled.read_bytes()[:5000])
-    elif how == "sparse_5gib":
-        with open(bad, "wb") as fh:
-            fh.truncate(5 << 30)
+    elif how in ("sparse_5gib", "sparse_3gib"):  # over the 4 GiB limit; under it (and over
+        with open(bad, "wb") as fh:  # the process's 1 GiB): never read whole
+            fh.truncate((5 if how == "sparse_5gib" else 3) << 30)
     else:
         os.mkfifo(bad)
     proc = _capped(["pose", bad, "--frame", "1", "-o", tmp_path / "x.obj"])
