@@ -90,3 +90,18 @@ def assert_meshes_equal(path: Path, expected: dict[str, np.ndarray], how: str) -
         for name, points in expected.items():
             assert npz[name].dtype == np.float32, how
             assert np.array_equal(npz[name], points), f"{how}: {name} differs"
+
+
+def flip_middle_bit(path: Path, mask: int = 0x08) -> None:
+    """Bit rot: the byte in the middle of `path` XORed with `mask`."""
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= mask
+    path.write_bytes(bytes(data))
+
+
+def npy_with_header(header: bytes, payload: bytes = b"") -> bytes:
+    """A version-1.0 .npy member whose header is `header` as given (padded to 64 bytes, as
+    numpy pads), then `payload`: for headers numpy never writes (unclosed, trailing junk)."""
+    padded = header + b" " * (-(len(header) + 11) % 64) + b"\n"
+    return (np.lib.format.MAGIC_PREFIX + b"\x01\x00" + len(padded).to_bytes(2, "little")
+            + padded + payload)

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from numpy.lib import format as npy
 
-from helpers import ROOT, rigc_in_process, rigc_within
+from helpers import ROOT, npy_with_header, rigc_in_process, rigc_within
 from rigc.errors import SpecError
 
 HEADER = "rigc: 1\nname: bounded\n"
@@ -180,10 +180,8 @@ def test_a_weights_npz_with_an_unparseable_header_is_exit_2(tmp_path, header):
     """numpy's header parser raises SyntaxError or TokenError (not only ValueError) for a
     header it did not write; rigc says which array of which file, exit 2."""
     spec = weights_spec(tmp_path, "w.npz")
-    padded = header + b" " * (-(len(header) + 11) % 64) + b"\n"
     with zipfile.ZipFile(spec.parent / "w.npz", "w") as zf:
-        zf.writestr("weights.npy", npy.MAGIC_PREFIX + b"\x01\x00" + len(padded).to_bytes(2, "little")
-                    + padded + bytes(32))
+        zf.writestr("weights.npy", npy_with_header(header, bytes(32)))
     refused(rigc_within(60, "build", spec, "-o", tmp_path / "out"), "w.npz",
             "array 'weights': its .npy header is unreadable")
 

@@ -6,12 +6,13 @@ import signal
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from helpers import ROOT, rigc
+from helpers import ROOT, flip_middle_bit, npy_with_header, rigc
 from tools import require_module
 
 SPEC = "specs/walk_cycle.yaml"
@@ -46,6 +47,35 @@ def test_parts_of_another_spec_version_are_recomputed(tmp_path):
     rigc("bake", SPEC, "--frames", "1:20", "--part-of", out, check=True)
     part = next((tmp_path / "shot.npz.parts").glob("part_*"))
     part.write_bytes(b"garbage from a crashed writer")
+    proc = rigc("bake", SPEC, "--frames", "1:48", "-o", out, check=True)
+    assert "resumed" not in proc.stdout
+    assert out.read_bytes() == reference(tmp_path)
+
+
+@pytest.mark.parametrize("damage", ["flipped_byte", "unparseable_header", "meta_not_a_record"])
+def test_a_part_that_cannot_be_read_whole_is_recomputed(tmp_path, damage):
+    """Bit rot in a farm job's part (zipfile's CRC check), a member header numpy did not
+    write (its parser raises SyntaxError), or a stamp that is JSON but not a record: the
+    part is baked again, exit 0, and the output is the one-process bake's."""
+    out = tmp_path / "shot.npz"
+    rigc("bake", SPEC, "--frames", "1:20", "--part-of", out, check=True)
+    part = next((tmp_path / "shot.npz.parts").glob("part_*"))
+    with np.load(part) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    if damage == "flipped_byte":
+        flip_middle_bit(part)
+    elif damage == "unparseable_header":
+        with zipfile.ZipFile(part, "w") as z:
+            for name, value in arrays.items():
+                with z.open(name + ".npy", "w") as fh:
+                    if name == "frames":
+                        fh.write(npy_with_header(
+                            b"{'descr': '<f8', 'fortran_order': False, 'shape': (20,"))
+                    else:
+                        np.lib.format.write_array(fh, value)
+    else:
+        arrays["__meta__"] = np.frombuffer(b"[1, 2]", dtype=np.uint8)
+        np.savez(part, **arrays)
     proc = rigc("bake", SPEC, "--frames", "1:48", "-o", out, check=True)
     assert "resumed" not in proc.stdout
     assert out.read_bytes() == reference(tmp_path)

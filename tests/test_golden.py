@@ -5,7 +5,7 @@ import shutil
 
 import numpy as np
 
-from helpers import ROOT, rigc
+from helpers import ROOT, flip_middle_bit, rigc
 
 
 def test_all_shipped_specs_match_their_goldens(tmp_path):
@@ -54,3 +54,17 @@ def test_update_writes_metadata(tmp_path):
     meta = json.loads((tmp_path / "walk_cycle" / "meta.json").read_text())
     assert meta["schema"] == 1 and meta["vertex_counts"] == {"leg_L": 130, "leg_R": 130}
     assert meta["frames"][0] == -11 and len(meta["spec_hash"]) == 64
+
+
+def test_a_damaged_golden_is_a_failed_check_that_says_so(tmp_path):
+    """A golden whose bytes rotted (one bit of a mesh's data flipped: zipfile's CRC check)
+    fails its check with the file named and what to do, exit 1, no traceback."""
+    gold = tmp_path / "golden"
+    shutil.copytree(ROOT / "golden" / "arm_fk", gold / "arm_fk")
+    path = gold / "arm_fk" / "meshes.npz"
+    flip_middle_bit(path, 0x04)
+    proc = rigc("golden", "check", "specs/arm_fk.yaml", "--golden-dir", gold,
+                "--report", tmp_path / "r.json")
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert f"{path} cannot be read (damaged or not a golden)" in proc.stdout
+    assert not json.loads((tmp_path / "r.json").read_text())["ok"]

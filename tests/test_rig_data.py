@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from helpers import ROOT, rigc, spec
+from helpers import ROOT, npy_with_header, rigc, spec
 from rigc.api import load
 from rigc.errors import SpecError
 from rigc.evaluate.op_kinds import OP_MODULES
@@ -368,13 +368,11 @@ def test_a_member_with_a_hostile_npy_header_is_refused(header, compiled, tmp_pat
     unterminated string, an object dtype), stored with a correct CRC: a located exit-2
     refusal naming the array, whatever numpy's parser raises."""
     bad = tmp_path / "hostile.rigc"
-    padded = header + b" " * (-(len(header) + 11) % 64) + b"\n"
     with zipfile.ZipFile(bad, "w", zipfile.ZIP_STORED) as z:
         for name, value in _arrays(compiled).items():
             with z.open(name + ".npy", "w") as fh:
                 if name == "skeleton.translate":
-                    fh.write(np.lib.format.MAGIC_PREFIX + b"\x01\x00"
-                             + len(padded).to_bytes(2, "little") + padded + b"\0" * 96)
+                    fh.write(npy_with_header(header, bytes(96)))
                 else:
                     np.lib.format.write_array(fh, value)
     with pytest.raises(SpecError) as err:

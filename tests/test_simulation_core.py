@@ -5,7 +5,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from helpers import forget_simulations, spec
+from helpers import flip_middle_bit, forget_simulations, npy_with_header, spec
 from rigc.evaluate import simulation
 from rigc.evaluate.simulation import SimulationOp
 
@@ -141,3 +141,26 @@ def test_checkpoints_written_in_the_background_are_each_chunks_own(tmp_path):
         with np.load(path) as npz:  # frame 5 + 100 k + 99 ends chunk k
             assert npz["acc"][0] == pytest.approx(closed_form(5 + chunk * k + chunk - 1),
                                                   rel=1e-9)
+
+
+@pytest.mark.parametrize("damage", ["flipped_byte", "unparseable_header", "not_a_zip"])
+def test_a_damaged_checkpoint_is_simulated_again(tmp_path, damage):
+    """A checkpoint on disk that cannot be read whole (bit rot, a foreign file) is not an
+    error: the simulation runs again from the last good one and gives the closed form."""
+    import zipfile
+
+    p = program_with_integrator(tmp_path)
+    p._run(p.ops, np.array([150.0]), {})
+    forget_simulations(p)
+    (folder,) = (tmp_path / "cache" / "sim").iterdir()
+    checkpoint = sorted(folder.glob("chunk*.npz"))[0]
+    if damage == "flipped_byte":
+        flip_middle_bit(checkpoint)
+    elif damage == "unparseable_header":  # unclosed: numpy's parser raises SyntaxError
+        with zipfile.ZipFile(checkpoint, "w") as z:
+            z.writestr("acc.npy", npy_with_header(
+                b"{'descr': '<f8', 'fortran_order': False, 'shape': (1,", bytes(8)))
+    else:
+        checkpoint.write_bytes(b"not a zip at all")
+    again = p._run(p.ops, np.array([150.0]), {})["acc"]
+    assert again[0] == pytest.approx(closed_form(150), rel=1e-6)

@@ -39,6 +39,7 @@ from rigc import __version__
 from rigc.cache_paths import cache_root, code_hash
 from rigc.cache_prune import cache_max, prune, touch
 from rigc.evaluate.ops import EvalContext, Op
+from rigc.io.npzdata import read_own_npz
 
 CHUNK_FRAMES = 100
 MEMORY_CACHES = 4  # override sets an op keeps simulated in memory (least recently used goes)
@@ -216,12 +217,9 @@ class SimulationCache:
         index = 0
         while (self.folder / f"chunk{index:06d}.npz").exists() and \
                 (self.folder / f"state{index:06d}.npz").exists():
-            try:
-                with np.load(self.folder / f"chunk{index:06d}.npz") as npz:
-                    chunk = {k: npz[k] for k in npz.files}
-                with np.load(self.folder / f"state{index:06d}.npz") as npz:
-                    state = {k: npz[k] for k in npz.files}
-            except (OSError, ValueError):
+            chunk = read_own_npz(self.folder / f"chunk{index:06d}.npz")
+            state = read_own_npz(self.folder / f"state{index:06d}.npz")
+            if chunk is None or state is None:  # damaged: simulate again from here
                 break
             self.chunks.append(chunk)
             self.state = state

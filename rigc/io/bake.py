@@ -40,7 +40,6 @@ import shutil
 import sys
 import threading
 import time
-import zipfile
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,6 +56,7 @@ from rigc.io.bake_job import BakeJob, SpanDone, phases
 from rigc.io.bake_lock import BakeLock
 from rigc.io.bake_progress import BakeProgress
 from rigc.io.npz_stream import Member, NpzStream
+from rigc.io.npzdata import read_own_npz
 from rigc.slots import is_world, mesh_stage
 
 CHUNK_BYTES = 64 * 1024 * 1024  # float64 evaluation buffer per mesh sub-chunk
@@ -153,7 +153,8 @@ class BakePlan:
     filled (an interrupted bake's); `done` are valid parts for later frames; `todo`
     are the index ranges to evaluate, in chunks; `other_path` are parts that would have
     been valid but were made with the other evaluation path (recomputed: one bake, one
-    path)."""
+    path); `rebaked` are the spans of `done` parts that could not be read whole when the
+    bake came to them (damaged since the plan read their stamps), evaluated again."""
 
     frames: np.ndarray
     kernels: bool = False  # the bake's evaluation path (kernel_choice)
@@ -162,10 +163,13 @@ class BakePlan:
     done: list[tuple[int, int, Path]] = field(default_factory=list)  # (start, stop, part)
     todo: list[tuple[int, int]] = field(default_factory=list)
     other_path: list[Path] = field(default_factory=list)
+    rebaked: list[tuple[int, int]] = field(default_factory=list)
 
     @property
     def resumed(self) -> int:
-        return self.streamed + sum(b - a for a, b, _ in self.done)
+        """Frames taken from an interrupted bake's output or from parts, not evaluated."""
+        return (self.streamed + sum(b - a for a, b, _ in self.done)
+                - sum(b - a for a, b in self.rebaked))
 
     def spans(self) -> list[tuple[int, int, Path | None]]:
         """Everything after the streamed prefix, in frame order: a part or None (evaluate)."""
@@ -212,22 +216,24 @@ def plan(frames: np.ndarray, folder: Path, chunk: int, members: list[Member],
 
 
 def read_part_meta(path: Path) -> dict | None:
+    """A part's stamp (its __meta__ record and frames), or None: a damaged or foreign file
+    is simply recomputed."""
+    arrays = read_own_npz(path, ["__meta__", "frames"])
+    if arrays is None:
+        return None
     try:
-        with np.load(path, allow_pickle=False) as npz:
-            meta = json.loads(bytes(npz["__meta__"]).decode())
-            meta["frames"] = npz["frames"]
-        return meta
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError):
-        return None  # a damaged or foreign file is simply recomputed
+        meta = json.loads(bytes(arrays["__meta__"]).decode())
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    if not isinstance(meta, dict):
+        return None
+    meta["frames"] = arrays["frames"]
+    return meta
 
 
 def _read_part(path: Path, names: list[str]) -> dict[str, np.ndarray] | None:
     """A part's meshes, or None if it cannot be read whole (its CRCs are checked)."""
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            return {n: npz[n] for n in names}
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError):
-        return None
+    return read_own_npz(path, names)
 
 
 def evaluate_float32(program: Program, frames: np.ndarray,
@@ -425,6 +431,8 @@ def _fill(program: Program, the_plan: BakePlan, folder: Path, members: list[Memb
                 if arrays is not None:
                     writer.put(arrays, b)
                     continue
+                if part is not None:  # its stamp read, its meshes not: evaluate it again
+                    the_plan.rebaked.append((a, b))
                 if part is None and workers is not None:
                     writer.put(workers.wait(a), b)
                     continue

@@ -20,6 +20,7 @@ from rigc import SCHEMA_VERSION, __version__
 from rigc.errors import Mark, SpecError
 from rigc.evaluate.program import Program
 from rigc.io.atomic import atomic_save_npz, atomic_write_text
+from rigc.io.npzdata import read_own_npz
 
 
 @dataclass
@@ -82,8 +83,11 @@ def check(program: Program, spec: str, root: Path, heatmap_dir: Path | None = No
     if not (folder / "meshes.npz").exists():
         return SpecCheck(spec, False, message=f"no golden in {folder} (run 'rigc golden update "
                                               f"{spec}')")
-    with np.load(folder / "meshes.npz", allow_pickle=False) as npz:
-        stored = {k: npz[k] for k in npz.files}
+    stored = read_own_npz(folder / "meshes.npz")
+    if stored is None or "frames" not in stored:
+        return SpecCheck(spec, False, message=f"{folder / 'meshes.npz'} cannot be read (damaged or "
+                                              f"not a golden): restore it from version control, "
+                                              f"or run 'rigc golden update {spec}'")
     gold_frames = stored.pop("frames")
     if len(gold_frames) != len(frames) or not np.allclose(gold_frames, frames):
         return SpecCheck(spec, False, message=f"golden frames {gold_frames.tolist()} differ from "

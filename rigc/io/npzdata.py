@@ -72,6 +72,24 @@ def read_npz(path: Path, shown: str, required: tuple[str, ...], mark: Mark,
     return out
 
 
+# what np.load raises for a file it cannot read whole: damaged (zipfile's CRC check), cut,
+# foreign, or with a header numpy did not write (its parser's SyntaxError, TokenError)
+UNREADABLE = (OSError, ValueError, KeyError, EOFError, MemoryError, zipfile.BadZipFile,
+              SyntaxError, TypeError, RecursionError, tokenize.TokenError)
+
+
+def read_own_npz(path: Path, names: list[str] | None = None) -> dict[str, np.ndarray] | None:
+    """All arrays (or `names`) of an npz rigc wrote itself, a cache it can remake (a bake
+    part, a simulation checkpoint, a golden), or None when it cannot be read whole, so the
+    caller recomputes it or says so: bit rot or a foreign file there is never a traceback.
+    Pickles are never loaded; zipfile checks each member's CRC-32 as it is read."""
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            return {n: npz[n] for n in (npz.files if names is None else names)}
+    except UNREADABLE:
+        return None
+
+
 def read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray:
     """One .npy member of an open zip, its header checked before anything is allocated:
     a known format version, no Python objects, and a shape whose bytes fit in the member
