@@ -246,3 +246,34 @@ def test_a_target_with_the_wrong_vertex_count_is_a_clear_error(tmp_path):
     assert res.exit_code == 2
     assert "mesh 'body' morph target 0 has 5 positions; the mesh has 12 vertices" in res.output
     assert not (tmp_path / "x.yaml").exists()
+
+
+@pytest.mark.parametrize("damage, message", [
+    ("count", "mesh 'body': 29 triangle indices do not make whole triangles"),  # 10 faces - 1
+    ("range", "mesh 'body': a triangle names a vertex outside 0..11"),
+])
+def test_triangle_indices_that_are_not_whole_triangles_of_its_vertices_are_exit_2(
+        tmp_path, damage, message):
+    """A primitive's indices: a count that is not a multiple of three, or an index past its
+    vertices (before: a reshape error or the OBJ writer's check, exit 3)."""
+    from rigc.cli import main
+
+    src = tmp_path / "damaged.gltf"
+    morph_fixture(tmp_path / "morph.glb", "LINEAR")
+    doc = g.GLTF2().load(str(tmp_path / "morph.glb"))
+    accessor = doc.accessors[doc.meshes[0].primitives[0].indices]
+    if damage == "count":
+        accessor.count -= 1
+    else:
+        view = doc.bufferViews[accessor.bufferView]
+        blob = bytearray(doc.binary_blob())
+        at = (view.byteOffset or 0) + (accessor.byteOffset or 0)
+        width = {5121: 1, 5123: 2, 5125: 4}[accessor.componentType]
+        blob[at:at + width] = (200).to_bytes(width, "little")
+        doc.set_binary_blob(bytes(blob))
+    doc.convert_buffers(g.BufferFormat.DATAURI)
+    doc.save(str(src))
+    res = CliRunner().invoke(main, ["import", str(src), "-o", str(tmp_path / "x.yaml")])
+    assert res.exit_code == 2, res.output
+    assert message in res.output
+    assert not (tmp_path / "x.yaml").exists()

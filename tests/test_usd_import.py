@@ -249,6 +249,8 @@ def test_cli_imports_usd_and_refuses_glTF_only_options(tmp_path):
                                     str(tmp_path / "x.yaml")])
     assert res.exit_code == 2 and "--resample is for glTF" in res.output
     (tmp_path / "bad.usda").write_text("#usda 1.0\n(\n  nonsense\n")
+    from rigc.cli import main
+
     res = CliRunner().invoke(main, ["import", str(tmp_path / "bad.usda"), "-o",
                                     str(tmp_path / "y.yaml")])
     assert res.exit_code == 2 and "not a readable USD" in res.output, res.output
@@ -290,3 +292,58 @@ def test_an_animation_without_time_samples_poses_the_rig_at_every_time(tmp_path)
     got = program.evaluate(times).meshes
     for name, pts in want.items():
         assert np.abs(got[name] - pts).max() <= 1e-5 * size_of(want), name
+
+
+def test_a_usda_with_bytes_that_are_not_utf8_is_exit_2(tmp_path):
+    """USD's parse error quotes the bad byte and pxr cannot even print it (its
+    ErrorException's str() raises UnicodeDecodeError): still a located refusal."""
+    make_stage(tmp_path / "c.usda", shapes=False)
+    text = (tmp_path / "c.usda").read_bytes()
+    at = text.index(b'def SkelRoot "Char"') + 14
+    (tmp_path / "bad.usda").write_bytes(text[:at] + b"\x87" + text[at + 1:])
+    from rigc.cli import main
+
+    res = CliRunner().invoke(main, ["import", str(tmp_path / "bad.usda"),
+                                    "-o", str(tmp_path / "out.yaml")])
+    assert res.exit_code == 2, res.output
+    assert "is not a readable USD file (an error quoting bytes that are not UTF-8" in res.output
+    assert not (tmp_path / "out.yaml").exists()
+
+
+def test_an_error_usd_raises_while_reading_values_is_located(tmp_path, monkeypatch):
+    """A crate file's values are read lazily: USD's error about a damaged value can come
+    from any Get() of the import, long after the stage opened. Simulated here by the skin
+    reader raising USD's own ErrorException (Tf.RaiseRuntimeError, as the crate reader
+    does), it is the same exit-2 refusal as a file that does not open."""
+    from pxr import Tf
+
+    import rigc.io.usd_import as usd_import
+
+    def damaged(*args, **kwargs):
+        Tf.RaiseRuntimeError("Corrupt asset: exception thrown unpacking a value")
+
+    make_stage(tmp_path / "c.usdc", shapes=False)
+    monkeypatch.setattr(usd_import, "skinned_mesh", damaged)
+    with pytest.raises(SpecError) as err:
+        import_usd(tmp_path / "c.usdc", tmp_path / "out.yaml")
+    assert err.value.exit_code == 2
+    assert f"'{tmp_path / 'c.usdc'}' is not a readable USD file" in err.value.message
+    assert "Corrupt asset: exception thrown unpacking a value" in err.value.message
+    assert not (tmp_path / "out.yaml").exists()
+
+
+def test_an_animation_sample_for_other_joints_is_exit_2(tmp_path):
+    """A SkelAnimation whose translations at one time sample hold one joint fewer than its
+    joint order: refused naming the animation (before: numpy's stack raised, exit 3)."""
+    stage = make_stage(tmp_path / "c.usda", shapes=False)
+    anim = next(UsdSkel.Animation(p) for p in stage.Traverse() if p.IsA(UsdSkel.Animation))
+    attr = anim.GetTranslationsAttr()
+    value = attr.Get(Usd.TimeCode(float(CODES[2])))
+    attr.Set(Vt.Vec3fArray(list(value)[:-1]), Usd.TimeCode(float(CODES[2])))
+    stage.GetRootLayer().Save()
+    with pytest.raises(SpecError) as err:
+        import_usd(tmp_path / "c.usda", tmp_path / "out.yaml")
+    assert err.value.exit_code == 2
+    joints = len(anim.GetJointsAttr().Get())
+    assert f"SkelAnimation {anim.GetPrim().GetPath()}: a time sample holds transforms for " \
+           f"other than its {joints} joints" in err.value.message

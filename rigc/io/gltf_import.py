@@ -678,10 +678,7 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str], mes
                             "rigc imports triangles only", Mark(str(g.path)))
         pos = g.accessor(prim.attributes.POSITION, f"{what} POSITION", vertex=True)
         count = len(pos)
-        if prim.indices is not None:
-            faces = g.accessor(prim.indices, f"{what} indices").astype(np.int64).reshape(-1, 3)
-        else:
-            faces = np.arange(count, dtype=np.int64).reshape(-1, 3)
+        faces = _triangles(g, prim, count, what)
         uvs = None
         if prim.attributes.TEXCOORD_0 is not None:
             uv = g.accessor(prim.attributes.TEXCOORD_0, f"{what} TEXCOORD_0", vertex=True)
@@ -733,6 +730,23 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str], mes
 
 
 UNITS_PER_METRE = {"m": 1.0, "cm": 100.0}
+
+
+def _triangles(g: GltfFile, prim, count: int, what: str) -> np.ndarray:
+    """(F, 3) int64 faces of a triangle-list primitive of `count` vertices: its indices, or
+    the vertices in threes when it has none; refused (located) unless they make whole
+    triangles naming its own vertices."""
+    if prim.indices is not None:
+        indices = g.accessor(prim.indices, f"{what} indices").astype(np.int64)
+    else:
+        indices = np.arange(count, dtype=np.int64)
+    if indices.size == 0 or indices.size % 3:
+        raise SpecError(f"'{g.path}': {what}: {indices.size} triangle indices do not make "
+                        "whole triangles", Mark(str(g.path)))
+    if indices.min() < 0 or indices.max() >= count:
+        raise SpecError(f"'{g.path}': {what}: a triangle names a vertex outside 0..{count - 1}",
+                        Mark(str(g.path)))
+    return indices.reshape(-1, 3)
 
 
 def clip_layer(path: str | Path, clip: str | None = None):

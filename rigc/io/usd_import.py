@@ -52,7 +52,7 @@ from rigc.io.curve_file import SUFFIX as CURVE_FILE_SUFFIX
 from rigc.io.gltf_import import (ANIM_KEYS, ImportReport, _clean, _spec_name,
                                  _spec_with_animation, _unique_names, channel_curves)
 from rigc.io.usd_skin_import import mesh_name, skinned_mesh
-from rigc.io.usd_stage import find_skeleton, np44, open_stage, scaled
+from rigc.io.usd_stage import find_skeleton, np44, open_stage, scaled, usd_read_errors
 from rigc.kernels.rotation import decompose_matrix, euler_to_matrix, matrix_to_euler
 
 Z_UP = np.array([[1.0, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]])  # (x,y,z)->(x,z,-y)
@@ -61,7 +61,14 @@ Z_UP = np.array([[1.0, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]])  # 
 def import_usd(path: str | Path, out: str | Path, fps: float | None = None,
                allow_outside: bool = False, anim_keys: str = "auto") -> ImportReport:
     """Write a rigc spec (plus OBJ and weights npz per skinned mesh, blend-shape deltas and
-    a curve file as needed) for a UsdSkel scene; see the module doc for the mapping."""
+    a curve file as needed) for a UsdSkel scene; see the module doc for the mapping. A
+    damaged file is a located SpecError wherever USD finds the damage (usd_read_errors)."""
+    with usd_read_errors(Path(path)):
+        return _import_usd(path, out, fps, allow_outside, anim_keys)
+
+
+def _import_usd(path: str | Path, out: str | Path, fps: float | None, allow_outside: bool,
+                anim_keys: str) -> ImportReport:
     from pxr import Usd, UsdGeom, UsdSkel
 
     if anim_keys not in ANIM_KEYS:
@@ -130,7 +137,7 @@ def import_usd(path: str | Path, out: str | Path, fps: float | None = None,
             notes.append(f"mesh {prim.GetPath()} not imported: it has no skin"
                          + (" (its points are time-sampled, a cache)" if sampled else ""))
     animation, span = _animation(query.GetAnimQuery(), joints, names, orients, shape_curves,
-                                 tcps, fps, k, notes)
+                                 tcps, fps, k, notes, path)
     for entry in entries:
         if f"{entry['name']}.rotate" in animation:
             entry["rotateInterpolation"] = "quaternion"
@@ -178,7 +185,7 @@ def _joint_entries(names, parents, rest, path):
     return entries, np.array(orients), []
 
 
-def _animation(anim, joints, names, orients, shape_curves, tcps, fps, k, notes):
+def _animation(anim, joints, names, orients, shape_curves, tcps, fps, k, notes, path):
     """({address: (keys, rules)}, (first, last frame) or None) of the SkelAnimation; a
     joint's rotations are one quaternion curve on its `rotate` (slerp between samples,
     as USD interpolates quaternions)."""
@@ -198,6 +205,10 @@ def _animation(anim, joints, names, orients, shape_curves, tcps, fps, k, notes):
     if not len(codes):  # not time-sampled: the animation's values hold at every time
         codes = np.zeros(1)
     if order and comps[0] and len(comps[0][0]) == len(order):
+        if any(len(part) != len(order) for c in comps for part in c):
+            raise SpecError(f"'{path}': SkelAnimation {anim.GetPrim().GetPath()}: a time sample "
+                            f"holds transforms for other than its {len(order)} joints",
+                            Mark(str(path)))
         seconds = codes / tcps
         # (F, A, 3|4|3) in the animation's joint order; numpy reads Quatf as (x, y, z, w)
         T, Q, S = (np.stack([np.array(c[i], dtype=np.float64) for c in comps])

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import os
 import stat
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -73,11 +75,41 @@ def open_stage(path: Path, allow_outside: bool = False):
                 todo.append(dep)
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as exc:
-        raise SpecError(f"'{path}' is not a readable USD file ({str(exc).strip()})",
+        raise SpecError(f"'{path}' is not a readable USD file ({usd_error_text(exc)})",
                         where) from None
     if stage is None:
         raise SpecError(f"'{path}' is not a readable USD file", where)
     return stage
+
+
+def usd_error_text(exc) -> str:
+    """What USD's parser said, as text. pxr converts each message from UTF-8 when it is
+    read, and a message quoting the file's bytes that are not UTF-8 (a damaged .usda) fails
+    to convert: that message is then named by where USD raised it."""
+    try:
+        return str(exc).strip()
+    except UnicodeDecodeError:
+        texts = []
+        for error in exc.args:
+            try:
+                texts.append(str(error.commentary).strip())
+            except UnicodeDecodeError:
+                texts.append("an error quoting bytes that are not UTF-8, from "
+                             f"{Path(str(error.sourceFileName)).name}")
+        return "; ".join(texts)
+
+
+@contextmanager
+def usd_read_errors(path: Path) -> Iterator[None]:
+    """USD reads a binary (crate) file's values lazily, when each is asked for: an error it
+    raises then (a damaged file) becomes the same located SpecError as one at opening."""
+    from pxr import Tf
+
+    try:
+        yield
+    except Tf.ErrorException as exc:
+        raise SpecError(f"'{path}' is not a readable USD file ({usd_error_text(exc)})",
+                        Mark(str(path))) from None
 
 
 def find_skeleton(stage, where: Mark):
