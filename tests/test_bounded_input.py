@@ -156,6 +156,29 @@ def test_a_bvh_claiming_more_frames_than_it_holds_fails(tmp_path):
     assert code == 0, err
 
 
+@pytest.mark.parametrize("cut, message", [
+    (lambda t: t[:t.index("End Site")], "its HIERARCHY does not close before a MOTION section"),
+    (lambda t: t[:t.index("MOTION") + 7], "its MOTION section must begin with a 'Frames:' and "
+                                          "a 'Frame Time:' line"),
+    (lambda t: t[:t.index("Frame Time")], "its MOTION section must begin with a 'Frames:'"),
+    (lambda t: t.replace("}\nMOTION", "}\n}\nMOTION"), "a '}' closes nothing in its HIERARCHY"),
+])
+def test_a_bvh_cut_short_is_refused_instead_of_hanging(tmp_path, cut, message):
+    """bvhio waits forever at the end of a file whose hierarchy does not close or whose
+    MOTION header is missing (found by fuzzing: a truncated file hung `rigc pose`)."""
+    (tmp_path / "cut.bvh").write_text(cut(BVH % 2))
+    refused(rigc_within(30, "pose", ROOT / "specs" / "arm_fk.yaml", "--frame", 1,
+                        "--anim", tmp_path / "cut.bvh", "-o", tmp_path / "a.obj"), message)
+    assert not (tmp_path / "a.obj").exists()
+
+
+def test_a_bvh_channel_that_is_no_axis_is_refused(tmp_path):
+    (tmp_path / "odd.bvh").write_text((BVH % 2).replace("Xrotation", "Qrotation"))
+    code, err = rigc_in_process("pose", ROOT / "specs" / "arm_fk.yaml", "--frame", 1,
+                                "--anim", tmp_path / "odd.bvh", "-o", tmp_path / "a.obj")
+    assert code == 2 and "joint 'shoulder' has a channel 'qrotation' that is not" in err, err
+
+
 def npy_bytes(shape: tuple[int, ...], payload: bytes) -> bytes:
     """An .npy member: a float64 header claiming `shape`, then `payload`."""
     import io

@@ -47,19 +47,24 @@ class Motion:
 
 
 def _check_frame_count(path: str | Path, where: Mark) -> bytes:
-    """Before bvhio reads it: a regular file of at most MAX_BVH_BYTES whose `Frames:` count
-    is at most MAX_FRAMES and no more than the motion lines it holds (bvhio reads the count
-    it is told, and waits forever at the end of a file that claims more). Returns its bytes."""
+    """Before bvhio reads it: a regular file of at most MAX_BVH_BYTES whose hierarchy closes
+    before a MOTION section that begins with its `Frames:` and `Frame Time:` lines, and whose
+    frame count is at most MAX_FRAMES and no more than the motion lines it holds (bvhio
+    reads what it is told is there, and waits forever at the end of a file that lacks it).
+    Returns its bytes."""
     try:
         text = read_regular(path, MAX_BVH_BYTES, "BVH file")
     except OSError as exc:
         raise SpecError(f"cannot read '{path}': {exc.strerror or exc}", where) from None
-    _, sep, motion = text.partition(b"\nMOTION")
+    head, sep, motion = text.partition(b"\nMOTION")
+    _check_hierarchy_closes(head, bool(sep), path, where)
     lines = motion.splitlines()
-    count = next((ln.split(b":", 1)[1].strip() for ln in lines
-                  if ln.strip().startswith(b"Frames:")), None) if sep else None
-    if count is None:
-        return text  # no motion section: bvhio's own error says so
+    header = [ln.strip() for ln in lines if ln.strip()][:2]
+    if len(header) < 2 or not header[0].startswith(b"Frames:") \
+            or not header[1].startswith(b"Frame Time:"):  # bvhio would wait for them forever
+        raise SpecError(f"'{path}' is not a readable BVH file (its MOTION section must begin "
+                        "with a 'Frames:' and a 'Frame Time:' line)", where)
+    count = header[0].split(b":", 1)[1].strip()
     try:
         claimed = int(count)
     except ValueError:
@@ -72,6 +77,21 @@ def _check_frame_count(path: str | Path, where: Mark) -> bytes:
         raise SpecError(f"'{path}' claims {claimed} frames but holds {max(held, 0)} lines of "
                         "motion", where)
     return text
+
+
+def _check_hierarchy_closes(head: bytes, has_motion: bool, path, where: Mark) -> None:
+    """bvhio reads the hierarchy until its braces close and waits forever at the end of a
+    file where they do not (a cut file): the hierarchy must close, each brace after one
+    it closes, and a MOTION section must follow."""
+    depth = 0
+    for brace in head.translate(None, bytes(set(range(256)) - {ord("{"), ord("}")})):
+        depth += 1 if brace == ord("{") else -1
+        if depth < 0:
+            raise SpecError(f"'{path}' is not a readable BVH file (a '}}' closes nothing in "
+                            "its HIERARCHY)", where)
+    if depth or not has_motion:
+        raise SpecError(f"'{path}' is not a readable BVH file (its HIERARCHY does not close "
+                        "before a MOTION section: is the file cut short?)", where)
 
 
 def read_bvh(path: str | Path) -> Motion:

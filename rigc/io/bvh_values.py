@@ -22,6 +22,7 @@ import numpy as np
 from rigc.kernels.rotation import euler_to_matrix
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
+_CHANNELS = {f"{axis}{kind}" for axis in _AXIS for kind in ("position", "rotation")}
 
 
 @dataclass
@@ -60,6 +61,10 @@ def read_values(text: str, frames: int) -> BvhValues:
         elif tok == "CHANNELS":
             n = int(tokens[k + 1])
             channels[-1] = [c.lower() for c in tokens[k + 2:k + 2 + n]]
+            unknown = [c for c in channels[-1] if c not in _CHANNELS]
+            if unknown:
+                raise ValueError(f"joint '{names[-1]}' has a channel {unknown[0]!r} that is not "
+                                 "Xposition..Zposition or Xrotation..Zrotation")
             k += 2 + n
         else:
             k += 1
