@@ -277,3 +277,47 @@ def test_triangle_indices_that_are_not_whole_triangles_of_its_vertices_are_exit_
     assert res.exit_code == 2, res.output
     assert message in res.output
     assert not (tmp_path / "x.yaml").exists()
+
+
+def _damaged_import(tmp_path, damage) -> str:
+    """rigc import of the morph fixture after `damage(doc)` (a pygltflib document); the
+    exit code must be 2 and nothing written: returns the message."""
+    from rigc.cli import main
+
+    morph_fixture(tmp_path / "morph.glb", "LINEAR")
+    doc = g.GLTF2().load(str(tmp_path / "morph.glb"))
+    damage(doc)
+    doc.convert_buffers(g.BufferFormat.DATAURI)
+    doc.save(str(tmp_path / "damaged.gltf"))
+    res = CliRunner().invoke(main, ["import", str(tmp_path / "damaged.gltf"),
+                                    "-o", str(tmp_path / "x.yaml")])
+    assert res.exit_code == 2, res.output
+    assert not (tmp_path / "x.yaml").exists()
+    return res.output
+
+
+def _set(obj, name, value):
+    setattr(obj, name, value)
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda d: _set(d.animations[0].channels[0], "target", None),
+     "a channel of animation 0 has no target node or sampler"),
+    (lambda d: _set(d.animations[0].channels[0], "sampler", 99),
+     "a channel of animation 0 has no target node or sampler"),
+    (lambda d: _set(d.nodes[0], "children", [0]), "node 0 is its own ancestor"),
+    (lambda d: _set(d.meshes[0].primitives[0], "indices", 99),
+     "a primitive of mesh 0 names no accessor"),
+    (lambda d: _set(d.accessors[d.meshes[0].primitives[0].attributes.POSITION], "type", "VEC2"),
+     "mesh 'body' POSITION: accessor 0 is not a VEC3 accessor"),
+    (lambda d: _set(d.accessors[d.meshes[0].primitives[0].attributes.POSITION], "count", -4),
+     "mesh 'body' POSITION: accessor 0 is not a VEC3 accessor"),
+    (lambda d: _set(d.bufferViews[0], "byteLength", 10**9),
+     "bufferView 0 does not lie within its buffer"),
+    (lambda d: _set(d.animations[0].samplers[0], "interpolation", "BOUNCY"),
+     "interpolation 'BOUNCY' is not LINEAR, STEP or CUBICSPLINE"),
+])
+def test_a_gltf_whose_numbers_name_nothing_is_exit_2(tmp_path, damage, message):
+    """Found by fuzzing the JSON of an exported glTF (an index, type, count or name replaced):
+    each was a KeyError, IndexError, TypeError or a numpy shape error (exit 3) before."""
+    assert message in _damaged_import(tmp_path, damage)

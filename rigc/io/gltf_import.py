@@ -74,6 +74,9 @@ _MIN_KEY_BYTES = 10  # the shortest inline key: "[0.0, 0.0]"
 _DTYPES = {5120: "i1", 5121: "u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 _NORM = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
+# an animation sampler's output accessor type, by its channel's path
+_OUTPUT_TYPES = {"translation": ("VEC3",), "rotation": ("VEC4",), "scale": ("VEC3",),
+                 "weights": ("SCALAR",)}
 _NAME = re.compile(r"[^A-Za-z0-9_]")
 _CHANNELS = {"translation": ("translateX", "translateY", "translateZ"),
              "rotation": ("rotateX", "rotateY", "rotateZ"),
@@ -121,6 +124,9 @@ class GltfFile:
         for ext in self.doc.extensionsRequired or []:
             raise SpecError(f"'{path}' requires the glTF extension {ext}, which rigc cannot "
                             "read", where)
+        problem = _reference_problem(self.doc)
+        if problem:
+            raise SpecError(f"'{path}' is not a readable glTF file ({problem})", where)
         self.files = [self.path]  # every file read: the glTF and its external buffers
         for image in self.doc.images or []:  # not imported, but a file it names must be ours
             if image.uri and not image.uri.startswith("data:"):
@@ -181,28 +187,30 @@ class GltfFile:
                             where)
         return data
 
-    def accessor(self, i: int, what: str, vertex: bool = False) -> np.ndarray:
-        """(count, width) float64 (normalised integers scaled to [0, 1] / [-1, 1])."""
+    def accessor(self, i: int, what: str, types: tuple[str, ...],
+                 vertex: bool = False) -> np.ndarray:
+        """(count, width) float64 (normalised integers scaled to [0, 1] / [-1, 1]) of
+        accessor `i`, which must be one of `types` ("VEC3", ...: what its use needs). Every
+        number the accessor and its bufferViews give is checked before it is used (an
+        integer of the right sign, the data within its bufferView and buffer, sparse
+        indices within the accessor): a damaged file is a SpecError naming `what`."""
         where = Mark(str(self.path))
-        try:
-            a = self.doc.accessors[i]
-            width = _WIDTH[a.type]
-            dtype = np.dtype(_DTYPES[a.componentType])
-        except (IndexError, KeyError, TypeError):
-            raise SpecError(f"'{self.path}': {what}: accessor {i} is missing or has an unknown "
-                            "type", where) from None
+        if i is None:
+            raise SpecError(f"'{self.path}': {what}: no accessor given", where)
+        a = self.doc.accessors[i]  # in range: _reference_problem
+        if a.type not in types or a.componentType not in _DTYPES \
+                or not _count(a.count) or not _offset(a.byteOffset):
+            raise SpecError(f"'{self.path}': {what}: accessor {i} is not a {' or '.join(types)} "
+                            "accessor with a known component type, count and offset", where)
+        width, dtype = _WIDTH[a.type], np.dtype(_DTYPES[a.componentType])
+        if a.count * width * 8 > 4 * MAX_GLTF_BYTES:
+            raise SpecError(f"'{self.path}': {what}: accessor {i} claims {a.count} elements; "
+                            "rigc reads smaller ones", where)
         out = np.zeros((a.count, width))
         if a.bufferView is not None:
-            bv = self.doc.bufferViews[a.bufferView]
-            data = self.buffers[bv.buffer]
-            start = (bv.byteOffset or 0) + (a.byteOffset or 0)
+            data, start, stride = self._view(a.bufferView, a.byteOffset, what, vertex)
             elem = dtype.itemsize * width
-            stride = bv.byteStride or elem
-            if bv.byteStride and not vertex and a.bufferView not in self._strided:
-                self._strided.add(a.bufferView)
-                self.notes.append(f"tolerated byteStride {bv.byteStride} on bufferView "
-                                  f"{a.bufferView} (first read for {what}): invalid glTF (only "
-                                  "vertex data may have a stride), read with the stride")
+            stride = stride or elem
             end = start + stride * (a.count - 1) + elem if a.count else start
             if end > len(data) or stride < elem:
                 raise SpecError(f"'{self.path}': {what}: accessor {i} reads past its buffer",
@@ -212,23 +220,55 @@ class GltfFile:
             out = np.ascontiguousarray(raw).view(dtype.newbyteorder("<")).reshape(a.count, width)
             out = out.astype(np.float64)
         if a.sparse is not None:
-            out = self._sparse(a, out, dtype, width)
-        if a.normalized:
+            out = self._sparse(i, a, out, dtype, width, what)
+        if a.normalized and a.componentType in _NORM:
             out = np.maximum(out / _NORM[a.componentType], -1.0)
         if not np.isfinite(out).all():
             raise SpecError(f"'{self.path}': {what}: accessor {i} holds NaN or infinity", where)
         return out
 
-    def _sparse(self, a, out, dtype, width) -> np.ndarray:
-        s = a.sparse
-        idx_view = self.doc.bufferViews[s.indices.bufferView]
-        val_view = self.doc.bufferViews[s.values.bufferView]
-        idx = np.frombuffer(self.buffers[idx_view.buffer], _DTYPES[s.indices.componentType],
-                            s.count, (idx_view.byteOffset or 0) + (s.indices.byteOffset or 0))
-        val = np.frombuffer(self.buffers[val_view.buffer], dtype, s.count * width,
-                            (val_view.byteOffset or 0) + (s.values.byteOffset or 0))
+    def _view(self, view: int, offset, what: str, vertex: bool) -> tuple[bytes, int, int]:
+        """(the bytes bufferView `view` lies in, where an accessor `offset` into it starts,
+        its byteStride or 0), the view checked to lie within its buffer."""
+        bv = self.doc.bufferViews[view]  # in range, and its buffer too: _reference_problem
+        data = self.buffers[bv.buffer]
+        if not _offset(bv.byteOffset) or not _count(bv.byteLength) \
+                or not (bv.byteStride is None or _count(bv.byteStride)) \
+                or (bv.byteOffset or 0) + bv.byteLength > len(data):
+            raise SpecError(f"'{self.path}': {what}: bufferView {view} does not lie within its "
+                            "buffer", Mark(str(self.path)))
+        if bv.byteStride and not vertex and view not in self._strided:
+            self._strided.add(view)
+            self.notes.append(f"tolerated byteStride {bv.byteStride} on bufferView {view} "
+                              f"(first read for {what}): invalid glTF (only vertex data may "
+                              "have a stride), read with the stride")
+        return data, (bv.byteOffset or 0) + (offset or 0), bv.byteStride or 0
+
+    def _sparse(self, i: int, a, out, dtype, width, what: str) -> np.ndarray:
+        s, where = a.sparse, Mark(str(self.path))
+        try:
+            count, index_type = s.count, _DTYPES[s.indices.componentType]
+            index_view, value_view = s.indices.bufferView, s.values.bufferView
+        except (AttributeError, KeyError, TypeError):
+            count = None
+        views = len(self.doc.bufferViews or [])
+        if not _count(count) or s.indices.componentType not in (5121, 5123, 5125) \
+                or not all(isinstance(v, int) and 0 <= v < views for v in (index_view, value_view)):
+            raise SpecError(f"'{self.path}': {what}: accessor {i}'s sparse part is malformed",
+                            where)
+        idx_data, idx_start, _ = self._view(index_view, s.indices.byteOffset, what, False)
+        val_data, val_start, _ = self._view(value_view, s.values.byteOffset, what, False)
+        try:
+            idx = np.frombuffer(idx_data, index_type, count, idx_start).astype(np.int64)
+            val = np.frombuffer(val_data, dtype, count * width, val_start)
+        except ValueError:
+            raise SpecError(f"'{self.path}': {what}: accessor {i}'s sparse part reads past its "
+                            "buffer", where) from None
+        if count and (idx.min() < 0 or idx.max() >= a.count):
+            raise SpecError(f"'{self.path}': {what}: accessor {i}'s sparse indices lie outside "
+                            f"its {a.count} elements", where)
         out = out.copy()
-        out[idx.astype(np.int64)] = val.reshape(s.count, width)
+        out[idx] = val.reshape(count, width)
         return out
 
     # -- nodes ---------------------------------------------------------------
@@ -266,6 +306,15 @@ class GltfFile:
         have = ", ".join(repr(a.name) for a in anims)
         raise SpecError(f"'{self.path}' has no animation '{name}' (it has {have})", Mark("--clip"))
 
+    def interpolation(self, sampler, what: str) -> str:
+        """A sampler's interpolation, LINEAR when it gives none; one glTF does not define
+        is refused rather than read as LINEAR."""
+        interp = sampler.interpolation or "LINEAR"
+        if interp not in ("LINEAR", "STEP", "CUBICSPLINE"):
+            raise SpecError(f"'{self.path}': {what}: interpolation {interp!r} is not LINEAR, STEP "
+                            "or CUBICSPLINE", Mark(str(self.path)))
+        return interp
+
     def channels(self, clip: int) -> dict[int, dict[str, tuple[np.ndarray, np.ndarray, str]]]:
         """node -> path -> (times (K,), values (K, w) or (3K, w) for CUBICSPLINE, interpolation)."""
         anim = self.doc.animations[clip]
@@ -275,14 +324,94 @@ class GltfFile:
                 continue  # weights: rigc.io.gltf_morph_import
             smp = anim.samplers[ch.sampler]
             what = f"animation channel {ch.target.path} of '{self.names[ch.target.node]}'"
-            times = self.accessor(smp.input, what)[:, 0]
-            values = self.accessor(smp.output, what)
+            interp = self.interpolation(smp, what)
+            times = self.accessor(smp.input, what, ("SCALAR",))[:, 0]
+            values = self.accessor(smp.output, what, _OUTPUT_TYPES[ch.target.path])
             if len(times) == 0 or np.any(np.diff(times) <= 0):
                 raise SpecError(f"'{self.path}': {what}: key times must increase",
                                 Mark(str(self.path)))
-            out.setdefault(ch.target.node, {})[ch.target.path] = (
-                times, values, smp.interpolation or "LINEAR")
+            rows = len(times) * (3 if interp == "CUBICSPLINE" else 1)
+            if len(values) != rows:
+                raise SpecError(f"'{self.path}': {what} has {len(values)} values; its "
+                                f"{len(times)} {interp} keys need {rows}", Mark(str(self.path)))
+            out.setdefault(ch.target.node, {})[ch.target.path] = (times, values, interp)
         return out
+
+
+def _count(value) -> bool:
+    """Whether `value` is a glTF count or length: an integer (not a bool), 0 or more."""
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def _offset(value) -> bool:
+    """Whether `value` is a glTF byte offset: absent (0) or a count."""
+    return value is None or _count(value)
+
+
+def _reference_problem(doc) -> str | None:
+    """The first reference of the document that names nothing (an index out of range or of
+    the wrong type, a channel with no target, a node two nodes claim as a child or one
+    that is its own ancestor), or None. pygltflib loads such a file as it is, and every
+    reader here indexes by these numbers: checked once, here, so that each reader may
+    trust them."""
+    counts = {kind: len(getattr(doc, kind) or []) for kind in
+              ("nodes", "meshes", "skins", "accessors", "bufferViews", "buffers")}
+
+    def bad(value, kind: str, optional: bool = True) -> bool:
+        if value is None:
+            return not optional
+        return not isinstance(value, int) or isinstance(value, bool) \
+            or not 0 <= value < counts[kind]
+
+    for i, view in enumerate(doc.bufferViews or []):
+        if bad(view.buffer, "buffers", optional=False):
+            return f"bufferView {i} names no buffer"
+    for i, accessor in enumerate(doc.accessors or []):
+        if bad(accessor.bufferView, "bufferViews"):
+            return f"accessor {i} names no bufferView"
+    for i, mesh in enumerate(doc.meshes or []):
+        for prim in mesh.primitives or []:
+            fields = [v for v in vars(prim.attributes).values() if v is not None]
+            fields += [prim.indices] if prim.indices is not None else []
+            for target in prim.targets or []:
+                target = target if isinstance(target, dict) else getattr(target, "__dict__", None)
+                if not isinstance(target, dict):
+                    return f"a morph target of mesh {i} is not an object"
+                fields += [v for v in target.values() if v is not None]
+            if any(bad(v, "accessors") for v in fields):
+                return f"a primitive of mesh {i} names no accessor"
+    for i, skin in enumerate(doc.skins or []):
+        if any(bad(j, "nodes", optional=False) for j in skin.joints or []) \
+                or bad(skin.inverseBindMatrices, "accessors"):
+            return f"skin {i} names a joint or accessor that does not exist"
+    parent: dict[int, int] = {}
+    for i, node in enumerate(doc.nodes or []):
+        if bad(node.mesh, "meshes") or bad(node.skin, "skins"):
+            return f"node {i} names no mesh or skin"
+        for child in node.children or []:
+            if bad(child, "nodes", optional=False) or child in parent:
+                return f"node {i} has a child that is no node, or another node's"
+            parent[child] = i
+    for start in parent:
+        seen, node = set(), start
+        while node in parent:
+            if node in seen:
+                return f"node {start} is its own ancestor"
+            seen.add(node)
+            node = parent[node]
+    for k, anim in enumerate(doc.animations or []):
+        samplers = anim.samplers or []
+        for sampler in samplers:
+            if bad(sampler.input, "accessors", optional=False) \
+                    or bad(sampler.output, "accessors", optional=False):
+                return f"a sampler of animation {k} names no accessor"
+        for channel in anim.channels or []:
+            target = channel.target
+            if target is None or bad(target.node, "nodes") \
+                    or not isinstance(channel.sampler, int) \
+                    or not 0 <= channel.sampler < len(samplers):
+                return f"a channel of animation {k} has no target node or sampler"
+    return None
 
 
 def _unique_names(nodes) -> list[str]:
@@ -663,11 +792,22 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str], mes
         skin = g.doc.skins[n.skin]
         names = [g.names[j] for j in skin.joints]
         if skin.inverseBindMatrices is not None:
-            ibm = g.accessor(skin.inverseBindMatrices, "inverse bind matrices")
+            ibm = g.accessor(skin.inverseBindMatrices, "inverse bind matrices", ("MAT4",))
             ibm = ibm.reshape(-1, 4, 4).transpose(0, 2, 1)
+            if len(ibm) < len(names):
+                raise SpecError(f"'{g.path}': skin {n.skin} has {len(ibm)} inverse bind "
+                                f"matrices for {len(names)} joints", Mark(str(g.path)))
+            ibm = ibm[:len(names)]
         else:
             ibm = np.repeat(np.eye(4)[None], len(names), axis=0)
-    bind = np.linalg.inv(ibm)
+    try:
+        bind = np.linalg.inv(ibm)
+    except np.linalg.LinAlgError:
+        bind = np.full_like(ibm, np.nan)
+    if not np.isfinite(bind).all():
+        singular = next((j for j in range(len(ibm)) if np.linalg.matrix_rank(ibm[j]) < 4), 0)
+        raise SpecError(f"'{g.path}': the inverse bind matrix of joint '{names[singular]}' "
+                        "cannot be inverted", Mark(str(g.path)))
     prims = g.doc.meshes[n.mesh].primitives
     meshes, deformers, files = [], [], []
     for p, prim in enumerate(prims):
@@ -676,22 +816,25 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str], mes
         if (prim.mode if prim.mode is not None else 4) != 4:
             raise SpecError(f"'{g.path}': {what} is not a triangle list (mode {prim.mode}); "
                             "rigc imports triangles only", Mark(str(g.path)))
-        pos = g.accessor(prim.attributes.POSITION, f"{what} POSITION", vertex=True)
+        pos = g.accessor(prim.attributes.POSITION, f"{what} POSITION", ("VEC3",), vertex=True)
         count = len(pos)
         faces = _triangles(g, prim, count, what)
         uvs = None
         if prim.attributes.TEXCOORD_0 is not None:
-            uv = g.accessor(prim.attributes.TEXCOORD_0, f"{what} TEXCOORD_0", vertex=True)
+            uv = _per_vertex(g, g.accessor(prim.attributes.TEXCOORD_0, f"{what} TEXCOORD_0",
+                                           ("VEC2",), vertex=True), count, f"{what} TEXCOORD_0")
             uvs = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])
         dense = np.zeros((count, len(names)))
         if n.skin is None:
             dense[:] = 1.0
         s = 0
         while n.skin is not None and getattr(prim.attributes, f"JOINTS_{s}", None) is not None:
-            j = g.accessor(getattr(prim.attributes, f"JOINTS_{s}"), f"{what} JOINTS_{s}",
-                           vertex=True)
-            w = g.accessor(getattr(prim.attributes, f"WEIGHTS_{s}"), f"{what} WEIGHTS_{s}",
-                           vertex=True)
+            j = _per_vertex(g, g.accessor(getattr(prim.attributes, f"JOINTS_{s}"),
+                                          f"{what} JOINTS_{s}", ("VEC4",), vertex=True),
+                            count, f"{what} JOINTS_{s}")
+            w = _per_vertex(g, g.accessor(getattr(prim.attributes, f"WEIGHTS_{s}"),
+                                          f"{what} WEIGHTS_{s}", ("VEC4",), vertex=True),
+                            count, f"{what} WEIGHTS_{s}")
             j = j.astype(np.int64)
             if j.size and (j.min() < 0 or j.max() >= len(names)):
                 raise SpecError(f"'{g.path}': {what}: a joint index is out of range",
@@ -732,12 +875,21 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str], mes
 UNITS_PER_METRE = {"m": 1.0, "cm": 100.0}
 
 
+def _per_vertex(g: GltfFile, values: np.ndarray, count: int, what: str) -> np.ndarray:
+    """`values` (one row per vertex) of a primitive of `count` vertices, refused unless it
+    has a row for each."""
+    if len(values) != count:
+        raise SpecError(f"'{g.path}': {what} has {len(values)} values for {count} vertices",
+                        Mark(str(g.path)))
+    return values
+
+
 def _triangles(g: GltfFile, prim, count: int, what: str) -> np.ndarray:
     """(F, 3) int64 faces of a triangle-list primitive of `count` vertices: its indices, or
     the vertices in threes when it has none; refused (located) unless they make whole
     triangles naming its own vertices."""
     if prim.indices is not None:
-        indices = g.accessor(prim.indices, f"{what} indices").astype(np.int64)
+        indices = g.accessor(prim.indices, f"{what} indices", ("SCALAR",)).astype(np.int64)
     else:
         indices = np.arange(count, dtype=np.int64)
     if indices.size == 0 or indices.size % 3:

@@ -96,7 +96,8 @@ def morph_deformer(g, node: int, prim, mesh: str, count: int, folder: Path, stem
         if target.get("POSITION") is None:
             shapes.append(np.zeros((count, 3)))
             continue
-        delta = g.accessor(target["POSITION"], f"{what} morph target {k} POSITION", vertex=True)
+        delta = g.accessor(target["POSITION"], f"{what} morph target {k} POSITION",
+                           ("VEC3",), vertex=True)
         if delta.shape != (count, 3):
             raise SpecError(f"'{g.path}': {what} morph target {k} has {len(delta)} positions; "
                             f"the mesh has {count} vertices", Mark(str(g.path)))
@@ -129,10 +130,10 @@ def weight_curves(g, clip: int, fps: float, morphed: dict[int, list[dict]],
                          "has no imported morph targets)")
             continue
         smp = anim.samplers[ch.sampler]
-        interp = smp.interpolation or "LINEAR"
         what = f"animation channel weights of '{g.names[node]}'"
-        times = g.accessor(smp.input, what)[:, 0]
-        flat = g.accessor(smp.output, what)[:, 0]
+        interp = g.interpolation(smp, what)
+        times = g.accessor(smp.input, what, ("SCALAR",))[:, 0]
+        flat = g.accessor(smp.output, what, ("SCALAR",))[:, 0]
         count = len(morphed[node][0]["targets"])
         rows = len(times) * (3 if interp == "CUBICSPLINE" else 1)
         if len(times) == 0 or np.any(np.diff(times) <= 0):
