@@ -347,3 +347,20 @@ def test_an_animation_sample_for_other_joints_is_exit_2(tmp_path):
     joints = len(anim.GetJointsAttr().Get())
     assert f"SkelAnimation {anim.GetPrim().GetPath()}: a time sample holds transforms for " \
            f"other than its {joints} joints" in err.value.message
+
+
+def test_a_face_naming_a_point_the_mesh_lacks_is_exit_2(tmp_path):
+    """faceVertexIndices past the mesh's points (before: the OBJ writer's ValueError, exit 3;
+    found by fuzzing the numbers of an exported .usda)."""
+    stage = make_stage(tmp_path / "c.usda", shapes=False)
+    body = UsdGeom.Mesh(stage.GetPrimAtPath("/Char/body"))
+    indices = list(body.GetFaceVertexIndicesAttr().Get())
+    points = len(body.GetPointsAttr().Get())
+    indices[4] = points + 3
+    body.GetFaceVertexIndicesAttr().Set(Vt.IntArray(indices))
+    stage.GetRootLayer().Save()
+    with pytest.raises(SpecError) as err:
+        import_usd(tmp_path / "c.usda", tmp_path / "out.yaml")
+    assert err.value.exit_code == 2
+    assert f"mesh /Char/body: a face names a point outside 0..{points - 1}" in err.value.message
+    assert not (tmp_path / "out.yaml").exists()

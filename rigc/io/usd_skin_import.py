@@ -43,7 +43,7 @@ def skinned_mesh(target, names, joints, bind, top, k, folder, stem, path, notes)
     count = len(points)
     g = top @ scaled(np44(target.GetGeomBindTransform()), k)
     rest = points * k @ g[:3, :3].T + g[:3, 3]
-    faces = _triangles(geom, prim, path)
+    faces = _triangles(geom, prim, count, path)
     order = target.GetJointOrder()
     local = [str(j) for j in order] if order else joints
     index_of = {j: i for i, j in enumerate(joints)}
@@ -91,13 +91,18 @@ def skinned_mesh(target, names, joints, bind, top, k, folder, stem, path, notes)
     return [{"name": name, "file": obj.name}], shapes + [skin], writes + shape_writes, curves
 
 
-def _triangles(geom, prim, path) -> np.ndarray:
-    """(F, 3) faces: polygons fanned from their first vertex (points unchanged)."""
+def _triangles(geom, prim, count: int, path) -> np.ndarray:
+    """(F, 3) faces of a mesh of `count` points: polygons fanned from their first vertex
+    (points unchanged); refused unless the polygons have 3 or more corners, the counts
+    add up to the indices, and every index names one of its points."""
     counts = np.array(geom.GetFaceVertexCountsAttr().Get() or [], dtype=np.int64)
     flat = np.array(geom.GetFaceVertexIndicesAttr().Get() or [], dtype=np.int64)
-    if counts.sum() != len(flat) or np.any(counts < 3):
+    if counts.sum() != len(flat) or np.any(counts < 3) or not len(flat):
         raise SpecError(f"'{path}': mesh {prim.GetPath()} has inconsistent faceVertexCounts "
                         "and faceVertexIndices", Mark(str(path)))
+    if flat.min() < 0 or flat.max() >= count:
+        raise SpecError(f"'{path}': mesh {prim.GetPath()}: a face names a point outside "
+                        f"0..{count - 1}", Mark(str(path)))
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     tris = [[flat[s], flat[s + i], flat[s + i + 1]] for s, n in zip(starts, counts)
             for i in range(1, n - 1)]
