@@ -200,6 +200,7 @@ LAYER_OF = {
     "rigc.io.usd_import": "io",
     "rigc.io.usd_skin_import": "io",
     "rigc.io.usd_stage": "io",
+    "rigc.io.crash_isolated": "io",
     "rigc.io.golden": "io",
     "rigc.io.graph": "io",
     "rigc.io.mdd": "io",

@@ -48,6 +48,7 @@ import numpy as np
 from rigc.errors import Mark, SpecError
 from rigc.io.atomic import atomic_write_text
 from rigc.io.clobber import refuse_clobbering
+from rigc.io.crash_isolated import read_isolated
 from rigc.io.curve_file import SUFFIX as CURVE_FILE_SUFFIX
 from rigc.io.gltf_import import (ANIM_KEYS, ImportReport, _clean, _spec_name,
                                  _spec_with_animation, _unique_names, channel_curves)
@@ -62,8 +63,16 @@ def import_usd(path: str | Path, out: str | Path, fps: float | None = None,
                allow_outside: bool = False, anim_keys: str = "auto") -> ImportReport:
     """Write a rigc spec (plus OBJ and weights npz per skinned mesh, blend-shape deltas and
     a curve file as needed) for a UsdSkel scene; see the module doc for the mapping. A
-    damaged file is a located SpecError wherever USD finds the damage (usd_read_errors)."""
-    with usd_read_errors(Path(path)):
+    damaged file is a located SpecError wherever USD finds the damage (usd_read_errors),
+    and where USD's crate reader would crash on it, since the import runs in a forked child
+    (rigc.io.crash_isolated)."""
+    path = Path(path)
+    return read_isolated(path, "USD", _import_usd_located, path, out, fps, allow_outside,
+                         anim_keys)
+
+
+def _import_usd_located(path: Path, out, fps, allow_outside: bool, anim_keys: str):
+    with usd_read_errors(path):
         return _import_usd(path, out, fps, allow_outside, anim_keys)
 
 
