@@ -56,6 +56,11 @@ def big_walk(folder: Path) -> Path:
     return path
 
 
+def _marginal_ms(seconds: float, at_base: float, n: int, base: int) -> float:
+    """The marginal cost per frame in ms: (t(n) − t(base)) / (n − base)."""
+    return (seconds - at_base) / (n - base) * 1e3
+
+
 def bake_series(spec: Path, counts: list[int], rounds: int, first: int = 0,
                 kernels: str = "reference", base: int = 10) -> list[dict]:
     """Per bake length N of `counts` (frames from `first`), all on one path (`kernels`: the
@@ -82,15 +87,13 @@ def bake_series(spec: Path, counts: list[int], rounds: int, first: int = 0,
             write[n] = min(write[n], write_seconds(SHM, size))
     (wall0, cpu0, _, user0) = best[base]
 
-    def marginal(seconds: float, at_base: float, n: int) -> float:
-        return (seconds - at_base) / (n - base) * 1e3
-
     return [{"frames": n, "kernels": kernels, "seconds": best[n][0], "cpu_seconds": best[n][1],
-             "ms_per_frame": marginal(best[n][0], wall0, n),
-             "cpu_ms_per_frame": marginal(best[n][1], cpu0, n),
-             "user_cpu_ms_per_frame": marginal(best[n][3], user0, n),
-             "write_ms_per_frame": marginal(write[n], write[base], n),
-             "beyond_write_ms_per_frame": marginal(best[n][0] - write[n], wall0 - write[base], n),
+             "ms_per_frame": _marginal_ms(best[n][0], wall0, n, base),
+             "cpu_ms_per_frame": _marginal_ms(best[n][1], cpu0, n, base),
+             "user_cpu_ms_per_frame": _marginal_ms(best[n][3], user0, n, base),
+             "write_ms_per_frame": _marginal_ms(write[n], write[base], n, base),
+             "beyond_write_ms_per_frame": _marginal_ms(best[n][0] - write[n], wall0 - write[base],
+                                                       n, base),
              "whole_process_ms_per_frame": best[n][0] / n * 1e3,
              "peak_rss_mib": best[n][2]} for n in counts]
 
@@ -103,8 +106,7 @@ def in_process_series(spec: Path, counts: list[int], rounds: int, first: int = 0
     buries the ~1-5 ms that 90 more frames cost: the 100-frame case is resolved here. Short
     bakes repeat (3,000 frames' worth a round), best of all runs; wall seconds, and user CPU
     seconds of all this process's threads (a round's mean: getrusage counts in ticks); the
-    storage alone for the same bytes, and the wall
-    beyond it."""
+    storage alone for the same bytes, and the wall beyond it."""
     import resource
 
     from rigc.api import load
@@ -134,14 +136,12 @@ def in_process_series(spec: Path, counts: list[int], rounds: int, first: int = 0
                       min(row[2], storage)]
     wall0, user0, storage0 = best[base]
 
-    def marginal(seconds: float, at_base: float, n: int) -> float:
-        return (seconds - at_base) / (n - base) * 1e3
-
     return [{"frames": n, "kernels": kernels, "seconds": best[n][0],
-             "ms_per_frame": marginal(best[n][0], wall0, n),
-             "user_cpu_ms_per_frame": marginal(best[n][1], user0, n),
-             "write_ms_per_frame": marginal(best[n][2], storage0, n),
-             "beyond_write_ms_per_frame": marginal(best[n][0] - best[n][2], wall0 - storage0, n)}
+             "ms_per_frame": _marginal_ms(best[n][0], wall0, n, base),
+             "user_cpu_ms_per_frame": _marginal_ms(best[n][1], user0, n, base),
+             "write_ms_per_frame": _marginal_ms(best[n][2], storage0, n, base),
+             "beyond_write_ms_per_frame": _marginal_ms(best[n][0] - best[n][2], wall0 - storage0,
+                                                       n, base)}
             for n in counts]
 
 

@@ -231,11 +231,6 @@ def read_part_meta(path: Path) -> dict | None:
     return meta
 
 
-def _read_part(path: Path, names: list[str]) -> dict[str, np.ndarray] | None:
-    """A part's meshes, or None if it cannot be read whole (its CRCs are checked)."""
-    return read_own_npz(path, names)
-
-
 def evaluate_float32(program: Program, frames: np.ndarray,
                      overrides: dict[str, float] | None, fast: bool | None):
     """Yield (start, stop, float32 meshes) of `frames`, in mesh sub-chunks: the bake's
@@ -427,7 +422,8 @@ def _fill(program: Program, the_plan: BakePlan, folder: Path, members: list[Memb
         with _Writer(stream, names, throttled) as writer, \
                 _Remote(remote, the_plan.todo, bar) as workers:
             for a, b, part in the_plan.spans():
-                arrays = _read_part(part, names) if part is not None else None
+                # a part's meshes, or None if it cannot be read whole (CRCs checked)
+                arrays = read_own_npz(part, names) if part is not None else None
                 if arrays is not None:
                     writer.put(arrays, b)
                     continue

@@ -20,6 +20,7 @@ linear. Matching is by exact name, then case-insensitively.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,7 +47,7 @@ class Motion:
     has_position: list[bool]
 
 
-def _check_frame_count(path: str | Path, where: Mark) -> bytes:
+def _check_before_bvhio(path: str | Path, where: Mark) -> bytes:
     """Before bvhio reads it: a regular file of at most MAX_BVH_BYTES whose hierarchy closes
     before a MOTION section that begins with its `Frames:` and `Frame Time:` lines, and whose
     frame count is at most MAX_FRAMES and no more than the motion lines it holds (bvhio
@@ -84,8 +85,8 @@ def _check_hierarchy_closes(head: bytes, has_motion: bool, path, where: Mark) ->
     file where they do not (a cut file): the hierarchy must close, each brace after one
     it closes, and a MOTION section must follow."""
     depth = 0
-    for brace in head.translate(None, bytes(set(range(256)) - {ord("{"), ord("}")})):
-        depth += 1 if brace == ord("{") else -1
+    for brace in re.findall(rb"[{}]", head):
+        depth += 1 if brace == b"{" else -1
         if depth < 0:
             raise SpecError(f"'{path}' is not a readable BVH file (a '}}' closes nothing in "
                             "its HIERARCHY)", where)
@@ -105,7 +106,7 @@ def read_bvh(path: str | Path) -> Motion:
     where = Mark(str(path))
     if not Path(path).exists():
         raise SpecError(f"BVH file '{path}' not found", where)
-    text = _check_frame_count(path, where)
+    text = _check_before_bvhio(path, where)
     try:
         data = bvhio.readAsBvh(str(path))
     except (SyntaxError, ValueError, IndexError, TypeError, OSError) as exc:

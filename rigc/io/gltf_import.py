@@ -188,12 +188,14 @@ class GltfFile:
         return data
 
     def accessor(self, i: int, what: str, types: tuple[str, ...],
-                 vertex: bool = False) -> np.ndarray:
+                 vertex: bool = False, rows: int | None = None) -> np.ndarray:
         """(count, width) float64 (normalised integers scaled to [0, 1] / [-1, 1]) of
-        accessor `i`, which must be one of `types` ("VEC3", ...: what its use needs). Every
-        number the accessor and its bufferViews give is checked before it is used (an
-        integer of the right sign, the data within its bufferView and buffer, sparse
-        indices within the accessor): a damaged file is a SpecError naming `what`."""
+        accessor `i`, which must be one of `types` ("VEC3", ...: what its use needs) and,
+        given `rows` (a primitive's vertex count, for its per-vertex attributes), hold that
+        many elements. Every number the accessor and its bufferViews give is checked before
+        it is used (an integer of the right sign, the data within its bufferView and
+        buffer, sparse indices within the accessor): a damaged file is a SpecError naming
+        `what`."""
         where = Mark(str(self.path))
         if i is None:
             raise SpecError(f"'{self.path}': {what}: no accessor given", where)
@@ -202,6 +204,9 @@ class GltfFile:
                 or not _count(a.count) or not _offset(a.byteOffset):
             raise SpecError(f"'{self.path}': {what}: accessor {i} is not a {' or '.join(types)} "
                             "accessor with a known component type, count and offset", where)
+        if rows is not None and a.count != rows:
+            raise SpecError(f"'{self.path}': {what} has {a.count} values for {rows} vertices",
+                            where)
         width, dtype = _WIDTH[a.type], np.dtype(_DTYPES[a.componentType])
         if a.count * width * 8 > 4 * MAX_GLTF_BYTES:
             raise SpecError(f"'{self.path}': {what}: accessor {i} claims {a.count} elements; "
@@ -245,21 +250,18 @@ class GltfFile:
         return data, (bv.byteOffset or 0) + (offset or 0), bv.byteStride or 0
 
     def _sparse(self, i: int, a, out, dtype, width, what: str) -> np.ndarray:
-        s, where = a.sparse, Mark(str(self.path))
-        try:
-            count, index_type = s.count, _DTYPES[s.indices.componentType]
-            index_view, value_view = s.indices.bufferView, s.values.bufferView
-        except (AttributeError, KeyError, TypeError):
-            count = None
-        views = len(self.doc.bufferViews or [])
-        if not _count(count) or s.indices.componentType not in (5121, 5123, 5125) \
-                or not all(isinstance(v, int) and 0 <= v < views for v in (index_view, value_view)):
+        s, where = a.sparse, Mark(str(self.path))  # its views in range: _reference_problem
+        count = s.count
+        if not _count(count) or s.indices.componentType not in (5121, 5123, 5125):
             raise SpecError(f"'{self.path}': {what}: accessor {i}'s sparse part is malformed",
                             where)
-        idx_data, idx_start, _ = self._view(index_view, s.indices.byteOffset, what, False)
-        val_data, val_start, _ = self._view(value_view, s.values.byteOffset, what, False)
+        idx_data, idx_start, _ = self._view(s.indices.bufferView, s.indices.byteOffset, what,
+                                            False)
+        val_data, val_start, _ = self._view(s.values.bufferView, s.values.byteOffset, what,
+                                            False)
         try:
-            idx = np.frombuffer(idx_data, index_type, count, idx_start).astype(np.int64)
+            idx = np.frombuffer(idx_data, _DTYPES[s.indices.componentType], count,
+                                idx_start).astype(np.int64)
             val = np.frombuffer(val_data, dtype, count * width, val_start)
         except ValueError:
             raise SpecError(f"'{self.path}': {what}: accessor {i}'s sparse part reads past its "
@@ -369,6 +371,12 @@ def _reference_problem(doc) -> str | None:
     for i, accessor in enumerate(doc.accessors or []):
         if bad(accessor.bufferView, "bufferViews"):
             return f"accessor {i} names no bufferView"
+        sparse = accessor.sparse
+        if sparse is not None and (
+                getattr(sparse, "indices", None) is None or getattr(sparse, "values", None) is None
+                or bad(sparse.indices.bufferView, "bufferViews", optional=False)
+                or bad(sparse.values.bufferView, "bufferViews", optional=False)):
+            return f"accessor {i}'s sparse part names no indices or values bufferView"
     for i, mesh in enumerate(doc.meshes or []):
         for prim in mesh.primitives or []:
             fields = [v for v in vars(prim.attributes).values() if v is not None]
@@ -821,20 +829,18 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str], mes
         faces = _triangles(g, prim, count, what)
         uvs = None
         if prim.attributes.TEXCOORD_0 is not None:
-            uv = _per_vertex(g, g.accessor(prim.attributes.TEXCOORD_0, f"{what} TEXCOORD_0",
-                                           ("VEC2",), vertex=True), count, f"{what} TEXCOORD_0")
+            uv = g.accessor(prim.attributes.TEXCOORD_0, f"{what} TEXCOORD_0", ("VEC2",),
+                            vertex=True, rows=count)
             uvs = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])
         dense = np.zeros((count, len(names)))
         if n.skin is None:
             dense[:] = 1.0
         s = 0
         while n.skin is not None and getattr(prim.attributes, f"JOINTS_{s}", None) is not None:
-            j = _per_vertex(g, g.accessor(getattr(prim.attributes, f"JOINTS_{s}"),
-                                          f"{what} JOINTS_{s}", ("VEC4",), vertex=True),
-                            count, f"{what} JOINTS_{s}")
-            w = _per_vertex(g, g.accessor(getattr(prim.attributes, f"WEIGHTS_{s}"),
-                                          f"{what} WEIGHTS_{s}", ("VEC4",), vertex=True),
-                            count, f"{what} WEIGHTS_{s}")
+            j = g.accessor(getattr(prim.attributes, f"JOINTS_{s}"), f"{what} JOINTS_{s}",
+                           ("VEC4",), vertex=True, rows=count)
+            w = g.accessor(getattr(prim.attributes, f"WEIGHTS_{s}"), f"{what} WEIGHTS_{s}",
+                           ("VEC4",), vertex=True, rows=count)
             j = j.astype(np.int64)
             if j.size and (j.min() < 0 or j.max() >= len(names)):
                 raise SpecError(f"'{g.path}': {what}: a joint index is out of range",
@@ -873,15 +879,6 @@ def _mesh(g: GltfFile, node: int, folder: Path, stem: str, notes: list[str], mes
 
 
 UNITS_PER_METRE = {"m": 1.0, "cm": 100.0}
-
-
-def _per_vertex(g: GltfFile, values: np.ndarray, count: int, what: str) -> np.ndarray:
-    """`values` (one row per vertex) of a primitive of `count` vertices, refused unless it
-    has a row for each."""
-    if len(values) != count:
-        raise SpecError(f"'{g.path}': {what} has {len(values)} values for {count} vertices",
-                        Mark(str(g.path)))
-    return values
 
 
 def _triangles(g: GltfFile, prim, count: int, what: str) -> np.ndarray:

@@ -50,13 +50,13 @@ def _checked_file(path: Path, where: Mark, what: str) -> None:
 def open_stage(path: Path, allow_outside: bool = False):
     """Usd.Stage of `path`, after checking every layer it composes is a regular file inside
     its folder (unless `allow_outside`), layer by layer before USD composes them."""
-    from pxr import Sdf, Tf, Usd
+    from pxr import Sdf, Usd
 
     where = Mark(str(path))
     _checked_file(path, where, "USD file")
     root = path.parent.resolve()
     todo, seen = [path.resolve()], set()
-    try:
+    with usd_read_errors(path):
         while todo:
             file = todo.pop()
             if file in seen:
@@ -74,9 +74,6 @@ def open_stage(path: Path, allow_outside: bool = False):
                                     "--allow-outside reads it anyway)", where)
                 todo.append(dep)
         stage = Usd.Stage.Open(str(path))
-    except Tf.ErrorException as exc:
-        raise SpecError(f"'{path}' is not a readable USD file ({usd_error_text(exc)})",
-                        where) from None
     if stage is None:
         raise SpecError(f"'{path}' is not a readable USD file", where)
     return stage
